@@ -1,0 +1,412 @@
+"""Physical parameters of a planar flexible manipulator.
+
+All parameter sets are frozen dataclasses, validated on construction, so a
+model can never be built from an inconsistent description.  Change a field with
+:func:`dataclasses.replace`; read and write them as TOML with
+:meth:`ManipulatorParams.from_toml` and :meth:`ManipulatorParams.to_toml`.
+
+SI units throughout.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+import sys
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python 3.10 only
+    import tomli as tomllib
+
+__all__ = ["LinkParams", "JointParams", "Payload", "ManipulatorParams"]
+
+
+# --------------------------------------------------------------------------
+# validation helpers
+# --------------------------------------------------------------------------
+def _as_float(owner: str, name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise TypeError(f"{owner}.{name} must be a real number, got {value!r}")
+    value = float(value)
+    if math.isnan(value):
+        raise ValueError(f"{owner}.{name} must not be NaN")
+    return value
+
+
+def _positive(owner: str, name: str, value: Any) -> float:
+    value = _as_float(owner, name, value)
+    if not (0.0 < value < math.inf):
+        raise ValueError(f"{owner}.{name} must be finite and > 0, got {value!r}")
+    return value
+
+
+def _non_negative(owner: str, name: str, value: Any, allow_inf: bool = False) -> float:
+    value = _as_float(owner, name, value)
+    upper = "<= inf" if allow_inf else "finite"
+    if value < 0.0 or (value == math.inf and not allow_inf):
+        raise ValueError(f"{owner}.{name} must be >= 0 and {upper}, got {value!r}")
+    return value
+
+
+def _finite(owner: str, name: str, value: Any) -> float:
+    value = _as_float(owner, name, value)
+    if not math.isfinite(value):
+        raise ValueError(f"{owner}.{name} must be finite, got {value!r}")
+    return value
+
+
+def _set(obj: Any, name: str, value: Any) -> None:
+    object.__setattr__(obj, name, value)  # frozen dataclass: normalise in place
+
+
+# --------------------------------------------------------------------------
+# parameter sets
+# --------------------------------------------------------------------------
+@dataclass(frozen=True)
+class LinkParams:
+    """One flexible link and the hub it is clamped to.
+
+    The link is a uniform Euler–Bernoulli beam clamped radially to a rigid hub
+    at radius ``hub_radius``; it is inextensible and discretised by
+    ``n_elements`` Hermite-cubic elements (``0`` makes it rigid).
+
+    Parameters
+    ----------
+    length : float
+        Beam length L [m], from the hub rim to the tip; > 0.
+    mass_per_length : float
+        Mass per unit length rho [kg/m]; > 0.
+    EI : float
+        Flexural rigidity [N m^2]; > 0.
+    n_elements : int
+        Number of finite elements; 0 means a rigid link. Default 2.
+    hub_radius : float
+        Radius r_h of the hub the beam is clamped to [m]; >= 0. Default 0.
+    hub_inertia : float
+        Rotary inertia J_h of the hub about its axis [kg m^2]; >= 0. Default 0.
+    hub_mass : float
+        Mass of the hub [kg]; >= 0.  Matters only for links after the first,
+        whose hubs translate.  The paper gives none.  Default 0.
+    rayleigh_mass : float
+        Mass-proportional structural damping coefficient alpha [1/s]; >= 0.
+    rayleigh_stiffness : float
+        Stiffness-proportional structural damping coefficient beta [s]; >= 0.
+        The structural damping force on the link's nodal coordinates is
+        ``-(alpha M_beam + beta K_beam) qdot``.
+    """
+
+    length: float
+    mass_per_length: float
+    EI: float
+    n_elements: int = 2
+    hub_radius: float = 0.0
+    hub_inertia: float = 0.0
+    hub_mass: float = 0.0
+    rayleigh_mass: float = 0.0
+    rayleigh_stiffness: float = 0.0
+
+    def __post_init__(self) -> None:
+        o = "LinkParams"
+        _set(self, "length", _positive(o, "length", self.length))
+        _set(self, "mass_per_length", _positive(o, "mass_per_length", self.mass_per_length))
+        _set(self, "EI", _positive(o, "EI", self.EI))
+        n = self.n_elements
+        if isinstance(n, bool) or not isinstance(n, numbers.Integral):
+            raise TypeError(f"{o}.n_elements must be an integer >= 0, got {n!r}")
+        if int(n) < 0:
+            raise ValueError(f"{o}.n_elements must be an integer >= 0, got {n!r}")
+        _set(self, "n_elements", int(n))
+        for name in ("hub_radius", "hub_inertia", "hub_mass", "rayleigh_mass", "rayleigh_stiffness"):
+            _set(self, name, _non_negative(o, name, getattr(self, name)))
+
+    @property
+    def rigid(self) -> bool:
+        """True when the link has no elastic coordinates (``n_elements == 0``)."""
+        return self.n_elements == 0
+
+
+@dataclass(frozen=True)
+class JointParams:
+    """One joint: motor shaft, torsional spring to the hub, motor mass.
+
+    Parameters
+    ----------
+    stiffness : float
+        Torsional stiffness k_t between the motor shaft and the hub
+        [N m/rad]; > 0, or ``math.inf`` for a rigid joint (no torsional
+        coordinate). Default ``inf``.
+    shaft_inertia : float
+        Rotary inertia J_s of the motor shaft (rotor) [kg m^2]; >= 0.
+    damping : float
+        Viscous damping of the torsional spring [N m s/rad]; >= 0. Ignored
+        for a rigid joint.
+    motor_mass : float
+        Lumped mass of this joint's motor [kg], placed at the joint; >= 0.
+        For joints after the first it sits at the previous link's tip. The
+        first joint is fixed to the ground, so its motor mass has no effect.
+    """
+
+    stiffness: float = math.inf
+    shaft_inertia: float = 0.0
+    damping: float = 0.0
+    motor_mass: float = 0.0
+
+    def __post_init__(self) -> None:
+        o = "JointParams"
+        k = _as_float(o, "stiffness", self.stiffness)
+        if not k > 0.0:
+            raise ValueError(f"{o}.stiffness must be > 0 (math.inf for a rigid joint), got {k!r}")
+        _set(self, "stiffness", k)
+        for name in ("shaft_inertia", "damping", "motor_mass"):
+            _set(self, name, _non_negative(o, name, getattr(self, name)))
+
+    @property
+    def rigid(self) -> bool:
+        """True when the joint has no torsional coordinate (infinite stiffness)."""
+        return self.stiffness == math.inf
+
+
+@dataclass(frozen=True)
+class Payload:
+    """Payload at the tip of the last link.
+
+    Its centroid is at the tip and it turns with the tip's slope (paper eq. 20).
+
+    Parameters
+    ----------
+    mass : float
+        Payload mass m_L [kg]; >= 0. Default 0.
+    inertia : float
+        Rotary inertia J_L about its centroid [kg m^2]; >= 0. Default 0.
+    """
+
+    mass: float = 0.0
+    inertia: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("mass", "inertia"):
+            _set(self, name, _non_negative("Payload", name, getattr(self, name)))
+
+
+@dataclass(frozen=True)
+class ManipulatorParams:
+    """A planar serial arm of ``N = len(links)`` flexible links.
+
+    Parameters
+    ----------
+    links : sequence of LinkParams
+        The links, base first; at least one.
+    joints : sequence of JointParams
+        One joint per link, ``joints[i]`` drives ``links[i]``.
+    payload : Payload
+        Payload at the last tip. Default: none.
+    gravity : float
+        Gravitational acceleration along -Y [m/s^2]; finite. 0 means the arm
+        moves in a horizontal plane. Default 9.81.
+    stiffening : bool
+        Include the axial-shortening (geometric) stiffening. Default True.
+        The foreshortening ``-1/2 int (w')^2`` is built into the kinematics,
+        so centrifugal and gravity axial loads of everything distal come out
+        of T and V by themselves (see the README's *Model* section).
+    tip_slope_coupling : bool
+        When True (default) the frame of joint i+1 turns with the slope of
+        link i's tip, where its motor stator is clamped. False reproduces the
+        paper's printed kinematics (eq. 4), which omit that slope.
+    """
+
+    links: tuple[LinkParams, ...]
+    joints: tuple[JointParams, ...]
+    payload: Payload = field(default_factory=Payload)
+    gravity: float = 9.81
+    stiffening: bool = True
+    tip_slope_coupling: bool = True
+
+    def __post_init__(self) -> None:
+        o = "ManipulatorParams"
+        links = tuple(self.links) if isinstance(self.links, Iterable) else self.links
+        joints = tuple(self.joints) if isinstance(self.joints, Iterable) else self.joints
+        if not isinstance(links, tuple) or len(links) == 0:
+            raise ValueError(f"{o}.links must be a non-empty sequence of LinkParams")
+        for i, link in enumerate(links):
+            if not isinstance(link, LinkParams):
+                raise TypeError(f"{o}.links[{i}] must be a LinkParams, got {type(link).__name__}")
+        if not isinstance(joints, tuple):
+            raise TypeError(f"{o}.joints must be a sequence of JointParams")
+        for i, joint in enumerate(joints):
+            if not isinstance(joint, JointParams):
+                raise TypeError(f"{o}.joints[{i}] must be a JointParams, got {type(joint).__name__}")
+        if len(joints) != len(links):
+            raise ValueError(
+                f"{o}: len(joints) must equal len(links) (one joint per link), "
+                f"got {len(joints)} joints for {len(links)} links"
+            )
+        if not isinstance(self.payload, Payload):
+            raise TypeError(f"{o}.payload must be a Payload, got {type(self.payload).__name__}")
+        for name in ("stiffening", "tip_slope_coupling"):
+            if not isinstance(getattr(self, name), bool):
+                raise TypeError(f"{o}.{name} must be True or False, got {getattr(self, name)!r}")
+        _set(self, "links", links)
+        _set(self, "joints", joints)
+        _set(self, "gravity", _finite(o, "gravity", self.gravity))
+
+    # ------------------------------------------------------------------
+    @property
+    def n_links(self) -> int:
+        """Number of links N."""
+        return len(self.links)
+
+    @classmethod
+    def paper(cls, payload: bool = False, n_elements: int = 2) -> "ManipulatorParams":
+        """Table 1 of Nahvi & Ahmadi: the two-link arm of the seed paper.
+
+        Parameters
+        ----------
+        payload : bool
+            Include the paper's payload (m_L = 0.5 kg, J_L = 1.6e-3 kg m^2).
+        n_elements : int
+            Elements per link; the paper uses 2.
+
+        Returns
+        -------
+        ManipulatorParams
+            Two identical links (L = 0.5 m, rho = 1.4 kg/m, EI = 270 N m^2,
+            hub radius 0.05 m, J_h = 4e-3 kg m^2) and joints
+            (k_t = 33000 N m/rad, J_s = 11e-3 kg m^2), gravity 9.81 m/s^2.
+        """
+        link = LinkParams(
+            length=0.5, mass_per_length=1.4, EI=270.0, n_elements=n_elements,
+            hub_radius=0.05, hub_inertia=4e-3,
+        )
+        joint = JointParams(stiffness=33000.0, shaft_inertia=11e-3)
+        load = Payload(mass=0.5, inertia=1.6e-3) if payload else Payload()
+        return cls(links=(link, link), joints=(joint, joint), payload=load)
+
+    @classmethod
+    def uniform(
+        cls,
+        n_links: int,
+        link: LinkParams,
+        joint: JointParams,
+        payload: Payload | None = None,
+        **options: Any,
+    ) -> "ManipulatorParams":
+        """An arm of ``n_links`` identical links and joints.
+
+        Parameters
+        ----------
+        n_links : int
+            Number of links, >= 1.
+        link, joint : LinkParams, JointParams
+            Parameters repeated for every link and joint.
+        payload : Payload, optional
+            Payload at the last tip; none by default.
+        **options
+            Further ``ManipulatorParams`` fields (``gravity``, ...).
+        """
+        if isinstance(n_links, bool) or not isinstance(n_links, int) or n_links < 1:
+            raise ValueError(f"n_links must be an integer >= 1, got {n_links!r}")
+        return cls(
+            links=(link,) * n_links, joints=(joint,) * n_links,
+            payload=payload if payload is not None else Payload(), **options,
+        )
+
+    def with_links(self, **changes: Any) -> "ManipulatorParams":
+        """Copy with the same field changes applied to every link.
+
+        Example: ``p.with_links(n_elements=8)``.
+        """
+        return dataclasses.replace(
+            self, links=tuple(dataclasses.replace(l, **changes) for l in self.links)
+        )
+
+    def with_joints(self, **changes: Any) -> "ManipulatorParams":
+        """Copy with the same field changes applied to every joint.
+
+        Example: ``p.with_joints(stiffness=math.inf)`` makes every joint rigid.
+        """
+        return dataclasses.replace(
+            self, joints=tuple(dataclasses.replace(j, **changes) for j in self.joints)
+        )
+
+    # ------------------------------------------------------------------
+    # dictionaries and TOML
+    # ------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """Plain nested dictionary (the TOML layout)."""
+        return {
+            "gravity": self.gravity,
+            "stiffening": self.stiffening,
+            "tip_slope_coupling": self.tip_slope_coupling,
+            "payload": dataclasses.asdict(self.payload),
+            "links": [dataclasses.asdict(l) for l in self.links],
+            "joints": [dataclasses.asdict(j) for j in self.joints],
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> "ManipulatorParams":
+        """Inverse of :meth:`to_dict`; unknown keys raise ``ValueError``."""
+        data = dict(data)
+        allowed = {f.name for f in fields(cls)}
+        unknown = set(data) - allowed
+        if unknown:
+            raise ValueError(f"unknown ManipulatorParams keys {sorted(unknown)}; allowed: {sorted(allowed)}")
+        for key in ("links", "joints"):
+            if key not in data:
+                raise ValueError(f"ManipulatorParams needs '{key}' (a list of tables)")
+        data["links"] = tuple(_build(LinkParams, d, f"links[{i}]") for i, d in enumerate(data["links"]))
+        data["joints"] = tuple(_build(JointParams, d, f"joints[{i}]") for i, d in enumerate(data["joints"]))
+        if "payload" in data:
+            data["payload"] = _build(Payload, data["payload"], "payload")
+        return cls(**data)
+
+    def to_toml(self, path: str | Path | None = None) -> str:
+        """Write the parameters as TOML; return the text.
+
+        Floats are written with Python's shortest round-trip representation,
+        so ``from_toml(to_toml())`` reproduces the parameters exactly.
+        """
+        d = self.to_dict()
+        lines = [f"{k} = {_toml_value(d[k])}" for k in ("gravity", "stiffening", "tip_slope_coupling")]
+        lines += ["", "[payload]"] + [f"{k} = {_toml_value(v)}" for k, v in d["payload"].items()]
+        for table in ("links", "joints"):
+            for entry in d[table]:
+                lines += ["", f"[[{table}]]"] + [f"{k} = {_toml_value(v)}" for k, v in entry.items()]
+        text = "\n".join(lines) + "\n"
+        if path is not None:
+            Path(path).write_text(text)
+        return text
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> "ManipulatorParams":
+        """Read parameters written by :meth:`to_toml` (or by hand)."""
+        with open(path, "rb") as fh:
+            return cls.from_dict(tomllib.load(fh))
+
+
+def _build(kind: type, data: Any, where: str) -> Any:
+    if not isinstance(data, Mapping):
+        raise ValueError(f"{where} must be a table of {kind.__name__} fields")
+    allowed = {f.name for f in fields(kind)}
+    unknown = set(data) - allowed
+    if unknown:
+        raise ValueError(f"unknown {kind.__name__} keys in {where}: {sorted(unknown)}; allowed: {sorted(allowed)}")
+    return kind(**data)
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if value == math.inf:
+            return "inf"
+        if value == -math.inf:
+            return "-inf"
+        return repr(value)
+    raise TypeError(f"cannot write {value!r} to TOML")
