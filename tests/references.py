@@ -1,7 +1,7 @@
 """Independent reference solutions for checking the flexmanip finite-element model.
 
 Everything here is analytic or semi-analytic (characteristic determinants of the
-Euler-Bernoulli beam, Chebyshev spectral collocation, power series) and uses only
+Euler-Bernoulli beam, a Legendre spectral Ritz method, power series) and uses only
 numpy/scipy: nothing is imported from ``flexmanip``, so these results are an
 independent yardstick for the Hermite-cubic FEM.
 
@@ -35,8 +35,9 @@ the switch.
 
 from __future__ import annotations
 
+import functools
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -63,11 +64,11 @@ __all__ = [
 #: Roots of 1 + cos(bL) cosh(bL) = 0 (Blevins, *Formulas for Natural Frequency
 #: and Mode Shape*, 1979, Table 8-1, clamped-free).
 CLAMPED_FREE_BETA_L: tuple[float, ...] = (
-    1.87510407,
-    4.69409113,
-    7.85475744,
-    10.99554073,
-    14.13716839,
+    1.8751040687,
+    4.6940911330,
+    7.8547574382,
+    10.9955407349,
+    14.1371683910,
 )
 
 #: First bL of a clamped-free beam with tip mass M = rho*L (no rotary inertia)
@@ -141,8 +142,8 @@ def _first_roots(
             if len(roots) >= n_roots:
                 return
             a, b, fa, fb = grid[i], grid[i + 1], vals[i], vals[i + 1]
-            if fa == 0.0:
-                roots.append(float(a))
+            if fb == 0.0:  # (chunks share end points: count a grid root once)
+                roots.append(float(b))
             elif fa * fb < 0.0:
                 roots.append(optimize.brentq(scalar, a, b, xtol=1e-14, rtol=1e-15, maxiter=200))
 
@@ -163,6 +164,13 @@ def _first_roots(
 # ---------------------------------------------------------------------------
 # Beam modal basis and boundary rows
 # ---------------------------------------------------------------------------
+
+
+@functools.lru_cache(maxsize=8)
+def _series_coefficients(xi: float) -> NDArray[np.float64]:
+    """xi^(4k+m)/(4k+m)! for k = 0..29 (rows) and m = 0..3 (columns)."""
+    n = 4 * np.arange(30)[:, None] + np.arange(4)[None, :]
+    return np.array([[xi**e / math.factorial(e) for e in row] for row in n])
 
 
 def _beam_basis(beta: NDArray[np.float64], xi: float) -> NDArray[np.float64]:
@@ -186,18 +194,11 @@ def _beam_basis(beta: NDArray[np.float64], xi: float) -> NDArray[np.float64]:
     small = beta < _BASIS_SWITCH
     if np.any(small):
         b = beta[small]
-        # b_m(xi) = sum_k beta^(4k) xi^(4k+m)/(4k+m)!, m = 0..3 (positive series)
-        # and d/dxi b_m = b_{m-1} (m >= 1), d/dxi b_0 = beta^4 b_3.
-        vals = np.zeros(b.shape + (4,))
+        # b_m(xi) = sum_k beta^(4k) xi^(4k+m)/(4k+m)!, m = 0..3 (positive series,
+        # 30 terms are ample for beta < 6) and d/dxi b_m = b_{m-1} (m >= 1),
+        # d/dxi b_0 = beta^4 b_3.
         b4 = b**4
-        for m in range(4):
-            term = np.full(b.shape, xi**m / math.factorial(m))
-            acc = term.copy()
-            for k in range(1, 40):
-                n = 4 * k + m
-                term = term * b4 * xi**4 / (n * (n - 1) * (n - 2) * (n - 3))
-                acc += term
-            vals[:, m] = acc
+        vals = np.power.outer(b4, np.arange(30)) @ _series_coefficients(xi)  # (m, 4)
         blk = np.empty(b.shape + (4, 4))
         for p in range(4):
             for m in range(4):
@@ -566,66 +567,63 @@ def rigid_joint_mode_frequency(
 #   n(xi) = gamma^2 [(1+d)^2 - (d+xi)^2]/2 + mu gamma^2 (1+d).
 
 
-def _cheb(n: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Chebyshev points x_j = cos(pi j/n) on [-1, 1] and the differentiation matrix.
-
-    Trefethen, *Spectral Methods in MATLAB* (2000), program ``cheb``; the
-    diagonal uses the negative-sum trick.
-    """
-    x = np.cos(np.pi * np.arange(n + 1) / n)
-    c = np.ones(n + 1)
-    c[0] = c[-1] = 2.0
-    c *= (-1.0) ** np.arange(n + 1)
-    dx = x[:, None] - x[None, :]
-    D = np.outer(c, 1.0 / c) / (dx + np.eye(n + 1))
-    D -= np.diag(D.sum(axis=1))
-    return x, D
-
-
-def _rotating_spectral(
-    gamma: float, d: float, mu: float, inplane: bool, n_modes: int, n_points: int
+def _rotating_galerkin(
+    gamma: float, d: float, mu: float, inplane: bool, n_modes: int, degree: int = 30, j: float = 0.0
 ) -> NDArray[np.float64]:
-    """Nondimensional lambda of the rotating cantilever by Chebyshev collocation.
+    """Nondimensional lambda of the rotating cantilever by a Legendre spectral Ritz method.
 
-    Collocation of w'''' - n w'' - n' w' - s gamma^2 w = lambda^2 w on the
-    Chebyshev points of [0, 1]; the four boundary conditions replace the
-    equations at the two points nearest each end, giving A w = lambda^2 B w
-    with singular B (the infinite eigenvalues are discarded).
+    Global polynomial Rayleigh-Ritz (not finite elements): trial functions
+    phi_k(xi) = int_0^xi int_0^t P_k(s) ds dt, with P_k the shifted Legendre
+    polynomials on [0, 1], k = 0..degree. They satisfy the geometric boundary
+    conditions phi(0) = phi'(0) = 0; the tip conditions are natural (they follow
+    from the variational form). The quadratic forms of the nondimensional energy
+
+        stiffness: int w''^2 + int n(xi) w'^2 [- s gamma^2 (int w^2 + mu w(1)^2)]
+        mass:      int w^2 + mu w(1)^2 [+ j w'(1)^2]
+
+    are integrated exactly by Gauss-Legendre quadrature. int phi_i'' phi_j'' =
+    delta_ij/(2k+1), so the stiffness matrix is well conditioned and the
+    symmetric-definite problem is solved for 1/lambda^2 (largest first).
+    Convergence is exponential (degree 30 gives ~1e-14 for the lowest modes).
+
+    ``j`` = J/(rho L^3), a tip rotary inertia, is supported for the
+    non-rotating beam only (used by the tests as an independent check of the
+    tip-body determinant); rotating tip bodies would add gyroscopic terms.
     """
-    x, D = _cheb(n_points)
-    xi = (1.0 - x) / 2.0  # xi_0 = 0 (root) ... xi_N = 1 (tip)
-    D1 = -2.0 * D
-    D2 = D1 @ D1
-    D3 = D2 @ D1
-    D4 = D2 @ D2
+    if j > 0.0 and gamma > 0.0:
+        raise ValueError("tip rotary inertia is only supported for a non-rotating beam")
+    nq = degree + 6
+    xg, wg = np.polynomial.legendre.leggauss(nq)
+    xi, wq = (xg + 1.0) / 2.0, wg / 2.0
+    phi0, phi1, phi2, tip0, tip1 = [], [], [], [], []
+    for k in range(degree + 1):
+        p = np.polynomial.Legendre.basis(k, domain=[0.0, 1.0])
+        p1, p0 = p.integ(1, lbnd=0.0), p.integ(2, lbnd=0.0)
+        phi2.append(p(xi))
+        phi1.append(p1(xi))
+        phi0.append(p0(xi))
+        tip0.append(p0(1.0))
+        tip1.append(p1(1.0))
+    phi0, phi1, phi2 = np.array(phi0), np.array(phi1), np.array(phi2)
+    tip0, tip1 = np.array(tip0), np.array(tip1)
     g2 = gamma**2
-    nx = g2 * ((1 + d) ** 2 - (d + xi) ** 2) / 2.0 + mu * g2 * (1 + d)
-    dnx = -g2 * (d + xi)
-    s = g2 if inplane else 0.0
-    A = D4 - nx[:, None] * D2 - dnx[:, None] * D1 - s * np.eye(n_points + 1)
-    B = np.eye(n_points + 1)
-    N = n_points
-    A[0] = 0.0
-    A[0, 0] = 1.0  # w(0) = 0
-    A[1] = D1[0]  # w'(0) = 0
-    A[N] = D2[N]  # w''(1) = 0
-    A[N - 1] = D3[N] - nx[N] * D1[N] + (mu * s) * np.eye(N + 1)[N]  # shear
-    B[[0, 1, N]] = 0.0
-    B[N - 1] = 0.0
-    B[N - 1, N] = -mu
-    ev = linalg.eig(A, B, right=False)
-    ev = ev[np.isfinite(ev)]
-    ev = np.real(ev[np.abs(ev.imag) < 1e-8 * np.maximum(1.0, np.abs(ev.real))])
-    ev = np.sort(ev)
-    if ev.size < n_modes:
-        raise RuntimeError("spectral solver returned too few eigenvalues; increase n_points")
-    if ev[0] <= 0.0:
-        raise RuntimeError(f"non-positive eigenvalue lambda^2 = {ev[0]:.6g}")
-    return np.sqrt(ev[:n_modes])
+    n = g2 * ((1 + d) ** 2 - (d + xi) ** 2) / 2.0 + mu * g2 * (1 + d)
+    stiff = (phi2 * wq) @ phi2.T + (phi1 * (wq * n)) @ phi1.T
+    mass = (phi0 * wq) @ phi0.T + mu * np.outer(tip0, tip0) + j * np.outer(tip1, tip1)
+    if inplane:
+        stiff = stiff - g2 * mass  # centrifugal softening of beam and tip mass
+    if n_modes > degree // 2:
+        raise ValueError(f"n_modes must be <= {degree // 2} for degree {degree}, got {n_modes}")
+    try:
+        ev = linalg.eigh(mass, stiff, eigvals_only=True)
+    except linalg.LinAlgError as exc:  # stiffness not positive definite
+        raise RuntimeError("rotating-beam stiffness is not positive definite") from exc
+    ev = np.sort(ev)[::-1]
+    return 1.0 / np.sqrt(ev[:n_modes])
 
 
 def _rotating_series(
-    gamma: float, d: float, mu: float, inplane: bool, n_modes: int, n_terms: int = 400
+    gamma: float, d: float, mu: float, inplane: bool, n_modes: int, n_terms: int = 2000
 ) -> NDArray[np.float64]:
     """Nondimensional lambda of the rotating cantilever by power-series shooting.
 
@@ -646,30 +644,41 @@ def _rotating_series(
     a1 = -g2 * d
     a2 = -g2 / 2.0
     s = g2 if inplane else 0.0
-    k = np.arange(n_terms, dtype=float)
+    n1 = a0 + a1 + a2  # n(1)
 
     def det(lam: NDArray[np.float64]) -> NDArray[np.float64]:
         lam2 = lam**2 + s
         cols = []
         for start in (2, 3):
-            cc = np.zeros((lam.size, n_terms + 4))
-            cc[:, start] = 1.0
+            # window of coefficients c_i .. c_{i+3}; sums[p] = sum_k c_k k!/(k-p)!
+            # = p-th derivative at xi = 1
+            win = [np.zeros_like(lam) for _ in range(4)]
+            win[start] = np.ones_like(lam)
+            sums = np.zeros((4,) + lam.shape)
+            biggest = np.ones_like(lam)
             for i in range(n_terms):
-                cc[:, i + 4] = (
-                    (lam2 + a2 * i * (i + 1)) * cc[:, i] + a1 * (i + 1) ** 2 * cc[:, i + 1]
-                    + a0 * (i + 1) * (i + 2) * cc[:, i + 2]
+                ci = win[0]
+                sums += ci * np.array([1.0, i, i * (i - 1.0), i * (i - 1.0) * (i - 2.0)])[:, None]
+                nxt = (
+                    (lam2 + a2 * i * (i + 1)) * ci + a1 * (i + 1) ** 2 * win[1]
+                    + a0 * (i + 1) * (i + 2) * win[2]
                 ) / ((i + 1) * (i + 2) * (i + 3) * (i + 4))
-            c = cc[:, :n_terms]
-            w = c.sum(axis=1)
-            w1 = (c * k).sum(axis=1)
-            w2 = (c * k * (k - 1)).sum(axis=1)
-            w3 = (c * k * (k - 1) * (k - 2)).sum(axis=1)
-            n1 = a0 + a1 + a2
-            cols.append(np.stack([w2, w3 - n1 * w1 + mu * lam2 * w], axis=1))
+                win = win[1:] + [nxt]
+                if i % 8 == 7:  # converged when the next terms are negligible
+                    biggest = np.maximum(biggest, np.abs(sums[3]))
+                    tail = max(float(np.max(np.abs(w) * (i + 4.0) ** 3 / biggest)) for w in win)
+                    if tail < 1e-18:
+                        break
+            else:
+                raise RuntimeError("power series did not converge; use method='galerkin'")
+            w0, w1, w2, w3 = sums
+            cols.append(np.stack([w2, w3 - n1 * w1 + mu * lam2 * w0], axis=1))
         m = np.stack(cols, axis=2)  # (n_lam, 2 rows, 2 solutions)
         return _scaled_det(m)
 
-    return _first_roots(det, n_modes, 1.0, step=1e-2)
+    # scan start: half the non-rotating Dunkerley bound (spin only stiffens the
+    # flap modes, and the in-plane softening is outweighed by the tension)
+    return _first_roots(det, n_modes, 0.5 * _tip_mass_beta_lower_bound(mu, 0.0) ** 2, step=5e-2)
 
 
 def rotating_cantilever_flap_frequencies(
@@ -680,8 +689,8 @@ def rotating_cantilever_flap_frequencies(
     spin_rate: float,
     n_modes: int = 4,
     tip_mass: float = 0.0,
-    method: str = "spectral",
-    n_points: int = 48,
+    method: str = "galerkin",
+    degree: int | None = None,
 ) -> NDArray[np.float64]:
     """Flapwise (out-of-plane) frequencies of a cantilever on a spinning hub.
 
@@ -702,17 +711,18 @@ def rotating_cantilever_flap_frequencies(
     tip_mass
         Point tip mass M [kg] (no rotary inertia).
     method
-        ``"spectral"`` (Chebyshev collocation, default) or ``"series"``
-        (power-series shooting, for cross-checks at moderate spin rates).
-    n_points
-        Chebyshev polynomial degree of the spectral method.
+        ``"galerkin"`` (Legendre spectral Ritz, default) or ``"series"``
+        (power-series shooting; independent cross-check, accurate while
+        gamma*sqrt(1 + 2 r/L) stays below about 20).
+    degree
+        Polynomial degree of the Ritz method (default max(30, 3 n_modes)).
 
     Returns
     -------
     numpy.ndarray
         Frequencies [rad/s], ascending.
     """
-    return _rotating(EI, rho, L, hub_radius, spin_rate, n_modes, tip_mass, False, method, n_points)
+    return _rotating(EI, rho, L, hub_radius, spin_rate, n_modes, tip_mass, False, method, degree)
 
 
 def rotating_cantilever_inplane_frequencies(
@@ -723,8 +733,8 @@ def rotating_cantilever_inplane_frequencies(
     spin_rate: float,
     n_modes: int = 4,
     tip_mass: float = 0.0,
-    method: str = "spectral",
-    n_points: int = 48,
+    method: str = "galerkin",
+    degree: int | None = None,
 ) -> NDArray[np.float64]:
     """In-plane (chordwise) frequencies of an inextensible cantilever on a spinning hub.
 
@@ -738,12 +748,12 @@ def rotating_cantilever_inplane_frequencies(
     numpy.ndarray
         Frequencies [rad/s], ascending.
     """
-    return _rotating(EI, rho, L, hub_radius, spin_rate, n_modes, tip_mass, True, method, n_points)
+    return _rotating(EI, rho, L, hub_radius, spin_rate, n_modes, tip_mass, True, method, degree)
 
 
 def _rotating(
     EI: float, rho: float, L: float, hub_radius: float, spin_rate: float, n_modes: int,
-    tip_mass: float, inplane: bool, method: str, n_points: int,
+    tip_mass: float, inplane: bool, method: str, degree: int | None,
 ) -> NDArray[np.float64]:
     _check_positive(EI=EI, rho=rho, L=L)
     _check_nonnegative(hub_radius=hub_radius, tip_mass=tip_mass)
@@ -752,12 +762,12 @@ def _rotating(
     scale = math.sqrt(EI / (rho * L**4))
     gamma = abs(spin_rate) / scale
     d, mu = hub_radius / L, tip_mass / (rho * L)
-    if method == "spectral":
-        lam = _rotating_spectral(gamma, d, mu, inplane, n_modes, n_points)
+    if method == "galerkin":
+        lam = _rotating_galerkin(gamma, d, mu, inplane, n_modes, degree or max(30, 3 * n_modes))
     elif method == "series":
         lam = _rotating_series(gamma, d, mu, inplane, n_modes)
     else:
-        raise ValueError(f"method must be 'spectral' or 'series', got {method!r}")
+        raise ValueError(f"method must be 'galerkin' or 'series', got {method!r}")
     return lam * scale
 
 
