@@ -1,0 +1,174 @@
+"""Linearisation of the arm about a state and input.
+
+The model is ``M(q) qdd = f(x, u)`` with ``x = [q, qd]``.  About an operating
+point ``(x0, u0)`` with acceleration ``qdd0 = M^{-1} f`` the perturbations obey::
+
+    M dqdd = (df/dq - d(M qdd0)/dq) dq + df/dqd dqd + df/du du
+
+so ``A = [[0, I], [M^{-1}(df/dq - d(M qdd0)/dq), M^{-1} df/dqd]]`` and
+``B = [[0], [M^{-1} df/du]]``.  Forming ``A`` this way (CasADi AD on ``M`` and
+``f``, one numeric solve with ``M``) avoids differentiating the symbolic
+``ca.solve`` inside :attr:`FlexibleManipulator.ode`, which would be slow for
+fine meshes; the result is the same Jacobian of ``ode``.
+
+Outputs ``y = [w_tip_1 .. w_tip_N, x_ee, y_ee]``: the tip deflections of every
+link (in its hub frame) and the end-effector XY position; ``D = 0``.
+"""
+
+from __future__ import annotations
+
+import weakref
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from .model import FlexibleManipulator
+
+__all__ = ["LinearModel", "linearize"]
+
+# per-model cache of the derivative functions (built once, reused)
+_CACHE: "weakref.WeakKeyDictionary[FlexibleManipulator, dict[str, ca.Function]]" = weakref.WeakKeyDictionary()
+
+
+def _functions(model: FlexibleManipulator) -> dict[str, ca.Function]:
+    """CasADi functions of the derivatives a linearisation needs (cached per model)."""
+    cached = _CACHE.get(model)
+    if cached is not None:
+        return cached
+    s = model.symbols()
+    q, qd, u, x = s["q"], s["qd"], s["u"], s["x"]
+    M, f = s["M"], s["f"]
+    v = ca.SX.sym("v", model.nq)           # a frozen acceleration
+    Mv = ca.mtimes(M, v)
+    y = ca.vertcat(model.tip_deflection(x), model.end_effector(x))
+    fns = {
+        "dyn": ca.Function(
+            "lin_dyn", [x, u, v],
+            [M, f, ca.jacobian(f, q), ca.jacobian(f, qd), ca.jacobian(f, u), ca.jacobian(Mv, q)],
+        ),
+        "out": ca.Function("lin_out", [x], [y, ca.jacobian(y, x)]),
+    }
+    _CACHE[model] = fns
+    return fns
+
+
+def _check_point(model: FlexibleManipulator, x: Any, u: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Validate an operating point; returns float arrays of shapes (nx,), (nu,)."""
+    if not isinstance(model, FlexibleManipulator):
+        raise TypeError(f"model must be a FlexibleManipulator, got {type(model).__name__}")
+    x = np.zeros(model.nx) if x is None else np.asarray(x, dtype=float).reshape(-1)
+    if x.shape != (model.nx,) or not np.all(np.isfinite(x)):
+        raise ValueError(f"x must be {model.nx} finite numbers (model.state_names), got shape {x.shape}")
+    u = np.zeros(model.nu) if u is None else np.asarray(u, dtype=float).reshape(-1)
+    if u.shape != (model.nu,) or not np.all(np.isfinite(u)):
+        raise ValueError(f"u must be {model.nu} finite joint torques [N m], got shape {u.shape}")
+    return x, u
+
+
+@dataclass(frozen=True)
+class LinearModel:
+    """Linear state-space model ``dx' = A dx + B du``, ``dy = C dx + D du``.
+
+    All signals are perturbations about the operating point ``(x0, u0, y0)``.
+
+    Attributes
+    ----------
+    A, B, C, D : numpy.ndarray
+        State-space matrices, shapes ``(nx, nx)``, ``(nx, nu)``, ``(ny, nx)``,
+        ``(ny, nu)``.
+    x0, u0, y0 : numpy.ndarray
+        Operating point: state, input (joint torques) and output.
+    xdot0 : numpy.ndarray
+        ``ode(x0, u0)``; zero at an equilibrium (then the model is exact to
+        first order; otherwise it is a local linearisation of a moving point).
+    state_names, input_names, output_names : list of str
+        Signal names: ``model.state_names``; ``tau1..tauN``;
+        ``w_tip1..w_tipN, ee_x, ee_y``.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    x0: np.ndarray
+    u0: np.ndarray
+    y0: np.ndarray
+    xdot0: np.ndarray
+    state_names: list[str] = field(default_factory=list)
+    input_names: list[str] = field(default_factory=list)
+    output_names: list[str] = field(default_factory=list)
+
+    @property
+    def eigenvalues(self) -> np.ndarray:
+        """Eigenvalues of ``A`` [1/s] (``±i omega`` for undamped vibration)."""
+        return np.linalg.eigvals(self.A)
+
+    def to_control(self) -> Any:
+        """The model as a :class:`control.StateSpace` (needs ``python-control``).
+
+        Raises
+        ------
+        ImportError
+            If the ``control`` package is not installed.
+        """
+        try:
+            import control
+        except ImportError as exc:  # optional dependency
+            raise ImportError(
+                "LinearModel.to_control() needs the optional 'control' package (pip install control)"
+            ) from exc
+        try:
+            return control.ss(self.A, self.B, self.C, self.D, inputs=self.input_names,
+                              outputs=self.output_names, states=self.state_names)
+        except TypeError:  # old python-control without signal names
+            return control.ss(self.A, self.B, self.C, self.D)
+
+
+def linearize(model: FlexibleManipulator, x: Any = None, u: Any = None) -> LinearModel:
+    """Linearise the arm about the state ``x`` and input ``u``.
+
+    Parameters
+    ----------
+    model : FlexibleManipulator
+        The arm.
+    x : array_like of shape (nx,), optional
+        Operating state ``[q, qdot]`` (zeros by default). Any state is allowed;
+        use :func:`flexmanip.static_equilibrium` for an equilibrium.
+    u : array_like of shape (nu,), optional
+        Operating joint torques [N m] (zeros by default).
+
+    Returns
+    -------
+    LinearModel
+        ``A, B, C, D`` with outputs tip deflections and end-effector XY.
+
+    Examples
+    --------
+    >>> import flexmanip as fm
+    >>> model = fm.FlexibleManipulator(fm.ManipulatorParams.paper())
+    >>> eq = fm.static_equilibrium(model)
+    >>> lin = fm.linearize(model, eq.x, eq.u)
+    >>> lin.A.shape == (model.nx, model.nx)
+    True
+    """
+    x, u = _check_point(model, x, u)
+    nq = model.nq
+    fns = _functions(model)
+    M, f, *_ = (np.asarray(a) for a in fns["dyn"](x, u, np.zeros(nq)))
+    qdd0 = np.linalg.solve(M, f.ravel())
+    M, f, fq, fqd, fu, dMv = (np.asarray(a) for a in fns["dyn"](x, u, qdd0))
+    lower_q = np.linalg.solve(M, fq - dMv)
+    lower_qd = np.linalg.solve(M, fqd)
+    A = np.block([[np.zeros((nq, nq)), np.eye(nq)], [lower_q, lower_qd]])
+    B = np.vstack([np.zeros((nq, model.nu)), np.linalg.solve(M, fu)])
+    y0, C = (np.asarray(a) for a in fns["out"](x))
+    n_links = model.nu
+    return LinearModel(
+        A=A, B=B, C=C, D=np.zeros((C.shape[0], model.nu)),
+        x0=x, u0=u, y0=y0.ravel(), xdot0=np.concatenate([x[nq:], qdd0]),
+        state_names=list(model.state_names),
+        input_names=[f"tau{i}" for i in range(1, n_links + 1)],
+        output_names=[f"w_tip{i}" for i in range(1, n_links + 1)] + ["ee_x", "ee_y"],
+    )
