@@ -9,6 +9,12 @@ analysis and trajectory optimisation (the companion ``ocp`` package).
 from .params import JointParams, LinkParams, ManipulatorParams, Payload
 from .model import FlexibleManipulator
 from .equilibrium import EquilibriumResult, static_equilibrium
+from .profiles import (Constant, PiecewiseConstant, PiecewiseLinear, QuinticMove, Sine,
+                       SmoothSpinUp, Step, as_profile)
+from .results import SimulationResult
+from .simulate import equilibrium_state, rest_state, simulate, simulate_motion
+from .linearize import LinearModel, linearize
+from .modal import ModalResult, modal_analysis, natural_frequencies
 
 __version__ = "0.1.0"
 
@@ -20,4 +26,22 @@ __all__ = [
     "FlexibleManipulator",
     "static_equilibrium",
     "EquilibriumResult",
+    "linearize",
+    "LinearModel",
+    "natural_frequencies",
+    "modal_analysis",
+    "ModalResult",
+    "simulate",
+    "simulate_motion",
+    "rest_state",
+    "equilibrium_state",
+    "SimulationResult",
+    "Sine",
+    "Step",
+    "Constant",
+    "PiecewiseConstant",
+    "PiecewiseLinear",
+    "as_profile",
+    "SmoothSpinUp",
+    "QuinticMove",
 ]
