@@ -1,0 +1,563 @@
+"""Joint-torque profiles and prescribed shaft motions.
+
+Every torque profile is a small frozen dataclass with two faces:
+
+* ``profile(t)`` evaluates it at a scalar time and returns an array of shape
+  ``(nu,)`` (one torque per joint, N m);
+* ``profile.casadi_expr(t_sym)`` returns the same thing as a CasADi ``SX``
+  column vector of the symbol ``t_sym``, so the simulator can put the torque
+  inside the integrator as a function of time (no Python callbacks).
+
+Scalar amplitudes, values etc. are broadcast to every joint only when ``nu``
+is known, i.e. by :func:`as_profile` (``Sine(2.0, 1.0)`` has ``nu = 1`` by
+itself; ``as_profile(Sine(2.0, 1.0), t, 2)`` broadcasts it to two joints).
+
+Prescribed motions (:class:`SmoothSpinUp`, :class:`QuinticMove`) give the shaft
+angles ``theta(t)`` with their first and second derivatives, for
+:func:`flexmanip.simulate_motion`: ``motion(t) -> (theta, theta_dot,
+theta_ddot)`` and ``motion.casadi_expr(t_sym)`` likewise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable, Union
+
+import casadi as ca
+import numpy as np
+
+__all__ = [
+    "TorqueProfile",
+    "Sine",
+    "Step",
+    "Constant",
+    "PiecewiseConstant",
+    "PiecewiseLinear",
+    "Sampled",
+    "as_profile",
+    "Motion",
+    "SmoothSpinUp",
+    "QuinticMove",
+]
+
+
+# --------------------------------------------------------------------------
+# helpers
+# --------------------------------------------------------------------------
+def _vector(name: str, value: Any) -> np.ndarray:
+    """A finite 1-D float array (scalars become length 1)."""
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a number or a sequence of numbers, got {value!r}") from None
+    if arr.ndim > 1:
+        raise ValueError(f"{name} must be a scalar or a 1-D sequence (one entry per joint), got shape {arr.shape}")
+    arr = arr.reshape(-1)
+    if arr.size == 0:
+        raise ValueError(f"{name} must not be empty")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {arr!r}")
+    arr.setflags(write=False)
+    return arr
+
+
+def _set(obj: Any, name: str, value: Any) -> None:
+    object.__setattr__(obj, name, value)
+
+
+def _common_size(owner: str, **arrays: np.ndarray) -> int:
+    sizes = {a.size for a in arrays.values() if a.size != 1}
+    if len(sizes) > 1:
+        desc = ", ".join(f"{k}: {v.size}" for k, v in arrays.items())
+        raise ValueError(f"{owner}: per-joint arrays must have the same length (or length 1), got {desc}")
+    return sizes.pop() if sizes else 1
+
+
+def _broadcast(a: np.ndarray, nu: int) -> np.ndarray:
+    return np.broadcast_to(a, (nu,)) if a.size == 1 else a
+
+
+def _grid(name: str, times: Any) -> np.ndarray:
+    tt = _vector(name, times)
+    if tt.size >= 2 and not np.all(np.diff(tt) > 0):
+        raise ValueError(f"{name} must be strictly increasing")
+    return tt
+
+
+def _table(name: str, values: Any, n: int) -> np.ndarray:
+    try:
+        v = np.array(values, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be an array of numbers") from None
+    if v.ndim == 1:
+        v = v.reshape(-1, 1)
+    if v.ndim != 2 or v.shape[0] != n:
+        raise ValueError(f"{name} must have shape (len(times), nu) = ({n}, nu), got {np.shape(values)}")
+    if not np.all(np.isfinite(v)):
+        raise ValueError(f"{name} must be finite")
+    v.setflags(write=False)
+    return v
+
+
+class TorqueProfile:
+    """Base class of the torque profiles (documentation and ``isinstance``)."""
+
+    nu: int
+
+    def __call__(self, t: float) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def casadi_expr(self, t: ca.SX) -> ca.SX:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def broadcast(self, nu: int) -> "TorqueProfile":
+        """The same profile for ``nu`` joints (scalar entries repeated)."""
+        if self.nu == nu:
+            return self
+        if self.nu != 1:
+            raise ValueError(f"torque profile has {self.nu} joints, the model has nu = {nu}")
+        return self._broadcast(nu)
+
+    def _broadcast(self, nu: int) -> "TorqueProfile":  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def sample(self, t: Any) -> np.ndarray:
+        """Values on the times ``t``, shape ``(len(t), nu)``."""
+        return np.array([self(float(tk)) for tk in np.asarray(t, dtype=float).reshape(-1)]).reshape(-1, self.nu)
+
+
+# --------------------------------------------------------------------------
+# torque profiles
+# --------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Sine(TorqueProfile):
+    """``offset + amplitude * sin(2 pi frequency t + phase)`` per joint.
+
+    Parameters
+    ----------
+    amplitude : float or array_like (nu,)
+        Torque amplitude [N m].
+    frequency : float or array_like (nu,)
+        Frequency [Hz]; >= 0.
+    phase : float or array_like (nu,)
+        Phase [rad]. Default 0.
+    offset : float or array_like (nu,)
+        Constant added [N m]. Default 0.
+    """
+
+    amplitude: Any
+    frequency: Any
+    phase: Any = 0.0
+    offset: Any = 0.0
+    nu: int = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        for name in ("amplitude", "frequency", "phase", "offset"):
+            _set(self, name, _vector(f"Sine.{name}", getattr(self, name)))
+        if np.any(self.frequency < 0):
+            raise ValueError(f"Sine.frequency must be >= 0 Hz, got {self.frequency!r}")
+        _set(self, "nu", _common_size("Sine", amplitude=self.amplitude, frequency=self.frequency,
+                                      phase=self.phase, offset=self.offset))
+
+    def __call__(self, t: float) -> np.ndarray:
+        t = float(t)
+        return _broadcast(self.offset + self.amplitude * np.sin(2 * np.pi * self.frequency * t + self.phase),
+                          self.nu).astype(float)
+
+    def casadi_expr(self, t: ca.SX) -> ca.SX:
+        a, f, ph, o = (ca.DM(_broadcast(v, self.nu)) for v in (self.amplitude, self.frequency, self.phase, self.offset))
+        return o + a * ca.sin(2 * np.pi * f * t + ph)
+
+    def _broadcast(self, nu: int) -> "Sine":
+        return Sine(*(_broadcast(v, nu) for v in (self.amplitude, self.frequency, self.phase, self.offset)))
+
+
+@dataclass(frozen=True)
+class Step(TorqueProfile):
+    """``initial`` before ``time``, ``value`` from ``time`` on.
+
+    Parameters
+    ----------
+    value : float or array_like (nu,)
+        Torque after the step [N m].
+    time : float or array_like (nu,)
+        Step time [s]. Default 0.
+    initial : float or array_like (nu,)
+        Torque before the step [N m]. Default 0.
+    """
+
+    value: Any
+    time: Any = 0.0
+    initial: Any = 0.0
+    nu: int = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        for name in ("value", "time", "initial"):
+            _set(self, name, _vector(f"Step.{name}", getattr(self, name)))
+        _set(self, "nu", _common_size("Step", value=self.value, time=self.time, initial=self.initial))
+
+    def __call__(self, t: float) -> np.ndarray:
+        t = float(t)
+        return np.where(t >= _broadcast(self.time, self.nu), _broadcast(self.value, self.nu),
+                        _broadcast(self.initial, self.nu)).astype(float)
+
+    def casadi_expr(self, t: ca.SX) -> ca.SX:
+        v, ts, i0 = (ca.DM(_broadcast(a, self.nu)) for a in (self.value, self.time, self.initial))
+        return ca.if_else(t >= ts, v, i0)
+
+    def _broadcast(self, nu: int) -> "Step":
+        return Step(*(_broadcast(v, nu) for v in (self.value, self.time, self.initial)))
+
+
+@dataclass(frozen=True)
+class Constant(TorqueProfile):
+    """A constant torque ``value`` [N m] (scalar or per joint)."""
+
+    value: Any
+    nu: int = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        _set(self, "value", _vector("Constant.value", self.value))
+        _set(self, "nu", self.value.size)
+
+    def __call__(self, t: float) -> np.ndarray:
+        return np.array(self.value, dtype=float)
+
+    def casadi_expr(self, t: ca.SX) -> ca.SX:
+        return ca.SX(ca.DM(self.value)) + 0 * t
+
+    def _broadcast(self, nu: int) -> "Constant":
+        return Constant(_broadcast(self.value, nu))
+
+
+@dataclass(frozen=True)
+class PiecewiseConstant(TorqueProfile):
+    """Values held from each time until the next (zero-order hold).
+
+    Parameters
+    ----------
+    times : array_like (n,)
+        Strictly increasing switching times [s].
+    values : array_like (n, nu) or (n,)
+        ``values[k]`` applies on ``[times[k], times[k+1])``; ``values[0]``
+        before ``times[0]`` and ``values[-1]`` after ``times[-1]``.
+    """
+
+    times: Any
+    values: Any
+    nu: int = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        _set(self, "times", _grid("PiecewiseConstant.times", self.times))
+        _set(self, "values", _table("PiecewiseConstant.values", self.values, self.times.size))
+        _set(self, "nu", self.values.shape[1])
+
+    def __eq__(self, other: object) -> bool:
+        return (isinstance(other, PiecewiseConstant) and np.array_equal(self.times, other.times)
+                and np.array_equal(self.values, other.values))
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __call__(self, t: float) -> np.ndarray:
+        k = int(np.searchsorted(self.times, float(t), side="right")) - 1
+        return np.array(self.values[max(k, 0)], dtype=float)
+
+    def casadi_expr(self, t: ca.SX) -> ca.SX:
+        if self.times.size == 1:
+            return ca.SX(ca.DM(self.values[0])) + 0 * t
+        br = ca.DM(self.times[1:])
+        return ca.vertcat(*[ca.pw_const(t, br, ca.DM(self.values[:, j])) for j in range(self.nu)])
+
+    def _broadcast(self, nu: int) -> "PiecewiseConstant":
+        return PiecewiseConstant(self.times, np.repeat(self.values, nu, axis=1))
+
+
+@dataclass(frozen=True)
+class PiecewiseLinear(TorqueProfile):
+    """Linear interpolation between ``(times[k], values[k])``, held constant outside.
+
+    Parameters
+    ----------
+    times : array_like (n,)
+        Strictly increasing knot times [s].
+    values : array_like (n, nu) or (n,)
+        Torque at the knots [N m].
+    """
+
+    times: Any
+    values: Any
+    nu: int = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        _set(self, "times", _grid("PiecewiseLinear.times", self.times))
+        _set(self, "values", _table("PiecewiseLinear.values", self.values, self.times.size))
+        _set(self, "nu", self.values.shape[1])
+
+    def __eq__(self, other: object) -> bool:
+        return (isinstance(other, PiecewiseLinear) and np.array_equal(self.times, other.times)
+                and np.array_equal(self.values, other.values))
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __call__(self, t: float) -> np.ndarray:
+        return np.array([np.interp(float(t), self.times, self.values[:, j]) for j in range(self.nu)])
+
+    def casadi_expr(self, t: ca.SX) -> ca.SX:
+        if self.times.size == 1:
+            return ca.SX(ca.DM(self.values[0])) + 0 * t
+        tc = ca.fmin(ca.fmax(t, self.times[0]), self.times[-1])   # pw_lin extrapolates: hold instead
+        tv = ca.DM(self.times)
+        return ca.vertcat(*[ca.pw_lin(tc, tv, ca.DM(self.values[:, j])) for j in range(self.nu)])
+
+    def _broadcast(self, nu: int) -> "PiecewiseLinear":
+        return PiecewiseLinear(self.times, np.repeat(self.values, nu, axis=1))
+
+
+@dataclass(frozen=True, eq=False)
+class Sampled(PiecewiseConstant):
+    """A Python callable sampled on a grid and held piecewise-constant.
+
+    Made by :func:`as_profile` for a plain callable; ``source`` keeps the
+    callable for reference.
+    """
+
+    source: Any = None
+
+
+def as_profile(
+    torque: Any, t: Any, nu: int, hold: str = "constant"
+) -> TorqueProfile:
+    """Turn a torque specification into a profile with ``nu`` joints.
+
+    Parameters
+    ----------
+    torque : TorqueProfile, callable, array_like or None
+        * a profile: returned (scalar entries broadcast to ``nu`` joints);
+        * ``None`` or a scalar: a constant torque (``None`` = zero);
+        * an array of shape ``(len(t), nu)`` (or ``(len(t),)`` when
+          ``nu == 1``): values on the grid ``t``, held piecewise-constant
+          (``hold="constant"``: ``torque[k]`` on ``[t[k], t[k+1])``) or
+          interpolated linearly (``hold="linear"``);
+        * a callable ``t -> (nu,)``: evaluated on the grid ``t`` and then
+          treated like an array (sample-and-hold by default). Use
+          ``hold="linear"`` for smooth functions, or write a profile class
+          with a ``casadi_expr`` to integrate it exactly.
+    t : array_like (n,)
+        The simulation's output grid.
+    nu : int
+        Number of joints.
+    hold : {"constant", "linear"}
+        Interpolation of arrays and sampled callables.
+
+    Returns
+    -------
+    TorqueProfile
+    """
+    if hold not in ("constant", "linear"):
+        raise ValueError(f"hold must be 'constant' or 'linear', got {hold!r}")
+    tt = np.asarray(t, dtype=float).reshape(-1)
+    if torque is None:
+        return Constant(np.zeros(nu))
+    if isinstance(torque, TorqueProfile):
+        return torque.broadcast(nu)
+    if callable(torque):
+        rows = []
+        for tk in tt:
+            try:
+                val = np.asarray(torque(float(tk)), dtype=float).reshape(-1)
+            except (TypeError, ValueError) as exc:
+                raise TypeError(f"torque callable must return {nu} numbers for a time t, failed at t={tk}: {exc}") from None
+            if val.size == 1 and nu > 1:
+                val = np.repeat(val, nu)
+            if val.shape != (nu,):
+                raise ValueError(f"torque callable must return shape ({nu},) (nu), got {val.shape} at t={tk}")
+            rows.append(val)
+        values = np.array(rows)
+        return _array_profile(tt, values, hold, source=torque)
+    if np.isscalar(torque):
+        return Constant(np.full(nu, float(torque)))
+    try:
+        values = np.array(torque, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(
+            "torque must be a profile, a callable t -> (nu,), an array of shape (len(t), nu) or None, "
+            f"got {type(torque).__name__}") from None
+    if values.ndim == 1 and nu == 1:
+        values = values.reshape(-1, 1)
+    if values.ndim == 1 and values.size == nu and tt.size != nu:
+        return Constant(values)
+    if values.shape != (tt.size, nu):
+        raise ValueError(f"torque array must have shape (len(t), nu) = ({tt.size}, {nu}), got {values.shape}")
+    return _array_profile(tt, values, hold)
+
+
+def _array_profile(tt: np.ndarray, values: np.ndarray, hold: str, source: Any = None) -> TorqueProfile:
+    # NaN rows are allowed here: the simulator stops at the first of them.
+    cls = PiecewiseLinear if hold == "linear" else PiecewiseConstant
+    prof = cls.__new__(cls)
+    _set(prof, "times", tt.copy())
+    v = values.astype(float).copy()
+    v.setflags(write=False)
+    _set(prof, "values", v)
+    _set(prof, "nu", values.shape[1])
+    if source is not None and cls is PiecewiseConstant:
+        s = Sampled.__new__(Sampled)
+        for k in ("times", "values", "nu"):
+            _set(s, k, getattr(prof, k))
+        _set(s, "source", source)
+        return s
+    return prof
+
+
+# --------------------------------------------------------------------------
+# prescribed motions
+# --------------------------------------------------------------------------
+class Motion:
+    """Base class of prescribed shaft motions.
+
+    ``motion(t) -> (theta, theta_dot, theta_ddot)``, each of shape ``(N,)``;
+    ``motion.casadi_expr(t_sym)`` returns the three as CasADi ``SX``.
+    """
+
+    n: int
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        th, thd, thdd = (np.asarray(v, dtype=float).reshape(-1) for v in self.function()(float(t)))
+        return th, thd, thdd
+
+    def function(self) -> ca.Function:
+        """The motion as a CasADi Function ``t -> (theta, theta_dot, theta_ddot)`` (cached)."""
+        f = self.__dict__.get("_function")
+        if f is None:
+            ts = ca.SX.sym("t")
+            f = ca.Function("motion", [ts], list(self.casadi_expr(ts)), ["t"], ["theta", "theta_dot", "theta_ddot"])
+            object.__setattr__(self, "_function", f)   # cache on a frozen dataclass
+        return f
+
+    def casadi_expr(self, t: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+
+@dataclass(frozen=True)
+class SmoothSpinUp(Motion):
+    """The Kane–Ryan–Banerjee (1987) spin-up of joint ``joint``.
+
+    ``Omega(t) = (omega_s / T_s) (t - T_s / (2 pi) sin(2 pi t / T_s))`` for
+    ``t < T_s``, then ``omega_s``; the angle is its integral, the other
+    joints stay at ``theta0``.
+
+    Parameters
+    ----------
+    omega_s : float
+        Final spin rate [rad/s].
+    T_s : float
+        Spin-up time [s]; > 0.
+    n_joints : int
+        Number of joints N of the model. Default 1.
+    joint : int
+        Index (0-based) of the spinning joint. Default 0.
+    theta0 : float or array_like (N,)
+        Angles at t = 0 [rad]. Default 0.
+    """
+
+    omega_s: float
+    T_s: float
+    n_joints: int = 1
+    joint: int = 0
+    theta0: Any = 0.0
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.omega_s, (int, float)) and math.isfinite(self.omega_s)):
+            raise ValueError(f"SmoothSpinUp.omega_s must be a finite number, got {self.omega_s!r}")
+        if not (isinstance(self.T_s, (int, float)) and self.T_s > 0 and math.isfinite(self.T_s)):
+            raise ValueError(f"SmoothSpinUp.T_s must be > 0 s, got {self.T_s!r}")
+        if int(self.n_joints) < 1:
+            raise ValueError(f"SmoothSpinUp.n_joints must be >= 1, got {self.n_joints!r}")
+        if not 0 <= int(self.joint) < int(self.n_joints):
+            raise ValueError(f"SmoothSpinUp.joint must be in [0, n_joints), got {self.joint!r}")
+        th0 = _vector("SmoothSpinUp.theta0", self.theta0)
+        if th0.size not in (1, int(self.n_joints)):
+            raise ValueError(f"SmoothSpinUp.theta0 must have 1 or n_joints = {self.n_joints} entries")
+        _set(self, "theta0", tuple(_broadcast(th0, int(self.n_joints)).tolist()))
+
+    @property
+    def n(self) -> int:  # type: ignore[override]
+        return int(self.n_joints)
+
+    def casadi_expr(self, t: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+        ws, Ts = float(self.omega_s), float(self.T_s)
+        w = 2 * np.pi / Ts
+        # during spin-up (t < T_s) and after it
+        ang_a = ws / Ts * (t**2 / 2 + (ca.cos(w * t) - 1) / w**2)
+        rate_a = ws / Ts * (t - ca.sin(w * t) / w)
+        acc_a = ws / Ts * (1 - ca.cos(w * t))
+        ang_b = ws * Ts / 2 + ws * (t - Ts)
+        up = t < Ts
+        ang = ca.if_else(up, ang_a, ang_b)
+        rate = ca.if_else(up, rate_a, ws)
+        acc = ca.if_else(up, acc_a, 0.0)
+        return _embed(self, ang, rate, acc)
+
+
+@dataclass(frozen=True)
+class QuinticMove(Motion):
+    """Rest-to-rest quintic move of every joint from ``start`` to ``end``.
+
+    ``theta = start + (end - start) s(tau)``, ``s = 10 tau^3 - 15 tau^4 + 6 tau^5``,
+    ``tau = (t - t0) / duration`` clipped to [0, 1]: zero rate and
+    acceleration at both ends.
+
+    Parameters
+    ----------
+    start, end : float or array_like (N,)
+        Initial and final shaft angles [rad].
+    duration : float
+        Move time [s]; > 0.
+    t0 : float
+        Start time [s]. Default 0.
+    """
+
+    start: Any
+    end: Any
+    duration: float
+    t0: float = 0.0
+
+    def __post_init__(self) -> None:
+        a = _vector("QuinticMove.start", self.start)
+        b = _vector("QuinticMove.end", self.end)
+        n = _common_size("QuinticMove", start=a, end=b)
+        if not (isinstance(self.duration, (int, float)) and self.duration > 0 and math.isfinite(self.duration)):
+            raise ValueError(f"QuinticMove.duration must be > 0 s, got {self.duration!r}")
+        if not (isinstance(self.t0, (int, float)) and math.isfinite(self.t0)):
+            raise ValueError(f"QuinticMove.t0 must be a finite time, got {self.t0!r}")
+        _set(self, "start", tuple(_broadcast(a, n).tolist()))
+        _set(self, "end", tuple(_broadcast(b, n).tolist()))
+
+    @property
+    def n(self) -> int:  # type: ignore[override]
+        return len(self.start)
+
+    def casadi_expr(self, t: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+        T = float(self.duration)
+        tau = ca.fmin(ca.fmax((t - self.t0) / T, 0.0), 1.0)
+        inside = ca.logic_and(t > self.t0, t < self.t0 + T)
+        s = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+        sd = ca.if_else(inside, (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / T, 0.0)
+        sdd = ca.if_else(inside, (60 * tau - 180 * tau**2 + 120 * tau**3) / T**2, 0.0)
+        a, d = ca.DM(self.start), ca.DM(self.end) - ca.DM(self.start)
+        return a + d * s, d * sd, d * sdd
+
+
+def _embed(m: SmoothSpinUp, ang: ca.SX, rate: ca.SX, acc: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+    n = m.n
+    th = [ca.SX(v) for v in m.theta0]
+    thd = [ca.SX(0.0)] * n
+    thdd = [ca.SX(0.0)] * n
+    j = int(m.joint)
+    th[j] = th[j] + ang
+    thd[j], thdd[j] = rate, acc
+    return ca.vertcat(*th), ca.vertcat(*thd), ca.vertcat(*thdd)
+
+
+MotionLike = Union[Motion, Callable[[float], Any]]

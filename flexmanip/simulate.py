@@ -1,0 +1,762 @@
+"""Time simulation of the arm with the SUNDIALS integrators of CasADi.
+
+Two formulations of ``M(q) qddot = f(q, qdot, u)``:
+
+* ``integrator="cvodes"``: the explicit ODE ``xdot = (qdot, M^-1 f)``
+  (``model.ode``), integrated by CVODES with BDF and Newton iterations on the
+  AD Jacobian;
+* ``integrator="idas"``: the implicit index-1 DAE with the accelerations
+  ``a`` as algebraic variables, ``qdot' = a``, ``0 = M(q) a - f(q, qdot, u)``
+  (no explicit inverse), integrated by IDAS from consistent ``a(0)``.
+
+The torque enters the integrator as a CasADi expression of time
+(``profile.casadi_expr``) or, for a piecewise-constant array on the output grid,
+as CasADi's per-interval control input ``u``; either way one C call integrates
+a whole chunk of the output grid (``tout``).  Uniform grids are integrated in
+a few chunks by one integrator whose time origin is a parameter, so a failure
+or a blow-up keeps every chunk before it; inside the failing chunk the
+integration is redone interval by interval to keep the computed prefix.
+
+:func:`simulate_motion` prescribes the shaft angles and integrates the free
+(torsional and elastic) coordinates; the torques that realise the motion are
+returned in ``res.u``.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import time
+from typing import Any, Callable
+
+import casadi as ca
+import numpy as np
+
+from .model import FlexibleManipulator
+from .profiles import Motion, PiecewiseConstant, PiecewiseLinear, TorqueProfile, as_profile
+from .results import SimulationResult
+
+__all__ = ["simulate", "simulate_motion", "rest_state", "equilibrium_state", "INTEGRATORS"]
+
+INTEGRATORS = ("cvodes", "idas")
+
+# SUNDIALS return flags -> (status, explanation)
+_FLAGS = {
+    "TOO_MUCH_WORK": ("step_failure", "too many steps in one output interval (max_num_steps = {mns})"),
+    "ERR_FAIL": ("step_failure", "the error test failed repeatedly (step-size collapse)"),
+    "CONV_FAIL": ("step_failure", "the Newton iteration failed to converge repeatedly (step-size collapse)"),
+    "TOO_MUCH_ACC": ("step_failure", "the requested accuracy is too high for double precision"),
+    "LSETUP_FAIL": ("step_failure", "the linear-solver setup failed (singular iteration matrix)"),
+    "LSOLVE_FAIL": ("step_failure", "the linear solve failed"),
+    "RHSFUNC_FAIL": ("step_failure", "the right-hand side could not be evaluated (NaN/Inf)"),
+    "RES_FAIL": ("step_failure", "the DAE residual could not be evaluated (NaN/Inf)"),
+    "REP_RES": ("step_failure", "the DAE residual failed repeatedly (NaN/Inf)"),
+    "REP_RHS": ("step_failure", "the right-hand side failed repeatedly (NaN/Inf)"),
+    "FIRST_RHS": ("step_failure", "the right-hand side failed at the first call"),
+    "CONSTR_FAIL": ("step_failure", "an inequality constraint failed"),
+    "ILL_INPUT": ("step_failure", "illegal input to the integrator"),
+}
+
+
+# --------------------------------------------------------------------------
+# initial states
+# --------------------------------------------------------------------------
+def rest_state(model: FlexibleManipulator, theta: Any = None) -> np.ndarray:
+    """State at rest with shaft angles ``theta`` [rad] and zero deflection (``model.rest_state``)."""
+    return model.rest_state(theta)
+
+
+def equilibrium_state(model: FlexibleManipulator, theta: Any = None) -> np.ndarray:
+    """Static equilibrium under gravity with the shafts held at ``theta`` (``flexmanip.static_equilibrium``).
+
+    Start a simulation there with the holding torques (``static_equilibrium(...).u``)
+    to stay at rest.
+    """
+    from .equilibrium import static_equilibrium
+
+    return static_equilibrium(model, theta).x
+
+
+# --------------------------------------------------------------------------
+# validation
+# --------------------------------------------------------------------------
+def _check_model(model: Any) -> None:
+    if not isinstance(model, FlexibleManipulator):
+        raise TypeError(f"model must be a FlexibleManipulator, got {type(model).__name__}")
+
+
+def _check_grid(t: Any) -> np.ndarray:
+    try:
+        tt = np.asarray(t, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError("t must be a 1-D array of times [s]") from None
+    if tt.ndim != 1 or tt.size < 2:
+        raise ValueError(f"t must be a 1-D array with at least 2 times, got shape {tt.shape}")
+    if not np.all(np.isfinite(tt)):
+        raise ValueError("t must be finite")
+    if not np.all(np.diff(tt) > 0):
+        raise ValueError("t must be strictly increasing")
+    return tt
+
+
+def _check_x0(x0: Any, n: int, name: str = "x0") -> np.ndarray:
+    try:
+        x = np.asarray(x0, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be an array of {n} numbers") from None
+    if x.shape != (n,):
+        raise ValueError(f"{name} must have shape ({n},) (model.nx), got {np.shape(x0)}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError(f"{name} must be finite, got {x!r}")
+    return x
+
+
+def _check_numbers(rtol: Any, atol: Any, max_step: Any, max_num_steps: Any,
+                   max_state: Any, max_deflection: Any) -> None:
+    for name, v in (("rtol", rtol), ("atol", atol)):
+        if not (isinstance(v, (int, float, np.floating)) and math.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
+    if max_step is not None and not (isinstance(max_step, (int, float, np.floating)) and max_step > 0):
+        raise ValueError(f"max_step must be None or a number > 0 [s], got {max_step!r}")
+    if isinstance(max_num_steps, bool) or not isinstance(max_num_steps, (int, np.integer)) or max_num_steps < 1:
+        raise ValueError(f"max_num_steps must be an integer >= 1, got {max_num_steps!r}")
+    for name, v in (("max_state", max_state), ("max_deflection", max_deflection)):
+        if not (isinstance(v, (int, float, np.floating)) and v > 0):
+            raise ValueError(f"{name} must be a number > 0 (math.inf disables the check), got {v!r}")
+
+
+def _check_integrator(kind: Any) -> str:
+    if kind not in INTEGRATORS:
+        raise ValueError(f"integrator must be one of {', '.join(map(repr, INTEGRATORS))}, got {kind!r}")
+    return kind
+
+
+# --------------------------------------------------------------------------
+# the integrator
+# --------------------------------------------------------------------------
+def _dynamics(model: FlexibleManipulator, kind: str, x: ca.SX, u: ca.SX, scale: Any = 1.0) -> dict:
+    """DAE pieces of the model: ``ode`` (and ``z``, ``alg`` for IDAS), time scaled by ``scale``."""
+    if kind == "cvodes":
+        return {"ode": scale * model.ode(x, u)}
+    nq = model.nq
+    a = ca.SX.sym("a", nq)
+    q, qd = x[:nq], x[nq:]
+    alg = ca.mtimes(model.mass_matrix(q), a) - model.force(x, u)
+    return {"ode": scale * ca.vertcat(qd, a), "z": a, "alg": alg}
+
+
+def _make_integrator(
+    model: FlexibleManipulator,
+    kind: str,
+    tout: np.ndarray,
+    torque: "TorqueProfile | None",
+    *,
+    rtol: float,
+    atol: float,
+    max_step: float | None,
+    max_num_steps: int,
+    options: dict | None = None,
+    dynamics: Callable[..., dict] | None = None,
+    nx: int | None = None,
+    nu: int | None = None,
+) -> ca.Function:
+    """Build the CasADi integrator of the arm over the relative grid ``tout``.
+
+    The returned Function integrates from relative time 0 over ``tout``
+    (``tout[0] == 0``); the absolute time is ``p[0] + tau`` with the time
+    origin ``p[0]``, so the same integrator serves every chunk of a uniform
+    grid.  The torque is ``torque.casadi_expr(p[0] + tau)``, or, when
+    ``torque`` is None, the control input ``u`` (one column per output
+    time, the value on the interval ending there).
+
+    This is the one place where the integrator is assembled; compiled
+    dynamics can be plugged in here (``dynamics``).
+
+    Parameters
+    ----------
+    model : FlexibleManipulator
+    kind : {"cvodes", "idas"}
+    tout : numpy.ndarray
+        Relative output grid, starting at 0.
+    torque : TorqueProfile or None
+        Torque as a function of time, or None for the control input ``u``.
+    rtol, atol, max_step, max_num_steps
+        SUNDIALS tolerances and step limits.
+    options : dict, optional
+        Further plugin options passed to ``casadi.integrator``.
+    dynamics : callable, optional
+        ``(kind, x, u, t) -> dict(ode=..., [z=..., alg=...])``; default: the
+        model's equations (:func:`_dynamics`).
+    nx, nu : int, optional
+        State and input sizes (default: the model's).
+    """
+    nx = model.nx if nx is None else nx
+    nu = model.nu if nu is None else nu
+    x = ca.SX.sym("x", nx)
+    tau = ca.SX.sym("tau")
+    t_origin = ca.SX.sym("t_origin")
+    dae: dict[str, Any] = {"x": x, "t": tau, "p": t_origin}
+    if torque is None:
+        u = ca.SX.sym("u", nu)
+        dae["u"] = u
+    else:
+        u = torque.casadi_expr(t_origin + tau)
+    if dynamics is None:
+        dae.update(_dynamics(model, kind, x, u))
+    else:
+        dae.update(dynamics(kind, x, u, t_origin + tau))
+    opts: dict[str, Any] = {"abstol": float(atol), "reltol": float(rtol), "max_num_steps": int(max_num_steps)}
+    if max_step is not None:
+        opts["max_step_size"] = float(max_step)
+    if kind == "idas":
+        # a (the accelerations) is fixed by the algebraic equation once x is accurate; keeping it out of the
+        # local error test is standard for index-1 DAEs (with it, IDAS fails at the first step from rest).
+        # z0 = M^-1 f is computed exactly by the caller, so IDAS's own initial-condition line search
+        # (which fails when restarted mid-motion) is switched off.
+        opts["calc_ic"] = False
+        opts["suppress_algebraic"] = True
+    opts.update(options or {})
+    return ca.integrator("flexmanip_" + kind, kind, dae, 0.0, [float(v) for v in tout], opts)
+
+
+def _decode_error(exc: Exception, max_num_steps: int) -> tuple[str, str]:
+    text = str(exc)
+    m = re.search(r'returned "([A-Z_]+)"', text)
+    flag = m.group(1) if m else ""
+    for key, (status, why) in _FLAGS.items():
+        if key in flag:
+            return status, why.format(mns=max_num_steps) + f" [{flag}]"
+    line = text.strip().splitlines()[-1] if text.strip() else type(exc).__name__
+    return "step_failure", f"the integrator failed: {line}"
+
+
+# --------------------------------------------------------------------------
+# the driver shared by simulate and simulate_motion
+# --------------------------------------------------------------------------
+class _Run:
+    """Integrate a DAE built by :func:`_make_integrator` over a grid, keeping the prefix on failure."""
+
+    def __init__(self, model, kind, tt, profile, u_grid, x0, z0_fun, *, rtol, atol, max_step,
+                 max_num_steps, options, dynamics, nx, nu, bound, chunks, progress):
+        self.model, self.kind, self.tt = model, kind, tt
+        self.profile, self.u_grid = profile, u_grid
+        self.x0, self.z0_fun = x0, z0_fun
+        self.kw = dict(rtol=rtol, atol=atol, max_step=max_step, max_num_steps=max_num_steps,
+                       options=options, dynamics=dynamics, nx=nx, nu=nu)
+        self.max_num_steps = max_num_steps
+        self.bound, self.chunks, self.progress = bound, chunks, progress
+        self.stats: dict[str, Any] = {"nsteps": 0, "nfevals": 0, "netfails": 0, "nncfails": 0,
+                                      "n_chunks": 0, "n_retries": 0}
+
+    def _chunk_plan(self) -> list[tuple[int, int]]:
+        n = self.tt.size
+        dt = np.diff(self.tt)
+        uniform = np.allclose(dt, dt[0], rtol=1e-9, atol=0.0)
+        if self.chunks is None:
+            # a few equal chunks (one integrator serves them all); 1 if n - 1 has no divisor in 4..16
+            divisors = [d for d in range(4, 17) if (n - 1) % d == 0] if (uniform and n > 64) else []
+            k = min(divisors, key=lambda d: abs(d - 8)) if divisors else 1
+        else:
+            k = int(self.chunks)
+        k = max(1, min(k, n - 1)) if uniform else 1
+        size = -(-(n - 1) // k)             # intervals per chunk
+        plan, i = [], 0
+        while i < n - 1:
+            plan.append((i, min(i + size, n - 1)))
+            i += size
+        return plan
+
+    def _accumulate(self, F: ca.Function) -> None:
+        s = F.stats()
+        for key in ("nsteps", "nfevals", "netfails", "nncfails"):
+            self.stats[key] += int(s.get(key, 0) or 0)
+        self._tcur = s.get("tcur", float("nan"))
+
+    def _call(self, F, x0, i0, i1, t_origin):
+        args: dict[str, Any] = {"x0": x0, "p": t_origin}
+        if self.kind == "idas":
+            args["z0"] = self.z0_fun(x0, self.tt[i0])
+        if self.u_grid is not None:
+            U = np.zeros((self.kw["nu"], i1 - i0 + 1))
+            U[:, 1:] = self.u_grid[i0:i1].T        # control on the interval ending at each output time
+            args["u"] = U
+        out = F(**args)
+        return np.asarray(out["xf"]).T                # (i1 - i0 + 1, nx), first row = x0
+
+    def run(self) -> tuple[np.ndarray, np.ndarray, str, str]:
+        tt, n = self.tt, self.tt.size
+        X = np.full((n, self.kw["nx"]), np.nan)
+        X[0] = self.x0
+        plan = self._chunk_plan()
+        rel = tt[plan[0][0]: plan[0][1] + 1] - tt[plan[0][0]]
+        F = _make_integrator(self.model, self.kind, rel, None if self.u_grid is not None else self.profile, **self.kw)
+        nonuniform_tail = False
+        status, message, reached = "success", "", n - 1
+        for i0, i1 in plan:
+            self.stats["n_chunks"] += 1
+            if i1 - i0 + 1 != rel.size:            # last, shorter chunk of a uniform grid
+                G = _make_integrator(self.model, self.kind, tt[i0: i1 + 1] - tt[i0],
+                                     None if self.u_grid is not None else self.profile, **self.kw)
+                nonuniform_tail = True
+            else:
+                G = F
+            try:
+                Xc = self._call(G, X[i0], i0, i1, tt[i0])
+                self._accumulate(G)
+                err = None
+            except RuntimeError as exc:
+                self._accumulate(G)
+                err = exc
+            if err is None:
+                X[i0: i1 + 1] = Xc
+                bad = self.bound(Xc)
+                if bad is not None:
+                    k, why = bad
+                    reached = i0 + k - 1
+                    status, message = "blow_up", f"stopped at t = {tt[i0 + k]:.6g} s: {why}"
+                    break
+            else:
+                # redo the chunk interval by interval to keep what was computed
+                k_ok, status, message = self._retry(X, i0, i1, err)
+                if status != "success":
+                    reached = k_ok
+                    break
+            if self.progress is not None:
+                self.progress(float(tt[i1]), float(tt[-1]))
+        self.stats["rebuilt_tail"] = nonuniform_tail
+        X = X[: reached + 1]
+        return X, tt[: reached + 1], status, message
+
+    def _retry(self, X, i0, i1, err) -> tuple[int, str, str]:
+        tt = self.tt
+        self.stats["n_retries"] += 1
+        cache: dict[float, ca.Function] = {}
+        for k in range(i0, i1):
+            h = float(tt[k + 1] - tt[k])
+            key = round(h, 15)
+            if key not in cache:
+                cache[key] = _make_integrator(self.model, self.kind, np.array([0.0, h]),
+                                              None if self.u_grid is not None else self.profile, **self.kw)
+            G = cache[key]
+            try:
+                Xc = self._call(G, X[k], k, k + 1, tt[k])
+                self._accumulate(G)
+            except RuntimeError as exc:
+                self._accumulate(G)
+                status, why = _decode_error(exc, self.max_num_steps)
+                tcur = self._tcur
+                when = f"t = {tt[k] + tcur:.6g} s" if math.isfinite(tcur) and 0 <= tcur <= h else f"t in ({tt[k]:.6g}, {tt[k + 1]:.6g}] s"
+                return k, status, f"{self.kind} failed at {when} (last output t = {tt[k]:.6g} s): {why}"
+            X[k + 1] = Xc[-1]
+            bad = self.bound(Xc[-1:])
+            if bad is not None:
+                return k, "blow_up", f"stopped at t = {tt[k + 1]:.6g} s: {bad[1]}"
+        return i1, "success", ""
+
+
+def _bound_checker(model: FlexibleManipulator, max_state: float, max_deflection: float,
+                   w_index: list[int] | None = None, lengths: list[float] | None = None):
+    """Function ``X -> None or (first bad row, why)`` for the blow-up test."""
+    if w_index is None:
+        w_index, lengths = [], []
+        for link, idx in zip(model.params.links, model.elastic_indices):
+            for j in idx[0::2]:                    # nodal deflections w (slopes are the odd ones)
+                w_index.append(j)
+                lengths.append(link.length)
+    w_index_arr = np.asarray(w_index, dtype=int)
+    limit = max_deflection * np.asarray(lengths, dtype=float)
+
+    def check(X: np.ndarray):
+        finite = np.all(np.isfinite(X), axis=1)
+        big = np.max(np.abs(np.where(np.isfinite(X), X, 0.0)), axis=1) > max_state
+        defl = (np.any(np.abs(X[:, w_index_arr]) > limit, axis=1) if w_index_arr.size
+                else np.zeros(X.shape[0], dtype=bool))
+        bad = ~finite | big | defl
+        if not np.any(bad):
+            return None
+        k = int(np.argmax(bad))
+        if not finite[k]:
+            why = "the state became NaN/Inf (blow-up)"
+        elif big[k]:
+            why = f"|x| exceeded max_state = {max_state:g} (blow-up)"
+        else:
+            why = f"a nodal deflection exceeded max_deflection = {max_deflection:g} link lengths (blow-up)"
+        return max(k, 1), why
+
+    return check
+
+
+# --------------------------------------------------------------------------
+# public API
+# --------------------------------------------------------------------------
+def simulate(
+    model: FlexibleManipulator,
+    t: Any,
+    torque: Any = None,
+    x0: Any = None,
+    integrator: str = "cvodes",
+    rtol: float = 1e-6,
+    atol: float = 1e-8,
+    max_step: float | None = None,
+    max_num_steps: int = 100000,
+    *,
+    hold: str = "constant",
+    max_state: float = 1e6,
+    max_deflection: float = 10.0,
+    chunks: int | None = None,
+    progress: Callable[[float, float], None] | None = None,
+    **options: Any,
+) -> SimulationResult:
+    """Simulate the arm under joint torques.
+
+    Parameters
+    ----------
+    model : FlexibleManipulator
+        The arm.
+    t : array_like (n,)
+        Output times [s], strictly increasing, at least 2; the simulation
+        starts at ``t[0]``.
+    torque : TorqueProfile, callable, array_like or None
+        Joint torques [N m]: a profile (:class:`Sine`, :class:`Step`, ...,
+        integrated exactly as a CasADi expression of time); an array of shape
+        ``(n, nu)`` on ``t`` (held piecewise-constant, ``torque[k]`` on
+        ``[t[k], t[k+1])``, or linear with ``hold="linear"``); a Python
+        callable ``t -> (nu,)``, *sampled on the grid* ``t`` and then treated
+        like an array (so its resolution is that of ``t``); or None (no
+        torque).
+    x0 : array_like (nx,), optional
+        Initial state; default: rest at zero angles (see also
+        :func:`rest_state`, :func:`equilibrium_state`).
+    integrator : {"cvodes", "idas"}
+        CVODES on the explicit ODE, or IDAS on the implicit DAE
+        ``M(q) a = f(q, qdot, u)``.
+    rtol, atol : float
+        Relative and absolute tolerances (> 0).
+    max_step : float, optional
+        Largest integrator step [s].
+    max_num_steps : int
+        Largest number of steps per output interval (>= 1).
+    hold : {"constant", "linear"}
+        Interpolation of torque arrays and sampled callables.
+    max_state : float
+        Blow-up bound on ``max |x_i|``. Default 1e6.
+    max_deflection : float
+        Blow-up bound on any nodal deflection, in link lengths. Default 10.
+    chunks : int, optional
+        Number of integrator calls a uniform grid is split into (progress
+        reports and blow-up checks happen between them). Default: 8 for
+        grids longer than 64 points, else 1.
+    progress : callable, optional
+        ``progress(t_reached, t_end)`` after every chunk.
+    **options
+        Further SUNDIALS plugin options for ``casadi.integrator``.
+
+    Returns
+    -------
+    SimulationResult
+        On failure (step failure, non-finite torque, blow-up) the prefix
+        already computed, with ``success=False``, ``status`` and ``message``.
+    """
+    _check_model(model)
+    tt = _check_grid(t)
+    kind = _check_integrator(integrator)
+    _check_numbers(rtol, atol, max_step, max_num_steps, max_state, max_deflection)
+    x0 = model.rest_state() if x0 is None else _check_x0(x0, model.nx)
+    if hold not in ("constant", "linear"):
+        raise ValueError(f"hold must be 'constant' or 'linear', got {hold!r}")
+    if chunks is not None and (isinstance(chunks, bool) or not isinstance(chunks, (int, np.integer)) or chunks < 1):
+        raise ValueError(f"chunks must be None or an integer >= 1, got {chunks!r}")
+    try:
+        profile = as_profile(torque, tt, model.nu, hold=hold)
+    except ValueError as exc:
+        raise ValueError(f"torque: {exc}") from None
+
+    start = time.perf_counter()
+    u_samples = profile.sample(tt)
+    # piecewise-constant data on this very grid: feed it as the control input
+    on_grid = (type(profile).__name__ in ("PiecewiseConstant", "Sampled")
+               and isinstance(profile, PiecewiseConstant) and profile.times.shape == tt.shape
+               and np.array_equal(profile.times, tt))
+    n_use, nan_msg = tt.size, ""
+    bad = ~np.all(np.isfinite(u_samples), axis=1)
+    if np.any(bad):
+        k = int(np.argmax(bad))
+        joint = int(np.argmax(~np.isfinite(u_samples[k]))) + 1
+        nan_msg = f"torque of joint {joint} is not finite ({u_samples[k, joint - 1]}) at t = {tt[k]:.6g} s"
+        # zero-order hold: the state at t[k] is still valid; linear: only up to t[k-1]
+        n_use = k + 1 if on_grid else k
+    metadata = {"integrator": kind, "rtol": float(rtol), "atol": float(atol),
+                "max_step": max_step, "max_num_steps": int(max_num_steps),
+                "torque": _describe(profile), "torque_input": "control" if on_grid else "expression",
+                "function": "simulate"}
+    if n_use < 2:
+        return SimulationResult(tt[:n_use], np.tile(x0, (n_use, 1)), u_samples[:n_use], model.state_names,
+                                model.params, False, "nan_input", nan_msg + "; nothing integrated",
+                                {"wall_time": time.perf_counter() - start}, metadata, model=model)
+
+    def z0_fun(x, t0):
+        u0 = profile(float(t0)) if not on_grid else u_samples[int(np.searchsorted(tt, t0))]
+        q = x[: model.nq]
+        return np.linalg.solve(np.asarray(model.mass_matrix(q)), np.asarray(model.force(x, u0)).ravel())
+
+    runner = _Run(model, kind, tt[:n_use], profile, u_samples[:n_use] if on_grid else None, x0, z0_fun,
+                  rtol=rtol, atol=atol, max_step=max_step, max_num_steps=max_num_steps, options=options,
+                  dynamics=None, nx=model.nx, nu=model.nu,
+                  bound=_bound_checker(model, max_state, max_deflection), chunks=chunks, progress=progress)
+    X, t_done, status, message = runner.run()
+    if status == "success" and nan_msg:
+        status, message = "nan_input", f"stopped at t = {t_done[-1]:.6g} s: {nan_msg}"
+    stats = dict(runner.stats)
+    stats["wall_time"] = time.perf_counter() - start
+    if status == "success":
+        message = f"integrated t = {tt[0]:g}..{tt[-1]:g} s with {kind} ({stats['nsteps']} steps)"
+    return SimulationResult(t_done, X, u_samples[: t_done.size], model.state_names, model.params,
+                            status == "success", status, message, stats, metadata, model=model)
+
+
+def _describe(profile: TorqueProfile) -> str:
+    text = repr(profile)
+    return text if len(text) < 400 else text[:397] + "..."
+
+
+# --------------------------------------------------------------------------
+# prescribed motion
+# --------------------------------------------------------------------------
+def simulate_motion(
+    model: FlexibleManipulator,
+    t: Any,
+    motion: Any,
+    x0: Any = None,
+    integrator: str = "cvodes",
+    rtol: float = 1e-6,
+    atol: float = 1e-8,
+    max_step: float | None = None,
+    max_num_steps: int = 100000,
+    *,
+    max_state: float = 1e6,
+    max_deflection: float = 10.0,
+    chunks: int | None = None,
+    progress: Callable[[float, float], None] | None = None,
+    **options: Any,
+) -> SimulationResult:
+    """Simulate with the shaft angles prescribed; return the torques that realise them.
+
+    The free coordinates ``r`` (torsional ``psi`` and elastic ``w, s``) obey
+    the rows of ``M qddot = f`` that belong to them, with ``theta``,
+    ``theta_dot``, ``theta_ddot`` of the motion substituted::
+
+        M_rr r_ddot = f_r(q, qdot, u=0) - M_r,theta theta_ddot,
+
+    and the motor torques are the ``theta`` rows,
+    ``u = (M qddot - f(q, qdot, u=0))_theta``.
+
+    Parameters
+    ----------
+    model : FlexibleManipulator
+        The arm.
+    t : array_like (n,)
+        Output times [s].
+    motion : Motion or callable
+        A :class:`~flexmanip.profiles.Motion` (``SmoothSpinUp``,
+        ``QuinticMove``, or your own with ``casadi_expr``), integrated
+        exactly; or a callable ``t -> (theta, theta_dot, theta_ddot)``,
+        which is sampled on ``t`` and interpolated between the samples by
+        quintic Hermite polynomials (matching angle, rate and acceleration
+        at every sample).
+    x0 : array_like (nx,), optional
+        Initial full state; its ``theta`` entries are replaced by the
+        motion's. Default: zero deflection and rates of the free
+        coordinates.
+    integrator, rtol, atol, max_step, max_num_steps, max_state, max_deflection, chunks, progress, **options
+        As in :func:`simulate`.
+
+    Returns
+    -------
+    SimulationResult
+        Full state (``theta`` from the motion) and ``u`` the realising torques.
+    """
+    _check_model(model)
+    tt = _check_grid(t)
+    kind = _check_integrator(integrator)
+    _check_numbers(rtol, atol, max_step, max_num_steps, max_state, max_deflection)
+    x_full0 = model.rest_state() if x0 is None else _check_x0(x0, model.nx)
+    if isinstance(motion, Motion):
+        if motion.n != model.nu:
+            raise ValueError(f"motion drives {motion.n} joints, the model has nu = {model.nu}")
+        mot = motion
+    elif callable(motion):
+        mot = _SampledMotion.from_callable(motion, tt, model.nu)
+    else:
+        raise TypeError(f"motion must be a Motion or a callable t -> (theta, theta_dot, theta_ddot), "
+                        f"got {type(motion).__name__}")
+
+    start = time.perf_counter()
+    nq, nu = model.nq, model.nu
+    th_idx = list(model.theta_indices)
+    free = [i for i in range(nq) if i not in set(th_idx)]
+    nr = len(free)
+    metadata = {"integrator": kind, "rtol": float(rtol), "atol": float(atol), "max_step": max_step,
+                "max_num_steps": int(max_num_steps), "motion": repr(motion)[:400], "function": "simulate_motion"}
+
+    tsym = ca.SX.sym("t")
+    th, thd, thdd = mot.casadi_expr(tsym)
+    motion_fun = ca.Function("motion", [tsym], [th, thd, thdd])
+    samples = [np.asarray(v, dtype=float) for v in motion_fun.map(tt.size)(tt.reshape(1, -1))]
+    bad = ~np.all(np.isfinite(np.vstack(samples)), axis=0)
+    n_use, nan_msg = tt.size, ""
+    if np.any(bad):
+        k = int(np.argmax(bad))
+        nan_msg = f"the prescribed motion is not finite at t = {tt[k]:.6g} s"
+        n_use = k
+
+    def full_state(r: ca.SX, t_: ca.SX) -> tuple[ca.SX, ca.SX]:
+        a, ad, add = mot.casadi_expr(t_)
+        q = ca.SX.zeros(nq)
+        qd = ca.SX.zeros(nq)
+        q[th_idx] = a
+        qd[th_idx] = ad
+        if nr:
+            q[free] = r[:nr]
+            qd[free] = r[nr:]
+        return ca.vertcat(q, qd), add
+
+    def dynamics(kind_: str, r: ca.SX, u: ca.SX, t_: ca.SX) -> dict:
+        x, add = full_state(r, t_)
+        M = model.mass_matrix(x[:nq])
+        f = model.force(x, ca.DM.zeros(nu))
+        rhs = f[free] - ca.mtimes(M[free, th_idx], add)
+        if kind_ == "cvodes":
+            return {"ode": ca.vertcat(r[nr:], ca.solve(M[free, free], rhs))}
+        a = ca.SX.sym("a", nr)
+        return {"ode": ca.vertcat(r[nr:], a), "z": a, "alg": ca.mtimes(M[free, free], a) - rhs}
+
+    # reduced state -> full state and realising torque, on the grid
+    r_sym = ca.SX.sym("r", 2 * nr)
+    x_sym, add_sym = full_state(r_sym, tsym)
+    M_s = model.mass_matrix(x_sym[:nq])
+    f_s = model.force(x_sym, ca.DM.zeros(nu))
+    if nr:
+        rdd = ca.solve(M_s[free, free], f_s[free] - ca.mtimes(M_s[free, th_idx], add_sym))
+    else:
+        rdd = ca.SX.zeros(0)
+    qdd = ca.SX.zeros(nq)
+    qdd[th_idx] = add_sym
+    if nr:
+        qdd[free] = rdd
+    tau = (ca.mtimes(M_s, qdd) - f_s)[th_idx]
+    post = ca.Function("post", [r_sym, tsym], [x_sym, tau])
+
+    def z0_fun(r, t0):
+        return np.asarray(ca.Function("rdd", [r_sym, tsym], [rdd])(r, t0)).ravel()
+
+    r0 = np.concatenate([x_full0[:nq][free], x_full0[nq:][free]])
+    if nr == 0 or n_use < 2:
+        R = np.zeros((max(n_use, 0), 2 * nr))
+        if n_use >= 1:
+            R[:] = r0
+        t_done = tt[:n_use]
+        status = "success" if not nan_msg else "nan_input"
+        message = nan_msg
+        stats: dict[str, Any] = {"nsteps": 0}
+        if nr and n_use < 2:
+            message = nan_msg + "; nothing integrated"
+    else:
+        w_index, lengths = [], []
+        for link, idx in zip(model.params.links, model.elastic_indices):
+            for j in idx[0::2]:
+                w_index.append(free.index(j))
+                lengths.append(link.length)
+        runner = _Run(model, kind, tt[:n_use], None, None, r0, z0_fun, rtol=rtol, atol=atol,
+                      max_step=max_step, max_num_steps=max_num_steps, options=options,
+                      dynamics=dynamics, nx=2 * nr, nu=0,
+                      bound=_bound_checker(model, max_state, max_deflection, w_index, lengths),
+                      chunks=chunks, progress=progress)
+        # the motion enters through the time expression: _make_integrator needs a "profile"
+        runner.profile = _NoTorque()
+        R, t_done, status, message = runner.run()
+        stats = dict(runner.stats)
+        if status == "success" and nan_msg:
+            status, message = "nan_input", f"stopped at t = {t_done[-1]:.6g} s: {nan_msg}"
+    if t_done.size:
+        X, U = (np.asarray(v) for v in post.map(t_done.size)(R.T, t_done.reshape(1, -1)))
+        X, U = X.T, U.T
+    else:
+        X, U = np.zeros((0, model.nx)), np.zeros((0, nu))
+    stats["wall_time"] = time.perf_counter() - start
+    if status == "success":
+        message = f"prescribed motion integrated t = {tt[0]:g}..{tt[-1]:g} s with {kind}"
+    return SimulationResult(t_done, X, U.reshape(-1, nu), model.state_names, model.params,
+                            status == "success", status, message, stats, metadata, model=model)
+
+
+class _NoTorque(TorqueProfile):
+    """Empty torque (the prescribed-motion DAE has no input)."""
+
+    nu = 0
+
+    def __call__(self, t: float) -> np.ndarray:
+        return np.zeros(0)
+
+    def casadi_expr(self, t: ca.SX) -> ca.SX:
+        return ca.SX.zeros(0)
+
+
+class _SampledMotion(Motion):
+    """A motion callable sampled on a grid, quintic-Hermite interpolated (C2, matches the samples)."""
+
+    def __init__(self, times: np.ndarray, th: np.ndarray, thd: np.ndarray, thdd: np.ndarray) -> None:
+        self.times, self.th, self.thd, self.thdd = times, th, thd, thdd
+        self._n = th.shape[1]
+
+    @property
+    def n(self) -> int:  # type: ignore[override]
+        return self._n
+
+    @classmethod
+    def from_callable(cls, motion: Callable, tt: np.ndarray, nu: int) -> "_SampledMotion":
+        rows = []
+        for tk in tt:
+            try:
+                out = motion(float(tk))
+                th, thd, thdd = (np.asarray(v, dtype=float).reshape(-1) for v in out)
+            except (TypeError, ValueError) as exc:
+                raise TypeError("motion callable must return (theta, theta_dot, theta_ddot), each of "
+                                f"shape ({nu},); failed at t = {tk}: {exc}") from None
+            for name, v in (("theta", th), ("theta_dot", thd), ("theta_ddot", thdd)):
+                if v.shape != (nu,):
+                    raise ValueError(f"motion callable: {name} must have shape ({nu},), got {v.shape} at t = {tk}")
+            rows.append((th, thd, thdd))
+        th, thd, thdd = (np.array([r[i] for r in rows]) for i in range(3))
+        return cls(tt.copy(), th, thd, thdd)
+
+    def casadi_expr(self, t: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+        tv = self.times
+        h = np.diff(tv)
+        br = ca.DM(tv[1:-1]) if tv.size > 2 else None
+
+        def lookup(vals: np.ndarray) -> ca.SX:
+            if br is None:
+                return ca.SX(float(vals[0]))
+            return ca.pw_const(t, br, ca.DM(vals))
+
+        t_left = lookup(tv[:-1])
+        hh = lookup(h)
+        s = ca.fmin(ca.fmax((t - t_left) / hh, 0.0), 1.0)
+        outs = ([], [], [])
+        for j in range(self._n):
+            p0, p1 = self.th[:-1, j], self.th[1:, j]
+            v0, v1 = self.thd[:-1, j] * h, self.thd[1:, j] * h
+            a0, a1 = self.thdd[:-1, j] * h**2, self.thdd[1:, j] * h**2
+            # quintic Hermite coefficients in s on each interval
+            c = [p0, v0, a0 / 2,
+                 10 * (p1 - p0) - 6 * v0 - 4 * v1 - 1.5 * a0 + 0.5 * a1,
+                 -15 * (p1 - p0) + 8 * v0 + 7 * v1 + 1.5 * a0 - a1,
+                 6 * (p1 - p0) - 3 * v0 - 3 * v1 - 0.5 * a0 + 0.5 * a1]
+            cs = [lookup(ci) for ci in c]
+            pos = sum(cs[k] * s**k for k in range(6))
+            vel = sum(k * cs[k] * s ** (k - 1) for k in range(1, 6)) / hh
+            acc = sum(k * (k - 1) * cs[k] * s ** (k - 2) for k in range(2, 6)) / hh**2
+            outs[0].append(pos)
+            outs[1].append(vel)
+            outs[2].append(acc)
+        return tuple(ca.vertcat(*o) for o in outs)  # type: ignore[return-value]
