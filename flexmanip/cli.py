@@ -48,6 +48,51 @@ def _cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_modes(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    import numpy as np
+
+    from .model import FlexibleManipulator
+    from .modal import modal_analysis
+
+    params = load_params(args.preset, args.toml, args.payload)
+    if args.elements is not None:
+        if args.elements < 0:
+            raise SystemExit(f"flexmanip modes: --elements must be >= 0, got {args.elements}")
+        params = params.with_links(n_elements=args.elements)
+    if args.no_gravity:
+        params = dataclasses.replace(params, gravity=0.0)
+    if args.n < 1:
+        raise SystemExit(f"flexmanip modes: --n must be >= 1, got {args.n}")
+    if args.spin is not None and params.gravity != 0.0:
+        raise SystemExit("flexmanip modes: --spin needs a horizontal plane; add --no-gravity")
+    model = FlexibleManipulator(params)
+    x = None
+    if args.theta is not None:
+        if len(args.theta) != model.nu:
+            raise SystemExit(f"flexmanip modes: --theta needs {model.nu} angles, got {len(args.theta)}")
+        from .equilibrium import static_equilibrium
+
+        x = static_equilibrium(model, np.radians(args.theta)).x
+    try:
+        res = modal_analysis(model, x=x, lock_motors=args.lock_motors, spin_rate=args.spin)
+    except (ValueError, RuntimeError) as exc:
+        raise SystemExit(f"flexmanip modes: {exc}") from None
+    shafts = "locked" if args.lock_motors else "free (constant torques)"
+    where = "steady spin %.3g rad/s" % args.spin if args.spin is not None else "static equilibrium"
+    print(f"{model!r}: {where}, gravity {params.gravity} m/s^2, shafts {shafts}")
+    if res.n_rigid:
+        extra = ""
+        if res.rigid_frequencies.size:
+            extra = " (restored by gravity/spin only: " + ", ".join(
+                f"{w / (2 * np.pi):.3g}" for w in res.rigid_frequencies) + " Hz)"
+        print(f"rigid-body modes excluded: {res.n_rigid}{extra}")
+    print("kinetic-energy shares per mode:")
+    print(res.table(args.n))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every command."""
     parser = argparse.ArgumentParser(
@@ -58,6 +103,18 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("info", help="print the model summary (coordinates, sizes, lowest frequencies)")
     _add_model_args(p)
     p.set_defaults(func=_cmd_info)
+
+    p = sub.add_parser("modes", help="natural frequencies [Hz] and kinetic-energy shares of the modes")
+    _add_model_args(p)
+    p.add_argument("--n", type=int, default=10, help="number of modes printed (default 10)")
+    p.add_argument("--lock-motors", action="store_true", help="hold the motor shafts (default: free)")
+    p.add_argument("--elements", type=int, metavar="N", help="elements per link (default: from the parameters)")
+    p.add_argument("--theta", type=float, nargs="+", metavar="DEG",
+                   help="shaft angles of the equilibrium [deg] (default 0)")
+    p.add_argument("--spin", type=float, metavar="RAD_S",
+                   help="joint 1 spinning at this rate [rad/s], rotating frame (needs --no-gravity)")
+    p.add_argument("--no-gravity", action="store_true", help="horizontal plane (gravity 0)")
+    p.set_defaults(func=_cmd_modes)
 
     return parser
 

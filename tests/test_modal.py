@@ -281,3 +281,26 @@ def test_table_and_n_modes():
     assert res.frequencies.size == 3 and res.modes.shape == (single_link(4, K_T).nq, 3)
     text = res.table()
     assert "f [Hz]" in text and len(text.splitlines()) == 2 + 3
+
+
+@pytest.mark.parametrize("argv", [["modes", "--n", "3"], ["modes", "--payload", "--lock-motors", "--n", "3"]])
+def test_cli_modes(argv, capsys):
+    from flexmanip.cli import main
+
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "f [Hz]" in out and "payload" in out
+    rows = [line.split() for line in out.splitlines() if line.strip()[:1].isdigit()]
+    assert len(rows) == 3
+    freqs = [float(r[1]) for r in rows]
+    params = fm.ManipulatorParams.paper(payload="--payload" in argv)
+    expected = fm.natural_frequencies(paper_model("--payload" in argv), lock_motors="--lock-motors" in argv)
+    assert params == paper_model("--payload" in argv).params
+    np.testing.assert_allclose(freqs, expected[:3] / (2 * np.pi), atol=1e-3)
+
+
+def test_cli_modes_spin_needs_no_gravity():
+    from flexmanip.cli import main
+
+    with pytest.raises(SystemExit, match="no-gravity"):
+        main(["modes", "--spin", "10"])
