@@ -36,6 +36,7 @@ import casadi as ca
 import numpy as np
 
 from . import fem
+from ._symbolic import spd_solve
 from .params import ManipulatorParams
 
 __all__ = ["FlexibleManipulator"]
@@ -60,6 +61,14 @@ class FlexibleManipulator:
     ----------
     params : ManipulatorParams
         The arm. See :class:`flexmanip.ManipulatorParams`.
+    compile : {"auto", True, False}
+        Compiled C versions of the simulation right-hand side
+        (:mod:`flexmanip.codegen`), cached on disk.  ``"auto"`` (default):
+        compiled on first use by the simulator if a C compiler is found;
+        ``True``: compiled now; ``False``: CasADi's virtual machine only.
+        Without a compiler a :class:`~flexmanip.codegen.CompilationWarning`
+        is issued and the VM is used.  ``FLEXMANIP_NO_COMPILE=1`` in the
+        environment turns it off everywhere.
 
     Attributes
     ----------
@@ -104,7 +113,7 @@ class FlexibleManipulator:
         Seconds spent forming the expressions and functions.
     """
 
-    def __init__(self, params: ManipulatorParams) -> None:
+    def __init__(self, params: ManipulatorParams, compile: "bool | str" = "auto") -> None:
         if not isinstance(params, ManipulatorParams):
             raise TypeError(f"params must be a ManipulatorParams, got {type(params).__name__}")
         start = time.perf_counter()
@@ -116,6 +125,26 @@ class FlexibleManipulator:
         self.state_names = self.coordinate_names + [n + "_dot" for n in self.coordinate_names]
         self._build()
         self.build_time = time.perf_counter() - start
+        from . import codegen
+        self._compile_enabled = codegen.compile_enabled(compile)   # validates the switch
+        self._compiled: "codegen.CompiledModel | None" = None
+        self._compile_tried = False
+        if compile is True and self._compile_enabled:
+            self.compiled  # noqa: B018 - compile (or load from the cache) now
+
+    @property
+    def compiled(self) -> "object | None":
+        """Compiled simulation functions (:class:`flexmanip.codegen.CompiledModel`), or None.
+
+        Compiled (or loaded from the on-disk cache) on first access; None when
+        compilation is switched off or impossible (then with a warning).
+        """
+        if not self._compile_tried:
+            self._compile_tried = True
+            if self._compile_enabled:
+                from . import codegen
+                self._compiled = codegen.try_compile(self)
+        return self._compiled
 
     # ------------------------------------------------------------------
     # coordinates
@@ -298,7 +327,11 @@ class FlexibleManipulator:
         M = ca.jacobian(dL_dqd, qd)
         M = 0.5 * (M + M.T)                    # exact symmetry despite rounding in AD
         f = ca.mtimes(ca.DM(B), u) + ca.gradient(L, q) - ca.jtimes(dL_dqd, q, qd) + Q_damp
-        qdd = ca.solve(M, f)
+        # M is symmetric positive definite: an unpivoted LDL^T written out in SX (with the common
+        # subexpressions of M and f shared) is ~1/3 fewer instructions than ca.solve's symbolic QR
+        # and stays an SX expression, callable on numbers, SX and MX (benchmarks/rhs_eval.py)
+        M_cse, f_cse = ca.cse([M, f])
+        qdd = spd_solve(M_cse, f_cse)
 
         self._sym = {"q": q, "qd": qd, "u": u, "x": x, "T": T, "V": V, "M": M, "f": f}
         self.mass_matrix = ca.Function("mass_matrix", [q], [M], ["q"], ["M"])

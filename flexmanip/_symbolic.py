@@ -1,0 +1,61 @@
+"""Small symbolic linear-algebra helpers for the model's SX expressions.
+
+``casadi.solve(M, f)`` on a dense symbolic ``M`` expands a QR factorisation
+into the expression graph.  The mass matrix is symmetric positive definite, so
+an unpivoted LDL^T factorisation (no square roots, about n^3/6 multiply-adds)
+is both stable and cheaper; :func:`spd_solve` writes it out in SX.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+__all__ = ["spd_solve"]
+
+
+def spd_solve(M: ca.SX, B: ca.SX) -> ca.SX:
+    """Solve ``M X = B`` for symmetric positive definite ``M`` by LDL^T.
+
+    Parameters
+    ----------
+    M : casadi.SX
+        Square (n x n), symmetric positive definite; only the lower triangle is read.
+    B : casadi.SX or casadi.DM
+        Right-hand side(s), n x k.
+
+    Returns
+    -------
+    casadi.SX
+        ``X`` (n x k). Structural zeros of ``M`` are exploited: products with
+        exact zeros are dropped when the graph is formed.
+    """
+    M = ca.SX(M)
+    B = ca.SX(B)
+    n = M.shape[0]
+    if M.shape != (n, n) or B.shape[0] != n:
+        raise ValueError(f"spd_solve: M must be square and B must have {n} rows, got {M.shape}, {B.shape}")
+    L = [[None] * n for _ in range(n)]
+    D = [None] * n
+    for j in range(n):
+        d = M[j, j]
+        for k in range(j):
+            d = d - L[j][k] * L[j][k] * D[k]
+        D[j] = d
+        for i in range(j + 1, n):
+            lij = M[i, j]
+            for k in range(j):
+                lij = lij - L[i][k] * L[j][k] * D[k]
+            L[i][j] = lij / d
+    y = [None] * n                      # forward substitution L y = B
+    for i in range(n):
+        yi = B[i, :]
+        for k in range(i):
+            yi = yi - L[i][k] * y[k]
+        y[i] = yi
+    X = [None] * n                      # D z = y, L^T X = z
+    for i in reversed(range(n)):
+        xi = y[i] / D[i]
+        for k in range(i + 1, n):
+            xi = xi - L[k][i] * X[k]
+        X[i] = xi
+    return ca.vertcat(*X)

@@ -1,0 +1,313 @@
+"""Compiled model functions: C code generation, system compiler, on-disk cache.
+
+CasADi evaluates an SX Function in its virtual machine (VM), one instruction at
+a time.  For the simulator's right-hand side this is the bottleneck, so the
+equations of motion are written to C with :class:`casadi.CodeGenerator`,
+compiled with the system C compiler into a shared library and loaded back with
+:func:`casadi.external`.
+
+What is compiled (:func:`simulation_functions`)
+-----------------------------------------------
+``ode_sim(x, u) -> xdot``
+    The same equations as :attr:`FlexibleManipulator.ode` (``M(q) qdd = f``
+    solved by an unpivoted LDL^T factorisation, common subexpressions
+    eliminated); values agree with the VM to rounding.
+``jac_ode_sim(x, u, out_xdot) -> (d xdot/dx, d xdot/du)``
+    CasADi looks this symbol up as the Jacobian of ``ode_sim``.  It is the
+    **Newton-iteration Jacobian** used by implicit integrators: the exact
+    ``M(q)``, but the stiffness ``K = -df/dq`` and damping ``C = -df/dqd`` are
+    frozen at ``x = 0, u = 0``::
+
+        J = [[0, I], [-M(q)^-1 K, -M(q)^-1 C]],   d xdot/du = [[0], [M(q)^-1 B]].
+
+    The elastic and joint springs, which make the problem stiff, are linear,
+    so ``K`` holds them exactly; what is left out (configuration-dependent
+    gravity, centrifugal and Coriolis terms) is small against ``1/h`` for
+    the step sizes ``h`` of a stiff arm.  A BDF integrator only needs the
+    Jacobian to converge its Newton iterations; accuracy is set by the error
+    test on the exact right-hand side.  Differentiating the exact expression
+    instead gives ~100k instructions that take minutes to compile.
+    **Consequence: do not take sensitivities through ``ode_sim``** (optimal
+    control, linearisation); use the exact SX functions of the model for
+    that.
+
+Cache
+-----
+Libraries live in :func:`cache_dir` (``$FLEXMANIP_CACHE_DIR``, else
+``$XDG_CACHE_HOME/flexmanip``, else ``~/.cache/flexmanip``), named by a
+SHA-256 of the serialised model expressions (``M(q)`` and ``f(x, u)``), the
+CasADi version, the compiler and its flags, and this module's format
+version.  A second process with the same model loads the library without
+compiling.  Writing is atomic (compile to a temporary name, then rename), so
+concurrent processes may race harmlessly.
+
+Switches
+--------
+``FlexibleManipulator(params, compile=...)``: ``"auto"`` (default: compile on
+first use by the simulator when a C compiler is found, otherwise warn once and
+use the VM), ``True`` (compile now; warn and fall back if impossible),
+``False`` (never).  The environment variable ``FLEXMANIP_NO_COMPILE=1``
+turns compilation off everywhere.  The compiler is ``$CC`` if set, else the
+first of ``gcc``, ``cc``, ``clang`` on ``PATH``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Sequence
+
+import casadi as ca
+import numpy as np
+
+from ._symbolic import spd_solve
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .model import FlexibleManipulator
+
+__all__ = [
+    "CompiledModel",
+    "CompilationWarning",
+    "cache_dir",
+    "clear_cache",
+    "compile_model",
+    "compile_enabled",
+    "find_compiler",
+    "simulation_functions",
+]
+
+#: bump when the generated functions change meaning (invalidates the cache)
+FORMAT_VERSION = "1"
+#: default compiler flags; -O1 compiles ~30 % faster than -O2 for this
+#: straight-line code and runs as fast (benchmarks/build_model.py)
+DEFAULT_FLAGS: tuple[str, ...] = ("-O1",)
+_SUFFIX = ".dll" if sys.platform == "win32" else ".so"
+
+
+class CompilationWarning(UserWarning):
+    """Compiled model functions are unavailable; CasADi's VM is used instead."""
+
+
+@dataclass
+class CompiledModel:
+    """Compiled simulation functions of one model.
+
+    Attributes
+    ----------
+    ode : casadi.Function
+        External ``ode_sim(x, u) -> xdot`` (values exact; its Jacobian is the
+        Newton approximation described in :mod:`flexmanip.codegen`).
+    library : pathlib.Path
+        The shared library.
+    key : str
+        Cache key (hex SHA-256).
+    from_cache : bool
+        True if the library was found in the cache (no compilation).
+    seconds : float
+        Wall time to generate + compile (or only to load, from the cache).
+    compiler : str
+        Compiler used (or that would have been used, from the cache).
+    """
+
+    ode: ca.Function
+    library: Path
+    key: str
+    from_cache: bool
+    seconds: float
+    compiler: str
+
+
+# ----------------------------------------------------------------------------
+# environment
+# ----------------------------------------------------------------------------
+def cache_dir() -> Path:
+    """Directory of the compiled-library cache (created on demand).
+
+    ``$FLEXMANIP_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/flexmanip``, else
+    ``~/.cache/flexmanip``.
+    """
+    env = os.environ.get("FLEXMANIP_CACHE_DIR")
+    if env:
+        return Path(env).expanduser()
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    base = Path(xdg).expanduser() if xdg else Path.home() / ".cache"
+    return base / "flexmanip"
+
+
+def clear_cache(directory: "str | os.PathLike | None" = None) -> int:
+    """Delete cached libraries; returns how many files were removed."""
+    d = Path(directory) if directory is not None else cache_dir()
+    n = 0
+    if d.is_dir():
+        for f in d.glob("flexmanip_*" + _SUFFIX):
+            f.unlink(missing_ok=True)
+            n += 1
+    return n
+
+
+def find_compiler() -> str | None:
+    """Path of the C compiler to use, or None.
+
+    ``$CC`` if set (looked up on ``PATH`` if not a path), else the first of
+    ``gcc``, ``cc``, ``clang`` found on ``PATH``.
+    """
+    cc = os.environ.get("CC")
+    if cc:
+        exe = cc.split()[0]
+        return shutil.which(exe)
+    for name in ("gcc", "cc", "clang"):
+        path = shutil.which(name)
+        if path:
+            return path
+    return None
+
+
+def compile_enabled(switch: "bool | str" = "auto") -> bool:
+    """Whether compilation is requested by ``switch`` and the environment.
+
+    Parameters
+    ----------
+    switch : {True, False, "auto"}
+        The model's ``compile`` argument.
+
+    Raises
+    ------
+    ValueError
+        If ``switch`` is not True, False or "auto".
+    """
+    if switch not in (True, False, "auto") or isinstance(switch, (int, float)) and not isinstance(switch, bool):
+        raise ValueError(f"compile must be True, False or 'auto', got {switch!r}")
+    if os.environ.get("FLEXMANIP_NO_COMPILE", "").strip() not in ("", "0"):
+        return False
+    return switch is not False
+
+
+# ----------------------------------------------------------------------------
+# the functions that are compiled
+# ----------------------------------------------------------------------------
+def simulation_functions(model: "FlexibleManipulator") -> tuple[ca.Function, ca.Function]:
+    """Functions ``ode_sim`` and its Newton Jacobian ``jac_ode_sim``.
+
+    See the module docstring for what they compute.  Both are MX Functions
+    that call one SX Function ``mass_force(x, u) -> (M, f)`` (common
+    subexpressions eliminated) and small SX LDL^T solvers, so the generated
+    C code holds the expensive part once.  They run in the VM too;
+    :func:`compile_model` turns them into C.
+    """
+    s = model.symbols()
+    q, qd, u, x = s["q"], s["qd"], s["u"], s["x"]
+    nq, nu, nx = model.nq, model.nu, model.nx
+    M_cse, f_cse = ca.cse([s["M"], s["f"]])
+    mass_force = ca.Function("mass_force", [x, u], [M_cse, f_cse], ["x", "u"], ["M", "f"])
+    Ms = ca.SX.sym("M", nq, nq)
+    bs = ca.SX.sym("b", nq)
+    Bs = ca.SX.sym("B", nq, 2 * nq + nu)
+    ldl1 = ca.Function("ldl_solve1", [Ms, bs], [spd_solve(Ms, bs)])
+    ldl2 = ca.Function("ldl_solve_jac", [Ms, Bs], [spd_solve(Ms, Bs)])
+
+    # stiffness and damping frozen at the origin (numbers, not expressions)
+    jf = ca.Function("jf", [x, u], [ca.jacobian(s["f"], q), ca.jacobian(s["f"], qd)])
+    Kq, Cq = (np.asarray(v) for v in jf(np.zeros(nx), np.zeros(nu)))
+    rhs = ca.DM(np.hstack([Kq, Cq, model.input_matrix]))     # df/dq, df/dqd, df/du
+
+    X = ca.MX.sym("x", nx)
+    U = ca.MX.sym("u", nu)
+    out = ca.MX.sym("out_xdot", nx, 1)
+    M, f = mass_force(X, U)
+    ode = ca.Function("ode_sim", [X, U], [ca.vertcat(X[nq:], ldl1(M, f))], ["x", "u"], ["xdot"])
+    A = ldl2(M, rhs)
+    jx = ca.vertcat(ca.horzcat(ca.MX(nq, nq), ca.MX.eye(nq)), A[:, : 2 * nq])
+    ju = ca.vertcat(ca.MX(nq, nu), A[:, 2 * nq:])
+    jac = ca.Function("jac_ode_sim", [X, U, out], [jx, ju],
+                      ["x", "u", "out_xdot"], ["jac_xdot_x", "jac_xdot_u"])
+    return ode, jac
+
+
+def model_key(model: "FlexibleManipulator", compiler: str, flags: Sequence[str]) -> str:
+    """Cache key: SHA-256 of the model expressions, CasADi version, compiler and flags."""
+    h = hashlib.sha256()
+    for part in (FORMAT_VERSION, ca.__version__, compiler, " ".join(flags)):
+        h.update(part.encode())
+        h.update(b"\0")
+    # M(q) and f(x, u) determine everything that is compiled
+    h.update(model.mass_matrix.serialize().encode())
+    h.update(model.force.serialize().encode())
+    return h.hexdigest()[:32]
+
+
+# ----------------------------------------------------------------------------
+# compile / load
+# ----------------------------------------------------------------------------
+def compile_model(
+    model: "FlexibleManipulator",
+    *,
+    directory: "str | os.PathLike | None" = None,
+    flags: Sequence[str] | None = None,
+    force: bool = False,
+) -> CompiledModel:
+    """Compile (or load from the cache) the simulation functions of ``model``.
+
+    Parameters
+    ----------
+    model : FlexibleManipulator
+    directory : path, optional
+        Cache directory (default :func:`cache_dir`).
+    flags : sequence of str, optional
+        Compiler flags (default ``("-O1",)``); ``-shared -fPIC`` are added.
+    force : bool
+        Recompile even if the library is cached.
+
+    Returns
+    -------
+    CompiledModel
+
+    Raises
+    ------
+    RuntimeError
+        If no C compiler is found or compilation fails (the message says why).
+    """
+    start = time.perf_counter()
+    compiler = find_compiler()
+    if compiler is None:
+        raise RuntimeError("no C compiler found (set CC, or install gcc/clang)")
+    flags = tuple(DEFAULT_FLAGS if flags is None else flags)
+    d = Path(directory) if directory is not None else cache_dir()
+    key = model_key(model, compiler, flags)
+    lib = d / f"flexmanip_{key}{_SUFFIX}"
+    from_cache = lib.is_file() and not force
+    if not from_cache:
+        d.mkdir(parents=True, exist_ok=True)
+        ode, jac = simulation_functions(model)
+        with tempfile.TemporaryDirectory(dir=d, prefix=".build_") as tmp:
+            src = Path(tmp) / f"flexmanip_{key}.c"
+            cg = ca.CodeGenerator(src.name, {"with_header": False})
+            cg.add(ode)
+            cg.add(jac)
+            cg.generate(str(tmp) + os.sep)
+            tmp_lib = Path(tmp) / lib.name
+            cmd = [compiler, *flags, "-shared", "-fPIC", str(src), "-o", str(tmp_lib), "-lm"]
+            proc = subprocess.run(cmd, capture_output=True, text=True)
+            if proc.returncode != 0 or not tmp_lib.is_file():
+                raise RuntimeError(f"compilation failed ({' '.join(cmd)}):\n{proc.stderr[-2000:]}")
+            os.replace(tmp_lib, lib)             # atomic: concurrent processes see all or nothing
+    ode_ext = ca.external("ode_sim", str(lib))
+    return CompiledModel(ode_ext, lib, key, from_cache, time.perf_counter() - start, compiler)
+
+
+def try_compile(model: "FlexibleManipulator", **kwargs) -> CompiledModel | None:
+    """:func:`compile_model`, or None with a :class:`CompilationWarning` if that fails."""
+    try:
+        return compile_model(model, **kwargs)
+    except Exception as exc:  # noqa: BLE001 - any failure means: use the VM
+        warnings.warn(f"flexmanip: compiled model functions unavailable ({exc}); using CasADi's VM "
+                      f"(slower). Set FLEXMANIP_NO_COMPILE=1 or compile=False to silence.",
+                      CompilationWarning, stacklevel=3)
+        return None
