@@ -28,30 +28,60 @@ from .model import FlexibleManipulator
 
 __all__ = ["LinearModel", "linearize"]
 
-# per-model cache of the derivative functions (built once, reused)
-_CACHE: "weakref.WeakKeyDictionary[FlexibleManipulator, dict[str, ca.Function]]" = weakref.WeakKeyDictionary()
+class _Derivatives:
+    """CasADi functions of the model's derivatives, each built on first use and cached.
+
+    ``Mf(x, u) -> (M, f)``, ``fx(x, u) -> df/dx``, ``fu(x, u) -> df/du``,
+    ``dMv(x, v) -> d(M v)/dq``, ``V(x) -> (dV/dq, d2V/dq2)`` and
+    ``out(x) -> (y, dy/dx)``.  Building a Jacobian of ``f`` is the expensive
+    step for fine meshes, so static modal analysis uses only the Hessian of
+    ``V`` (at ``qdot = 0``, ``-df/dq = d2V/dq2``: ``T`` is quadratic in ``qdot``).
+    """
+
+    def __init__(self, model: FlexibleManipulator) -> None:
+        self._model = model
+        self._fns: dict[str, ca.Function] = {}
+
+    def __getattr__(self, name: str) -> ca.Function:
+        if name.startswith("_"):
+            raise AttributeError(name)
+        fn = self._fns.get(name)
+        if fn is None:
+            fn = self._fns[name] = self._build(name)
+        return fn
+
+    def _build(self, name: str) -> ca.Function:
+        model = self._model
+        s = model.symbols()
+        q, u, x, M, f, V = s["q"], s["u"], s["x"], s["M"], s["f"], s["V"]
+        if name == "Mf":
+            return ca.Function("lin_Mf", [x, u], [M, f])
+        if name == "fx":
+            return ca.Function("lin_fx", [x, u], [ca.jacobian(f, x)])
+        if name == "fu":
+            return ca.Function("lin_fu", [x, u], [ca.jacobian(f, u)])
+        if name == "dMv":
+            v = ca.SX.sym("v", model.nq)      # a frozen acceleration
+            return ca.Function("lin_dMv", [x, v], [ca.jacobian(ca.mtimes(M, v), q)])
+        if name == "V":
+            g = ca.gradient(V, q)
+            return ca.Function("lin_V", [x], [g, ca.jacobian(g, q)])
+        if name == "out":
+            y = ca.vertcat(model.tip_deflection(x), model.end_effector(x))
+            return ca.Function("lin_out", [x], [y, ca.jacobian(y, x)])
+        raise AttributeError(name)
 
 
-def _functions(model: FlexibleManipulator) -> dict[str, ca.Function]:
-    """CasADi functions of the derivatives a linearisation needs (cached per model)."""
-    cached = _CACHE.get(model)
-    if cached is not None:
-        return cached
-    s = model.symbols()
-    q, qd, u, x = s["q"], s["qd"], s["u"], s["x"]
-    M, f = s["M"], s["f"]
-    v = ca.SX.sym("v", model.nq)           # a frozen acceleration
-    Mv = ca.mtimes(M, v)
-    y = ca.vertcat(model.tip_deflection(x), model.end_effector(x))
-    fns = {
-        "dyn": ca.Function(
-            "lin_dyn", [x, u, v],
-            [M, f, ca.jacobian(f, q), ca.jacobian(f, qd), ca.jacobian(f, u), ca.jacobian(Mv, q)],
-        ),
-        "out": ca.Function("lin_out", [x], [y, ca.jacobian(y, x)]),
-    }
-    _CACHE[model] = fns
-    return fns
+# per-model cache (weak: dropped with the model)
+_CACHE: "weakref.WeakKeyDictionary[FlexibleManipulator, _Derivatives]" = weakref.WeakKeyDictionary()
+
+
+def _functions(model: FlexibleManipulator) -> _Derivatives:
+    """The model's derivative functions (cached per model)."""
+    d = _CACHE.get(model)
+    if d is None:
+        d = _CACHE[model] = _Derivatives(model)
+    return d
 
 
 def _check_point(model: FlexibleManipulator, x: Any, u: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -155,15 +185,17 @@ def linearize(model: FlexibleManipulator, x: Any = None, u: Any = None) -> Linea
     """
     x, u = _check_point(model, x, u)
     nq = model.nq
-    fns = _functions(model)
-    M, f, *_ = (np.asarray(a) for a in fns["dyn"](x, u, np.zeros(nq)))
+    d = _functions(model)
+    M, f = (np.asarray(a) for a in d.Mf(x, u))
     qdd0 = np.linalg.solve(M, f.ravel())
-    M, f, fq, fqd, fu, dMv = (np.asarray(a) for a in fns["dyn"](x, u, qdd0))
+    fx = np.asarray(d.fx(x, u))
+    fq, fqd = fx[:, :nq], fx[:, nq:]
+    dMv = np.asarray(d.dMv(x, qdd0)) if np.any(qdd0) else 0.0
     lower_q = np.linalg.solve(M, fq - dMv)
     lower_qd = np.linalg.solve(M, fqd)
     A = np.block([[np.zeros((nq, nq)), np.eye(nq)], [lower_q, lower_qd]])
-    B = np.vstack([np.zeros((nq, model.nu)), np.linalg.solve(M, fu)])
-    y0, C = (np.asarray(a) for a in fns["out"](x))
+    B = np.vstack([np.zeros((nq, model.nu)), np.linalg.solve(M, np.asarray(d.fu(x, u)))])
+    y0, C = (np.asarray(a) for a in d.out(x))
     n_links = model.nu
     return LinearModel(
         A=A, B=B, C=C, D=np.zeros((C.shape[0], model.nu)),

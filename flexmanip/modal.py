@@ -78,7 +78,6 @@ import numpy as np
 import scipy.linalg
 
 from . import fem
-from .equilibrium import static_equilibrium
 from .linearize import _check_point, _functions
 from .model import FlexibleManipulator, _assemble
 
@@ -179,15 +178,23 @@ class ModalResult:
 def _newton_free(
     model: FlexibleManipulator, x: np.ndarray, u: np.ndarray, free: list[int], tol: float, max_iter: int
 ) -> tuple[np.ndarray, float]:
-    """Solve ``f[free](x, u) = 0`` for ``q[free]`` (velocities and other q fixed)."""
-    fns = _functions(model)["dyn"]
+    """Solve ``f[free](x, u) = 0`` for ``q[free]`` (velocities and other q fixed).
+
+    At rest (``qdot = 0``) ``f = B u - dV/dq``, so only the gradient and Hessian
+    of ``V`` are needed; otherwise the Jacobian of ``f``.
+    """
+    d = _functions(model)
     nq = model.nq
-    zero = np.zeros(nq)
+    Bu = model.input_matrix @ u
+    static = not np.any(x[nq:])
 
     def residual(xk: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        _, f, fq, *_ = fns(xk, u, zero)
-        f, fq = np.asarray(f).ravel(), np.asarray(fq)
-        return f[free], fq[np.ix_(free, free)]
+        if static:
+            g, H = (np.asarray(a) for a in d.V(xk))
+            return (Bu - g.ravel())[free], -H[np.ix_(free, free)]
+        _, f = d.Mf(xk, u)
+        fq = np.asarray(d.fx(xk, u))[:, :nq]
+        return np.asarray(f).ravel()[free], fq[np.ix_(free, free)]
 
     xk = x.copy()
     r, J = residual(xk)
@@ -213,10 +220,13 @@ def _newton_free(
         xk, r, J, norm = trial, r_t, J_t, n_t
     if norm <= tol * scale:
         return xk, norm
+    what = "static equilibrium" if static else "steady relative equilibrium"
+    why = ("the arm may buckle or have no equilibrium at these angles" if static else
+           "the spin rate may exceed a buckling or divergence limit, or the constant torques u "
+           "may have no relative equilibrium")
     raise RuntimeError(
-        f"steady relative equilibrium not found: Newton stopped after {max_iter} iterations with "
-        f"residual {norm:.3e} > {tol * scale:.3e}; the spin rate may exceed a buckling or divergence "
-        "limit, or the constant torques u may have no equilibrium"
+        f"{what} not found: Newton stopped after {max_iter} iterations with "
+        f"residual {norm:.3e} > {tol * scale:.3e}; {why}"
     )
 
 
@@ -233,11 +243,17 @@ def _operating_point(
             if u is not None:
                 raise ValueError("u given without x: give the state x to linearise about "
                                  "(the default is the static equilibrium at theta = 0 with its holding torques)")
-            eq = static_equilibrium(model, tol=tol, max_iter=max_iter)
-            return eq.x, eq.u, free
+            # static equilibrium with the shafts held at 0 (as flexmanip.static_equilibrium,
+            # with the cached Hessian of V); u = the holding torques
+            others = [i for i in range(nq) if i not in thetas]
+            xe = np.zeros(model.nx)
+            if others:
+                xe, _ = _newton_free(model, xe, np.zeros(model.nu), others, tol, max_iter)
+            g, _ = _functions(model).V(xe)
+            return xe, np.asarray(g).ravel()[thetas], free
         xe, ue = _check_point(model, x, u)
         if u is None:  # holding torques: balance the shaft rows at x
-            _, f, *_ = _functions(model)["dyn"](xe, np.zeros(model.nu), np.zeros(nq))
+            _, f = _functions(model).Mf(xe, np.zeros(model.nu))
             ue = -np.asarray(f).ravel()[thetas]
         return xe, ue, free
 
@@ -404,8 +420,8 @@ def modal_analysis(
 
     xe, ue, free = _operating_point(model, x, u, bool(lock_motors), spin_rate, tol, max_iter)
     nq = model.nq
-    fns = _functions(model)["dyn"]
-    M, f, *_ = (np.asarray(a) for a in fns(xe, ue, np.zeros(nq)))
+    d = _functions(model)
+    M, f = (np.asarray(a) for a in d.Mf(xe, ue))
     f = f.ravel()
     Mr = M[np.ix_(free, free)]
     # acceleration of the free coordinates with the others held (zero at an equilibrium)
@@ -413,10 +429,19 @@ def modal_analysis(
     if free:
         qdd[free] = np.linalg.solve(Mr, f[free])
     residual = float(np.max(np.abs(f[free]), initial=0.0))
-    _, _, fq, fqd, _, dMv = (np.asarray(a) for a in fns(xe, ue, qdd))
-    K = -(fq - dMv)[np.ix_(free, free)]
-    G = -fqd[np.ix_(free, free)]
-    G = 0.5 * (G - G.T)                     # gyroscopic part; the symmetric part is damping
+    # away from an equilibrium M(q) qdd also varies with q; at an equilibrium (Newton leaves
+    # |qdd| ~ 1e-9) the term is negligible and its costly Jacobian is skipped
+    dMv = np.asarray(d.dMv(xe, qdd)) if np.max(np.abs(qdd), initial=0.0) > 1e-6 else 0.0
+    if not np.any(xe[nq:]):
+        # at rest: -df/dq = d2V/dq2 (T is quadratic in qdot), df/dqd is damping only
+        _, H = d.V(xe)
+        K = (np.asarray(H) + dMv)[np.ix_(free, free)]
+        G = np.zeros_like(K)
+    else:
+        fx = np.asarray(d.fx(xe, ue))
+        K = -(fx[:, :nq] - dMv)[np.ix_(free, free)]
+        G = -fx[:, nq:][np.ix_(free, free)]
+        G = 0.5 * (G - G.T)                 # gyroscopic part; the symmetric part is damping
     n = len(free)
 
     empty = np.zeros(0)
