@@ -24,10 +24,15 @@ returned in ``res.u``.
 
 from __future__ import annotations
 
+import io
 import math
+import os
 import re
+import sys
+import tempfile
 import time
-from typing import Any, Callable
+from contextlib import contextmanager
+from typing import Any, Callable, Iterator
 
 import casadi as ca
 import numpy as np
@@ -230,6 +235,43 @@ def _decode_error(exc: Exception, max_num_steps: int) -> tuple[str, str]:
     return "step_failure", f"the integrator failed: {line}"
 
 
+@contextmanager
+def _capture_stderr() -> Iterator[list[str]]:
+    """Capture what SUNDIALS prints on file descriptor 2 (its error messages carry the failure time)."""
+    # CasADi may print through Python's sys.stderr or straight to the C stream: catch both
+    box: list[str] = []
+    py_err, sys.stderr = sys.stderr, io.StringIO()
+    try:
+        try:
+            py_err.flush()
+            saved = os.dup(2)
+        except (OSError, ValueError, AttributeError):   # no real stderr: capture the Python side only
+            saved = None
+        if saved is None:
+            yield box
+            return
+        with tempfile.TemporaryFile() as tmp:
+            os.dup2(tmp.fileno(), 2)
+            try:
+                yield box
+            finally:
+                os.dup2(saved, 2)
+                os.close(saved)
+                tmp.seek(0)
+                box.append(tmp.read().decode(errors="replace"))
+    finally:
+        captured, sys.stderr = sys.stderr, py_err
+        box.append(captured.getvalue())
+
+
+def _sundials_time(text: str) -> float | None:
+    m = re.search(r"t\s*=\s*([-+0-9.eE]+)", text)
+    try:
+        return float(m.group(1)) if m else None
+    except ValueError:
+        return None
+
+
 # --------------------------------------------------------------------------
 # the driver shared by simulate and simulate_motion
 # --------------------------------------------------------------------------
@@ -301,18 +343,18 @@ class _Run:
             else:
                 G = F
             try:
-                Xc = self._call(G, X[i0], i0, i1, tt[i0])
+                with _capture_stderr():
+                    Xc = self._call(G, X[i0], i0, i1, tt[i0])
                 self._accumulate(G)
                 err = None
             except RuntimeError as exc:
-                self._accumulate(G)
                 err = exc
             if err is None:
                 X[i0: i1 + 1] = Xc
                 bad = self.bound(Xc)
                 if bad is not None:
                     k, why = bad
-                    reached = i0 + k - 1
+                    reached = i0 + k - 1 if k > 0 else i0
                     status, message = "blow_up", f"stopped at t = {tt[i0 + k]:.6g} s: {why}"
                     break
             else:
@@ -339,14 +381,17 @@ class _Run:
                                               None if self.u_grid is not None else self.profile, **self.kw)
             G = cache[key]
             try:
-                Xc = self._call(G, X[k], k, k + 1, tt[k])
+                with _capture_stderr() as box:
+                    Xc = self._call(G, X[k], k, k + 1, tt[k])
                 self._accumulate(G)
             except RuntimeError as exc:
-                self._accumulate(G)
                 status, why = _decode_error(exc, self.max_num_steps)
-                tcur = self._tcur
-                when = f"t = {tt[k] + tcur:.6g} s" if math.isfinite(tcur) and 0 <= tcur <= h else f"t in ({tt[k]:.6g}, {tt[k + 1]:.6g}] s"
-                return k, status, f"{self.kind} failed at {when} (last output t = {tt[k]:.6g} s): {why}"
+                text = " ".join(box).strip()
+                tau = _sundials_time(text)
+                when = (f"t = {tt[k] + tau:.6g} s" if tau is not None and -1e-12 <= tau <= h * (1 + 1e-9)
+                        else f"t in ({tt[k]:.6g}, {tt[k + 1]:.6g}] s")
+                self.stats["sundials_message"] = text
+                return k, status, f"{self.kind} failed at {when} (results kept up to t = {tt[k]:.6g} s): {why}"
             X[k + 1] = Xc[-1]
             bad = self.bound(Xc[-1:])
             if bad is not None:
@@ -381,7 +426,7 @@ def _bound_checker(model: FlexibleManipulator, max_state: float, max_deflection:
             why = f"|x| exceeded max_state = {max_state:g} (blow-up)"
         else:
             why = f"a nodal deflection exceeded max_deflection = {max_deflection:g} link lengths (blow-up)"
-        return max(k, 1), why
+        return k, why
 
     return check
 

@@ -1,0 +1,241 @@
+"""simulate(): integrators, conservation laws, failure paths, input validation.
+
+Small models (one link, two elements) and short horizons keep this file cheap.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import flexmanip as fm
+
+
+def _model(gravity=9.81, **link_kw):
+    link = fm.LinkParams(0.8, 1.2, 40.0, n_elements=2, hub_radius=0.05, hub_inertia=2e-3, **link_kw)
+    joint = fm.JointParams(shaft_inertia=5e-3)
+    return fm.FlexibleManipulator(fm.ManipulatorParams((link,), (joint,), gravity=gravity))
+
+
+@pytest.fixture(scope="module")
+def model():
+    return _model()
+
+
+@pytest.fixture(scope="module")
+def x0(model):
+    x = model.rest_state([0.4])
+    x[model.nq + model.index("theta1")] = 2.0          # spinning at 2 rad/s
+    return x
+
+
+TORQUE = fm.Sine(0.3, 3.0, offset=0.1)
+
+
+@pytest.fixture(scope="module")
+def reference(model, x0):
+    """A tight-tolerance run on a fine grid (the convergence reference)."""
+    t = np.linspace(0.0, 0.2, 2001)
+    return fm.simulate(model, t, TORQUE, x0=x0, rtol=1e-10, atol=1e-12)
+
+
+def test_energy_conserved_without_torque_and_damping(model, x0):
+    t = np.linspace(0.0, 0.5, 101)
+    r = fm.simulate(model, t, None, x0=x0, rtol=1e-9, atol=1e-11)
+    assert r.success, r.message
+    E = r.energy
+    assert abs(E[0]) > 1.0
+    assert np.max(np.abs(E - E[0])) < 1e-7 * abs(E[0])
+    # it did move: the link turned and bent
+    assert abs(r["theta1"][-1] - r["theta1"][0]) > 0.5
+    assert np.max(np.abs(r.tip_deflection)) > 1e-4
+
+
+def test_energy_change_equals_work_of_the_torque(reference):
+    r = reference
+    assert r.success, r.message
+    power = r.u[:, 0] * r["theta1_dot"]                # tau acts on theta1
+    work = np.concatenate([[0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * np.diff(r.t))])
+    assert np.max(np.abs(work)) > 0.02
+    # trapezoid error on the 1e-4 s grid and the rtol 1e-10 integration error are both far below this
+    assert np.max(np.abs(r.energy - r.energy[0] - work)) < 1e-6 * np.max(np.abs(work))
+
+
+def test_damping_dissipates_the_energy_at_the_rate_of_the_damping_forces(x0):
+    damped = _model(rayleigh_mass=2.0, rayleigh_stiffness=1e-3)
+    free = _model()
+    t = np.linspace(0.0, 0.2, 2001)
+    r = fm.simulate(damped, t, None, x0=x0, rtol=1e-10, atol=1e-12)
+    assert r.success, r.message
+    # power of the damping forces: force of the damped model minus that of the undamped one
+    zero = np.zeros(1)
+    p_damp = np.array([np.dot(np.asarray(damped.force(x, zero)).ravel() - np.asarray(free.force(x, zero)).ravel(),
+                              x[damped.nq:]) for x in r.x])
+    assert np.all(p_damp <= 1e-12)
+    dissipated = np.concatenate([[0.0], np.cumsum(0.5 * (p_damp[1:] + p_damp[:-1]) * np.diff(t))])
+    E = r.energy
+    assert E[-1] < E[0] - 1e-4                            # it does lose energy
+    assert np.all(np.diff(E) < 1e-9)                     # monotonically (up to integration error)
+    assert np.max(np.abs(E - E[0] - dissipated)) < 1e-3 * abs(dissipated[-1])
+
+
+@pytest.mark.parametrize("integrator", ["cvodes", "idas"])
+def test_converges_as_the_tolerance_tightens(model, x0, reference, integrator):
+    t = reference.t[::20]
+    ref = reference.x[::20]
+    errors = []
+    for rtol in (1e-4, 1e-6, 1e-8):   # IDAS fails to start at rtol 1e-9 here (see report)
+        r = fm.simulate(model, t, TORQUE, x0=x0, integrator=integrator, rtol=rtol, atol=rtol * 1e-2)
+        assert r.success, r.message
+        errors.append(np.max(np.abs(r.x - ref)))
+    # each factor 100 in tolerance buys at least a factor 10 in accuracy
+    assert errors[1] < errors[0] / 10 and errors[2] < errors[1] / 10, errors
+    assert errors[2] < 1e-4, errors
+
+
+def test_cvodes_and_idas_agree_to_the_tolerance(model, x0, reference):
+    t = reference.t[::20]
+    rc = fm.simulate(model, t, TORQUE, x0=x0, integrator="cvodes", rtol=1e-8, atol=1e-10)
+    ri = fm.simulate(model, t, TORQUE, x0=x0, integrator="idas", rtol=1e-8, atol=1e-10)
+    assert rc.success and ri.success
+    err_c = np.max(np.abs(rc.x - reference.x[::20]))
+    diff = np.max(np.abs(rc.x - ri.x))
+    assert diff < 1e-4
+    assert np.max(np.abs(rc["theta1"] - ri["theta1"])) < 1e-6
+    # IDAS differs from CVODES by no more than both differ from the reference (same order)
+    assert diff < 100 * max(err_c, 1e-9)
+
+
+def test_torque_array_piecewise_constant_and_linear_match_the_profile(model, x0):
+    """A torque array on a fine grid approaches the exact profile (hold error O(h) / O(h^2))."""
+    t = np.linspace(0.0, 0.1, 201)
+    exact = fm.simulate(model, t, TORQUE, x0=x0, rtol=1e-9, atol=1e-11)
+    samples = TORQUE.sample(t)
+    const = fm.simulate(model, t, samples, x0=x0, rtol=1e-9, atol=1e-11)
+    lin = fm.simulate(model, t, samples, x0=x0, rtol=1e-9, atol=1e-11, hold="linear")
+    assert const.metadata["torque_input"] == "control" and lin.metadata["torque_input"] == "expression"
+    e_const = np.max(np.abs(const["theta1"] - exact["theta1"]))
+    e_lin = np.max(np.abs(lin["theta1"] - exact["theta1"]))
+    # zero-order hold lags by half a sample: theta error ~ (h/2) * int |dtau/dt| / J
+    assert 1e-7 < e_const < 1e-3
+    assert e_lin < e_const / 10
+    assert np.array_equal(const.u, samples)
+
+
+def test_equilibrium_initial_state_stays_at_rest_with_holding_torque(model):
+    theta = [0.3]
+    eq = fm.static_equilibrium(model, theta)
+    x_eq = fm.equilibrium_state(model, theta)
+    assert np.allclose(x_eq, eq.x)
+    t = np.linspace(0.0, 0.2, 21)
+    r = fm.simulate(model, t, fm.Constant(eq.u), x0=x_eq, rtol=1e-9, atol=1e-11)
+    assert r.success
+    assert np.max(np.abs(r.x - eq.x)) < 1e-8
+    # and from rest with zero deflection it sags and swings instead
+    r2 = fm.simulate(model, t, fm.Constant(eq.u), x0=fm.rest_state(model, theta))
+    assert np.max(np.abs(r2.x - eq.x)) > 1e-4
+
+
+# --------------------------------------------------------------------------
+# failure paths: the prefix is kept
+# --------------------------------------------------------------------------
+def test_nan_in_the_torque_array_returns_the_prefix(model):
+    t = np.linspace(0.0, 0.2, 101)
+    torque = np.full((101, 1), 0.2)
+    torque[60:] = np.nan
+    r = fm.simulate(model, t, torque)
+    full = fm.simulate(model, t[:61], np.full((61, 1), 0.2))
+    assert not r.success and r.status == "nan_input"
+    assert "t = 0.12" in r.message and "not finite" in r.message
+    assert np.array_equal(r.t, t[:61])                   # the state at t[60] is reached with finite torque
+    assert np.allclose(r.x, full.x, atol=1e-9)
+
+
+def test_nan_from_a_callable_returns_the_prefix(model):
+    t = np.linspace(0.0, 0.2, 101)
+    r = fm.simulate(model, t, lambda s: [math.nan if s > 0.1 else 0.3], integrator="idas")
+    assert r.status == "nan_input" and not r.success
+    assert r.t[-1] == pytest.approx(0.102) and np.all(np.isfinite(r.x))
+
+
+def test_too_many_steps_returns_the_prefix_with_the_time():
+    model = _model(gravity=0.0)
+    t = np.linspace(0.0, 0.2, 101)
+    r = fm.simulate(model, t, fm.Step(0.2, 0.1), max_num_steps=20)   # quiet until the step at 0.1 s
+    assert not r.success and r.status == "step_failure"
+    assert "max_num_steps = 20" in r.message
+    assert r.t[-1] == pytest.approx(0.1)
+    t_fail = float(r.message.split("failed at t = ")[1].split(" s")[0])
+    assert 0.1 <= t_fail <= 0.102
+    assert np.allclose(r.x, model.rest_state(), atol=1e-12)      # nothing moved before the step
+
+
+def test_blow_up_detection_keeps_the_part_below_the_bound():
+    model = _model(gravity=0.0)
+    t = np.linspace(0.0, 0.1, 51)
+    torque = fm.Constant(0.5)
+    free = fm.simulate(model, t, torque, rtol=1e-8, atol=1e-10)
+    w_idx = [model.index("w1_1"), model.index("w1_2")]
+    w = np.max(np.abs(free.x[:, w_idx]), axis=1)
+    limit = 0.5 * np.max(w)                               # deflection ratio bound in link lengths
+    r = fm.simulate(model, t, torque, rtol=1e-8, atol=1e-10, max_deflection=limit / 0.8)
+    first_bad = int(np.argmax(w > limit))
+    assert r.status == "blow_up" and not r.success
+    assert r.t.size == first_bad and np.allclose(r.x, free.x[:first_bad], atol=1e-9)
+    assert f"t = {t[first_bad]:.6g}" in r.message
+    r = fm.simulate(model, t, torque, max_state=1e-3)     # bound on every state (here the rates)
+    assert r.status == "blow_up" and "max_state" in r.message
+
+
+def test_integration_is_chunked_with_progress(model, x0):
+    t = np.linspace(0.0, 0.2, 201)
+    seen = []
+    r = fm.simulate(model, t, TORQUE, x0=x0, chunks=4, progress=lambda a, b: seen.append((a, b)))
+    one = fm.simulate(model, t, TORQUE, x0=x0, chunks=1)
+    assert r.stats["n_chunks"] == 4 and len(seen) == 4 and seen[-1] == (0.2, 0.2)
+    assert np.max(np.abs(r.x - one.x)) < 1e-4             # restarts do not change the answer beyond tolerance
+
+
+# --------------------------------------------------------------------------
+# input validation
+# --------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    "kwargs, error, match",
+    [
+        ({"t": [0.0]}, ValueError, "t must"),
+        ({"t": [0.0, 0.1, 0.1]}, ValueError, "strictly increasing"),
+        ({"t": [[0.0, 0.1]]}, ValueError, "1-D"),
+        ({"t": [0.0, math.nan]}, ValueError, "finite"),
+        ({"x0": np.zeros(3)}, ValueError, "x0"),
+        ({"x0": np.full(10, math.nan)}, ValueError, "x0"),
+        ({"torque": np.zeros((5, 1))}, ValueError, "torque"),
+        ({"torque": fm.Sine([1.0, 1.0], 1.0)}, ValueError, "torque"),
+        ({"rtol": 0.0}, ValueError, "rtol"),
+        ({"atol": -1.0}, ValueError, "atol"),
+        ({"max_step": 0.0}, ValueError, "max_step"),
+        ({"max_num_steps": 0}, ValueError, "max_num_steps"),
+        ({"integrator": "rk45"}, ValueError, "integrator"),
+        ({"hold": "cubic"}, ValueError, "hold"),
+        ({"chunks": 0}, ValueError, "chunks"),
+        ({"max_deflection": -1.0}, ValueError, "max_deflection"),
+    ],
+)
+def test_bad_input(model, kwargs, error, match):
+    args = {"t": np.linspace(0.0, 0.01, 3), "torque": None}
+    args.update(kwargs)
+    with pytest.raises(error, match=match):
+        fm.simulate(model, **args)
+
+
+def test_bad_model_and_motion():
+    with pytest.raises(TypeError, match="model"):
+        fm.simulate("arm", [0.0, 1.0])
+    model = _model()
+    with pytest.raises(ValueError, match="nu"):
+        fm.simulate_motion(model, [0.0, 1.0], fm.QuinticMove([0.0, 0.0], [1.0, 1.0], 1.0))
+    with pytest.raises(TypeError, match="motion"):
+        fm.simulate_motion(model, [0.0, 1.0], 3.0)
+    with pytest.raises(ValueError, match="theta_dot"):
+        fm.simulate_motion(model, [0.0, 1.0], lambda t: ([0.0], [0.0, 1.0], [0.0]))
