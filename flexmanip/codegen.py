@@ -124,6 +124,29 @@ class CompiledModel:
     seconds: float
     compiler: str
 
+    def mx_dae(self, dae: dict, u: "ca.SX") -> dict:
+        """Rewrite an SX CVODES problem of the model to use the compiled right-hand side.
+
+        Parameters
+        ----------
+        dae : dict
+            ``{"x": SX, "t": SX, ["p": SX], ["u": SX], "ode": ...}`` as built for
+            ``casadi.integrator`` with ``ode = model.ode(x, u)``.
+        u : casadi.SX
+            The torque expression used there (a function of ``t``, ``p``, ``u``).
+
+        Returns
+        -------
+        dict
+            The same problem with MX symbols and ``ode = ode_sim(x, u)``.
+        """
+        keys = [k for k in ("x", "t", "p", "u") if k in dae]
+        u_fun = ca.Function("u_of_t", [dae[k] for k in keys], [u])
+        mx = {k: ca.MX.sym(k, dae[k].sparsity()) for k in keys}
+        out = dict(mx)
+        out["ode"] = self.ode(mx["x"], u_fun(*[mx[k] for k in keys]))
+        return out
+
 
 # ----------------------------------------------------------------------------
 # environment

@@ -221,6 +221,8 @@ def _make_integrator(
         opts["calc_ic"] = False
         opts["suppress_algebraic"] = True
     opts.update(options or {})
+    if dynamics is None and kind == "cvodes" and getattr(model, "compiled", None) is not None:
+        dae = model.compiled.mx_dae(dae, u)      # same equations as compiled C code (flexmanip.codegen)
     return ca.integrator("flexmanip_" + kind, kind, dae, 0.0, [float(v) for v in tout], opts)
 
 
