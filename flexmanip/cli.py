@@ -93,6 +93,24 @@ def _cmd_modes(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_paper(args: argparse.Namespace) -> int:
+    from .paper import CONFIGURATIONS, run_paper
+
+    if not (args.duration > 0):
+        raise SystemExit(f"flexmanip paper: --duration must be > 0 s, got {args.duration}")
+    if args.configuration not in CONFIGURATIONS:
+        raise SystemExit(f"flexmanip paper: --configuration must be one of {', '.join(CONFIGURATIONS)}")
+    study = run_paper(args.out, duration=args.duration, configuration=args.configuration,
+                      animate=args.animate, log=None if args.quiet else print)
+    if args.quiet:
+        print(f"wrote {len(study.files)} files to {args.out} in {study.wall_time:.1f} s")
+    failed = [name for name, res in study.results.items() if not res.success]
+    if failed:
+        print(f"flexmanip paper: integration failed for {', '.join(failed)}", file=sys.stderr)
+        return 1
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every command."""
     parser = argparse.ArgumentParser(
@@ -115,6 +133,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="joint 1 spinning at this rate [rad/s], rotating frame (needs --no-gravity)")
     p.add_argument("--no-gravity", action="store_true", help="horizontal plane (gravity 0)")
     p.set_defaults(func=_cmd_modes)
+
+    p = sub.add_parser("paper", help="reproduce the Nahvi & Ahmadi study: figures (PNG), data (CSV), findings")
+    p.add_argument("--out", default="paper_results", metavar="DIR", help="output directory (default: paper_results)")
+    p.add_argument("--duration", type=float, default=2.0, metavar="S", help="simulated time per case [s] (default 2)")
+    p.add_argument("--configuration", default="hanging",
+                   choices=("hanging", "horizontal-plane", "horizontal-release"), help="hanging (default: vertical plane, released hanging), horizontal-plane (no gravity) "
+                        "or horizontal-release (vertical plane, released horizontal)")
+    p.add_argument("--animate", action="store_true", help="also write ratio2/animation.gif")
+    p.add_argument("--quiet", action="store_true", help="no progress messages")
+    p.set_defaults(func=_cmd_paper)
 
     return parser
 

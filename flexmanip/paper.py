@@ -1,0 +1,778 @@
+"""The simulation study of Nahvi & Ahmadi, reproduced.
+
+The paper (seed: ``nahvi-ahmadi-flexible-robot-arms.txt``) applies "torque
+profiles in the form of sine functions with different amplitudes" to the
+Table 1 arm (two elements per link) and shows, without and with the payload:
+the applied torques, the angular positions and velocities of both links, the
+tip deflections of both links, the torsional deflection and velocity of
+joint 1 and the deformed configuration.  It gives neither the profiles nor
+the plane of motion.  This module fixes them (stated here, in the notebook
+``notebooks/01_paper_reproduction.ipynb`` and in the ``findings.md`` file the
+study writes):
+
+* torques ``tau_i(t) = A_i sin(2 pi f t)``, ``f = 1 Hz``, from rest;
+* case ``equal``:   ``A_1 = A_2 = 0.5 N m``;
+* case ``ratio2``:  ``A_1 = 1.0 N m, A_2 = 0.5 N m`` (``tau_1 = 2 tau_2``);
+* case ``payload``: ``ratio2`` with the paper's payload (0.5 kg,
+  1.6e-3 kg m^2) and both amplitudes doubled, "to compensate the added
+  payload inertia": the arm's inertia about joint 1 grows by 1.97x;
+* case ``ratio2_rigid_joints``: ``ratio2`` with rigid joints, the reference
+  against which the effect of joint flexibility is measured;
+* duration 2 s (two torque periods) by default.
+
+Plane of motion.  The paper's potential contains gravity (eqs. 10, 21, with
+``theta`` from the horizontal), so its runs are in a vertical plane, and it
+says the links "vibrate around [their] initial releasing condition".  Under
+sine torques that only happens about a stable equilibrium: released from the
+horizontal the arm falls (about 8 N m would be needed at joint 1 to hold
+it), and in a horizontal plane a sine torque from rest makes the angles
+drift (mean rate ``A/(J 2 pi f)``).  The default ``configuration`` is
+therefore ``"hanging"``: vertical plane, gravity on, released at rest from
+the hanging equilibrium ``theta = (-90 deg, 0)``.  ``"horizontal-plane"``
+(gravity off, ``theta = 0``) and ``"horizontal-release"`` (gravity on,
+released from the static equilibrium at ``theta = 0``) are available for
+comparison.
+
+The paper's findings are checked by :func:`check_findings` from the
+simulations; each check says what was measured and whether the finding
+holds.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable, Mapping
+
+import numpy as np
+
+from .model import FlexibleManipulator
+from .params import ManipulatorParams
+
+__all__ = [
+    "CONFIGURATIONS",
+    "TORQUE_FREQUENCY",
+    "DURATION",
+    "PaperCase",
+    "Finding",
+    "PaperStudy",
+    "paper_cases",
+    "case_params",
+    "initial_state",
+    "run_case",
+    "joint_mode_bracket",
+    "dominant_frequency",
+    "swing_sense",
+    "check_findings",
+    "findings_table",
+    "run_paper",
+]
+
+#: Torque frequency of every case [Hz].
+TORQUE_FREQUENCY = 1.0
+#: Default simulated duration [s] (two torque periods).
+DURATION = 2.0
+#: Output step of the study [s]: resolves the joint modes (~460-530 Hz).
+OUTPUT_STEP = 5e-4
+
+#: Planes of motion / starting states: name -> (gravity [m/s^2], initial shaft angles [rad]).
+CONFIGURATIONS: dict[str, tuple[float, tuple[float, float]]] = {
+    "hanging": (9.81, (-math.pi / 2, 0.0)),
+    "horizontal-plane": (0.0, (0.0, 0.0)),
+    "horizontal-release": (9.81, (0.0, 0.0)),
+}
+
+
+@dataclass(frozen=True)
+class PaperCase:
+    """One run of the study: sine torques on the Table 1 arm.
+
+    Parameters
+    ----------
+    name : str
+        Short identifier (also the output sub-directory).
+    title : str
+        Human-readable description (figure titles).
+    amplitude : tuple of float
+        Torque amplitudes ``A_i`` [N m], one per joint.
+    frequency : float
+        Torque frequency ``f`` [Hz]; ``tau_i = A_i sin(2 pi f t)``.
+    payload : bool
+        With the paper's payload at the tip of link 2.
+    rigid_joints : bool
+        Rigid joints (no torsional coordinates) instead of ``k_t = 33000``.
+    """
+
+    name: str
+    title: str
+    amplitude: tuple[float, ...]
+    frequency: float = TORQUE_FREQUENCY
+    payload: bool = False
+    rigid_joints: bool = False
+
+    def torque(self) -> Any:
+        """The torque profile, a :class:`flexmanip.profiles.Sine`."""
+        from .profiles import Sine
+
+        return Sine(amplitude=np.array(self.amplitude, dtype=float), frequency=self.frequency)
+
+    def describe(self) -> str:
+        """``tau_1 = 1 sin(2 pi 1 t) N m, ...`` with the arm variant."""
+        parts = [f"tau_{i + 1} = {a:g} sin(2 pi {self.frequency:g} t) N m" for i, a in enumerate(self.amplitude)]
+        arm = ("with payload" if self.payload else "no payload") + (", rigid joints" if self.rigid_joints else "")
+        return ", ".join(parts) + f" ({arm})"
+
+
+def paper_cases(amplitude: float = 0.5, payload_factor: float = 2.0,
+                frequency: float = TORQUE_FREQUENCY) -> dict[str, PaperCase]:
+    """The cases of the study, by name.
+
+    Parameters
+    ----------
+    amplitude : float
+        Base amplitude ``A_2`` [N m] of the cases without payload; > 0.
+    payload_factor : float
+        Factor on both amplitudes in the payload case; > 0.
+    frequency : float
+        Torque frequency [Hz]; > 0.
+    """
+    for name, v in (("amplitude", amplitude), ("payload_factor", payload_factor), ("frequency", frequency)):
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
+    a = float(amplitude)
+    k = float(payload_factor)
+    cases = [
+        PaperCase("equal", "equal amplitudes, tau1 = tau2", (a, a), frequency),
+        PaperCase("ratio2", "tau1 = 2 tau2", (2 * a, a), frequency),
+        PaperCase("payload", f"tau1 = 2 tau2, with payload, amplitudes x{k:g}", (2 * a * k, a * k), frequency,
+                  payload=True),
+        PaperCase("ratio2_rigid_joints", "tau1 = 2 tau2, rigid joints (reference)", (2 * a, a), frequency,
+                  rigid_joints=True),
+    ]
+    return {c.name: c for c in cases}
+
+
+def _configuration(configuration: str) -> tuple[float, tuple[float, float]]:
+    if configuration not in CONFIGURATIONS:
+        raise ValueError(f"configuration must be one of {sorted(CONFIGURATIONS)}, got {configuration!r}")
+    return CONFIGURATIONS[configuration]
+
+
+def case_params(case: PaperCase, configuration: str = "hanging", n_elements: int = 2) -> ManipulatorParams:
+    """Table 1 parameters for ``case`` in the given plane of motion.
+
+    Parameters
+    ----------
+    case : PaperCase
+    configuration : {"hanging", "horizontal-plane", "horizontal-release"}
+    n_elements : int
+        Elements per link (the paper: 2; 0 gives rigid links, for quick
+        studies of the gross motion).
+    """
+    gravity, _ = _configuration(configuration)
+    p = dataclasses.replace(ManipulatorParams.paper(payload=case.payload, n_elements=n_elements), gravity=gravity)
+    if case.rigid_joints:
+        p = p.with_joints(stiffness=math.inf)
+    return p
+
+
+def initial_state(model: FlexibleManipulator, configuration: str = "hanging") -> np.ndarray:
+    """The release state: at rest, in static equilibrium at the configuration's angles.
+
+    Hanging, the equilibrium has no bending; released from the horizontal
+    under gravity, the links start in their static sag (held, then released).
+    """
+    gravity, theta = _configuration(configuration)
+    if gravity == 0.0 or model.params.gravity == 0.0:
+        return model.rest_state(theta)
+    from .equilibrium import static_equilibrium
+
+    return np.asarray(static_equilibrium(model, theta).x, dtype=float)
+
+
+def run_case(case: PaperCase, duration: float = DURATION, configuration: str = "hanging", *,
+             model: FlexibleManipulator | None = None, dt: float = OUTPUT_STEP, n_elements: int = 2,
+             rtol: float = 1e-6, atol: float = 1e-8,
+             progress: Callable[[float, float], None] | None = None) -> Any:
+    """Simulate one case from its release state.
+
+    Parameters
+    ----------
+    case : PaperCase
+    duration : float
+        Simulated time [s], > 0.
+    configuration : str
+        See :data:`CONFIGURATIONS`.
+    model : FlexibleManipulator, optional
+        A model already built from :func:`case_params` (saves the build).
+    dt : float
+        Output step [s], > 0.
+    n_elements : int
+        Elements per link (when ``model`` is not given).
+    rtol, atol : float
+        CVODES tolerances.
+    progress : callable, optional
+        ``progress(t_reached, t_end)``, passed to :func:`flexmanip.simulate`.
+
+    Returns
+    -------
+    SimulationResult
+        With ``metadata["case"]``, ``metadata["configuration"]`` and
+        ``metadata["torque"]``.
+    """
+    from .simulate import simulate
+
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration must be a finite number of seconds > 0, got {duration!r}")
+    if not (isinstance(dt, (int, float)) and math.isfinite(dt) and 0 < dt <= duration):
+        raise ValueError(f"dt must be > 0 and <= duration ({duration}), got {dt!r}")
+    if model is None:
+        model = FlexibleManipulator(case_params(case, configuration, n_elements))
+    n = int(round(duration / dt))
+    t = np.linspace(0.0, n * dt, n + 1)
+    res = simulate(model, t, case.torque(), x0=initial_state(model, configuration), rtol=rtol, atol=atol,
+                   progress=progress)
+    res.metadata.update(case=case.name, configuration=configuration, torque=case.describe())
+    return res
+
+
+# --------------------------------------------------------------------------
+# analysis
+# --------------------------------------------------------------------------
+def joint_mode_bracket(params: ManipulatorParams, joint: int = 1) -> tuple[float, float]:
+    """Analytic bounds of the torsional mode of a flexible joint [Hz].
+
+    The motor shaft ``J_s`` oscillates against the load through ``k_t``:
+    ``f = sqrt(k_t (1/J_s + 1/J_load)) / (2 pi)``.  The load inertia lies
+    between two limits: the whole arm beyond the spring as one rigid body
+    (straight arm, lower frequency) and the bare hub ``J_h`` (the links
+    decoupled, upper frequency).
+
+    Parameters
+    ----------
+    params : ManipulatorParams
+    joint : int
+        1-based joint number; the joint must be flexible.
+
+    Returns
+    -------
+    (f_rigid_arm, f_bare_hub) : tuple of float
+    """
+    if not (isinstance(joint, int) and 1 <= joint <= params.n_links):
+        raise ValueError(f"joint must be an integer in 1..{params.n_links}, got {joint!r}")
+    j = params.joints[joint - 1]
+    if j.rigid:
+        raise ValueError(f"joint {joint} is rigid: it has no torsional mode")
+    # inertia about joint axis `joint` of everything beyond its spring, arm straight and rigid
+    J_arm, r0 = 0.0, 0.0   # r0: distance from the axis to the current joint
+    for i in range(joint - 1, params.n_links):
+        link, jt = params.links[i], params.joints[i]
+        if i > joint - 1:
+            J_arm += jt.shaft_inertia + (jt.motor_mass + link.hub_mass) * r0**2
+        J_arm += link.hub_inertia
+        a, b = r0 + link.hub_radius, r0 + link.hub_radius + link.length
+        J_arm += link.mass_per_length * (b**3 - a**3) / 3.0
+        r0 = b
+    J_arm += params.payload.mass * r0**2 + params.payload.inertia
+    k, Js, Jh = j.stiffness, j.shaft_inertia, params.links[joint - 1].hub_inertia
+    if Js <= 0 or Jh <= 0:
+        raise ValueError("joint_mode_bracket needs shaft_inertia > 0 and hub_inertia > 0")
+    f_lo = math.sqrt(k * (1 / Js + 1 / J_arm)) / (2 * math.pi)
+    f_hi = math.sqrt(k * (1 / Js + 1 / Jh)) / (2 * math.pi)
+    return f_lo, f_hi
+
+
+def _spectrum(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Amplitude spectrum of ``y`` (linear trend removed, Hann window)."""
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if t.size < 8:
+        raise ValueError("a spectrum needs at least 8 samples")
+    dt = float(np.mean(np.diff(t)))
+    y = y - np.polyval(np.polyfit(t, y, 1), t)
+    w = np.hanning(y.size)
+    amp = 2 * np.abs(np.fft.rfft(y * w)) / w.sum()
+    return np.fft.rfftfreq(y.size, dt), amp
+
+
+def dominant_frequency(t: np.ndarray, y: np.ndarray, band: tuple[float, float]) -> tuple[float, float]:
+    """Frequency [Hz] and amplitude of the highest spectral peak of ``y`` in ``band``.
+
+    The peak is refined by parabolic interpolation of the log-amplitude
+    (Hann window); the resolution is ``1/duration``.
+    """
+    f, a = _spectrum(t, y)
+    lo, hi = band
+    sel = np.flatnonzero((f >= lo) & (f <= hi))
+    if sel.size == 0:
+        raise ValueError(f"band {band} Hz holds no frequency of this grid (0..{f[-1]:g} Hz)")
+    k = int(sel[np.argmax(a[sel])])
+    fk = f[k]
+    if 0 < k < f.size - 1 and np.all(a[k - 1:k + 2] > 0):
+        l0, l1, l2 = np.log(a[k - 1:k + 2])
+        denom = l0 - 2 * l1 + l2
+        if denom < 0:
+            fk = f[k] + 0.5 * (l0 - l2) / denom * (f[1] - f[0])
+    return float(fk), float(a[k])
+
+
+def swing_sense(res: Any, frequency: float) -> dict[str, np.ndarray]:
+    """Sense of the links' motion: mean ``theta_i - theta_i(0)`` [rad].
+
+    ``"first_swing"``: over the first half period of the torque, while every
+    torque is positive (the swing the torques drive); ``"run"``: over the
+    whole run.  Positive = counter-clockwise.
+    """
+    n = res.u.shape[1]
+    th = np.column_stack([res[f"theta{i + 1}"] for i in range(n)])
+    d = th - th[0]
+    first = res.t <= 0.5 / frequency
+    return {"first_swing": d[first].mean(axis=0), "run": d.mean(axis=0)}
+
+
+def _elastic_frequencies(model: FlexibleManipulator, x: np.ndarray, u: np.ndarray,
+                         f_min: float = 5.0) -> np.ndarray:
+    """Natural frequencies [Hz] above ``f_min`` of the arm linearised at ``(x, u)``.
+
+    Shafts free (constant torques); ``K = -df/dq`` at zero velocity, so the
+    gravity stiffness is included; the slow pendulum modes (< ``f_min``)
+    are left out.
+    """
+    import casadi as ca
+    import scipy.linalg
+
+    s = model.symbols()
+    fn = ca.Function("mk", [s["q"], s["qd"], s["u"]], [s["M"], -ca.jacobian(s["f"], s["q"])])
+    M, K = (np.asarray(v) for v in fn(x[: model.nq], np.zeros(model.nq), u))
+    lam = scipy.linalg.eigvals(0.5 * (K + K.T), M).real
+    f = np.sqrt(np.clip(lam, 0.0, None)) / (2 * np.pi)
+    return np.sort(f[f > f_min])
+
+
+@dataclass
+class Finding:
+    """One finding of the paper, checked.
+
+    Attributes
+    ----------
+    key : str
+        Identifier.
+    statement : str
+        What the paper says.
+    holds : bool
+        Whether the simulation supports it.
+    evidence : str
+        What was measured.
+    values : dict
+        The numbers behind ``evidence``.
+    """
+
+    key: str
+    statement: str
+    holds: bool
+    evidence: str
+    values: dict[str, float] = field(default_factory=dict)
+
+
+def check_findings(results: Mapping[str, Any], cases: Mapping[str, PaperCase] | None = None) -> list[Finding]:
+    """Check the paper's findings (design notes §5) on the study's results.
+
+    Parameters
+    ----------
+    results : mapping case name -> SimulationResult
+        Any subset of ``equal``, ``ratio2``, ``payload``,
+        ``ratio2_rigid_joints``; each check runs when its cases are there.
+    cases : mapping, optional
+        The :class:`PaperCase` objects (default :func:`paper_cases`), for
+        the torque frequency.
+
+    Returns
+    -------
+    list of Finding
+    """
+    cases = dict(cases or paper_cases())
+    out: list[Finding] = []
+    freq = {name: cases[name].frequency if name in cases else TORQUE_FREQUENCY for name in results}
+
+    # 1. joint flexibility: small, high-frequency vibration ------------------
+    if "ratio2" in results and "ratio2_rigid_joints" in results:
+        rf, rr = results["ratio2"], results["ratio2_rigid_joints"]
+        n = min(len(rf.t), len(rr.t))
+        t = rf.t[:n]
+        f_lo, f_hi = joint_mode_bracket(rf.params)
+        band = (f_lo, f_hi)
+        v_f, v_r = rf["theta1_dot"][:n], rr["theta1_dot"][:n]
+        fp, ap = dominant_frequency(t, v_f, band)
+        _, ar = dominant_frequency(t, v_r, band)
+        added = v_f - v_r
+        small = float(np.max(np.abs(added)) / np.ptp(v_f))
+        f_added, _ = dominant_frequency(t, added, (5 * freq["ratio2"], 0.5 / np.mean(np.diff(t))))
+        holds = bool(f_lo <= fp <= f_hi and ap > 10 * ar and small < 0.05)
+        out.append(Finding(
+            "joint_flexibility_hf",
+            "joint flexibility adds small-amplitude, high-frequency vibration",
+            holds,
+            f"theta1_dot with flexible joints has a peak at {fp:.0f} Hz, inside the analytic joint-mode "
+            f"bracket [{f_lo:.0f}, {f_hi:.0f}] Hz (shaft against the whole rigid arm / the bare hub); its "
+            f"amplitude there is {ap / max(ar, 1e-300):.0f}x the rigid-joint run's. The difference "
+            f"flexible - rigid joints is at most {100 * small:.2f}% of the peak-to-peak theta1_dot "
+            f"(its strongest component: {f_added:.0f} Hz).",
+            {"peak_hz": fp, "f_lo_hz": f_lo, "f_hi_hz": f_hi, "amplitude_ratio": ap / max(ar, 1e-300),
+             "relative_size": small, "difference_peak_hz": f_added},
+        ))
+        # the paper also calls the effect on the tip deflections "pronounced"
+        tf, tr = rf.tip_deflection[:n], rr.tip_deflection[:n]
+        rel = np.max(np.abs(tf - tr), axis=0) / np.max(np.abs(tf), axis=0)
+        out.append(Finding(
+            "joint_flexibility_tip",
+            "joint torsional flexibility has a pronounced effect on the tip deflections",
+            bool(np.all(rel > 0.2)),
+            "the tip deflections with flexible and with rigid joints differ by at most "
+            + ", ".join(f"{100 * r:.1f}% (link {i + 1})" for i, r in enumerate(rel))
+            + " of their peak; counted as pronounced above 20%.",
+            {f"relative_difference_link{i + 1}": float(r) for i, r in enumerate(rel)},
+        ))
+
+    # 2. payload: larger amplitude, lower frequency --------------------------
+    if "ratio2" in results and "payload" in results:
+        r0, r1 = results["ratio2"], results["payload"]
+        n = min(len(r0.t), len(r1.t))
+        t = r0.t[:n]
+        nyq = 0.5 / np.mean(np.diff(t))
+        w0, w1 = r0.tip_deflection[:n], r1.tip_deflection[:n]
+        amp0, amp1 = np.ptp(w0, axis=0), np.ptp(w1, axis=0)
+        scale = cases["payload"].amplitude[0] / cases["ratio2"].amplitude[0]
+        # vibration frequency: the strongest component well above the torque frequency
+        band = (10 * freq["ratio2"], nyq)
+        f0 = [dominant_frequency(t, w0[:, i], band)[0] for i in range(w0.shape[1])]
+        f1 = [dominant_frequency(t, w1[:, i], band)[0] for i in range(w1.shape[1])]
+        out.append(Finding(
+            "payload_amplitude",
+            "the payload increases the amplitude of the vibrations",
+            bool(np.all(amp1 > amp0)),
+            "peak-to-peak tip deflection without / with payload: "
+            + ", ".join(f"link {i + 1}: {1e3 * a0:.3f} / {1e3 * a1:.3f} mm"
+                        for i, (a0, a1) in enumerate(zip(amp0, amp1)))
+            + f" (payload torques x{scale:g}; per unit torque the payload changes them by "
+            + ", ".join(f"{100 * (a1 / scale / a0 - 1):+.1f}%" for a0, a1 in zip(amp0, amp1)) + ").",
+            {**{f"ptp_mm_link{i + 1}": 1e3 * float(a) for i, a in enumerate(amp0)},
+             **{f"ptp_mm_payload_link{i + 1}": 1e3 * float(a) for i, a in enumerate(amp1)}},
+        ))
+        out.append(Finding(
+            "payload_frequency_response",
+            "the payload decreases the frequency of the oscillations (simulated tip vibration)",
+            bool(np.all(np.array(f1) < np.array(f0) - 0.5 / (t[-1] - t[0]))),
+            "strongest tip-vibration frequency (above 10x the torque frequency) without / with payload: "
+            + ", ".join(f"link {i + 1}: {a:.1f} / {b:.1f} Hz" for i, (a, b) in enumerate(zip(f0, f1)))
+            + " (spectral resolution " + f"{1 / (t[-1] - t[0]):.1f} Hz).",
+            {**{f"f_hz_link{i + 1}": float(a) for i, a in enumerate(f0)},
+             **{f"f_hz_payload_link{i + 1}": float(b) for i, b in enumerate(f1)}},
+        ))
+        # the natural frequencies behind it, at the release state (elastic modes, > 5 Hz)
+        nat = [_elastic_frequencies(r.get_model(), r.x[0], r.u[0]) for r in (r0, r1)]
+        k = min(nat[0].size, nat[1].size, 6)
+        out.append(Finding(
+            "payload_frequency_modes",
+            "the payload decreases the natural frequencies of the arm (added inertia)",
+            bool(k > 0 and np.all(nat[1][:k] < nat[0][:k])),
+            "lowest elastic natural frequencies at the release state without -> with payload: "
+            + ", ".join(f"{a:.1f} -> {b:.1f}" for a, b in zip(nat[0][:k], nat[1][:k])) + " Hz.",
+            {**{f"f{j + 1}_hz": float(nat[0][j]) for j in range(k)},
+             **{f"f{j + 1}_hz_payload": float(nat[1][j]) for j in range(k)}},
+        ))
+
+    # 3. senses of rotation ---------------------------------------------------
+    senses = {name: swing_sense(results[name], freq[name]) for name in ("equal", "ratio2", "payload")
+              if name in results}
+
+    def _fmt(s: dict[str, np.ndarray]) -> str:
+        return (f"first swing {np.degrees(s['first_swing'][0]):+.3f} / {np.degrees(s['first_swing'][1]):+.3f} deg, "
+                f"run mean {np.degrees(s['run'][0]):+.3f} / {np.degrees(s['run'][1]):+.3f} deg (link 1 / link 2)")
+
+    if "equal" in senses:
+        s = senses["equal"]
+        out.append(Finding(
+            "equal_link1_clockwise",
+            "with equal torque amplitudes link 1 turns clockwise",
+            bool(s["first_swing"][0] < 0),
+            "mean theta_i - theta_i(0): " + _fmt(s) + "; judged on the first swing (t < 1/(2f)).",
+            {"first_swing_deg_1": float(np.degrees(s["first_swing"][0])),
+             "first_swing_deg_2": float(np.degrees(s["first_swing"][1])),
+             "run_mean_deg_1": float(np.degrees(s["run"][0])), "run_mean_deg_2": float(np.degrees(s["run"][1]))},
+        ))
+    if "ratio2" in senses:
+        s = senses["ratio2"]
+        ratio = ""
+        if "equal" in senses:
+            ratio = (f"; |link 1 first swing| is {abs(s['first_swing'][0]) / abs(senses['equal']['first_swing'][0]):.2f}"
+                     "x that of the equal-amplitude case")
+        out.append(Finding(
+            "ratio2_both_counterclockwise",
+            "with tau1 = 2 tau2 both links turn counter-clockwise",
+            bool(np.all(s["first_swing"] > 0)),
+            "mean theta_i - theta_i(0): " + _fmt(s) + ratio + ".",
+            {"first_swing_deg_1": float(np.degrees(s["first_swing"][0])),
+             "first_swing_deg_2": float(np.degrees(s["first_swing"][1])),
+             "run_mean_deg_1": float(np.degrees(s["run"][0])), "run_mean_deg_2": float(np.degrees(s["run"][1]))},
+        ))
+    if "ratio2" in senses and "payload" in senses:
+        s0, s1 = senses["ratio2"], senses["payload"]
+        out.append(Finding(
+            "payload_reverses_link2",
+            "with the payload the sense of the second link's angular position reverses",
+            bool(np.sign(s1["first_swing"][1]) != np.sign(s0["first_swing"][1])),
+            f"link 2 first swing without / with payload: {np.degrees(s0['first_swing'][1]):+.3f} / "
+            f"{np.degrees(s1['first_swing'][1]):+.3f} deg; run mean {np.degrees(s0['run'][1]):+.3f} / "
+            f"{np.degrees(s1['run'][1]):+.3f} deg.",
+            {"first_swing_deg_2": float(np.degrees(s0["first_swing"][1])),
+             "first_swing_deg_2_payload": float(np.degrees(s1["first_swing"][1]))},
+        ))
+    return out
+
+
+def findings_table(findings: Iterable[Finding]) -> str:
+    """The findings as a Markdown table."""
+    rows = ["| finding (paper) | holds | evidence |", "|---|---|---|"]
+    for f in findings:
+        rows.append(f"| {f.statement} | {'yes' if f.holds else 'no'} | {f.evidence} |")
+    return "\n".join(rows)
+
+
+# --------------------------------------------------------------------------
+# the whole study
+# --------------------------------------------------------------------------
+@dataclass
+class PaperStudy:
+    """Results of :func:`run_paper`.
+
+    Attributes
+    ----------
+    results : dict case name -> SimulationResult
+    models : dict case name -> FlexibleManipulator
+    cases : dict case name -> PaperCase
+    findings : list of Finding
+    files : list of Path
+        Every file written.
+    configuration : str
+    wall_time : float
+        Seconds for the whole study.
+    """
+
+    results: dict[str, Any]
+    models: dict[str, FlexibleManipulator]
+    cases: dict[str, PaperCase]
+    findings: list[Finding]
+    files: list[Path]
+    configuration: str
+    wall_time: float
+
+
+FIGURES = ("torques", "angles", "velocities", "tip_deflections", "torsion", "configuration", "overview")
+
+
+def _figure_data(model: FlexibleManipulator, res: Any) -> tuple[list[str], np.ndarray]:
+    """Columns of the figures: time, torques, angles, rates, tip deflections, torsion."""
+    n = model.nu
+    names = ["t"] + [f"tau{i + 1}" for i in range(n)]
+    cols = [res.t] + [res.u[:, i] for i in range(n)]
+    for i in range(n):
+        names += [f"theta{i + 1}", f"theta{i + 1}_dot"]
+        cols += [res[f"theta{i + 1}"], res[f"theta{i + 1}_dot"]]
+    tips = res.tip_deflection
+    for i in range(n):
+        names.append(f"tip_deflection{i + 1}")
+        cols.append(tips[:, i])
+    for i in range(n):
+        if f"psi{i + 1}" in res.state_names:
+            names += [f"psi{i + 1}", f"psi{i + 1}_dot"]
+            cols += [res[f"psi{i + 1}"], res[f"psi{i + 1}_dot"]]
+    return names, np.column_stack(cols)
+
+
+def _write_csv(path: Path, names: list[str], data: np.ndarray, comment: str) -> Path:
+    with open(path, "w", newline="") as fh:
+        fh.write("# " + comment.replace("\n", " ") + "\n")
+        fh.write(",".join(names) + "\n")
+        np.savetxt(fh, data, delimiter=",", fmt="%.10g")
+    return path
+
+
+def _units_comment() -> str:
+    return ("units: t [s], tau [N m], theta [rad], theta_dot [rad/s], tip_deflection [m], psi [rad], "
+            "psi_dot [rad/s]")
+
+
+def write_case_outputs(out: Path, case: PaperCase, model: FlexibleManipulator, res: Any,
+                       configuration: str) -> list[Path]:
+    """Figures (PNG) and data (CSV) of one case into ``out / case.name``."""
+    from . import plotting as pl
+
+    d = Path(out) / case.name
+    d.mkdir(parents=True, exist_ok=True)
+    head = f"{case.title} [{configuration}]"
+    files: list[Path] = []
+    names, data = _figure_data(model, res)
+    files.append(_write_csv(d / "figures.csv", names, data,
+                            f"flexmanip paper study, case {case.name}: {case.describe()}; configuration "
+                            f"{configuration}; {_units_comment()}"))
+    files.append(res.save(d / "result.npz"))
+    files.append(pl.save_figure(pl.plot_torques(res, title=f"Applied torques - {head}"), d / "torques.png"))
+    files.append(pl.save_figure(pl.plot_angles(res, title=f"Angular positions - {head}"), d / "angles.png"))
+    files.append(pl.save_figure(pl.plot_velocities(res, title=f"Angular velocities - {head}"), d / "velocities.png"))
+    files.append(pl.save_figure(pl.plot_tip_deflections(res, title=f"Tip deflections - {head}"),
+                                d / "tip_deflections.png"))
+    if "psi1" in res.state_names:
+        files.append(pl.save_figure(pl.plot_torsion(res, 1, title=f"Torsional deflection of joint 1 - {head}"),
+                                    d / "torsion.png"))
+    files.append(pl.save_figure(pl.plot_configuration(model, res, 6, title=f"Deformed configuration - {head}"),
+                                d / "configuration.png"))
+    files.append(pl.save_figure(pl.plot_overview(model, res, title=f"Nahvi & Ahmadi study: {case.describe()} "
+                                                 f"[{configuration}]"), d / "overview.png"))
+    return files
+
+
+def write_findings_figures(out: Path, study_results: Mapping[str, Any]) -> list[Path]:
+    """Comparison figures: theta1_dot spectra with flexible/rigid joints; tip deflections without/with payload."""
+    from . import plotting as pl
+
+    plt = pl._pyplot()
+    files: list[Path] = []
+    out = Path(out)
+    if "ratio2" in study_results and "ratio2_rigid_joints" in study_results:
+        rf, rr = study_results["ratio2"], study_results["ratio2_rigid_joints"]
+        f_lo, f_hi = joint_mode_bracket(rf.params)
+        fig, (a0, a1) = plt.subplots(2, 1, figsize=(7, 6.4), constrained_layout=True)
+        for res, lab in ((rf, "flexible joints ($k_t$ = 33000 N m/rad)"), (rr, "rigid joints")):
+            f, a = _spectrum(res.t, res["theta1_dot"])
+            a0.semilogy(f[1:], a[1:], lw=0.8, label=lab)
+        a0.axvspan(f_lo, f_hi, color="C2", alpha=0.15, label="analytic joint-mode bracket")
+        a0.set_xlabel("frequency [Hz]")
+        a0.set_ylabel(r"amplitude of $\dot\theta_1$ [rad/s]")
+        a0.set_title(r"Spectrum of $\dot\theta_1$, $\tau_1 = 2\tau_2$: joint flexibility adds a high-frequency mode")
+        a0.grid(True, alpha=0.3)
+        a0.legend(fontsize="small")
+        n = min(len(rf.t), len(rr.t))
+        a1.plot(rf.t[:n], rf["theta1_dot"][:n] - rr["theta1_dot"][:n], lw=0.6)
+        a1.set_xlabel("time t [s]")
+        a1.set_ylabel(r"$\Delta\dot\theta_1$ [rad/s]")
+        a1.set_title(r"$\dot\theta_1$(flexible joints) $-$ $\dot\theta_1$(rigid joints)")
+        a1.grid(True, alpha=0.3)
+        files.append(pl.save_figure(fig, out / "findings_joint_flexibility.png"))
+    if "ratio2" in study_results and "payload" in study_results:
+        r0, r1 = study_results["ratio2"], study_results["payload"]
+        fig, axs = plt.subplots(2, 1, figsize=(7, 6.4), sharex=True, constrained_layout=True)
+        for i, ax in enumerate(axs):
+            ax.plot(r0.t, 1e3 * r0.tip_deflection[:, i], lw=0.8, label="no payload")
+            ax.plot(r1.t, 1e3 * r1.tip_deflection[:, i], lw=0.8, label="with payload (torques x2)")
+            ax.set_ylabel(f"tip deflection link {i + 1} [mm]")
+            ax.grid(True, alpha=0.3)
+            ax.legend(fontsize="small")
+        axs[0].set_title("Effect of the payload on the tip deflections")
+        axs[-1].set_xlabel("time t [s]")
+        files.append(pl.save_figure(fig, out / "findings_payload.png"))
+    return files
+
+
+def run_paper(out: str | Path, duration: float = DURATION, configuration: str = "hanging",
+              cases: Mapping[str, PaperCase] | None = None, *, figures: bool = True, animate: bool = False,
+              log: Callable[[str], None] | None = print) -> PaperStudy:
+    """Run the whole study and write its figures (PNG), data (CSV) and findings.
+
+    Parameters
+    ----------
+    out : str or Path
+        Output directory (created). One sub-directory per case with
+        ``figures.csv`` (the plotted data), ``result.npz`` (the full
+        :class:`SimulationResult`) and the PNG figures; at the top
+        ``findings.md``, ``findings.csv`` and the comparison figures.
+    duration : float
+        Simulated time per case [s].
+    configuration : str
+        See :data:`CONFIGURATIONS`.
+    cases : mapping, optional
+        Default :func:`paper_cases`.
+    figures : bool
+        Write the PNG figures (False: data and findings only).
+    animate : bool
+        Also write ``ratio2/animation.gif``.
+    log : callable or None
+        Progress messages (default ``print``).
+
+    Returns
+    -------
+    PaperStudy
+    """
+    start = time.perf_counter()
+    say = log or (lambda msg: None)
+    cases = dict(cases or paper_cases())
+    _configuration(configuration)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    results: dict[str, Any] = {}
+    models: dict[str, FlexibleManipulator] = {}
+    files: list[Path] = []
+    for n_case, (name, case) in enumerate(cases.items(), start=1):
+        t0 = time.perf_counter()
+        model = FlexibleManipulator(case_params(case, configuration))
+        tag = f"[{n_case}/{len(cases)}] {name}"
+        say(f"{tag}: {case.describe()}, {duration:g} s simulated ...")
+        last = [0.0]
+
+        def _progress(t_now: float, t_end: float, tag: str = tag) -> None:
+            if t_now - last[0] >= 0.25 * t_end - 1e-12 or t_now >= t_end:
+                last[0] = t_now
+                say(f"    {tag}: t = {t_now:.2f} / {t_end:.2f} s ({time.perf_counter() - t0:.1f} s)")
+
+        res = run_case(case, duration, configuration, model=model, progress=_progress if log else None)
+        if not res.success:
+            say(f"    {tag}: integration failed: {res.message}")
+        results[name], models[name] = res, model
+        if figures:
+            files += write_case_outputs(out, case, model, res, configuration)
+        else:
+            d = out / name
+            d.mkdir(parents=True, exist_ok=True)
+            names, data = _figure_data(model, res)
+            files.append(_write_csv(d / "figures.csv", names, data, f"case {name}; {_units_comment()}"))
+        say(f"    {tag}: done in {time.perf_counter() - t0:.1f} s")
+    findings = check_findings(results, cases)
+    if figures:
+        files += write_findings_figures(out, results)
+    if animate and "ratio2" in results:
+        from .animation import animate as _animate
+
+        say("animation of ratio2 ...")
+        files.append(_animate(models["ratio2"], results["ratio2"], out / "ratio2" / "animation.gif"))
+    files += _write_findings(out, findings, cases, configuration, duration)
+    wall = time.perf_counter() - start
+    say(f"findings: {sum(f.holds for f in findings)} of {len(findings)} hold (see {out / 'findings.md'})")
+    say(f"wrote {len(files)} files to {out} in {wall:.1f} s")
+    return PaperStudy(results, models, cases, findings, files, configuration, wall)
+
+
+def _write_findings(out: Path, findings: list[Finding], cases: Mapping[str, PaperCase], configuration: str,
+                    duration: float) -> list[Path]:
+    gravity, theta = _configuration(configuration)
+    lines = [
+        "# Nahvi & Ahmadi, reproduced: the paper's findings checked",
+        "",
+        f"Configuration `{configuration}`: gravity {gravity:g} m/s^2 along -Y, released at rest from "
+        f"theta = ({', '.join(f'{math.degrees(v):g}' for v in theta)}) deg. "
+        f"Duration {duration:g} s, CVODES rtol 1e-6, atol 1e-8, two elements per link (Table 1 arm).",
+        "",
+        "Torque profiles (the paper does not give them):",
+        "",
+    ]
+    lines += [f"* `{c.name}`: {c.describe()}" for c in cases.values()]
+    lines += ["", findings_table(findings), ""]
+    md = out / "findings.md"
+    md.write_text("\n".join(lines))
+    csv = out / "findings.csv"
+    with open(csv, "w") as fh:
+        fh.write("key,holds,statement\n")
+        for f in findings:
+            fh.write(f"{f.key},{int(f.holds)},\"{f.statement}\"\n")
+    return [md, csv]
