@@ -304,3 +304,39 @@ def test_cli_modes_spin_needs_no_gravity():
 
     with pytest.raises(SystemExit, match="no-gravity"):
         main(["modes", "--spin", "10"])
+
+
+def test_gyroscopic_mode_follows_the_nonlinear_motion():
+    """Bent arm spinning (elbow held at 90 deg): the in-plane motions couple through Coriolis forces,
+    the modes are complex. Started on a mode with a small amplitude, the nonlinear rotating-frame
+    equations (integrated from M and f, no linearisation) follow Re(phi exp(i omega t)) for two periods.
+    Dropping the gyroscopic matrix would shift this mode's frequency by 3 % (phase error ~0.4 rad)."""
+    from scipy.integrate import solve_ivp
+
+    p = dataclasses.replace(fm.ManipulatorParams.paper(payload=True, n_elements=1), gravity=0.0)
+    model = fm.FlexibleManipulator(p.with_joints(stiffness=math.inf))
+    spin = 20.0
+    res = modal_analysis(model, x=model.rest_state([0.0, math.pi / 2]), lock_motors=True, spin_rate=spin)
+    assert np.iscomplexobj(res.modes) and res.residual < 1e-9
+    nq, free = model.nq, res.free_indices
+    k = 1
+    w, phi = res.frequencies[k], res.modes[:, k]
+    amp = 1e-4 / np.max(np.abs(phi))
+    x0 = res.x.copy()
+    x0[:nq] += amp * np.real(phi)
+    x0[nq:] += amp * np.real(1j * w * phi)
+
+    def rhs(t, x):  # theta1 = spin * t prescribed, theta2 held: the free rows of M qdd = f
+        M = np.asarray(model.mass_matrix(x[:nq]))
+        f = np.asarray(model.force(x, res.u)).ravel()
+        qdd = np.zeros(nq)
+        qdd[free] = np.linalg.solve(M[np.ix_(free, free)], f[free])
+        return np.concatenate([x[nq:], qdd])
+
+    period = 2 * np.pi / w
+    sol = solve_ivp(rhs, (0.0, 2 * period), x0, method="DOP853", rtol=1e-9, atol=1e-12, dense_output=True)
+    assert sol.success
+    t = np.linspace(0.0, 2 * period, 40)
+    predicted = res.x[:nq, None] + amp * np.real(phi[:, None] * np.exp(1j * w * t))
+    err = np.abs(sol.sol(t)[:nq][free] - predicted[free]).max() / (amp * np.abs(phi).max())
+    assert err < 1e-3
