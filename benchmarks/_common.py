@@ -1,0 +1,62 @@
+"""Shared set-up of the benchmark problems (not a public module)."""
+
+from __future__ import annotations
+
+import statistics
+import time
+from typing import Callable
+
+import casadi as ca
+import numpy as np
+
+import flexmanip as fm
+
+T_END = 1.0
+RTOL, ATOL = 1e-6, 1e-8
+
+
+def paper_problem(n_elements: int = 2, compile: "bool | str" = "auto"):
+    """Paper arm with payload and gravity, at rest hanging straight down (static equilibrium).
+
+    Returns (model, x0); the torques are :func:`torque_mx` / :func:`torque_np`.
+    """
+    p = fm.ManipulatorParams.paper(payload=True, n_elements=n_elements)
+    model = fm.FlexibleManipulator(p, compile=compile)
+    x0 = fm.static_equilibrium(model, theta=[-np.pi / 2, 0.0]).x
+    return model, np.asarray(x0, dtype=float)
+
+
+def torque_mx(t):
+    """tau1 = 2 sin(4 pi t), tau2 = sin(4 pi t) [N m] as a CasADi expression."""
+    return ca.vertcat(2 * ca.sin(4 * ca.pi * t), ca.sin(4 * ca.pi * t))
+
+
+def torque_np(t: float) -> np.ndarray:
+    s = np.sin(4 * np.pi * t)
+    return np.array([2 * s, s])
+
+
+def cvodes(ode: ca.Function, nx: int, rtol: float = RTOL, atol: float = ATOL, t_end: float = T_END,
+           **opts) -> ca.Function:
+    """A CVODES integrator over [0, t_end] of ``ode(x, u(t))`` (MX graph, so ``ode`` may be external)."""
+    x = ca.MX.sym("x", nx)
+    t = ca.MX.sym("t")
+    o = {"abstol": atol, "reltol": rtol, "max_num_steps": 10**7}
+    o.update(opts)
+    return ca.integrator("F", "cvodes", {"x": x, "t": t, "ode": ode(x, torque_mx(t))}, 0.0, [t_end], o)
+
+
+def timed(fn: Callable[[], object], repeat: int = 3) -> tuple[float, object]:
+    """Median wall time of ``repeat`` calls and the last result."""
+    times, out = [], None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), out
+
+
+def weighted_error(x: np.ndarray, ref: np.ndarray, rtol: float = RTOL, atol: float = ATOL) -> float:
+    """max_i |x_i - ref_i| / (atol + rtol |ref_i|): <= 1 means agreement to the tolerance."""
+    x, ref = np.ravel(x), np.ravel(ref)
+    return float(np.max(np.abs(x - ref) / (atol + rtol * np.abs(ref))))
