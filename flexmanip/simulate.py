@@ -10,12 +10,21 @@ Two formulations of ``M(q) qddot = f(q, qdot, u)``:
   (no explicit inverse), integrated by IDAS from consistent ``a(0)``.
 
 The torque enters the integrator as a CasADi expression of time
-(``profile.casadi_expr``) or, for a piecewise-constant array on the output grid,
-as CasADi's per-interval control input ``u``; either way one C call integrates
-a whole chunk of the output grid (``tout``).  Uniform grids are integrated in
-a few chunks by one integrator whose time origin is a parameter, so a failure
-or a blow-up keeps every chunk before it; inside the failing chunk the
-integration is redone interval by interval to keep the computed prefix.
+(``profile.casadi_expr``); one C call then integrates a whole chunk of the
+output grid (``tout``).  Uniform grids are integrated in a few chunks by one
+integrator whose time origin is a parameter, so a failure or a blow-up keeps
+every chunk before it; inside the failing chunk the integration is redone
+interval by interval to keep the computed prefix.
+
+A piecewise-constant torque array on the output grid (and a sampled Python
+callable) is a parameter instead, updated interval by interval: the
+integrator restarts at every switch.  Measured on the paper arm (1 s, rtol
+1e-6, compiled right-hand side, sine samples held on n points): restarting is
+faster than one call with CasADi's per-interval control input ``u`` (whose BDF
+history straddles the jumps: n = 101: 1.76 s vs 1.82 s; n = 1001: 2.32 s vs
+2.57 s; n = 5001: 5.98 s vs 7.44 s) and much faster than the same data as a
+``pw_const`` expression of time (n = 1001: 12.4 s).  Non-uniform grids use the
+control input in one call.
 
 :func:`simulate_motion` prescribes the shaft angles and integrates the free
 (torsional and elastic) coordinates; the torques that realise the motion are
@@ -267,9 +276,9 @@ def _capture_stderr() -> Iterator[list[str]]:
 
 
 def _sundials_time(text: str) -> float | None:
-    m = re.search(r"t\s*=\s*([-+0-9.eE]+)", text)
+    found = re.findall(r"At t\s*=\s*([-+0-9.eE]+)", text)     # the last message is the failure
     try:
-        return float(m.group(1)) if m else None
+        return float(found[-1]) if found else None
     except ValueError:
         return None
 
@@ -291,6 +300,8 @@ class _Run:
         self.bound, self.chunks, self.progress = bound, chunks, progress
         self.stats: dict[str, Any] = {"nsteps": 0, "nfevals": 0, "netfails": 0, "nncfails": 0,
                                       "n_chunks": 0, "n_retries": 0}
+        dt = np.diff(tt)
+        self.by_interval = bool(np.allclose(dt, dt[0], rtol=1e-9, atol=0.0))
 
     def _chunk_plan(self) -> list[tuple[int, int]]:
         n = self.tt.size
@@ -331,6 +342,12 @@ class _Run:
         tt, n = self.tt, self.tt.size
         X = np.full((n, self.kw["nx"]), np.nan)
         X[0] = self.x0
+        if self.u_grid is not None and self.by_interval:
+            # piecewise-constant input: restart the integrator at every switch (measured faster than
+            # one call with CasADi's control input, whose BDF history straddles the jumps)
+            k_ok, status, message = self._retry(X, 0, n - 1, None)
+            reached = n - 1 if status == "success" else k_ok
+            return X[: reached + 1], tt[: reached + 1], status, message
         plan = self._chunk_plan()
         rel = tt[plan[0][0]: plan[0][1] + 1] - tt[plan[0][0]]
         F = _make_integrator(self.model, self.kind, rel, None if self.u_grid is not None else self.profile, **self.kw)
@@ -372,32 +389,48 @@ class _Run:
         return X, tt[: reached + 1], status, message
 
     def _retry(self, X, i0, i1, err) -> tuple[int, str, str]:
+        """Integrate intervals ``i0..i1`` one by one (restarting at each output time)."""
         tt = self.tt
-        self.stats["n_retries"] += 1
-        cache: dict[float, ca.Function] = {}
-        for k in range(i0, i1):
-            h = float(tt[k + 1] - tt[k])
-            key = round(h, 15)
-            if key not in cache:
-                cache[key] = _make_integrator(self.model, self.kind, np.array([0.0, h]),
-                                              None if self.u_grid is not None else self.profile, **self.kw)
-            G = cache[key]
-            try:
-                with _capture_stderr() as box:
-                    Xc = self._call(G, X[k], k, k + 1, tt[k])
-                self._accumulate(G)
-            except RuntimeError as exc:
+        if err is not None:
+            self.stats["n_retries"] += 1
+        cache: dict[str, ca.Function] = {}
+        every = max(1, -(-(i1 - i0) // 8))
+        for a in range(i0, i1, every):
+            b = min(a + every, i1)
+            failure = None
+            # SUNDIALS prints the failure time to stderr: capture it (per segment, so that a
+            # progress display on stderr between segments is not swallowed)
+            with _capture_stderr() as box:
+                for k in range(a, b):
+                    h = float(tt[k + 1] - tt[k])
+                    key = f"{h:.12g}"              # equal steps of a linspace grid share one integrator
+                    if key not in cache:
+                        cache[key] = _make_integrator(self.model, self.kind, np.array([0.0, h]),
+                                                      None if self.u_grid is not None else self.profile,
+                                                      **self.kw)
+                    G = cache[key]
+                    self.stats["n_chunks"] += 1
+                    try:
+                        Xc = self._call(G, X[k], k, k + 1, tt[k])
+                        self._accumulate(G)
+                    except RuntimeError as exc:
+                        failure = (k, h, exc)
+                        break
+                    X[k + 1] = Xc[-1]
+                    bad = self.bound(Xc[-1:])
+                    if bad is not None:
+                        return k, "blow_up", f"stopped at t = {tt[k + 1]:.6g} s: {bad[1]}"
+            if failure is not None:
+                k, h, exc = failure
                 status, why = _decode_error(exc, self.max_num_steps)
                 text = " ".join(box).strip()
                 tau = _sundials_time(text)
                 when = (f"t = {tt[k] + tau:.6g} s" if tau is not None and -1e-12 <= tau <= h * (1 + 1e-9)
                         else f"t in ({tt[k]:.6g}, {tt[k + 1]:.6g}] s")
-                self.stats["sundials_message"] = text
+                self.stats["sundials_message"] = text[-2000:]
                 return k, status, f"{self.kind} failed at {when} (results kept up to t = {tt[k]:.6g} s): {why}"
-            X[k + 1] = Xc[-1]
-            bad = self.bound(Xc[-1:])
-            if bad is not None:
-                return k, "blow_up", f"stopped at t = {tt[k + 1]:.6g} s: {bad[1]}"
+            if err is None and self.progress is not None:
+                self.progress(float(tt[b]), float(tt[-1]))
         return i1, "success", ""
 
 
@@ -535,6 +568,7 @@ def simulate(
     metadata = {"integrator": kind, "rtol": float(rtol), "atol": float(atol),
                 "max_step": max_step, "max_num_steps": int(max_num_steps),
                 "torque": _describe(profile), "torque_input": "control" if on_grid else "expression",
+                "restart_each_interval": bool(on_grid),
                 "function": "simulate"}
     if n_use < 2:
         return SimulationResult(tt[:n_use], np.tile(x0, (n_use, 1)), u_samples[:n_use], model.state_names,
