@@ -5,6 +5,10 @@ Table 1 arm, hanging in a vertical plane), run for half a torque period: the
 first swing, which the sense-of-rotation findings are judged on, and long
 enough (0.5 s, 2 Hz resolution) to resolve the joint modes near 460 Hz.
 
+The sense-of-rotation findings rest on two limits of the linearised rigid arm
+(inertia-dominated: the first swing follows M^-1 tau; gravity-dominated: it
+follows K^-1 tau); both are checked against the textbook two-link M and K.
+
 Only the findings that hold are asserted.  Those that do not (the "pronounced"
 effect of joint flexibility on the tip deflections, a lower *dominant* tip
 vibration frequency with payload, the reversal of link 2 with payload) are
@@ -120,6 +124,82 @@ def test_double_torque_on_joint1_turns_both_links_counterclockwise(findings):
     eq = findings["equal_link1_clockwise"]
     assert abs(f.values["first_swing_deg_1"]) < 0.5 * abs(eq.values["first_swing_deg_1"])
     assert f.holds
+
+
+# --------------------------------------------------------------------------
+# the physics behind the sense-of-rotation findings: two limits, against the
+# textbook rigid two-link arm (design notes; notebook section 4)
+# --------------------------------------------------------------------------
+def _textbook_rigid_arm(payload: bool = False, g: float = 9.81) -> tuple[np.ndarray, np.ndarray]:
+    """M and the hanging gravity stiffness K of the straight rigid Table 1 arm, relative angles."""
+    r, L, rho, Jh, Js = 0.05, 0.5, 1.4, 4e-3, 11e-3
+    mL, JL = (0.5, 1.6e-3) if payload else (0.0, 0.0)
+    l1 = r + L
+    I_beam = rho * ((r + L) ** 3 - r**3) / 3       # beam about its joint axis
+    S_beam = rho * ((r + L) ** 2 - r**2) / 2       # its first moment
+    I2 = Jh + Js + I_beam + mL * l1**2 + JL        # everything beyond joint 2, about joint 2
+    S2 = S_beam + mL * l1
+    m2 = rho * L + mL
+    M = np.array([[Js + Jh + I_beam + m2 * l1**2 + 2 * l1 * S2 + I2, I2 + l1 * S2], [I2 + l1 * S2, I2]])
+    K = g * np.array([[S_beam + m2 * l1 + S2, S2], [S2, S2]])
+    return M, K
+
+
+def _first_swing(case, configuration, duration):
+    p = paper.case_params(case, configuration, n_elements=0).with_joints(stiffness=math.inf)
+    model = fm.FlexibleManipulator(p, compile=False)
+    res = paper.run_case(case, duration, configuration, model=model, dt=duration / 400)
+    assert res.success, res.message
+    return paper.swing_sense(res, case.frequency)["first_swing"]
+
+
+@pytest.mark.parametrize("name", ["equal", "ratio2"])
+def test_inertia_dominated_first_swing_follows_inverse_mass_matrix(name):
+    """Horizontal plane, small torques: theta(t) = M^-1 A (t/w - sin(w t)/w^2), so the first swing
+    is M^-1 A times the mean of that over half a period; link 1 goes clockwise for
+    tau1/tau2 < M12/M22 = 2.25 (equal amplitudes and tau1 = 2 tau2 alike)."""
+    f = 2.0
+    case = paper.paper_cases(amplitude=0.02, frequency=f)[name]
+    M, _ = _textbook_rigid_arm()
+    w = 2 * np.pi * f
+    t = np.linspace(0.0, 0.5 / f, 401)
+    shape = np.mean(t / w - np.sin(w * t) / w**2)
+    expected = shape * np.linalg.solve(M, np.array(case.amplitude))
+    got = _first_swing(case, "horizontal-plane", 0.5 / f)
+    assert got == pytest.approx(expected, rel=1e-3)
+    assert got[0] < 0 < got[1]
+
+
+def _linear_response(M, K, A, w, t):
+    """Exact response of M th'' + K th = A sin(w t) from rest (K positive definite), by modes."""
+    import scipy.linalg
+
+    lam, phi = scipy.linalg.eigh(K, M)                     # mass-normalised modes
+    wk = np.sqrt(lam)
+    q = (phi.T @ A)[:, None] / (wk**2 - w**2)[:, None] * (np.sin(w * t)[None, :]
+                                                          - (w / wk)[:, None] * np.sin(np.outer(wk, t)))
+    return (phi @ q).T                                     # (len(t), 2)
+
+
+def test_gravity_dominated_first_swing_follows_inverse_stiffness():
+    """Hanging, slow torques (0.1 Hz, far below the 0.56 Hz pendulum mode): quasi-statically
+    theta = K^-1 tau, so tau1 = 2 tau2 turns both links counter-clockwise and equal torques
+    leave link 1 nearly at rest (K12 = K22).  The simulated first swing equals the exact
+    linear response of the textbook arm."""
+    f = 0.1
+    cases = paper.paper_cases(amplitude=0.05, frequency=f)
+    M, K = _textbook_rigid_arm()
+    t = np.linspace(0.0, 0.5 / f, 401)
+    for name in ("ratio2", "equal"):
+        A = np.array(cases[name].amplitude)
+        expected = _linear_response(M, K, A, 2 * np.pi * f, t).mean(axis=0)
+        got = _first_swing(cases[name], "hanging", 0.5 / f)
+        assert got == pytest.approx(expected, rel=2e-3, abs=1e-6)
+    quasi_static = np.linalg.solve(K, np.array(cases["ratio2"].amplitude))
+    assert np.all(quasi_static > 0)                        # both counter-clockwise
+    assert np.all(_first_swing(cases["ratio2"], "hanging", 0.5 / f) > 0)
+    eq = _first_swing(cases["equal"], "hanging", 0.5 / f)
+    assert abs(eq[0]) < 0.05 * abs(eq[1])
 
 
 # --------------------------------------------------------------------------
