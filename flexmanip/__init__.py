@@ -15,6 +15,7 @@ from .results import SimulationResult
 from .simulate import equilibrium_state, rest_state, simulate, simulate_motion
 from .linearize import LinearModel, linearize
 from .modal import ModalResult, modal_analysis, natural_frequencies
+from .plotting_modes import plot_mode_shapes
 
 __version__ = "0.1.0"
 
@@ -31,6 +32,7 @@ __all__ = [
     "natural_frequencies",
     "modal_analysis",
     "ModalResult",
+    "plot_mode_shapes",
     "simulate",
     "simulate_motion",
     "rest_state",

@@ -340,3 +340,35 @@ def test_gyroscopic_mode_follows_the_nonlinear_motion():
     predicted = res.x[:nq, None] + amp * np.real(phi[:, None] * np.exp(1j * w * t))
     err = np.abs(sol.sol(t)[:nq][free] - predicted[free]).max() / (amp * np.abs(phi).max())
     assert err < 1e-3
+
+
+def test_mode_shapes_match_clamped_free_eigenfunctions():
+    """Drawn mode shapes (linear image on the centerline) vs the analytic cantilever eigenfunctions."""
+    from flexmanip.plotting_modes import mode_displacement
+
+    res = modal_analysis(single_link(8), lock_motors=True, n_modes=3)
+    for k, bl in enumerate(ref.CLAMPED_FREE_BETA_L[:3]):
+        base, delta = mode_displacement(res, k)
+        s = base[0] - R_H                                   # arc length from the clamp (arm along +X)
+        b = bl / L
+        sigma = (math.cosh(bl) + math.cos(bl)) / (math.sinh(bl) + math.sin(bl))
+        shape = np.cosh(b * s) - np.cos(b * s) - sigma * (np.sinh(b * s) - np.sin(b * s))
+        dy = delta[1] * np.sign(delta[1, -1] * shape[-1])
+        np.testing.assert_allclose(dy / np.abs(dy).max(), shape / np.abs(shape).max(), atol=2e-3)
+        np.testing.assert_allclose(delta[0], 0.0, atol=1e-12)   # no axial motion to first order
+
+
+def test_plot_mode_shapes_figure():
+    matplotlib = pytest.importorskip("matplotlib")
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    res = modal_analysis(single_link(4, K_T), n_modes=3)
+    fig = fm.plot_mode_shapes(res, modes=3)
+    assert sum(ax.get_visible() for ax in fig.axes) == 3
+    assert "Hz" in fig.axes[0].get_title()
+    plt.close(fig)
+    with pytest.raises(ValueError, match="mode must be"):
+        from flexmanip.plotting_modes import mode_displacement
+
+        mode_displacement(res, 5)
