@@ -75,8 +75,12 @@ def _cmd_modes(args: argparse.Namespace) -> int:
         from .equilibrium import static_equilibrium
 
         x = static_equilibrium(model, np.radians(args.theta)).x
+    import warnings
+
     try:
-        res = modal_analysis(model, x=x, lock_motors=args.lock_motors, spin_rate=args.spin)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)   # unstable modes are printed below
+            res = modal_analysis(model, x=x, lock_motors=args.lock_motors, spin_rate=args.spin)
     except (ValueError, RuntimeError) as exc:
         raise SystemExit(f"flexmanip modes: {exc}") from None
     shafts = "locked" if args.lock_motors else "free (constant torques)"
@@ -88,6 +92,9 @@ def _cmd_modes(args: argparse.Namespace) -> int:
             extra = " (restored by gravity/spin only: " + ", ".join(
                 f"{w / (2 * np.pi):.3g}" for w in res.rigid_frequencies) + " Hz)"
         print(f"rigid-body modes excluded: {res.n_rigid}{extra}")
+    if res.unstable_rates.size:
+        print("UNSTABLE equilibrium (free shafts under constant torques): growth rates "
+              + ", ".join(f"{r:.3g}" for r in res.unstable_rates) + " 1/s; try --lock-motors")
     print("kinetic-energy shares per mode:")
     print(res.table(args.n))
     return 0
