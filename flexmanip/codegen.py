@@ -43,9 +43,10 @@ concurrent processes may race harmlessly.
 
 Switches
 --------
-``FlexibleManipulator(params, compile=...)``: ``"auto"`` (default: compile on
-first use by the simulator when a C compiler is found, otherwise warn once and
-use the VM), ``True`` (compile now; warn and fall back if impossible),
+``FlexibleManipulator(params, compile=...)``: ``"auto"`` (default: on first use
+by the simulator, load from the cache, or compile when a C compiler is found
+and the model has at most :data:`AUTO_MAX_INSTRUCTIONS` instructions; without
+a compiler warn and use the VM), ``True`` (compile now; warn and fall back if impossible),
 ``False`` (never).  The environment variable ``FLEXMANIP_NO_COMPILE=1``
 turns compilation off everywhere.  The compiler is ``$CC`` if set, else the
 first of ``gcc``, ``cc``, ``clang`` on ``PATH``.
@@ -89,6 +90,10 @@ FORMAT_VERSION = "1"
 #: default compiler flags; -O1 compiles ~30 % faster than -O2 for this
 #: straight-line code and runs as fast (benchmarks/build_model.py)
 DEFAULT_FLAGS: tuple[str, ...] = ("-O1",)
+#: ``compile="auto"`` compiles a model only up to this many ``ode`` instructions (the
+#: paper arm with 2 elements per link has ~9k and compiles in ~3 s; 4 elements ~26k, ~20 s);
+#: bigger models are used compiled only if already cached (or with ``compile=True``)
+AUTO_MAX_INSTRUCTIONS = 15000
 _SUFFIX = ".dll" if sys.platform == "win32" else ".so"
 
 
@@ -325,9 +330,23 @@ def compile_model(
     return CompiledModel(ode_ext, lib, key, from_cache, time.perf_counter() - start, compiler)
 
 
-def try_compile(model: "FlexibleManipulator", **kwargs) -> CompiledModel | None:
-    """:func:`compile_model`, or None with a :class:`CompilationWarning` if that fails."""
+def try_compile(model: "FlexibleManipulator", auto: bool = False, **kwargs) -> CompiledModel | None:
+    """:func:`compile_model`, or None with a :class:`CompilationWarning` if that fails.
+
+    With ``auto=True`` a model whose right-hand side has more than
+    :data:`AUTO_MAX_INSTRUCTIONS` instructions is only loaded if it is
+    already cached (compiling it would take longer than it saves for a
+    typical short simulation); otherwise None is returned without a warning.
+    """
     try:
+        if auto and model.ode.n_instructions() > AUTO_MAX_INSTRUCTIONS:
+            compiler = find_compiler()
+            flags = tuple(kwargs.get("flags") or DEFAULT_FLAGS)
+            if compiler is None:
+                return None
+            d = Path(kwargs["directory"]) if kwargs.get("directory") else cache_dir()
+            if not (d / f"flexmanip_{model_key(model, compiler, flags)}{_SUFFIX}").is_file():
+                return None
         return compile_model(model, **kwargs)
     except Exception as exc:  # noqa: BLE001 - any failure means: use the VM
         warnings.warn(f"flexmanip: compiled model functions unavailable ({exc}); using CasADi's VM "

@@ -64,7 +64,9 @@ class FlexibleManipulator:
     compile : {"auto", True, False}
         Compiled C versions of the simulation right-hand side
         (:mod:`flexmanip.codegen`), cached on disk.  ``"auto"`` (default):
-        compiled on first use by the simulator if a C compiler is found;
+        on first use by the simulator, loaded from the cache, or compiled if
+        a C compiler is found and the model is small enough to compile in a
+        few seconds (``codegen.AUTO_MAX_INSTRUCTIONS``);
         ``True``: compiled now; ``False``: CasADi's virtual machine only.
         Without a compiler a :class:`~flexmanip.codegen.CompilationWarning`
         is issued and the VM is used.  ``FLEXMANIP_NO_COMPILE=1`` in the
@@ -127,6 +129,7 @@ class FlexibleManipulator:
         self.build_time = time.perf_counter() - start
         from . import codegen
         self._compile_enabled = codegen.compile_enabled(compile)   # validates the switch
+        self._compile_auto = compile is not True
         self._compiled: "codegen.CompiledModel | None" = None
         self._compile_tried = False
         if compile is True and self._compile_enabled:
@@ -143,7 +146,7 @@ class FlexibleManipulator:
             self._compile_tried = True
             if self._compile_enabled:
                 from . import codegen
-                self._compiled = codegen.try_compile(self)
+                self._compiled = codegen.try_compile(self, auto=self._compile_auto)
         return self._compiled
 
     # ------------------------------------------------------------------

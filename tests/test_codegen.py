@@ -185,3 +185,15 @@ def test_cache_key_depends_on_the_model(cache):
     key = lambda m: codegen.model_key(m, "/usr/bin/cc", ("-O1",))  # noqa: E731
     assert key(a) == key(b) != key(c)
     assert key(a) != codegen.model_key(a, "/usr/bin/cc", ("-O2",))
+
+
+def test_auto_compiles_big_models_only_when_cached(tmp_path, monkeypatch):
+    monkeypatch.setenv("FLEXMANIP_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(codegen, "AUTO_MAX_INSTRUCTIONS", 10)      # every model counts as big
+    p = _params(n_links=1, n_elements=1, payload=0.123)
+    assert fm.FlexibleManipulator(p).compiled is None               # not cached: VM, no compilation
+    assert not list(tmp_path.glob("*.so"))
+    first = fm.FlexibleManipulator(p, compile=True).compiled        # explicit: compiles
+    assert first is not None and not first.from_cache
+    again = fm.FlexibleManipulator(p).compiled                      # auto: now found in the cache
+    assert again is not None and again.from_cache and again.library == first.library
