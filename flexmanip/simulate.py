@@ -223,10 +223,20 @@ def _make_integrator(
     if max_step is not None:
         opts["max_step_size"] = float(max_step)
     if kind == "idas":
-        # a (the accelerations) is fixed by the algebraic equation once x is accurate; keeping it out of the
-        # local error test is standard for index-1 DAEs (with it, IDAS fails at the first step from rest).
-        # z0 = M^-1 f is computed exactly by the caller, so IDAS's own initial-condition line search
-        # (which fails when restarted mid-motion) is switched off.
+        # CasADi starts IDAS with xdot = 0 (option init_xdot, fixed at construction), which is not
+        # consistent with xdot = (qdot, a) when moving.  Integrate y = x - tau v instead, with the
+        # parameter v = xdot(0) = (second half of x0, z0): then ydot(0) = 0 is consistent; the caller
+        # passes p = (t_origin, v) and adds tout v back (see _Run._call).
+        v = ca.SX.sym("v", nx)
+        y = ca.SX.sym("y", nx)
+        shift = y + tau * v
+        dae["ode"] = ca.substitute(dae["ode"], x, shift) - v
+        dae["alg"] = ca.substitute(dae["alg"], x, shift)
+        dae["x"] = y
+        dae["p"] = ca.vertcat(t_origin, v)
+        # a (the accelerations) is fixed by the algebraic equation once x is accurate: out of the local
+        # error test, as usual for index-1 DAEs.  z0 = M^-1 f is computed exactly by the caller, so
+        # IDAS's own initial-condition line search is not needed.
         opts["calc_ic"] = False
         opts["suppress_algebraic"] = True
     opts.update(options or {})
@@ -330,13 +340,19 @@ class _Run:
     def _call(self, F, x0, i0, i1, t_origin):
         args: dict[str, Any] = {"x0": x0, "p": t_origin}
         if self.kind == "idas":
-            args["z0"] = self.z0_fun(x0, self.tt[i0])
+            z0 = np.asarray(self.z0_fun(x0, self.tt[i0]), dtype=float).ravel()
+            v = np.concatenate([x0[x0.size // 2:], z0])     # xdot(0) = (velocities, accelerations)
+            args["z0"] = z0
+            args["p"] = np.concatenate([[t_origin], v])
         if self.u_grid is not None:
             U = np.zeros((self.kw["nu"], i1 - i0 + 1))
             U[:, 1:] = self.u_grid[i0:i1].T        # control on the interval ending at each output time
             args["u"] = U
         out = F(**args)
-        return np.asarray(out["xf"]).T                # (i1 - i0 + 1, nx), first row = x0
+        X = np.asarray(out["xf"]).T                   # (i1 - i0 + 1, nx), first row = x0
+        if self.kind == "idas":                       # undo the shift y = x - tau v
+            X = X + (self.tt[i0: i1 + 1] - self.tt[i0])[:, None] * v[None, :]
+        return X
 
     def run(self) -> tuple[np.ndarray, np.ndarray, str, str]:
         tt, n = self.tt, self.tt.size

@@ -86,13 +86,13 @@ def test_converges_as_the_tolerance_tightens(model, x0, reference, integrator):
     t = reference.t[::20]
     ref = reference.x[::20]
     errors = []
-    for rtol in (1e-4, 1e-6, 1e-8):   # IDAS fails to start at rtol 1e-9 here (see report)
+    for rtol in (1e-5, 1e-7, 1e-9):
         r = fm.simulate(model, t, TORQUE, x0=x0, integrator=integrator, rtol=rtol, atol=rtol * 1e-2)
         assert r.success, r.message
         errors.append(np.max(np.abs(r.x - ref)))
     # each factor 100 in tolerance buys at least a factor 10 in accuracy
     assert errors[1] < errors[0] / 10 and errors[2] < errors[1] / 10, errors
-    assert errors[2] < 1e-4, errors
+    assert errors[2] < 1e-5, errors
 
 
 def test_cvodes_and_idas_agree_to_the_tolerance(model, x0, reference):
