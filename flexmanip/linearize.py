@@ -164,10 +164,12 @@ def linearize(model: FlexibleManipulator, x: Any = None, u: Any = None) -> Linea
     model : FlexibleManipulator
         The arm.
     x : array_like of shape (nx,), optional
-        Operating state ``[q, qdot]`` (zeros by default). Any state is allowed;
-        use :func:`flexmanip.static_equilibrium` for an equilibrium.
+        Operating state ``[q, qdot]``; any state is allowed. Default: the
+        static equilibrium under gravity with the shafts at ``theta = 0``
+        (:func:`flexmanip.static_equilibrium`), with its holding torques as ``u``.
     u : array_like of shape (nu,), optional
-        Operating joint torques [N m] (zeros by default).
+        Operating joint torques [N m]; zeros by default when ``x`` is given
+        (only allowed together with ``x``).
 
     Returns
     -------
@@ -178,11 +180,22 @@ def linearize(model: FlexibleManipulator, x: Any = None, u: Any = None) -> Linea
     --------
     >>> import flexmanip as fm
     >>> model = fm.FlexibleManipulator(fm.ManipulatorParams.paper())
-    >>> eq = fm.static_equilibrium(model)
-    >>> lin = fm.linearize(model, eq.x, eq.u)
+    >>> lin = fm.linearize(model)                 # about the static equilibrium at theta = 0
     >>> lin.A.shape == (model.nx, model.nx)
     True
+    >>> eq = fm.static_equilibrium(model, theta=[0.3, 0.5])
+    >>> lin = fm.linearize(model, eq.x, eq.u)
     """
+    if x is None:
+        if u is not None:
+            raise ValueError("u given without x: give the state x to linearise about "
+                             "(the default is the static equilibrium at theta = 0 with its holding torques)")
+        from .equilibrium import static_equilibrium
+
+        if not isinstance(model, FlexibleManipulator):
+            raise TypeError(f"model must be a FlexibleManipulator, got {type(model).__name__}")
+        eq = static_equilibrium(model)
+        x, u = eq.x, eq.u
     x, u = _check_point(model, x, u)
     nq = model.nq
     d = _functions(model)

@@ -91,7 +91,9 @@ def test_tip_deflection_output():
     """C row of w_tip picks the tip nodal deflection."""
     model = fm.FlexibleManipulator(fm.ManipulatorParams.paper(n_elements=2))
     eq = fm.static_equilibrium(model)
-    lin = fm.linearize(model, eq.x, eq.u)
+    lin = fm.linearize(model)                                           # default: that equilibrium
+    np.testing.assert_allclose(lin.x0, eq.x)
+    np.testing.assert_allclose(lin.u0, eq.u)
     for i, ks in enumerate(model.elastic_indices):
         expected = np.zeros(model.nx)
         expected[ks[-2]] = 1.0
@@ -105,7 +107,9 @@ def test_bad_operating_point():
     with pytest.raises(ValueError, match="x must be"):
         fm.linearize(model, np.zeros(3))
     with pytest.raises(ValueError, match="u must be"):
-        fm.linearize(model, None, [1.0, np.nan])
+        fm.linearize(model, np.zeros(model.nx), [1.0, np.nan])
+    with pytest.raises(ValueError, match="u given without x"):
+        fm.linearize(model, None, [1.0, 0.0])
     with pytest.raises(TypeError, match="model"):
         fm.linearize(object())
 
