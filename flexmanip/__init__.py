@@ -15,6 +15,8 @@ from .results import SimulationResult
 from .simulate import equilibrium_state, rest_state, simulate, simulate_motion
 from .linearize import LinearModel, linearize
 from .modal import ModalResult, modal_analysis, natural_frequencies
+from .paper import paper_cases, run_paper
+from .animation import animate
 from .plotting_modes import plot_mode_shapes
 
 __version__ = "0.1.0"
@@ -46,4 +48,7 @@ __all__ = [
     "as_profile",
     "SmoothSpinUp",
     "QuinticMove",
+    "paper_cases",
+    "run_paper",
+    "animate",
 ]

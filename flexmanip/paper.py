@@ -68,6 +68,8 @@ __all__ = [
     "swing_sense",
     "check_findings",
     "findings_table",
+    "write_case_outputs",
+    "write_findings_figures",
     "run_paper",
 ]
 
@@ -568,9 +570,6 @@ class PaperStudy:
     files: list[Path]
     configuration: str
     wall_time: float
-
-
-FIGURES = ("torques", "angles", "velocities", "tip_deflections", "torsion", "configuration", "overview")
 
 
 def _figure_data(model: FlexibleManipulator, res: Any) -> tuple[list[str], np.ndarray]:

@@ -196,7 +196,10 @@ def plot_configuration(model: Any, res: Any, times: Sequence[float] | int = 6, e
     exaggeration : float, optional
         Factor on the deflections; by default :func:`auto_exaggeration`.
     """
-    ax = _axes(ax, figsize=(6.4, 5.6))
+    outside = ax is None          # own figure: legend to the right of the axes
+    if ax is None:
+        ax = _axes(None, figsize=(7.6, 5.6))
+        ax.figure.subplots_adjust(left=0.12, right=0.78, bottom=0.1, top=0.92)
     if exaggeration is None:
         exaggeration = auto_exaggeration(model, res)
     if isinstance(times, (int, np.integer)):
@@ -215,19 +218,23 @@ def plot_configuration(model: Any, res: Any, times: Sequence[float] | int = 6, e
         ax.plot(joints[0], joints[1], "o", color=c, ms=4)
         ax.plot(xy[0, -1], xy[1, -1], "s", color=c, ms=4)
     ax.plot([0.0], [0.0], "k^", ms=8)
-    ax.set_aspect("equal", adjustable="box")
+    ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("X [m]")
     ax.set_ylabel("Y [m] (gravity along -Y)" if model.params.gravity else "Y [m] (horizontal plane)")
     if title:
         ax.set_title(f"{title} (deflections x {exaggeration:g})", fontsize=10)
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize="x-small")
+    if outside:
+        ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize="x-small")
+    else:
+        ax.legend(loc="best", fontsize="x-small")
     return ax
 
 
 def plot_overview(model: Any, res: Any, title: str | None = None, exaggeration: float | None = None) -> Any:
     """The paper's figure set in one figure: torques, angles, velocities,
-    tip deflections, torsion of joint 1 and the deformed configuration."""
+    tip deflections, torsion of joint 1 and the deformed configuration, plus
+    the end-effector path."""
     plt = _pyplot()
     fig, axs = plt.subplots(4, 2, figsize=(12, 13))
     fig.subplots_adjust(left=0.07, right=0.98, bottom=0.04, top=0.95, hspace=0.35, wspace=0.2)
@@ -240,10 +247,15 @@ def plot_overview(model: Any, res: Any, title: str | None = None, exaggeration: 
     else:
         for a in (axs[2, 0], axs[2, 1]):
             a.text(0.5, 0.5, "joint 1 is rigid", ha="center", transform=a.transAxes)
-    gs = axs[3, 0].get_gridspec()
-    axs[3, 0].remove()
-    axs[3, 1].remove()
-    plot_configuration(model, res, 6, exaggeration, ax=fig.add_subplot(gs[3, :]))
+    plot_configuration(model, res, 6, exaggeration, ax=axs[3, 0])
+    xy = np.asarray(res.end_effector)
+    axs[3, 1].plot(1e3 * (xy[:, 0] - xy[0, 0]), 1e3 * (xy[:, 1] - xy[0, 1]), lw=0.8)
+    axs[3, 1].plot([0.0], [0.0], "ko", ms=4)
+    axs[3, 1].set_aspect("equal", adjustable="datalim")
+    axs[3, 1].set_xlabel("X - X(0) [mm]")
+    axs[3, 1].set_ylabel("Y - Y(0) [mm]")
+    axs[3, 1].set_title("Path of the end effector (true scale)", fontsize=10)
+    axs[3, 1].grid(True, alpha=0.3)
     if title:
         fig.suptitle(title)
     return fig
