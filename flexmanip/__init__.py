@@ -13,6 +13,7 @@ from .profiles import (Constant, PiecewiseConstant, PiecewiseLinear, QuinticMove
                        SmoothSpinUp, Step, as_profile)
 from .results import SimulationResult
 from .simulate import equilibrium_state, rest_state, simulate, simulate_motion
+from .sweep import Case, SweepTable, sweep
 from .linearize import LinearModel, linearize
 from .modal import ModalResult, modal_analysis, natural_frequencies
 from .paper import paper_cases, run_paper
@@ -36,6 +37,9 @@ __all__ = [
     "ModalResult",
     "plot_mode_shapes",
     "simulate",
+    "sweep",
+    "SweepTable",
+    "Case",
     "simulate_motion",
     "rest_state",
     "equilibrium_state",

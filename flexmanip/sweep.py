@@ -1,0 +1,424 @@
+"""Parameter sweeps: many simulations over a grid or a sample of parameters.
+
+>>> import flexmanip as fm
+>>> base = fm.ManipulatorParams.paper(payload=True)
+>>> table = fm.sweep(base, grid={"payload.mass": [0.0, 0.25, 0.5],
+...                              "joints.stiffness": [1e4, 3.3e4]},
+...                  torque=fm.Sine([2.0, 1.0], 2.0), t=np.linspace(0, 0.5, 101))
+>>> table.to_csv("study.csv"); table["max_tip_deflection_2"]
+
+Parameter names
+---------------
+A key names a field of :class:`ManipulatorParams` by a dotted path:
+``"gravity"``, ``"payload.mass"``, ``"links.EI"`` / ``"joints.stiffness"``
+(every link / joint), ``"links[0].EI"`` / ``"joints[1].damping"`` (one, by
+index from 0).  Any other key (``"amplitude"``) is a free variable: it does
+not change the arm and is passed to ``torque`` / ``evaluate`` through the
+:class:`Case`.
+
+Execution
+---------
+``n_workers=1`` runs in this process; otherwise a local process pool
+(:class:`concurrent.futures.ProcessPoolExecutor`, ``n_workers`` defaults to
+the number of CPUs); or a Dask ``distributed`` cluster when ``client`` (a
+``distributed.Client``) is given (optional extra ``flexmanip[dask]``).
+Functions handed to workers (``evaluate``, a callable ``torque``) must be
+picklable: defined at module top level (with spawn-based pools, in an
+importable module rather than ``__main__`` / a notebook).  A case that
+raises is recorded with ``status="error"`` and its message; the sweep goes on.
+
+Compiled functions are off by default in sweeps: every parameter set is a
+different model whose constants are baked into its C code, so each would be
+compiled anew (~3 s for the paper arm, about the cost of simulating 1 s on
+the VM).  Pass ``compile=True`` for long simulations.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import itertools
+import math
+import os
+import re
+import sys
+import time
+import traceback
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Any, Callable, Iterable, Mapping, Sequence
+
+import numpy as np
+
+from .params import ManipulatorParams
+
+__all__ = ["Case", "SweepTable", "sweep", "apply_changes"]
+
+_TOP = {f.name for f in dataclasses.fields(ManipulatorParams)}
+_PATH = re.compile(r"^(links|joints)(?:\[(\d+)\])?\.(\w+)$")
+
+
+# ----------------------------------------------------------------------------
+# parameters
+# ----------------------------------------------------------------------------
+def _is_param_key(key: str) -> bool:
+    return key in _TOP or key.startswith("payload.") or bool(_PATH.match(key))
+
+
+def apply_changes(base: ManipulatorParams, changes: Mapping[str, Any]) -> ManipulatorParams:
+    """Copy of ``base`` with dotted-path changes applied (free variables ignored).
+
+    Raises
+    ------
+    ValueError
+        For an unknown field or a link/joint index out of range.
+    """
+    p = base
+    for key, value in changes.items():
+        if not _is_param_key(key):
+            continue
+        try:
+            if key in _TOP:
+                if key in ("links", "joints", "payload"):
+                    raise ValueError(f"sweep key {key!r}: give a field, e.g. '{key}.{'mass' if key == 'payload' else 'EI'}'")
+                p = dataclasses.replace(p, **{key: value})
+            elif key.startswith("payload."):
+                p = dataclasses.replace(p, payload=dataclasses.replace(p.payload, **{key[8:]: value}))
+            else:
+                group, idx, name = _PATH.match(key).groups()
+                items = list(getattr(p, group))
+                which = range(len(items)) if idx is None else [int(idx)]
+                for i in which:
+                    if i >= len(items):
+                        raise ValueError(f"sweep key {key!r}: index {i} out of range (the arm has "
+                                         f"{len(items)} {group}; indices 0..{len(items) - 1})")
+                    items[i] = dataclasses.replace(items[i], **{name: value})
+                p = dataclasses.replace(p, **{group: tuple(items)})
+        except TypeError as exc:          # dataclasses.replace with an unknown field
+            raise ValueError(f"sweep key {key!r}: unknown parameter ({exc})") from None
+    return p
+
+
+@dataclasses.dataclass
+class Case:
+    """One case of a sweep, handed to ``torque(case)`` and ``evaluate(case)``.
+
+    Attributes
+    ----------
+    index : int
+        Position in the sweep.
+    values : dict
+        The swept values of this case (parameter paths and free variables).
+    params : ManipulatorParams
+        The arm of this case.
+    compile : bool or str
+        ``compile`` switch for :attr:`model`.
+    """
+
+    index: int
+    values: dict
+    params: ManipulatorParams
+    compile: "bool | str" = False
+    _model: Any = dataclasses.field(default=None, repr=False)
+
+    def __getitem__(self, key: str) -> Any:
+        return self.values[key]
+
+    def get(self, key: str, default: Any = None) -> Any:
+        return self.values.get(key, default)
+
+    @property
+    def model(self):
+        """The :class:`FlexibleManipulator` of this case (built on first access)."""
+        if self._model is None:
+            from .model import FlexibleManipulator
+            self._model = FlexibleManipulator(self.params, compile=self.compile)
+        return self._model
+
+
+# ----------------------------------------------------------------------------
+# results
+# ----------------------------------------------------------------------------
+class SweepTable:
+    """Results of a sweep: one row per case.
+
+    Columns: ``case``, the swept keys, ``status`` (``"ok"`` or ``"error"``),
+    ``message``, ``wall_time`` [s], then the metrics.  ``table[column]`` is
+    a numpy array (NaN where a case has no value); ``table.rows`` the list of
+    dicts; :meth:`to_csv`, :meth:`to_pandas` (if pandas is installed).
+    """
+
+    def __init__(self, rows: list[dict], keys: Sequence[str]) -> None:
+        self.rows = sorted(rows, key=lambda r: r["case"])
+        cols = ["case", *keys, "status", "message", "wall_time"]
+        for r in self.rows:
+            cols += [c for c in r if c not in cols]
+        self.columns = cols
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def __iter__(self):
+        return iter(self.rows)
+
+    def __getitem__(self, column: str) -> np.ndarray:
+        if column not in self.columns:
+            raise KeyError(f"no column {column!r}; columns: {self.columns}")
+        vals = [r.get(column) for r in self.rows]
+        if all(isinstance(v, (int, float, np.number, bool)) or v is None for v in vals):
+            return np.array([np.nan if v is None else v for v in vals], dtype=float)
+        return np.array(vals, dtype=object)
+
+    @property
+    def failed(self) -> list[dict]:
+        """Rows of the cases that raised."""
+        return [r for r in self.rows if r["status"] != "ok"]
+
+    def to_csv(self, path: "str | os.PathLike") -> Path:
+        """Write the table as CSV (one header row); returns the path."""
+        path = Path(path)
+        with path.open("w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=self.columns, restval="")
+            w.writeheader()
+            for r in self.rows:
+                w.writerow({k: ("" if v is None else v) for k, v in r.items()})
+        return path
+
+    def to_pandas(self):
+        """A pandas DataFrame (requires pandas)."""
+        import pandas as pd
+        return pd.DataFrame(self.rows, columns=self.columns)
+
+    def __repr__(self) -> str:
+        return f"SweepTable({len(self)} cases, {len(self.failed)} failed, columns={self.columns})"
+
+
+# ----------------------------------------------------------------------------
+# the work of one case (top level: picklable for process pools and Dask)
+# ----------------------------------------------------------------------------
+def default_metrics(case: Case, t: np.ndarray, torque: Any, x0: Any, simulate_kwargs: dict) -> dict:
+    """Simulate the case and summarise: success, steps, tip deflections, final angles."""
+    from .simulate import equilibrium_state, simulate
+    model = case.model
+    if isinstance(x0, str):
+        if x0 == "equilibrium":
+            x0v = equilibrium_state(model)
+        elif x0 == "rest":
+            x0v = model.rest_state()
+        else:
+            raise ValueError(f"x0 must be 'rest', 'equilibrium', an array or a callable, got {x0!r}")
+    elif callable(x0):
+        x0v = x0(case)
+    else:
+        x0v = x0
+    res = simulate(model, t, torque, x0=x0v, **simulate_kwargs)
+    out: dict[str, Any] = {"success": bool(res.success), "sim_status": res.status,
+                           "t_end": float(res.t[-1]), "nsteps": int(res.stats.get("nsteps", -1))}
+    tip = np.asarray(res.tip_deflection)
+    for i in range(tip.shape[1]):
+        out[f"max_tip_deflection_{i + 1}"] = float(np.max(np.abs(tip[:, i])))
+        out[f"rms_tip_deflection_{i + 1}"] = float(np.sqrt(np.mean(tip[:, i] ** 2)))
+    for i, k in enumerate(model.theta_indices):
+        out[f"theta{i + 1}_final"] = float(res.x[-1, k])
+    if not res.success:
+        out["sim_message"] = res.message
+    return out
+
+
+def _run_case(index: int, values: dict, base: ManipulatorParams, evaluate: Callable | None,
+              torque: Any, t: np.ndarray, x0: Any, simulate_kwargs: dict, compile: "bool | str") -> dict:
+    row: dict[str, Any] = {"case": index, **values}
+    start = time.perf_counter()
+    try:
+        case = Case(index, dict(values), apply_changes(base, values), compile)
+        if evaluate is not None:
+            metrics = evaluate(case)
+            if not isinstance(metrics, Mapping):
+                raise TypeError(f"evaluate must return a dict of metrics, got {type(metrics).__name__}")
+        else:
+            tq = torque(case) if callable(torque) and not hasattr(torque, "casadi_expr") else torque
+            metrics = default_metrics(case, t, tq, x0, simulate_kwargs)
+        row.update(status="ok", message="")
+        row.update({k: (v.item() if isinstance(v, np.generic) else v) for k, v in metrics.items()})
+    except Exception as exc:  # noqa: BLE001 - a failing case is recorded, the sweep goes on
+        row.update(status="error", message=f"{type(exc).__name__}: {exc}")
+        row["traceback"] = traceback.format_exc(limit=5)
+    row["wall_time"] = time.perf_counter() - start
+    return row
+
+
+# ----------------------------------------------------------------------------
+# progress
+# ----------------------------------------------------------------------------
+class _Progress:
+    def __init__(self, total: int, enabled: bool) -> None:
+        self.total, self.n, self.failed = total, 0, 0
+        self.bar = None
+        self.enabled = enabled
+        if enabled:
+            try:
+                from tqdm.auto import tqdm
+                self.bar = tqdm(total=total, desc="sweep", unit="case")
+            except ImportError:
+                pass
+
+    def update(self, row: dict) -> None:
+        self.n += 1
+        self.failed += row["status"] != "ok"
+        if self.bar is not None:
+            self.bar.update(1)
+            if self.failed:
+                self.bar.set_postfix(failed=self.failed)
+        elif self.enabled:
+            sys.stderr.write(f"\rsweep: {self.n}/{self.total} cases ({self.failed} failed)")
+            if self.n == self.total:
+                sys.stderr.write("\n")
+            sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+# ----------------------------------------------------------------------------
+# public API
+# ----------------------------------------------------------------------------
+def _cases(grid: Mapping[str, Sequence] | None, samples: Iterable[Mapping[str, Any]] | None) -> list[dict]:
+    if (grid is None) == (samples is None):
+        raise ValueError("give exactly one of grid (dict of key -> values) or samples (list of dicts)")
+    if grid is not None:
+        if not isinstance(grid, Mapping) or not grid:
+            raise ValueError("grid must be a non-empty dict of parameter key -> sequence of values")
+        keys = list(grid)
+        values = []
+        for k in keys:
+            v = grid[k]
+            if isinstance(v, (str, bytes)) or not hasattr(v, "__iter__"):
+                raise ValueError(f"grid[{k!r}] must be a sequence of values, got {v!r}")
+            v = list(v)
+            if not v:
+                raise ValueError(f"grid[{k!r}] is empty")
+            values.append(v)
+        return [dict(zip(keys, combo)) for combo in itertools.product(*values)]
+    out = [dict(s) for s in samples]
+    if not out or not all(isinstance(s, Mapping) for s in samples):
+        raise ValueError("samples must be a non-empty list of dicts (key -> value)")
+    return out
+
+
+def _to_python(v: Any) -> Any:
+    return v.item() if isinstance(v, np.generic) else v
+
+
+def sweep(
+    base: ManipulatorParams,
+    grid: Mapping[str, Sequence] | None = None,
+    *,
+    samples: Iterable[Mapping[str, Any]] | None = None,
+    evaluate: Callable[[Case], Mapping[str, Any]] | None = None,
+    torque: Any = None,
+    t: Any = None,
+    x0: Any = "equilibrium",
+    simulate_kwargs: Mapping[str, Any] | None = None,
+    n_workers: int | None = None,
+    client: Any = None,
+    progress: bool = True,
+    compile: "bool | str" = False,
+) -> SweepTable:
+    """Run a simulation (or ``evaluate``) for every case of a grid or sample.
+
+    Parameters
+    ----------
+    base : ManipulatorParams
+        The arm every case starts from.
+    grid : dict of str -> sequence, optional
+        Full-factorial grid: every combination of the values is a case.
+        Keys: parameter paths (``"payload.mass"``, ``"joints.stiffness"``,
+        ``"links[1].EI"``, ``"gravity"``) or free variables (see module doc).
+    samples : iterable of dict, optional
+        Explicit cases instead of a grid (e.g. a Latin-hypercube sample).
+    evaluate : callable ``Case -> dict``, optional
+        Computes the metrics of a case (use ``case.model``, ``case.params``,
+        ``case["key"]``).  Default: simulate and report ``success``,
+        ``nsteps``, ``max_tip_deflection_i``, ``rms_tip_deflection_i``,
+        ``theta{i}_final`` (:func:`default_metrics`).
+    torque : profile, array, or callable ``Case -> torque``, optional
+        Torque for the default simulation (anything :func:`flexmanip.simulate`
+        accepts; a callable is called with the case, e.g. to scale by a free
+        variable ``case["amplitude"]``).  Default: no torque.
+    t : array_like, optional
+        Output times of the default simulation; default ``linspace(0, 1, 201)``.
+    x0 : {"equilibrium", "rest"}, array or callable ``Case -> x0``
+        Initial state of the default simulation; default: static equilibrium
+        at zero shaft angles.
+    simulate_kwargs : dict, optional
+        Further arguments of :func:`flexmanip.simulate` (``rtol``, ``atol``, ...).
+    n_workers : int, optional
+        Worker processes (default: CPU count; 1 = in this process).  Ignored
+        with ``client``.
+    client : distributed.Client, optional
+        Run on this Dask cluster instead of a local pool.
+    progress : bool
+        Progress bar (tqdm if installed, else a counter on stderr).
+    compile : {False, True, "auto"}
+        ``compile`` switch of each case's model (default False, see module doc).
+
+    Returns
+    -------
+    SweepTable
+        One row per case, in case order; failing cases have
+        ``status="error"`` and the exception message.
+
+    Raises
+    ------
+    ValueError
+        For a bad grid/samples, an unknown parameter key (checked on the
+        first case before anything runs), or bad ``n_workers``.
+    """
+    if not isinstance(base, ManipulatorParams):
+        raise TypeError(f"base must be a ManipulatorParams, got {type(base).__name__}")
+    cases = [{k: _to_python(v) for k, v in c.items()} for c in _cases(grid, samples)]
+    keys = list(dict.fromkeys(k for c in cases for k in c))
+    for c in cases[:1]:
+        apply_changes(base, c)                          # unknown keys fail now, not in every worker
+    if n_workers is not None and (isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 1):
+        raise ValueError(f"n_workers must be an integer >= 1, got {n_workers!r}")
+    if evaluate is not None and not callable(evaluate):
+        raise TypeError("evaluate must be callable (Case -> dict)")
+    if not (compile in (True, False, "auto")):
+        raise ValueError(f"compile must be True, False or 'auto', got {compile!r}")
+    tt = np.linspace(0.0, 1.0, 201) if t is None else np.asarray(t, dtype=float)
+    kw = dict(simulate_kwargs or {})
+    common = (base, evaluate, torque, tt, x0, kw, compile)
+
+    bar = _Progress(len(cases), progress)
+    rows: list[dict] = []
+    try:
+        if client is not None:
+            futures = [client.submit(_run_case, i, c, *common, pure=False) for i, c in enumerate(cases)]
+            from distributed import as_completed as dask_completed
+            for fut in dask_completed(futures):
+                row = fut.result()
+                rows.append(row)
+                bar.update(row)
+        elif (n_workers or os.cpu_count() or 1) == 1 or len(cases) == 1:
+            for i, c in enumerate(cases):
+                row = _run_case(i, c, *common)
+                rows.append(row)
+                bar.update(row)
+        else:
+            n = min(n_workers or os.cpu_count() or 1, len(cases))
+            with ProcessPoolExecutor(max_workers=n) as pool:
+                futures = {pool.submit(_run_case, i, c, *common): i for i, c in enumerate(cases)}
+                for fut in as_completed(futures):
+                    try:
+                        row = fut.result()
+                    except Exception as exc:  # noqa: BLE001 - e.g. a worker died or pickling failed
+                        i = futures[fut]
+                        row = {"case": i, **cases[i], "status": "error",
+                               "message": f"{type(exc).__name__}: {exc}", "wall_time": math.nan}
+                    rows.append(row)
+                    bar.update(row)
+    finally:
+        bar.close()
+    return SweepTable(rows, keys)
