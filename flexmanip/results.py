@@ -73,9 +73,11 @@ class SimulationResult:
     def __post_init__(self) -> None:
         self.t = np.asarray(self.t, dtype=float).reshape(-1)
         n = self.t.size
-        self.x = np.asarray(self.x, dtype=float).reshape(n, -1)
-        self.u = np.asarray(self.u, dtype=float).reshape(n, -1)
         self.state_names = [str(s) for s in self.state_names]
+        x = np.asarray(self.x, dtype=float)
+        u = np.asarray(self.u, dtype=float)
+        self.x = x.reshape(n, -1) if n else x.reshape(0, len(self.state_names))
+        self.u = u.reshape(n, -1) if n else u.reshape(0, u.shape[-1] if u.ndim == 2 else 0)
         if self.x.shape[1] != len(self.state_names):
             raise ValueError(f"x has {self.x.shape[1]} columns but {len(self.state_names)} state_names")
 
@@ -233,6 +235,11 @@ class SimulationResult:
             return cls(t=data[:, 0], x=data[:, states], u=data[:, tau],
                        state_names=[names[i] for i in states], status="loaded", message=f"loaded from {path}")
         raise ValueError(f"path must end in .npz or .csv, got {str(path)!r}")
+
+    def __repr__(self) -> str:
+        return (f"SimulationResult(status={self.status!r}, n={self.t.size}, nx={self.x.shape[1]}, "
+                f"nu={self.u.shape[1]}, t=[{self.t[0] if self.t.size else float('nan'):g}, "
+                f"{self.t[-1] if self.t.size else float('nan'):g}], message={self.message!r})")
 
     def summary(self) -> str:
         """One-line description."""

@@ -366,7 +366,14 @@ class _Run:
             return X[: reached + 1], tt[: reached + 1], status, message
         plan = self._chunk_plan()
         rel = tt[plan[0][0]: plan[0][1] + 1] - tt[plan[0][0]]
-        F = _make_integrator(self.model, self.kind, rel, None if self.u_grid is not None else self.profile, **self.kw)
+        try:
+            F = _make_integrator(self.model, self.kind, rel, None if self.u_grid is not None else self.profile,
+                                 **self.kw)
+        except RuntimeError as exc:
+            if self.kw.get("options"):
+                raise ValueError(f"options: CasADi rejected the integrator options {sorted(self.kw['options'])}: "
+                                 f"{str(exc).strip().splitlines()[-1]}") from None
+            raise
         nonuniform_tail = False
         status, message, reached = "success", "", n - 1
         for i0, i1 in plan:
@@ -601,6 +608,7 @@ def simulate(
                   dynamics=None, nx=model.nx, nu=model.nu,
                   bound=_bound_checker(model, max_state, max_deflection), chunks=chunks, progress=progress)
     X, t_done, status, message = runner.run()
+    metadata["restart_each_interval"] = bool(on_grid and runner.by_interval)
     if status == "success" and nan_msg:
         status, message = "nan_input", f"stopped at t = {t_done[-1]:.6g} s: {nan_msg}"
     stats = dict(runner.stats)
@@ -683,6 +691,10 @@ def simulate_motion(
         mot = motion
     elif callable(motion):
         mot = _SampledMotion.from_callable(motion, tt, model.nu)
+        if mot.first_bad is not None:           # keep the finite samples; the run stops there
+            mot = _SampledMotion(mot.times[: max(mot.first_bad, 2)], mot.th[: max(mot.first_bad, 2)],
+                                 mot.thd[: max(mot.first_bad, 2)], mot.thdd[: max(mot.first_bad, 2)],
+                                 first_bad=mot.first_bad)
     else:
         raise TypeError(f"motion must be a Motion or a callable t -> (theta, theta_dot, theta_ddot), "
                         f"got {type(motion).__name__}")
@@ -700,6 +712,9 @@ def simulate_motion(
     motion_fun = ca.Function("motion", [tsym], [th, thd, thdd])
     samples = [np.asarray(v, dtype=float) for v in motion_fun.map(tt.size)(tt.reshape(1, -1))]
     bad = ~np.all(np.isfinite(np.vstack(samples)), axis=0)
+    if isinstance(mot, _SampledMotion) and mot.first_bad is not None:
+        bad = np.zeros(tt.size, dtype=bool)
+        bad[mot.first_bad:] = True
     n_use, nan_msg = tt.size, ""
     if np.any(bad):
         k = int(np.argmax(bad))
@@ -801,9 +816,14 @@ class _NoTorque(TorqueProfile):
 class _SampledMotion(Motion):
     """A motion callable sampled on a grid, quintic-Hermite interpolated (C2, matches the samples)."""
 
-    def __init__(self, times: np.ndarray, th: np.ndarray, thd: np.ndarray, thdd: np.ndarray) -> None:
+    def __init__(self, times: np.ndarray, th: np.ndarray, thd: np.ndarray, thdd: np.ndarray,
+                 first_bad: int | None = None) -> None:
         self.times, self.th, self.thd, self.thdd = times, th, thd, thdd
         self._n = th.shape[1]
+        if first_bad is None:
+            finite = np.all(np.isfinite(np.hstack([th, thd, thdd])), axis=1)
+            first_bad = None if np.all(finite) else int(np.argmax(~finite))
+        self.first_bad = first_bad
 
     @property
     def n(self) -> int:  # type: ignore[override]

@@ -239,3 +239,48 @@ def test_bad_model_and_motion():
         fm.simulate_motion(model, [0.0, 1.0], 3.0)
     with pytest.raises(ValueError, match="theta_dot"):
         fm.simulate_motion(model, [0.0, 1.0], lambda t: ([0.0], [0.0, 1.0], [0.0]))
+
+
+def test_time_origin_of_the_torque(model, x0):
+    """Starting at t = 1 s with sin(2 pi f t) equals starting at 0 with the phase 2 pi f."""
+    t = np.linspace(0.0, 0.05, 26)
+    late = fm.simulate(model, 1.0 + t, fm.Sine(0.3, 3.0), x0=x0, rtol=1e-9, atol=1e-11)
+    early = fm.simulate(model, t, fm.Sine(0.3, 3.0, phase=2 * np.pi * 3.0), x0=x0, rtol=1e-9, atol=1e-11)
+    assert np.allclose(late.t, 1.0 + t) and np.allclose(late.u, early.u)
+    assert np.max(np.abs(late.x - early.x)) < 1e-7
+
+
+def test_non_uniform_grid_and_unknown_option(model, x0):
+    t = np.concatenate([np.linspace(0.0, 0.02, 5), np.linspace(0.03, 0.05, 3)])
+    r = fm.simulate(model, t, TORQUE.sample(t), x0=x0, rtol=1e-9, atol=1e-11)
+    assert r.success and not r.metadata["restart_each_interval"]
+    ref = fm.simulate(model, t, fm.PiecewiseConstant(t, TORQUE.sample(t)), x0=x0, rtol=1e-9, atol=1e-11,
+                      chunks=1)
+    assert np.max(np.abs(r.x - ref.x)) < 1e-5
+    with pytest.raises(ValueError, match="options"):
+        fm.simulate(model, t, None, x0=x0, not_an_option=3)
+
+
+def test_simulate_motion_idas_agrees_and_nan_motion_keeps_prefix():
+    model = _model(gravity=9.81)
+    motion = fm.QuinticMove(0.0, 0.8, 0.2)
+    t = np.linspace(0.0, 0.25, 51)
+    rc = fm.simulate_motion(model, t, motion, rtol=1e-8, atol=1e-10)
+    ri = fm.simulate_motion(model, t, motion, integrator="idas", rtol=1e-8, atol=1e-10)
+    assert rc.success and ri.success
+    # global errors at rtol 1e-8 (vs an rtol 1e-12 run): cvodes 4e-4, idas 1.5e-4 in elastic rates of ~20
+    assert np.max(np.abs(rc.x - ri.x)) < 5e-5 * np.max(np.abs(rc.x))
+    assert np.max(np.abs(rc["theta1"] - ri["theta1"])) == 0.0          # prescribed
+    assert np.max(np.abs(rc.u - ri.u)) < 1e-4 * np.max(np.abs(rc.u))
+
+    def broken(s):
+        th, thd, thdd = (v.copy() for v in motion(s))
+        if s > 0.1:
+            thdd[0] = math.nan
+        return th, thd, thdd
+
+    r = fm.simulate_motion(model, t, broken, rtol=1e-8, atol=1e-10)
+    assert r.status == "nan_input" and not r.success and "t = 0.105" in r.message
+    # the sampled motion (quintic Hermite between samples) reproduces the quintic move exactly
+    # (to well within the global error of both runs, 4e-4 in the elastic rates against rtol 1e-12)
+    assert r.t[-1] == pytest.approx(0.1) and np.allclose(r.x, rc.x[: r.t.size], atol=1e-4, rtol=0)
