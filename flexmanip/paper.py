@@ -509,8 +509,8 @@ def check_findings(results: Mapping[str, Any], cases: Mapping[str, PaperCase] | 
         s = senses["ratio2"]
         ratio = ""
         if "equal" in senses:
-            ratio = (f"; |link 1 first swing| is {abs(s['first_swing'][0]) / abs(senses['equal']['first_swing'][0]):.2f}"
-                     "x that of the equal-amplitude case")
+            ratio = (f"; link 1's first swing is {abs(s['first_swing'][0]) / abs(senses['equal']['first_swing'][0]):.2f}"
+                     "x as large as with equal amplitudes")
         out.append(Finding(
             "ratio2_both_counterclockwise",
             "with tau1 = 2 tau2 both links turn counter-clockwise",
@@ -767,6 +767,21 @@ def _write_findings(out: Path, findings: list[Finding], cases: Mapping[str, Pape
     ]
     lines += [f"* `{c.name}`: {c.describe()}" for c in cases.values()]
     lines += ["", findings_table(findings), ""]
+    lines += [
+        "Notes.",
+        "",
+        "* Plane of motion: the paper's potential has gravity (eqs. 10, 21) and its links 'vibrate around their "
+        "initial releasing condition', which under sine torques needs a stable start: hence `hanging` by default "
+        "(`--configuration horizontal-plane` / `horizontal-release` for the other readings).",
+        "* The senses of rotation are judged on the first swing (t < 1/(2f)), while the torques push. "
+        "Equal amplitudes turn link 1 clockwise when inertia dominates (link 2's reaction); tau1 = 2 tau2 "
+        "turns both links counter-clockwise when gravity dominates (quasi-static K^-1 tau). Hanging, both hold "
+        "only for torque frequencies between the two pendulum modes (about 0.75-1 Hz); in a horizontal plane "
+        "tau1 = 2 tau2 turns link 1 clockwise (2 < M12/M22 = 2.25). See notebooks/01_paper_reproduction.ipynb.",
+        "* The payload lowers every elastic natural frequency; the strongest tip vibration of the hanging arm "
+        "stays at ~55 Hz (mode 1 without payload, mode 2 with it), so the dominant frequency does not drop.",
+        "",
+    ]
     md = out / "findings.md"
     md.write_text("\n".join(lines))
     csv = out / "findings.csv"
