@@ -173,6 +173,7 @@ def _make_integrator(
     dynamics: Callable[..., dict] | None = None,
     nx: int | None = None,
     nu: int | None = None,
+    control: str = "constant",
 ) -> ca.Function:
     """Build the CasADi integrator of the arm over the relative grid ``tout``.
 
@@ -203,6 +204,10 @@ def _make_integrator(
         model's equations (:func:`_dynamics`).
     nx, nu : int, optional
         State and input sizes (default: the model's).
+    control : {"constant", "linear"}
+        With ``torque=None``: the control input ``u`` holds the torque
+        (``nu`` values per interval), or the intercept and slope of a torque
+        linear in time, ``u[:nu] + u[nu:] * tau`` (``2 nu`` values).
     """
     nx = model.nx if nx is None else nx
     nu = model.nu if nu is None else nu
@@ -211,8 +216,9 @@ def _make_integrator(
     t_origin = ca.SX.sym("t_origin")
     dae: dict[str, Any] = {"x": x, "t": tau, "p": t_origin}
     if torque is None:
-        u = ca.SX.sym("u", nu)
-        dae["u"] = u
+        usym = ca.SX.sym("u", nu if control == "constant" else 2 * nu)
+        dae["u"] = usym
+        u = usym if control == "constant" else usym[:nu] + usym[nu:] * tau
     else:
         u = torque.casadi_expr(t_origin + tau)
     if dynamics is None:
@@ -300,12 +306,13 @@ class _Run:
     """Integrate a DAE built by :func:`_make_integrator` over a grid, keeping the prefix on failure."""
 
     def __init__(self, model, kind, tt, profile, u_grid, x0, z0_fun, *, rtol, atol, max_step,
-                 max_num_steps, options, dynamics, nx, nu, bound, chunks, progress):
+                 max_num_steps, options, dynamics, nx, nu, bound, chunks, progress, control="constant"):
         self.model, self.kind, self.tt = model, kind, tt
+        self.control = control
         self.profile, self.u_grid = profile, u_grid
         self.x0, self.z0_fun = x0, z0_fun
         self.kw = dict(rtol=rtol, atol=atol, max_step=max_step, max_num_steps=max_num_steps,
-                       options=options, dynamics=dynamics, nx=nx, nu=nu)
+                       options=options, dynamics=dynamics, nx=nx, nu=nu, control=control)
         self.max_num_steps = max_num_steps
         self.bound, self.chunks, self.progress = bound, chunks, progress
         self.stats: dict[str, Any] = {"nsteps": 0, "nfevals": 0, "netfails": 0, "nncfails": 0,
@@ -345,8 +352,17 @@ class _Run:
             args["z0"] = z0
             args["p"] = np.concatenate([[t_origin], v])
         if self.u_grid is not None:
-            U = np.zeros((self.kw["nu"], i1 - i0 + 1))
-            U[:, 1:] = self.u_grid[i0:i1].T        # control on the interval ending at each output time
+            nu = self.kw["nu"]
+            if self.control == "constant":
+                U = np.zeros((nu, i1 - i0 + 1))
+                U[:, 1:] = self.u_grid[i0:i1].T    # control on the interval ending at each output time
+            else:                                  # intercept and slope in the chunk's relative time
+                tt, ug = self.tt, self.u_grid
+                slope = (ug[i0 + 1: i1 + 1] - ug[i0:i1]) / (tt[i0 + 1: i1 + 1] - tt[i0:i1])[:, None]
+                intercept = ug[i0:i1] - slope * (tt[i0:i1] - tt[i0])[:, None]
+                U = np.zeros((2 * nu, i1 - i0 + 1))
+                U[:nu, 1:] = intercept.T
+                U[nu:, 1:] = slope.T
             args["u"] = U
         out = F(**args)
         X = np.asarray(out["xf"]).T                   # (i1 - i0 + 1, nx), first row = x0
@@ -577,9 +593,9 @@ def simulate(
     start = time.perf_counter()
     u_samples = profile.sample(tt)
     # piecewise-constant data on this very grid: feed it as the control input
-    on_grid = (type(profile).__name__ in ("PiecewiseConstant", "Sampled")
-               and isinstance(profile, PiecewiseConstant) and profile.times.shape == tt.shape
+    on_grid = (isinstance(profile, (PiecewiseConstant, PiecewiseLinear)) and profile.times.shape == tt.shape
                and np.array_equal(profile.times, tt))
+    control = "linear" if isinstance(profile, PiecewiseLinear) else "constant"
     n_use, nan_msg = tt.size, ""
     bad = ~np.all(np.isfinite(u_samples), axis=1)
     if np.any(bad):
@@ -587,7 +603,13 @@ def simulate(
         joint = int(np.argmax(~np.isfinite(u_samples[k]))) + 1
         nan_msg = f"torque of joint {joint} is not finite ({u_samples[k, joint - 1]}) at t = {tt[k]:.6g} s"
         # zero-order hold: the state at t[k] is still valid; linear: only up to t[k-1]
-        n_use = k + 1 if on_grid else k
+        n_use = k + 1 if (on_grid and control == "constant") else k
+        if not on_grid and isinstance(profile, (PiecewiseConstant, PiecewiseLinear)):
+            # a NaN knot would poison the whole CasADi expression: keep the finite knots before it
+            rows = np.all(np.isfinite(profile.values), axis=1)
+            keep = max(int(np.argmax(~rows)), 1) if not np.all(rows) else profile.values.shape[0]
+            profile = type(profile)(profile.times[:keep], profile.values[:keep]) if np.all(
+                np.isfinite(profile.values[:keep])) else profile
     metadata = {"integrator": kind, "rtol": float(rtol), "atol": float(atol),
                 "max_step": max_step, "max_num_steps": int(max_num_steps),
                 "torque": _describe(profile), "torque_input": "control" if on_grid else "expression",
@@ -599,14 +621,15 @@ def simulate(
                                 {"wall_time": time.perf_counter() - start}, metadata, model=model)
 
     def z0_fun(x, t0):
-        u0 = profile(float(t0)) if not on_grid else u_samples[int(np.searchsorted(tt, t0))]
+        u0 = profile(float(t0)) if not on_grid else u_samples[min(int(np.searchsorted(tt, t0)), tt.size - 1)]
         q = x[: model.nq]
         return np.linalg.solve(np.asarray(model.mass_matrix(q)), np.asarray(model.force(x, u0)).ravel())
 
     runner = _Run(model, kind, tt[:n_use], profile, u_samples[:n_use] if on_grid else None, x0, z0_fun,
                   rtol=rtol, atol=atol, max_step=max_step, max_num_steps=max_num_steps, options=options,
                   dynamics=None, nx=model.nx, nu=model.nu,
-                  bound=_bound_checker(model, max_state, max_deflection), chunks=chunks, progress=progress)
+                  bound=_bound_checker(model, max_state, max_deflection), chunks=chunks, progress=progress,
+                  control=control)
     X, t_done, status, message = runner.run()
     metadata["restart_each_interval"] = bool(on_grid and runner.by_interval)
     if status == "success" and nan_msg:

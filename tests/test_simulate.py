@@ -115,7 +115,8 @@ def test_torque_array_piecewise_constant_and_linear_match_the_profile(model, x0)
     samples = TORQUE.sample(t)
     const = fm.simulate(model, t, samples, x0=x0, rtol=1e-9, atol=1e-11)
     lin = fm.simulate(model, t, samples, x0=x0, rtol=1e-9, atol=1e-11, hold="linear")
-    assert const.metadata["torque_input"] == "control" and lin.metadata["torque_input"] == "expression"
+    assert const.metadata["torque_input"] == "control" and lin.metadata["torque_input"] == "control"
+    assert const.metadata["restart_each_interval"] and lin.metadata["restart_each_interval"]
     e_const = np.max(np.abs(const["theta1"] - exact["theta1"]))
     e_lin = np.max(np.abs(lin["theta1"] - exact["theta1"]))
     # zero-order hold lags by half a sample: theta error ~ (h/2) * int |dtau/dt| / J
@@ -284,3 +285,27 @@ def test_simulate_motion_idas_agrees_and_nan_motion_keeps_prefix():
     # the sampled motion (quintic Hermite between samples) reproduces the quintic move exactly
     # (to well within the global error of both runs, 4e-4 in the elastic rates against rtol 1e-12)
     assert r.t[-1] == pytest.approx(0.1) and np.allclose(r.x, rc.x[: r.t.size], atol=1e-4, rtol=0)
+
+
+@pytest.mark.parametrize("hold", ["constant", "linear"])
+def test_linear_and_constant_hold_on_a_non_uniform_grid_match_the_expression_form(model, x0, hold):
+    """The control-input path (one call, non-uniform grid) equals the profile as a CasADi expression."""
+    t = np.concatenate([np.linspace(0.0, 0.02, 5), np.linspace(0.03, 0.06, 4)])
+    vals = TORQUE.sample(t)
+    ctrl = fm.simulate(model, t, vals, x0=x0, rtol=1e-10, atol=1e-12, hold=hold)
+    cls = fm.PiecewiseLinear if hold == "linear" else fm.PiecewiseConstant
+    fine = np.linspace(0.0, 0.06, 601)       # the same profile, evaluated as an expression on a finer grid
+    expr = fm.simulate(model, fine, cls(t, vals), x0=x0, rtol=1e-10, atol=1e-12)
+    assert ctrl.metadata["torque_input"] == "control" and expr.metadata["torque_input"] == "expression"
+    idx = np.searchsorted(fine, t - 1e-12)
+    assert np.max(np.abs(ctrl["theta1"] - expr["theta1"][idx])) < 1e-7
+
+
+def test_nan_knot_of_a_linear_torque_keeps_the_prefix(model):
+    t = np.linspace(0.0, 0.1, 51)
+    vals = np.full((51, 1), 0.2)
+    vals[30] = np.nan
+    r = fm.simulate(model, t, vals, hold="linear")
+    assert r.status == "nan_input" and r.t[-1] == pytest.approx(t[29])
+    ref = fm.simulate(model, t[:30], np.full((30, 1), 0.2))
+    assert np.allclose(r.x, ref.x, atol=1e-6)
