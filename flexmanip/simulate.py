@@ -781,8 +781,10 @@ def simulate_motion(
     tau = (ca.mtimes(M_s, qdd) - f_s)[th_idx]
     post = ca.Function("post", [r_sym, tsym], [x_sym, tau])
 
+    rdd_fun = ca.Function("rdd", [r_sym, tsym], [rdd])
+
     def z0_fun(r, t0):
-        return np.asarray(ca.Function("rdd", [r_sym, tsym], [rdd])(r, t0)).ravel()
+        return np.asarray(rdd_fun(r, t0)).ravel()
 
     r0 = np.concatenate([x_full0[:nq][free], x_full0[nq:][free]])
     if nr == 0 or n_use < 2:

@@ -134,12 +134,13 @@ def test_spin_up_diverges_without_stiffening():
     assert np.allclose(res.tip_deflection[:k, 0], stiff.tip_deflection[:, 0], atol=0.02)
 
 
-def test_prescribed_torques_reproduce_the_motion_in_forward_simulation():
+@pytest.mark.parametrize("stiffness", [math.inf, 300.0])
+def test_prescribed_torques_reproduce_the_motion_in_forward_simulation(stiffness):
     """Inverse dynamics by simulate_motion, fed back to simulate, gives the motion back."""
     link = fm.LinkParams(0.6, 1.0, 60.0, n_elements=2, hub_radius=0.03, hub_inertia=1e-3,
                          rayleigh_stiffness=2e-3)
-    model = fm.FlexibleManipulator(fm.ManipulatorParams((link,), (fm.JointParams(shaft_inertia=2e-3),),
-                                                        gravity=9.81))
+    joint = fm.JointParams(stiffness=stiffness, shaft_inertia=2e-3, damping=0.05 if stiffness < math.inf else 0.0)
+    model = fm.FlexibleManipulator(fm.ManipulatorParams((link,), (joint,), gravity=9.81))
     motion = fm.QuinticMove(0.0, 1.0, 0.5)
     errors = []
     for n in (301, 601):
@@ -148,6 +149,8 @@ def test_prescribed_torques_reproduce_the_motion_in_forward_simulation():
         assert inv.success, inv.message
         assert np.allclose(inv["theta1"], [motion(s)[0][0] for s in t])
         assert np.max(np.abs(inv.tip_deflection)) > 5e-3
+        if stiffness < math.inf:              # the torsional spring winds up and is free in the DAE
+            assert np.max(np.abs(inv["psi1"])) > 1e-4
         fwd = fm.simulate(model, t, inv.u, x0=inv.x[0], rtol=1e-8, atol=1e-10, hold="linear")
         assert fwd.success
         errors.append(np.max(np.abs(fwd["theta1"] - inv["theta1"])))
