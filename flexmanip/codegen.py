@@ -145,12 +145,44 @@ class CompiledModel:
         dict
             The same problem with MX symbols and ``ode = ode_sim(x, u)``.
         """
-        keys = [k for k in ("x", "t", "p", "u") if k in dae]
-        u_fun = ca.Function("u_of_t", [dae[k] for k in keys], [u])
-        mx = {k: ca.MX.sym(k, dae[k].sparsity()) for k in keys}
-        out = dict(mx)
-        out["ode"] = self.ode(mx["x"], u_fun(*[mx[k] for k in keys]))
-        return out
+        return _mx_dae(self.ode, dae, u)
+
+
+def _mx_dae(ode: ca.Function, dae: dict, u: "ca.SX") -> dict:
+    keys = [k for k in ("x", "t", "p", "u") if k in dae]
+    u_fun = ca.Function("u_of_t", [dae[k] for k in keys], [u])
+    mx = {k: ca.MX.sym(k, dae[k].sparsity()) for k in keys}
+    out = dict(mx)
+    out["ode"] = ode(mx["x"], u_fun(*[mx[k] for k in keys]))
+    return out
+
+
+def simulation_ode(model: "FlexibleManipulator") -> ca.Function:
+    """The right-hand side the simulator integrates with CVODES.
+
+    The compiled ``ode_sim`` when the model has one (:attr:`FlexibleManipulator.compiled`),
+    else the same MX function evaluated in CasADi's VM, with the Newton
+    Jacobian attached as its ``custom_jacobian`` (~3x faster than letting
+    CVODES differentiate ``model.ode`` exactly; see benchmarks/sim_paper.py).
+    Values are exact either way; derivatives are the Newton approximation,
+    so do not take sensitivities through it.
+    """
+    comp = model.compiled
+    if comp is not None:
+        return comp.ode
+    vm = getattr(model, "_ode_sim_vm", None)
+    if vm is None:
+        ode, jac = simulation_functions(model)
+        X, U = ca.MX.sym("x", model.nx), ca.MX.sym("u", model.nu)
+        vm = ca.Function("ode_sim", [X, U], [ode(X, U)], ["x", "u"], ["xdot"], {"custom_jacobian": jac})
+        model._ode_sim_vm = vm
+    return vm
+
+
+def simulation_dae(model: "FlexibleManipulator", dae: dict, u: "ca.SX") -> dict:
+    """Rewrite an SX CVODES problem ``{"x", "t", ["p"], ["u"], "ode": model.ode(x, u)}`` to MX on
+    :func:`simulation_ode` (same inputs; ``u`` is the torque expression used in it)."""
+    return _mx_dae(simulation_ode(model), dae, u)
 
 
 # ----------------------------------------------------------------------------

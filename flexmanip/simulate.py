@@ -246,8 +246,9 @@ def _make_integrator(
         opts["calc_ic"] = False
         opts["suppress_algebraic"] = True
     opts.update(options or {})
-    if dynamics is None and kind == "cvodes" and getattr(model, "compiled", None) is not None:
-        dae = model.compiled.mx_dae(dae, u)      # same equations as compiled C code (flexmanip.codegen)
+    if dynamics is None and kind == "cvodes":
+        from .codegen import simulation_dae      # compiled RHS (or VM) + Newton Jacobian, flexmanip.codegen
+        dae = simulation_dae(model, dae, u)
     return ca.integrator("flexmanip_" + kind, kind, dae, 0.0, [float(v) for v in tout], opts)
 
 
