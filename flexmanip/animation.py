@@ -72,7 +72,7 @@ def animate(model: Any, res: Any, path: str | Path, exaggeration: float | None =
     fig, ax = plt.subplots(figsize=(5, 5), constrained_layout=True)
     ax.set_xlim(allxy[0].min() - pad, allxy[0].max() + pad)
     ax.set_ylim(allxy[1].min() - pad, allxy[1].max() + pad)
-    ax.set_aspect("equal")
+    ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, alpha=0.3)
     ax.set_xlabel("X [m]")
     ax.set_ylabel("Y [m]")

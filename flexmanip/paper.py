@@ -222,8 +222,9 @@ def run_case(case: PaperCase, duration: float = DURATION, configuration: str = "
     Returns
     -------
     SimulationResult
-        With ``metadata["case"]``, ``metadata["configuration"]`` and
-        ``metadata["torque"]``.
+        With ``metadata["case"]``, ``metadata["configuration"]``,
+        ``metadata["torque"]`` and ``metadata["simulate_wall_time"]`` [s]
+        (including any compilation of the model on first use).
     """
     from .simulate import simulate
 
@@ -235,9 +236,11 @@ def run_case(case: PaperCase, duration: float = DURATION, configuration: str = "
         model = FlexibleManipulator(case_params(case, configuration, n_elements))
     n = int(round(duration / dt))
     t = np.linspace(0.0, n * dt, n + 1)
-    res = simulate(model, t, case.torque(), x0=initial_state(model, configuration), rtol=rtol, atol=atol,
-                   progress=progress)
-    res.metadata.update(case=case.name, configuration=configuration, torque=case.describe())
+    x0 = initial_state(model, configuration)
+    start = time.perf_counter()
+    res = simulate(model, t, case.torque(), x0=x0, rtol=rtol, atol=atol, progress=progress)
+    res.metadata.update(case=case.name, configuration=configuration, torque=case.describe(),
+                        simulate_wall_time=time.perf_counter() - start)
     return res
 
 
