@@ -428,27 +428,33 @@ class _Run:
         X = X[: reached + 1]
         return X, tt[: reached + 1], status, message
 
+    def _integrator_for(self, cache: dict, h: float) -> ca.Function:
+        key = f"{h:.12g}"                          # equal steps of a linspace grid share one integrator
+        if key not in cache:
+            cache[key] = _make_integrator(self.model, self.kind, np.array([0.0, h]),
+                                          None if self.u_grid is not None else self.profile, **self.kw)
+        return cache[key]
+
     def _retry(self, X, i0, i1, err) -> tuple[int, str, str]:
         """Integrate intervals ``i0..i1`` one by one (restarting at each output time)."""
         tt = self.tt
         if err is not None:
             self.stats["n_retries"] += 1
+            if not self.by_interval:
+                return self._bisect(X, i0, i1)
         cache: dict[str, ca.Function] = {}
         every = max(1, -(-(i1 - i0) // 8))
         for a in range(i0, i1, every):
             b = min(a + every, i1)
             failure = None
+            for k in range(a, b):                  # build outside the capture (compiler messages stay visible)
+                self._integrator_for(cache, float(tt[k + 1] - tt[k]))
             # SUNDIALS prints the failure time to stderr: capture it (per segment, so that a
             # progress display on stderr between segments is not swallowed)
             with _capture_stderr() as box:
                 for k in range(a, b):
                     h = float(tt[k + 1] - tt[k])
-                    key = f"{h:.12g}"              # equal steps of a linspace grid share one integrator
-                    if key not in cache:
-                        cache[key] = _make_integrator(self.model, self.kind, np.array([0.0, h]),
-                                                      None if self.u_grid is not None else self.profile,
-                                                      **self.kw)
-                    G = cache[key]
+                    G = self._integrator_for(cache, h)
                     self.stats["n_chunks"] += 1
                     try:
                         Xc = self._call(G, X[k], k, k + 1, tt[k])
@@ -471,6 +477,40 @@ class _Run:
                 return k, status, f"{self.kind} failed at {when} (results kept up to t = {tt[k]:.6g} s): {why}"
             if err is None and self.progress is not None:
                 self.progress(float(tt[b]), float(tt[-1]))
+        return i1, "success", ""
+
+    def _bisect(self, X, i0, i1) -> tuple[int, str, str]:
+        """Non-uniform grid: keep the prefix of a failed chunk by halving the span integrated per call.
+
+        Needs O(log n) integrator builds instead of one per distinct step.
+        """
+        tt = self.tt
+        a, span = i0, max(1, (i1 - i0) // 2)
+        while a < i1:
+            b = min(a + span, i1)
+            G = _make_integrator(self.model, self.kind, tt[a: b + 1] - tt[a],
+                                 None if self.u_grid is not None else self.profile, **self.kw)
+            self.stats["n_chunks"] += 1
+            try:
+                with _capture_stderr() as box:
+                    Xc = self._call(G, X[a], a, b, tt[a])
+                self._accumulate(G)
+            except RuntimeError as exc:
+                if b - a == 1:
+                    status, why = _decode_error(exc, self.max_num_steps)
+                    tau = _sundials_time(" ".join(box))
+                    h = float(tt[b] - tt[a])
+                    when = (f"t = {tt[a] + tau:.6g} s" if tau is not None and -1e-12 <= tau <= h * (1 + 1e-9)
+                            else f"t in ({tt[a]:.6g}, {tt[b]:.6g}] s")
+                    return a, status, f"{self.kind} failed at {when} (results kept up to t = {tt[a]:.6g} s): {why}"
+                span = max(1, (b - a) // 2)
+                continue
+            X[a: b + 1] = Xc
+            bad = self.bound(Xc)
+            if bad is not None:
+                k, why = bad
+                return a + k - 1 if k > 0 else a, "blow_up", f"stopped at t = {tt[a + k]:.6g} s: {why}"
+            a = b
         return i1, "success", ""
 
 

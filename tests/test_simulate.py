@@ -309,3 +309,15 @@ def test_nan_knot_of_a_linear_torque_keeps_the_prefix(model):
     assert r.status == "nan_input" and r.t[-1] == pytest.approx(t[29])
     ref = fm.simulate(model, t[:30], np.full((30, 1), 0.2))
     assert np.allclose(r.x, ref.x, atol=1e-6)
+
+
+def test_failure_on_a_non_uniform_grid_keeps_the_prefix():
+    model = _model(gravity=0.0)
+    t = np.unique(np.concatenate([np.linspace(0.0, 0.1, 11), np.geomspace(0.1001, 0.2, 17)]))
+    r = fm.simulate(model, t, fm.Step(0.2, 0.1), max_num_steps=20)
+    assert r.status == "step_failure" and "max_num_steps = 20" in r.message
+    # the failing interval is found by bisection (restarts near the step may also run out of steps)
+    assert 0.05 < r.t[-1] <= 0.1 + 1e-12 and np.allclose(r.x, 0.0, atol=1e-12)
+    t_fail = float(r.message.split("failed at t = ")[1].split(" s")[0])
+    nxt = t[np.searchsorted(t, r.t[-1]) + 1]
+    assert r.t[-1] <= t_fail <= nxt
