@@ -249,7 +249,13 @@ def _make_integrator(
     if dynamics is None and kind == "cvodes":
         from .codegen import simulation_dae      # compiled RHS (or VM) + Newton Jacobian, flexmanip.codegen
         dae = simulation_dae(model, dae, u)
-    return ca.integrator("flexmanip_" + kind, kind, dae, 0.0, [float(v) for v in tout], opts)
+    try:
+        return ca.integrator("flexmanip_" + kind, kind, dae, 0.0, [float(v) for v in tout], opts)
+    except RuntimeError as exc:
+        if options:
+            raise ValueError(f"options: CasADi rejected the integrator options {sorted(options)}: "
+                             f"{str(exc).strip().splitlines()[-1]}") from None
+        raise
 
 
 def _decode_error(exc: Exception, max_num_steps: int) -> tuple[str, str]:
@@ -383,14 +389,8 @@ class _Run:
             return X[: reached + 1], tt[: reached + 1], status, message
         plan = self._chunk_plan()
         rel = tt[plan[0][0]: plan[0][1] + 1] - tt[plan[0][0]]
-        try:
-            F = _make_integrator(self.model, self.kind, rel, None if self.u_grid is not None else self.profile,
-                                 **self.kw)
-        except RuntimeError as exc:
-            if self.kw.get("options"):
-                raise ValueError(f"options: CasADi rejected the integrator options {sorted(self.kw['options'])}: "
-                                 f"{str(exc).strip().splitlines()[-1]}") from None
-            raise
+        F = _make_integrator(self.model, self.kind, rel, None if self.u_grid is not None else self.profile,
+                             **self.kw)
         nonuniform_tail = False
         status, message, reached = "success", "", n - 1
         for i0, i1 in plan:

@@ -321,3 +321,9 @@ def test_failure_on_a_non_uniform_grid_keeps_the_prefix():
     t_fail = float(r.message.split("failed at t = ")[1].split(" s")[0])
     nxt = t[np.searchsorted(t, r.t[-1]) + 1]
     assert r.t[-1] <= t_fail <= nxt
+
+
+def test_unknown_option_on_the_restart_path(model):
+    t = np.linspace(0.0, 0.01, 6)
+    with pytest.raises(ValueError, match="options"):
+        fm.simulate(model, t, np.zeros((6, 1)), bogus_option=1)
