@@ -327,3 +327,27 @@ def test_unknown_option_on_the_restart_path(model):
     t = np.linspace(0.0, 0.01, 6)
     with pytest.raises(ValueError, match="options"):
         fm.simulate(model, t, np.zeros((6, 1)), bogus_option=1)
+
+
+def test_power_balance_of_the_two_link_paper_arm_with_relative_joint_angles():
+    """E(t) - E(0) = int sum_i tau_i theta_i_dot: tau_2 works on the relative angle theta_2.
+
+    Paper arm with payload, flexible joints, one element per link, gravity, both torques active.
+    """
+    p = fm.ManipulatorParams.paper(payload=True, n_elements=1)
+    model = fm.FlexibleManipulator(p, compile=False)
+    x0 = fm.static_equilibrium(model, [-math.pi / 2, 0.3]).x
+    t = np.linspace(0.0, 0.05, 2001)
+    torque = fm.Sine([2.0, -1.5], [2.0, 3.0], phase=[0.3, 0.0], offset=[0.5, 0.2])
+    r = fm.simulate(model, t, torque, x0=x0, rtol=1e-10, atol=1e-12)
+    assert r.success, r.message
+    rates = np.column_stack([r["theta1_dot"], r["theta2_dot"]])
+    power = np.sum(r.u * rates, axis=1)
+    work = np.concatenate([[0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * np.diff(t))])
+    assert np.max(np.abs(work)) > 0.05
+    # the trapezoid rule limits this (error / 4 when the grid is halved): 1e-7 J here
+    assert np.max(np.abs(r.energy - r.energy[0] - work)) < 5e-6 * np.max(np.abs(work))
+    # tau_2 acting on the absolute angle of link 2 would be off by 0.016 J
+    wrong = power + r.u[:, 1] * r["theta1_dot"]
+    w2 = np.concatenate([[0.0], np.cumsum(0.5 * (wrong[1:] + wrong[:-1]) * np.diff(t))])
+    assert np.max(np.abs(r.energy - r.energy[0] - w2)) > 1e-3
