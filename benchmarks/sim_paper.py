@@ -55,7 +55,9 @@ def main() -> None:
               f"{st['t_wall_jacF']:.3f} s ({st['nlinsetups']} calls), rest (CVODES, linear algebra) "
               f"{wall - st['t_wall_daeF'] - st['t_wall_jacF']:.3f} s")
 
-    cas("CVODES, VM (model.ode)", model.ode)
+    cas("CVODES, VM (model.ode)", model.ode)          # CVODES differentiates model.ode exactly (before issue 6)
+    vm_model, _ = paper_problem(compile=False)
+    cas("CVODES, VM + Newton jac", codegen.simulation_ode(vm_model))
     if comp is not None:
         cas("CVODES, compiled", comp.ode)
 
@@ -69,9 +71,11 @@ def main() -> None:
         except Exception as exc:  # profile API differs: sample the callable instead
             print(f"  (Sine profile unavailable: {exc}; skipping fm.simulate)")
         if prof is not None:
-            wall, res = timed(lambda: fm.simulate(model, tt, prof, x0=x0, rtol=RTOL, atol=ATOL), args.repeat)
-            rows.append(("fm.simulate", wall, res.stats.get("nsteps", -1), res.stats.get("nfevals", -1),
-                         np.asarray(res.x)[-1]))
+            for name, mdl in (("fm.simulate", model), ("fm.simulate compile=False", vm_model)):
+                wall, res = timed(lambda: fm.simulate(mdl, tt, prof, x0=x0, rtol=RTOL, atol=ATOL),
+                                  args.repeat if mdl is model else 1)
+                rows.append((name, wall, res.stats.get("nsteps", -1), res.stats.get("nfevals", -1),
+                             np.asarray(res.x)[-1]))
 
     if not args.no_scipy:
         if comp is None:

@@ -174,7 +174,9 @@ def simulation_ode(model: "FlexibleManipulator") -> ca.Function:
     if vm is None:
         ode, jac = simulation_functions(model)
         X, U = ca.MX.sym("x", model.nx), ca.MX.sym("u", model.nu)
-        vm = ca.Function("ode_sim", [X, U], [ode(X, U)], ["x", "u"], ["xdot"], {"custom_jacobian": jac})
+        vm = ca.Function("ode_sim", [X, U], [ode(X, U)], ["x", "u"], ["xdot"],
+                         # jac_penalty 0: always use the full (custom) Jacobian, never AD sweeps through ode
+                         {"custom_jacobian": jac, "jac_penalty": 0})
         model._ode_sim_vm = vm
     return vm
 
