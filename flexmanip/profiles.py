@@ -101,9 +101,29 @@ def _table(name: str, values: Any, n: int) -> np.ndarray:
 
 
 class TorqueProfile:
-    """Base class of the torque profiles (documentation and ``isinstance``)."""
+    """Base class of the torque profiles (documentation and ``isinstance``).
+
+    Profiles compare equal when their class and every array field are equal,
+    and hash accordingly.
+    """
 
     nu: int
+
+    def _key(self) -> tuple:
+        from dataclasses import fields
+
+        return (type(self).__name__,) + tuple(
+            (np.asarray(getattr(self, f.name)).shape, np.asarray(getattr(self, f.name)).tolist())
+            if isinstance(getattr(self, f.name), np.ndarray) else getattr(self, f.name)
+            for f in fields(self) if f.compare)  # type: ignore[arg-type]
+
+    def __eq__(self, other: object) -> bool:
+        if type(other) is not type(self):
+            return NotImplemented
+        return self._key() == other._key()  # type: ignore[attr-defined]
+
+    def __hash__(self) -> int:
+        return hash(repr(self._key()))
 
     def __call__(self, t: float) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -130,7 +150,7 @@ class TorqueProfile:
 # --------------------------------------------------------------------------
 # torque profiles
 # --------------------------------------------------------------------------
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Sine(TorqueProfile):
     """``offset + amplitude * sin(2 pi frequency t + phase)`` per joint.
 
@@ -173,7 +193,7 @@ class Sine(TorqueProfile):
         return Sine(*(_broadcast(v, nu) for v in (self.amplitude, self.frequency, self.phase, self.offset)))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Step(TorqueProfile):
     """``initial`` before ``time``, ``value`` from ``time`` on.
 
@@ -210,7 +230,7 @@ class Step(TorqueProfile):
         return Step(*(_broadcast(v, nu) for v in (self.value, self.time, self.initial)))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Constant(TorqueProfile):
     """A constant torque ``value`` [N m] (scalar or per joint)."""
 
@@ -231,7 +251,7 @@ class Constant(TorqueProfile):
         return Constant(_broadcast(self.value, nu))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class PiecewiseConstant(TorqueProfile):
     """Values held from each time until the next (zero-order hold).
 
@@ -253,12 +273,6 @@ class PiecewiseConstant(TorqueProfile):
         _set(self, "values", _table("PiecewiseConstant.values", self.values, self.times.size))
         _set(self, "nu", self.values.shape[1])
 
-    def __eq__(self, other: object) -> bool:
-        return (isinstance(other, PiecewiseConstant) and np.array_equal(self.times, other.times)
-                and np.array_equal(self.values, other.values))
-
-    __hash__ = None  # type: ignore[assignment]
-
     def __call__(self, t: float) -> np.ndarray:
         k = int(np.searchsorted(self.times, float(t), side="right")) - 1
         return np.array(self.values[max(k, 0)], dtype=float)
@@ -273,7 +287,7 @@ class PiecewiseConstant(TorqueProfile):
         return PiecewiseConstant(self.times, np.repeat(self.values, nu, axis=1))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class PiecewiseLinear(TorqueProfile):
     """Linear interpolation between ``(times[k], values[k])``, held constant outside.
 
@@ -293,12 +307,6 @@ class PiecewiseLinear(TorqueProfile):
         _set(self, "times", _grid("PiecewiseLinear.times", self.times))
         _set(self, "values", _table("PiecewiseLinear.values", self.values, self.times.size))
         _set(self, "nu", self.values.shape[1])
-
-    def __eq__(self, other: object) -> bool:
-        return (isinstance(other, PiecewiseLinear) and np.array_equal(self.times, other.times)
-                and np.array_equal(self.values, other.values))
-
-    __hash__ = None  # type: ignore[assignment]
 
     def __call__(self, t: float) -> np.ndarray:
         return np.array([np.interp(float(t), self.times, self.values[:, j]) for j in range(self.nu)])

@@ -191,3 +191,11 @@ def test_csv_header_and_values(small_result, tmp_path):
 def test_save_rejects_unknown_suffix(small_result, tmp_path):
     with pytest.raises(ValueError, match="path"):
         small_result.save(tmp_path / "run.mat")
+
+
+def test_profiles_compare_and_hash_by_value():
+    a, b, c = fm.Sine([1.0, 2.0], 1.0), fm.Sine([1.0, 2.0], 1.0), fm.Sine([1.0, 2.5], 1.0)
+    assert a == b and a != c and hash(a) == hash(b) and len({a, b, c}) == 2
+    assert fm.PiecewiseConstant([0, 1], [1, 2]) == fm.PiecewiseConstant([0.0, 1.0], [[1.0], [2.0]])
+    assert fm.PiecewiseConstant([0, 1], [1, 2]) != fm.PiecewiseLinear([0, 1], [1, 2])
+    assert fm.Step(1.0, 0.5) != fm.Step(1.0, 0.6)
