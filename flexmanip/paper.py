@@ -64,6 +64,7 @@ __all__ = [
     "initial_state",
     "run_case",
     "joint_mode_bracket",
+    "elastic_frequencies",
     "dominant_frequency",
     "swing_sense",
     "check_findings",
@@ -338,7 +339,7 @@ def swing_sense(res: Any, frequency: float) -> dict[str, np.ndarray]:
     return {"first_swing": d[first].mean(axis=0), "run": d.mean(axis=0)}
 
 
-def _elastic_frequencies(model: FlexibleManipulator, x: np.ndarray, u: np.ndarray,
+def elastic_frequencies(model: FlexibleManipulator, x: np.ndarray, u: np.ndarray,
                          f_min: float = 5.0) -> np.ndarray:
     """Natural frequencies [Hz] above ``f_min`` of the arm linearised at ``(x, u)``.
 
@@ -477,7 +478,7 @@ def check_findings(results: Mapping[str, Any], cases: Mapping[str, PaperCase] | 
              **{f"f_hz_payload_link{i + 1}": float(b) for i, b in enumerate(f1)}},
         ))
         # the natural frequencies behind it, at the release state (elastic modes, > 5 Hz)
-        nat = [_elastic_frequencies(r.get_model(), r.x[0], r.u[0]) for r in (r0, r1)]
+        nat = [elastic_frequencies(r.get_model(), r.x[0], r.u[0]) for r in (r0, r1)]
         k = min(nat[0].size, nat[1].size, 6)
         out.append(Finding(
             "payload_frequency_modes",

@@ -83,9 +83,9 @@ def test_joint_flexibility_adds_small_high_frequency_vibration(study, findings):
     assert f.values["amplitude_ratio"] > 10.0                         # absent without joint flexibility
     assert f.values["relative_size"] < 0.05                           # small amplitude
     # the peak is a natural frequency of the flexible-joint arm that the rigid-joint arm lacks
-    nat_f = paper._elastic_frequencies(results["ratio2"].get_model(), results["ratio2"].x[0],
+    nat_f = paper.elastic_frequencies(results["ratio2"].get_model(), results["ratio2"].x[0],
                                        results["ratio2"].u[0])
-    nat_r = paper._elastic_frequencies(results["ratio2_rigid_joints"].get_model(),
+    nat_r = paper.elastic_frequencies(results["ratio2_rigid_joints"].get_model(),
                                        results["ratio2_rigid_joints"].x[0], results["ratio2_rigid_joints"].u[0])
     resolution = 1.0 / DURATION
     assert np.min(np.abs(nat_f - f.values["peak_hz"])) < resolution
