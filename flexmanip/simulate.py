@@ -46,6 +46,7 @@ from typing import Any, Callable, Iterator
 import casadi as ca
 import numpy as np
 
+from ._symbolic import spd_solve
 from .model import FlexibleManipulator
 from .profiles import Motion, PiecewiseConstant, PiecewiseLinear, TorqueProfile, as_profile
 from .results import SimulationResult
@@ -802,7 +803,7 @@ def simulate_motion(
         f = model.force(x, ca.DM.zeros(nu))
         rhs = f[free] - ca.mtimes(M[free, th_idx], add)
         if kind_ == "cvodes":
-            return {"ode": ca.vertcat(r[nr:], ca.solve(M[free, free], rhs))}
+            return {"ode": ca.vertcat(r[nr:], spd_solve(M[free, free], rhs))}   # M_rr is SPD
         a = ca.SX.sym("a", nr)
         return {"ode": ca.vertcat(r[nr:], a), "z": a, "alg": ca.mtimes(M[free, free], a) - rhs}
 
@@ -812,7 +813,7 @@ def simulate_motion(
     M_s = model.mass_matrix(x_sym[:nq])
     f_s = model.force(x_sym, ca.DM.zeros(nu))
     if nr:
-        rdd = ca.solve(M_s[free, free], f_s[free] - ca.mtimes(M_s[free, th_idx], add_sym))
+        rdd = spd_solve(M_s[free, free], f_s[free] - ca.mtimes(M_s[free, th_idx], add_sym))
     else:
         rdd = ca.SX.zeros(0)
     qdd = ca.SX.zeros(nq)
