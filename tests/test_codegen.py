@@ -101,10 +101,14 @@ def test_newton_jacobian_is_exact_at_the_freezing_point(model):
                                atol=1e-9 * np.abs(Ju1).max())
 
 
-def test_compiled_simulation_conserves_energy(cache):
-    # no gravity, no torque, no damping: T + V constant; CVODES uses the compiled RHS + Newton Jacobian
-    model = fm.FlexibleManipulator(_params(n_links=1, n_elements=2, gravity=0.0), compile=True)
-    assert model.compiled is not None
+@pytest.mark.parametrize("compiled", [True, False])
+def test_simulation_on_the_newton_jacobian_conserves_energy(cache, compiled):
+    # no gravity, no torque, no damping: T + V constant.  CVODES integrates codegen.simulation_ode:
+    # the compiled RHS, or the VM one with the Newton Jacobian as its custom Jacobian
+    model = fm.FlexibleManipulator(_params(n_links=1, n_elements=2, gravity=0.0), compile=compiled)
+    assert (model.compiled is not None) == compiled
+    rhs = codegen.simulation_ode(model)
+    assert rhs.class_name() == ("External" if compiled else "MXFunction")
     x0 = model.rest_state()
     x0[model.nq:] = 0.0
     x0[model.nq + model.theta_indices[0]] = 3.0            # spinning at 3 rad/s
