@@ -351,3 +351,26 @@ def test_power_balance_of_the_two_link_paper_arm_with_relative_joint_angles():
     wrong = power + r.u[:, 1] * r["theta1_dot"]
     w2 = np.concatenate([[0.0], np.cumsum(0.5 * (wrong[1:] + wrong[:-1]) * np.diff(t))])
     assert np.max(np.abs(r.energy - r.energy[0] - w2)) > 1e-3
+
+
+@pytest.mark.parametrize("integrator", ["cvodes", "idas"])
+def test_rigid_pendulum_period_matches_the_elliptic_integral(integrator):
+    """A rigid link swinging under gravity: T = 4 sqrt(I / (m g l_c)) K(sin(theta0 / 2))."""
+    from scipy.special import ellipk
+
+    L, rho, J_h = 0.7, 2.0, 3e-3
+    link = fm.LinkParams(L, rho, 1.0, n_elements=0, hub_inertia=J_h)
+    model = fm.FlexibleManipulator(fm.ManipulatorParams((link,), (fm.JointParams(),), gravity=9.81))
+    amp = 1.0                                              # rad from the hanging position
+    x0 = model.rest_state([-math.pi / 2 + amp])
+    m, l_c, inertia = rho * L, L / 2, rho * L**3 / 3 + J_h
+    period = 4 * math.sqrt(inertia / (m * 9.81 * l_c)) * ellipk(math.sin(amp / 2) ** 2)
+    t = np.linspace(0.0, 2.2 * period, 2201)
+    r = fm.simulate(model, t, None, x0=x0, integrator=integrator, rtol=1e-10, atol=1e-12)
+    assert r.success
+    s = r["theta1"] + math.pi / 2
+    up = np.where((s[:-1] < 0) & (s[1:] >= 0))[0]          # upward zero crossings, linearly interpolated
+    crossings = t[up] - s[up] * (t[up + 1] - t[up]) / (s[up + 1] - s[up])
+    assert crossings.size == 2
+    assert crossings[1] - crossings[0] == pytest.approx(period, rel=1e-5)
+    assert np.max(np.abs(s)) == pytest.approx(amp, abs=1e-6)
