@@ -25,7 +25,7 @@ __all__ = ["SimulationResult"]
 _FORMAT = "flexmanip.SimulationResult/1"
 
 
-@dataclass
+@dataclass(eq=False)
 class SimulationResult:
     """Sampled trajectory of the arm.
 
@@ -235,6 +235,18 @@ class SimulationResult:
             return cls(t=data[:, 0], x=data[:, states], u=data[:, tau],
                        state_names=[names[i] for i in states], status="loaded", message=f"loaded from {path}")
         raise ValueError(f"path must end in .npz or .csv, got {str(path)!r}")
+
+    def __eq__(self, other: object) -> bool:
+        """Equal when every saved field is equal (arrays exactly, NaN equal to NaN)."""
+        if not isinstance(other, SimulationResult):
+            return NotImplemented
+        return (all(np.array_equal(getattr(self, k), getattr(other, k), equal_nan=True) for k in ("t", "x", "u"))
+                and self.state_names == other.state_names and self.params == other.params
+                and (self.success, self.status, self.message) == (other.success, other.status, other.message)
+                and _jsonable(self.stats) == _jsonable(other.stats)
+                and _jsonable(self.metadata) == _jsonable(other.metadata))
+
+    __hash__ = None  # type: ignore[assignment]
 
     def __repr__(self) -> str:
         return (f"SimulationResult(status={self.status!r}, n={self.t.size}, nx={self.x.shape[1]}, "

@@ -163,6 +163,7 @@ def test_npz_round_trip_is_exact(small_result, tmp_path):
     assert (s.success, s.status, s.message) == (r.success, r.status, r.message)
     assert s.metadata == json.loads(json.dumps(r.metadata))
     assert s.stats == json.loads(json.dumps(r.stats))
+    assert s == r and not (s != r)
     # the loaded result rebuilds its model from the stored parameters
     assert np.array_equal(s.tip_deflection, r.tip_deflection)
 
