@@ -1,0 +1,28 @@
+"""ocp: rest-to-rest torque shaping for flexible arms (companion of ``flexmanip``).
+
+Public names
+------------
+RestToRest            multiple-shooting rest-to-rest problem (``.solve(solver="ipopt"|"fatrop")``)
+OCPSolution           its result (``success, status, t, torque, x, iterations, wall_time, profile``)
+residual_vibration    evaluate a torque profile on the full model after the move
+unshaped_move         minimum-jerk move by rigid-model inverse dynamics
+shaped_move           the same move input-shaped (ZV, ZVD, EI) for the first flexible mode
+shaper                the Singer & Seering impulse sequences
+robust_rest_to_rest   one torque profile for several payload masses
+"""
+
+from .baselines import minimum_jerk, rigid_inverse_dynamics, shaped_move, shaper, unshaped_move, Shaper
+from .problem import RestToRest
+from .solution import OCPSolution
+
+try:  # modules that land in later steps
+    from .evaluation import ResidualVibration, residual_vibration
+except ImportError:  # pragma: no cover
+    pass
+try:
+    from .robust import robust_rest_to_rest
+except ImportError:  # pragma: no cover
+    pass
+
+__all__ = ["RestToRest", "OCPSolution", "residual_vibration", "ResidualVibration", "unshaped_move",
+           "shaped_move", "shaper", "Shaper", "minimum_jerk", "rigid_inverse_dynamics", "robust_rest_to_rest"]

@@ -1,0 +1,93 @@
+"""Reference rest-to-rest problem of issue 5, measured on the full model.
+
+Paper arm with payload, horizontal plane, theta (0, 0) -> (pi/2, pi/4) at rest
+in 1.0 s, |tau1| <= 20 N m, |tau2| <= 10 N m, settle window 1 s.  Prints solve
+times (IPOPT and fatrop), iterations and the residual-vibration ratios against
+the unshaped (minimum-jerk, rigid inverse dynamics) and the ZV/ZVD/EI moves.
+
+Run:  python benchmarks/ocp_rest_to_rest.py [--intervals 100] [--degree 4] [--robust]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import time
+
+import numpy as np
+
+import flexmanip as fm
+import ocp
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--intervals", type=int, default=100)
+    ap.add_argument("--degree", type=int, default=4)
+    ap.add_argument("--full-optimizer-model", action="store_true",
+                    help="optimise on the full model (with stiffening) instead of stiffening=False")
+    ap.add_argument("--no-fatrop", action="store_true")
+    ap.add_argument("--robust", action="store_true", help="also run the robust (payload +-20 %%) study")
+    args = ap.parse_args()
+
+    p = dataclasses.replace(fm.ManipulatorParams.paper(payload=True), gravity=0.0)
+    model = fm.FlexibleManipulator(p)
+    opt_model = model if args.full_optimizer_model else fm.FlexibleManipulator(dataclasses.replace(p, stiffening=False))
+    start, goal, T = [0.0, 0.0], [math.pi / 2, math.pi / 4], 1.0
+    limits = [20.0, 10.0]
+    print(f"full model: nx = {model.nx}; optimiser model: nx = {opt_model.nx}, stiffening = {opt_model.params.stiffening}")
+    print(f"intervals = {args.intervals}, collocation = Gauss-Legendre degree {args.degree}")
+
+    prob = ocp.RestToRest(model, start, goal, T, intervals=args.intervals, torque_limit=limits,
+                          optimizer_model=opt_model, degree=args.degree)
+    sol = prob.solve("ipopt")
+    print(f"IPOPT : {sol.status}, {sol.iterations} iterations, solve {sol.wall_time:.2f} s "
+          f"(NLP build {sol.build_time:.2f} s), violated: {sol.violated or 'none'}")
+    if not args.no_fatrop:
+        solf = prob.solve("fatrop")
+        print(f"fatrop: {solf.status}, {solf.iterations} iterations, solve {solf.wall_time:.2f} s, "
+              f"violated: {solf.violated or 'none'}, max |tau_fatrop - tau_ipopt| = "
+              f"{np.abs(solf.torque - sol.torque).max():.2e} N m")
+    print(f"peak |tau| = {np.abs(sol.torque).max(0)} N m")
+
+    rows = {}
+    t0 = time.perf_counter()
+    rows["ocp"] = ocp.residual_vibration(model, sol.profile, T, goal=goal)
+    rows["unshaped"] = ocp.residual_vibration(model, ocp.unshaped_move(model, start, goal, T), T, goal=goal)
+    for kind in ("zv", "zvd", "ei"):
+        rows[kind] = ocp.residual_vibration(model, ocp.shaped_move(model, start, goal, T, shaper=kind), T, goal=goal)
+    print(f"(evaluations on the full model, rtol 1e-9: {time.perf_counter() - t0:.1f} s)")
+    print(f"{'move':10s} {'peak tip1 [m]':>14s} {'peak tip2 [m]':>14s} {'energy [J]':>11s} {'EE err [m]':>11s}")
+    for k, r in rows.items():
+        print(f"{k:10s} {r.peak_tip_deflection[0]:14.3e} {r.peak_tip_deflection[1]:14.3e} "
+              f"{r.residual_energy:11.3e} {r.end_effector_error:11.3e}")
+    o, u, z = rows["ocp"].peak_tip_deflection[1], rows["unshaped"].peak_tip_deflection[1], rows["zvd"].peak_tip_deflection[1]
+    print(f"tip-2 ratio OCP/unshaped = {o / u:.4f} (target <= 0.01): {'MET' if o / u <= 0.01 else 'NOT MET'}")
+    print(f"tip-2 ratio OCP/ZVD      = {o / z:.4f} (target <= 0.10): {'MET' if o / z <= 0.10 else 'NOT MET'}")
+    print(f"IPOPT solve time {sol.wall_time:.2f} s (target <= 10 s): {'MET' if sol.wall_time <= 10 else 'NOT MET'}")
+
+    if args.robust:
+        masses = p.payload.mass * np.array([0.8, 0.9, 1.0, 1.1, 1.2])
+        rob = ocp.robust_rest_to_rest(model, start, goal, T, intervals=args.intervals, torque_limit=limits,
+                                      payload_masses=[masses[0], p.payload.mass, masses[-1]],
+                                      stiffening=opt_model.params.stiffening, degree=args.degree)
+        rs = rob.solve("ipopt")
+        print(f"robust IPOPT: {rs.status}, {rs.iterations} iterations, {rs.wall_time:.2f} s")
+        zvd = ocp.shaped_move(model, start, goal, T, shaper="zvd")
+        print(f"{'payload':>8s} {'robust E':>11s} {'nominal E':>11s} {'ZVD E':>11s} {'robust tip2':>12s} {'nominal tip2':>12s} {'ZVD tip2':>10s}")
+        worst = {"robust": 0.0, "nominal": 0.0, "zvd": 0.0}
+        for mL in masses:
+            mp = fm.FlexibleManipulator(dataclasses.replace(p, payload=dataclasses.replace(p.payload, mass=float(mL))))
+            r = [ocp.residual_vibration(mp, prof, T) for prof in (rs.profile, sol.profile, zvd)]
+            for key, ri in zip(worst, r):
+                worst[key] = max(worst[key], ri.residual_energy)
+            print(f"{mL:8.3f} {r[0].residual_energy:11.3e} {r[1].residual_energy:11.3e} {r[2].residual_energy:11.3e} "
+                  f"{r[0].peak_tip_deflection[1]:12.3e} {r[1].peak_tip_deflection[1]:12.3e} {r[2].peak_tip_deflection[1]:10.3e}")
+        ratio = worst["robust"] / worst["zvd"]
+        print(f"worst residual energy: robust {worst['robust']:.3e} J, nominal OCP {worst['nominal']:.3e} J, "
+              f"ZVD {worst['zvd']:.3e} J; robust/ZVD = {ratio:.3f} (target <= 0.2): {'MET' if ratio <= 0.2 else 'NOT MET'}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,164 @@
+"""Residual vibration of a move, measured on the full model.
+
+:func:`residual_vibration` simulates a torque profile with
+:func:`flexmanip.simulate` (CVODES, tight tolerances) over the move and a
+settle window after it, the torques held at their final values, and reports
+how far the arm is from resting at the static equilibrium it should end in.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+import flexmanip as fm
+
+__all__ = ["ResidualVibration", "residual_vibration"]
+
+
+@dataclass
+class ResidualVibration:
+    """Residual vibration over the settle window ``[duration, duration + settle]``.
+
+    Attributes
+    ----------
+    peak_tip_deflection : numpy.ndarray (N,)
+        ``max |w_tip,i - w_tip,i(static)|`` per link [m].
+    residual_energy : float
+        Largest over the window of the elastic + torsional energy about the
+        goal equilibrium plus the kinetic energy [J] (zero for a perfect
+        rest-to-rest move).
+    end_effector_error : float
+        Largest distance of the end effector from its static goal position
+        over the window [m].
+    final_theta : numpy.ndarray (N,)
+        Shaft angles at the end of the window [rad].
+    simulation : flexmanip.SimulationResult
+        The simulation (move and settle window).
+    success : bool
+        The simulation reached the end of the window.
+    """
+
+    peak_tip_deflection: np.ndarray
+    residual_energy: float
+    end_effector_error: float
+    final_theta: np.ndarray
+    simulation: Any
+    success: bool
+    duration: float
+    settle: float
+
+    def summary(self) -> str:
+        tips = ", ".join(f"{v:.3e}" for v in self.peak_tip_deflection)
+        return (f"peak tip deflection [m]: {tips}; residual energy: {self.residual_energy:.3e} J; "
+                f"end-effector error: {self.end_effector_error:.3e} m")
+
+
+def residual_vibration(model: fm.FlexibleManipulator, profile: Any, duration: float, settle: float = 1.0, *,
+                       goal: Any = None, x0: Any = None, rtol: float = 1e-9, atol: float = 1e-11,
+                       samples_per_second: int = 2000) -> ResidualVibration:
+    """Simulate a move on ``model`` and measure the vibration left after it.
+
+    Parameters
+    ----------
+    model : FlexibleManipulator
+        The full (evaluation) model.
+    profile : TorqueProfile
+        Joint torques; after ``duration`` they are held at ``profile(duration)``.
+    duration : float
+        End of the move [s] (> 0).
+    settle : float
+        Length of the window after the move [s] (> 0).
+    goal : array_like (N,), optional
+        Goal shaft angles [rad] for the reference equilibrium; default: the
+        shaft angles reached at the end of the window (the measure is then
+        about the equilibrium the arm settles to).
+    x0 : array_like (nx,), optional
+        Initial state; default the static equilibrium at zero shaft angles.
+    rtol, atol : float
+        Integrator tolerances.
+    samples_per_second : int
+        Output rate in the settle window (the peak is taken over the samples).
+
+    Returns
+    -------
+    ResidualVibration
+    """
+    if not isinstance(model, fm.FlexibleManipulator):
+        raise TypeError(f"model must be a flexmanip.FlexibleManipulator, got {type(model).__name__}")
+    if not callable(profile):
+        raise TypeError(f"profile must be a torque profile (callable t -> (nu,)), got {type(profile).__name__}")
+    for name, v in (("duration", duration), ("settle", settle)):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.floating)) or not (v > 0 and math.isfinite(v)):
+            raise ValueError(f"{name} must be a finite number > 0 s, got {v!r}")
+    u_end = np.asarray(profile(float(duration)), dtype=float).reshape(-1)
+    if u_end.shape != (model.nu,):
+        raise ValueError(f"profile gives {u_end.size} torques, the model has nu = {model.nu}")
+    held = _Held(profile, float(duration), u_end)
+    if x0 is None:
+        x0 = fm.static_equilibrium(model, np.zeros(model.nu)).x
+    n_move = max(int(duration * 200), 20)
+    n_settle = max(int(settle * samples_per_second), 20)
+    t = np.concatenate([np.linspace(0.0, duration, n_move + 1)[:-1],
+                        np.linspace(duration, duration + settle, n_settle + 1)])
+    sim = fm.simulate(model, t, held, x0=x0, rtol=rtol, atol=atol, max_num_steps=1_000_000)
+    X = np.asarray(sim.x)
+    tt = np.asarray(sim.t)
+    win = tt >= duration - 1e-12
+    Xw = X[win]
+    if Xw.shape[0] == 0:
+        nan = np.full(model.nu, np.nan)
+        return ResidualVibration(nan, math.nan, math.nan, nan, sim, False, float(duration), float(settle))
+    theta_end = Xw[-1, model.theta_indices] if goal is None else np.asarray(goal, dtype=float).reshape(-1)
+    eq = fm.static_equilibrium(model, theta_end)
+    xg = eq.x
+    tip_g = np.asarray(model.tip_deflection(xg)).ravel()
+    tips = np.asarray(model.tip_deflection(Xw.T)).T - tip_g
+    ee_g = np.asarray(model.end_effector(xg)).ravel()
+    ee = np.asarray(model.end_effector(Xw.T)).T
+    energy = _vibration_energy(model, xg)
+    E = np.asarray(energy(Xw.T)).ravel()
+    return ResidualVibration(
+        peak_tip_deflection=np.abs(tips).max(axis=0),
+        residual_energy=float(E.max()),
+        end_effector_error=float(np.linalg.norm(ee - ee_g, axis=1).max()),
+        final_theta=Xw[-1, model.theta_indices].copy(),
+        simulation=sim,
+        success=bool(sim.success) and tt[-1] >= duration + settle - 1e-9,
+        duration=float(duration), settle=float(settle))
+
+
+def _vibration_energy(model: fm.FlexibleManipulator, xg: np.ndarray) -> ca.Function:
+    """``T(x) + V(q_th, free) - V(q_th, free_static)``: kinetic plus the elastic and
+    torsional energy about the static configuration at the same shaft angles."""
+    s = model.symbols()
+    x, q = s["x"], s["q"]
+    free = [i for i in range(model.nq) if i not in model.theta_indices]
+    V = ca.Function("V", [q], [s["V"]])
+    q_ref = ca.SX(q)
+    if free:
+        q_ref[free] = ca.DM(xg[free])
+    expr = s["T"] + V(q) - V(q_ref)
+    return ca.Function("vibration_energy", [x], [expr])
+
+
+class _Held(fm.profiles.TorqueProfile):
+    """A profile up to ``t_end`` and its value at ``t_end`` afterwards."""
+
+    def __init__(self, inner: Any, t_end: float, u_end: np.ndarray) -> None:
+        self.inner, self.t_end, self.u_end, self.nu = inner, t_end, u_end, u_end.size
+
+    def __call__(self, t: float) -> np.ndarray:
+        return self.u_end.copy() if t >= self.t_end else np.asarray(self.inner(t), dtype=float).reshape(-1)
+
+    def casadi_expr(self, t: ca.SX) -> ca.SX:
+        if hasattr(self.inner, "casadi_expr"):
+            return ca.if_else(t >= self.t_end, ca.DM(self.u_end), self.inner.casadi_expr(t))
+        raise TypeError("profile has no casadi_expr")
+
+    def __repr__(self) -> str:
+        return f"Held({self.inner!r} until {self.t_end} s)"

@@ -1,0 +1,92 @@
+"""The result of a rest-to-rest solve."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+import flexmanip as fm
+
+__all__ = ["OCPSolution"]
+
+
+@dataclass
+class OCPSolution:
+    """Torque profile found by :meth:`ocp.RestToRest.solve`.
+
+    Attributes
+    ----------
+    success : bool
+        The solver reported convergence *and* every constraint group holds.
+    status : str
+        Solver return status (e.g. ``"Solve_Succeeded"``,
+        ``"Maximum_Iterations_Exceeded"``, ``"Infeasible_Problem_Detected"``).
+    message : str
+        One line for humans.
+    t : numpy.ndarray (N+1,)
+        Shooting-node times [s].
+    torque : numpy.ndarray (N+1, nu)
+        Joint torques at the nodes [N m]; linear in between.
+    x : numpy.ndarray (N+1, nx)
+        States of the optimiser's (nominal) model at the nodes.
+    iterations : int
+        Solver iterations.
+    wall_time : float
+        Seconds in the solver (building the NLP not included, see ``build_time``).
+    build_time : float
+        Seconds spent forming the NLP and its derivatives.
+    solver : str
+        ``"ipopt"`` or ``"fatrop"``.
+    objective : float
+        Final objective value.
+    duration : float
+        Move time [s] (the optimised one with ``free_time=True``).
+    violated : list of str
+        Names of the constraint groups violated at the returned iterate
+        (``"dynamics"``, ``"continuity"``, ``"goal"``, ``"torque_limit"``,
+        ``"torque_rate_limit"``, ``"tip_deflection"``); empty on success.
+    max_violation : dict
+        Largest violation per constraint group (scaled units).
+    x_models : list of numpy.ndarray
+        Node states of every optimiser model (robust problems have several).
+    w : numpy.ndarray
+        Raw (scaled) NLP variables, for warm starts.
+    lam_g, lam_x : numpy.ndarray
+        Multipliers, for warm starts.
+    """
+
+    success: bool
+    status: str
+    message: str
+    t: np.ndarray
+    torque: np.ndarray
+    x: np.ndarray
+    iterations: int
+    wall_time: float
+    build_time: float
+    solver: str
+    objective: float
+    duration: float
+    violated: list = field(default_factory=list)
+    max_violation: dict = field(default_factory=dict)
+    x_models: list = field(default_factory=list)
+    w: np.ndarray | None = None
+    lam_g: np.ndarray | None = None
+    lam_x: np.ndarray | None = None
+    layout_key: Any = None
+
+    @property
+    def profile(self) -> fm.PiecewiseLinear:
+        """The torque as a :class:`flexmanip.PiecewiseLinear` (held at its final value afterwards)."""
+        return fm.PiecewiseLinear(self.t, self.torque)
+
+    def save_csv(self, path: str) -> None:
+        """Write ``t, tau1, ..., tauN`` (header line, SI units)."""
+        head = "t," + ",".join(f"tau{i + 1}" for i in range(self.torque.shape[1]))
+        np.savetxt(path, np.column_stack([self.t, self.torque]), delimiter=",", header=head, comments="")
+
+    def __repr__(self) -> str:
+        return (f"OCPSolution(success={self.success}, status={self.status!r}, iterations={self.iterations}, "
+                f"wall_time={self.wall_time:.3g} s, nodes={self.t.size}, violated={self.violated})")

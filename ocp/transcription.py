@@ -1,0 +1,278 @@
+"""Direct multiple shooting with Gauss–Legendre collocation on each interval.
+
+The horizon ``[0, T]`` is split into ``N`` shooting intervals.  The shooting
+node ``k`` carries the (scaled) states of every model and the joint torques
+``tau_k``; on interval ``k`` the torque changes at a constant rate ``r_k``, so
+the torque is *piecewise linear and continuous* and the torque-rate limit is
+a simple bound.  Each interval is integrated by one step of ``d``-stage
+collocation written in the implicit, mass-matrix form of the model::
+
+    qdot_poly(t_j) = v_j,     M(q_j) vdot_poly(t_j) = f(q_j, v_j, tau(t_j)),
+
+with the stage states as extra (lifted) decision variables of the interval,
+so the NLP stays block-banded (IPOPT's sparse solver and fatrop's Riccati
+recursion exploit it) and no ``M^{-1}`` is ever formed.
+
+Why this integrator (measured, see ``benchmarks/ocp_rest_to_rest.py``):
+
+* The paper arm has its first flexible modes near 50 Hz, a joint mode near
+  270 Hz and 2-element beam modes up to ~2 kHz.  Explicit RK shooting would
+  need ~1e4 steps per second; CVODES with forward sensitivities costs one
+  stiff solve of a 24-state system plus ~100 sensitivity directions per
+  interval and per iteration (a single 1 s CVODES run of this arm takes
+  seconds), far from the 10 s budget.
+* Among implicit schemes, **Radau IIA** (L-stable, the usual choice for stiff
+  problems) damps the 50 Hz mode numerically: its stability function has
+  ``|R(i w h)| = 0.93`` per step for ``w h = 3`` (100 intervals, 3 stages),
+  i.e. the optimiser's model "sees" vibration decay that the real arm does
+  not have, and the move ends at rest only in the discretisation.  **Gauss–
+  Legendre** collocation is A-stable with ``|R(i w h)| = 1`` for every
+  undamped mode (no artificial damping, order ``2 d``); the unresolved stiff
+  beam modes keep their amplitude instead of being damped, which is harmless
+  here because the continuous torque hardly excites them.  With ``d = 5``
+  and 100 intervals the free 50 Hz oscillation is reproduced to ~2e-3 of its
+  amplitude over 1 s (Radau 5: 1.6e-2; Legendre 3: 1.7).
+* Derivatives: the stage residual is an SX function; its sparse Jacobian and
+  the Hessian of its Lagrangian are formed symbolically *once per interval
+  type* and mapped over the intervals, then assembled into the NLP's
+  Jacobian and Hessian (the ``jac_g`` / ``hess_lag`` options of ``nlpsol``).
+  Letting CasADi differentiate the mapped MX graph instead was measured
+  ~20x slower per iteration (it seeds every interval's ~100 inputs as
+  separate forward directions).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import casadi as ca
+import numpy as np
+
+__all__ = ["Collocation", "ModelBlock", "StageLayout", "build_nlp"]
+
+
+@dataclass(frozen=True)
+class Collocation:
+    """Collocation points and polynomial coefficients on the unit interval.
+
+    Attributes
+    ----------
+    degree : int
+        Number of stage points ``d``.
+    scheme : str
+        ``"legendre"`` (Gauss) or ``"radau"``.
+    tau : list of float
+        ``[0, tau_1, ..., tau_d]``.
+    C : numpy.ndarray
+        ``C[r, j]``: derivative at ``tau_j`` of the Lagrange basis polynomial ``r``.
+    D : numpy.ndarray
+        ``D[r]``: value at ``1`` of the basis polynomial ``r`` (continuity).
+    """
+
+    degree: int
+    scheme: str
+    tau: list = field(default_factory=list)
+    C: np.ndarray = None  # type: ignore[assignment]
+    D: np.ndarray = None  # type: ignore[assignment]
+
+    @classmethod
+    def make(cls, degree: int, scheme: str) -> "Collocation":
+        tau = [0.0] + list(ca.collocation_points(degree, scheme))
+        n = degree + 1
+        C = np.zeros((n, n))
+        D = np.zeros(n)
+        for j in range(n):
+            poly = np.poly1d([1.0])
+            for r in range(n):
+                if r != j:
+                    poly *= np.poly1d([1.0, -tau[r]]) / (tau[j] - tau[r])
+            D[j] = poly(1.0)
+            dpoly = np.polyder(poly)
+            for r in range(n):
+                C[j, r] = dpoly(tau[r])
+        return cls(degree, scheme, tau, C, D)
+
+
+@dataclass
+class ModelBlock:
+    """One model inside the OCP (several for the robust problem).
+
+    ``residual(x, xdot, u)`` is the implicit dynamics ``[qdot - v; M a - f]``;
+    ``x_scale`` and ``row_scale`` are the nominal magnitudes used to scale the
+    decision variables and the residual rows.
+    """
+
+    nx: int
+    nq: int
+    residual: ca.Function
+    tip: ca.Function
+    x_scale: np.ndarray
+    row_scale: np.ndarray
+
+
+@dataclass
+class StageLayout:
+    """Offsets of the blocks inside one stage vector ``v_k`` (scaled)."""
+
+    nx: list[int]
+    nu: int
+    free_time: bool
+    degree: int
+
+    @property
+    def n_state(self) -> int:
+        """States carried from node to node: all models' x, the torques, (T)."""
+        return sum(self.nx) + self.nu + (1 if self.free_time else 0)
+
+    @property
+    def n_control(self) -> int:
+        """Torque rates and every model's stage states."""
+        return self.nu + self.degree * sum(self.nx)
+
+    @property
+    def n_stage(self) -> int:
+        return self.n_state + self.n_control
+
+    def x_slices(self) -> list[slice]:
+        out, o = [], 0
+        for n in self.nx:
+            out.append(slice(o, o + n))
+            o += n
+        return out
+
+    @property
+    def tau_slice(self) -> slice:
+        o = sum(self.nx)
+        return slice(o, o + self.nu)
+
+    @property
+    def time_index(self) -> int | None:
+        return sum(self.nx) + self.nu if self.free_time else None
+
+    @property
+    def rate_slice(self) -> slice:
+        return slice(self.n_state, self.n_state + self.nu)
+
+    def z_slices(self) -> list[slice]:
+        out, o = [], self.n_state + self.nu
+        for n in self.nx:
+            out.append(slice(o, o + n * self.degree))
+            o += n * self.degree
+        return out
+
+
+def _stage_functions(blocks: Sequence[ModelBlock], lay: StageLayout, coll: Collocation, n_intervals: int,
+                     duration: float, u_scale: np.ndarray, r_scale: np.ndarray, t_scale: float,
+                     objective: dict, tip_bound: np.ndarray | None) -> dict:
+    """SX functions of one interval: rows, end state, objective and derivatives."""
+    v = ca.SX.sym("v", lay.n_stage)
+    d = coll.degree
+    tau = v[lay.tau_slice] * ca.DM(u_scale)
+    rate = v[lay.rate_slice] * ca.DM(r_scale)
+    T = v[lay.time_index] * t_scale if lay.free_time else ca.SX(duration)
+    h = T / n_intervals
+    rows, ends = [], []
+    tip_rows = []
+    for blk, xs, zs in zip(blocks, lay.x_slices(), lay.z_slices()):
+        S = ca.DM(blk.x_scale)
+        X0 = v[xs] * S
+        Z = ca.reshape(v[zs], blk.nx, d)
+        P = ca.horzcat(X0, *[Z[:, j] * S for j in range(d)])
+        for j in range(1, d + 1):
+            xdot = ca.mtimes(P, ca.DM(coll.C[:, j])) / h
+            u_j = tau + rate * (coll.tau[j] * h)
+            res = blk.residual(P[:, j], xdot, u_j)
+            rows.append(res / ca.DM(blk.row_scale))
+        x_end = ca.mtimes(P, ca.DM(coll.D))
+        ends.append(x_end / S)
+        if tip_bound is not None:
+            tip_rows.append(blk.tip(X0) / ca.DM(tip_bound))
+    ends.append(v[lay.tau_slice] + rate * h / ca.DM(u_scale))
+    if lay.free_time:
+        ends.append(v[lay.time_index])
+    g_rows = ca.vertcat(*rows, *tip_rows)
+    end = ca.vertcat(*ends)
+
+    # objective: effort + smoothness (+ tip deflection) (+ time), all dimensionless
+    u_lim = ca.DM(objective["torque_norm"])
+    J = objective["effort"] * h / duration * ca.sumsqr(tau / u_lim)
+    J += objective["smoothness"] * h / duration * ca.sumsqr(rate * duration / u_lim)
+    if objective["deflection"] > 0:
+        for blk, xs in zip(blocks, lay.x_slices()):
+            J += objective["deflection"] * h / duration * ca.sumsqr(
+                blk.tip(v[xs] * ca.DM(blk.x_scale)) / ca.DM(objective["tip_norm"]))
+    if lay.free_time:
+        J += objective["time"] * T / duration / n_intervals
+
+    n_rows, n_end = g_rows.shape[0], end.shape[0]
+    lam_f = ca.SX.sym("lam_f")
+    lam_r = ca.SX.sym("lam_r", n_rows)
+    lam_e = ca.SX.sym("lam_e", n_end)
+    # the gap row of interval k is s_{k+1} - end_k(v_k): its curvature is -end's
+    lag = lam_f * J + ca.dot(lam_r, g_rows) - ca.dot(lam_e, end)
+    H = ca.triu(ca.hessian(lag, v)[0])
+    return {
+        "F": ca.Function("stage", [v], [g_rows, end, J]),
+        "JAC": ca.Function("stage_jac", [v], [ca.jacobian(g_rows, v), ca.jacobian(end, v)]),
+        "HESS": ca.Function("stage_hess", [v, lam_f, lam_r, lam_e], [H]),
+        "n_rows": n_rows,
+        "n_col_rows": sum(r.shape[0] for r in rows),
+        "n_end": n_end,
+    }
+
+
+def build_nlp(blocks: Sequence[ModelBlock], nu: int, n_intervals: int, coll: Collocation, duration: float,
+              free_time: bool, u_scale: np.ndarray, r_scale: np.ndarray, objective: dict,
+              tip_bound: np.ndarray | None, parallel: str = "serial") -> dict:
+    """The NLP in the variables ``w = [v_0, ..., v_{N-1}, s_N]`` (scaled).
+
+    Returns a dict with the problem (``nlp``), the custom ``jac_g`` and
+    ``hess_lag`` functions, the layout and the row bookkeeping (equality flags,
+    names of the constraint groups by row).
+    """
+    lay = StageLayout([b.nx for b in blocks], nu, free_time, coll.degree)
+    fns = _stage_functions(blocks, lay, coll, n_intervals, duration, u_scale, r_scale, duration, objective,
+                           tip_bound)
+    N, nv, ns = n_intervals, lay.n_stage, lay.n_state
+    nr, ne = fns["n_rows"], fns["n_end"]
+    assert ne == ns
+    W = ca.MX.sym("w", N * nv + ns)
+    P = ca.MX.sym("p", 0, 1)
+    V = ca.reshape(W[: N * nv], nv, N)
+    S_last = W[N * nv:]
+    mapF = fns["F"].map(N, parallel, 2) if parallel != "serial" else fns["F"].map(N)
+    rows, ends, Js = mapF(V)
+    S_next = ca.horzcat(V[:ns, 1:], S_last) if N > 1 else S_last
+    g = ca.vec(ca.vertcat(rows, S_next - ends))
+    f = ca.sum2(Js)
+
+    # Jacobian: block k = [d rows_k / d v_k ; -d end_k / d v_k], plus +I for s_{k+1}
+    mapJ = fns["JAC"].map(N, parallel, 2) if parallel != "serial" else fns["JAC"].map(N)
+    Jr, Je = mapJ(V)
+    blocks_j = [ca.vertcat(Jr[:, k * nv:(k + 1) * nv], -Je[:, k * nv:(k + 1) * nv]) for k in range(N)]
+    Jg = ca.horzcat(ca.diagcat(*blocks_j), ca.MX(N * (nr + ns), ns))
+    rows_i, cols_i = [], []
+    for k in range(N):
+        for i in range(ns):
+            rows_i.append(k * (nr + ns) + nr + i)
+            cols_i.append((k + 1) * nv + i)
+    E = ca.DM(ca.Sparsity.triplet(N * (nr + ns), N * nv + ns, rows_i, cols_i), 1.0)
+    Jg = Jg + E
+    jac_g = ca.Function("nlp_jac_g", [W, P], [g, Jg], ["x", "p"], ["g", "jac_g_x"])
+
+    lam_f = ca.MX.sym("lam_f")
+    lam_g = ca.MX.sym("lam_g", N * (nr + ns))
+    LG = ca.reshape(lam_g, nr + ns, N)
+    mapH = fns["HESS"].map(N, parallel, 2) if parallel != "serial" else fns["HESS"].map(N)
+    Hs = mapH(V, lam_f, LG[:nr, :], LG[nr:, :])
+    H = ca.diagcat(*[Hs[:, k * nv:(k + 1) * nv] for k in range(N)], ca.MX(ns, ns))
+    hess = ca.Function("nlp_hess_l", [W, P, lam_f, lam_g], [ca.triu(H)],
+                       ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+
+    n_col, n_tip = fns["n_col_rows"], nr - fns["n_col_rows"]
+    groups = (["dynamics"] * n_col + ["tip_deflection"] * n_tip + ["continuity"] * ns) * N
+    equality = ([True] * n_col + [False] * n_tip + [True] * ns) * N
+    return {"nlp": {"x": W, "p": P, "f": f, "g": g}, "jac_g": jac_g, "hess_lag": hess, "layout": lay,
+            "n_rows": nr, "n_tip": n_tip, "groups": groups, "equality": equality, "stage": fns["F"],
+            "tip_rows": n_tip}

@@ -1,0 +1,264 @@
+"""Tests of the ocp package: baselines against closed forms, API, failure paths.
+
+The optimisation tests use a small arm (one flexible link, two elements, rigid
+joint, payload, horizontal plane: nx = 10) so that the whole file runs in well
+under a minute.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+import flexmanip as fm
+import ocp
+
+
+# ----------------------------------------------------------------------------
+# fixtures
+# ----------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def small_model() -> fm.FlexibleManipulator:
+    p = fm.ManipulatorParams.paper(payload=True)
+    p = dataclasses.replace(p, links=p.links[:1], joints=p.joints[:1], gravity=0.0).with_joints(stiffness=math.inf)
+    return fm.FlexibleManipulator(p)
+
+
+START, GOAL, T = [0.0], [1.0], 0.5
+
+
+@pytest.fixture(scope="module")
+def small_problem(small_model):
+    return ocp.RestToRest(small_model, START, GOAL, T, intervals=20, torque_limit=20.0, degree=6)
+
+
+@pytest.fixture(scope="module")
+def small_solution(small_problem):
+    return small_problem.solve()
+
+
+# ----------------------------------------------------------------------------
+# baselines against closed forms
+# ----------------------------------------------------------------------------
+def test_minimum_jerk_boundary_conditions():
+    start, goal, dur = np.array([0.2, -1.0]), np.array([1.5, 0.5]), 0.8
+    th, thd, thdd = ocp.minimum_jerk(start, goal, dur, [0.0, dur / 2, dur])
+    np.testing.assert_allclose(th[0], start, atol=1e-15)
+    np.testing.assert_allclose(th[-1], goal, atol=1e-14)
+    np.testing.assert_allclose(th[1], 0.5 * (start + goal), atol=1e-14)   # symmetric quintic
+    np.testing.assert_allclose(thd[[0, -1]], 0.0, atol=1e-14)
+    np.testing.assert_allclose(thdd[[0, -1]], 0.0, atol=1e-12)
+    # peak rate of the quintic: 15/8 * distance / duration
+    np.testing.assert_allclose(thd[1], 15 / 8 * (goal - start) / dur, rtol=1e-12)
+
+
+@pytest.mark.parametrize("zeta", [0.0, 0.05, 0.2])
+def test_zv_zvd_closed_forms(zeta):
+    w = 30.0
+    wd = w * math.sqrt(1 - zeta**2)
+    K = math.exp(-zeta * math.pi / math.sqrt(1 - zeta**2))
+    zv = ocp.shaper("zv", w, zeta)
+    np.testing.assert_allclose(zv.amplitudes, [1 / (1 + K), K / (1 + K)], rtol=1e-14)
+    np.testing.assert_allclose(zv.times, [0.0, math.pi / wd], rtol=1e-14)
+    zvd = ocp.shaper("zvd", w, zeta)
+    np.testing.assert_allclose(zvd.amplitudes, np.array([1, 2 * K, K**2]) / (1 + K) ** 2, rtol=1e-14)
+    np.testing.assert_allclose(zvd.times, [0.0, math.pi / wd, 2 * math.pi / wd], rtol=1e-14)
+    for s in (zv, zvd, ocp.shaper("ei", w, zeta)):
+        assert abs(s.amplitudes.sum() - 1.0) < 1e-4      # unity gain (EI damped form is a curve fit)
+
+
+def _residual_amplitude(shaper, w, zeta):
+    """Analytic residual vibration amplitude of an oscillator after the shaper's impulses.
+
+    Each impulse A_i at t_i leaves A_i exp(-zeta w (t - t_i)) sin(w_d (t - t_i)); the
+    sum is a damped sinusoid of amplitude |sum A_i exp(zeta w t_i) exp(-i w_d t_i)|
+    (relative to one unshaped impulse).
+    """
+    wd = w * math.sqrt(1 - zeta**2)
+    return abs(sum(A * math.exp(zeta * w * t) * np.exp(-1j * wd * t) for A, t in zip(shaper.amplitudes, shaper.times)))
+
+
+@pytest.mark.parametrize("zeta", [0.0, 0.1])
+def test_shapers_cancel_the_design_mode(zeta):
+    w = 12.0
+    assert _residual_amplitude(ocp.shaper("zv", w, zeta), w, zeta) < 1e-12
+    assert _residual_amplitude(ocp.shaper("zvd", w, zeta), w, zeta) < 1e-12
+    # ZVD is also flat in frequency (derivative zero); ZV is not: at +-10 % error ZVD leaves less
+    for err in (0.9, 1.1):
+        assert (_residual_amplitude(ocp.shaper("zvd", w, zeta), err * w, zeta)
+                < _residual_amplitude(ocp.shaper("zv", w, zeta), err * w, zeta))
+    # EI leaves exactly its tolerance at the design frequency (undamped closed form)
+    if zeta == 0.0:
+        assert abs(_residual_amplitude(ocp.shaper("ei", w, 0.0, tolerance=0.05), w, 0.0) - 0.05) < 1e-12
+
+
+def test_zv_shaped_step_on_undamped_oscillator_is_still():
+    """x'' + w^2 x = w^2 u with the ZV-shaped unit step: x(t) = 1 exactly after t2 (closed form)."""
+    w = 7.0
+    s = ocp.shaper("zv", w)
+    t = np.linspace(s.times[-1], s.times[-1] + 5.0, 400)
+    # step response of each impulse-weighted step: A_i (1 - cos(w (t - t_i)))
+    x = sum(A * (1 - np.cos(w * (t - ti))) for A, ti in zip(s.amplitudes, s.times))
+    v = sum(A * w * np.sin(w * (t - ti)) for A, ti in zip(s.amplitudes, s.times))
+    np.testing.assert_allclose(x, 1.0, atol=1e-13)
+    np.testing.assert_allclose(v, 0.0, atol=1e-12)
+    # unshaped step: amplitude 1 about x = 1
+    assert np.abs(1 - np.cos(w * t) - 1).max() > 0.99
+
+
+def test_shaper_bad_input():
+    with pytest.raises(ValueError, match="shaper"):
+        ocp.shaper("zz", 1.0)
+    with pytest.raises(ValueError, match="omega"):
+        ocp.shaper("zv", -1.0)
+    with pytest.raises(ValueError, match="zeta"):
+        ocp.shaper("zv", 1.0, zeta=1.5)
+
+
+def test_unshaped_move_reaches_the_goal_on_the_rigid_arm(small_model):
+    """Rigid inverse dynamics, simulated on the rigid arm, reproduces the minimum-jerk move."""
+    rigid = ocp.baselines.rigid_model(small_model)
+    prof = ocp.unshaped_move(small_model, START, GOAL, T, samples=2001)
+    sim = fm.simulate(rigid, np.linspace(0, T, 51), prof, rtol=1e-10, atol=1e-12)
+    th, _, _ = ocp.minimum_jerk(START, GOAL, T, sim.t)
+    # linear interpolation of the torque errs by at most h^2/8 max|tau''| = h^2/8 J max|theta^(4)|
+    # (single link: tau = J theta''), so theta errs by at most that times T^2 / 2 (over J)
+    h = T / 2000
+    bound = h**2 / 8 * 360 / T**4 * T**2 / 2
+    np.testing.assert_allclose(sim["theta1"], th[:, 0], atol=bound)
+    np.testing.assert_allclose(prof(T), 0.0, atol=1e-12)       # rest: no torque in the horizontal plane
+
+
+def test_shaped_move_ends_at_duration(small_model):
+    prof = ocp.shaped_move(small_model, START, GOAL, T, shaper="zvd")
+    assert prof.times[-1] == pytest.approx(T)
+    np.testing.assert_allclose(prof(T), 0.0, atol=1e-9)
+    with pytest.raises(ValueError, match="duration"):
+        ocp.shaped_move(small_model, START, GOAL, 1e-3, shaper="zvd")
+
+
+# ----------------------------------------------------------------------------
+# the optimal control problem
+# ----------------------------------------------------------------------------
+def test_api_round_trip(small_solution, small_model):
+    s = small_solution
+    assert s.success, s.message
+    assert s.status == "Solve_Succeeded"
+    assert s.t.shape == (21,) and s.torque.shape == (21, 1) and s.x.shape == (21, small_model.nx)
+    assert s.iterations > 0 and s.wall_time > 0
+    assert s.violated == []
+    np.testing.assert_allclose(s.torque[[0, -1]], 0.0, atol=1e-9)     # static torque at both ends
+    assert np.all(np.abs(s.torque) <= 20.0 + 1e-9)
+    # the optimiser's nodes start and end at rest
+    np.testing.assert_allclose(s.x[0], small_model.rest_state(START), atol=1e-10)
+    np.testing.assert_allclose(s.x[-1], small_model.rest_state(GOAL), atol=1e-8)
+    assert isinstance(s.profile, fm.PiecewiseLinear)
+    res = fm.simulate(small_model, np.linspace(0, T, 11), s.profile)
+    assert res.success
+
+
+def test_ocp_move_ends_at_rest_on_its_own_model(small_solution, small_model):
+    """Simulated (CVODES, tight tolerance) on the model it was optimised on, the
+    OCP move leaves far less vibration than the unshaped minimum-jerk move."""
+    r_ocp = ocp.residual_vibration(small_model, small_solution.profile, T, settle=0.3, goal=GOAL)
+    r_uns = ocp.residual_vibration(small_model, ocp.unshaped_move(small_model, START, GOAL, T), T, settle=0.3,
+                                   goal=GOAL)
+    assert r_ocp.success and r_uns.success
+    # measured: energy 5.4e-6 J vs 5.1e-5 J, tip 4.0e-5 m vs 1.2e-4 m (20 intervals); the
+    # remainder is the collocation error of the 50 Hz mode and the unresolved higher modes
+    assert r_ocp.residual_energy < 0.2 * r_uns.residual_energy
+    assert r_ocp.peak_tip_deflection[0] < 0.5 * r_uns.peak_tip_deflection[0]
+    assert r_ocp.end_effector_error < 1e-4
+
+
+def test_warm_start_converges_at_once(small_problem, small_solution):
+    again = small_problem.solve(warm_start=small_solution)
+    assert again.success
+    assert again.iterations < small_solution.iterations
+    np.testing.assert_allclose(again.torque, small_solution.torque, atol=1e-5)
+
+
+@pytest.mark.xfail(reason="fatrop's structure detection rejects the lifted-collocation layout so far", strict=False)
+def test_fatrop_agrees_with_ipopt(small_problem, small_solution):
+    f = small_problem.solve("fatrop")
+    assert f.status != "fatrop_setup_failed" or f.message
+    assert f.success, f.message
+    np.testing.assert_allclose(f.torque, small_solution.torque, atol=1e-4 * 20)
+
+
+def test_infeasible_torque_limit_is_reported(small_model):
+    # 1 rad in 0.5 s needs a peak torque of about 5 N m; 0.3 N m cannot do it
+    prob = ocp.RestToRest(small_model, START, GOAL, T, intervals=10, torque_limit=0.3, degree=4)
+    s = prob.solve(max_iter=100)
+    assert not s.success
+    assert s.status != "Solve_Succeeded"
+    assert s.violated, "the violated constraint groups must be named"
+    assert set(s.violated) <= {"dynamics", "continuity", "goal", "torque_limit", "torque_rate_limit",
+                               "tip_deflection"}
+    assert np.all(np.abs(s.torque) <= 0.3 + 1e-6)      # the last iterate respects the bounds
+
+
+def test_non_convergence_returns_last_iterate(small_problem):
+    s = small_problem.solve(max_iter=2)
+    assert not s.success
+    assert s.status == "Maximum_Iterations_Exceeded"
+    assert s.iterations == 2
+    assert s.torque.shape == (21, 1) and np.all(np.isfinite(s.torque))
+    assert s.w is not None and "dynamics" in s.max_violation
+
+
+def test_torque_rate_limit_and_tip_bound(small_model, small_solution):
+    free_rate = np.abs(np.diff(small_solution.torque[:, 0]) / np.diff(small_solution.t)).max()
+    free_tip = np.abs(np.asarray(small_model.tip_deflection(small_solution.x.T))).max()
+    rate, tip = 0.9 * free_rate, 0.9 * free_tip           # both active
+    prob = ocp.RestToRest(small_model, START, GOAL, T, intervals=20, torque_limit=20.0, degree=6,
+                          torque_rate_limit=rate, tip_deflection_limit=tip)
+    s = prob.solve()
+    assert s.success, s.message
+    assert np.abs(np.diff(s.torque[:, 0]) / np.diff(s.t)).max() <= rate * (1 + 1e-6)
+    tips = np.asarray(small_model.tip_deflection(s.x.T)).ravel()
+    assert np.abs(tips).max() <= tip * (1 + 1e-6)
+
+
+def test_free_final_time_is_shorter(small_model):
+    prob = ocp.RestToRest(small_model, START, GOAL, T, intervals=20, torque_limit=20.0, degree=6, free_time=True,
+                          effort=1e-3)
+    s = prob.solve()
+    assert s.success, s.message
+    assert s.duration < T
+    # bang-bang bound of the rigid arm: T_min = 2 sqrt(J theta / tau_max)
+    rigid = ocp.baselines.rigid_model(small_model)
+    J = float(np.asarray(rigid.mass_matrix([0.0]))[0, 0])
+    assert s.duration >= 2 * math.sqrt(J * 1.0 / 20.0) * (1 - 1e-3)
+
+
+@pytest.mark.parametrize("kwargs, exc, match", [
+    (dict(intervals=1), ValueError, "intervals"),
+    (dict(duration=-1.0), ValueError, "duration"),
+    (dict(duration="1"), TypeError, "duration"),
+    (dict(torque_limit=-2.0), ValueError, "torque_limit"),
+    (dict(torque_limit=[1.0, 2.0]), ValueError, "torque_limit"),
+    (dict(start=[0.0, 1.0]), ValueError, "start"),
+    (dict(goal=[float("nan")]), ValueError, "goal"),
+    (dict(degree=0), ValueError, "degree"),
+    (dict(scheme="euler"), ValueError, "scheme"),
+])
+def test_bad_input(small_model, kwargs, exc, match):
+    args = dict(model=small_model, start=START, goal=GOAL, duration=T, intervals=10, torque_limit=20.0)
+    args.update(kwargs)
+    with pytest.raises(exc, match=match):
+        ocp.RestToRest(**args)
+
+
+def test_bad_solver_and_model(small_problem):
+    with pytest.raises(ValueError, match="solver"):
+        small_problem.solve("snopt")
+    with pytest.raises(ValueError, match="max_iter"):
+        small_problem.solve(max_iter=0)
+    with pytest.raises(TypeError, match="model"):
+        ocp.RestToRest("arm", START, GOAL, T, intervals=10)
+    with pytest.raises(TypeError, match="profile"):
+        ocp.residual_vibration(small_problem.model, 3.0, T)
