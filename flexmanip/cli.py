@@ -107,8 +107,11 @@ def _cmd_paper(args: argparse.Namespace) -> int:
         raise SystemExit(f"flexmanip paper: --duration must be > 0 s, got {args.duration}")
     if args.configuration not in CONFIGURATIONS:
         raise SystemExit(f"flexmanip paper: --configuration must be one of {', '.join(CONFIGURATIONS)}")
-    study = run_paper(args.out, duration=args.duration, configuration=args.configuration,
-                      animate=args.animate, log=None if args.quiet else print)
+    try:
+        study = run_paper(args.out, duration=args.duration, configuration=args.configuration,
+                          animate=args.animate, log=None if args.quiet else print)
+    except ValueError as exc:
+        raise SystemExit(f"flexmanip paper: {exc}") from None
     if args.quiet:
         print(f"wrote {len(study.files)} files to {args.out} in {study.wall_time:.1f} s")
     failed = [name for name, res in study.results.items() if not res.success]

@@ -692,7 +692,7 @@ def run_paper(out: str | Path, duration: float = DURATION, configuration: str = 
         :class:`SimulationResult`) and the PNG figures; at the top
         ``findings.md``, ``findings.csv`` and the comparison figures.
     duration : float
-        Simulated time per case [s].
+        Simulated time per case [s], >= 0.01.
     configuration : str
         See :data:`CONFIGURATIONS`.
     cases : mapping, optional
@@ -708,6 +708,9 @@ def run_paper(out: str | Path, duration: float = DURATION, configuration: str = 
     -------
     PaperStudy
     """
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration >= 0.01):
+        raise ValueError(f"duration must be a finite number of seconds >= 0.01 (the spectra need samples), "
+                         f"got {duration!r}")
     start = time.perf_counter()
     say = log or (lambda msg: None)
     cases = dict(cases or paper_cases())
