@@ -666,10 +666,11 @@ def write_findings_figures(out: Path, study_results: Mapping[str, Any]) -> list[
         files.append(pl.save_figure(fig, out / "findings_joint_flexibility.png"))
     if "ratio2" in study_results and "payload" in study_results:
         r0, r1 = study_results["ratio2"], study_results["payload"]
+        scale = float(np.max(np.abs(r1.u)) / max(np.max(np.abs(r0.u)), 1e-300))
         fig, axs = plt.subplots(2, 1, figsize=(7, 6.4), sharex=True, constrained_layout=True)
         for i, ax in enumerate(axs):
             ax.plot(r0.t, 1e3 * r0.tip_deflection[:, i], lw=0.8, label="no payload")
-            ax.plot(r1.t, 1e3 * r1.tip_deflection[:, i], lw=0.8, label="with payload (torques x2)")
+            ax.plot(r1.t, 1e3 * r1.tip_deflection[:, i], lw=0.8, label=f"with payload (torques x{scale:.3g})")
             ax.set_ylabel(f"tip deflection link {i + 1} [mm]")
             ax.grid(True, alpha=0.3)
             ax.legend(fontsize="small")
