@@ -77,15 +77,39 @@ _FLAGS = {
 # initial states
 # --------------------------------------------------------------------------
 def rest_state(model: FlexibleManipulator, theta: Any = None) -> np.ndarray:
-    """State at rest with shaft angles ``theta`` [rad] and zero deflection (``model.rest_state``)."""
+    """State at rest with the given shaft angles and zero deflection (``model.rest_state``).
+
+    Parameters
+    ----------
+    model : FlexibleManipulator
+        The arm.
+    theta : array_like (N,), optional
+        Shaft angles [rad]; zeros by default.
+
+    Returns
+    -------
+    numpy.ndarray (nx,)
+    """
     return model.rest_state(theta)
 
 
 def equilibrium_state(model: FlexibleManipulator, theta: Any = None) -> np.ndarray:
-    """Static equilibrium under gravity with the shafts held at ``theta`` (``flexmanip.static_equilibrium``).
+    """Static equilibrium under gravity with the shafts held (``flexmanip.static_equilibrium``).
 
     Start a simulation there with the holding torques (``static_equilibrium(...).u``)
     to stay at rest.
+
+    Parameters
+    ----------
+    model : FlexibleManipulator
+        The arm.
+    theta : array_like (N,), optional
+        Held shaft angles [rad]; zeros by default.
+
+    Returns
+    -------
+    numpy.ndarray (nx,)
+        The equilibrium state (zero velocities, static deflections).
     """
     from .equilibrium import static_equilibrium
 
