@@ -608,7 +608,10 @@ def simulate(
         ``[t[k], t[k+1])``, or linear with ``hold="linear"``); a Python
         callable ``t -> (nu,)``, *sampled on the grid* ``t`` and then treated
         like an array (so its resolution is that of ``t``); or None (no
-        torque).
+        torque).  Arrays and sampled callables on a uniform grid are fed
+        interval by interval (the integrator restarts at every sample, so
+        the jumps of a zero-order hold are resolved exactly); on a
+        non-uniform grid they are CasADi's piecewise control input, one call.
     x0 : array_like (nx,), optional
         Initial state; default: rest at zero angles (see also
         :func:`rest_state`, :func:`equilibrium_state`).
