@@ -69,7 +69,7 @@ from typing import TYPE_CHECKING, Sequence
 import casadi as ca
 import numpy as np
 
-from ._symbolic import spd_solve
+from ._symbolic import ldl_apply, ldl_factor
 
 if TYPE_CHECKING:  # pragma: no cover
     from .model import FlexibleManipulator
@@ -86,7 +86,7 @@ __all__ = [
 ]
 
 #: bump when the generated functions change meaning (invalidates the cache)
-FORMAT_VERSION = "1"
+FORMAT_VERSION = "2"
 #: default compiler flags; -O1 compiles ~30 % faster than -O2 for this
 #: straight-line code and runs as fast (benchmarks/build_model.py)
 DEFAULT_FLAGS: tuple[str, ...] = ("-O1",)
@@ -269,11 +269,15 @@ def simulation_functions(model: "FlexibleManipulator") -> tuple[ca.Function, ca.
     nq, nu, nx = model.nq, model.nu, model.nx
     M_cse, f_cse = ca.cse([s["M"], s["f"]])
     mass_force = ca.Function("mass_force", [x, u], [M_cse, f_cse], ["x", "u"], ["M", "f"])
+    # LDL^T factorisation and one-column solve as small SX functions; the Jacobian maps the
+    # solve over its columns (a loop in C: writing out all 2 nq + nu columns made the C code
+    # as big as M and f together and doubled the compile time)
     Ms = ca.SX.sym("M", nq, nq)
-    bs = ca.SX.sym("b", nq)
-    Bs = ca.SX.sym("B", nq, 2 * nq + nu)
-    ldl1 = ca.Function("ldl_solve1", [Ms, bs], [spd_solve(Ms, bs)])
-    ldl2 = ca.Function("ldl_solve_jac", [Ms, Bs], [spd_solve(Ms, Bs)])
+    Ls, Ds = ldl_factor(Ms)
+    factor = ca.Function("ldl_factor", [Ms], [Ls, Ds])
+    Lsym = ca.SX.sym("L", Ls.sparsity())
+    Dsym, bs = ca.SX.sym("D", nq), ca.SX.sym("b", nq)
+    solve = ca.Function("ldl_solve", [Lsym, Dsym, bs], [ldl_apply(Lsym, Dsym, bs)])
 
     # stiffness and damping frozen at the origin (numbers, not expressions)
     jf = ca.Function("jf", [x, u], [ca.jacobian(s["f"], q), ca.jacobian(s["f"], qd)])
@@ -284,8 +288,9 @@ def simulation_functions(model: "FlexibleManipulator") -> tuple[ca.Function, ca.
     U = ca.MX.sym("u", nu)
     out = ca.MX.sym("out_xdot", nx, 1)
     M, f = mass_force(X, U)
-    ode = ca.Function("ode_sim", [X, U], [ca.vertcat(X[nq:], ldl1(M, f))], ["x", "u"], ["xdot"])
-    A = ldl2(M, rhs)
+    Lf, Df = factor(M)
+    ode = ca.Function("ode_sim", [X, U], [ca.vertcat(X[nq:], solve(Lf, Df, f))], ["x", "u"], ["xdot"])
+    A = solve.map(2 * nq + nu)(Lf, Df, rhs)
     jx = ca.vertcat(ca.horzcat(ca.MX(nq, nq), ca.MX.eye(nq)), A[:, : 2 * nq])
     ju = ca.vertcat(ca.MX(nq, nu), A[:, 2 * nq:])
     jac = ca.Function("jac_ode_sim", [X, U, out], [jx, ju],
