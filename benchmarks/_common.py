@@ -60,3 +60,12 @@ def weighted_error(x: np.ndarray, ref: np.ndarray, rtol: float = RTOL, atol: flo
     """max_i |x_i - ref_i| / (atol + rtol |ref_i|): <= 1 means agreement to the tolerance."""
     x, ref = np.ravel(x), np.ravel(ref)
     return float(np.max(np.abs(x - ref) / (atol + rtol * np.abs(ref))))
+
+
+def machine() -> str:
+    """One line about the machine: CPUs, load average, CasADi version (timings depend on them)."""
+    import os
+    import platform
+    load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
+    return (f"[{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, load average "
+            f"{load[0]:.2f} {load[1]:.2f} {load[2]:.2f}, casadi {ca.__version__}]")

@@ -19,6 +19,8 @@ import subprocess
 import sys
 import tempfile
 
+from _common import machine
+
 CHILD = r"""
 import json, sys, time
 t0 = time.perf_counter()
@@ -52,6 +54,7 @@ def main() -> None:
             out.append(json.loads(p.stdout.strip().splitlines()[-1]))
     print(f"paper arm with payload, {args.n_elements} elements/link, ode {out[0]['instructions']} instructions, "
           f"flags {args.flags}, library {out[0]['library_kb']:.0f} kB")
+    print(machine())
     print(f"{'process':26s} {'import':>7s} {'build':>7s} {'compile/load':>12s} {'build+compile':>13s}")
     for name, o in zip(("1st (empty cache)", "2nd (from the cache)"), out):
         assert o["from_cache"] == (name.startswith("2nd"))

@@ -28,6 +28,8 @@ import numpy as np
 import flexmanip as fm
 from flexmanip import codegen
 
+from _common import machine
+
 
 def per_eval(F: ca.Function, args: list, batch: int, repeat: int = 3) -> float:
     Fm = F.map(batch)
@@ -51,6 +53,7 @@ def main() -> None:
                                    compile=True)
     print(f"paper arm, payload, {args.n_elements} elements/link, nq = {model.nq}; built + compiled/loaded in "
           f"{time.perf_counter() - t0:.2f} s")
+    print(machine())
     s = model.symbols()
     x, u = s["x"], s["u"]
     ode_qr = ca.Function("ode_qr", [x, u], [ca.vertcat(s["qd"], ca.solve(s["M"], s["f"]))])

@@ -11,7 +11,7 @@ n_elements^2, and with it the number of steps): options bound the work.
 A simulation that would exceed ``--sim-budget`` seconds is run over a shorter
 horizon and reported per simulated second, marked "(T = ...)".
 
-Run:  python benchmarks/scaling.py [--elements 1 2 4 8 16] [--max-compile 40000] [--sim-budget 120]
+Run:  python benchmarks/scaling.py [--elements 1 2 4 8 16] [--max-compile 100000] [--sim-budget 120]
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ import numpy as np
 
 from flexmanip import codegen
 
-from _common import T_END, cvodes, paper_problem
+from _common import machine, T_END, cvodes, paper_problem
 
 
 def rhs_time(F, model, batch=200):
@@ -49,11 +49,12 @@ def fit_exponent(nq, t):
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--elements", type=int, nargs="+", default=[1, 2, 4, 8, 16])
-    ap.add_argument("--max-compile", type=int, default=40000,
+    ap.add_argument("--max-compile", type=int, default=100000,
                     help="compile only models with at most this many ode instructions")
     ap.add_argument("--sim-budget", type=float, default=120.0, help="seconds per simulation (estimated)")
     ap.add_argument("--flags", default="-O1")
     args = ap.parse_args()
+    print(machine())
     rows = []
     with tempfile.TemporaryDirectory(prefix="flexmanip_scaling_") as cache:
         print(f"{'el/link':>7s} {'nq':>4s} {'build s':>8s} {'instr':>8s} {'VM rhs us':>10s} {'compile s':>9s} "
@@ -70,12 +71,12 @@ def main() -> None:
                 t_comp, t_c = comp.seconds, rhs_time(comp.ode, model)
                 model._compiled, model._compile_tried = comp, True
             ode = codegen.simulation_ode(model)        # compiled if compiled above, else VM + Newton Jacobian
-            # probe 10 ms to estimate the cost of the full second
-            F = cvodes(ode, model.nx, t_end=0.01)
+            # probe 2 ms to estimate the cost of the full second
+            F = cvodes(ode, model.nx, t_end=0.002)
             t0 = time.perf_counter()
             F(x0=x0)
-            est = (time.perf_counter() - t0) * T_END / 0.01
-            horizon = T_END if est <= args.sim_budget else max(0.01, T_END * args.sim_budget / est)
+            est = (time.perf_counter() - t0) * T_END / 0.002
+            horizon = T_END if est <= args.sim_budget else max(0.002, T_END * args.sim_budget / est)
             F = cvodes(ode, model.nx, t_end=horizon)
             t0 = time.perf_counter()
             F(x0=x0)

@@ -29,7 +29,7 @@ from scipy.integrate import solve_ivp
 import flexmanip as fm
 from flexmanip import codegen
 
-from _common import ATOL, RTOL, T_END, cvodes, paper_problem, timed, torque_np, weighted_error
+from _common import machine, ATOL, RTOL, T_END, cvodes, paper_problem, timed, torque_np, weighted_error
 
 
 def main() -> None:
@@ -41,6 +41,7 @@ def main() -> None:
     model, x0 = paper_problem()
     comp = model.compiled
     print(f"paper arm, payload, gravity, nq = {model.nq}, 1 s, rtol {RTOL:g}, atol {ATOL:g}")
+    print(machine())
     print(f"compiled: {comp is not None}" + (f" ({'cache' if comp.from_cache else 'compiled'} in "
                                              f"{comp.seconds:.2f} s)" if comp else ""))
     rows = []
