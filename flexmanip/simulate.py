@@ -689,8 +689,13 @@ def simulate(
                                 model.params, False, "nan_input", nan_msg + "; nothing integrated",
                                 {"wall_time": time.perf_counter() - start}, metadata, model=model)
 
+    ts = ca.SX.sym("t")
+    u_fun = None if on_grid else ca.Function("u_of_t", [ts], [profile.casadi_expr(ts)])
+
     def z0_fun(x, t0):
-        u0 = profile(float(t0)) if not on_grid else u_samples[min(int(np.searchsorted(tt, t0)), tt.size - 1)]
+        # the torque exactly as the integrator sees it (the expression, or the held sample)
+        u0 = (np.asarray(u_fun(float(t0))).ravel() if u_fun is not None
+              else u_samples[min(int(np.searchsorted(tt, t0)), tt.size - 1)])
         q = x[: model.nq]
         return np.linalg.solve(np.asarray(model.mass_matrix(q)), np.asarray(model.force(x, u0)).ravel())
 

@@ -374,3 +374,13 @@ def test_rigid_pendulum_period_matches_the_elliptic_integral(integrator):
     assert crossings.size == 2
     assert crossings[1] - crossings[0] == pytest.approx(period, rel=1e-5)
     assert np.max(np.abs(s)) == pytest.approx(amp, abs=1e-6)
+
+
+def test_step_size_collapse_returns_the_prefix():
+    """With a minimum step the error test cannot follow the torque jump at 0.1 s: CV_ERR_FAILURE."""
+    model = _model(gravity=0.0)
+    t = np.linspace(0.0, 0.2, 101)
+    r = fm.simulate(model, t, fm.Step(0.5, 0.1), min_step_size=1e-3)
+    assert r.status == "step_failure" and not r.success
+    assert "step-size collapse" in r.message and "t = 0.1" in r.message
+    assert r.t[-1] == pytest.approx(0.1) and np.allclose(r.x, 0.0, atol=1e-12)
