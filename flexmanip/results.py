@@ -11,7 +11,6 @@ parameters on first use.
 from __future__ import annotations
 
 import json
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -19,6 +18,11 @@ from typing import Any
 import numpy as np
 
 from .params import ManipulatorParams
+
+try:  # Python >= 3.11
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
 
 __all__ = ["SimulationResult"]
 
