@@ -121,6 +121,71 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_optimize(args: argparse.Namespace) -> int:
+    """Rest-to-rest torque shaping (the ``ocp`` package): CSV, plots, residual-vibration report."""
+    import dataclasses
+    import os
+
+    import numpy as np
+
+    import ocp  # the optimiser package sits above flexmanip; imported only here
+
+    from .model import FlexibleManipulator
+
+    params = load_params(args.preset, args.toml, args.payload)
+    if args.no_gravity:
+        params = dataclasses.replace(params, gravity=0.0)
+    model = FlexibleManipulator(params)
+    n = model.nu
+    start = list(args.start) if args.start else [0.0] * n
+    if len(args.goal) != n or len(start) != n:
+        raise SystemExit(f"flexmanip optimize: --goal and --start need {n} angles")
+    limits = args.torque_limit if args.torque_limit else [float("inf")]
+    limits = limits * n if len(limits) == 1 else limits
+    opt_model = model if args.full_optimizer_model else FlexibleManipulator(
+        dataclasses.replace(params, stiffening=False))
+    prob = ocp.RestToRest(model, start, args.goal, args.duration, intervals=args.intervals, torque_limit=limits,
+                          optimizer_model=opt_model, degree=args.degree)
+    sol = prob.solve(args.solver)
+    os.makedirs(args.out, exist_ok=True)
+    sol.save_csv(os.path.join(args.out, "torque.csv"))
+    lines = [f"solver: {sol.solver}, status: {sol.status}, iterations: {sol.iterations}, "
+             f"solve time: {sol.wall_time:.2f} s, violated: {', '.join(sol.violated) or 'none'}"]
+    moves = {"ocp": sol.profile, "unshaped": ocp.unshaped_move(model, start, args.goal, args.duration)}
+    if not args.no_baselines:
+        moves["zvd"] = ocp.shaped_move(model, start, args.goal, args.duration, shaper="zvd")
+    results = {}
+    for name, prof in moves.items():
+        r = ocp.residual_vibration(model, prof, args.duration, settle=args.settle, goal=args.goal)
+        results[name] = r
+        lines.append(f"{name:9s} " + r.summary())
+    report = "\n".join(lines)
+    with open(os.path.join(args.out, "report.txt"), "w") as fh:
+        fh.write(report + "\n")
+    print(report)
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        fig, ax = plt.subplots(3, 1, figsize=(7, 8), sharex=True)
+        for name, r in results.items():
+            sim = r.simulation
+            ax[0].plot(sim.t, np.asarray(sim.u), label=name)
+            ax[1].plot(sim.t, np.asarray(model.tip_deflection(np.asarray(sim.x).T)).T[:, -1] * 1e3, label=name)
+            ee = np.asarray(model.end_effector(np.asarray(sim.x).T)).T
+            ax[2].plot(sim.t, np.linalg.norm(ee - ee[-1], axis=1) * 1e3, label=name)
+        ax[0].set_ylabel("torque [N m]")
+        ax[1].set_ylabel("last tip deflection [mm]")
+        ax[2].set_ylabel("EE distance to final [mm]")
+        ax[2].set_xlabel("t [s]")
+        ax[1].legend()
+        fig.tight_layout()
+        fig.savefig(os.path.join(args.out, "optimize.png"), dpi=120)
+    except ImportError:  # pragma: no cover
+        pass
+    return 0 if sol.success else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every command."""
     parser = argparse.ArgumentParser(
@@ -153,6 +218,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--animate", action="store_true", help="also write ratio2/animation.gif")
     p.add_argument("--quiet", action="store_true", help="no progress messages")
     p.set_defaults(func=_cmd_paper)
+
+    p = sub.add_parser("optimize", help="rest-to-rest torque shaping: torque CSV, plots, residual-vibration report")
+    _add_model_args(p)
+    p.add_argument("--goal", type=float, nargs="+", required=True, metavar="RAD", help="goal shaft angles [rad]")
+    p.add_argument("--start", type=float, nargs="+", metavar="RAD", help="start shaft angles [rad] (default 0)")
+    p.add_argument("--duration", type=float, default=1.0, metavar="S", help="move time [s] (default 1)")
+    p.add_argument("--torque-limit", type=float, nargs="+", metavar="NM", help="|tau_i| limits [N m]")
+    p.add_argument("--intervals", type=int, default=50, help="shooting intervals (default 50)")
+    p.add_argument("--degree", type=int, default=4, help="collocation points per interval (default 4)")
+    p.add_argument("--solver", default="ipopt", choices=("ipopt", "fatrop"))
+    p.add_argument("--settle", type=float, default=1.0, metavar="S", help="settle window [s] (default 1)")
+    p.add_argument("--no-gravity", action="store_true", help="horizontal plane (gravity 0)")
+    p.add_argument("--full-optimizer-model", action="store_true",
+                   help="optimise on the full model (default: the same model without geometric stiffening)")
+    p.add_argument("--no-baselines", action="store_true", help="skip the ZVD comparison")
+    p.add_argument("--out", default="optimize_results", metavar="DIR", help="output directory")
+    p.set_defaults(func=_cmd_optimize)
 
     return parser
 

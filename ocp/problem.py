@@ -372,7 +372,7 @@ class RestToRest:
 
     # ------------------------------------------------------------------
     def solve(self, solver: str = "ipopt", *, warm_start: OCPSolution | None = None, max_iter: int = 300,
-              tol: float = 1e-8, verbose: bool = False, options: dict | None = None) -> OCPSolution:
+              tol: float = 1e-6, verbose: bool = False, options: dict | None = None) -> OCPSolution:
         """Solve the NLP.
 
         Parameters
@@ -427,7 +427,12 @@ class RestToRest:
             opts.update({"jac_g": b["jac_g"], "hess_lag": b["hess_lag"]})
         if solver == "ipopt":
             opts.update({"ipopt.max_iter": int(max_iter), "ipopt.tol": tol, "ipopt.print_level": 5 if verbose else 0,
-                         "ipopt.sb": "yes", "ipopt.mu_strategy": "adaptive"})
+                         "ipopt.sb": "yes", "ipopt.mu_strategy": "adaptive",
+                         # the dual infeasibility plateaus near 5e-4 (reduced Hessian nearly singular in
+                         # directions the objective does not weigh) once the constraints hold to 1e-10:
+                         # accept that point instead of iterating on
+                         "ipopt.acceptable_tol": 1e-3, "ipopt.acceptable_iter": 5,
+                         "ipopt.acceptable_constr_viol_tol": 1e-9})
             if lam_g0 is not None:
                 opts.update({"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-9,
                              "ipopt.warm_start_mult_bound_push": 1e-9, "ipopt.mu_init": 1e-6})

@@ -262,3 +262,20 @@ def test_bad_solver_and_model(small_problem):
         ocp.RestToRest("arm", START, GOAL, T, intervals=10)
     with pytest.raises(TypeError, match="profile"):
         ocp.residual_vibration(small_problem.model, 3.0, T)
+
+
+def test_cli_optimize_writes_csv_plot_and_report(small_model, tmp_path):
+    from flexmanip.cli import main
+
+    toml = tmp_path / "arm.toml"
+    small_model.params.to_toml(str(toml))
+    out = tmp_path / "out"
+    rc = main(["optimize", "--toml", str(toml), "--goal", "1.0", "--duration", "0.5", "--torque-limit", "20",
+               "--intervals", "20", "--degree", "6", "--settle", "0.2", "--no-baselines",
+               "--full-optimizer-model", "--out", str(out)])
+    assert rc == 0
+    data = np.loadtxt(out / "torque.csv", delimiter=",", skiprows=1)
+    assert data.shape == (21, 2)
+    assert (out / "optimize.png").exists()
+    text = (out / "report.txt").read_text()
+    assert "Solve_Succeeded" in text and "ocp" in text and "unshaped" in text
