@@ -98,9 +98,10 @@ def test_smooth_spin_up_is_the_krb_profile():
         assert thdd[0] == pytest.approx(acc, abs=1e-12)
     # the angle is the integral of the rate (trapezoid on a fine grid)
     ts = np.linspace(0.0, 20.0, 20001)
-    rates = np.array([m(t)[1][0] for t in ts])
+    angles, rates, _ = (np.asarray(v).ravel() for v in m.function().map(ts.size)(ts.reshape(1, -1)))
     integral = np.concatenate([[0.0], np.cumsum(0.5 * (rates[1:] + rates[:-1]) * np.diff(ts))])
-    assert np.allclose([m(t)[0][0] for t in ts[::1000]], integral[::1000], atol=1e-5)
+    assert np.allclose(angles, integral, atol=1e-5)
+    assert angles[-1] == pytest.approx(6.0 * 15.0 / 2 + 6.0 * 5.0)     # Omega_s T_s / 2 + Omega_s (t - T_s)
 
 
 def test_quintic_move_rest_to_rest():
