@@ -35,14 +35,17 @@ def _params(n_links=2, n_elements=1, gravity=9.81, payload=0.3):
 
 @pytest.fixture(scope="module")
 def cache(tmp_path_factory):
+    # a private cache, and compilation on even if FLEXMANIP_NO_COMPILE is set: these tests are about it
     d = tmp_path_factory.mktemp("flexmanip_cache")
-    old = os.environ.get("FLEXMANIP_CACHE_DIR")
+    old = {k: os.environ.get(k) for k in ("FLEXMANIP_CACHE_DIR", "FLEXMANIP_NO_COMPILE")}
     os.environ["FLEXMANIP_CACHE_DIR"] = str(d)
+    os.environ.pop("FLEXMANIP_NO_COMPILE", None)
     yield d
-    if old is None:
-        os.environ.pop("FLEXMANIP_CACHE_DIR", None)
-    else:
-        os.environ["FLEXMANIP_CACHE_DIR"] = old
+    for k, v in old.items():
+        if v is None:
+            os.environ.pop(k, None)
+        else:
+            os.environ[k] = v
 
 
 @pytest.fixture(scope="module")
@@ -152,7 +155,7 @@ def test_cache_survives_a_second_process(model, cache):
     assert model.compiled.library.stat().st_mtime_ns == mtime
 
 
-def test_fallback_without_compiler_warns_and_uses_the_vm(tmp_path):
+def test_fallback_without_compiler_warns_and_uses_the_vm(tmp_path, cache):
     empty = tmp_path / "bin"
     empty.mkdir()
     env = {k: v for k, v in os.environ.items() if k != "CC"}
@@ -191,7 +194,7 @@ def test_cache_key_depends_on_the_model(cache):
     assert key(a) != codegen.model_key(a, "/usr/bin/cc", ("-O2",))
 
 
-def test_auto_compiles_big_models_only_when_cached(tmp_path, monkeypatch):
+def test_auto_compiles_big_models_only_when_cached(tmp_path, monkeypatch, cache):
     monkeypatch.setenv("FLEXMANIP_CACHE_DIR", str(tmp_path))
     monkeypatch.setattr(codegen, "AUTO_MAX_INSTRUCTIONS", 10)      # every model counts as big
     p = _params(n_links=1, n_elements=1, payload=0.123)
