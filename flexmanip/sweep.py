@@ -119,12 +119,13 @@ class Case:
     values: dict
     params: ManipulatorParams
     compile: "bool | str" = False
-    _model: Any = dataclasses.field(default=None, repr=False)
+    _model: Any = dataclasses.field(default=None, init=False, repr=False)
 
     def __getitem__(self, key: str) -> Any:
         return self.values[key]
 
     def get(self, key: str, default: Any = None) -> Any:
+        """The swept value ``key`` of this case, or ``default`` if it is not swept."""
         return self.values.get(key, default)
 
     @property
@@ -146,6 +147,13 @@ class SweepTable:
     ``message``, ``wall_time`` [s], then the metrics.  ``table[column]`` is
     a numpy array (NaN where a case has no value); ``table.rows`` the list of
     dicts; :meth:`to_csv`, :meth:`to_pandas` (if pandas is installed).
+
+    Parameters
+    ----------
+    rows : list of dict
+        One dict per case (``case``, ``status``, ``message``, ``wall_time``, metrics).
+    keys : sequence of str
+        The swept keys, listed first after ``case``.
     """
 
     def __init__(self, rows: list[dict], keys: Sequence[str]) -> None:
@@ -175,7 +183,7 @@ class SweepTable:
         return [r for r in self.rows if r["status"] != "ok"]
 
     def to_csv(self, path: "str | os.PathLike") -> Path:
-        """Write the table as CSV (one header row); returns the path."""
+        """Write the table as CSV to ``path`` (one header row); returns the path."""
         path = Path(path)
         with path.open("w", newline="") as fh:
             w = csv.DictWriter(fh, fieldnames=self.columns, restval="")
