@@ -156,7 +156,13 @@ class ModalResult:
         return int(self.frequencies.size)
 
     def table(self, n_modes: int | None = 10) -> str:
-        """Text table: mode, frequency [Hz] and kinetic-energy shares [%]."""
+        """Text table: mode, frequency [Hz] and kinetic-energy shares [%].
+
+        Parameters
+        ----------
+        n_modes : int or None
+            Number of modes listed (all when None).
+        """
         n = self.n_modes if n_modes is None else min(int(n_modes), self.n_modes)
         head = f"{'mode':>4}  {'f [Hz]':>11}  " + "  ".join(f"{p:>8}" for p in PARTS)
         lines = [head, "-" * len(head)]
@@ -539,6 +545,28 @@ def natural_frequencies(
     """Natural frequencies [rad/s] of the arm, ascending, rigid-body modes excluded.
 
     The frequencies of :func:`modal_analysis` (same parameters).
+
+    Parameters
+    ----------
+    model : FlexibleManipulator
+        The arm.
+    x, u : array_like, optional
+        Linearisation point (state, torques); by default the static
+        equilibrium under gravity at ``theta = 0`` with its holding torques.
+    lock_motors : bool
+        Hold every motor shaft ``theta_i`` (remove them from the free
+        coordinates).
+    spin_rate : float, optional
+        Joint 1 turning at this constant rate [rad/s]; linearised in the
+        rotating frame about the steady relative equilibrium (needs
+        ``gravity = 0``).
+    **kwargs
+        Further options of :func:`modal_analysis` (tolerances).
+
+    Returns
+    -------
+    numpy.ndarray
+        Natural frequencies [rad/s].
 
     Examples
     --------

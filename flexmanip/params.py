@@ -367,6 +367,11 @@ class ManipulatorParams:
     def to_toml(self, path: str | Path | None = None) -> str:
         """Write the parameters as TOML; return the text.
 
+        Parameters
+        ----------
+        path : str or pathlib.Path, optional
+            File to write; when None only the text is returned.
+
         Floats are written with Python's shortest round-trip representation,
         so ``from_toml(to_toml())`` reproduces the parameters exactly.
         """
