@@ -186,6 +186,23 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
     return 0 if sol.success else 1
 
 
+def _cmd_cache(args: argparse.Namespace) -> int:
+    import os
+
+    from . import codegen
+
+    d = codegen.cache_dir()
+    libs = sorted(d.glob("flexmanip_*.*")) if d.is_dir() else []
+    print(f"cache directory: {d}  (set FLEXMANIP_CACHE_DIR to move it)")
+    print(f"C compiler: {codegen.find_compiler() or 'none found (CasADi VM is used)'}")
+    off = os.environ.get("FLEXMANIP_NO_COMPILE", "").strip() not in ("", "0")
+    print(f"compilation: {'off (FLEXMANIP_NO_COMPILE)' if off else 'on'}")
+    print(f"libraries: {len(libs)}, {sum(f.stat().st_size for f in libs) / 1e6:.1f} MB")
+    if args.clear:
+        print(f"removed {codegen.clear_cache()} libraries")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every command."""
     parser = argparse.ArgumentParser(
@@ -235,6 +252,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-baselines", action="store_true", help="skip the ZVD comparison")
     p.add_argument("--out", default="optimize_results", metavar="DIR", help="output directory")
     p.set_defaults(func=_cmd_optimize)
+
+    p = sub.add_parser("cache", help="compiled-model cache: directory, compiler, libraries (--clear to empty it)")
+    p.add_argument("--clear", action="store_true", help="delete the cached libraries")
+    p.set_defaults(func=_cmd_cache)
 
     return parser
 

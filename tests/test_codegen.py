@@ -204,3 +204,15 @@ def test_auto_compiles_big_models_only_when_cached(tmp_path, monkeypatch, cache)
     assert first is not None and not first.from_cache
     again = fm.FlexibleManipulator(p).compiled                      # auto: now found in the cache
     assert again is not None and again.from_cache and again.library == first.library
+
+
+def test_cli_cache_command_lists_and_clears(tmp_path, monkeypatch, capsys, cache):
+    from flexmanip.cli import main
+    monkeypatch.setenv("FLEXMANIP_CACHE_DIR", str(tmp_path))
+    (tmp_path / "flexmanip_0123.so").write_bytes(b"x" * 1000)
+    assert main(["cache"]) == 0
+    out = capsys.readouterr().out
+    assert str(tmp_path) in out and "libraries: 1" in out
+    assert main(["cache", "--clear"]) == 0
+    assert "removed 1 libraries" in capsys.readouterr().out
+    assert not list(tmp_path.glob("*.so"))
