@@ -83,10 +83,12 @@ class RestToRest:
         Collocation points per interval (default 5).
     scheme : {"legendre", "radau"}
         Collocation points (default Gauss–Legendre: no numerical damping).
-    effort, smoothness, deflection, time_weight : float
+    effort, smoothness, deflection, vibration, time_weight : float
         Objective weights (dimensionless): mean squared torque / limit,
         mean squared torque rate * duration / limit, mean squared tip
-        deflection / nominal deflection, move time / duration.
+        deflection / nominal deflection, mean squared scaled torsional and
+        elastic coordinates and their rates (vibration; it also gives the
+        NLP's reduced Hessian curvature), move time / duration.
     """
 
     def __init__(
@@ -109,6 +111,7 @@ class RestToRest:
         effort: float = 1.0,
         smoothness: float = 1e-3,
         deflection: float = 0.0,
+        vibration: float = 1e-2,
         time_weight: float = 1.0,
     ) -> None:
         if not isinstance(model, fm.FlexibleManipulator):
@@ -154,11 +157,12 @@ class RestToRest:
             raise ValueError(f"scheme must be 'legendre' or 'radau', got {scheme!r}")
         self.collocation = Collocation.make(int(degree), scheme)
         for name, w in (("effort", effort), ("smoothness", smoothness), ("deflection", deflection),
-                        ("time_weight", time_weight)):
+                        ("vibration", vibration), ("time_weight", time_weight)):
             if not isinstance(w, (int, float)) or not (w >= 0 and math.isfinite(w)):
                 raise ValueError(f"{name} must be a finite number >= 0, got {w!r}")
         self.weights = {"effort": float(effort), "smoothness": float(smoothness),
-                        "deflection": float(deflection), "time": float(time_weight)}
+                        "deflection": float(deflection), "vibration": float(vibration),
+                        "time": float(time_weight)}
 
         # static end points of every optimiser model
         self._ends = []
@@ -248,7 +252,7 @@ class RestToRest:
             row = np.concatenate([vel, np.full(m.nq, u_ref.max())])
             for i in free:
                 row[m.nq + i] = max(K[i] * pos[i], 1e-6 * u_ref.max())
-            blocks.append(ModelBlock(m.nx, m.nq, R, m.tip_deflection, np.concatenate([pos, vel]), row))
+            blocks.append(ModelBlock(m.nx, m.nq, R, m.tip_deflection, np.concatenate([pos, vel]), row, list(ti)))
         return blocks
 
     # ------------------------------------------------------------------
@@ -437,18 +441,34 @@ class RestToRest:
                 opts.update({"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-9,
                              "ipopt.warm_start_mult_bound_push": 1e-9, "ipopt.mu_init": 1e-6})
         else:
-            opts.update({"structure_detection": "auto", "equality": b["equality"],
+            # fatrop: stage-wise structure given explicitly ("auto" detection misreads the lifted
+            # collocation states as new stages); its manual layout wants per stage the gap-closing
+            # rows first, then the stage's other rows, so the constraint vector is permuted
+            lay = b["layout"]
+            N, nr, ns = self.intervals, b["n_rows"], lay.n_state
+            perm = np.concatenate([np.r_[k * (nr + ns) + nr: (k + 1) * (nr + ns), k * (nr + ns): k * (nr + ns) + nr]
+                                   for k in range(N)]).astype(int)
+            opts.update({"structure_detection": "manual", "N": N, "nx": [ns] * (N + 1),
+                         "nu": [lay.n_control] * N + [0], "ng": [nr] * N + [0],
+                         "equality": [bool(e) for e in np.asarray(b["equality"])[perm]],
                          "fatrop": {"max_iter": int(max_iter), "tol": tol, "print_level": 5 if verbose else 0}})
-            if not verbose:
-                opts["fatrop"]["print_level"] = 0
         if options:
             for k_, v_ in options.items():
                 if isinstance(v_, dict) and isinstance(opts.get(k_), dict):
                     opts[k_].update(v_)
                 else:
                     opts[k_] = v_
+        nlp = b["nlp"]
+        perm = None
+        if solver == "fatrop":
+            perm = np.concatenate([np.r_[k * (b["n_rows"] + b["layout"].n_state) + b["n_rows"]:
+                                         (k + 1) * (b["n_rows"] + b["layout"].n_state),
+                                         k * (b["n_rows"] + b["layout"].n_state):
+                                         k * (b["n_rows"] + b["layout"].n_state) + b["n_rows"]]
+                                   for k in range(self.intervals)]).astype(int)
+            nlp = dict(nlp, g=nlp["g"][perm.tolist()])
         try:
-            S = ca.nlpsol("rest_to_rest", solver, b["nlp"], opts)
+            S = ca.nlpsol("rest_to_rest", solver, nlp, opts)
         except RuntimeError as exc:
             # e.g. fatrop's structure detection rejecting the layout: report, do not raise
             first = [l for l in str(exc).splitlines() if l.strip()][-1][:300]
@@ -459,6 +479,10 @@ class RestToRest:
         args = {"x0": w0, "lbx": lbw, "ubx": ubw, "lbg": lbg, "ubg": ubg}
         if lam_g0 is not None:
             args["lam_g0"], args["lam_x0"] = lam_g0, lam_x0
+        if perm is not None:
+            args["lbg"], args["ubg"] = lbg[perm], ubg[perm]
+            if lam_g0 is not None:
+                args["lam_g0"] = np.asarray(lam_g0)[perm]
         t0 = time.perf_counter()
         try:
             out = S(**args)
@@ -469,6 +493,11 @@ class RestToRest:
                    "lam_x": ca.DM.zeros(lbw.size), "g": ca.DM.zeros(lbg.size)}
             stats["message"] = str(exc).splitlines()[0]
         wall = time.perf_counter() - t0
+        if perm is not None:
+            lam = np.asarray(out["lam_g"]).ravel()
+            back = np.zeros_like(lam)
+            back[perm] = lam
+            out = dict(out, lam_g=ca.DM(back))
         return self._solution(out, stats, solver, wall, key, lbw, ubw, lbg, ubg)
 
     def _solution(self, out, stats, solver, wall, key, lbw, ubw, lbg, ubg) -> OCPSolution:

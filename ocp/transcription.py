@@ -109,6 +109,7 @@ class ModelBlock:
     tip: ca.Function
     x_scale: np.ndarray
     row_scale: np.ndarray
+    theta_indices: list = field(default_factory=list)
 
 
 @dataclass
@@ -202,6 +203,14 @@ def _stage_functions(blocks: Sequence[ModelBlock], lay: StageLayout, coll: Collo
         for blk, xs in zip(blocks, lay.x_slices()):
             J += objective["deflection"] * h / duration * ca.sumsqr(
                 blk.tip(v[xs] * ca.DM(blk.x_scale)) / ca.DM(objective["tip_norm"]))
+    if objective.get("vibration", 0.0) > 0:
+        # scaled torsional/elastic coordinates and all velocities of the free coordinates: a convex
+        # quadratic that discourages exciting the structure and gives the reduced Hessian curvature
+        for blk, xs in zip(blocks, lay.x_slices()):
+            free = [i for i in range(blk.nq) if i not in blk.theta_indices]
+            idx = free + [blk.nq + i for i in free]
+            if idx:
+                J += objective["vibration"] * h / duration * ca.sumsqr(v[xs][idx]) / len(idx)
     if lay.free_time:
         J += objective["time"] * T / duration / n_intervals
 

@@ -181,10 +181,8 @@ def test_warm_start_converges_at_once(small_problem, small_solution):
     np.testing.assert_allclose(again.torque, small_solution.torque, atol=1e-5)
 
 
-@pytest.mark.xfail(reason="fatrop's structure detection rejects the lifted-collocation layout so far", strict=False)
 def test_fatrop_agrees_with_ipopt(small_problem, small_solution):
     f = small_problem.solve("fatrop")
-    assert f.status != "fatrop_setup_failed" or f.message
     assert f.success, f.message
     np.testing.assert_allclose(f.torque, small_solution.torque, atol=1e-4 * 20)
 
