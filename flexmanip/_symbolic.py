@@ -18,29 +18,26 @@ def ldl_factor(M: ca.SX) -> tuple[ca.SX, ca.SX]:
 
     Returns ``(L, D)``: ``L`` unit lower triangular (n x n, only the strict
     lower triangle is stored, the rest is structurally zero), ``D`` (n x 1).
-    Only the lower triangle of ``M`` is read.
+    Only the lower triangle of ``M`` is read.  Column-oriented, with SX
+    matrix products for the inner loops (fast to form in Python).
     """
     M = ca.SX(M)
     n = M.shape[0]
     if M.shape != (n, n):
         raise ValueError(f"ldl_factor: M must be square, got {M.shape}")
-    L = [[None] * n for _ in range(n)]
-    D = [None] * n
+    L = ca.SX(n, n)
+    D = ca.SX(n, 1)
     for j in range(n):
-        d = M[j, j]
-        for k in range(j):
-            d = d - L[j][k] * L[j][k] * D[k]
-        D[j] = d
-        for i in range(j + 1, n):
-            lij = M[i, j]
-            for k in range(j):
-                lij = lij - L[i][k] * L[j][k] * D[k]
-            L[i][j] = lij / d
-    Lm = ca.SX(n, n)
-    for i in range(n):
-        for j in range(i):
-            Lm[i, j] = L[i][j]
-    return Lm, ca.vertcat(*D)
+        if j == 0:
+            D[0] = M[0, 0]
+            if n > 1:
+                L[1:, 0] = M[1:, 0] / D[0]
+            continue
+        w = L[j, :j].T * D[:j]                          # L[j, k] D[k], k < j
+        D[j] = M[j, j] - ca.mtimes(L[j, :j], w)
+        if j + 1 < n:
+            L[j + 1:, j] = (M[j + 1:, j] - ca.mtimes(L[j + 1:, :j], w)) / D[j]
+    return L, D
 
 
 def ldl_apply(L: ca.SX, D: ca.SX, B: ca.SX) -> ca.SX:
@@ -49,19 +46,13 @@ def ldl_apply(L: ca.SX, D: ca.SX, B: ca.SX) -> ca.SX:
     n = L.shape[0]
     if B.shape[0] != n:
         raise ValueError(f"ldl_apply: B must have {n} rows, got {B.shape}")
-    y = [None] * n                      # forward substitution L y = B
+    Y = ca.SX(B.shape[0], B.shape[1])                  # forward substitution L Y = B
     for i in range(n):
-        yi = B[i, :]
-        for k in range(i):
-            yi = yi - L[i, k] * y[k]
-        y[i] = yi
-    X = [None] * n                      # D z = y, L^T X = z
+        Y[i, :] = B[i, :] - ca.mtimes(L[i, :i], Y[:i, :]) if i else B[i, :]
+    X = ca.SX(B.shape[0], B.shape[1])                  # D Z = Y, L^T X = Z
     for i in reversed(range(n)):
-        xi = y[i] / D[i]
-        for k in range(i + 1, n):
-            xi = xi - L[k, i] * X[k]
-        X[i] = xi
-    return ca.vertcat(*X)
+        X[i, :] = Y[i, :] / D[i] - (ca.mtimes(L[i + 1:, i].T, X[i + 1:, :]) if i + 1 < n else 0)
+    return X
 
 
 def spd_solve(M: ca.SX, B: ca.SX) -> ca.SX:

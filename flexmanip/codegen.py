@@ -86,7 +86,7 @@ __all__ = [
 ]
 
 #: bump when the generated functions change meaning (invalidates the cache)
-FORMAT_VERSION = "2"
+FORMAT_VERSION = "3"
 #: default compiler flags; -O1 compiles ~30 % faster than -O2 for this
 #: straight-line code and runs as fast (benchmarks/build_model.py)
 DEFAULT_FLAGS: tuple[str, ...] = ("-O1",)

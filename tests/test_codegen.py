@@ -216,3 +216,15 @@ def test_cli_cache_command_lists_and_clears(tmp_path, monkeypatch, capsys, cache
     assert main(["cache", "--clear"]) == 0
     assert "removed 1 libraries" in capsys.readouterr().out
     assert not list(tmp_path.glob("*.so"))
+
+
+@pytest.mark.parametrize("n, k", [(1, 1), (2, 3), (5, 1), (12, 26)])
+def test_spd_solve_matches_numpy(n, k):
+    from flexmanip._symbolic import spd_solve
+    rng = np.random.default_rng(n)
+    A = rng.normal(size=(n, n))
+    A = A @ A.T + n * np.eye(n)
+    B = rng.normal(size=(n, k))
+    Ms, Bs = ca.SX.sym("M", n, n), ca.SX.sym("B", n, k)
+    X = np.asarray(ca.Function("f", [Ms, Bs], [spd_solve(Ms, Bs)])(A, B))
+    np.testing.assert_allclose(X, np.linalg.solve(A, B), rtol=1e-12, atol=1e-12)
