@@ -46,14 +46,14 @@ def cvodes(ode: ca.Function, nx: int, rtol: float = RTOL, atol: float = ATOL, t_
     return ca.integrator("F", "cvodes", {"x": x, "t": t, "ode": ode(x, torque_mx(t))}, 0.0, [t_end], o)
 
 
-def timed(fn: Callable[[], object], repeat: int = 3) -> tuple[float, object]:
-    """Median wall time of ``repeat`` calls and the last result."""
+def timed(fn: Callable[[], object], repeat: int = 3, last: bool = False):
+    """Median wall time of ``repeat`` calls and the last result (and the last call's time if ``last``)."""
     times, out = [], None
     for _ in range(repeat):
         t0 = time.perf_counter()
         out = fn()
         times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
+    return (statistics.median(times), out, times[-1]) if last else (statistics.median(times), out)
 
 
 def weighted_error(x: np.ndarray, ref: np.ndarray, rtol: float = RTOL, atol: float = ATOL) -> float:

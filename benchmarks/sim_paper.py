@@ -48,13 +48,14 @@ def main() -> None:
 
     def cas(name, ode):
         F = cvodes(ode, model.nx)
-        wall, r = timed(lambda: F(x0=x0), args.repeat if name != "VM" else 1)
+        rep = 1 if name.startswith("CVODES, VM (") else args.repeat     # the slow baseline: once
+        wall, r, t_last = timed(lambda: F(x0=x0), rep, last=True)
         st = F.stats()
         xf = np.asarray(r["xf"]).ravel()
         rows.append((name, wall, st["nsteps"], st["nfevals"], xf))
         print(f"  [{name}] rhs {st['t_wall_daeF']:.3f} s ({st['nfevals']} calls), jacobian "
               f"{st['t_wall_jacF']:.3f} s ({st['nlinsetups']} calls), rest (CVODES, linear algebra) "
-              f"{wall - st['t_wall_daeF'] - st['t_wall_jacF']:.3f} s")
+              f"{t_last - st['t_wall_daeF'] - st['t_wall_jacF']:.3f} s  (last of {rep} runs: {t_last:.3f} s)")
 
     cas("CVODES, VM (model.ode)", model.ode)          # CVODES differentiates model.ode exactly (before issue 6)
     vm_model, _ = paper_problem(compile=False)
