@@ -28,11 +28,12 @@ def small_model() -> fm.FlexibleManipulator:
 
 
 START, GOAL, T = [0.0], [1.0], 0.5
+NI = 20   # shooting intervals of the small problem
 
 
 @pytest.fixture(scope="module")
 def small_problem(small_model):
-    return ocp.RestToRest(small_model, START, GOAL, T, intervals=20, torque_limit=20.0, degree=6)
+    return ocp.RestToRest(small_model, START, GOAL, T, intervals=NI, torque_limit=20.0, degree=6)
 
 
 @pytest.fixture(scope="module")
@@ -147,7 +148,7 @@ def test_api_round_trip(small_solution, small_model):
     s = small_solution
     assert s.success, s.message
     assert s.status == "Solve_Succeeded"
-    assert s.t.shape == (21,) and s.torque.shape == (21, 1) and s.x.shape == (21, small_model.nx)
+    assert s.t.shape == (NI + 1,) and s.torque.shape == (NI + 1, 1) and s.x.shape == (NI + 1, small_model.nx)
     assert s.iterations > 0 and s.wall_time > 0
     assert s.violated == []
     np.testing.assert_allclose(s.torque[[0, -1]], 0.0, atol=1e-9)     # static torque at both ends
@@ -167,8 +168,9 @@ def test_ocp_move_ends_at_rest_on_its_own_model(small_solution, small_model):
     r_uns = ocp.residual_vibration(small_model, ocp.unshaped_move(small_model, START, GOAL, T), T, settle=0.3,
                                    goal=GOAL)
     assert r_ocp.success and r_uns.success
-    # measured: energy 5.4e-6 J vs 5.1e-5 J, tip 4.0e-5 m vs 1.2e-4 m (20 intervals); the
-    # remainder is the collocation error of the 50 Hz mode and the unresolved higher modes
+    # measured (20 intervals, 6 Gauss points): energy 3.6e-6 J vs 5.1e-5 J, tip 3.2e-5 m vs 1.2e-4 m;
+    # the remainder is the collocation error of the 50 Hz mode (w h = 8) and of the higher modes
+    # (40 intervals: 2.0e-6 m, 80 intervals: 9.5e-8 m, measured outside the suite)
     assert r_ocp.residual_energy < 0.2 * r_uns.residual_energy
     assert r_ocp.peak_tip_deflection[0] < 0.5 * r_uns.peak_tip_deflection[0]
     assert r_ocp.end_effector_error < 1e-4
@@ -204,7 +206,7 @@ def test_non_convergence_returns_last_iterate(small_problem):
     assert not s.success
     assert s.status == "Maximum_Iterations_Exceeded"
     assert s.iterations == 2
-    assert s.torque.shape == (21, 1) and np.all(np.isfinite(s.torque))
+    assert s.torque.shape == (NI + 1, 1) and np.all(np.isfinite(s.torque))
     assert s.w is not None and "dynamics" in s.max_violation
 
 
@@ -277,3 +279,25 @@ def test_cli_optimize_writes_csv_plot_and_report(small_model, tmp_path):
     assert (out / "optimize.png").exists()
     text = (out / "report.txt").read_text()
     assert "Solve_Succeeded" in text and "ocp" in text and "unshaped" in text
+
+
+def test_robust_profile_beats_nominal_off_nominal(small_model, small_solution):
+    """One torque for payloads 0.4/0.5/0.6 kg: off nominal it leaves less vibration than the nominal OCP."""
+    rob = ocp.robust_rest_to_rest(small_model, START, GOAL, T, intervals=20, torque_limit=20.0, degree=6,
+                                  payload_masses=[0.4, 0.5, 0.6])
+    assert len(rob.models) == 3
+    s = rob.solve()
+    assert s.success, s.message
+    assert len(s.x_models) == 3
+    p = small_model.params
+    worst_rob = worst_nom = 0.0
+    for mass in (0.4, 0.6):
+        m = fm.FlexibleManipulator(dataclasses.replace(p, payload=dataclasses.replace(p.payload, mass=mass)))
+        worst_rob = max(worst_rob, ocp.residual_vibration(m, s.profile, T, settle=0.2).residual_energy)
+        worst_nom = max(worst_nom, ocp.residual_vibration(m, small_solution.profile, T, settle=0.2).residual_energy)
+    assert worst_rob < worst_nom
+
+
+def test_robust_bad_input(small_model):
+    with pytest.raises(ValueError, match="payload_masses"):
+        ocp.robust_rest_to_rest(small_model, START, GOAL, T, payload_masses=[-1.0])
