@@ -7,6 +7,7 @@ the rows of ``theta``, which give the holding torques.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import casadi as ca
@@ -74,17 +75,20 @@ def static_equilibrium(
     """
     if not isinstance(model, FlexibleManipulator):
         raise TypeError(f"model must be a FlexibleManipulator, got {type(model).__name__}")
-    if not tol > 0:
-        raise ValueError(f"tol must be > 0, got {tol!r}")
-    if int(max_iter) < 1:
-        raise ValueError(f"max_iter must be >= 1, got {max_iter!r}")
+    if isinstance(tol, bool) or not isinstance(tol, (int, float, np.integer, np.floating)):
+        raise TypeError(f"tol must be a number > 0, got {tol!r}")
+    if not (math.isfinite(tol) and tol > 0):
+        raise ValueError(f"tol must be a finite number > 0, got {tol!r}")
+    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)):
+        raise TypeError(f"max_iter must be an integer >= 1, got {max_iter!r}")
+    if max_iter < 1:
+        raise ValueError(f"max_iter must be an integer >= 1, got {max_iter!r}")
     x0 = model.rest_state(theta)
     free = [i for i in range(model.nq) if i not in set(model.theta_indices)]
     if not free:
         u = -np.asarray(model.force(x0, np.zeros(model.nu))).ravel()[model.theta_indices]
         return EquilibriumResult(x0, u, 0, 0.0)
 
-    sym = model.symbols()
     z = ca.SX.sym("z", len(free))
     q = ca.SX(ca.DM(x0[: model.nq]))
     q[free] = z
@@ -110,5 +114,4 @@ def static_equilibrium(
     xe = x0.copy()
     xe[free] = zk
     u = -np.asarray(model.force(xe, np.zeros(model.nu))).ravel()[model.theta_indices]
-    del sym
     return EquilibriumResult(xe, u, it, float(np.max(np.abs(r))))
