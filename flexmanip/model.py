@@ -369,7 +369,10 @@ class FlexibleManipulator:
         """
         x = np.zeros(self.nx)
         if theta is not None:
-            theta = np.asarray(theta, dtype=float).reshape(-1)
+            try:
+                theta = np.asarray(theta, dtype=float).reshape(-1)
+            except (TypeError, ValueError):
+                raise TypeError(f"theta must be {self.nu} finite angles [rad], got {theta!r}") from None
             if theta.shape != (self.nu,) or not np.all(np.isfinite(theta)):
                 raise ValueError(f"theta must be {self.nu} finite angles, got {theta!r}")
             x[self.theta_indices] = theta
