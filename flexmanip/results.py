@@ -104,6 +104,9 @@ class SimulationResult:
 
     def __getitem__(self, name: str) -> np.ndarray:
         """Column of a state (``"theta1"``, ``"w1_2_dot"``, ...), ``"t"``, or torque ``"tau1"``."""
+        if not isinstance(name, str):
+            raise TypeError(f"a result column is named by a string ('t', a state name or 'tau1'...), "
+                            f"got {name!r}; use res.x[:, i] for positional access")
         if name == "t":
             return self.t
         if name in self.state_names:
@@ -167,7 +170,18 @@ class SimulationResult:
         return self._map("potential_energy").reshape(-1)
 
     def centerline(self, k: int) -> np.ndarray:
-        """Points along the deformed arm at sample ``k``, shape (2, K)."""
+        """Points along the deformed arm at sample ``k``, shape (2, K).
+
+        Parameters
+        ----------
+        k : int
+            Sample index, ``-len(res) <= k < len(res)``.
+        """
+        n = self.t.size
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)):
+            raise TypeError(f"k must be an integer sample index, got {k!r}")
+        if not -n <= k < n:
+            raise ValueError(f"k must be a sample index in {-n}..{n - 1} (the result has {n} samples), got {k}")
         return np.asarray(self.get_model().centerline(self.x[k]))
 
     # ------------------------------------------------------------------
