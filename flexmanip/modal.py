@@ -163,6 +163,10 @@ class ModalResult:
         n_modes : int or None
             Number of modes listed (all when None).
         """
+        if n_modes is not None and (isinstance(n_modes, bool) or not isinstance(n_modes, (int, np.integer))):
+            raise TypeError(f"n_modes must be None or an integer >= 1, got {n_modes!r}")
+        if n_modes is not None and n_modes < 1:
+            raise ValueError(f"n_modes must be None or an integer >= 1, got {n_modes!r}")
         n = self.n_modes if n_modes is None else min(int(n_modes), self.n_modes)
         head = f"{'mode':>4}  {'f [Hz]':>11}  " + "  ".join(f"{p:>8}" for p in PARTS)
         lines = [head, "-" * len(head)]
