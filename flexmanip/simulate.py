@@ -164,6 +164,11 @@ def _check_numbers(rtol: Any, atol: Any, max_step: Any, max_num_steps: Any,
             raise ValueError(f"{name} must be a number > 0 (math.inf disables the check), got {v!r}")
 
 
+def _check_progress(progress: Any) -> None:
+    if progress is not None and not callable(progress):
+        raise TypeError(f"progress must be None or a callable progress(t_reached, t_end), got {progress!r}")
+
+
 def _check_integrator(kind: Any) -> str:
     if kind not in INTEGRATORS:
         raise ValueError(f"integrator must be one of {', '.join(map(repr, INTEGRATORS))}, got {kind!r}")
@@ -649,6 +654,7 @@ def simulate(
     tt = _check_grid(t)
     kind = _check_integrator(integrator)
     _check_numbers(rtol, atol, max_step, max_num_steps, max_state, max_deflection)
+    _check_progress(progress)
     x0 = model.rest_state() if x0 is None else _check_x0(x0, model.nx)
     if hold not in ("constant", "linear"):
         raise ValueError(f"hold must be 'constant' or 'linear', got {hold!r}")
@@ -781,6 +787,7 @@ def simulate_motion(
     tt = _check_grid(t)
     kind = _check_integrator(integrator)
     _check_numbers(rtol, atol, max_step, max_num_steps, max_state, max_deflection)
+    _check_progress(progress)
     x_full0 = model.rest_state() if x0 is None else _check_x0(x0, model.nx)
     if isinstance(motion, Motion):
         if motion.n != model.nu:
