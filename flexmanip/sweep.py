@@ -389,13 +389,25 @@ def sweep(
     keys = list(dict.fromkeys(k for c in cases for k in c))
     for c in cases[:1]:
         apply_changes(base, c)                          # unknown keys fail now, not in every worker
+    uses_free = (evaluate is not None or callable(x0)
+                 or (callable(torque) and not hasattr(torque, "casadi_expr")))
+    unused = [k for k in keys if not _is_param_key(k)]
+    if unused and not uses_free:
+        # a free variable nothing reads is almost always a misspelt parameter path ("joint.stiffness")
+        raise ValueError(f"sweep keys {unused} are not parameter paths ('gravity', 'payload.mass', "
+                         "'links.EI', 'joints[0].stiffness', ...) and nothing uses free variables "
+                         "(give evaluate=, or a callable torque= or x0= that reads case[key])")
     if n_workers is not None and (isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 1):
         raise ValueError(f"n_workers must be an integer >= 1, got {n_workers!r}")
     if evaluate is not None and not callable(evaluate):
         raise TypeError("evaluate must be callable (Case -> dict)")
     if not (compile in (True, False, "auto")):
         raise ValueError(f"compile must be True, False or 'auto', got {compile!r}")
-    tt = np.linspace(0.0, 1.0, 201) if t is None else np.asarray(t, dtype=float)
+    if t is None:
+        tt = np.linspace(0.0, 1.0, 201)
+    else:
+        from .simulate import _check_grid
+        tt = _check_grid(t)                             # a bad grid fails now, not in every case
     kw = dict(simulate_kwargs or {})
     common = (base, evaluate, torque, tt, x0, kw, compile)
 
