@@ -19,7 +19,12 @@ __all__ = ["main", "build_parser"]
 def load_params(preset: str | None, toml: str | None, payload: bool) -> ManipulatorParams:
     """Parameters from ``--toml FILE`` or from the named preset (``paper``)."""
     if toml:
-        return ManipulatorParams.from_toml(toml)
+        try:
+            return ManipulatorParams.from_toml(toml)
+        except OSError as exc:
+            raise SystemExit(f"flexmanip: cannot read --toml {toml}: {exc.strerror or exc}") from None
+        except ValueError as exc:    # bad TOML syntax (tomllib.TOMLDecodeError) or invalid parameters
+            raise SystemExit(f"flexmanip: --toml {toml}: {exc}") from None
     if preset in (None, "paper"):
         return ManipulatorParams.paper(payload=payload)
     raise SystemExit(f"flexmanip: unknown preset {preset!r}; available: paper")
@@ -74,7 +79,10 @@ def _cmd_modes(args: argparse.Namespace) -> int:
             raise SystemExit(f"flexmanip modes: --theta needs {model.nu} angles, got {len(args.theta)}")
         from .equilibrium import static_equilibrium
 
-        x = static_equilibrium(model, np.radians(args.theta)).x
+        try:
+            x = static_equilibrium(model, np.radians(args.theta)).x
+        except (ValueError, RuntimeError) as exc:
+            raise SystemExit(f"flexmanip modes: --theta: {exc}") from None
     import warnings
 
     try:
@@ -112,6 +120,8 @@ def _cmd_paper(args: argparse.Namespace) -> int:
                           animate=args.animate, log=None if args.quiet else print)
     except ValueError as exc:
         raise SystemExit(f"flexmanip paper: {exc}") from None
+    except OSError as exc:          # e.g. --out names an existing file, or no write permission
+        raise SystemExit(f"flexmanip paper: cannot write to --out {args.out}: {exc}") from None
     if args.quiet:
         print(f"wrote {len(study.files)} files to {args.out} in {study.wall_time:.1f} s")
     failed = [name for name, res in study.results.items() if not res.success]
