@@ -1,0 +1,110 @@
+"""Bad input gives a clear ValueError/TypeError naming the parameter (or a clean CLI message).
+
+Cheap: one-link, one-element arm on CasADi's VM; nothing is integrated
+except a 4-interval run for the result-indexing checks.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import flexmanip as fm
+
+
+@pytest.fixture(scope="module")
+def params():
+    link = fm.LinkParams(length=0.5, mass_per_length=1.4, EI=270.0, n_elements=1)
+    return fm.ManipulatorParams.uniform(1, link, fm.JointParams(), fm.Payload())
+
+
+@pytest.fixture(scope="module")
+def model(params):
+    return fm.FlexibleManipulator(params, compile=False)
+
+
+@pytest.mark.parametrize("kwargs, exc, words", [
+    ({"tol": -1.0}, ValueError, "tol"),
+    ({"tol": math.nan}, ValueError, "tol"),
+    ({"tol": "small"}, TypeError, "tol"),
+    ({"max_iter": 0}, ValueError, "max_iter"),
+    ({"max_iter": 2.5}, TypeError, "max_iter"),
+    ({"max_iter": "ten"}, TypeError, "max_iter"),
+    ({"theta": "ab"}, TypeError, "theta"),
+])
+def test_static_equilibrium_bad_arguments(model, kwargs, exc, words):
+    with pytest.raises(exc, match=words):
+        fm.static_equilibrium(model, **kwargs)
+
+
+def test_rest_state_non_numeric_theta(model):
+    with pytest.raises(TypeError, match="theta"):
+        model.rest_state("ab")
+
+
+def test_simulate_progress_must_be_callable(model):
+    t = np.linspace(0.0, 0.01, 5)
+    with pytest.raises(TypeError, match="progress"):
+        fm.simulate(model, t, progress=3)
+    with pytest.raises(TypeError, match="progress"):
+        fm.simulate_motion(model, t, fm.SmoothSpinUp(1.0, 1.0), progress="yes")
+
+
+def test_result_column_and_sample_index(model):
+    res = fm.simulate(model, np.linspace(0.0, 0.01, 5))
+    assert res.success
+    with pytest.raises(TypeError, match="string"):
+        res[3]
+    with pytest.raises(KeyError, match="unknown column"):
+        res["theta7"]
+    with pytest.raises(ValueError, match=r"k must be a sample index in -5\.\.4"):
+        res.centerline(5)
+    with pytest.raises(TypeError, match="k must be an integer"):
+        res.centerline(1.5)
+    assert res.centerline(-1).shape[0] == 2
+
+
+def test_modal_table_n_modes(model):
+    res = fm.modal_analysis(model, lock_motors=True)
+    with pytest.raises(ValueError, match="n_modes"):
+        res.table(0)
+    with pytest.raises(TypeError, match="n_modes"):
+        res.table("a")
+    assert len(res.table(1).splitlines()) == 3        # header, rule, one mode
+
+
+def test_sweep_misspelt_key_and_bad_grid(params):
+    # "joint.stiffness" (singular) is not a parameter path and nothing reads free variables
+    with pytest.raises(ValueError, match="joint.stiffness"):
+        fm.sweep(params, grid={"joint.stiffness": [1e4]}, n_workers=1, progress=False)
+    with pytest.raises(ValueError, match="strictly increasing"):
+        fm.sweep(params, grid={"payload.mass": [0.0]}, t=[0.0, 0.2, 0.1], n_workers=1, progress=False)
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["info", "--toml", "/nonexistent/arm.toml"], "cannot read --toml"),
+    (["modes", "--theta", "nan", "nan"], "--theta"),
+])
+def test_cli_clean_errors(argv, words):
+    from flexmanip.cli import main
+
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    assert words in str(info.value.code)
+
+
+def test_cli_bad_toml_and_out_is_a_file(tmp_path):
+    from flexmanip.cli import main
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text("gravity = [\n")
+    with pytest.raises(SystemExit) as info:
+        main(["info", "--toml", str(bad)])
+    assert "--toml" in str(info.value.code)
+    afile = tmp_path / "afile"
+    afile.write_text("")
+    with pytest.raises(SystemExit) as info:
+        main(["paper", "--out", str(afile), "--duration", "0.05", "--quiet"])
+    assert "cannot write to --out" in str(info.value.code)
