@@ -129,24 +129,6 @@ class CompiledModel:
     seconds: float
     compiler: str
 
-    def mx_dae(self, dae: dict, u: "ca.SX") -> dict:
-        """Rewrite an SX CVODES problem of the model to use the compiled right-hand side.
-
-        Parameters
-        ----------
-        dae : dict
-            ``{"x": SX, "t": SX, ["p": SX], ["u": SX], "ode": ...}`` as built for
-            ``casadi.integrator`` with ``ode = model.ode(x, u)``.
-        u : casadi.SX
-            The torque expression used there (a function of ``t``, ``p``, ``u``).
-
-        Returns
-        -------
-        dict
-            The same problem with MX symbols and ``ode = ode_sim(x, u)``.
-        """
-        return _mx_dae(self.ode, dae, u)
-
 
 def _mx_dae(ode: ca.Function, dae: dict, u: "ca.SX") -> dict:
     keys = [k for k in ("x", "t", "p", "u") if k in dae]
