@@ -388,6 +388,9 @@ def as_profile(
             rows.append(val)
         values = np.array(rows)
         return _array_profile(tt, values, hold, source=torque)
+    if isinstance(torque, (str, bytes)):
+        raise TypeError("torque must be a profile, a callable t -> (nu,), an array of shape (len(t), nu) "
+                        f"or None, got the string {torque!r}")
     if np.isscalar(torque):
         return Constant(np.full(nu, float(torque)))
     try:
@@ -485,6 +488,10 @@ class SmoothSpinUp(Motion):
             raise ValueError(f"SmoothSpinUp.omega_s must be a finite number, got {self.omega_s!r}")
         if not (isinstance(self.T_s, (int, float)) and self.T_s > 0 and math.isfinite(self.T_s)):
             raise ValueError(f"SmoothSpinUp.T_s must be > 0 s, got {self.T_s!r}")
+        for name in ("n_joints", "joint"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+                raise TypeError(f"SmoothSpinUp.{name} must be an integer, got {v!r}")
         if int(self.n_joints) < 1:
             raise ValueError(f"SmoothSpinUp.n_joints must be >= 1, got {self.n_joints!r}")
         if not 0 <= int(self.joint) < int(self.n_joints):

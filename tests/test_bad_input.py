@@ -108,3 +108,12 @@ def test_cli_bad_toml_and_out_is_a_file(tmp_path):
     with pytest.raises(SystemExit) as info:
         main(["paper", "--out", str(afile), "--duration", "0.05", "--quiet"])
     assert "cannot write to --out" in str(info.value.code)
+
+
+def test_profiles_reject_non_integer_joint_counts_and_string_torque(model):
+    with pytest.raises(TypeError, match="n_joints"):
+        fm.SmoothSpinUp(6.0, 15.0, n_joints=2.5)
+    with pytest.raises(TypeError, match="joint"):
+        fm.SmoothSpinUp(6.0, 15.0, n_joints=2, joint=1.0)
+    with pytest.raises(TypeError, match="torque must be"):
+        fm.simulate(model, np.linspace(0.0, 0.01, 5), torque="sine")
