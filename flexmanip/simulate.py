@@ -637,8 +637,9 @@ def simulate(
         Blow-up bound on any nodal deflection, in link lengths. Default 10.
     chunks : int, optional
         Number of integrator calls a uniform grid is split into (progress
-        reports and blow-up checks happen between them). Default: 8 for
-        grids longer than 64 points, else 1.
+        reports and blow-up checks happen between them). Default: for
+        uniform grids longer than 64 points the divisor of ``len(t) - 1``
+        in 4..16 nearest to 8 (1 if there is none), else 1.
     progress : callable, optional
         ``progress(t_reached, t_end)`` after every chunk.
     **options
