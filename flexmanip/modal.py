@@ -419,12 +419,20 @@ def modal_analysis(
         raise TypeError(f"model must be a FlexibleManipulator, got {type(model).__name__}")
     if not isinstance(lock_motors, (bool, np.bool_)):
         raise TypeError(f"lock_motors must be True or False, got {lock_motors!r}")
+    for name, v in (("zero_tol", zero_tol), ("rigid_tol", rigid_tol), ("tol", tol)):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+            raise TypeError(f"{name} must be a number, got {v!r}")
     if not (0.0 <= float(zero_tol) < 1.0):
         raise ValueError(f"zero_tol must be in [0, 1), got {zero_tol!r}")
     if not (0.0 <= float(rigid_tol) < 1.0):
         raise ValueError(f"rigid_tol must be in [0, 1), got {rigid_tol!r}")
-    if n_modes is not None and (isinstance(n_modes, bool) or int(n_modes) != n_modes or n_modes < 1):
-        raise ValueError(f"n_modes must be an integer >= 1, got {n_modes!r}")
+    if not (math.isfinite(tol) and tol > 0):
+        raise ValueError(f"tol must be a finite number > 0, got {tol!r}")
+    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
+        raise ValueError(f"max_iter must be an integer >= 1, got {max_iter!r}")
+    if n_modes is not None and (isinstance(n_modes, bool) or not isinstance(n_modes, (int, np.integer))
+                                or n_modes < 1):
+        raise ValueError(f"n_modes must be None or an integer >= 1, got {n_modes!r}")
     if spin_rate is not None and (isinstance(spin_rate, bool) or not isinstance(spin_rate, (int, float, np.floating))):
         raise TypeError(f"spin_rate must be a number [rad/s] or None, got {spin_rate!r}")
 
