@@ -92,8 +92,15 @@ def plot_mode_shapes(
 
     if not scale > 0:
         raise ValueError(f"scale must be > 0, got {scale!r}")
-    if isinstance(modes, (int, np.integer)):
+    if isinstance(modes, (int, np.integer)) and not isinstance(modes, bool):
+        if modes < 1:
+            raise ValueError(f"modes: a number of modes must be >= 1, got {modes}")
         modes = list(range(min(int(modes), result.n_modes)))
+    if isinstance(modes, (str, bytes)) or not hasattr(modes, "__iter__"):
+        raise TypeError(f"modes must be a number of modes or an iterable of 0-based mode numbers, got {modes!r}")
+    modes = list(modes)
+    if not all(isinstance(k, (int, np.integer)) and not isinstance(k, bool) for k in modes):
+        raise TypeError(f"modes: mode numbers must be integers (0-based), got {modes!r}")
     modes = [int(k) for k in modes]
     if not modes:
         raise ValueError("no modes to draw (the result has no elastic modes?)")
