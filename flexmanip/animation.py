@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from .plotting import auto_exaggeration, exaggerated_state
+from .plotting import _check_model_result, auto_exaggeration, exaggerated_state
 
 __all__ = ["animate"]
 
@@ -58,6 +58,7 @@ def animate(model: Any, res: Any, path: str | Path, exaggeration: float | None =
         raise ValueError(f"fps must be an integer in 1..100, got {fps!r}")
     if not (isinstance(max_frames, (int, np.integer)) and max_frames >= 2):
         raise ValueError(f"max_frames must be an integer >= 2, got {max_frames!r}")
+    _check_model_result(model, res)
     if len(res.t) < 2:
         raise ValueError("the result needs at least 2 samples to animate")
     if exaggeration is None:

@@ -67,6 +67,27 @@ def _finish(ax: Any, title: str | None, ylabel: str) -> Any:
 # --------------------------------------------------------------------------
 # deformed shapes
 # --------------------------------------------------------------------------
+def _check_model_result(model: Any, res: Any) -> None:
+    """Raise a clear error unless ``res`` is a simulation result of an arm shaped like ``model``.
+
+    Parameters
+    ----------
+    model : FlexibleManipulator
+    res : SimulationResult
+    """
+    from .model import FlexibleManipulator
+    from .results import SimulationResult
+
+    if not isinstance(model, FlexibleManipulator):
+        raise TypeError(f"model must be a FlexibleManipulator, got {type(model).__name__}")
+    if not isinstance(res, SimulationResult):
+        raise TypeError(f"res must be a SimulationResult, got {type(res).__name__}")
+    if list(res.state_names) != list(model.state_names):
+        raise ValueError(f"res does not belong to this model: its states are {res.state_names[:4]}... "
+                         f"({res.x.shape[1]}), the model's {model.state_names[:4]}... ({model.nx}); "
+                         "use res.get_model()")
+
+
 def exaggerated_state(model: Any, x: np.ndarray, factor: float) -> np.ndarray:
     """State with every deflection coordinate multiplied by ``factor``.
 
@@ -196,6 +217,7 @@ def plot_configuration(model: Any, res: Any, times: Sequence[float] | int = 6, e
     exaggeration : float, optional
         Factor on the deflections; by default :func:`auto_exaggeration`.
     """
+    _check_model_result(model, res)
     outside = ax is None          # own figure: legend to the right of the axes
     if ax is None:
         ax = _axes(None, figsize=(7.6, 5.6))
@@ -207,7 +229,13 @@ def plot_configuration(model: Any, res: Any, times: Sequence[float] | int = 6, e
             raise ValueError(f"times must be >= 1 instants, got {times}")
         ks = np.unique(np.linspace(0, len(res.t) - 1, int(times)).round().astype(int))
     else:
-        ks = np.unique([int(np.argmin(np.abs(res.t - float(tk)))) for tk in times])
+        tv = np.asarray(times, dtype=float).reshape(-1)
+        span = res.t[-1] - res.t[0]
+        if tv.size == 0 or np.any(~np.isfinite(tv)) or np.any(tv < res.t[0] - 1e-9 * span) \
+                or np.any(tv > res.t[-1] + 1e-9 * span):
+            raise ValueError(f"times must be instants within the run, {res.t[0]:g}..{res.t[-1]:g} s, "
+                             f"got {times!r}")
+        ks = np.unique([int(np.argmin(np.abs(res.t - tk))) for tk in tv])
     cmap = _pyplot().get_cmap("viridis")
     for n, k in enumerate(ks):
         xe = exaggerated_state(model, res.x[k], exaggeration)
