@@ -308,10 +308,10 @@ def _cases(grid: Mapping[str, Sequence] | None, samples: Iterable[Mapping[str, A
                 raise ValueError(f"grid[{k!r}] is empty")
             values.append(v)
         return [dict(zip(keys, combo)) for combo in itertools.product(*values)]
-    out = [dict(s) for s in samples]
-    if not out or not all(isinstance(s, Mapping) for s in samples):
+    samples = list(samples) if hasattr(samples, "__iter__") and not isinstance(samples, (str, bytes, Mapping)) else None
+    if not samples or not all(isinstance(s, Mapping) for s in samples):
         raise ValueError("samples must be a non-empty list of dicts (key -> value)")
-    return out
+    return [dict(s) for s in samples]
 
 
 def _to_python(v: Any) -> Any:
@@ -401,6 +401,8 @@ def sweep(
         raise ValueError(f"n_workers must be an integer >= 1, got {n_workers!r}")
     if evaluate is not None and not callable(evaluate):
         raise TypeError("evaluate must be callable (Case -> dict)")
+    if isinstance(x0, str) and x0 not in ("equilibrium", "rest"):
+        raise ValueError(f"x0 must be 'rest', 'equilibrium', an array or a callable, got {x0!r}")
     if not (compile in (True, False, "auto")):
         raise ValueError(f"compile must be True, False or 'auto', got {compile!r}")
     if t is None:
