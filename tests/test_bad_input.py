@@ -117,3 +117,50 @@ def test_profiles_reject_non_integer_joint_counts_and_string_torque(model):
         fm.SmoothSpinUp(6.0, 15.0, n_joints=2, joint=1.0)
     with pytest.raises(TypeError, match="torque must be"):
         fm.simulate(model, np.linspace(0.0, 0.01, 5), torque="sine")
+
+
+def test_modal_and_linearize_arguments(model):
+    with pytest.raises(ValueError, match="tol"):
+        fm.modal_analysis(model, tol=-1.0)
+    with pytest.raises(ValueError, match="max_iter"):
+        fm.natural_frequencies(model, max_iter=0)
+    with pytest.raises(TypeError, match="zero_tol"):
+        fm.modal_analysis(model, zero_tol="a")
+    with pytest.raises(ValueError, match="n_modes"):
+        fm.modal_analysis(model, n_modes="a")
+    with pytest.raises(TypeError, match="x must be"):
+        fm.linearize(model, x="abc")
+    with pytest.raises(TypeError, match="u must be"):
+        fm.linearize(model, x=model.rest_state(), u="abc")
+
+
+def test_mode_plot_and_drawing_arguments(model, params, tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from flexmanip.plotting import plot_configuration
+
+    modal = fm.modal_analysis(model, lock_motors=True)
+    with pytest.raises(ValueError, match=">= 1"):
+        fm.plot_mode_shapes(modal, modes=0)
+    with pytest.raises(TypeError, match="modes"):
+        fm.plot_mode_shapes(modal, modes="a")
+    with pytest.raises(TypeError, match="integers"):
+        fm.plot_mode_shapes(modal, modes=[0.5])
+    res = fm.simulate(model, np.linspace(0.0, 0.01, 5))
+    with pytest.raises(ValueError, match="within the run"):
+        plot_configuration(model, res, times=[5.0])
+    other = fm.FlexibleManipulator(params.with_links(n_elements=2), compile=False)
+    with pytest.raises(ValueError, match="does not belong to this model"):
+        fm.animate(other, res, tmp_path / "a.gif")
+    with pytest.raises(TypeError, match="res must be a SimulationResult"):
+        fm.animate(model, 3, tmp_path / "a.gif")
+
+
+def test_sweep_samples_and_x0_checked_up_front(params):
+    with pytest.raises(ValueError, match="samples must be"):
+        fm.sweep(params, samples=[3], n_workers=1, progress=False)
+    with pytest.raises(ValueError, match="samples must be"):
+        fm.sweep(params, samples={"payload.mass": 0.1}, n_workers=1, progress=False)
+    with pytest.raises(ValueError, match="x0 must be"):
+        fm.sweep(params, grid={"payload.mass": [0.0]}, x0="hanging", n_workers=1, progress=False)
