@@ -118,6 +118,8 @@ class FlexibleManipulator:
     def __init__(self, params: ManipulatorParams, compile: "bool | str" = "auto") -> None:
         if not isinstance(params, ManipulatorParams):
             raise TypeError(f"params must be a ManipulatorParams, got {type(params).__name__}")
+        from . import codegen
+        compile_enabled = codegen.compile_enabled(compile)   # validates the switch before the build
         start = time.perf_counter()
         self.params = params
         self._layout = self._make_layout(params)
@@ -127,8 +129,7 @@ class FlexibleManipulator:
         self.state_names = self.coordinate_names + [n + "_dot" for n in self.coordinate_names]
         self._build()
         self.build_time = time.perf_counter() - start
-        from . import codegen
-        self._compile_enabled = codegen.compile_enabled(compile)   # validates the switch
+        self._compile_enabled = compile_enabled
         self._compile_auto = compile is not True
         self._compiled: "codegen.CompiledModel | None" = None
         self._compile_tried = False
