@@ -498,16 +498,27 @@ class _Run:
                         return k, "blow_up", f"stopped at t = {tt[k + 1]:.6g} s: {bad[1]}"
             if failure is not None:
                 k, h, exc = failure
-                status, why = _decode_error(exc, self.max_num_steps)
-                text = " ".join(box).strip()
-                tau = _sundials_time(text)
-                when = (f"t = {tt[k] + tau:.6g} s" if tau is not None and -1e-12 <= tau <= h * (1 + 1e-9)
-                        else f"t in ({tt[k]:.6g}, {tt[k + 1]:.6g}] s")
-                self.stats["sundials_message"] = text[-2000:]
-                return k, status, f"{self.kind} failed at {when} (results kept up to t = {tt[k]:.6g} s): {why}"
+                status, message = self._failure(exc, " ".join(box), k, k + 1)
+                return k, status, message
             if err is None and self.progress is not None:
                 self.progress(float(tt[b]), float(tt[-1]))
         return i1, "success", ""
+
+    def _failure(self, exc: Exception, text: str, a: int, b: int) -> tuple[str, str]:
+        """Status and message of an integrator failure on the interval ``(t[a], t[b]]``.
+
+        ``text`` is what SUNDIALS printed; its last "At t = ..." (relative to ``t[a]``)
+        dates the failure when it lies inside the interval.
+        """
+        tt = self.tt
+        status, why = _decode_error(exc, self.max_num_steps)
+        text = text.strip()
+        tau = _sundials_time(text)
+        h = float(tt[b] - tt[a])
+        when = (f"t = {tt[a] + tau:.6g} s" if tau is not None and -1e-12 <= tau <= h * (1 + 1e-9)
+                else f"t in ({tt[a]:.6g}, {tt[b]:.6g}] s")
+        self.stats["sundials_message"] = text[-2000:]
+        return status, f"{self.kind} failed at {when} (results kept up to t = {tt[a]:.6g} s): {why}"
 
     def _bisect(self, X, i0, i1) -> tuple[int, str, str]:
         """Non-uniform grid: keep the prefix of a failed chunk by halving the span integrated per call.
@@ -527,12 +538,8 @@ class _Run:
                 self._accumulate(G)
             except RuntimeError as exc:
                 if b - a == 1:
-                    status, why = _decode_error(exc, self.max_num_steps)
-                    tau = _sundials_time(" ".join(box))
-                    h = float(tt[b] - tt[a])
-                    when = (f"t = {tt[a] + tau:.6g} s" if tau is not None and -1e-12 <= tau <= h * (1 + 1e-9)
-                            else f"t in ({tt[a]:.6g}, {tt[b]:.6g}] s")
-                    return a, status, f"{self.kind} failed at {when} (results kept up to t = {tt[a]:.6g} s): {why}"
+                    status, message = self._failure(exc, " ".join(box), a, b)
+                    return a, status, message
                 span = max(1, (b - a) // 2)
                 continue
             X[a: b + 1] = Xc
