@@ -48,7 +48,11 @@ def _cmd_info(args: argparse.Namespace) -> int:
         return 0
     import numpy as np
 
-    freqs = np.asarray(natural_frequencies(model)) / (2 * np.pi)
+    try:
+        freqs = np.asarray(natural_frequencies(model)) / (2 * np.pi)
+    except (ValueError, RuntimeError) as exc:      # e.g. no static equilibrium (a buckling arm)
+        print(f"  natural frequencies not available: {exc}")
+        return 0
     print("  lowest natural frequencies [Hz]: " + ", ".join(f"{f:.2f}" for f in freqs[:6]))
     return 0
 

@@ -164,3 +164,17 @@ def test_sweep_samples_and_x0_checked_up_front(params):
         fm.sweep(params, samples={"payload.mass": 0.1}, n_workers=1, progress=False)
     with pytest.raises(ValueError, match="x0 must be"):
         fm.sweep(params, grid={"payload.mass": [0.0]}, x0="hanging", n_workers=1, progress=False)
+
+
+def test_cli_info_without_equilibrium_prints_the_summary(tmp_path, capsys):
+    from flexmanip.cli import main
+
+    # a soft beam under a heavy tip mass, held horizontal: no static equilibrium near the straight shape
+    link = fm.LinkParams(length=0.5, mass_per_length=1.4, EI=0.5, n_elements=2)
+    p = fm.ManipulatorParams.uniform(1, link, fm.JointParams(stiffness=33000.0, shaft_inertia=0.011),
+                                     fm.Payload(mass=50.0))
+    path = tmp_path / "soft.toml"
+    p.to_toml(path)
+    assert main(["info", "--toml", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "FlexibleManipulator: 1 link(s)" in out and "natural frequencies not available" in out
