@@ -27,18 +27,30 @@ Why this integrator (measured, see ``benchmarks/ocp_rest_to_rest.py``):
   i.e. the optimiser's model "sees" vibration decay that the real arm does
   not have, and the move ends at rest only in the discretisation.  **Gauss–
   Legendre** collocation is A-stable with ``|R(i w h)| = 1`` for every
-  undamped mode (no artificial damping, order ``2 d``); the unresolved stiff
-  beam modes keep their amplitude instead of being damped, which is harmless
-  here because the continuous torque hardly excites them.  With ``d = 5``
-  and 100 intervals the free 50 Hz oscillation is reproduced to ~2e-3 of its
-  amplitude over 1 s (Radau 5: 1.6e-2; Legendre 3: 1.7).
+  undamped mode (no artificial damping, order ``2 d``).  Free 50 Hz
+  oscillation over 1 s, error relative to its amplitude: Legendre 5 stages /
+  100 intervals 2e-3, Radau 5 / 100 1.6e-2, Legendre 3 / 100 1.7.
+* Use an **even** number of Gauss points: for odd ``d`` the stability
+  function tends to -1 for the unresolved stiff modes and IPOPT stalled in
+  restoration on the one-link test arm (d = 3: "infeasible"; d = 4, 6: 5-6
+  iterations).
+* The unresolved stiff modes keep their amplitude in the discretisation, so
+  the rest constraints make the optimiser cancel them with torque content the
+  real arm responds to differently.  This, not the solver, limits the
+  residual on the full model (measured, one-link arm, 0.5 s move, 6 points:
+  peak residual tip deflection 3.2e-5 m with 20 intervals, 2.0e-6 m with 40,
+  9.5e-8 m with 80, against 1.2e-4 m unshaped and 2.7e-7 m ZVD).  On the
+  paper's two-link arm the resolution this needs is not affordable yet: see
+  the benchmark.
 * Derivatives: the stage residual is an SX function; its sparse Jacobian and
   the Hessian of its Lagrangian are formed symbolically *once per interval
   type* and mapped over the intervals, then assembled into the NLP's
-  Jacobian and Hessian (the ``jac_g`` / ``hess_lag`` options of ``nlpsol``).
-  Letting CasADi differentiate the mapped MX graph instead was measured
-  ~20x slower per iteration (it seeds every interval's ~100 inputs as
-  separate forward directions).
+  Jacobian and Hessian (the ``jac_g`` / ``hess_lag`` options of IPOPT).
+  Letting CasADi differentiate the mapped MX graph was measured 6-10x slower
+  per evaluation (paper arm, 50 intervals: Hessian 277 ms vs 24-54 ms,
+  Jacobian 165 ms vs 28-38 ms; it seeds every interval's ~100 inputs as
+  separate forward directions).  Per iteration the sparse factorisation of
+  the KKT system (MUMPS, with inertia corrections) then dominates.
 """
 
 from __future__ import annotations
