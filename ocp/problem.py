@@ -80,7 +80,8 @@ class RestToRest:
         the goal, the others at rest (elastic/torsional coordinates static,
         velocities zero) at whatever shaft angle they reach.
     degree : int
-        Collocation points per interval (default 5).
+        Collocation points per interval (default 4; use an even number, see
+        :mod:`ocp.transcription`).
     scheme : {"legendre", "radau"}
         Collocation points (default Gauss–Legendre: no numerical damping).
     effort, smoothness, deflection, vibration, time_weight : float
@@ -106,7 +107,7 @@ class RestToRest:
         min_duration: float | None = None,
         max_duration: float | None = None,
         optimizer_model: Any = None,
-        degree: int = 5,
+        degree: int = 4,
         scheme: str = "legendre",
         effort: float = 1.0,
         smoothness: float = 1e-3,
