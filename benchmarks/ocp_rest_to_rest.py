@@ -5,7 +5,7 @@ in 1.0 s, |tau1| <= 20 N m, |tau2| <= 10 N m, settle window 1 s.  Prints solve
 times (IPOPT and fatrop), iterations and the residual-vibration ratios against
 the unshaped (minimum-jerk, rigid inverse dynamics) and the ZV/ZVD/EI moves.
 
-Run:  python benchmarks/ocp_rest_to_rest.py [--intervals 100] [--degree 4] [--robust]
+Run:  python benchmarks/ocp_rest_to_rest.py [--intervals 50] [--degree 4] [--robust]
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import ocp
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--intervals", type=int, default=100)
+    ap.add_argument("--intervals", type=int, default=50)
     ap.add_argument("--degree", type=int, default=4)
     ap.add_argument("--full-optimizer-model", action="store_true",
                     help="optimise on the full model (with stiffening) instead of stiffening=False")
