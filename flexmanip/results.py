@@ -234,10 +234,20 @@ class SimulationResult:
         path = Path(path)
         suffix = path.suffix.lower()
         if suffix == ".npz":
-            with np.load(path, allow_pickle=False) as data:
-                header = json.loads(str(data["header"]))
-                if header.get("format") != _FORMAT:
-                    raise ValueError(f"{path} is not a flexmanip SimulationResult file")
+            not_ours = f"{path} is not a flexmanip SimulationResult file (written by SimulationResult.save)"
+            try:
+                data = np.load(path, allow_pickle=False)
+            except (ValueError, OSError) as exc:
+                if isinstance(exc, FileNotFoundError):
+                    raise
+                raise ValueError(f"{not_ours}: {exc}") from None
+            with data:
+                try:
+                    header = json.loads(str(data["header"]))
+                except (KeyError, ValueError):
+                    raise ValueError(not_ours) from None
+                if not isinstance(header, dict) or header.get("format") != _FORMAT:
+                    raise ValueError(not_ours)
                 toml = str(data["params"])
                 params = ManipulatorParams.from_dict(tomllib.loads(toml)) if toml else None
                 return cls(t=data["t"], x=data["x"], u=data["u"], state_names=header["state_names"],
@@ -246,8 +256,14 @@ class SimulationResult:
         if suffix == ".csv":
             with open(path) as fh:
                 lines = [ln for ln in fh.read().splitlines() if ln and not ln.startswith("#")]
-            names = lines[0].split(",")
-            data = np.array([[float(v) for v in ln.split(",")] for ln in lines[1:]]).reshape(-1, len(names))
+            try:
+                names = lines[0].split(",")
+                data = np.array([[float(v) for v in ln.split(",")] for ln in lines[1:]]).reshape(-1, len(names))
+            except (IndexError, ValueError):
+                raise ValueError(f"{path} is not a CSV written by SimulationResult.save (a header row "
+                                 "'t,<state names>,tau1,...' and rows of numbers)") from None
+            if names[0] != "t":
+                raise ValueError(f"{path}: the first column must be 't', got {names[0]!r}")
             tau = [i for i, n in enumerate(names) if n.startswith("tau") and n[3:].isdigit()]
             states = [i for i in range(1, len(names)) if i not in tau]
             return cls(t=data[:, 0], x=data[:, states], u=data[:, tau],

@@ -178,3 +178,19 @@ def test_cli_info_without_equilibrium_prints_the_summary(tmp_path, capsys):
     assert main(["info", "--toml", str(path)]) == 0
     out = capsys.readouterr().out
     assert "FlexibleManipulator: 1 link(s)" in out and "natural frequencies not available" in out
+
+
+def test_result_load_of_foreign_files(tmp_path):
+    junk = tmp_path / "junk.npz"
+    junk.write_text("not a zip archive")
+    other = tmp_path / "other.npz"
+    np.savez(other, a=1.0)
+    bad_csv = tmp_path / "bad.csv"
+    bad_csv.write_text("a,b\n1,x\n")
+    for path in (junk, other):
+        with pytest.raises(ValueError, match="not a flexmanip SimulationResult file"):
+            fm.SimulationResult.load(path)
+    with pytest.raises(ValueError, match="not a CSV written by SimulationResult.save"):
+        fm.SimulationResult.load(bad_csv)
+    with pytest.raises(FileNotFoundError):
+        fm.SimulationResult.load(tmp_path / "missing.npz")
