@@ -668,6 +668,9 @@ def simulate(
         raise ValueError(f"hold must be 'constant' or 'linear', got {hold!r}")
     if chunks is not None and (isinstance(chunks, bool) or not isinstance(chunks, (int, np.integer)) or chunks < 1):
         raise ValueError(f"chunks must be None or an integer >= 1, got {chunks!r}")
+    if isinstance(torque, Motion):
+        raise TypeError(f"torque is a prescribed motion ({type(torque).__name__}); "
+                        "use flexmanip.simulate_motion(model, t, motion) for prescribed shaft angles")
     try:
         profile = as_profile(torque, tt, model.nu, hold=hold)
     except ValueError as exc:
@@ -801,6 +804,9 @@ def simulate_motion(
         if motion.n != model.nu:
             raise ValueError(f"motion drives {motion.n} joints, the model has nu = {model.nu}")
         mot = motion
+    elif isinstance(motion, TorqueProfile):
+        raise TypeError(f"motion is a torque profile ({type(motion).__name__}); use "
+                        "flexmanip.simulate(model, t, torque) for applied torques")
     elif callable(motion):
         mot = _SampledMotion.from_callable(motion, tt, model.nu)
         if mot.first_bad is not None:           # keep the finite samples; the run stops there

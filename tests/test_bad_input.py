@@ -194,3 +194,11 @@ def test_result_load_of_foreign_files(tmp_path):
         fm.SimulationResult.load(bad_csv)
     with pytest.raises(FileNotFoundError):
         fm.SimulationResult.load(tmp_path / "missing.npz")
+
+
+def test_motion_and_torque_are_not_mixed_up(model):
+    t = np.linspace(0.0, 0.01, 5)
+    with pytest.raises(TypeError, match="simulate_motion"):
+        fm.simulate(model, t, fm.SmoothSpinUp(1.0, 1.0))
+    with pytest.raises(TypeError, match="flexmanip.simulate"):
+        fm.simulate_motion(model, t, fm.Sine(1.0, 1.0))
