@@ -145,8 +145,9 @@ def plot_angles(res: Any, ax: Any = None, relative: bool = True,
                 title: str | None = "Angular positions of the links") -> Any:
     """Shaft angles ``theta_i`` [deg]; relative to their initial values by default.
 
-    ``theta_1`` is absolute, ``theta_{i+1}`` relative to the previous link
-    (design notes §4); positive is counter-clockwise.
+    ``theta_1`` is absolute, ``theta_{i+1}`` relative to the frame of joint
+    ``i+1`` (link ``i``'s tip, turned by its slope when ``tip_slope_coupling``
+    is on; design notes §4); positive is counter-clockwise.
     """
     ax = _axes(ax)
     for j in range(_n_links(res)):
