@@ -84,23 +84,25 @@ def _functions(model: FlexibleManipulator) -> _Derivatives:
     return d
 
 
+def _vector(name: str, value: Any, n: int, what: str) -> np.ndarray:
+    """``value`` as ``n`` finite floats (zeros for None), else a TypeError/ValueError naming ``name``."""
+    if value is None:
+        return np.zeros(n)
+    try:
+        v = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be {n} {what}, got {value!r}") from None
+    if v.shape != (n,) or not np.all(np.isfinite(v)):
+        raise ValueError(f"{name} must be {n} finite {what}, got shape {v.shape}")
+    return v
+
+
 def _check_point(model: FlexibleManipulator, x: Any, u: Any) -> tuple[np.ndarray, np.ndarray]:
     """Validate an operating point; returns float arrays of shapes (nx,), (nu,)."""
     if not isinstance(model, FlexibleManipulator):
         raise TypeError(f"model must be a FlexibleManipulator, got {type(model).__name__}")
-    try:
-        x = np.zeros(model.nx) if x is None else np.asarray(x, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise TypeError(f"x must be {model.nx} numbers (model.state_names), got {x!r}") from None
-    if x.shape != (model.nx,) or not np.all(np.isfinite(x)):
-        raise ValueError(f"x must be {model.nx} finite numbers (model.state_names), got shape {x.shape}")
-    try:
-        u = np.zeros(model.nu) if u is None else np.asarray(u, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise TypeError(f"u must be {model.nu} joint torques [N m], got {u!r}") from None
-    if u.shape != (model.nu,) or not np.all(np.isfinite(u)):
-        raise ValueError(f"u must be {model.nu} finite joint torques [N m], got shape {u.shape}")
-    return x, u
+    return (_vector("x", x, model.nx, "numbers (model.state_names)"),
+            _vector("u", u, model.nu, "joint torques [N m]"))
 
 
 @dataclass(frozen=True)
