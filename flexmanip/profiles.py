@@ -460,8 +460,8 @@ class SmoothSpinUp(Motion):
     """The Kane–Ryan–Banerjee (1987) spin-up of joint ``joint``.
 
     ``Omega(t) = (omega_s / T_s) (t - T_s / (2 pi) sin(2 pi t / T_s))`` for
-    ``t < T_s``, then ``omega_s``; the angle is its integral, the other
-    joints stay at ``theta0``.
+    ``0 <= t < T_s``, then ``omega_s`` (at rest before ``t = 0``); the angle
+    is its integral, the other joints stay at ``theta0``.
 
     Parameters
     ----------
@@ -518,6 +518,9 @@ class SmoothSpinUp(Motion):
         ang = ca.if_else(up, ang_a, ang_b)
         rate = ca.if_else(up, rate_a, ws)
         acc = ca.if_else(up, acc_a, 0.0)
+        # before t = 0 the joint rests at theta0 (the formulas above are odd in t and would spin it backwards)
+        before = t < 0
+        ang, rate, acc = (ca.if_else(before, 0.0, v) for v in (ang, rate, acc))
         return _embed(self, ang, rate, acc)
 
 

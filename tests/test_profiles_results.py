@@ -102,6 +102,9 @@ def test_smooth_spin_up_is_the_krb_profile():
     integral = np.concatenate([[0.0], np.cumsum(0.5 * (rates[1:] + rates[:-1]) * np.diff(ts))])
     assert np.allclose(angles, integral, atol=1e-5)
     assert angles[-1] == pytest.approx(6.0 * 15.0 / 2 + 6.0 * 5.0)     # Omega_s T_s / 2 + Omega_s (t - T_s)
+    # before the spin-up starts the joint rests at theta0 (the KRB formulas are odd in t)
+    th, thd, thdd = fm.SmoothSpinUp(6.0, 15.0, theta0=0.3)(-2.0)
+    assert th[0] == 0.3 and thd[0] == 0.0 and thdd[0] == 0.0
 
 
 def test_quintic_move_rest_to_rest():
