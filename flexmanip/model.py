@@ -28,7 +28,6 @@ the tip slope when ``tip_slope_coupling`` is on: ``phi_{i+1} = beta_i + s_tip``.
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 

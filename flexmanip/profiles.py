@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Callable, Union
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -583,6 +583,3 @@ def _embed(m: SmoothSpinUp, ang: ca.SX, rate: ca.SX, acc: ca.SX) -> tuple[ca.SX,
     th[j] = th[j] + ang
     thd[j], thdd[j] = rate, acc
     return ca.vertcat(*th), ca.vertcat(*thd), ca.vertcat(*thdd)
-
-
-MotionLike = Union[Motion, Callable[[float], Any]]
