@@ -143,7 +143,7 @@ def paper_cases(amplitude: float = 0.5, payload_factor: float = 2.0,
         Torque frequency [Hz]; > 0.
     """
     for name, v in (("amplitude", amplitude), ("payload_factor", payload_factor), ("frequency", frequency)):
-        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+        if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
             raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
     a = float(amplitude)
     k = float(payload_factor)

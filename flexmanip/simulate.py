@@ -90,6 +90,7 @@ def rest_state(model: FlexibleManipulator, theta: Any = None) -> np.ndarray:
     -------
     numpy.ndarray (nx,)
     """
+    _check_model(model)
     return model.rest_state(theta)
 
 

@@ -202,3 +202,10 @@ def test_motion_and_torque_are_not_mixed_up(model):
         fm.simulate(model, t, fm.SmoothSpinUp(1.0, 1.0))
     with pytest.raises(TypeError, match="flexmanip.simulate"):
         fm.simulate_motion(model, t, fm.Sine(1.0, 1.0))
+
+
+def test_state_helpers_and_paper_cases_check_their_arguments():
+    with pytest.raises(TypeError, match="model must be a FlexibleManipulator"):
+        fm.rest_state("arm")
+    with pytest.raises(ValueError, match="amplitude"):
+        fm.paper_cases(amplitude=True)
