@@ -387,6 +387,9 @@ def sweep(
         raise TypeError(f"base must be a ManipulatorParams, got {type(base).__name__}")
     cases = [{k: _to_python(v) for k, v in c.items()} for c in _cases(grid, samples)]
     keys = list(dict.fromkeys(k for c in cases for k in c))
+    bad_keys = [k for k in keys if not isinstance(k, str)]
+    if bad_keys:
+        raise TypeError(f"sweep keys must be strings (parameter paths or free-variable names), got {bad_keys}")
     for c in cases[:1]:
         apply_changes(base, c)                          # unknown keys fail now, not in every worker
     uses_free = (evaluate is not None or callable(x0)

@@ -209,3 +209,8 @@ def test_state_helpers_and_paper_cases_check_their_arguments():
         fm.rest_state("arm")
     with pytest.raises(ValueError, match="amplitude"):
         fm.paper_cases(amplitude=True)
+
+
+def test_sweep_keys_must_be_strings(params):
+    with pytest.raises(TypeError, match="keys must be strings"):
+        fm.sweep(params, grid={3: [1.0]}, n_workers=1, progress=False)
