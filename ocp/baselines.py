@@ -90,7 +90,22 @@ def rigid_model(model: fm.FlexibleManipulator) -> fm.FlexibleManipulator:
 
 def rigid_inverse_dynamics(model: fm.FlexibleManipulator, theta: np.ndarray, theta_dot: np.ndarray,
                            theta_ddot: np.ndarray, rigid: fm.FlexibleManipulator | None = None) -> np.ndarray:
-    """Torques ``(n, N)`` that move the rigid arm along the given trajectory."""
+    """Torques ``(n, N)`` that move the rigid arm along the given trajectory.
+
+    Parameters
+    ----------
+    model : FlexibleManipulator
+        The arm; its rigid counterpart (rigid links and joints) is used.
+    theta, theta_dot, theta_ddot : numpy.ndarray
+        Joint angles, rates and accelerations, each ``(n, N)``.
+    rigid : FlexibleManipulator, optional
+        A prebuilt rigid model, to save building it again.
+
+    Returns
+    -------
+    numpy.ndarray
+        Torques ``(n, N)`` [N m].
+    """
     rigid = rigid_model(model) if rigid is None else rigid
     out = np.empty_like(np.asarray(theta, dtype=float))
     zero = np.zeros(rigid.nu)
@@ -139,7 +154,21 @@ def _check_model(model: Any) -> None:
 
 @dataclass(frozen=True)
 class Shaper:
-    """An input shaper: impulse amplitudes (summing to 1) at the given times [s]."""
+    """An input shaper: impulse amplitudes (summing to 1) at the given times [s].
+
+    Attributes
+    ----------
+    kind : str
+        ``"zv"``, ``"zvd"`` or ``"ei"``.
+    amplitudes : numpy.ndarray
+        Impulse amplitudes, summing to 1.
+    times : numpy.ndarray
+        Impulse times [s], the first at 0.
+    omega : float
+        Natural frequency the shaper is tuned to [rad/s].
+    zeta : float
+        Damping ratio it is tuned to.
+    """
 
     kind: str
     amplitudes: np.ndarray

@@ -53,6 +53,7 @@ class ResidualVibration:
     settle: float
 
     def summary(self) -> str:
+        """One line: peak tip deflections, residual energy and end-effector error."""
         tips = ", ".join(f"{v:.3e}" for v in self.peak_tip_deflection)
         return (f"peak tip deflection [m]: {tips}; residual energy: {self.residual_energy:.3e} J; "
                 f"end-effector error: {self.end_effector_error:.3e} m")

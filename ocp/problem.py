@@ -322,7 +322,18 @@ class RestToRest:
         return lbw, ubw, lbg, ubg
 
     def initial_guess(self, duration: float | None = None) -> np.ndarray:
-        """The default initial guess: rigid-model minimum-jerk motion with quasi-static deflections."""
+        """The default initial guess: rigid-model minimum-jerk motion with quasi-static deflections.
+
+        Parameters
+        ----------
+        duration : float, optional
+            Move time [s]; the problem's ``duration`` by default.
+
+        Returns
+        -------
+        numpy.ndarray
+            The raw (scaled) NLP variables.
+        """
         b = self._build()
         T = self.duration if duration is None else float(duration)
         lay = b["layout"]

@@ -55,6 +55,9 @@ class OCPSolution:
         Raw (scaled) NLP variables, for warm starts.
     lam_g, lam_x : numpy.ndarray
         Multipliers, for warm starts.
+    layout_key : tuple
+        Identifies the NLP layout the raw variables belong to; a warm start
+        is only taken from a solution with the same key.
     """
 
     success: bool
@@ -83,7 +86,13 @@ class OCPSolution:
         return fm.PiecewiseLinear(self.t, self.torque)
 
     def save_csv(self, path: str) -> None:
-        """Write ``t, tau1, ..., tauN`` (header line, SI units)."""
+        """Write ``t, tau1, ..., tauN`` (header line, SI units).
+
+        Parameters
+        ----------
+        path : str
+            CSV file to write.
+        """
         head = "t," + ",".join(f"tau{i + 1}" for i in range(self.torque.shape[1]))
         np.savetxt(path, np.column_stack([self.t, self.torque]), delimiter=",", header=head, comments="")
 
