@@ -278,6 +278,8 @@ class ManipulatorParams:
             hub radius 0.05 m, J_h = 4e-3 kg m^2) and joints
             (k_t = 33000 N m/rad, J_s = 11e-3 kg m^2), gravity 9.81 m/s^2.
         """
+        if not isinstance(payload, bool):
+            raise TypeError(f"payload must be True or False, got {payload!r}")
         link = LinkParams(
             length=0.5, mass_per_length=1.4, EI=270.0, n_elements=n_elements,
             hub_radius=0.05, hub_inertia=4e-3,

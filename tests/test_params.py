@@ -113,6 +113,13 @@ def test_payload_and_arm_validation():
         ManipulatorParams(links=(link,), joints=(joint,), stiffening="yes")
 
 
+def test_paper_preset_arguments_are_checked():
+    with pytest.raises(TypeError, match="payload"):
+        ManipulatorParams.paper(payload="yes")
+    with pytest.raises(TypeError, match="n_elements"):
+        ManipulatorParams.paper(n_elements=2.5)
+
+
 def test_toml_rejects_unknown_keys(tmp_path):
     path = tmp_path / "bad.toml"
     path.write_text(ManipulatorParams.paper().to_toml().replace("EI =", "E_I ="))
