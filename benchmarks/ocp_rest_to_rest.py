@@ -5,7 +5,8 @@ in 1.0 s, |tau1| <= 20 N m, |tau2| <= 10 N m, settle window 1 s.  Prints solve
 times (IPOPT and fatrop), iterations and the residual-vibration ratios against
 the unshaped (minimum-jerk, rigid inverse dynamics) and the ZV/ZVD/EI moves.
 
-Run:  python benchmarks/ocp_rest_to_rest.py [--intervals 50] [--degree 4] [--robust]
+Run:  python benchmarks/ocp_rest_to_rest.py [--intervals 60] [--degree 6]
+      [--optimizer-model reduced|no-stiffening|full] [--torque-rate-limit 100 50] [--robust]
 """
 
 from __future__ import annotations
@@ -23,24 +24,47 @@ import ocp
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--intervals", type=int, default=50)
-    ap.add_argument("--degree", type=int, default=4)
-    ap.add_argument("--full-optimizer-model", action="store_true",
-                    help="optimise on the full model (with stiffening) instead of stiffening=False")
+    ap.add_argument("--intervals", type=int, default=60)
+    ap.add_argument("--degree", type=int, default=6)
+    ap.add_argument("--optimizer-model", choices=("reduced", "no-stiffening", "full"), default="reduced",
+                    help="reduced (default): rigid joints, 1 element per link, EI tuned to the full model's first "
+                         "mode; no-stiffening: the full model without geometric stiffening; full: the full model")
+    ap.add_argument("--full-optimizer-model", action="store_true", help="same as --optimizer-model full")
+    ap.add_argument("--torque-rate-limit", type=float, nargs=2, default=[100.0, 50.0], metavar=("R1", "R2"),
+                    help="|dtau_i/dt| limits [N m/s] (default 100 50; 0 0 for none)")
     ap.add_argument("--no-fatrop", action="store_true")
     ap.add_argument("--robust", action="store_true", help="also run the robust (payload +-20 %%) study")
     args = ap.parse_args()
 
     p = dataclasses.replace(fm.ManipulatorParams.paper(payload=True), gravity=0.0)
     model = fm.FlexibleManipulator(p)
-    opt_model = model if args.full_optimizer_model else fm.FlexibleManipulator(dataclasses.replace(p, stiffening=False))
     start, goal, T = [0.0, 0.0], [math.pi / 2, math.pi / 4], 1.0
     limits = [20.0, 10.0]
+    kind = "full" if args.full_optimizer_model else args.optimizer_model
+    if kind == "full":
+        opt_model = model
+    elif kind == "no-stiffening":
+        opt_model = fm.FlexibleManipulator(dataclasses.replace(p, stiffening=False))
+    else:
+        # Only the low modes (~50-250 Hz, resolvable on a coarse grid): rigid joints, one element per link.
+        # Their first frequency is ~1.3 % above the full model's (joint compliance, coarse mesh); the
+        # residual is very sensitive to that (measured: EI x 1 -> tip-2 residual 1.1e-4 m, x 0.974 -> 9e-6
+        # m), so EI is scaled to match the full model's first mode at the goal.
+        red = p.with_joints(stiffness=math.inf).with_links(n_elements=1)
+        f_full = fm.natural_frequencies(model, fm.static_equilibrium(model, goal).x)[0]
+        m_red = fm.FlexibleManipulator(red)
+        f_red = fm.natural_frequencies(m_red, fm.static_equilibrium(m_red, goal).x)[0]
+        scale = (f_full / f_red) ** 2
+        opt_model = fm.FlexibleManipulator(dataclasses.replace(
+            red, links=tuple(dataclasses.replace(l, EI=l.EI * scale) for l in red.links)))
+        print(f"reduced optimiser model: rigid joints, 1 element per link, EI x {scale:.4f} "
+              f"(first mode {f_full / 2 / math.pi:.2f} Hz, untuned {f_red / 2 / math.pi:.2f} Hz)")
+    rate = None if not any(args.torque_rate_limit) else args.torque_rate_limit
     print(f"full model: nx = {model.nx}; optimiser model: nx = {opt_model.nx}, stiffening = {opt_model.params.stiffening}")
-    print(f"intervals = {args.intervals}, collocation = Gauss-Legendre degree {args.degree}")
+    print(f"intervals = {args.intervals}, collocation = Gauss-Legendre degree {args.degree}, torque-rate limit = {rate}")
 
     prob = ocp.RestToRest(model, start, goal, T, intervals=args.intervals, torque_limit=limits,
-                          optimizer_model=opt_model, degree=args.degree)
+                          torque_rate_limit=rate, optimizer_model=opt_model, degree=args.degree)
     sol = prob.solve("ipopt")
     print(f"IPOPT : {sol.status}, {sol.iterations} iterations, solve {sol.wall_time:.2f} s "
           f"(NLP build {sol.build_time:.2f} s), violated: {sol.violated or 'none'}")

@@ -12,11 +12,19 @@ import ocp
 
 p = dataclasses.replace(fm.ManipulatorParams.paper(payload=True), gravity=0.0)
 model = fm.FlexibleManipulator(p)
-coarse = fm.FlexibleManipulator(dataclasses.replace(p, stiffening=False))   # optimiser's model
 start, goal, T = [0.0, 0.0], [math.pi / 2, math.pi / 4], 1.0
 
-problem = ocp.RestToRest(model, start, goal, T, intervals=50, torque_limit=[20.0, 10.0], optimizer_model=coarse,
-                         degree=4)
+# optimiser's model: only the low modes (rigid joints, one element per link), EI scaled so that its first
+# mode at the goal matches the full model's (the residual is very sensitive to that frequency)
+red = p.with_joints(stiffness=math.inf).with_links(n_elements=1)
+m_red = fm.FlexibleManipulator(red)
+scale = (fm.natural_frequencies(model, fm.static_equilibrium(model, goal).x)[0]
+         / fm.natural_frequencies(m_red, fm.static_equilibrium(m_red, goal).x)[0]) ** 2
+coarse = fm.FlexibleManipulator(dataclasses.replace(
+    red, links=tuple(dataclasses.replace(l, EI=l.EI * scale) for l in red.links)))
+
+problem = ocp.RestToRest(model, start, goal, T, intervals=60, torque_limit=[20.0, 10.0],
+                         torque_rate_limit=[100.0, 50.0], optimizer_model=coarse, degree=6)
 solution = problem.solve("ipopt")
 print(solution)
 for name, profile in [("ocp", solution.profile), ("unshaped", ocp.unshaped_move(model, start, goal, T)),
