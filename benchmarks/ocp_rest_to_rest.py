@@ -33,6 +33,8 @@ def main() -> None:
     ap.add_argument("--torque-rate-limit", type=float, nargs=2, default=[100.0, 50.0], metavar=("R1", "R2"),
                     help="|dtau_i/dt| limits [N m/s] (default 100 50; 0 0 for none)")
     ap.add_argument("--no-fatrop", action="store_true")
+    ap.add_argument("--fatrop-max-iter", type=int, default=30,
+                    help="iteration cap for fatrop (default 30: uncapped it has run for > 6 min on this problem)")
     ap.add_argument("--robust", action="store_true", help="also run the robust (payload +-20 %%) study")
     args = ap.parse_args()
 
@@ -69,7 +71,7 @@ def main() -> None:
     print(f"IPOPT : {sol.status}, {sol.iterations} iterations, solve {sol.wall_time:.2f} s "
           f"(NLP build {sol.build_time:.2f} s), violated: {sol.violated or 'none'}")
     if not args.no_fatrop:
-        solf = prob.solve("fatrop")
+        solf = prob.solve("fatrop", max_iter=args.fatrop_max_iter)
         print(f"fatrop: {solf.status}, {solf.iterations} iterations, solve {solf.wall_time:.2f} s, "
               f"violated: {solf.violated or 'none'}, max |tau_fatrop - tau_ipopt| = "
               f"{np.abs(solf.torque - sol.torque).max():.2e} N m")
