@@ -37,6 +37,7 @@ __all__ = ["minimum_jerk", "rigid_model", "rigid_inverse_dynamics", "unshaped_mo
 
 
 def _angles(name: str, value: Any, n: int) -> np.ndarray:
+    """``value`` as ``n`` finite joint angles, else a TypeError/ValueError naming ``name``."""
     try:
         arr = np.array(value, dtype=float).reshape(-1)
     except (TypeError, ValueError):

@@ -21,7 +21,7 @@ import numpy as np
 
 import flexmanip as fm
 
-from .baselines import minimum_jerk, rigid_inverse_dynamics, rigid_model
+from .baselines import _angles, minimum_jerk, rigid_inverse_dynamics, rigid_model
 from .solution import OCPSolution
 from .transcription import Collocation, ModelBlock, build_nlp
 
@@ -119,8 +119,8 @@ class RestToRest:
             raise TypeError(f"model must be a flexmanip.FlexibleManipulator, got {type(model).__name__}")
         self.model = model
         nu = model.nu
-        self.start = self._angles("start", start, nu)
-        self.goal = self._angles("goal", goal, nu)
+        self.start = _angles("start", start, nu)
+        self.goal = _angles("goal", goal, nu)
         if isinstance(duration, bool) or not isinstance(duration, (int, float, np.floating, np.integer)):
             raise TypeError(f"duration must be a number of seconds > 0, got {duration!r}")
         if not (duration > 0 and math.isfinite(duration)):
@@ -178,16 +178,6 @@ class RestToRest:
                 raise ValueError(f"the static holding torque at {name} {u} exceeds torque_limit {self.torque_limit}")
         self._built: dict | None = None
         self.build_time = 0.0
-
-    @staticmethod
-    def _angles(name: str, value: Any, n: int) -> np.ndarray:
-        try:
-            arr = np.array(value, dtype=float).reshape(-1)
-        except (TypeError, ValueError):
-            raise TypeError(f"{name} must be {n} shaft angles [rad], got {value!r}") from None
-        if arr.shape != (n,) or not np.all(np.isfinite(arr)):
-            raise ValueError(f"{name} must be {n} finite shaft angles [rad], got {value!r}")
-        return arr
 
     # ------------------------------------------------------------------
     # scaling and initial guess
