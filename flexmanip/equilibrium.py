@@ -84,7 +84,8 @@ def static_equilibrium(
     if max_iter < 1:
         raise ValueError(f"max_iter must be an integer >= 1, got {max_iter!r}")
     x0 = model.rest_state(theta)
-    free = [i for i in range(model.nq) if i not in set(model.theta_indices)]
+    held = set(model.theta_indices)
+    free = [i for i in range(model.nq) if i not in held]
     if not free:
         u = -np.asarray(model.force(x0, np.zeros(model.nu))).ravel()[model.theta_indices]
         return EquilibriumResult(x0, u, 0, 0.0)
