@@ -16,6 +16,7 @@ from .simulate import equilibrium_state, rest_state, simulate, simulate_motion
 from .sweep import Case, SweepTable, sweep
 from .linearize import LinearModel, linearize
 from .modal import ModalResult, modal_analysis, natural_frequencies
+from .reduction import ReducedManipulator, reduce_model
 from .paper import paper_cases, run_paper
 from .animation import animate
 from .plotting_modes import plot_mode_shapes
@@ -35,6 +36,8 @@ __all__ = [
     "natural_frequencies",
     "modal_analysis",
     "ModalResult",
+    "reduce_model",
+    "ReducedManipulator",
     "plot_mode_shapes",
     "simulate",
     "sweep",

@@ -318,6 +318,10 @@ def part_mass_matrices(model: FlexibleManipulator, x: np.ndarray) -> dict[str, n
         module docstring for their construction.
     """
     x, _ = _check_point(model, x, None)
+    full = getattr(model, "full_model", None)
+    if full is not None:            # a ReducedManipulator: project the full model's parts on its basis
+        P = model.basis
+        return {name: P.T @ part @ P for name, part in part_mass_matrices(full, model.expand(x)).items()}
     p = model.params
     nq = model.nq
     Jb, Jp, Je = (np.asarray(a) for a in _kinematic_jacobians(model)(x))
@@ -533,7 +537,10 @@ def modal_analysis(
 
 
 def _elastic_stiffness(model: FlexibleManipulator) -> np.ndarray:
-    """Hessian of the strain energy (beams and joint springs) in the full coordinates."""
+    """Hessian of the strain energy (beams and joint springs) in the model's coordinates."""
+    full = getattr(model, "full_model", None)
+    if full is not None:            # a ReducedManipulator
+        return model.basis.T @ _elastic_stiffness(full) @ model.basis
     p = model.params
     K = np.zeros((model.nq, model.nq))
     for link, joint, lay in zip(p.links, p.joints, model._layout):

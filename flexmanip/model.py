@@ -324,7 +324,17 @@ class FlexibleManipulator:
         for j, lay in enumerate(self._layout):
             B[lay.theta, j] = 1.0
         self.input_matrix = B
+        outputs = {"tip_deflection": ca.vertcat(*tips), "end_effector": origin,
+                   "joint_positions": ca.horzcat(*joints_xy), "hub_angles": ca.vertcat(*hub_angles),
+                   "centerline": ca.horzcat(*draw)}
+        self._make_functions(q, qd, u, T, V, Q_damp, outputs)
+        self.centerline_link = np.asarray(draw_link)
 
+    def _make_functions(self, q: ca.SX, qd: ca.SX, u: ca.SX, T: ca.SX, V: ca.SX, Q_damp: ca.SX,
+                        outputs: dict) -> None:
+        """Lagrange's equations from ``T`` and ``V`` (paper eq. 17) and the public Functions."""
+        B = self.input_matrix
+        x = ca.vertcat(q, qd)
         L = T - V
         dL_dqd = ca.gradient(L, qd)
         M = ca.jacobian(dL_dqd, qd)
@@ -336,26 +346,26 @@ class FlexibleManipulator:
         M_cse, f_cse = ca.cse([M, f])
         qdd = spd_solve(M_cse, f_cse)
 
-        self._sym = {"q": q, "qd": qd, "u": u, "x": x, "T": T, "V": V, "M": M, "f": f}
+        self._sym = {"q": q, "qd": qd, "u": u, "x": x, "T": T, "V": V, "M": M, "f": f, "Q_damp": Q_damp}
         self.mass_matrix = ca.Function("mass_matrix", [q], [M], ["q"], ["M"])
         self.force = ca.Function("force", [x, u], [f], ["x", "u"], ["f"])
         self.ode = ca.Function("ode", [x, u], [ca.vertcat(qd, qdd)], ["x", "u"], ["xdot"])
         self.energy = ca.Function("energy", [x], [T + V], ["x"], ["E"])
         self.kinetic_energy = ca.Function("kinetic_energy", [x], [T], ["x"], ["T"])
         self.potential_energy = ca.Function("potential_energy", [x], [V], ["x"], ["V"])
-        self.tip_deflection = ca.Function("tip_deflection", [x], [ca.vertcat(*tips)], ["x"], ["w_tip"])
-        self.end_effector = ca.Function("end_effector", [x], [origin], ["x"], ["xy"])
-        self.joint_positions = ca.Function("joint_positions", [x], [ca.horzcat(*joints_xy)], ["x"], ["xy"])
-        self.hub_angles = ca.Function("hub_angles", [x], [ca.vertcat(*hub_angles)], ["x"], ["beta"])
-        self.centerline = ca.Function("centerline", [x], [ca.horzcat(*draw)], ["x"], ["xy"])
-        self.centerline_link = np.asarray(draw_link)
+        self.tip_deflection = ca.Function("tip_deflection", [x], [outputs["tip_deflection"]], ["x"], ["w_tip"])
+        self.end_effector = ca.Function("end_effector", [x], [outputs["end_effector"]], ["x"], ["xy"])
+        self.joint_positions = ca.Function("joint_positions", [x], [outputs["joint_positions"]], ["x"], ["xy"])
+        self.hub_angles = ca.Function("hub_angles", [x], [outputs["hub_angles"]], ["x"], ["beta"])
+        self.centerline = ca.Function("centerline", [x], [outputs["centerline"]], ["x"], ["xy"])
 
     # ------------------------------------------------------------------
     def symbols(self) -> dict[str, ca.SX]:
         """The SX symbols and expressions the functions are built from.
 
         Keys: ``q``, ``qd``, ``u``, ``x`` (symbols), ``T``, ``V`` (energies),
-        ``M`` (mass matrix), ``f`` (right-hand side of ``M qddot = f``).
+        ``M`` (mass matrix), ``f`` (right-hand side of ``M qddot = f``),
+        ``Q_damp`` (the damping forces, part of ``f``).
         """
         return dict(self._sym)
 

@@ -15,13 +15,9 @@ The references are independent of the reduction's own bookkeeping:
 
 All models use ``compile=False`` (CasADi's VM), so nothing is compiled here.
 
-Two checks fail with the current default ``rank_tol`` and are marked
-``xfail(strict=True)`` (see ``RANK_TOL_BUG``): ``reduce_model`` compares the
-eigenvalues of the unnormalised Gram matrix (squared M-norms, columns of very
-different scale) with ``rank_tol``, so it drops independent basis vectors --
-among them the static deflections under gravity.  The same checks pass with
-``rank_tol=1e-14``, where every vector is kept.  Once the rank test is fixed
-the xfail marks turn into XPASS failures and must be removed.
+The gravity checks run with the default ``rank_tol`` and with ``rank_tol=1e-14``
+(every vector kept): they once caught ``reduce_model`` dropping the static
+deflections (its rank test compared unnormalised Gram eigenvalues).
 """
 
 from __future__ import annotations
@@ -44,14 +40,6 @@ G = 9.81
 # has unstable shaft modes; modal_analysis (also inside reduce_model) warns about them.  Physical,
 # not a failure: they are excluded from the frequencies of both models alike.
 UNSTABLE_OK = pytest.mark.filterwarnings("ignore:the linearisation point is unstable:RuntimeWarning")
-
-RANK_TOL_BUG = pytest.mark.xfail(
-    strict=True,
-    reason="reduce_model's rank test compares unnormalised Gram eigenvalues (squared M-norms) with "
-           "rank_tol and drops independent vectors (the static deflection under gravity; one of the "
-           "four free modes at START/GOAL with gravity=0): reported to the lead",
-)
-
 
 @functools.lru_cache(maxsize=None)
 def full_model(gravity: float = 0.0, damped: bool = False) -> fm.FlexibleManipulator:
@@ -155,8 +143,8 @@ def test_complete_basis_is_exact(gravity):
 def test_move_basis_frequencies_exact_at_build_configurations(theta):
     """gravity = 0: the lowest two free-shaft frequencies are the full model's.
 
-    Measured 2.1e-8 (start) and 1.8e-8 (goal) relative with the default rank_tol (one of the four
-    modes is dropped, RANK_TOL_BUG); 7e-14 with rank_tol=1e-14.
+    Measured 2.1e-8 (start) and 1.8e-8 (goal) relative while the rank test still dropped one of the
+    four modes; 7e-14 with every vector kept.
     """
     w_full = free_frequencies(full_model(0.0), theta, 0.0)
     w_red = free_frequencies(move_model(0.0), theta, 0.0)
@@ -164,7 +152,7 @@ def test_move_basis_frequencies_exact_at_build_configurations(theta):
 
 
 @UNSTABLE_OK
-@pytest.mark.parametrize("rank_tol", [pytest.param(None, marks=RANK_TOL_BUG, id="default"),
+@pytest.mark.parametrize("rank_tol", [pytest.param(None, id="default"),
                                       pytest.param(1e-14, id="keep-all")])
 @pytest.mark.parametrize("theta", [START, GOAL], ids=["start", "goal"])
 def test_move_basis_frequencies_exact_under_gravity(theta, rank_tol):
@@ -210,7 +198,7 @@ def test_rayleigh_ritz_bound(shafts):
     np.testing.assert_allclose(red.frequencies, free_frequencies(red, START, 0.0, lock_motors=True),
                                rtol=1e-10)
     if shafts == "locked":   # fixed-interface modes at START are in the span: the lowest two are
-        # exact (measured 8.8e-9 relative with the default rank_tol, RANK_TOL_BUG)
+        # exact (measured 8.8e-9 relative while the rank test dropped a vector)
         np.testing.assert_allclose(red.frequencies[:2], free_frequencies(full, START, 0.0, True)[:2],
                                    rtol=1e-7)
 
@@ -312,7 +300,7 @@ def test_expand_project_round_trip_and_shapes():
 
 
 @UNSTABLE_OK
-@pytest.mark.parametrize("rank_tol", [pytest.param(None, marks=RANK_TOL_BUG, id="default"),
+@pytest.mark.parametrize("rank_tol", [pytest.param(None, id="default"),
                                       pytest.param(1e-14, id="keep-all")])
 @pytest.mark.parametrize("theta", [START, GOAL], ids=["start", "goal"])
 def test_static_equilibrium_matches_full_at_build_configurations(theta, rank_tol):

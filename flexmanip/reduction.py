@@ -1,0 +1,305 @@
+"""Modal reduction of the arm: shaft angles plus a few fixed-interface modes.
+
+:func:`reduce_model` keeps every shaft angle ``theta_i`` as a coordinate and
+replaces the torsional and elastic coordinates (``psi``, ``w``, ``s``) by a
+few modal coordinates ``eta``::
+
+    q = P [theta; eta],   P = [[I, 0], [0, Phi]]   (theta rows, free rows)
+
+``Phi`` holds the lowest modes of the arm with its motor shafts locked
+(fixed-interface modes, as in Craig–Bampton reduction).  Turning a shaft moves
+the distal arm rigidly, so the shaft angles need no static correction modes.
+The reduced model is the Galerkin projection of the full one: its kinetic and
+potential energies are the full model's ``T(P q_r, P qdot_r)`` and
+``V(P q_r)``, so every nonlinear coupling (large rotations, centrifugal and
+Coriolis terms, geometric stiffening, gravity) is kept, and its mass matrix is
+``P^T M(P q_r) P``.  What is dropped is the motion outside the span of
+``Phi``: the joint modes and the high beam modes, which a smooth torque
+barely excites and which make the full model stiff.
+
+The modes are taken at one or several shaft configurations (for a move, its
+start and goal) and M-orthonormalised together; the reduced coordinates are
+then the modes of the projected arm at the first configuration, lowest first.
+Under gravity the static deflections at those configurations are added to the
+basis, so the reduced model's static equilibria there are the full model's.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import casadi as ca
+import numpy as np
+import scipy.linalg
+
+from .model import FlexibleManipulator, _LinkLayout
+
+__all__ = ["ReducedManipulator", "reduce_model"]
+
+
+class ReducedManipulator(FlexibleManipulator):
+    """A :class:`FlexibleManipulator` projected on shaft angles and a few modes.
+
+    Build it with :func:`reduce_model`.  It is used like the full model
+    (``ode``, ``mass_matrix``, ``force``, ``energy``, ``tip_deflection``,
+    ``end_effector``, simulation, modal analysis, static equilibrium, and as an
+    optimiser model in :class:`ocp.RestToRest`); its coordinates are
+    ``theta1..thetaN, eta1..etaK``.
+
+    Parameters
+    ----------
+    full : FlexibleManipulator
+        The model that is reduced.
+    basis : numpy.ndarray
+        ``P`` (full ``nq`` x reduced ``nq``): full coordinates ``q = P q_r``.
+        Its first ``N`` columns are the unit vectors of the shaft angles.
+    compile : {"auto", True, False}
+        As for :class:`FlexibleManipulator`.
+    frequencies : array_like, optional
+        Locked-shaft natural frequencies of the modal coordinates [rad/s]
+        (set by :func:`reduce_model`), stored as the attribute.
+
+    Attributes
+    ----------
+    full_model : FlexibleManipulator
+        The model that was reduced.
+    basis : numpy.ndarray
+        ``P``, as above.
+    frequencies : numpy.ndarray
+        Natural frequencies [rad/s] of the reduced arm with its shafts locked,
+        at the first configuration the basis was built at (one per ``eta``).
+    """
+
+    def __init__(self, full: FlexibleManipulator, basis: np.ndarray, compile: "bool | str" = "auto",
+                 frequencies: "np.ndarray | None" = None) -> None:
+        if not isinstance(full, FlexibleManipulator) or isinstance(full, ReducedManipulator):
+            raise TypeError(f"full must be a (full) FlexibleManipulator, got {type(full).__name__}")
+        P = np.asarray(basis, dtype=float)
+        N = full.nu
+        if P.ndim != 2 or P.shape[0] != full.nq or not N <= P.shape[1] <= full.nq:
+            raise ValueError(f"basis must be a ({full.nq}, k) matrix with {N} <= k <= {full.nq}, "
+                             f"got shape {P.shape}")
+        shaft_cols = np.zeros((full.nq, N))
+        shaft_cols[full.theta_indices, range(N)] = 1.0
+        if not np.array_equal(P[:, :N], shaft_cols) or np.any(P[full.theta_indices, N:]):
+            raise ValueError("basis: the first N columns must be the shaft-angle unit vectors and "
+                             "the other columns must not move the shafts")
+        from . import codegen
+        compile_enabled = codegen.compile_enabled(compile)
+        import time
+        start = time.perf_counter()
+        self.full_model = full
+        self.basis = P
+        self.params = full.params
+        n_modes = P.shape[1] - N
+        self.coordinate_names = [f"theta{i}" for i in range(1, N + 1)] + [f"eta{k}" for k in range(1, n_modes + 1)]
+        self._layout = [_LinkLayout(i, None, ()) for i in range(N)]
+        self.nq = P.shape[1]
+        self.nx = 2 * self.nq
+        self.nu = N
+        self.state_names = self.coordinate_names + [n + "_dot" for n in self.coordinate_names]
+        self.input_matrix = P.T @ full.input_matrix
+        self.frequencies = np.zeros(n_modes) if frequencies is None else np.asarray(frequencies, dtype=float)
+
+        q = ca.SX.sym("q", self.nq)
+        qd = ca.SX.sym("qd", self.nq)
+        u = ca.SX.sym("u", self.nu)
+        Pd = ca.DM(P)
+        x_full = ca.vertcat(ca.mtimes(Pd, q), ca.mtimes(Pd, qd))
+        s = full.symbols()
+        T = full.kinetic_energy(x_full)
+        V = full.potential_energy(x_full)
+        damp = ca.Function("Q_damp", [s["x"]], [s["Q_damp"]])
+        Q_damp = ca.mtimes(Pd.T, damp(x_full))
+        outputs = {name: getattr(full, name)(x_full) for name in
+                   ("tip_deflection", "end_effector", "joint_positions", "hub_angles", "centerline")}
+        self._make_functions(q, qd, u, T, V, Q_damp, outputs)
+        self.centerline_link = full.centerline_link
+        self.build_time = time.perf_counter() - start
+        self._compile_enabled = compile_enabled
+        self._compile_auto = compile is not True
+        self._compiled = None
+        self._compile_tried = False
+        if compile is True and self._compile_enabled:
+            self.compiled  # noqa: B018 - compile (or load from the cache) now
+
+    @property
+    def psi_indices(self) -> list[int]:
+        """Empty: the joint torsion is inside the modal coordinates."""
+        return []
+
+    @property
+    def elastic_indices(self) -> list[list[int]]:
+        """Empty per link: the deflections are inside the modal coordinates."""
+        return [[] for _ in self._layout]
+
+    @property
+    def modal_indices(self) -> list[int]:
+        """Indices of the modal coordinates ``eta`` in ``q``."""
+        return list(range(self.nu, self.nq))
+
+    def expand(self, x: Any) -> np.ndarray:
+        """Full-model state(s) ``[P q_r, P qdot_r]`` of reduced state(s) ``x``.
+
+        Parameters
+        ----------
+        x : array_like of shape (nx,) or (n, nx)
+            Reduced state(s).
+        """
+        X = np.asarray(x, dtype=float)
+        if X.shape[-1] != self.nx:
+            raise ValueError(f"x must have {self.nx} entries per state (reduced model), got shape {X.shape}")
+        nq = self.nq
+        return np.concatenate([X[..., :nq] @ self.basis.T, X[..., nq:] @ self.basis.T], axis=-1)
+
+    def project(self, x: Any) -> np.ndarray:
+        """Reduced state(s) closest to full state(s) ``x`` in the mass metric.
+
+        The projection uses the full mass matrix of each state,
+        ``q_r = (P^T M P)^-1 P^T M q`` (likewise for the velocities), so
+        ``project(expand(x_r)) == x_r``.
+
+        Parameters
+        ----------
+        x : array_like of shape (nx_full,) or (n, nx_full)
+            Full-model state(s).
+        """
+        X = np.asarray(x, dtype=float)
+        full = self.full_model
+        if X.shape[-1] != full.nx:
+            raise ValueError(f"x must have {full.nx} entries per state (full model), got shape {X.shape}")
+        flat = X.reshape(-1, full.nx)
+        P = self.basis
+        out = np.empty((flat.shape[0], self.nx))
+        for k, xk in enumerate(flat):
+            M = np.asarray(full.mass_matrix(xk[: full.nq]))
+            A = P.T @ M
+            G = A @ P
+            out[k, : self.nq] = np.linalg.solve(G, A @ xk[: full.nq])
+            out[k, self.nq:] = np.linalg.solve(G, A @ xk[full.nq:])
+        return out.reshape(X.shape[:-1] + (self.nx,))
+
+    def summary(self) -> str:
+        """Human-readable description: sizes, modal frequencies and the full model."""
+        f = ", ".join(f"{w / (2 * np.pi):.4g}" for w in self.frequencies)
+        return (f"ReducedManipulator: nq = {self.nq} (shaft angles + {self.nq - self.nu} modes), "
+                f"nx = {self.nx}, nu = {self.nu}\n"
+                f"  locked-shaft frequencies of the modal coordinates [Hz]: {f}\n"
+                f"  reduced from: {self.full_model.summary()}")
+
+    def __repr__(self) -> str:
+        return f"ReducedManipulator(n_links={self.nu}, nq={self.nq}, full nq={self.full_model.nq})"
+
+
+def _check_configurations(at: Any, nu: int) -> list[np.ndarray]:
+    if at is None:
+        return [np.zeros(nu)]
+    try:
+        arr = np.array(at, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"at must be shaft angles (N,) or a list of them, got {at!r}") from None
+    if arr.ndim == 1:
+        arr = arr[None, :]
+    if arr.ndim != 2 or arr.shape[1] != nu or arr.shape[0] < 1:
+        raise ValueError(f"at must be {nu} shaft angles or a list of such vectors, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"at must be finite angles [rad], got {at!r}")
+    return list(arr)
+
+
+def reduce_model(
+    model: FlexibleManipulator,
+    n_modes: int = 2,
+    at: "Sequence[Any] | Any | None" = None,
+    *,
+    shafts: str = "free",
+    compile: "bool | str" = "auto",
+    rank_tol: float = 1e-8,
+) -> ReducedManipulator:
+    """Project the arm on its shaft angles and its lowest locked-shaft modes.
+
+    Parameters
+    ----------
+    model : FlexibleManipulator
+        The full arm.
+    n_modes : int
+        Modes kept per configuration (>= 1, at most the number of torsional
+        and elastic coordinates).
+    at : array_like (N,) or list of them, optional
+        Shaft configuration(s) whose static equilibria the modes are taken
+        at (default ``theta = 0``).  For a move, its start and goal: the
+        modes of both are then represented exactly.
+    shafts : {"free", "locked"}
+        Which modes: ``"free"`` (default) the modes of the torque-driven arm
+        (shafts free, as after a move), whose torsional and elastic parts
+        are kept -- the shaft angles are coordinates of their own, so these
+        modes are then represented exactly; ``"locked"`` the fixed-interface
+        modes with every shaft held (Craig–Bampton).
+    compile : {"auto", True, False}
+        As for :class:`FlexibleManipulator`.
+    rank_tol : float
+        Basis vectors whose M-norm after orthogonalisation falls below this
+        fraction (0 < rank_tol < 1) are dropped as repeats.
+
+    Returns
+    -------
+    ReducedManipulator
+
+    Examples
+    --------
+    >>> import dataclasses, numpy as np, flexmanip as fm
+    >>> p = dataclasses.replace(fm.ManipulatorParams.paper(payload=True), gravity=0.0)
+    >>> full = fm.FlexibleManipulator(p)
+    >>> small = fm.reduce_model(full, n_modes=2, at=[(0, 0), (np.pi / 2, np.pi / 4)])
+    >>> small.nq                                  # 2 shaft angles + 4 modal coordinates
+    6
+    """
+    from .equilibrium import static_equilibrium
+    from .modal import modal_analysis
+
+    if not isinstance(model, FlexibleManipulator) or isinstance(model, ReducedManipulator):
+        raise TypeError(f"model must be a (full) FlexibleManipulator, got {type(model).__name__}")
+    n_free = model.nq - model.nu
+    if n_free == 0:
+        raise ValueError("model has no torsional or elastic coordinates to reduce (rigid arm)")
+    if isinstance(n_modes, bool) or not isinstance(n_modes, (int, np.integer)) or not 1 <= n_modes <= n_free:
+        raise ValueError(f"n_modes must be an integer in 1..{n_free}, got {n_modes!r}")
+    if isinstance(rank_tol, bool) or not isinstance(rank_tol, (int, float)) or not 0 < rank_tol < 1:
+        raise ValueError(f"rank_tol must be a number in (0, 1), got {rank_tol!r}")
+    if shafts not in ("free", "locked"):
+        raise ValueError(f"shafts must be 'free' or 'locked', got {shafts!r}")
+    configs = _check_configurations(at, model.nu)
+    thetas = model.theta_indices
+    free = [i for i in range(model.nq) if i not in thetas]
+
+    vectors, M_ref, K_ref = [], None, None
+    for theta in configs:
+        eq = static_equilibrium(model, theta)
+        res = modal_analysis(model, eq.x, eq.u, lock_motors=shafts == "locked",
+                             n_modes=int(n_modes))
+        vectors += [res.modes[free, k] for k in range(res.modes.shape[1])]
+        static = eq.x[free]
+        if np.any(static):
+            vectors.append(static)
+        if M_ref is None:
+            M_ref = np.asarray(model.mass_matrix(eq.x[: model.nq]))[np.ix_(free, free)]
+            s = model.symbols()
+            hess = ca.Function("hess_V", [s["x"]], [ca.hessian(s["V"], s["q"])[0]])
+            K_ref = np.asarray(hess(eq.x))[np.ix_(free, free)]
+    # M-orthonormal basis of the span (Gram matrix eigen-decomposition drops repeats), then the
+    # modes of the projected arm at the first configuration as coordinates, lowest first
+    Phi = np.column_stack(vectors)
+    Phi = Phi / np.sqrt(np.einsum("ik,ij,jk->k", Phi, M_ref, Phi))   # unit M-norm: modes and sags alike
+    G = Phi.T @ M_ref @ Phi
+    g, U = np.linalg.eigh(0.5 * (G + G.T))
+    keep = g > rank_tol**2 * g.max()             # g: squared M-norms of the independent parts
+    Phi = Phi @ U[:, keep] / np.sqrt(g[keep])
+    lam, Z = scipy.linalg.eigh(Phi.T @ K_ref @ Phi, Phi.T @ M_ref @ Phi)
+    Phi = Phi @ Z
+    for k in range(Phi.shape[1]):                # sign: largest entry positive
+        j = int(np.argmax(np.abs(Phi[:, k])))
+        Phi[:, k] *= np.sign(Phi[j, k])
+    P = np.zeros((model.nq, model.nu + Phi.shape[1]))
+    P[thetas, range(model.nu)] = 1.0
+    P[np.ix_(free, range(model.nu, P.shape[1]))] = Phi
+    return ReducedManipulator(model, P, compile=compile, frequencies=np.sqrt(np.maximum(lam, 0.0)))
