@@ -26,9 +26,12 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--intervals", type=int, default=60)
     ap.add_argument("--degree", type=int, default=6)
-    ap.add_argument("--optimizer-model", choices=("reduced", "no-stiffening", "full"), default="reduced",
-                    help="reduced (default): rigid joints, 1 element per link, EI tuned to the full model's first "
-                         "mode; no-stiffening: the full model without geometric stiffening; full: the full model")
+    ap.add_argument("--optimizer-model", choices=("rigid", "reduced", "modal", "no-stiffening", "full"), default="reduced",
+                    help="rigid: rigid links and joints (the vibration is then removed by ocp.refine alone); "
+                         "reduced (default): rigid joints, 1 element per link, EI tuned to the full model's first "
+                         "mode; modal: flexmanip.reduce_model (2 free-shaft modes at start and goal); "
+                         "no-stiffening: the full model without geometric stiffening; full: the full model")
+    ap.add_argument("--no-refine", action="store_true", help="skip ocp.refine (terminal correction on the full model)")
     ap.add_argument("--full-optimizer-model", action="store_true", help="same as --optimizer-model full")
     ap.add_argument("--torque-rate-limit", type=float, nargs=2, default=[100.0, 50.0], metavar=("R1", "R2"),
                     help="|dtau_i/dt| limits [N m/s] (default 100 50; 0 0 for none)")
@@ -45,6 +48,10 @@ def main() -> None:
     kind = "full" if args.full_optimizer_model else args.optimizer_model
     if kind == "full":
         opt_model = model
+    elif kind == "rigid":
+        opt_model = fm.FlexibleManipulator(p.with_joints(stiffness=math.inf).with_links(n_elements=0))
+    elif kind == "modal":
+        opt_model = fm.reduce_model(model, n_modes=2, at=[start, goal])
     elif kind == "no-stiffening":
         opt_model = fm.FlexibleManipulator(dataclasses.replace(p, stiffening=False))
     else:
@@ -75,11 +82,19 @@ def main() -> None:
         print(f"fatrop: {solf.status}, {solf.iterations} iterations, solve {solf.wall_time:.2f} s, "
               f"violated: {solf.violated or 'none'}, max |tau_fatrop - tau_ipopt| = "
               f"{np.abs(solf.torque - sol.torque).max():.2e} N m")
-    print(f"peak |tau| = {np.abs(sol.torque).max(0)} N m")
+    final = sol
+    if not args.no_refine:
+        final = ocp.refine(prob, sol)
+        print(f"refine: {final.status}, terminal modal tip amplitude per full-model run "
+              f"{', '.join(f'{a:.2e}' for a in final.refine_history)} m, {final.refine_time:.2f} s, "
+              f"violated: {final.violated or 'none'}")
+    print(f"peak |tau| = {np.abs(final.torque).max(0)} N m")
 
     rows = {}
     t0 = time.perf_counter()
     rows["ocp"] = ocp.residual_vibration(model, sol.profile, T, goal=goal)
+    if final is not sol:
+        rows["ocp+refine"] = ocp.residual_vibration(model, final.profile, T, goal=goal)
     rows["unshaped"] = ocp.residual_vibration(model, ocp.unshaped_move(model, start, goal, T), T, goal=goal)
     for kind in ("zv", "zvd", "ei"):
         rows[kind] = ocp.residual_vibration(model, ocp.shaped_move(model, start, goal, T, shaper=kind), T, goal=goal)
@@ -88,10 +103,12 @@ def main() -> None:
     for k, r in rows.items():
         print(f"{k:10s} {r.peak_tip_deflection[0]:14.3e} {r.peak_tip_deflection[1]:14.3e} "
               f"{r.residual_energy:11.3e} {r.end_effector_error:11.3e}")
-    o, u, z = rows["ocp"].peak_tip_deflection[1], rows["unshaped"].peak_tip_deflection[1], rows["zvd"].peak_tip_deflection[1]
-    print(f"tip-2 ratio OCP/unshaped = {o / u:.4f} (target <= 0.01): {'MET' if o / u <= 0.01 else 'NOT MET'}")
-    print(f"tip-2 ratio OCP/ZVD      = {o / z:.4f} (target <= 0.10): {'MET' if o / z <= 0.10 else 'NOT MET'}")
-    print(f"IPOPT solve time {sol.wall_time:.2f} s (target <= 10 s): {'MET' if sol.wall_time <= 10 else 'NOT MET'}")
+    best = "ocp+refine" if final is not sol else "ocp"
+    o, u, z = rows[best].peak_tip_deflection[1], rows["unshaped"].peak_tip_deflection[1], rows["zvd"].peak_tip_deflection[1]
+    print(f"tip-2 ratio {best}/unshaped = {o / u:.4f} (target <= 0.01): {'MET' if o / u <= 0.01 else 'NOT MET'}")
+    print(f"tip-2 ratio {best}/ZVD      = {o / z:.4f} (target <= 0.10): {'MET' if o / z <= 0.10 else 'NOT MET'}")
+    print(f"solve time (IPOPT {sol.wall_time:.2f} s + refine {final.refine_time:.2f} s) = {final.wall_time:.2f} s "
+          f"(target <= 10 s): {'MET' if final.wall_time <= 10 else 'NOT MET'}")
 
     if args.robust:
         masses = p.payload.mass * np.array([0.8, 0.9, 1.0, 1.1, 1.2])

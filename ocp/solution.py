@@ -58,6 +58,11 @@ class OCPSolution:
     layout_key : tuple
         Identifies the NLP layout the raw variables belong to; a warm start
         is only taken from a solution with the same key.
+    refine_history : list of float
+        After :func:`ocp.refine`: the largest terminal modal tip amplitude on
+        the full model [m], one per full-model simulation; empty otherwise.
+    refine_time : float
+        Seconds spent in :func:`ocp.refine` (included in ``wall_time``).
     """
 
     success: bool
@@ -79,6 +84,8 @@ class OCPSolution:
     lam_g: np.ndarray | None = None
     lam_x: np.ndarray | None = None
     layout_key: Any = None
+    refine_history: list = field(default_factory=list)
+    refine_time: float = 0.0
 
     @property
     def profile(self) -> fm.PiecewiseLinear:
