@@ -5,8 +5,12 @@ in 1.0 s, |tau1| <= 20 N m, |tau2| <= 10 N m, settle window 1 s.  Prints solve
 times (IPOPT and fatrop), iterations and the residual-vibration ratios against
 the unshaped (minimum-jerk, rigid inverse dynamics) and the ZV/ZVD/EI moves.
 
+The optimised move is IPOPT on a cheap optimiser model (default: the rigid arm)
+followed by ``ocp.refine`` on the full model; the printed solve time is the sum.
+
 Run:  python benchmarks/ocp_rest_to_rest.py [--intervals 60] [--degree 6]
-      [--optimizer-model reduced|no-stiffening|full] [--torque-rate-limit 100 50] [--robust]
+      [--optimizer-model rigid|reduced|modal|no-stiffening|full] [--torque-rate-limit 100 50]
+      [--no-refine] [--no-fatrop] [--robust]
 """
 
 from __future__ import annotations
@@ -26,9 +30,9 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--intervals", type=int, default=60)
     ap.add_argument("--degree", type=int, default=6)
-    ap.add_argument("--optimizer-model", choices=("rigid", "reduced", "modal", "no-stiffening", "full"), default="reduced",
-                    help="rigid: rigid links and joints (the vibration is then removed by ocp.refine alone); "
-                         "reduced (default): rigid joints, 1 element per link, EI tuned to the full model's first "
+    ap.add_argument("--optimizer-model", choices=("rigid", "reduced", "modal", "no-stiffening", "full"), default="rigid",
+                    help="rigid (default): rigid links and joints (the vibration is then removed by ocp.refine "
+                         "alone); reduced: rigid joints, 1 element per link, EI tuned to the full model's first "
                          "mode; modal: flexmanip.reduce_model (2 free-shaft modes at start and goal); "
                          "no-stiffening: the full model without geometric stiffening; full: the full model")
     ap.add_argument("--no-refine", action="store_true", help="skip ocp.refine (terminal correction on the full model)")
@@ -69,6 +73,8 @@ def main() -> None:
         print(f"reduced optimiser model: rigid joints, 1 element per link, EI x {scale:.4f} "
               f"(first mode {f_full / 2 / math.pi:.2f} Hz, untuned {f_red / 2 / math.pi:.2f} Hz)")
     rate = None if not any(args.torque_rate_limit) else args.torque_rate_limit
+    if rate is not None and min(rate) <= 0:
+        ap.error("--torque-rate-limit: both limits must be > 0 (or 0 0 for none)")
     print(f"full model: nx = {model.nx}; optimiser model: nx = {opt_model.nx}, stiffening = {opt_model.params.stiffening}")
     print(f"intervals = {args.intervals}, collocation = Gauss-Legendre degree {args.degree}, torque-rate limit = {rate}")
 
@@ -96,8 +102,9 @@ def main() -> None:
     if final is not sol:
         rows["ocp+refine"] = ocp.residual_vibration(model, final.profile, T, goal=goal)
     rows["unshaped"] = ocp.residual_vibration(model, ocp.unshaped_move(model, start, goal, T), T, goal=goal)
-    for kind in ("zv", "zvd", "ei"):
-        rows[kind] = ocp.residual_vibration(model, ocp.shaped_move(model, start, goal, T, shaper=kind), T, goal=goal)
+    for shaper in ("zv", "zvd", "ei"):
+        rows[shaper] = ocp.residual_vibration(model, ocp.shaped_move(model, start, goal, T, shaper=shaper), T,
+                                              goal=goal)
     print(f"(evaluations on the full model, rtol 1e-9: {time.perf_counter() - t0:.1f} s)")
     print(f"{'move':10s} {'peak tip1 [m]':>14s} {'peak tip2 [m]':>14s} {'energy [J]':>11s} {'EE err [m]':>11s}")
     for k, r in rows.items():
@@ -111,25 +118,32 @@ def main() -> None:
           f"(target <= 10 s): {'MET' if final.wall_time <= 10 else 'NOT MET'}")
 
     if args.robust:
-        masses = p.payload.mass * np.array([0.8, 0.9, 1.0, 1.1, 1.2])
-        rob = ocp.robust_rest_to_rest(model, start, goal, T, intervals=args.intervals, torque_limit=limits,
-                                      payload_masses=[masses[0], p.payload.mass, masses[-1]],
-                                      stiffening=opt_model.params.stiffening, degree=args.degree)
-        rs = rob.solve("ipopt")
-        print(f"robust IPOPT: {rs.status}, {rs.iterations} iterations, {rs.wall_time:.2f} s")
-        zvd = ocp.shaped_move(model, start, goal, T, shaper="zvd")
-        print(f"{'payload':>8s} {'robust E':>11s} {'nominal E':>11s} {'ZVD E':>11s} {'robust tip2':>12s} {'nominal tip2':>12s} {'ZVD tip2':>10s}")
-        worst = {"robust": 0.0, "nominal": 0.0, "zvd": 0.0}
-        for mL in masses:
-            mp = fm.FlexibleManipulator(dataclasses.replace(p, payload=dataclasses.replace(p.payload, mass=float(mL))))
-            r = [ocp.residual_vibration(mp, prof, T) for prof in (rs.profile, sol.profile, zvd)]
-            for key, ri in zip(worst, r):
-                worst[key] = max(worst[key], ri.residual_energy)
-            print(f"{mL:8.3f} {r[0].residual_energy:11.3e} {r[1].residual_energy:11.3e} {r[2].residual_energy:11.3e} "
-                  f"{r[0].peak_tip_deflection[1]:12.3e} {r[1].peak_tip_deflection[1]:12.3e} {r[2].peak_tip_deflection[1]:10.3e}")
+        # one torque for payloads within +-20 %: ocp.refine with the 0.8x and 1.2x arms as extra models
+        # (their terminal vibration must vanish too; their shaft angles cannot all be met by one open-loop
+        # torque).  Residual = peak tip-2 deflection in the settle window, about the equilibrium each arm
+        # settles at (the residual energy includes the rigid drift of the off-nominal arms, so it is not used).
+        def with_payload(mass: float) -> fm.FlexibleManipulator:
+            return fm.FlexibleManipulator(dataclasses.replace(p, payload=dataclasses.replace(p.payload, mass=mass)))
+
+        factors = [0.8, 0.9, 1.0, 1.1, 1.2]
+        t0 = time.perf_counter()
+        rob = ocp.refine(prob, sol, also=[with_payload(0.8 * p.payload.mass), with_payload(1.2 * p.payload.mass)],
+                         n_basis=40, iterations=8)
+        print(f"robust refine: {rob.status}, per run {', '.join(f'{a:.1e}' for a in rob.refine_history)} m, "
+              f"{time.perf_counter() - t0:.1f} s, violated: {rob.violated or 'none'}")
+        moves = {"robust": rob.profile, "nominal": final.profile, "zvd": ocp.shaped_move(model, start, goal, T, shaper="zvd")}
+        worst = dict.fromkeys(moves, 0.0)
+        print(f"{'payload':>8s} " + " ".join(f"{k + ' tip2 [m]':>15s}" for k in moves))
+        for f in factors:
+            mp = with_payload(f * p.payload.mass)
+            tips = [ocp.residual_vibration(mp, prof, T, rtol=1e-8, atol=1e-10).peak_tip_deflection[1]
+                    for prof in moves.values()]
+            for k, v in zip(moves, tips):
+                worst[k] = max(worst[k], v)
+            print(f"{f * p.payload.mass:8.3f} " + " ".join(f"{v:15.3e}" for v in tips))
         ratio = worst["robust"] / worst["zvd"]
-        print(f"worst residual energy: robust {worst['robust']:.3e} J, nominal OCP {worst['nominal']:.3e} J, "
-              f"ZVD {worst['zvd']:.3e} J; robust/ZVD = {ratio:.3f} (target <= 0.2): {'MET' if ratio <= 0.2 else 'NOT MET'}")
+        print(f"worst tip-2 residual over +-20 % payload: robust {worst['robust']:.3e} m, nominal {worst['nominal']:.3e} m, "
+              f"ZVD {worst['zvd']:.3e} m; robust/ZVD = {ratio:.3f} (target <= 0.2): {'MET' if ratio <= 0.2 else 'NOT MET'}")
 
 
 if __name__ == "__main__":

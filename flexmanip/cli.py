@@ -135,6 +135,17 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     return 0
 
 
+def _positive_int(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {value}")
+    return value
+
+
 def _cmd_optimize(args: argparse.Namespace) -> int:
     """Rest-to-rest torque shaping (the ``ocp`` package): CSV, plots, residual-vibration report."""
     import dataclasses
@@ -156,15 +167,31 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
         raise SystemExit(f"flexmanip optimize: --goal and --start need {n} angles")
     limits = args.torque_limit if args.torque_limit else [float("inf")]
     limits = limits * n if len(limits) == 1 else limits
-    opt_model = model if args.full_optimizer_model else FlexibleManipulator(
-        dataclasses.replace(params, stiffening=False))
+    rate = args.torque_rate_limit
+    rate = None if not rate else (rate * n if len(rate) == 1 else rate)
+    kind = "full" if args.full_optimizer_model else args.optimizer_model
+    if kind == "full":
+        opt_model = model
+    elif kind == "no-stiffening":
+        opt_model = FlexibleManipulator(dataclasses.replace(params, stiffening=False))
+    elif kind == "modal":
+        from .reduction import reduce_model
+        opt_model = reduce_model(model, n_modes=2, at=[start, args.goal])
+    else:   # rigid links and joints: limits and effort; the vibration is removed by ocp.refine
+        opt_model = FlexibleManipulator(params.with_joints(stiffness=float("inf")).with_links(n_elements=0))
     prob = ocp.RestToRest(model, start, args.goal, args.duration, intervals=args.intervals, torque_limit=limits,
-                          optimizer_model=opt_model, degree=args.degree)
-    sol = prob.solve(args.solver)
+                          torque_rate_limit=rate, optimizer_model=opt_model, degree=args.degree)
+    first = prob.solve(args.solver)
+    lines = [f"optimiser model: {kind}; solver: {first.solver}, status: {first.status}, iterations: "
+             f"{first.iterations}, solve time: {first.wall_time:.2f} s, violated: {', '.join(first.violated) or 'none'}"]
+    sol = first
+    if not args.no_refine:
+        sol = ocp.refine(prob, first, n_modes=args.refine_modes, n_basis=args.refine_knots)
+        lines.append(f"refine on the full model: {sol.status}, terminal modal tip amplitude per run "
+                     f"{', '.join(f'{a:.2e}' for a in sol.refine_history)} m, {sol.refine_time:.2f} s, "
+                     f"violated: {', '.join(sol.violated) or 'none'}")
     os.makedirs(args.out, exist_ok=True)
     sol.save_csv(os.path.join(args.out, "torque.csv"))
-    lines = [f"solver: {sol.solver}, status: {sol.status}, iterations: {sol.iterations}, "
-             f"solve time: {sol.wall_time:.2f} s, violated: {', '.join(sol.violated) or 'none'}"]
     moves = {"ocp": sol.profile, "unshaped": ocp.unshaped_move(model, start, args.goal, args.duration)}
     if not args.no_baselines:
         moves["zvd"] = ocp.shaped_move(model, start, args.goal, args.duration, shaper="zvd")
@@ -261,8 +288,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--solver", default="ipopt", choices=("ipopt", "fatrop"))
     p.add_argument("--settle", type=float, default=1.0, metavar="S", help="settle window [s] (default 1)")
     p.add_argument("--no-gravity", action="store_true", help="horizontal plane (gravity 0)")
-    p.add_argument("--full-optimizer-model", action="store_true",
-                   help="optimise on the full model (default: the same model without geometric stiffening)")
+    p.add_argument("--torque-rate-limit", type=float, nargs="+", metavar="NM_S", help="|dtau_i/dt| limits [N m/s]")
+    p.add_argument("--optimizer-model", default="rigid", choices=("rigid", "modal", "no-stiffening", "full"),
+                   help="model the optimiser integrates (default rigid: rigid links and joints, the vibration is "
+                        "then removed on the full model by ocp.refine; modal: flexmanip.reduce_model with 2 modes "
+                        "at start and goal)")
+    p.add_argument("--full-optimizer-model", action="store_true", help="same as --optimizer-model full")
+    p.add_argument("--no-refine", action="store_true", help="skip the terminal correction on the full model")
+    p.add_argument("--refine-modes", type=_positive_int, default=4, metavar="K",
+                   help="full-model modes whose terminal amplitude ocp.refine removes (default 4)")
+    p.add_argument("--refine-knots", type=_positive_int, default=12, metavar="K",
+                   help="torque knots per joint, from the end, that ocp.refine corrects (default 12)")
     p.add_argument("--no-baselines", action="store_true", help="skip the ZVD comparison")
     p.add_argument("--out", default="optimize_results", metavar="DIR", help="output directory")
     p.set_defaults(func=_cmd_optimize)

@@ -6,9 +6,12 @@ few modal coordinates ``eta``::
 
     q = P [theta; eta],   P = [[I, 0], [0, Phi]]   (theta rows, free rows)
 
-``Phi`` holds the lowest modes of the arm with its motor shafts locked
-(fixed-interface modes, as in Craig–Bampton reduction).  Turning a shaft moves
-the distal arm rigidly, so the shaft angles need no static correction modes.
+``Phi`` holds the torsional and elastic parts of the arm's lowest modes: by
+default of the torque-driven arm with its shafts free (the modes that ring
+after a move; with the shaft angles kept as coordinates these modes are then
+exactly in the span), or of the arm with its shafts locked (fixed-interface
+modes, as in Craig–Bampton reduction).  Turning a shaft moves the distal arm
+rigidly, so the shaft angles need no static correction modes.
 The reduced model is the Galerkin projection of the full one: its kinetic and
 potential energies are the full model's ``T(P q_r, P qdot_r)`` and
 ``V(P q_r)``, so every nonlinear coupling (large rotations, centrifugal and

@@ -272,13 +272,13 @@ def test_cli_optimize_writes_csv_plot_and_report(small_model, tmp_path):
     out = tmp_path / "out"
     rc = main(["optimize", "--toml", str(toml), "--goal", "1.0", "--duration", "0.5", "--torque-limit", "20",
                "--intervals", "20", "--degree", "6", "--settle", "0.2", "--no-baselines",
-               "--full-optimizer-model", "--out", str(out)])
+               "--full-optimizer-model", "--refine-modes", "2", "--refine-knots", "19", "--out", str(out)])
     assert rc == 0
     data = np.loadtxt(out / "torque.csv", delimiter=",", skiprows=1)
     assert data.shape == (21, 2)
     assert (out / "optimize.png").exists()
     text = (out / "report.txt").read_text()
-    assert "Solve_Succeeded" in text and "ocp" in text and "unshaped" in text
+    assert "Solve_Succeeded" in text and "Refined" in text and "ocp" in text and "unshaped" in text
 
 
 def test_robust_profile_beats_nominal_off_nominal(small_model, small_solution):

@@ -77,8 +77,44 @@ def test_refine_bad_input(arm, problem, solved):
     for name in ("n_modes", "n_basis", "iterations"):
         with pytest.raises(ValueError, match=name):
             ocp.refine(problem, solved, **{name: 0})
-    with pytest.raises(ValueError, match="tol"):
-        ocp.refine(problem, solved, tol=-1.0)
+    for name, v in (("tol", -1.0), ("tol", True), ("rtol", 0.0), ("atol", -1.0)):
+        with pytest.raises(ValueError, match=name):
+            ocp.refine(problem, solved, **{name: v})
     free = ocp.RestToRest(arm, START, GOAL, T, intervals=10, torque_limit=20.0, degree=4, free_time=True)
     with pytest.raises(ValueError, match="free_time"):
         ocp.refine(free, solved)
+
+
+def test_refine_with_a_second_payload(arm, problem, solved):
+    """``also``: one torque, two payloads; both arms' terminal vibration is removed."""
+    heavy = fm.FlexibleManipulator(dataclasses.replace(
+        arm.params, payload=dataclasses.replace(arm.params.payload, mass=0.6)))
+    both = ocp.refine(problem, solved, n_modes=1, n_basis=19, also=[heavy])
+    assert both.status == "Refined", both.message
+    for m in (arm, heavy):
+        before = ocp.residual_vibration(m, solved.profile, T, settle=0.3)
+        after = ocp.residual_vibration(m, both.profile, T, settle=0.3)
+        # measured: nominal 3.2e-5 -> 3.0e-6 m, heavy 4.6e-5 -> 3.2e-6 m (one mode corrected)
+        assert after.peak_tip_deflection[0] < 0.2 * before.peak_tip_deflection[0]
+
+
+def test_refine_failure_paths(arm, problem, solved, refined, monkeypatch):
+    import sys
+    with pytest.raises(ValueError, match="solution.torque"):
+        ocp.refine(problem, dataclasses.replace(solved, torque=np.full_like(solved.torque, np.nan)))
+    # out of budget right after a loose run met the tolerance: that iterate is kept
+    again = ocp.refine(problem, refined, n_modes=2, n_basis=19, iterations=1)
+    assert again.status == "Refine_Not_Converged"
+    assert again.refine_history[0] <= 1e-8
+    np.testing.assert_allclose(again.torque, refined.torque, rtol=0, atol=1e-12)
+    # a full-model simulation that fails (injected): nothing is lost, the status and reason say so
+    module = sys.modules["ocp.refine"]
+
+    class Failed:
+        success, message, x = False, "CVODES: too much work (injected)", np.zeros((1, arm.nx))
+
+    monkeypatch.setattr(module, "_terminal_state", lambda *a: (np.full(arm.nx, np.nan), Failed()))
+    out = ocp.refine(problem, solved, n_modes=1)
+    assert out.status == "Refine_Failed" and not out.success
+    assert "too much work (injected)" in out.message
+    np.testing.assert_array_equal(out.torque, solved.torque)
