@@ -91,7 +91,7 @@ def main() -> None:
     final = sol
     if not args.no_refine:
         final = ocp.refine(prob, sol)
-        print(f"refine: {final.status}, terminal modal tip amplitude per full-model run "
+        print(f"refine: {final.status}, largest terminal residual row per full-model run "
               f"{', '.join(f'{a:.2e}' for a in final.refine_history)} m, {final.refine_time:.2f} s, "
               f"violated: {final.violated or 'none'}")
     print(f"peak |tau| = {np.abs(final.torque).max(0)} N m")
@@ -118,23 +118,29 @@ def main() -> None:
           f"(target <= 10 s): {'MET' if final.wall_time <= 10 else 'NOT MET'}")
 
     if args.robust:
-        # one torque for payloads within +-20 %: ocp.refine with the 0.8x and 1.2x arms as extra models
-        # (their terminal vibration must vanish too; their shaft angles cannot all be met by one open-loop
-        # torque).  Residual = peak tip-2 deflection in the settle window, about the equilibrium each arm
-        # settles at (the residual energy includes the rigid drift of the off-nominal arms, so it is not used).
+        # One torque for payloads within +-20 %: ocp.refine with the 0.8, 0.9, 1.1 and 1.2x arms as extra
+        # models (their terminal vibration must vanish too; their shaft angles cannot all be met by one
+        # open-loop torque).  Started from the ZVD move sampled on 400 knots, which excites little vibration
+        # at any payload (the refined rigid-model OCP cancels a large excitation by timing, measured 9x ZVD's
+        # worst residual when refined this way); 3 sines per joint correct its end-angle error and drift.
+        # Residual = peak tip-2 deflection in the settle window about the equilibrium at the final shaft
+        # angles, on a 9-point payload grid (the residual energy includes the off-nominal arms' drift).
         def with_payload(mass: float) -> fm.FlexibleManipulator:
             return fm.FlexibleManipulator(dataclasses.replace(p, payload=dataclasses.replace(p.payload, mass=mass)))
 
-        factors = [0.8, 0.9, 1.0, 1.1, 1.2]
+        zvd = ocp.shaped_move(model, start, goal, T, shaper="zvd")
+        knots = np.linspace(0.0, T, 401)
+        zvd_knots = dataclasses.replace(sol, t=knots, torque=np.array([zvd(tk) for tk in knots]), solver="zvd")
         t0 = time.perf_counter()
-        rob = ocp.refine(prob, sol, also=[with_payload(0.8 * p.payload.mass), with_payload(1.2 * p.payload.mass)],
-                         n_basis=40, iterations=8)
-        print(f"robust refine: {rob.status}, per run {', '.join(f'{a:.1e}' for a in rob.refine_history)} m, "
-              f"{time.perf_counter() - t0:.1f} s, violated: {rob.violated or 'none'}")
-        moves = {"robust": rob.profile, "nominal": final.profile, "zvd": ocp.shaped_move(model, start, goal, T, shaper="zvd")}
+        rob = ocp.refine(prob, zvd_knots, n_basis=20, n_smooth=3, iterations=16,
+                         also=[with_payload(f * p.payload.mass) for f in (0.8, 0.9, 1.1, 1.2)])
+        print(f"robust refine (from ZVD): {rob.status}, largest row per run "
+              f"{', '.join(f'{a:.1e}' for a in rob.refine_history)} m, {time.perf_counter() - t0:.1f} s, "
+              f"violated: {rob.violated or 'none'}, max |dtau| = {np.abs(rob.torque - zvd_knots.torque).max():.3f} N m")
+        moves = {"robust": rob.profile, "nominal": final.profile, "zvd": zvd}
         worst = dict.fromkeys(moves, 0.0)
         print(f"{'payload':>8s} " + " ".join(f"{k + ' tip2 [m]':>15s}" for k in moves))
-        for f in factors:
+        for f in np.linspace(0.8, 1.2, 9):
             mp = with_payload(f * p.payload.mass)
             tips = [ocp.residual_vibration(mp, prof, T, rtol=1e-8, atol=1e-10).peak_tip_deflection[1]
                     for prof in moves.values()]

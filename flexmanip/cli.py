@@ -187,7 +187,7 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
     sol = first
     if not args.no_refine:
         sol = ocp.refine(prob, first, n_modes=args.refine_modes, n_basis=args.refine_knots)
-        lines.append(f"refine on the full model: {sol.status}, terminal modal tip amplitude per run "
+        lines.append(f"refine on the full model: {sol.status}, largest terminal residual row per run "
                      f"{', '.join(f'{a:.2e}' for a in sol.refine_history)} m, {sol.refine_time:.2f} s, "
                      f"violated: {', '.join(sol.violated) or 'none'}")
     os.makedirs(args.out, exist_ok=True)

@@ -196,30 +196,47 @@ class _Target:
         reach = sum(l.hub_radius + l.length for l in model.params.links)
         self.cond = _TerminalConditions(model, goal, n_modes, reach, rigid)
         self.x0 = fm.static_equilibrium(model, start).x
+        self.start = np.asarray(start, dtype=float)
 
     def residual(self, t: np.ndarray, tau: np.ndarray, rtol: float, atol: float) -> tuple[np.ndarray, Any]:
         xT, sim = _terminal_state(self.model, self.x0, t, tau, rtol, atol)
         return (self.cond(xT) if np.all(np.isfinite(xT)) else None), sim
 
-    def sensitivities(self, x_first_full: np.ndarray, t_tail: np.ndarray, tau_tail: Any, c0: np.ndarray,
-                      step: float) -> np.ndarray:
-        """Forward differences about ``c0`` on the cheap model over the tail of the move, from the full state."""
+    def sensitivities(self, x_first_full: np.ndarray, t: np.ndarray, first: int, torque: Any, c0: np.ndarray,
+                      step: float, tail_columns: np.ndarray) -> np.ndarray:
+        """Forward differences about ``c0`` on the cheap model.
+
+        Columns in ``tail_columns`` (the knot hats) act from knot ``first`` on: they are simulated
+        over the tail only, from the full model's state there; the others (smooth corrections over the
+        whole move) from the cheap model's own start.
+        """
         jm = self.jacobian_model
         project, expand = getattr(jm, "project", None), getattr(jm, "expand", None)
         x_first = project(x_first_full) if project is not None else x_first_full
 
-        def residual(c: np.ndarray) -> np.ndarray:
-            xT, _ = _terminal_state(jm, x_first, t_tail, tau_tail(c), _FD_RTOL, 1e-2 * _FD_RTOL)
+        def residual(c: np.ndarray, tail: bool) -> np.ndarray:
+            if tail:
+                xT, _ = _terminal_state(jm, x_first, t[first:], torque(c)[first:], _FD_RTOL, 1e-2 * _FD_RTOL)
+            else:
+                xT, _ = _terminal_state(jm, self.x0_cheap, t, torque(c), _FD_RTOL, 1e-2 * _FD_RTOL)
             return self.cond(expand(xT) if expand is not None else xT)
 
         n_par = c0.size
-        r_base = residual(c0)
-        S = np.empty((r_base.size, n_par))
+        r_tail = residual(c0, True)
+        r_all = residual(c0, False) if not np.all(tail_columns) else None
+        S = np.empty((r_tail.size, n_par))
         for j in range(n_par):
             e = c0.copy()
             e[j] += step
-            S[:, j] = (residual(e) - r_base) / step
+            S[:, j] = ((residual(e, True) - r_tail) if tail_columns[j] else (residual(e, False) - r_all)) / step
         return S
+
+    @property
+    def x0_cheap(self) -> np.ndarray:
+        """The cheap model's static equilibrium at the start (cached)."""
+        if not hasattr(self, "_x0_cheap"):
+            self._x0_cheap = fm.static_equilibrium(self.jacobian_model, self.start).x
+        return self._x0_cheap
 
 
 def _cheap_model(model: fm.FlexibleManipulator, n_modes: int, goal: np.ndarray) -> fm.FlexibleManipulator:
@@ -230,7 +247,7 @@ def _cheap_model(model: fm.FlexibleManipulator, n_modes: int, goal: np.ndarray) 
 
 def refine(problem: RestToRest, solution: OCPSolution, *, n_modes: int = 4, n_basis: int = 12,
            iterations: int = 6, tol: float = 1e-8, jacobian_model: Any = None, rtol: float = 1e-9,
-           atol: float = 1e-11, also: Any = None) -> OCPSolution:
+           atol: float = 1e-11, also: Any = None, n_smooth: int = 0) -> OCPSolution:
     """Correct a solution's torque so that the *full* model ends at rest at the goal.
 
     Parameters
@@ -273,6 +290,12 @@ def refine(problem: RestToRest, solution: OCPSolution, *, n_modes: int = 4, n_ba
         correction).  Their shaft angles are not constrained: one open-loop
         torque cannot bring arms of different inertia to the same angle.
 
+    n_smooth : int
+        Sine functions ``sin(i pi t / T)``, ``i = 1..n_smooth``, per joint
+        added to the correction (>= 0): slow corrections of the rigid motion
+        (an end-angle error or drift) that hardly excite the vibration, for
+        starting torques that miss the goal (e.g. an input-shaped move).
+
     Returns
     -------
     OCPSolution
@@ -292,7 +315,8 @@ def refine(problem: RestToRest, solution: OCPSolution, *, n_modes: int = 4, n_ba
         raise TypeError(f"problem must be an ocp.RestToRest, got {type(problem).__name__}")
     if not isinstance(solution, OCPSolution):
         raise TypeError(f"solution must be an ocp.OCPSolution, got {type(solution).__name__}")
-    for name, v, lo in (("n_modes", n_modes, 1), ("n_basis", n_basis, 1), ("iterations", iterations, 1)):
+    for name, v, lo in (("n_modes", n_modes, 1), ("n_basis", n_basis, 1), ("iterations", iterations, 1),
+                        ("n_smooth", n_smooth, 0)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
             raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
     for name, v in (("tol", tol), ("rtol", rtol), ("atol", atol)):
@@ -326,14 +350,20 @@ def refine(problem: RestToRest, solution: OCPSolution, *, n_modes: int = 4, n_ba
     t = np.asarray(solution.t, dtype=float)
     tau0 = np.asarray(solution.torque, dtype=float)
     nu = model.nu
-    # hat functions at the last n_basis interior knots (see the module docstring)
+    # hat functions at the last n_basis interior knots (see the module docstring), then n_smooth
+    # sines over the whole move (slow corrections of the rigid motion that hardly excite vibration)
     n_knots = t.size
     K = min(int(n_basis), n_knots - 2)
     knots = np.arange(n_knots - 1 - K, n_knots - 1)
-    basis = np.zeros((n_knots, K))
-    basis[knots, range(K)] = 1.0
-    n_par = K * nu
-    first = knots[0] - 1                      # the corrections act from this knot on
+    hats = np.zeros((n_knots, K))
+    hats[knots, range(K)] = 1.0
+    T = float(t[-1] - t[0])
+    sines = np.column_stack([np.sin(i * math.pi * (t - t[0]) / T) for i in range(1, int(n_smooth) + 1)]) \
+        if n_smooth else np.zeros((n_knots, 0))
+    basis = np.hstack([hats, sines])
+    tail_columns = np.tile(np.r_[np.ones(K, bool), np.zeros(int(n_smooth), bool)], nu)
+    n_par = basis.shape[1] * nu
+    first = knots[0] - 1                      # the knot hats act from this knot on
 
     def torque(c: np.ndarray) -> np.ndarray:
         return tau0 + basis @ c.reshape(nu, -1).T
@@ -341,8 +371,8 @@ def refine(problem: RestToRest, solution: OCPSolution, *, n_modes: int = 4, n_ba
     fd_step = 1e-3 * float(np.max(np.abs(tau0), initial=1.0))     # 1e-3 of the peak torque, >= 1e-3 N m
 
     def linearise(c0: np.ndarray, runs: list) -> "_StepQP":
-        S = np.vstack([tg.sensitivities(np.asarray(run[1].x)[first], t[first:], lambda cc: torque(cc)[first:],
-                                        c0, fd_step) for tg, run in zip(targets, runs)])
+        S = np.vstack([tg.sensitivities(np.asarray(run[1].x)[first], t, first, torque, c0, fd_step, tail_columns)
+                       for tg, run in zip(targets, runs)])
         return _StepQP(S, basis, t, tau0, problem.torque_limit, problem.torque_rate_limit)
 
     c = np.zeros(n_par)

@@ -118,3 +118,19 @@ def test_refine_failure_paths(arm, problem, solved, refined, monkeypatch):
     assert out.status == "Refine_Failed" and not out.success
     assert "too much work (injected)" in out.message
     np.testing.assert_array_equal(out.torque, solved.torque)
+
+
+def test_refine_corrects_an_input_shaped_move(arm, problem, solved):
+    """``n_smooth``: a ZVD move (rigid inverse dynamics, so it misses the goal on the flexible arm)
+    sampled on fine knots; slow sines fix its end angle and drift, the knot hats its vibration."""
+    zvd = ocp.shaped_move(arm, START, GOAL, T, shaper="zvd")
+    knots = np.linspace(0.0, T, 201)
+    start = dataclasses.replace(solved, t=knots, torque=np.array([zvd(tk) for tk in knots]))
+    out = ocp.refine(problem, start, n_modes=2, n_basis=20, n_smooth=3)
+    assert out.status == "Refined", out.message
+    before = ocp.residual_vibration(arm, zvd, T, settle=0.3, goal=GOAL)
+    after = ocp.residual_vibration(arm, out.profile, T, settle=0.3, goal=GOAL)
+    # measured: end-effector error 1.1e-5 -> 1.0e-8 m, tip 2.7e-7 -> 4.1e-8 m, corrections 1.4e-3 N m
+    assert after.end_effector_error < 1e-3 * before.end_effector_error
+    assert after.peak_tip_deflection[0] < 0.5 * before.peak_tip_deflection[0]
+    assert np.abs(out.torque - start.torque).max() < 0.05 * np.abs(start.torque).max()
