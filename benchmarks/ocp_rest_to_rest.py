@@ -131,8 +131,12 @@ def main() -> None:
         zvd = ocp.shaped_move(model, start, goal, T, shaper="zvd")
         knots = np.linspace(0.0, T, 401)
         zvd_knots = dataclasses.replace(sol, t=knots, torque=np.array([zvd(tk) for tk in knots]), solver="zvd")
+        # the ZVD torque's rates (139 and 59 N m/s) exceed the nominal problem's rate limits: a problem
+        # with the same torque limits and no rate limit
+        rob_prob = ocp.RestToRest(model, start, goal, T, intervals=args.intervals, torque_limit=limits,
+                                  optimizer_model=opt_model, degree=args.degree)
         t0 = time.perf_counter()
-        rob = ocp.refine(prob, zvd_knots, n_basis=20, n_smooth=3, iterations=16,
+        rob = ocp.refine(rob_prob, zvd_knots, n_basis=20, n_smooth=3, iterations=16,
                          also=[with_payload(f * p.payload.mass) for f in (0.8, 0.9, 1.1, 1.2)])
         print(f"robust refine (from ZVD): {rob.status}, largest row per run "
               f"{', '.join(f'{a:.1e}' for a in rob.refine_history)} m, {time.perf_counter() - t0:.1f} s, "
