@@ -7,8 +7,9 @@ correction.  :func:`refine` removes it by Gauss–Newton shooting on the full
 model:
 
 * the correction moves the torque at the last ``n_basis`` interior knots (hat
-  functions), so the torque stays piecewise linear on the same grid and still
-  starts and ends at the static torques.  A correction near the end of the
+  functions), plus optionally ``n_smooth`` sines over the whole move for slow
+  corrections of the rigid motion, so the torque stays piecewise linear on the
+  same grid and still starts and ends at the static torques.  A correction near the end of the
   move acts on the terminal vibration directly; a slow correction spread over
   the move (sines were tried first) needs torques whose effect on the rigid
   motion is ~1e4 times larger than on the vibration and cancels only to first
@@ -39,6 +40,7 @@ import time
 from dataclasses import replace
 from typing import Any
 
+import casadi as ca
 import numpy as np
 
 import flexmanip as fm
@@ -67,12 +69,10 @@ class _TerminalConditions:
         self.xg = eq.x
         self.nq = model.nq
         self.theta = list(model.theta_indices)
-        self.goal = np.asarray(goal, dtype=float)
         M = np.asarray(model.mass_matrix(eq.x[: model.nq]))
         Phi = modal.modes                                  # (nq, K), mass-normalised
         self.frequencies = modal.frequencies
         # tip deflection of every link per unit modal coordinate: the row weights
-        import casadi as ca
         s = model.symbols()
         Jtip = np.asarray(ca.Function("jtip", [s["x"]], [ca.jacobian(model.tip_deflection(s["x"]), s["q"])])(eq.x))
         self.weight = np.abs(Jtip @ Phi).max(axis=0)        # (K,) m per unit modal coordinate
@@ -133,7 +133,6 @@ class _StepQP:
 
     def __init__(self, S: np.ndarray, basis: np.ndarray, t: np.ndarray, tau0: np.ndarray,
                  torque_limit: np.ndarray, rate_limit: "np.ndarray | None") -> None:
-        import casadi as ca
         nu = tau0.shape[1]
         m = basis.shape[1]
         D = np.diff(np.eye(t.size), axis=0) / np.diff(t)[:, None]          # knot values -> rates
@@ -196,7 +195,7 @@ class _Target:
         reach = sum(l.hub_radius + l.length for l in model.params.links)
         self.cond = _TerminalConditions(model, goal, n_modes, reach, rigid)
         self.x0 = fm.static_equilibrium(model, start).x
-        self.start = np.asarray(start, dtype=float)
+        self.x0_cheap = fm.static_equilibrium(jacobian_model, start).x
 
     def residual(self, t: np.ndarray, tau: np.ndarray, rtol: float, atol: float) -> tuple[np.ndarray, Any]:
         xT, sim = _terminal_state(self.model, self.x0, t, tau, rtol, atol)
@@ -230,13 +229,6 @@ class _Target:
             e[j] += step
             S[:, j] = ((residual(e, True) - r_tail) if tail_columns[j] else (residual(e, False) - r_all)) / step
         return S
-
-    @property
-    def x0_cheap(self) -> np.ndarray:
-        """The cheap model's static equilibrium at the start (cached)."""
-        if not hasattr(self, "_x0_cheap"):
-            self._x0_cheap = fm.static_equilibrium(self.jacobian_model, self.start).x
-        return self._x0_cheap
 
 
 def _cheap_model(model: fm.FlexibleManipulator, n_modes: int, goal: np.ndarray) -> fm.FlexibleManipulator:
@@ -348,7 +340,7 @@ def refine(problem: RestToRest, solution: OCPSolution, *, n_modes: int = 4, n_ba
                         rigid=False) for m in others]
 
     t = np.asarray(solution.t, dtype=float)
-    tau0 = np.asarray(solution.torque, dtype=float)
+    tau0 = tq
     nu = model.nu
     # hat functions at the last n_basis interior knots (see the module docstring), then n_smooth
     # sines over the whole move (slow corrections of the rigid motion that hardly excite vibration)

@@ -59,8 +59,9 @@ class OCPSolution:
         Identifies the NLP layout the raw variables belong to; a warm start
         is only taken from a solution with the same key.
     refine_history : list of float
-        After :func:`ocp.refine`: the largest terminal modal tip amplitude on
-        the full model [m], one per full-model simulation; empty otherwise.
+        After :func:`ocp.refine`: the largest terminal residual row on the
+        full model(s) [m] (a modal tip amplitude or the reach times a shaft
+        error), one per full-model simulation; empty otherwise.
     refine_time : float
         Seconds spent in :func:`ocp.refine` (included in ``wall_time``).
     """
