@@ -128,9 +128,13 @@ class FlexibleManipulator:
         self.state_names = self.coordinate_names + [n + "_dot" for n in self.coordinate_names]
         self._build()
         self.build_time = time.perf_counter() - start
-        self._compile_enabled = compile_enabled
+        self._setup_compilation(compile, compile_enabled)
+
+    def _setup_compilation(self, compile: "bool | str", enabled: bool) -> None:
+        """State of the lazily compiled functions; compile now when ``compile is True``."""
+        self._compile_enabled = enabled
         self._compile_auto = compile is not True
-        self._compiled: "codegen.CompiledModel | None" = None
+        self._compiled = None
         self._compile_tried = False
         if compile is True and self._compile_enabled:
             self.compiled  # noqa: B018 - compile (or load from the cache) now

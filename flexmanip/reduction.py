@@ -29,6 +29,7 @@ basis, so the reduced model's static equilibria there are the full model's.
 
 from __future__ import annotations
 
+import time
 from typing import Any, Sequence
 
 import casadi as ca
@@ -89,7 +90,6 @@ class ReducedManipulator(FlexibleManipulator):
                              "the other columns must not move the shafts")
         from . import codegen
         compile_enabled = codegen.compile_enabled(compile)
-        import time
         start = time.perf_counter()
         self.full_model = full
         self.basis = P
@@ -119,12 +119,7 @@ class ReducedManipulator(FlexibleManipulator):
         self._make_functions(q, qd, u, T, V, Q_damp, outputs)
         self.centerline_link = full.centerline_link
         self.build_time = time.perf_counter() - start
-        self._compile_enabled = compile_enabled
-        self._compile_auto = compile is not True
-        self._compiled = None
-        self._compile_tried = False
-        if compile is True and self._compile_enabled:
-            self.compiled  # noqa: B018 - compile (or load from the cache) now
+        self._setup_compilation(compile, compile_enabled)
 
     @property
     def psi_indices(self) -> list[int]:
