@@ -10,11 +10,13 @@ shaped_move           the same move input-shaped (ZV, ZVD, EI) for the first fle
 shaper                the Singer & Seering impulse sequences
 robust_rest_to_rest   one torque profile for several payload masses
 refine                correct a solution's torque on the full model (terminal Gauss-Newton shooting)
+SmoothRestToRest      smooth (torque-limited minimum-derivative) rest-to-rest move, robust to the payload
 """
 
 from .baselines import minimum_jerk, rigid_inverse_dynamics, shaped_move, shaper, unshaped_move, Shaper
 from .problem import RestToRest
 from .refine import refine
+from .smooth import SmoothRestToRest
 from .solution import OCPSolution
 
 try:  # modules that land in later steps
@@ -27,4 +29,5 @@ except ImportError:  # pragma: no cover
     pass
 
 __all__ = ["RestToRest", "OCPSolution", "residual_vibration", "ResidualVibration", "unshaped_move",
-           "shaped_move", "shaper", "Shaper", "minimum_jerk", "rigid_inverse_dynamics", "robust_rest_to_rest", "refine"]
+           "shaped_move", "shaper", "Shaper", "minimum_jerk", "rigid_inverse_dynamics", "robust_rest_to_rest", "refine",
+           "SmoothRestToRest"]

@@ -46,6 +46,7 @@ import numpy as np
 import flexmanip as fm
 
 from .problem import RestToRest
+from .smooth import SmoothRestToRest
 from .solution import OCPSolution
 
 __all__ = ["refine"]
@@ -237,14 +238,14 @@ def _cheap_model(model: fm.FlexibleManipulator, n_modes: int, goal: np.ndarray) 
     return fm.reduce_model(model, n_modes=min(int(n_modes), model.nq - model.nu), at=[goal])
 
 
-def refine(problem: RestToRest, solution: OCPSolution, *, n_modes: int = 4, n_basis: int = 12,
+def refine(problem: RestToRest | SmoothRestToRest, solution: OCPSolution, *, n_modes: int = 4, n_basis: int = 12,
            iterations: int = 6, tol: float = 1e-8, jacobian_model: Any = None, rtol: float = 1e-9,
            atol: float = 1e-11, also: Any = None, n_smooth: int = 0) -> OCPSolution:
     """Correct a solution's torque so that the *full* model ends at rest at the goal.
 
     Parameters
     ----------
-    problem : RestToRest
+    problem : RestToRest or SmoothRestToRest
         The problem ``solution`` solves; its ``model`` is the full model.
     solution : OCPSolution
         The starting torque (from :meth:`RestToRest.solve`).
@@ -303,8 +304,8 @@ def refine(problem: RestToRest, solution: OCPSolution, *, n_modes: int = 4, n_ba
         ``refine_history`` lists the largest modal tip amplitude (or shaft
         row) per full-model simulation [m], over all models.
     """
-    if not isinstance(problem, RestToRest):
-        raise TypeError(f"problem must be an ocp.RestToRest, got {type(problem).__name__}")
+    if not isinstance(problem, (RestToRest, SmoothRestToRest)):
+        raise TypeError(f"problem must be an ocp.RestToRest or ocp.SmoothRestToRest, got {type(problem).__name__}")
     if not isinstance(solution, OCPSolution):
         raise TypeError(f"solution must be an ocp.OCPSolution, got {type(solution).__name__}")
     for name, v, lo in (("n_modes", n_modes, 1), ("n_basis", n_basis, 1), ("iterations", iterations, 1),

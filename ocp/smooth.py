@@ -1,0 +1,292 @@
+"""Smooth rest-to-rest moves: the torque-limited minimum-derivative joint trajectory.
+
+A flexible mode of frequency ``omega`` keeps, after a move of length ``T``,
+the part of its forcing's spectrum at ``omega``.  A joint trajectory that is
+polynomial (smooth) inside the move and whose first ``k`` derivatives vanish
+at both ends has an acceleration spectrum that falls off fast above the
+move's own bandwidth, and it is small at *every* such frequency.  So the
+residual does not depend on knowing the mode exactly, unlike an input shaper,
+which cancels the mode by timing at the frequency it is tuned to.  That makes
+this design insensitive to the payload.  Measured on the paper arm, 1 s move,
+torque-unlimited smoothstep moves, residual tip-2 deflection: ``k = 2``
+(minimum jerk) 6.4e-5 m, ``k = 3`` 8.9e-6, ``k = 4`` 1.8e-7, ``k = 5``
+3.7e-8, ``k = 6`` 2.6e-9 m.
+
+:class:`SmoothRestToRest` finds such a trajectory within the torque limits by
+differential flatness of the *rigid* arm.  The joint trajectory is the
+decision variable::
+
+    theta(s) = theta_0 + (theta_1 - theta_0) S_k(s) + sum_j c_j b_j(s),   s = t / T,
+
+* ``S_k`` is the degree ``2k + 1`` smoothstep polynomial (``k = 2``: minimum
+  jerk).  It is the unique minimiser of ``int |theta^(k+1)|^2`` with these
+  end conditions.
+* The ``b_j(s) = s^(k+1) (1 - s)^(k+1) P_j(2 s - 1)`` are Legendre-weighted
+  bumps whose first ``k`` derivatives vanish at both ends.
+
+The torque follows exactly, at every sample, from rigid inverse dynamics
+``tau = M(theta) theta_dd - f(theta, theta_d, 0)`` (gravity included).  The
+torque and torque-rate limits therefore become smooth constraints on
+``N * n_basis`` coefficients.  The objective is ``int |theta^(k+1)|^2`` scaled
+per joint by the move, relative to the unconstrained ``S_k`` (it is 1 when no
+limit is active).  IPOPT solves the problem with the exact Hessian in well
+under a second.
+
+The design ignores the flexibility.  It is not tuned to any payload, mode or
+configuration, and on the full model it ends near, not exactly at, the goal:
+the rigid and the flexible arm respond slightly differently to the same
+torque (measured on the paper arm: a shaft-rate drift of ~0.05 rad/s).
+:func:`ocp.refine` removes that error when it matters.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from math import comb
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+import flexmanip as fm
+
+from .baselines import _angles, _positive, rigid_model
+from .problem import _vec
+from .solution import OCPSolution
+
+__all__ = ["SmoothRestToRest", "smoothstep"]
+
+# relative slack of the limit check on the returned torque (IPOPT meets bounds to ~1e-8 relative)
+_LIMIT_SLACK = 1e-6
+
+
+def smoothstep(order: int) -> np.polynomial.Polynomial:
+    """The smoothstep polynomial of a given order.
+
+    Parameters
+    ----------
+    order : int
+        ``k``: the number of derivatives that vanish at both ends.
+
+    Returns
+    -------
+    numpy.polynomial.Polynomial
+        ``S(s)`` of degree ``2 k + 1`` with ``S(0) = 0``, ``S(1) = 1`` and
+        ``S^(r)(0) = S^(r)(1) = 0`` for ``r = 1..k`` (``k = 2``: the minimum-jerk
+        ``10 s^3 - 15 s^4 + 6 s^5``).
+    """
+    k = int(order)
+    c = np.zeros(2 * k + 2)
+    for j in range(k + 1):
+        c[k + 1 + j] = comb(k + j, j) * comb(2 * k + 1, k - j) * (-1) ** j
+    return np.polynomial.Polynomial(c)
+
+
+def _bumps(order: int, n_basis: int) -> list[np.polynomial.Polynomial]:
+    """``s^(k+1) (1-s)^(k+1) P_j(2s-1)``, each scaled to a peak of 1 on [0, 1]."""
+    P = np.polynomial.Polynomial
+    k = int(order)
+    window = P([0.0, 1.0]) ** (k + 1) * P([1.0, -1.0]) ** (k + 1)
+    s = np.linspace(0.0, 1.0, 2001)
+    out = []
+    for j in range(int(n_basis)):
+        b = window * P(np.polynomial.legendre.leg2poly(np.eye(j + 1)[j]))(P([-1.0, 2.0]))
+        out.append(b / np.abs(b(s)).max())
+    return out
+
+
+class SmoothRestToRest:
+    """Rest-to-rest move along a smooth joint trajectory within torque limits.
+
+    See the module docstring for the method.  The problem mirrors
+    :class:`ocp.RestToRest` (same ``model``, ``start``, ``goal``,
+    ``duration``, ``torque_limit`` and ``torque_rate_limit``), so
+    :func:`ocp.refine` accepts it.
+
+    Parameters
+    ----------
+    model : FlexibleManipulator
+        The arm the move is for.  The design uses its rigid counterpart
+        (rigid links and joints, same masses and inertias).
+    start, goal : array_like (N,)
+        Shaft angles at rest [rad].
+    duration : float
+        Move time [s] (> 0).
+    torque_limit : float or array_like (N,)
+        ``|tau_i| <= torque_limit_i`` [N m] at every sample (> 0; ``inf``
+        for none).
+    torque_rate_limit : float or array_like (N,), optional
+        ``|dtau_i/dt| <=`` this [N m/s] between samples.
+    order : int
+        ``k``: the number of joint-trajectory derivatives that vanish at both
+        ends (2..8; 2 is minimum jerk).  Higher orders leave less vibration
+        but need larger peak torques.  The default 6 was the best of 3..6 on
+        the paper arm under its torque limits.
+    n_basis : int
+        Bump functions per joint that shape the trajectory (>= 0; 0 gives the
+        plain smoothstep move, which may break the limits).
+    samples : int
+        Samples of the torque on ``[0, duration]`` (>= 10).  The torque is
+        piecewise linear between samples, and the limits are imposed at the
+        samples.
+
+    Attributes
+    ----------
+    free_time : bool
+        Always False: the move time is fixed.
+    u_start, u_goal : numpy.ndarray (N,)
+        Holding torques at the start and goal (rigid arm).
+    """
+
+    free_time = False
+
+    def __init__(self, model: fm.FlexibleManipulator, start: Any, goal: Any, duration: float,
+                 torque_limit: Any = math.inf, *, torque_rate_limit: Any = None, order: int = 6,
+                 n_basis: int = 6, samples: int = 401) -> None:
+        if not isinstance(model, fm.FlexibleManipulator):
+            raise TypeError(f"model must be a flexmanip.FlexibleManipulator, got {type(model).__name__}")
+        nu = model.nu
+        self.model = model
+        self.start = _angles("start", start, nu)
+        self.goal = _angles("goal", goal, nu)
+        self.duration = _positive("duration", duration)
+        self.torque_limit = _vec("torque_limit", torque_limit, nu, positive=True)
+        self.torque_rate_limit = (None if torque_rate_limit is None
+                                  else _vec("torque_rate_limit", torque_rate_limit, nu, positive=True))
+        for name, v, lo, hi in (("order", order, 2, 8), ("n_basis", n_basis, 0, 40), ("samples", samples, 10, 100_000)):
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not lo <= v <= hi:
+                raise ValueError(f"{name} must be an integer in {lo}..{hi}, got {v!r}")
+        self.order, self.n_basis, self.samples = int(order), int(n_basis), int(samples)
+        self.rigid = rigid_model(model)
+        self.u_start = self._holding_torque(self.start)
+        self.u_goal = self._holding_torque(self.goal)
+        for name, u in (("start", self.u_start), ("goal", self.u_goal)):
+            if np.any(np.abs(u) > self.torque_limit):
+                raise ValueError(f"the holding torque at {name} {u} exceeds torque_limit {self.torque_limit}")
+        self._built: dict | None = None
+        self.build_time = 0.0
+
+    def _holding_torque(self, theta: np.ndarray) -> np.ndarray:
+        x = np.concatenate([theta, np.zeros_like(theta)])
+        return -np.asarray(self.rigid.force(x, np.zeros(self.model.nu))).ravel()
+
+    # ------------------------------------------------------------------
+    def _build(self) -> dict:
+        """The NLP in the coefficients ``c`` (n_basis, N): objective, torque samples and constraints."""
+        if self._built is not None:
+            return self._built
+        t0 = time.perf_counter()
+        k, nb, n, nu, T = self.order, self.n_basis, self.samples, self.model.nu, self.duration
+        s = np.linspace(0.0, 1.0, n)
+        S = smoothstep(k)
+        bumps = _bumps(k, nb)
+        d = self.goal - self.start
+        c = ca.SX.sym("c", nb, nu)
+
+        def derivative(r: int) -> ca.SX:
+            """``d^r theta / dt^r`` at the samples, (n, N), linear in ``c``."""
+            base = np.outer(S.deriv(r)(s) if r else S(s), d) + (self.start if r == 0 else 0.0)
+            if nb == 0:
+                return ca.SX(ca.DM(base / T**r))
+            B = np.column_stack([(b.deriv(r)(s) if r else b(s)) for b in bumps])
+            return (ca.DM(base) + ca.mtimes(ca.DM(B), c)) / T**r
+
+        th, thd, thdd = derivative(0), derivative(1), derivative(2)
+        q, v, a = ca.SX.sym("q", nu), ca.SX.sym("v", nu), ca.SX.sym("a", nu)
+        rig = self.rigid
+        inverse = ca.Function("inverse_dynamics", [q, v, a],
+                              [ca.mtimes(rig.mass_matrix(q), a) - rig.force(ca.vertcat(q, v), ca.DM.zeros(nu))])
+        tau = inverse.map(n)(th.T, thd.T, thdd.T).T                  # (n, N)
+        # objective: int |D theta^(k+1)|^2 dt, D = 1 / (joint displacement), relative to S_k alone
+        ref = np.maximum(np.abs(d), max(0.1 * float(np.abs(d).max()), 1e-3))
+        quad = np.full(n, 1.0 / (n - 1))
+        quad[[0, -1]] *= 0.5
+        high = derivative(k + 1)
+        J = sum(ca.sumsqr(ca.DM(np.sqrt(quad)) * high[:, i]) / ref[i] ** 2 for i in range(nu))
+        J0 = float(ca.Function("J0", [c], [J])(np.zeros((nb, nu))))
+        J = J / J0 if J0 > 0 else J
+        rows, lo, hi = [], [], []
+        if np.any(np.isfinite(self.torque_limit)):
+            rows.append(ca.vec(tau))
+            lo.append(np.repeat(-self.torque_limit, n))
+            hi.append(np.repeat(self.torque_limit, n))
+        if self.torque_rate_limit is not None:
+            h = T / (n - 1)
+            rows.append(ca.vec((tau[1:, :] - tau[:-1, :]) / h))
+            lo.append(np.repeat(-self.torque_rate_limit, n - 1))
+            hi.append(np.repeat(self.torque_rate_limit, n - 1))
+        g = ca.vertcat(*rows) if rows else ca.SX(0, 1)
+        self._built = {
+            "nlp": {"x": ca.vec(c), "f": J, "g": g},
+            "lbg": np.concatenate(lo) if lo else np.zeros(0),
+            "ubg": np.concatenate(hi) if hi else np.zeros(0),
+            "trajectory": ca.Function("trajectory", [ca.vec(c)], [tau, th, thd]),
+            "t": s * T,
+        }
+        self.build_time = time.perf_counter() - t0
+        return self._built
+
+    def solve(self, *, max_iter: int = 200, tol: float = 1e-8, verbose: bool = False) -> OCPSolution:
+        """Find the trajectory coefficients with IPOPT (exact Hessian).
+
+        Parameters
+        ----------
+        max_iter : int
+            Iteration limit (>= 1).
+        tol : float
+            IPOPT's convergence tolerance (> 0).
+        verbose : bool
+            Print IPOPT's iteration log.
+
+        Returns
+        -------
+        OCPSolution
+            ``t`` the samples, ``torque`` the torque there, ``x`` the rigid
+            arm's states ``[theta, theta_dot]`` there, ``w`` the coefficients.
+            ``violated`` names ``torque_limit`` / ``torque_rate_limit`` when
+            the returned torque breaks them (for example when the limits
+            leave no rest-to-rest move of this duration).  On failure it is
+            the last iterate, with IPOPT's status.
+        """
+        if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
+            raise ValueError(f"max_iter must be an integer >= 1, got {max_iter!r}")
+        if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not (tol > 0 and math.isfinite(tol)):
+            raise ValueError(f"tol must be a finite number > 0, got {tol!r}")
+        b = self._build()
+        n_par = self.n_basis * self.model.nu
+        opts = {"print_time": False, "ipopt.max_iter": int(max_iter), "ipopt.tol": float(tol),
+                "ipopt.print_level": 5 if verbose else 0, "ipopt.sb": "yes"}
+        solver = ca.nlpsol("smooth_rest_to_rest", "ipopt", b["nlp"], opts)
+        t0 = time.perf_counter()
+        try:
+            out = solver(x0=np.zeros(n_par), lbg=b["lbg"], ubg=b["ubg"])
+            stats = solver.stats()
+            w = np.asarray(out["x"]).ravel()
+            objective = float(out["f"])
+        except RuntimeError as exc:                 # an evaluation error inside IPOPT
+            stats = {"return_status": "Error", "success": False, "iter_count": 0,
+                     "message": str(exc).splitlines()[0]}
+            w, objective = np.zeros(n_par), math.nan
+        wall = time.perf_counter() - t0
+        tau, th, thd = (np.asarray(m) for m in b["trajectory"](w))
+        maxv = {"torque_limit": float(np.max(np.abs(tau) - self.torque_limit, initial=0.0))}
+        violated = []
+        if np.any(np.abs(tau) > self.torque_limit * (1 + _LIMIT_SLACK)):
+            violated.append("torque_limit")
+        if self.torque_rate_limit is not None:
+            rate = np.diff(tau, axis=0) / np.diff(b["t"])[:, None]
+            maxv["torque_rate_limit"] = float(np.max(np.abs(rate) - self.torque_rate_limit, initial=0.0))
+            if np.any(np.abs(rate) > self.torque_rate_limit * (1 + _LIMIT_SLACK)):
+                violated.append("torque_rate_limit")
+        status = str(stats.get("return_status", "unknown"))
+        iters = int(stats.get("iter_count", 0) or 0)
+        ok = bool(stats.get("success", False)) and not violated
+        message = stats.get("message") or (f"smooth move (order {self.order}, {self.n_basis} bumps per joint): "
+                                           f"{status} after {iters} iterations in {wall:.3g} s"
+                                           + (f"; violated: {', '.join(violated)}" if violated else ""))
+        x = np.hstack([th, thd])
+        return OCPSolution(success=ok, status=status, message=message, t=b["t"].copy(), torque=tau, x=x,
+                           iterations=iters, wall_time=wall, build_time=self.build_time, solver="ipopt",
+                           objective=objective, duration=self.duration, violated=violated, max_violation=maxv,
+                           x_models=[x], w=w, layout_key=("smooth", self.order, self.n_basis, self.samples))
