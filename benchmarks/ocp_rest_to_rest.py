@@ -7,10 +7,14 @@ the unshaped (minimum-jerk, rigid inverse dynamics) and the ZV/ZVD/EI moves.
 
 The optimised move is IPOPT on a cheap optimiser model (default: the rigid arm)
 followed by ``ocp.refine`` on the full model; the printed solve time is the sum.
+The table also has the smooth move (``ocp.SmoothRestToRest``, order 6, the
+reference problem's torque limits; it needs more torque rate than the
+benchmark's default rate limit allows).  ``--robust`` evaluates the smooth
+move, the optimised move and ZVD on arms with payloads within +-20 %.
 
 Run:  python benchmarks/ocp_rest_to_rest.py [--intervals 60] [--degree 6]
       [--optimizer-model rigid|reduced|modal|no-stiffening|full] [--torque-rate-limit 100 50]
-      [--no-refine] [--no-fatrop] [--robust]
+      [--no-refine] [--no-fatrop] [--robust] [--smooth-order 6]
 """
 
 from __future__ import annotations
@@ -43,6 +47,7 @@ def main() -> None:
     ap.add_argument("--fatrop-max-iter", type=int, default=30,
                     help="iteration cap for fatrop (default 30: uncapped it has run for > 6 min on this problem)")
     ap.add_argument("--robust", action="store_true", help="also run the robust (payload +-20 %%) study")
+    ap.add_argument("--smooth-order", type=int, default=6, help="order of the smooth move (default 6)")
     args = ap.parse_args()
 
     p = dataclasses.replace(fm.ManipulatorParams.paper(payload=True), gravity=0.0)
@@ -95,12 +100,20 @@ def main() -> None:
               f"{', '.join(f'{a:.2e}' for a in final.refine_history)} m, {final.refine_time:.2f} s, "
               f"violated: {final.violated or 'none'}")
     print(f"peak |tau| = {np.abs(final.torque).max(0)} N m")
+    # the smooth move: the reference problem's torque limits (no rate limit)
+    smooth_prob = ocp.SmoothRestToRest(model, start, goal, T, limits, order=args.smooth_order)
+    smooth = smooth_prob.solve()
+    smooth_rate = np.abs(np.diff(smooth.torque, axis=0) / np.diff(smooth.t)[:, None]).max(0)
+    print(f"smooth: {smooth.status}, {smooth.iterations} iterations, solve {smooth.wall_time:.2f} s "
+          f"(build {smooth.build_time:.2f} s), order {args.smooth_order}, peak |tau| = {np.abs(smooth.torque).max(0)} N m, "
+          f"peak |dtau/dt| = {smooth_rate} N m/s, violated: {smooth.violated or 'none'}")
 
     rows = {}
     t0 = time.perf_counter()
     rows["ocp"] = ocp.residual_vibration(model, sol.profile, T, goal=goal)
     if final is not sol:
         rows["ocp+refine"] = ocp.residual_vibration(model, final.profile, T, goal=goal)
+    rows["smooth"] = ocp.residual_vibration(model, smooth.profile, T, goal=goal)
     rows["unshaped"] = ocp.residual_vibration(model, ocp.unshaped_move(model, start, goal, T), T, goal=goal)
     for shaper in ("zv", "zvd", "ei"):
         rows[shaper] = ocp.residual_vibration(model, ocp.shaped_move(model, start, goal, T, shaper=shaper), T,
@@ -116,45 +129,38 @@ def main() -> None:
     print(f"tip-2 ratio {best}/ZVD      = {o / z:.4f} (target <= 0.10): {'MET' if o / z <= 0.10 else 'NOT MET'}")
     print(f"solve time (IPOPT {sol.wall_time:.2f} s + refine {final.refine_time:.2f} s) = {final.wall_time:.2f} s "
           f"(target <= 10 s): {'MET' if final.wall_time <= 10 else 'NOT MET'}")
+    sm = rows["smooth"].peak_tip_deflection[1]
+    print(f"smooth move: tip-2 ratio /unshaped = {sm / u:.2e}, /ZVD = {sm / z:.2e}, solve {smooth.wall_time:.2f} s "
+          f"(it is not at rest: residual energy {rows['smooth'].residual_energy:.2e} J, the rigid design's drift)")
 
     if args.robust:
-        # One torque for payloads within +-20 %: ocp.refine with the 0.8, 0.9, 1.1 and 1.2x arms as extra
-        # models (their terminal vibration must vanish too; their shaft angles cannot all be met by one
-        # open-loop torque).  Started from the ZVD move sampled on 400 knots, which excites little vibration
-        # at any payload (the refined rigid-model OCP cancels a large excitation by timing, measured 9x ZVD's
-        # worst residual when refined this way); 3 sines per joint correct its end-angle error and drift.
+        # Robust option: the smooth move.  Its vibration is small at every frequency above the move's
+        # bandwidth, so a payload error, which shifts the modes, hardly changes it (ocp/smooth.py).
         # Residual = peak tip-2 deflection in the settle window about the equilibrium at the final shaft
-        # angles, on a 9-point payload grid (the residual energy includes the off-nominal arms' drift).
+        # angles, on a 9-point payload grid.  Off-nominal arms drift after any open-loop move (the residual
+        # energy then holds the drift's kinetic energy), so the energy is not compared here.
         def with_payload(mass: float) -> fm.FlexibleManipulator:
             return fm.FlexibleManipulator(dataclasses.replace(p, payload=dataclasses.replace(p.payload, mass=mass)))
 
-        zvd = ocp.shaped_move(model, start, goal, T, shaper="zvd")
-        knots = np.linspace(0.0, T, 401)
-        zvd_knots = dataclasses.replace(sol, t=knots, torque=np.array([zvd(tk) for tk in knots]), solver="zvd")
-        # the ZVD torque's rates (139 and 59 N m/s) exceed the nominal problem's rate limits: a problem
-        # with the same torque limits and no rate limit
-        rob_prob = ocp.RestToRest(model, start, goal, T, intervals=args.intervals, torque_limit=limits,
-                                  optimizer_model=opt_model, degree=args.degree)
-        t0 = time.perf_counter()
-        rob = ocp.refine(rob_prob, zvd_knots, n_basis=20, n_smooth=3, iterations=16,
-                         also=[with_payload(f * p.payload.mass) for f in (0.8, 0.9, 1.1, 1.2)])
-        print(f"robust refine (from ZVD): {rob.status}, largest row per run "
-              f"{', '.join(f'{a:.1e}' for a in rob.refine_history)} m, {time.perf_counter() - t0:.1f} s, "
-              f"violated: {rob.violated or 'none'}, max |dtau| = {np.abs(rob.torque - zvd_knots.torque).max():.3f} N m")
-        moves = {"robust": rob.profile, "nominal": final.profile, "zvd": zvd}
+        moves = {"smooth": smooth.profile, best: final.profile,
+                 "zvd": ocp.shaped_move(model, start, goal, T, shaper="zvd")}
         worst = dict.fromkeys(moves, 0.0)
-        print(f"{'payload':>8s} " + " ".join(f"{k + ' tip2 [m]':>15s}" for k in moves))
+        t0 = time.perf_counter()
+        print(f"{'payload':>8s} " + " ".join(f"{k + ' tip2 [m]':>17s}" for k in moves) + "  final shaft rates (smooth) [rad/s]")
         for f in np.linspace(0.8, 1.2, 9):
             mp = with_payload(f * p.payload.mass)
-            tips = [ocp.residual_vibration(mp, prof, T, rtol=1e-8, atol=1e-10).peak_tip_deflection[1]
-                    for prof in moves.values()]
-            for k, v in zip(moves, tips):
-                worst[k] = max(worst[k], v)
-            print(f"{f * p.payload.mass:8.3f} " + " ".join(f"{v:15.3e}" for v in tips))
-        ratio = worst["robust"] / worst["zvd"]
-        print(f"worst tip-2 residual over +-20 % payload: robust {worst['robust']:.3e} m, nominal {worst['nominal']:.3e} m, "
-              f"ZVD {worst['zvd']:.3e} m; robust/ZVD = {ratio:.3f} (target <= 0.2): {'MET' if ratio <= 0.2 else 'NOT MET'}")
-
+            res = [ocp.residual_vibration(mp, prof, T, rtol=1e-8, atol=1e-10) for prof in moves.values()]
+            for k, r in zip(moves, res):
+                worst[k] = max(worst[k], r.peak_tip_deflection[1])
+            sim = res[0].simulation
+            i_end = int(np.searchsorted(np.asarray(sim.t), T))
+            rates = np.asarray(sim.x)[i_end, [mp.nq + i for i in mp.theta_indices]]
+            print(f"{f * p.payload.mass:8.3f} " + " ".join(f"{r.peak_tip_deflection[1]:17.3e}" for r in res)
+                  + f"  {np.array2string(rates, precision=3)}")
+        ratio = worst["smooth"] / worst["zvd"]
+        print(f"(payload grid on the full model: {time.perf_counter() - t0:.1f} s)")
+        print(f"worst tip-2 residual over +-20 % payload: smooth {worst['smooth']:.3e} m, {best} {worst[best]:.3e} m, "
+              f"ZVD {worst['zvd']:.3e} m; smooth/ZVD = {ratio:.3f} (target <= 0.2): {'MET' if ratio <= 0.2 else 'NOT MET'}")
 
 if __name__ == "__main__":
     main()

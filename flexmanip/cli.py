@@ -146,6 +146,23 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _optimizer_model(kind: str, model, params, start, goal):
+    """The model ``flexmanip optimize`` hands the collocation optimiser."""
+    import dataclasses
+
+    from .model import FlexibleManipulator
+
+    if kind == "full":
+        return model
+    if kind == "no-stiffening":
+        return FlexibleManipulator(dataclasses.replace(params, stiffening=False))
+    if kind == "modal":
+        from .reduction import reduce_model
+        return reduce_model(model, n_modes=2, at=[start, goal])
+    # rigid links and joints: limits and effort; the vibration is removed by ocp.refine
+    return FlexibleManipulator(params.with_joints(stiffness=float("inf")).with_links(n_elements=0))
+
+
 def _cmd_optimize(args: argparse.Namespace) -> int:
     """Rest-to-rest torque shaping (the ``ocp`` package): CSV, plots, residual-vibration report."""
     import dataclasses
@@ -169,24 +186,24 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
     limits = limits * n if len(limits) == 1 else limits
     rate = args.torque_rate_limit
     rate = None if not rate else (rate * n if len(rate) == 1 else rate)
-    kind = "full" if args.full_optimizer_model else args.optimizer_model
-    if kind == "full":
-        opt_model = model
-    elif kind == "no-stiffening":
-        opt_model = FlexibleManipulator(dataclasses.replace(params, stiffening=False))
-    elif kind == "modal":
-        from .reduction import reduce_model
-        opt_model = reduce_model(model, n_modes=2, at=[start, args.goal])
-    else:   # rigid links and joints: limits and effort; the vibration is removed by ocp.refine
-        opt_model = FlexibleManipulator(params.with_joints(stiffness=float("inf")).with_links(n_elements=0))
-    prob = ocp.RestToRest(model, start, args.goal, args.duration, intervals=args.intervals, torque_limit=limits,
-                          torque_rate_limit=rate, optimizer_model=opt_model, degree=args.degree)
-    first = prob.solve(args.solver)
+    if args.method == "smooth":
+        prob = ocp.SmoothRestToRest(model, start, args.goal, args.duration, limits, torque_rate_limit=rate,
+                                    order=args.smooth_order)
+        first = prob.solve()
+        kind = f"rigid arm, smooth trajectory of order {args.smooth_order}"
+    else:
+        kind = "full" if args.full_optimizer_model else args.optimizer_model
+        prob = ocp.RestToRest(model, start, args.goal, args.duration, intervals=args.intervals, torque_limit=limits,
+                              torque_rate_limit=rate, optimizer_model=_optimizer_model(kind, model, params, start, args.goal),
+                              degree=args.degree)
+        first = prob.solve(args.solver)
     lines = [f"optimiser model: {kind}; solver: {first.solver}, status: {first.status}, iterations: "
              f"{first.iterations}, solve time: {first.wall_time:.2f} s, violated: {', '.join(first.violated) or 'none'}"]
     sol = first
     if not args.no_refine:
-        sol = ocp.refine(prob, first, n_modes=args.refine_modes, n_basis=args.refine_knots)
+        # the smooth move misses the goal slightly (a rigid-arm design): slow sines correct that
+        sol = ocp.refine(prob, first, n_modes=args.refine_modes, n_basis=args.refine_knots,
+                         n_smooth=3 if args.method == "smooth" else 0)
         lines.append(f"refine on the full model: {sol.status}, largest terminal residual row per run "
                      f"{', '.join(f'{a:.2e}' for a in sol.refine_history)} m, {sol.refine_time:.2f} s, "
                      f"violated: {', '.join(sol.violated) or 'none'}")
@@ -294,6 +311,12 @@ def build_parser() -> argparse.ArgumentParser:
                         "then removed on the full model by ocp.refine; modal: flexmanip.reduce_model with 2 modes "
                         "at start and goal)")
     p.add_argument("--full-optimizer-model", action="store_true", help="same as --optimizer-model full")
+    p.add_argument("--method", default="collocation", choices=("collocation", "smooth"),
+                   help="collocation (default): ocp.RestToRest on the optimiser model; smooth: "
+                        "ocp.SmoothRestToRest, a torque-limited smooth trajectory of the rigid arm (fast and "
+                        "robust to payload error; --optimizer-model, --intervals, --degree and --solver unused)")
+    p.add_argument("--smooth-order", type=_positive_int, default=6, metavar="K",
+                   help="--method smooth: trajectory derivatives that vanish at both ends (2..8, default 6)")
     p.add_argument("--no-refine", action="store_true", help="skip the terminal correction on the full model")
     p.add_argument("--refine-modes", type=_positive_int, default=4, metavar="K",
                    help="full-model modes whose terminal amplitude ocp.refine removes (default 4)")
