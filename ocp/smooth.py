@@ -29,8 +29,16 @@ The torque follows exactly, at every sample, from rigid inverse dynamics
 torque and torque-rate limits therefore become smooth constraints on
 ``N * n_basis`` coefficients.  The objective is ``int |theta^(k+1)|^2`` scaled
 per joint by the move, relative to the unconstrained ``S_k`` (it is 1 when no
-limit is active).  IPOPT solves the problem with the exact Hessian in well
-under a second.
+limit is active; it is integrated exactly by Gauss–Legendre quadrature).
+IPOPT solves the problem with the exact Hessian: about 0.8 s on the paper
+arm, solver set-up included.
+
+The price is torque.  A smoother move needs larger peak torques, so within a
+tight torque limit the order has to come down, and with it the vibration
+suppression.  Measured on a one-link arm over 0.8–1.2x payload: the order-6
+move's worst residual is 0.08 of ZVD's worst with no limit (peak 12.9 N m),
+0.18 within 11 N m, and 0.63 within 8 N m.  Within ZVD's own peak torque
+(6.2 N m) no order-6 move of that length exists.
 
 The design ignores the flexibility.  It is not tuned to any payload, mode or
 configuration, and on the full model it ends near, not exactly at, the goal:
@@ -83,17 +91,29 @@ def smoothstep(order: int) -> np.polynomial.Polynomial:
     return np.polynomial.Polynomial(c)
 
 
-def _bumps(order: int, n_basis: int) -> list[np.polynomial.Polynomial]:
-    """``s^(k+1) (1-s)^(k+1) P_j(2s-1)``, each scaled to a peak of 1 on [0, 1]."""
-    P = np.polynomial.Polynomial
+def _bumps(order: int, n_basis: int, s: np.ndarray, r: int) -> np.ndarray:
+    """``d^r/ds^r`` of the bumps ``s^(k+1) (1-s)^(k+1) P_j(2s-1)`` at ``s``, (len(s), n_basis).
+
+    Each bump is scaled to a peak of 1 on [0, 1].  The product is differentiated
+    by Leibniz's rule with the Legendre factor evaluated as a Legendre series
+    (in plain powers of ``s`` its coefficients reach ~1e16 for 16 bumps and the
+    values near ``s = 1`` lose every digit).
+    """
     k = int(order)
-    window = P([0.0, 1.0]) ** (k + 1) * P([1.0, -1.0]) ** (k + 1)
-    s = np.linspace(0.0, 1.0, 2001)
-    out = []
-    for j in range(int(n_basis)):
-        b = window * P(np.polynomial.legendre.leg2poly(np.eye(j + 1)[j]))(P([-1.0, 2.0]))
-        out.append(b / np.abs(b(s)).max())
-    return out
+    window = np.polynomial.Polynomial([0.0, 1.0]) ** (k + 1) * np.polynomial.Polynomial([1.0, -1.0]) ** (k + 1)
+    fine = np.linspace(0.0, 1.0, 2001)
+
+    def raw(x: np.ndarray, r: int) -> np.ndarray:
+        out = np.zeros((x.size, int(n_basis)))
+        for i in range(r + 1):
+            w = window.deriv(i)(x) if i else window(x)
+            for j in range(int(n_basis)):
+                e = np.eye(j + 1)[j]
+                leg = np.polynomial.legendre.legder(e, r - i) if r > i else e
+                out[:, j] += comb(r, i) * w * 2.0 ** (r - i) * np.polynomial.legendre.legval(2 * x - 1, leg)
+        return out
+
+    return raw(np.asarray(s, dtype=float), int(r)) / np.abs(raw(fine, 0)).max(axis=0)
 
 
 class SmoothRestToRest:
@@ -180,17 +200,15 @@ class SmoothRestToRest:
         k, nb, n, nu, T = self.order, self.n_basis, self.samples, self.model.nu, self.duration
         s = np.linspace(0.0, 1.0, n)
         S = smoothstep(k)
-        bumps = _bumps(k, nb)
         d = self.goal - self.start
-        c = ca.SX.sym("c", nb, nu)
+        c = ca.MX.sym("c", nb, nu)
 
-        def derivative(r: int) -> ca.SX:
-            """``d^r theta / dt^r`` at the samples, (n, N), linear in ``c``."""
-            base = np.outer(S.deriv(r)(s) if r else S(s), d) + (self.start if r == 0 else 0.0)
+        def derivative(r: int, at: np.ndarray = s) -> ca.MX:
+            """``d^r theta / dt^r`` at ``at`` (fractions of the move), (len(at), N), linear in ``c``."""
+            base = np.outer(S.deriv(r)(at) if r else S(at), d) + (self.start if r == 0 else 0.0)
             if nb == 0:
-                return ca.SX(ca.DM(base / T**r))
-            B = np.column_stack([(b.deriv(r)(s) if r else b(s)) for b in bumps])
-            return (ca.DM(base) + ca.mtimes(ca.DM(B), c)) / T**r
+                return ca.MX(ca.DM(base / T**r))
+            return (ca.DM(base) + ca.mtimes(ca.DM(_bumps(k, nb, at, r)), c)) / T**r
 
         th, thd, thdd = derivative(0), derivative(1), derivative(2)
         q, v, a = ca.SX.sym("q", nu), ca.SX.sym("v", nu), ca.SX.sym("a", nu)
@@ -198,12 +216,14 @@ class SmoothRestToRest:
         inverse = ca.Function("inverse_dynamics", [q, v, a],
                               [ca.mtimes(rig.mass_matrix(q), a) - rig.force(ca.vertcat(q, v), ca.DM.zeros(nu))])
         tau = inverse.map(n)(th.T, thd.T, thdd.T).T                  # (n, N)
-        # objective: int |D theta^(k+1)|^2 dt, D = 1 / (joint displacement), relative to S_k alone
+        # objective: int_0^T |D theta^(k+1)|^2 dt, D = 1 / (joint displacement), relative to S_k alone;
+        # the integrand is a polynomial of degree 2 (k + n_basis): Gauss-Legendre with k + n_basis + 1 points
+        # is exact
         ref = np.maximum(np.abs(d), max(0.1 * float(np.abs(d).max()), 1e-3))
-        quad = np.full(n, 1.0 / (n - 1))
-        quad[[0, -1]] *= 0.5
-        high = derivative(k + 1)
-        J = sum(ca.sumsqr(ca.DM(np.sqrt(quad)) * high[:, i]) / ref[i] ** 2 for i in range(nu))
+        nodes, weights = np.polynomial.legendre.leggauss(k + nb + 1)
+        high = derivative(k + 1, 0.5 * (nodes + 1))
+        wq = ca.DM(np.sqrt(0.5 * weights * T))
+        J = sum(ca.sumsqr(wq * high[:, i]) / ref[i] ** 2 for i in range(nu))
         J0 = float(ca.Function("J0", [c], [J])(np.zeros((nb, nu))))
         J = J / J0 if J0 > 0 else J
         rows, lo, hi = [], [], []
@@ -216,7 +236,7 @@ class SmoothRestToRest:
             rows.append(ca.vec((tau[1:, :] - tau[:-1, :]) / h))
             lo.append(np.repeat(-self.torque_rate_limit, n - 1))
             hi.append(np.repeat(self.torque_rate_limit, n - 1))
-        g = ca.vertcat(*rows) if rows else ca.SX(0, 1)
+        g = ca.vertcat(*rows) if rows else ca.MX(0, 1)
         self._built = {
             "nlp": {"x": ca.vec(c), "f": J, "g": g},
             "lbg": np.concatenate(lo) if lo else np.zeros(0),
@@ -257,8 +277,8 @@ class SmoothRestToRest:
         n_par = self.n_basis * self.model.nu
         opts = {"print_time": False, "ipopt.max_iter": int(max_iter), "ipopt.tol": float(tol),
                 "ipopt.print_level": 5 if verbose else 0, "ipopt.sb": "yes"}
-        solver = ca.nlpsol("smooth_rest_to_rest", "ipopt", b["nlp"], opts)
         t0 = time.perf_counter()
+        solver = ca.nlpsol("smooth_rest_to_rest", "ipopt", b["nlp"], opts)
         try:
             out = solver(x0=np.zeros(n_par), lbg=b["lbg"], ubg=b["ubg"])
             stats = solver.stats()

@@ -122,22 +122,16 @@ def test_order_two_torque_is_minimum_jerk_inverse_dynamics(arm, arm2, two_links)
 
 @pytest.mark.parametrize("k", [2, 6])
 def test_bumps_do_not_improve_the_unconstrained_smoothstep(arm, k):
-    """S_k uniquely minimises int |theta^(k+1)|^2: the bumps stay ~0 and the objective ~1.
+    """S_k uniquely minimises int |theta^(k+1)|^2: with no limit the bumps stay 0 and the objective 1.
 
-    The objective is a trapezoid sum over the samples, not the exact integral, so its
-    minimiser is off by O(h^2): measured max|c| 2.0e-5 (k = 2), 6.2e-5 (k = 6) at 401 samples,
-    four times those at 201.  The check asks for that rate, i.e. c -> 0 with h.
+    The objective is integrated exactly (Gauss-Legendre on a polynomial), so this holds to
+    rounding at any number of samples (with the earlier trapezoid sum it was off by O(h^2)).
     """
-    coarse = SmoothRestToRest(arm, START, GOAL, T, order=k, n_basis=4, samples=201).solve()
-    fine = SmoothRestToRest(arm, START, GOAL, T, order=k, n_basis=4, samples=401).solve()
-    for sol in (coarse, fine):
+    for samples in (51, 401):
+        sol = SmoothRestToRest(arm, START, GOAL, T, order=k, n_basis=4, samples=samples).solve()
         assert sol.success, sol.message
-        # 1 at c = 0 by construction; the optimum can only be lower, and only by the quadrature error
-        assert 1.0 - 1e-3 < sol.objective <= 1.0 + 1e-9
-    assert fine.objective == pytest.approx(1.0, abs=2e-5)
-    assert np.abs(fine.w).max() < 1e-4
-    ratio = np.abs(coarse.w).max() / np.abs(fine.w).max()
-    assert 3.5 < ratio < 4.5, ratio
+        assert sol.objective == pytest.approx(1.0, abs=1e-10)
+        assert np.abs(sol.w).max() < 1e-8
 
 
 # ----------------------------------------------------------------------------------------------
@@ -346,13 +340,15 @@ def test_bad_input(arm, limited_problem):
 
 
 # ----------------------------------------------------------------------------------------------
-@pytest.mark.xfail(strict=True, reason="ocp.smooth._bumps evaluates s^(k+1)(1-s)^(k+1) P_j(2s-1) in the "
-                   "power basis (coefficients ~1e16 at n_basis 16): the bumps' end conditions are lost")
-def test_many_bumps_keep_the_end_conditions(arm):
-    """n_basis is accepted up to 40; with 16 bumps the move must still end at the goal at rest.
-    Measured (reported success=True each time): n_basis 16: theta(T) - goal 3.9e-6 rad,
-    theta_dot(T) 2.4e-3 rad/s, tau(T) -0.037 N m; n_basis 20: 3.4e-3 rad, 0.15 rad/s, 2.0 N m.
-    (At s = 0 the power series is exact, so only the goal end suffers.)"""
-    sol = SmoothRestToRest(arm, START, GOAL, T, LIMIT, order=6, n_basis=16).solve()
+@pytest.mark.parametrize("n_basis", [16, 40])
+def test_many_bumps_keep_the_end_conditions(arm, n_basis):
+    """n_basis is accepted up to 40; with many bumps the move must still end at the goal at rest.
+
+    Regression: the bumps used to be evaluated in plain powers of s (coefficients ~1e16 at 16
+    bumps), which lost the end conditions at s = 1 while reporting success: measured n_basis 16:
+    theta(T) - goal 3.9e-6 rad, theta_dot(T) 2.4e-3 rad/s, tau(T) -0.037 N m; n_basis 20: 3.4e-3
+    rad, 0.15 rad/s, 2.0 N m.  They are now a window times a Legendre series."""
+    sol = SmoothRestToRest(arm, START, GOAL, T, LIMIT, order=6, n_basis=n_basis).solve()
+    assert sol.success, sol.message
     np.testing.assert_allclose(sol.x[-1], [GOAL[0], 0.0], atol=1e-6)
     np.testing.assert_allclose(sol.torque[-1], [0.0], atol=1e-6)
