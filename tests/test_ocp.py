@@ -21,10 +21,8 @@ import ocp
 # fixtures
 # ----------------------------------------------------------------------------
 @pytest.fixture(scope="module")
-def small_model() -> fm.FlexibleManipulator:
-    p = fm.ManipulatorParams.paper(payload=True)
-    p = dataclasses.replace(p, links=p.links[:1], joints=p.joints[:1], gravity=0.0).with_joints(stiffness=math.inf)
-    return fm.FlexibleManipulator(p)
+def small_model(one_link_arm) -> fm.FlexibleManipulator:
+    return one_link_arm
 
 
 START, GOAL, T = [0.0], [1.0], 0.5

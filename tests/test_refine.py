@@ -22,10 +22,8 @@ START, GOAL, T = [0.0], [1.0], 0.5
 
 
 @pytest.fixture(scope="module")
-def arm() -> fm.FlexibleManipulator:
-    p = fm.ManipulatorParams.paper(payload=True)
-    p = dataclasses.replace(p, links=p.links[:1], joints=p.joints[:1], gravity=0.0).with_joints(stiffness=math.inf)
-    return fm.FlexibleManipulator(p)
+def arm(one_link_arm) -> fm.FlexibleManipulator:
+    return one_link_arm
 
 
 @pytest.fixture(scope="module")

@@ -34,10 +34,8 @@ PAYLOADS = (0.8, 1.0, 1.2)
 
 
 @pytest.fixture(scope="module")
-def arm() -> fm.FlexibleManipulator:
-    p = fm.ManipulatorParams.paper(payload=True)
-    p = dataclasses.replace(p, links=p.links[:1], joints=p.joints[:1], gravity=0.0).with_joints(stiffness=math.inf)
-    return fm.FlexibleManipulator(p)
+def arm(one_link_arm) -> fm.FlexibleManipulator:
+    return one_link_arm
 
 
 @pytest.fixture(scope="module")
