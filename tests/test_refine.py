@@ -10,7 +10,6 @@ CVODES simulation over a settle window after the move (ocp.residual_vibration).
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 import pytest
