@@ -107,6 +107,13 @@ def main() -> None:
     print(f"smooth: {smooth.status}, {smooth.iterations} iterations, solve {smooth.wall_time:.2f} s "
           f"(build {smooth.build_time:.2f} s), order {args.smooth_order}, peak |tau| = {np.abs(smooth.torque).max(0)} N m, "
           f"peak |dtau/dt| = {smooth_rate} N m/s, violated: {smooth.violated or 'none'}")
+    smooth_refined = None
+    if not args.no_refine:
+        # the rigid design drifts slightly on the full model: 3 slow sines (and the usual knots) stop it
+        smooth_refined = ocp.refine(smooth_prob, smooth, n_smooth=3, iterations=10)
+        print(f"smooth+refine: {smooth_refined.status}, largest terminal residual row per full-model run "
+              f"{', '.join(f'{a:.2e}' for a in smooth_refined.refine_history)} m, {smooth_refined.refine_time:.2f} s, "
+              f"max |dtau| = {np.abs(smooth_refined.torque - smooth.torque).max():.3f} N m")
 
     rows = {}
     t0 = time.perf_counter()
@@ -114,15 +121,19 @@ def main() -> None:
     if final is not sol:
         rows["ocp+refine"] = ocp.residual_vibration(model, final.profile, T, goal=goal)
     rows["smooth"] = ocp.residual_vibration(model, smooth.profile, T, goal=goal)
+    if smooth_refined is not None:
+        rows["smooth+refine"] = ocp.residual_vibration(model, smooth_refined.profile, T, goal=goal)
     rows["unshaped"] = ocp.residual_vibration(model, ocp.unshaped_move(model, start, goal, T), T, goal=goal)
     for shaper in ("zv", "zvd", "ei"):
         rows[shaper] = ocp.residual_vibration(model, ocp.shaped_move(model, start, goal, T, shaper=shaper), T,
                                               goal=goal)
     print(f"(evaluations on the full model, rtol 1e-9: {time.perf_counter() - t0:.1f} s)")
-    print(f"{'move':10s} {'peak tip1 [m]':>14s} {'peak tip2 [m]':>14s} {'energy [J]':>11s} {'EE err [m]':>11s}")
+    print(f"{'move':13s} {'peak tip1 [m]':>14s} {'peak tip2 [m]':>14s} {'energy [J]':>11s} {'EE err [m]':>11s} "
+          f"{'peak |tau| [N m]':>17s}")
     for k, r in rows.items():
-        print(f"{k:10s} {r.peak_tip_deflection[0]:14.3e} {r.peak_tip_deflection[1]:14.3e} "
-              f"{r.residual_energy:11.3e} {r.end_effector_error:11.3e}")
+        tau_peak = np.abs(np.asarray(r.simulation.u)).max(axis=0)
+        print(f"{k:13s} {r.peak_tip_deflection[0]:14.3e} {r.peak_tip_deflection[1]:14.3e} "
+              f"{r.residual_energy:11.3e} {r.end_effector_error:11.3e} {tau_peak[0]:8.2f} {tau_peak[1]:8.2f}")
     best = "ocp+refine" if final is not sol else "ocp"
     o, u, z = rows[best].peak_tip_deflection[1], rows["unshaped"].peak_tip_deflection[1], rows["zvd"].peak_tip_deflection[1]
     print(f"tip-2 ratio {best}/unshaped = {o / u:.4f} (target <= 0.01): {'MET' if o / u <= 0.01 else 'NOT MET'}")
@@ -142,7 +153,8 @@ def main() -> None:
         def with_payload(mass: float) -> fm.FlexibleManipulator:
             return fm.FlexibleManipulator(dataclasses.replace(p, payload=dataclasses.replace(p.payload, mass=mass)))
 
-        moves = {"smooth": smooth.profile, best: final.profile,
+        moves = {"smooth": smooth.profile, **({"smooth+refine": smooth_refined.profile} if smooth_refined else {}),
+                 best: final.profile,
                  "zvd": ocp.shaped_move(model, start, goal, T, shaper="zvd")}
         worst = dict.fromkeys(moves, 0.0)
         t0 = time.perf_counter()
@@ -157,6 +169,9 @@ def main() -> None:
             rates = np.asarray(sim.x)[i_end, [mp.nq + i for i in mp.theta_indices]]
             print(f"{f * p.payload.mass:8.3f} " + " ".join(f"{r.peak_tip_deflection[1]:17.3e}" for r in res)
                   + f"  {np.array2string(rates, precision=3)}")
+        for k in moves:
+            if k.startswith("smooth+"):
+                print(f"worst tip-2 residual, {k}: {worst[k]:.3e} m = {worst[k] / worst['zvd']:.3f} of ZVD's worst")
         ratio = worst["smooth"] / worst["zvd"]
         print(f"(payload grid on the full model: {time.perf_counter() - t0:.1f} s)")
         print(f"worst tip-2 residual over +-20 % payload: smooth {worst['smooth']:.3e} m, {best} {worst[best]:.3e} m, "
