@@ -101,7 +101,7 @@ def main() -> None:
               f"violated: {final.violated or 'none'}")
     print(f"peak |tau| = {np.abs(final.torque).max(0)} N m")
     # the smooth move: the reference problem's torque limits (no rate limit)
-    smooth_prob = ocp.SmoothRestToRest(model, start, goal, T, limits, order=args.smooth_order)
+    smooth_prob = ocp.SmoothRestToRest(model, start, goal, T, torque_limit=limits, order=args.smooth_order)
     smooth = smooth_prob.solve()
     smooth_rate = np.abs(np.diff(smooth.torque, axis=0) / np.diff(smooth.t)[:, None]).max(0)
     print(f"smooth: {smooth.status}, {smooth.iterations} iterations, solve {smooth.wall_time:.2f} s "
@@ -142,7 +142,8 @@ def main() -> None:
           f"(target <= 10 s): {'MET' if final.wall_time <= 10 else 'NOT MET'}")
     sm = rows["smooth"].peak_tip_deflection[1]
     print(f"smooth move: tip-2 ratio /unshaped = {sm / u:.2e}, /ZVD = {sm / z:.2e}, solve {smooth.wall_time:.2f} s "
-          f"(it is not at rest: residual energy {rows['smooth'].residual_energy:.2e} J, the rigid design's drift)")
+          f"(+ set-up {smooth.build_time:.2f} s); residual energy {rows['smooth'].residual_energy:.2e} J and "
+          f"end-effector error {rows['smooth'].end_effector_error:.2e} m (the rigid design's drift on the full model)")
 
     if args.robust:
         # Robust option: the smooth move.  Its vibration is small at every frequency above the move's
@@ -158,17 +159,18 @@ def main() -> None:
                  "zvd": ocp.shaped_move(model, start, goal, T, shaper="zvd")}
         worst = dict.fromkeys(moves, 0.0)
         t0 = time.perf_counter()
-        print(f"{'payload':>8s} " + " ".join(f"{k + ' tip2 [m]':>17s}" for k in moves) + "  final shaft rates (smooth) [rad/s]")
+        print(f"{'payload':>8s} " + " ".join(f"{k + ' tip2 [m]':>17s}" for k in moves) + "  shaft rates at T [rad/s]: smooth, ZVD")
         for f in np.linspace(0.8, 1.2, 9):
             mp = with_payload(f * p.payload.mass)
             res = [ocp.residual_vibration(mp, prof, T, rtol=1e-8, atol=1e-10) for prof in moves.values()]
             for k, r in zip(moves, res):
                 worst[k] = max(worst[k], r.peak_tip_deflection[1])
-            sim = res[0].simulation
-            i_end = int(np.searchsorted(np.asarray(sim.t), T))
-            rates = np.asarray(sim.x)[i_end, [mp.nq + i for i in mp.theta_indices]]
+            rates = []
+            for r in (res[0], res[-1]):            # the smooth move and ZVD
+                i_end = int(np.searchsorted(np.asarray(r.simulation.t), T))
+                rates.append(np.asarray(r.simulation.x)[i_end, [mp.nq + i for i in mp.theta_indices]])
             print(f"{f * p.payload.mass:8.3f} " + " ".join(f"{r.peak_tip_deflection[1]:17.3e}" for r in res)
-                  + f"  {np.array2string(rates, precision=3)}")
+                  + "  " + "  ".join(np.array2string(v, precision=3) for v in rates))
         for k in moves:
             if k.startswith("smooth+"):
                 print(f"worst tip-2 residual, {k}: {worst[k]:.3e} m = {worst[k] / worst['zvd']:.3f} of ZVD's worst")

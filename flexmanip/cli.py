@@ -186,17 +186,21 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
     limits = limits * n if len(limits) == 1 else limits
     rate = args.torque_rate_limit
     rate = None if not rate else (rate * n if len(rate) == 1 else rate)
-    if args.method == "smooth":
-        prob = ocp.SmoothRestToRest(model, start, args.goal, args.duration, limits, torque_rate_limit=rate,
-                                    order=args.smooth_order)
-        first = prob.solve()
-        kind = f"rigid arm, smooth trajectory of order {args.smooth_order}"
-    else:
-        kind = "full" if args.full_optimizer_model else args.optimizer_model
-        prob = ocp.RestToRest(model, start, args.goal, args.duration, intervals=args.intervals, torque_limit=limits,
-                              torque_rate_limit=rate, optimizer_model=_optimizer_model(kind, model, params, start, args.goal),
-                              degree=args.degree)
-        first = prob.solve(args.solver)
+    try:
+        if args.method == "smooth":
+            prob = ocp.SmoothRestToRest(model, start, args.goal, args.duration, torque_limit=limits,
+                                        torque_rate_limit=rate, order=args.smooth_order)
+            first = prob.solve()
+            kind = f"rigid arm, smooth trajectory of order {args.smooth_order}"
+        else:
+            kind = "full" if args.full_optimizer_model else args.optimizer_model
+            prob = ocp.RestToRest(model, start, args.goal, args.duration, intervals=args.intervals,
+                                  torque_limit=limits, torque_rate_limit=rate,
+                                  optimizer_model=_optimizer_model(kind, model, params, start, args.goal),
+                                  degree=args.degree)
+            first = prob.solve(args.solver)
+    except (TypeError, ValueError) as exc:     # limits, angles, duration, order out of range
+        raise SystemExit(f"flexmanip optimize: {exc}") from None
     lines = [f"optimiser model: {kind}; solver: {first.solver}, status: {first.status}, iterations: "
              f"{first.iterations}, solve time: {first.wall_time:.2f} s, violated: {', '.join(first.violated) or 'none'}"]
     sol = first
@@ -315,8 +319,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="collocation (default): ocp.RestToRest on the optimiser model; smooth: "
                         "ocp.SmoothRestToRest, a torque-limited smooth trajectory of the rigid arm (fast and "
                         "robust to payload error; --optimizer-model, --intervals, --degree and --solver unused)")
-    p.add_argument("--smooth-order", type=_positive_int, default=6, metavar="K",
-                   help="--method smooth: trajectory derivatives that vanish at both ends (2..8, default 6)")
+    p.add_argument("--smooth-order", type=int, default=6, choices=range(2, 9), metavar="K",
+                   help="--method smooth: trajectory derivatives that vanish at both ends (2..8, default 6; "
+                        "higher orders leave less vibration but need more torque and torque rate)")
     p.add_argument("--no-refine", action="store_true", help="skip the terminal correction on the full model")
     p.add_argument("--refine-modes", type=_positive_int, default=4, metavar="K",
                    help="full-model modes whose terminal amplitude ocp.refine removes (default 4)")

@@ -10,7 +10,7 @@ shaped_move           the same move input-shaped (ZV, ZVD, EI) for the first fle
 shaper                the Singer & Seering impulse sequences
 robust_rest_to_rest   one torque profile for several payload masses
 refine                correct a solution's torque on the full model (terminal Gauss-Newton shooting)
-SmoothRestToRest      smooth (torque-limited minimum-derivative) rest-to-rest move, robust to the payload
+SmoothRestToRest      smooth (torque-limited minimum-derivative) rest-to-rest move, little sensitive to the payload
 """
 
 from .baselines import minimum_jerk, rigid_inverse_dynamics, shaped_move, shaper, unshaped_move, Shaper

@@ -248,7 +248,8 @@ def refine(problem: RestToRest | SmoothRestToRest, solution: OCPSolution, *, n_m
     problem : RestToRest or SmoothRestToRest
         The problem ``solution`` solves; its ``model`` is the full model.
     solution : OCPSolution
-        The starting torque (from :meth:`RestToRest.solve`).
+        The starting torque (from :meth:`RestToRest.solve` or
+        :meth:`SmoothRestToRest.solve`).
     n_modes : int
         Flexible modes of the full model (free shafts, at the goal) whose
         terminal amplitudes are driven to zero (>= 1; at most the model's

@@ -7,10 +7,12 @@ at both ends has an acceleration spectrum that falls off fast above the
 move's own bandwidth, and it is small at *every* such frequency.  So the
 residual does not depend on knowing the mode exactly, unlike an input shaper,
 which cancels the mode by timing at the frequency it is tuned to.  That makes
-this design insensitive to the payload.  Measured on the paper arm, 1 s move,
-torque-unlimited smoothstep moves, residual tip-2 deflection: ``k = 2``
-(minimum jerk) 6.4e-5 m, ``k = 3`` 8.9e-6, ``k = 4`` 1.8e-7, ``k = 5``
-3.7e-8, ``k = 6`` 2.6e-9 m.
+this design far less sensitive to the payload than an input shaper
+(``benchmarks/ocp_rest_to_rest.py --robust``: over +-20 % payload its worst
+residual is 0.047 of ZVD's worst; it still grows 19x from the nominal one).
+Measured on the paper arm in a one-off run, 1 s move, torque-unlimited
+smoothstep moves, residual tip-2 deflection: ``k = 2`` (minimum jerk) 6.4e-5 m,
+``k = 3`` 8.9e-6, ``k = 4`` 1.8e-7, ``k = 5`` 3.7e-8, ``k = 6`` 2.6e-9 m.
 
 :class:`SmoothRestToRest` finds such a trajectory within the torque limits by
 differential flatness of the *rigid* arm.  The joint trajectory is the
@@ -31,14 +33,15 @@ torque and torque-rate limits therefore become smooth constraints on
 per joint by the move, relative to the unconstrained ``S_k`` (it is 1 when no
 limit is active; it is integrated exactly by Gauss–Legendre quadrature).
 IPOPT solves the problem with the exact Hessian: about 0.8 s on the paper
-arm, solver set-up included.
+arm (0.08 s of it the solver's set-up).
 
 The price is torque.  A smoother move needs larger peak torques, so within a
 tight torque limit the order has to come down, and with it the vibration
 suppression.  Measured on a one-link arm over 0.8–1.2x payload: the order-6
-move's worst residual is 0.08 of ZVD's worst with no limit (peak 12.9 N m),
-0.18 within 11 N m, and 0.63 within 8 N m.  Within ZVD's own peak torque
-(6.2 N m) no order-6 move of that length exists.
+move's worst residual is 0.08 of ZVD's worst with no limit (peak 12.9 N m;
+asserted in ``tests/test_smooth.py``), and, in one-off runs, 0.18 within
+11 N m and 0.63 within 8 N m.  Within about ZVD's own peak torque (6.1 N m)
+IPOPT finds no order-6 move of that length.
 
 The design ignores the flexibility.  It is not tuned to any payload, mode or
 configuration, and on the full model it ends near, not exactly at, the goal:
@@ -84,6 +87,8 @@ def smoothstep(order: int) -> np.polynomial.Polynomial:
         ``S^(r)(0) = S^(r)(1) = 0`` for ``r = 1..k`` (``k = 2``: the minimum-jerk
         ``10 s^3 - 15 s^4 + 6 s^5``).
     """
+    if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 0:
+        raise ValueError(f"order must be an integer >= 0, got {order!r}")
     k = int(order)
     c = np.zeros(2 * k + 2)
     for j in range(k + 1):
@@ -119,10 +124,12 @@ def _bumps(order: int, n_basis: int, s: np.ndarray, r: int) -> np.ndarray:
 class SmoothRestToRest:
     """Rest-to-rest move along a smooth joint trajectory within torque limits.
 
-    See the module docstring for the method.  The problem mirrors
-    :class:`ocp.RestToRest` (same ``model``, ``start``, ``goal``,
-    ``duration``, ``torque_limit`` and ``torque_rate_limit``), so
-    :func:`ocp.refine` accepts it.
+    See the module docstring for the method.  The problem has the attributes
+    of :class:`ocp.RestToRest` that :func:`ocp.refine` uses (``model``,
+    ``start``, ``goal``, ``duration``, ``torque_limit``,
+    ``torque_rate_limit``, ``free_time``), so ``refine`` accepts it.  The
+    limits are keyword-only (``RestToRest``'s fifth positional argument is
+    ``intervals``).
 
     Parameters
     ----------
@@ -134,8 +141,8 @@ class SmoothRestToRest:
     duration : float
         Move time [s] (> 0).
     torque_limit : float or array_like (N,)
-        ``|tau_i| <= torque_limit_i`` [N m] at every sample (> 0; ``inf``
-        for none).
+        ``|tau_i| <= torque_limit_i`` [N m] at every sample (> 0; default
+        ``inf``, no limit).
     torque_rate_limit : float or array_like (N,), optional
         ``|dtau_i/dt| <=`` this [N m/s] between samples.
     order : int
@@ -144,25 +151,39 @@ class SmoothRestToRest:
         but need larger peak torques.  The default 6 was the best of 3..6 on
         the paper arm under its torque limits.
     n_basis : int
-        Bump functions per joint that shape the trajectory (>= 0; 0 gives the
-        plain smoothstep move, which may break the limits).
+        Bump functions per joint that shape the trajectory (0..40; 0 gives
+        the plain smoothstep move, which may break the limits).
     samples : int
-        Samples of the torque on ``[0, duration]`` (>= 10).  The torque is
-        piecewise linear between samples, and the limits are imposed at the
-        samples.
+        Samples of the torque on ``[0, duration]`` (10..100000).  The torque
+        is piecewise linear between samples, and the limits are imposed at
+        the samples.
 
     Attributes
     ----------
+    model, start, goal, duration, torque_limit, torque_rate_limit, order, n_basis, samples
+        The arguments, validated (angles and limits as arrays).
+    rigid : FlexibleManipulator
+        The rigid counterpart of ``model`` the design uses.
     free_time : bool
         Always False: the move time is fixed.
     u_start, u_goal : numpy.ndarray (N,)
         Holding torques at the start and goal (rigid arm).
+    build_time : float
+        Seconds spent forming the NLP and setting up IPOPT (last ``solve``).
+
+    Raises
+    ------
+    TypeError
+        ``model`` is not a FlexibleManipulator, or an argument is not a number.
+    ValueError
+        An argument is out of range, or a holding torque exceeds
+        ``torque_limit``.
     """
 
     free_time = False
 
-    def __init__(self, model: fm.FlexibleManipulator, start: Any, goal: Any, duration: float,
-                 torque_limit: Any = math.inf, *, torque_rate_limit: Any = None, order: int = 6,
+    def __init__(self, model: fm.FlexibleManipulator, start: Any, goal: Any, duration: float, *,
+                 torque_limit: Any = math.inf, torque_rate_limit: Any = None, order: int = 6,
                  n_basis: int = 6, samples: int = 401) -> None:
         if not isinstance(model, fm.FlexibleManipulator):
             raise TypeError(f"model must be a flexmanip.FlexibleManipulator, got {type(model).__name__}")
@@ -262,12 +283,17 @@ class SmoothRestToRest:
         Returns
         -------
         OCPSolution
-            ``t`` the samples, ``torque`` the torque there, ``x`` the rigid
-            arm's states ``[theta, theta_dot]`` there, ``w`` the coefficients.
-            ``violated`` names ``torque_limit`` / ``torque_rate_limit`` when
-            the returned torque breaks them (for example when the limits
-            leave no rest-to-rest move of this duration).  On failure it is
-            the last iterate, with IPOPT's status.
+            ``t`` the samples, ``torque`` the torque there, ``x`` (and
+            ``x_models[0]``) the *rigid* arm's states ``[theta, theta_dot]``
+            there, ``w`` the coefficients (``(n_basis, N)`` column-major).
+            ``wall_time`` is IPOPT's run, ``build_time`` the NLP's forming
+            and the solver's set-up.  ``violated`` names ``torque_limit`` /
+            ``torque_rate_limit`` when the returned torque breaks them by
+            more than 1e-6 relative (for example when the limits leave no
+            rest-to-rest move of this duration); ``max_violation`` gives the
+            largest excess in N m and N m/s.  On failure it is IPOPT's last
+            iterate with its status; after an evaluation error inside IPOPT
+            (status ``"Error"``) the plain smoothstep move.
         """
         if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
             raise ValueError(f"max_iter must be an integer >= 1, got {max_iter!r}")
@@ -277,8 +303,10 @@ class SmoothRestToRest:
         n_par = self.n_basis * self.model.nu
         opts = {"print_time": False, "ipopt.max_iter": int(max_iter), "ipopt.tol": float(tol),
                 "ipopt.print_level": 5 if verbose else 0, "ipopt.sb": "yes"}
-        t0 = time.perf_counter()
+        t_setup = time.perf_counter()
         solver = ca.nlpsol("smooth_rest_to_rest", "ipopt", b["nlp"], opts)
+        build_time = self.build_time + time.perf_counter() - t_setup
+        t0 = time.perf_counter()
         try:
             out = solver(x0=np.zeros(n_par), lbg=b["lbg"], ubg=b["ubg"])
             stats = solver.stats()
@@ -307,6 +335,6 @@ class SmoothRestToRest:
                                            + (f"; violated: {', '.join(violated)}" if violated else ""))
         x = np.hstack([th, thd])
         return OCPSolution(success=ok, status=status, message=message, t=b["t"].copy(), torque=tau, x=x,
-                           iterations=iters, wall_time=wall, build_time=self.build_time, solver="ipopt",
+                           iterations=iters, wall_time=wall, build_time=build_time, solver="ipopt",
                            objective=objective, duration=self.duration, violated=violated, max_violation=maxv,
                            x_models=[x], w=w, layout_key=("smooth", self.order, self.n_basis, self.samples))

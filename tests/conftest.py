@@ -1,15 +1,13 @@
-"""Make the analytic references in tests/references.py importable."""
-
-import sys
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).parent))
-
+"""Make the analytic references in tests/references.py importable; shared fixtures."""
 
 import dataclasses
 import math
+import sys
+from pathlib import Path
 
 import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
 
 
 @pytest.fixture(scope="session")

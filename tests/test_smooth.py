@@ -63,7 +63,7 @@ def residual(arm, plain) -> dict:
 
 @pytest.fixture(scope="module")
 def limited_problem(arm) -> SmoothRestToRest:
-    return SmoothRestToRest(arm, START, GOAL, T, LIMIT, order=6)
+    return SmoothRestToRest(arm, START, GOAL, T, torque_limit=LIMIT, order=6)
 
 
 @pytest.fixture(scope="module")
@@ -146,7 +146,7 @@ def test_flatness_one_link(arm, rigid):
     1.2e-8 rad / 2.0e-8 rad/s.  (A torque 0.1 % off leaves 1e-3 rad.)
     """
     n = 1001
-    problem = SmoothRestToRest(arm, START, GOAL, T, LIMIT, order=6, samples=n)
+    problem = SmoothRestToRest(arm, START, GOAL, T, torque_limit=LIMIT, order=6, samples=n)
     sol = problem.solve()
     assert sol.success, sol.message
     assert sol.objective > 1.0 + 0.1                     # the bumps are active
@@ -202,8 +202,9 @@ def test_active_torque_limit(plain, limited_problem, limited):
     np.testing.assert_allclose(limited.x[-1], [GOAL[0], 0.0], atol=1e-7)
     np.testing.assert_array_equal(limited_problem.u_start, [0.0])
     np.testing.assert_array_equal(limited_problem.u_goal, [0.0])
-    # exact zeros analytically; measured 0 and 1.9e-7 N m (round-off of the bumps' power basis)
-    np.testing.assert_allclose(limited.torque[[0, -1]], 0.0, atol=1e-6)
+    # exact zeros analytically; with the bumps as Legendre series the round-off is below 1e-12 N m
+    # (the former power basis left 1.9e-7 N m at the goal)
+    np.testing.assert_allclose(limited.torque[[0, -1]], 0.0, atol=1e-12)
 
 
 def test_infeasible_torque_limit(arm, rigid):
@@ -212,7 +213,7 @@ def test_infeasible_torque_limit(arm, rigid):
     I = float(np.asarray(rigid.mass_matrix(np.zeros(1))).ravel()[0])
     bound = 4 * I * (GOAL[0] - START[0]) / T**2
     limit = 0.9 * bound
-    sol = SmoothRestToRest(arm, START, GOAL, T, limit, order=6).solve()
+    sol = SmoothRestToRest(arm, START, GOAL, T, torque_limit=limit, order=6).solve()
     assert not sol.success
     assert sol.status != "Solve_Succeeded"
     assert "torque_limit" in sol.violated
@@ -296,7 +297,7 @@ def test_refine_a_smooth_move(arm):
 # 9. gravity: holding torques
 def test_gravity_holding_torques(arm):
     vertical = fm.FlexibleManipulator(dataclasses.replace(arm.params, gravity=9.81))
-    problem = SmoothRestToRest(vertical, START, GOAL, T, 30.0, order=6)
+    problem = SmoothRestToRest(vertical, START, GOAL, T, torque_limit=30.0, order=6)
     rig = rigid_model(vertical)
     for u, angle in ((problem.u_start, START), (problem.u_goal, GOAL)):
         static = fm.static_equilibrium(rig, np.array(angle)).u
@@ -309,7 +310,7 @@ def test_gravity_holding_torques(arm):
     np.testing.assert_allclose(sol.torque[-1], problem.u_goal, rtol=0, atol=1e-6)
     # the holding torque is too large for a 2 N m limit
     with pytest.raises(ValueError, match="holding torque.*torque_limit"):
-        SmoothRestToRest(vertical, START, GOAL, T, 2.0)
+        SmoothRestToRest(vertical, START, GOAL, T, torque_limit=2.0)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -328,7 +329,7 @@ def test_bad_input(arm, limited_problem):
         SmoothRestToRest(arm, START, GOAL, 0.0)
     for limit in (0.0, -1.0):
         with pytest.raises(ValueError, match="torque_limit"):
-            SmoothRestToRest(arm, START, GOAL, T, limit)
+            SmoothRestToRest(arm, START, GOAL, T, torque_limit=limit)
     with pytest.raises(ValueError, match="torque_rate_limit"):
         SmoothRestToRest(arm, START, GOAL, T, torque_rate_limit=0.0)
     with pytest.raises(ValueError, match="max_iter"):
@@ -346,7 +347,7 @@ def test_many_bumps_keep_the_end_conditions(arm, n_basis):
     bumps), which lost the end conditions at s = 1 while reporting success: measured n_basis 16:
     theta(T) - goal 3.9e-6 rad, theta_dot(T) 2.4e-3 rad/s, tau(T) -0.037 N m; n_basis 20: 3.4e-3
     rad, 0.15 rad/s, 2.0 N m.  They are now a window times a Legendre series."""
-    sol = SmoothRestToRest(arm, START, GOAL, T, LIMIT, order=6, n_basis=n_basis).solve()
+    sol = SmoothRestToRest(arm, START, GOAL, T, torque_limit=LIMIT, order=6, n_basis=n_basis).solve()
     assert sol.success, sol.message
     np.testing.assert_allclose(sol.x[-1], [GOAL[0], 0.0], atol=1e-6)
     np.testing.assert_allclose(sol.torque[-1], [0.0], atol=1e-6)
