@@ -169,7 +169,8 @@ class SmoothRestToRest:
     u_start, u_goal : numpy.ndarray (N,)
         Holding torques at the start and goal (rigid arm).
     build_time : float
-        Seconds spent forming the NLP and setting up IPOPT (last ``solve``).
+        Seconds spent forming the NLP (once; a solution's ``build_time`` adds
+        IPOPT's set-up).
 
     Raises
     ------
