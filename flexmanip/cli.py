@@ -317,8 +317,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--full-optimizer-model", action="store_true", help="same as --optimizer-model full")
     p.add_argument("--method", default="collocation", choices=("collocation", "smooth"),
                    help="collocation (default): ocp.RestToRest on the optimiser model; smooth: "
-                        "ocp.SmoothRestToRest, a torque-limited smooth trajectory of the rigid arm (fast and "
-                        "robust to payload error; --optimizer-model, --intervals, --degree and --solver unused)")
+                        "ocp.SmoothRestToRest, a torque-limited smooth trajectory of the rigid arm (fast, and far "
+                        "less sensitive to payload error than input shaping; --optimizer-model, --intervals, "
+                        "--degree and --solver unused)")
     p.add_argument("--smooth-order", type=int, default=6, choices=range(2, 9), metavar="K",
                    help="--method smooth: trajectory derivatives that vanish at both ends (2..8, default 6; "
                         "higher orders leave less vibration but need more torque and torque rate)")
