@@ -8,6 +8,7 @@ Each command is a small function ``_cmd_<name>(args)`` registered in
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from typing import Sequence
 
@@ -146,6 +147,16 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}") from None
+    if not (value > 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    return value
+
+
 def _optimizer_model(kind: str, model, params, start, goal):
     """The model ``flexmanip optimize`` hands the collocation optimiser."""
     import dataclasses
@@ -205,9 +216,11 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
              f"{first.iterations}, solve time: {first.wall_time:.2f} s, violated: {', '.join(first.violated) or 'none'}"]
     sol = first
     if not args.no_refine:
-        # the smooth move misses the goal slightly (a rigid-arm design): slow sines correct that
+        # the smooth move misses the goal slightly (a rigid-arm design): slow sines correct that; with them
+        # the paper arm's reference move needs 8 full-model runs (measured), the collocation move 5
+        smooth = args.method == "smooth"
         sol = ocp.refine(prob, first, n_modes=args.refine_modes, n_basis=args.refine_knots,
-                         n_smooth=3 if args.method == "smooth" else 0)
+                         n_smooth=3 if smooth else 0, iterations=10 if smooth else 6, tol=args.refine_tol)
         lines.append(f"refine on the full model: {sol.status}, largest terminal residual row per run "
                      f"{', '.join(f'{a:.2e}' for a in sol.refine_history)} m, {sol.refine_time:.2f} s, "
                      f"violated: {', '.join(sol.violated) or 'none'}")
@@ -328,6 +341,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="full-model modes whose terminal amplitude ocp.refine removes (default 4)")
     p.add_argument("--refine-knots", type=_positive_int, default=12, metavar="K",
                    help="torque knots per joint, from the end, that ocp.refine corrects (default 12)")
+    p.add_argument("--refine-tol", type=_positive_float, default=1e-8, metavar="M",
+                   help="ocp.refine stops when every terminal modal tip amplitude and reach-scaled shaft error "
+                        "is below this [m] (default 1e-8); the exit code is 1 if it is not reached")
     p.add_argument("--no-baselines", action="store_true", help="skip the ZVD comparison")
     p.add_argument("--out", default="optimize_results", metavar="DIR", help="output directory")
     p.set_defaults(func=_cmd_optimize)

@@ -288,13 +288,15 @@ def test_cli_optimize_smooth_method(small_model, tmp_path):
     out = tmp_path / "out"
     rc = main(["optimize", "--toml", str(toml), "--goal", "1.0", "--duration", "0.5", "--torque-limit", "20",
                "--method", "smooth", "--smooth-order", "4", "--settle", "0.2", "--no-baselines",
-               "--refine-modes", "2", "--refine-knots", "19", "--out", str(out)])
+               "--refine-modes", "2", "--refine-knots", "19", "--refine-tol", "1e-8", "--out", str(out)])
     assert rc == 0
     data = np.loadtxt(out / "torque.csv", delimiter=",", skiprows=1)
     assert data.shape == (401, 2)                      # the smooth move's 401 samples
     assert np.abs(data[:, 1]).max() <= 20.0 * (1 + 1e-6)
     text = (out / "report.txt").read_text()
     assert "smooth trajectory of order 4" in text and "Refined" in text
+    with pytest.raises(SystemExit):                    # argparse: not a positive number
+        main(["optimize", "--toml", str(toml), "--goal", "1.0", "--method", "smooth", "--refine-tol", "0"])
 
 def test_robust_profile_beats_nominal_off_nominal(small_model, small_solution):
     """One torque for payloads 0.4/0.5/0.6 kg: off nominal it leaves less vibration than the nominal OCP."""
