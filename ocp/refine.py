@@ -22,7 +22,10 @@ model:
   (end-effector error and drift);
 * each iteration simulates the full model (and every model in ``also``: other
   payloads, for a robust correction without their shaft-angle rows) once, at a
-  tolerance that tightens as the residual falls (rtol 1e-6 down to ``rtol``);
+  tolerance that tightens as the residual falls (rtol 1e-6 down to ``rtol``;
+  a best point measured looser than a later, failed run is measured again
+  before it is stepped from, since on finely knotted torques the loose runs
+  can err by as much as the residual);
   the sensitivities come from forward differences of a cheap model over the
   tail of the move (by default ``reduce_model(model, n_modes, at=[goal])``,
   whose lowest modes are the full model's at the goal), started from the full
@@ -264,8 +267,9 @@ def refine(problem: RestToRest | SmoothRestToRest, solution: OCPSolution, *, n_m
         model in ``also``).  More knots give smaller corrections.
     iterations : int
         Full-model simulations allowed (>= 1): one per Gauss–Newton step, one
-        per halving of a step that made the residual grow, and one to confirm
-        convergence at ``rtol``.
+        per halving of a step that made the residual grow, one to measure the
+        best point again when it was measured at a looser tolerance than a
+        later run, and one to confirm convergence at ``rtol``.
     tol : float
         Stop when every modal tip amplitude is below this [m] (> 0) and the
         shaft-angle rows are below it too (they are scaled by the arm's reach).
@@ -377,6 +381,7 @@ def refine(problem: RestToRest | SmoothRestToRest, solution: OCPSolution, *, n_m
     failure = ""
     loose = max(float(rtol), _LOOSE_RTOL)
     rtol_k = loose
+    best_rtol, remeasure = loose, False        # tolerance the best point was measured at
     for _ in range(int(iterations)):
         runs = [tg.residual(t, torque(c), rtol_k, atol * rtol_k / rtol) for tg in targets]
         failed = [run[1] for run in runs if run[0] is None]
@@ -399,12 +404,22 @@ def refine(problem: RestToRest | SmoothRestToRest, solution: OCPSolution, *, n_m
             continue
         # while the residual is large a loose simulation measures it well enough (measured on the
         # paper arm: rtol 1e-6 errs by 3e-8 m of reach-scaled shaft angle, 3e-10 m in the modes)
-        rtol_k = float(np.clip(1e-2 * amp, rtol, loose))
-        if amp < best[0]:
-            best, fresh = (amp, c.copy(), runs, r), False
+        run_rtol, rtol_k = rtol_k, float(np.clip(1e-2 * amp, rtol, loose))
+        if remeasure:
+            # the best point again, at the tolerance its residual needs: step from that measurement
+            best, best_rtol, remeasure = (amp, c.copy(), runs, r), run_rtol, False
+            c_new = step_qp(c, r)
+        elif amp < best[0]:
+            best, best_rtol, fresh = (amp, c.copy(), runs, r), run_rtol, False
             if step_qp is None:
                 step_qp, fresh = linearise(c, runs), True
             c_new = step_qp(c, r)
+        elif best_rtol > 1.5 * run_rtol:
+            # the best point's residual was measured at a looser tolerance than this run: its error
+            # may be as large as the residual itself (measured: 1.5e-8 m at rtol 2.8e-9 read 3.5e-8 m
+            # at 1e-9 on a 401-knot move), so it is not comparable, and its step aimed at that error
+            c_new, remeasure = best[1].copy(), True
+            rtol_k = run_rtol
         elif not fresh:
             # the step failed with sensitivities from another point: linearise again at the best one
             step_qp, fresh = linearise(best[1], best[2]), True
@@ -412,7 +427,7 @@ def refine(problem: RestToRest | SmoothRestToRest, solution: OCPSolution, *, n_m
         else:
             # failed with fresh sensitivities too: back off towards the best point
             c_new = best[1] + 0.5 * (c - best[1])
-        if np.allclose(c_new, best[1], rtol=0.0, atol=1e-12 * fd_step):
+        if not remeasure and np.allclose(c_new, best[1], rtol=0.0, atol=1e-12 * fd_step):
             failure = "; no further step within the torque limits"
             break
         c = c_new

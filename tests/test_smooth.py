@@ -270,17 +270,19 @@ def test_payload_robustness_against_zvd(arm, plain, residual):
 
 # ----------------------------------------------------------------------------------------------
 # 8. refine on the full model
-def test_refine_a_smooth_move(arm):
+@pytest.mark.parametrize("samples", [101, 401])
+def test_refine_a_smooth_move(arm, samples):
     """ocp.refine removes the rigid/flexible mismatch (shaft drift) and the vibration left.
 
-    101 samples: refine's hats act on the last knots, and with the default 401 samples its
-    first, loose (rtol 1e-6) full-model run misjudges the shaft error on the fine grid
-    (-1.4e-5 rad instead of 4.6e-6 rad) and it ends Refine_Not_Converged.  Measured here:
-    tip 2.7e-8 -> 6.5e-11 m, end-effector error 2.5e-6 -> 1.3e-9 m, corrections 3.2e-5 N m.
+    Measured with 101 samples: tip 2.7e-8 -> 6.5e-11 m, end-effector error 2.5e-6 -> 1.3e-9 m,
+    corrections 3.2e-5 N m.  With the default 401 samples the loose (rtol 1e-6) full-model runs
+    misjudge the shaft error on the fine grid (-1.4e-5 rad instead of 4.6e-6 rad): refine used to
+    end Refine_Not_Converged, stepping from a best point measured that loosely; it now measures
+    that point again at the tighter tolerance (measured: Refined in 8 runs).
     """
-    problem = SmoothRestToRest(arm, START, GOAL, T, order=6, n_basis=0, samples=101)
+    problem = SmoothRestToRest(arm, START, GOAL, T, order=6, n_basis=0, samples=samples)
     sol = problem.solve()
-    out = ocp.refine(problem, sol, n_modes=2, n_basis=40, n_smooth=3)
+    out = ocp.refine(problem, sol, n_modes=2, n_basis=40, n_smooth=3, iterations=10)
     assert out.status == "Refined", out.message
     before = ocp.residual_vibration(arm, sol.profile, T, settle=SETTLE, goal=GOAL)
     after = ocp.residual_vibration(arm, out.profile, T, settle=SETTLE, goal=GOAL)
