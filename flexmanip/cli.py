@@ -148,6 +148,7 @@ def _positive_int(text: str) -> int:
 
 
 def _positive_float(text: str) -> float:
+    """argparse type: a finite number > 0."""
     try:
         value = float(text)
     except ValueError:

@@ -262,15 +262,21 @@ def test_bad_solver_and_model(small_problem):
         ocp.residual_vibration(small_problem.model, 3.0, T)
 
 
-def test_cli_optimize_writes_csv_plot_and_report(small_model, tmp_path):
+def _optimize(arm, tmp_path, *options):
+    """Run ``flexmanip optimize`` on ``arm`` (written to a TOML file): exit code, output directory."""
     from flexmanip.cli import main
 
     toml = tmp_path / "arm.toml"
-    small_model.params.to_toml(str(toml))
+    arm.params.to_toml(str(toml))
     out = tmp_path / "out"
     rc = main(["optimize", "--toml", str(toml), "--goal", "1.0", "--duration", "0.5", "--torque-limit", "20",
-               "--intervals", "20", "--degree", "6", "--settle", "0.2", "--no-baselines",
-               "--full-optimizer-model", "--refine-modes", "2", "--refine-knots", "19", "--out", str(out)])
+               "--settle", "0.2", "--no-baselines", "--refine-modes", "2", "--refine-knots", "19",
+               "--out", str(out), *options])
+    return rc, out
+
+
+def test_cli_optimize_writes_csv_plot_and_report(small_model, tmp_path):
+    rc, out = _optimize(small_model, tmp_path, "--intervals", "20", "--degree", "6", "--full-optimizer-model")
     assert rc == 0
     data = np.loadtxt(out / "torque.csv", delimiter=",", skiprows=1)
     assert data.shape == (21, 2)
@@ -279,16 +285,8 @@ def test_cli_optimize_writes_csv_plot_and_report(small_model, tmp_path):
     assert "Solve_Succeeded" in text and "Refined" in text and "ocp" in text and "unshaped" in text
 
 
-
 def test_cli_optimize_smooth_method(small_model, tmp_path):
-    from flexmanip.cli import main
-
-    toml = tmp_path / "arm.toml"
-    small_model.params.to_toml(str(toml))
-    out = tmp_path / "out"
-    rc = main(["optimize", "--toml", str(toml), "--goal", "1.0", "--duration", "0.5", "--torque-limit", "20",
-               "--method", "smooth", "--smooth-order", "4", "--settle", "0.2", "--no-baselines",
-               "--refine-modes", "2", "--refine-knots", "19", "--refine-tol", "1e-8", "--out", str(out)])
+    rc, out = _optimize(small_model, tmp_path, "--method", "smooth", "--smooth-order", "4", "--refine-tol", "1e-8")
     assert rc == 0
     data = np.loadtxt(out / "torque.csv", delimiter=",", skiprows=1)
     assert data.shape == (401, 2)                      # the smooth move's 401 samples
@@ -296,7 +294,7 @@ def test_cli_optimize_smooth_method(small_model, tmp_path):
     text = (out / "report.txt").read_text()
     assert "smooth trajectory of order 4" in text and "Refined" in text
     with pytest.raises(SystemExit):                    # argparse: not a positive number
-        main(["optimize", "--toml", str(toml), "--goal", "1.0", "--method", "smooth", "--refine-tol", "0"])
+        _optimize(small_model, tmp_path, "--method", "smooth", "--refine-tol", "0")
 
 def test_robust_profile_beats_nominal_off_nominal(small_model, small_solution):
     """One torque for payloads 0.4/0.5/0.6 kg: off nominal it leaves less vibration than the nominal OCP."""
