@@ -107,7 +107,19 @@ class ReducedManipulator(FlexibleManipulator):
         q = ca.SX.sym("q", self.nq)
         qd = ca.SX.sym("qd", self.nq)
         u = ca.SX.sym("u", self.nu)
-        Pd = ca.DM(P)
+        T, V, Q_damp, outputs = self._energies(q, qd)
+        self._make_functions(q, qd, u, T, V, Q_damp, outputs)
+        self.centerline_link = full.centerline_link
+        self.build_time = time.perf_counter() - start
+        self._setup_compilation(compile, compile_enabled)
+
+    #: how the energies are formed: "galerkin" (the full model's, at ``q = P q_r``)
+    formulation = "galerkin"
+
+    def _energies(self, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX, dict]:
+        """``T``, ``V``, damping forces and outputs of the reduced coordinates: the full model's at ``P q_r``."""
+        full = self.full_model
+        Pd = ca.DM(self.basis)
         x_full = ca.vertcat(ca.mtimes(Pd, q), ca.mtimes(Pd, qd))
         s = full.symbols()
         T = full.kinetic_energy(x_full)
@@ -116,10 +128,7 @@ class ReducedManipulator(FlexibleManipulator):
         Q_damp = ca.mtimes(Pd.T, damp(x_full))
         outputs = {name: getattr(full, name)(x_full) for name in
                    ("tip_deflection", "end_effector", "joint_positions", "hub_angles", "centerline")}
-        self._make_functions(q, qd, u, T, V, Q_damp, outputs)
-        self.centerline_link = full.centerline_link
-        self.build_time = time.perf_counter() - start
-        self._setup_compilation(compile, compile_enabled)
+        return T, V, Q_damp, outputs
 
     @property
     def psi_indices(self) -> list[int]:
@@ -213,6 +222,7 @@ def reduce_model(
     shafts: str = "free",
     compile: "bool | str" = "auto",
     rank_tol: float = 1e-8,
+    formulation: str = "galerkin",
 ) -> ReducedManipulator:
     """Project the arm on its shaft angles and its lowest locked-shaft modes.
 
@@ -238,6 +248,14 @@ def reduce_model(
     rank_tol : float
         Basis vectors whose M-norm after orthogonalisation falls below this
         fraction (0 < rank_tol < 1) are dropped as repeats.
+    formulation : {"galerkin", "floating_frame"}
+        How the reduced energies are formed.  ``"galerkin"`` (default): the
+        full model's energies at ``q = P q_r``, exact on the subspace, but as
+        costly to evaluate as the full model.  ``"floating_frame"``: the same
+        coordinates with each link's kinetic energy written with precomputed
+        inertia integrals, exact to second order in the modal coordinates
+        (:mod:`flexmanip.floating_frame`); several times cheaper, which is
+        what an optimiser or a fast study wants.
 
     Returns
     -------
@@ -266,6 +284,8 @@ def reduce_model(
         raise ValueError(f"rank_tol must be a number in (0, 1), got {rank_tol!r}")
     if shafts not in ("free", "locked"):
         raise ValueError(f"shafts must be 'free' or 'locked', got {shafts!r}")
+    if formulation not in ("galerkin", "floating_frame"):
+        raise ValueError(f"formulation must be 'galerkin' or 'floating_frame', got {formulation!r}")
     configs = _check_configurations(at, model.nu)
     thetas = model.theta_indices
     free = [i for i in range(model.nq) if i not in thetas]
@@ -300,4 +320,7 @@ def reduce_model(
     P = np.zeros((model.nq, model.nu + Phi.shape[1]))
     P[thetas, range(model.nu)] = 1.0
     P[np.ix_(free, range(model.nu, P.shape[1]))] = Phi
-    return ReducedManipulator(model, P, compile=compile, frequencies=np.sqrt(np.maximum(lam, 0.0)))
+    cls = ReducedManipulator
+    if formulation == "floating_frame":
+        from .floating_frame import FloatingFrameManipulator as cls   # noqa: N813 - the class to build
+    return cls(model, P, compile=compile, frequencies=np.sqrt(np.maximum(lam, 0.0)))
