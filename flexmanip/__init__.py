@@ -9,7 +9,7 @@ analysis and trajectory optimisation (the companion ``ocp`` package).
 from .params import JointParams, LinkParams, ManipulatorParams, Payload
 from .model import FlexibleManipulator
 from .equilibrium import EquilibriumResult, static_equilibrium
-from .profiles import (Constant, PiecewiseConstant, PiecewiseLinear, QuinticMove, Sine,
+from .profiles import (Constant, PiecewiseConstant, PiecewiseCubic, PiecewiseLinear, QuinticMove, Sine,
                        SmoothSpinUp, Step, as_profile)
 from .results import SimulationResult
 from .simulate import equilibrium_state, rest_state, simulate, simulate_motion
@@ -52,6 +52,7 @@ __all__ = [
     "Constant",
     "PiecewiseConstant",
     "PiecewiseLinear",
+    "PiecewiseCubic",
     "as_profile",
     "SmoothSpinUp",
     "QuinticMove",

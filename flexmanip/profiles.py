@@ -34,6 +34,7 @@ __all__ = [
     "Constant",
     "PiecewiseConstant",
     "PiecewiseLinear",
+    "PiecewiseCubic",
     "Sampled",
     "as_profile",
     "Motion",
@@ -325,6 +326,82 @@ class PiecewiseLinear(TorqueProfile):
 
     def _broadcast(self, nu: int) -> "PiecewiseLinear":
         return PiecewiseLinear(self.times, np.repeat(self.values, nu, axis=1))
+
+
+@dataclass(frozen=True, eq=False)
+class PiecewiseCubic(TorqueProfile):
+    """C1 cubic Hermite interpolation of values and slopes at knots, held constant outside.
+
+    On ``[t_k, t_k+1]`` the torque is the cubic with the given values and
+    slopes at both ends (a piecewise quadratic with continuous slope is one
+    exactly).  This is the torque :class:`ocp.RestToRest` optimises.
+
+    Parameters
+    ----------
+    times : array_like (n,)
+        Strictly increasing knot times [s].
+    values : array_like (n, nu) or (n,)
+        Torque at the knots [N m].
+    slopes : array_like (n, nu) or (n,)
+        Torque rate at the knots [N m/s].
+    """
+
+    times: Any
+    values: Any
+    slopes: Any
+    nu: int = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        _set(self, "times", _grid("PiecewiseCubic.times", self.times))
+        _set(self, "values", _table("PiecewiseCubic.values", self.values, self.times.size))
+        _set(self, "slopes", _table("PiecewiseCubic.slopes", self.slopes, self.times.size))
+        if self.slopes.shape != self.values.shape:
+            raise ValueError(f"PiecewiseCubic.slopes must have the shape of values {self.values.shape}, "
+                             f"got {self.slopes.shape}")
+        _set(self, "nu", self.values.shape[1])
+
+    def _coefficients(self) -> list[np.ndarray]:
+        """Per interval, ``c0..c3`` of ``c0 + c1 s + c2 s^2 + c3 s^3`` in ``s = t - t_k`` (each (n-1, nu))."""
+        h = np.diff(self.times)[:, None]
+        y0, y1 = self.values[:-1], self.values[1:]
+        m0, m1 = self.slopes[:-1], self.slopes[1:]
+        c2 = (3 * (y1 - y0) / h - 2 * m0 - m1) / h
+        c3 = (m0 + m1 - 2 * (y1 - y0) / h) / h**2
+        return [y0, m0, c2, c3]
+
+    def __call__(self, t: float) -> np.ndarray:
+        tv = self.times
+        if tv.size == 1 or t <= tv[0]:
+            return self.values[0].copy()
+        if t >= tv[-1]:
+            return self.values[-1].copy()
+        k = min(int(np.searchsorted(tv, t, side="right")) - 1, tv.size - 2)
+        s_ = float(t) - tv[k]
+        c = self._coefficients()
+        return c[0][k] + s_ * (c[1][k] + s_ * (c[2][k] + s_ * c[3][k]))
+
+    def casadi_expr(self, t: ca.SX) -> ca.SX:
+        """The torque as a CasADi expression of the time symbol ``t`` (SX, nu x 1)."""
+        tv = self.times
+        if tv.size == 1:
+            return ca.SX(ca.DM(self.values[0])) + 0 * t
+        tc = ca.fmin(ca.fmax(t, tv[0]), tv[-1])
+        c = self._coefficients()
+        # the interval's coefficients by a piecewise-constant lookup (the last knot belongs to the last interval)
+        br = ca.DM(tv[1:-1])
+
+        def lookup(vals: np.ndarray) -> ca.SX:
+            return ca.pw_const(tc, br, ca.DM(vals)) if tv.size > 2 else ca.SX(float(vals[0]))
+
+        s_ = tc - lookup(tv[:-1])
+        out = []
+        for j in range(self.nu):
+            a0, a1, a2, a3 = (lookup(ci[:, j]) for ci in c)
+            out.append(a0 + s_ * (a1 + s_ * (a2 + s_ * a3)))
+        return ca.vertcat(*out)
+
+    def _broadcast(self, nu: int) -> "PiecewiseCubic":
+        return PiecewiseCubic(self.times, np.repeat(self.values, nu, axis=1), np.repeat(self.slopes, nu, axis=1))
 
 
 @dataclass(frozen=True, eq=False)

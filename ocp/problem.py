@@ -12,6 +12,7 @@ See :mod:`ocp.transcription` for the discretisation and why it was chosen.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from typing import Any, Sequence
@@ -23,7 +24,9 @@ import flexmanip as fm
 
 from .baselines import _angles, minimum_jerk, rigid_inverse_dynamics, rigid_model
 from .solution import OCPSolution
+from .optimizer_model import default_optimizer_model, highest_frequency, resolving_intervals
 from .transcription import Collocation, ModelBlock, build_nlp
+from .verification import FullModelCheck, RestMeasure, check_move
 
 __all__ = ["RestToRest"]
 
@@ -58,8 +61,10 @@ class RestToRest:
     duration : float
         Move time [s] (> 0); with ``free_time=True`` the initial guess and
         the upper bound ``max_duration`` default to multiples of it.
-    intervals : int
-        Number of shooting intervals (>= 2).
+    intervals : int, optional
+        Number of shooting intervals (>= 2).  Default: the fewest that
+        resolve the optimiser model's highest mode at the start and goal
+        (:func:`ocp.optimizer_model.resolving_intervals`).
     torque_limit : float or array_like (N,)
         ``|tau_i| <= torque_limit_i`` [N m] (> 0; ``inf`` for none).
     torque_rate_limit : float or array_like (N,), optional
@@ -73,20 +78,27 @@ class RestToRest:
         Bounds on the move time with ``free_time`` (default ``duration/10`` and
         ``3 duration``).
     optimizer_model : FlexibleManipulator or sequence of them, optional
-        Model(s) the optimiser integrates; default ``model``.  A coarser
+        Model(s) the optimiser integrates.  Default: the floating-frame
+        reduction of ``model`` on its shaft angles and its lowest free-shaft
+        modes at the start and goal, one per link
+        (:func:`ocp.optimizer_model.default_optimizer_model`), on a grid that
+        resolves them; ``model`` itself if it is rigid.  A coarser
         model (fewer elements, rigid joints, ``stiffening=False``) is cheaper;
         several models share one torque profile (robust problem, see
         :func:`ocp.robust_rest_to_rest`): the first one must end exactly at
         the goal, the others at rest (elastic/torsional coordinates static,
         velocities zero) at whatever shaft angle they reach.
     degree : int
-        Collocation points per interval (default 4; use an even number, see
+        Collocation points per interval (default 6; use an even number, see
         :mod:`ocp.transcription`).
     scheme : {"legendre", "radau"}
         Collocation points (default Gauss–Legendre: no numerical damping).
-    effort, smoothness, deflection, vibration, time_weight : float
-        Objective weights (dimensionless): mean squared torque / limit,
-        mean squared torque rate * duration / limit, mean squared tip
+    effort, smoothness, curvature, deflection, vibration, time_weight : float
+        Objective weights (dimensionless; ``effort``, ``smoothness`` and
+        ``curvature`` default to 1, 0.1 and 1e-3, a thousand times less with
+        ``free_time``): mean squared torque / limit,
+        mean squared torque rate * duration / limit, mean squared torque
+        second derivative * duration^2 / limit, mean squared tip
         deflection / nominal deflection, mean squared scaled torsional and
         elastic coordinates and their rates (vibration; it also gives the
         NLP's reduced Hessian curvature), move time / duration.
@@ -98,7 +110,7 @@ class RestToRest:
         start: Any,
         goal: Any,
         duration: float,
-        intervals: int = 50,
+        intervals: "int | None" = None,
         torque_limit: Any = math.inf,
         *,
         torque_rate_limit: Any = None,
@@ -107,10 +119,11 @@ class RestToRest:
         min_duration: float | None = None,
         max_duration: float | None = None,
         optimizer_model: Any = None,
-        degree: int = 4,
+        degree: int = 6,
         scheme: str = "legendre",
-        effort: float = 1.0,
-        smoothness: float = 1e-3,
+        effort: "float | None" = None,
+        smoothness: "float | None" = None,
+        curvature: "float | None" = None,
         deflection: float = 0.0,
         vibration: float = 1e-2,
         time_weight: float = 1.0,
@@ -126,9 +139,9 @@ class RestToRest:
         if not (duration > 0 and math.isfinite(duration)):
             raise ValueError(f"duration must be finite and > 0 s, got {duration!r}")
         self.duration = float(duration)
-        if isinstance(intervals, bool) or not isinstance(intervals, (int, np.integer)) or intervals < 2:
-            raise ValueError(f"intervals must be an integer >= 2, got {intervals!r}")
-        self.intervals = int(intervals)
+        if intervals is not None and (isinstance(intervals, bool) or not isinstance(intervals, (int, np.integer))
+                                      or intervals < 2):
+            raise ValueError(f"intervals must be None or an integer >= 2, got {intervals!r}")
         self.torque_limit = _vec("torque_limit", torque_limit, nu, positive=True)
         self.torque_rate_limit = (None if torque_rate_limit is None
                                   else _vec("torque_rate_limit", torque_rate_limit, nu, positive=True))
@@ -141,7 +154,7 @@ class RestToRest:
             raise ValueError(f"need 0 < min_duration <= duration <= max_duration, got {self.min_duration}, "
                              f"{self.duration}, {self.max_duration}")
         if optimizer_model is None:
-            models = [model]
+            models = [default_optimizer_model(model, self.start, self.goal)]
         elif isinstance(optimizer_model, fm.FlexibleManipulator):
             models = [optimizer_model]
         else:
@@ -157,11 +170,23 @@ class RestToRest:
         if scheme not in ("legendre", "radau"):
             raise ValueError(f"scheme must be 'legendre' or 'radau', got {scheme!r}")
         self.collocation = Collocation.make(int(degree), scheme)
-        for name, w in (("effort", effort), ("smoothness", smoothness), ("deflection", deflection),
+        if intervals is None:
+            omega = highest_frequency(models, [self.start, self.goal])
+            intervals = (resolving_intervals(omega, self.duration, int(degree)) if omega > 0
+                         else 20)
+        self.intervals = int(intervals)
+        # regularisation: with a fixed time it is the objective; with a free time it only
+        # regularises the minimum-time objective (1000 times smaller)
+        reg = 1e-3 if free_time else 1.0
+        effort = reg * 1.0 if effort is None else effort
+        smoothness = reg * 1e-1 if smoothness is None else smoothness
+        curvature = reg * 1e-3 if curvature is None else curvature
+        for name, w in (("effort", effort), ("smoothness", smoothness), ("curvature", curvature),
+                        ("deflection", deflection),
                         ("vibration", vibration), ("time_weight", time_weight)):
             if not isinstance(w, (int, float)) or not (w >= 0 and math.isfinite(w)):
                 raise ValueError(f"{name} must be a finite number >= 0, got {w!r}")
-        self.weights = {"effort": float(effort), "smoothness": float(smoothness),
+        self.weights = {"effort": float(effort), "smoothness": float(smoothness), "curvature": float(curvature),
                         "deflection": float(deflection), "vibration": float(vibration),
                         "time": float(time_weight)}
 
@@ -178,39 +203,61 @@ class RestToRest:
                 raise ValueError(f"the static holding torque at {name} {u} exceeds torque_limit {self.torque_limit}")
         self._built: dict | None = None
         self.build_time = 0.0
+        # full-model correction (see solve): terminal target of the first optimiser model and the
+        # scaling of the tip-deflection bound in the optimiser's model
+        self._goal_target: np.ndarray | None = None
+        self._tip_scale = np.ones(nu)
+        self._measure = None
 
     # ------------------------------------------------------------------
     # scaling and initial guess
     # ------------------------------------------------------------------
     def _rigid_guess(self, t: np.ndarray, T: float) -> tuple[list[np.ndarray], np.ndarray]:
-        """States of every model (rigid min-jerk motion with quasi-static deflection) and torques on ``t``."""
+        """States of every model and torques on ``t`` for the unshaped (minimum-jerk) move.
+
+        The torque is the rigid arm's inverse dynamics; a flexible model's states are its response to
+        that torque, simulated from rest at the start, so the guess satisfies the dynamics (only the
+        rest at the goal is violated, by the unshaped move's residual vibration).  A model that cannot
+        be simulated gets the rigid motion with quasi-static deflections.
+        """
         th, thd, thdd = minimum_jerk(self.start, self.goal, T, t)
         tau = rigid_inverse_dynamics(self.model, th, thd, thdd, rigid=self._rigid)
         tau = np.clip(tau, -0.95 * self.torque_limit, 0.95 * self.torque_limit)
         # static torque at both ends (continuity with the rest before/after)
         tau[0], tau[-1] = self.u_start, self.u_goal
+        t_fine = np.linspace(0.0, T, 201)
+        th_f, thd_f, thdd_f = minimum_jerk(self.start, self.goal, T, t_fine)
+        tau_f = np.clip(rigid_inverse_dynamics(self.model, th_f, thd_f, thdd_f, rigid=self._rigid),
+                        -0.95 * self.torque_limit, 0.95 * self.torque_limit)
+        tau_f[0], tau_f[-1] = self.u_start, self.u_goal
         xs = []
         for m, (x0, u0, x1, u1) in zip(self.models, self._ends):
-            X = np.zeros((t.size, m.nx))
-            ti = m.theta_indices
-            free = [i for i in range(m.nq) if i not in ti]
-            K = self._stiffness(m)
-            for k in range(t.size):
-                lam = np.clip(t[k] / T, 0, 1)
-                x = (1 - lam) * x0 + lam * x1
-                x[ti] = th[k]
-                x[np.array(ti) + m.nq] = thd[k]
-                if free:
-                    # quasi-static deflection under the inertial load of the rigid motion
-                    Mq = np.asarray(m.mass_matrix(x[: m.nq]))
-                    load = -Mq[np.ix_(free, ti)] @ thdd[k]
-                    x[free] += np.linalg.solve(K[np.ix_(free, free)], load)
-                X[k] = x
-            if free:
-                # velocities of the free coordinates by differences
-                X[:, np.array(free) + m.nq] = np.gradient(X[:, free], t, axis=0)
-            xs.append(X)
+            X = None
+            if m.nq > m.nu and t.size >= 2 and np.all(np.diff(t) > 0):
+                sim = fm.simulate(m, t, fm.PiecewiseLinear(t_fine, tau_f), x0=x0, rtol=1e-8, atol=1e-10)
+                X = np.asarray(sim.x) if sim.success else None
+            xs.append(X if X is not None else self._quasi_static(m, x0, x1, t, T, th, thd, thdd))
         return xs, tau
+
+    def _quasi_static(self, m, x0, x1, t, T, th, thd, thdd) -> np.ndarray:
+        """The rigid motion with the deflection that its inertial load causes quasi-statically."""
+        X = np.zeros((t.size, m.nx))
+        ti = m.theta_indices
+        free = [i for i in range(m.nq) if i not in ti]
+        K = self._stiffness(m)
+        for k in range(t.size):
+            lam = np.clip(t[k] / T, 0, 1)
+            x = (1 - lam) * x0 + lam * x1
+            x[ti] = th[k]
+            x[np.array(ti) + m.nq] = thd[k]
+            if free:
+                Mq = np.asarray(m.mass_matrix(x[: m.nq]))
+                load = -Mq[np.ix_(free, ti)] @ thdd[k]
+                x[free] += np.linalg.solve(K[np.ix_(free, free)], load)
+            X[k] = x
+        if free and t.size > 1:
+            X[:, np.array(free) + m.nq] = np.gradient(X[:, free], t, axis=0)
+        return X
 
     @staticmethod
     def _stiffness(m: fm.FlexibleManipulator) -> np.ndarray:
@@ -284,14 +331,17 @@ class RestToRest:
             if lay.free_time:
                 lbw[o + lay.time_index] = self.min_duration / self.duration
                 ubw[o + lay.time_index] = self.max_duration / self.duration
-            if k < N and self.torque_rate_limit is not None:
-                lbw[o + lay.rate_slice.start: o + lay.rate_slice.stop] = -self.torque_rate_limit / rs
-                ubw[o + lay.rate_slice.start: o + lay.rate_slice.stop] = self.torque_rate_limit / rs
+            if self.torque_rate_limit is not None:
+                lbw[o + lay.dtau_slice.start: o + lay.dtau_slice.stop] = -self.torque_rate_limit / rs
+                ubw[o + lay.dtau_slice.start: o + lay.dtau_slice.stop] = self.torque_rate_limit / rs
         # start (all models) and goal
         for k, which in ((0, 0), (N, 2)):
             o = k * nv
             for i, (m, blk, xsl) in enumerate(zip(self.models, b["blocks"], lay.x_slices())):
-                xv = self._ends[i][which] / blk.x_scale
+                end = self._ends[i][which]
+                if which == 2 and i == 0 and self._goal_target is not None:
+                    end = self._goal_target
+                xv = end / blk.x_scale
                 sl = slice(o + xsl.start, o + xsl.stop)
                 if which == 2 and i > 0:
                     # other models of a robust problem: at rest, shaft angle free
@@ -305,10 +355,14 @@ class RestToRest:
             u = (self.u_start if k == 0 else self.u_goal) / us
             lbw[o + lay.tau_slice.start: o + lay.tau_slice.stop] = u
             ubw[o + lay.tau_slice.start: o + lay.tau_slice.stop] = u
+            # the torque leaves and joins the holding torque smoothly (zero rate)
+            lbw[o + lay.dtau_slice.start: o + lay.dtau_slice.stop] = 0.0
+            ubw[o + lay.dtau_slice.start: o + lay.dtau_slice.stop] = 0.0
         ng = len(b["groups"])
         lbg, ubg = np.zeros(ng), np.zeros(ng)
         tip = ~np.array(b["equality"])
-        lbg[tip], ubg[tip] = -1.0, 1.0
+        scale = np.tile(self._tip_scale, int(tip.sum()) // self.model.nu) if tip.any() else np.ones(0)
+        lbg[tip], ubg[tip] = -scale, scale
         return lbw, ubw, lbg, ubg
 
     def initial_guess(self, duration: float | None = None) -> np.ndarray:
@@ -334,13 +388,16 @@ class RestToRest:
         xs_c, _ = self._rigid_guess(np.clip(tc, 0, T), T)
         return self._pack(xs_n, tau_n, xs_c, T)
 
-    def _pack(self, xs_n, tau_n, xs_c, T) -> np.ndarray:
+    def _pack(self, xs_n, tau_n, xs_c, T, rates_n=None) -> np.ndarray:
         b = self._built
         lay = b["layout"]
         N, d = self.intervals, self.collocation.degree
         nv, ns = lay.n_stage, lay.n_state
         w = np.zeros(N * nv + ns)
         h = T / N
+        rates = np.gradient(tau_n, h, axis=0) if rates_n is None else np.asarray(rates_n, float)
+        rates[0], rates[-1] = 0.0, 0.0
+        a_scale = 4.0 * b["r_scale"] / self.duration
         for k in range(N + 1):
             o = k * nv
             for blk, X, Xc, xsl, zsl in zip(b["blocks"], xs_n, xs_c, lay.x_slices(), lay.z_slices()):
@@ -349,10 +406,11 @@ class RestToRest:
                     Z = Xc[k * d:(k + 1) * d] / blk.x_scale      # (d, nx)
                     w[o + zsl.start: o + zsl.stop] = Z.T.ravel(order="F")
             w[o + lay.tau_slice.start: o + lay.tau_slice.stop] = tau_n[k] / b["u_scale"]
+            w[o + lay.dtau_slice.start: o + lay.dtau_slice.stop] = rates[k] / b["r_scale"]
             if lay.free_time:
                 w[o + lay.time_index] = T / self.duration
             if k < N:
-                w[o + lay.rate_slice.start: o + lay.rate_slice.stop] = (tau_n[k + 1] - tau_n[k]) / h / b["r_scale"]
+                w[o + lay.ddtau_slice.start: o + lay.ddtau_slice.stop] = (rates[k + 1] - rates[k]) / h / a_scale
         return w
 
     def _guess_from_solution(self, sol: OCPSolution) -> np.ndarray:
@@ -362,7 +420,12 @@ class RestToRest:
         tn = np.linspace(0, T, N + 1)
         tc = (tn[:-1, None] + np.array(self.collocation.tau[1:])[None, :] * (T / N)).ravel()
         s = sol.t / sol.duration * T
-        tau_n = np.column_stack([np.interp(tn, s, sol.torque[:, j]) for j in range(self.model.nu)])
+        prof = sol.profile
+        tau_n = np.array([prof(tk * sol.duration / T) for tk in tn])
+        rates_n = None
+        if sol.torque_rate is not None:
+            rates_n = np.column_stack([np.interp(tn, s, sol.torque_rate[:, j]) for j in range(self.model.nu)])
+            rates_n = rates_n * sol.duration / T
         xs_n, xs_c = [], []
         guess_n, _ = self._rigid_guess(tn, T)
         guess_c, _ = self._rigid_guess(np.clip(tc, 0, T), T)
@@ -374,12 +437,31 @@ class RestToRest:
             else:
                 xs_n.append(guess_n[i])
                 xs_c.append(guess_c[i])
-        return self._pack(xs_n, tau_n, xs_c, T)
+        return self._pack(xs_n, tau_n, xs_c, T, rates_n)
 
     # ------------------------------------------------------------------
     def solve(self, solver: str = "ipopt", *, warm_start: OCPSolution | None = None, max_iter: int = 300,
-              tol: float = 1e-6, verbose: bool = False, options: dict | None = None) -> OCPSolution:
-        """Solve the NLP.
+              tol: float = 1e-6, verbose: bool = False, options: dict | None = None, correct: bool = True,
+              rest_tolerance: float = 1e-7, max_corrections: int = 3) -> OCPSolution:
+        """Solve the problem, check the move on the full model and correct it there.
+
+        1. The NLP on the optimiser model (IPOPT or fatrop).
+        2. The move is simulated on the full model (:mod:`ocp.verification`):
+           ``residual`` bounds the residual tip vibration and end-effector
+           error that the full model is left with [m].
+        3. If that exceeds ``rest_tolerance`` and ``correct`` is on, the NLP is
+           solved again, warm-started, with its terminal state moved by the
+           full model's terminal error mapped into the optimiser model's
+           coordinates (``target -= project(x_full(T)) - x_goal``), and with
+           the tip-deflection bound tightened by the full model's overshoot;
+           repeated up to ``max_corrections`` times.  This corrects the
+           optimiser model's mismatch for any problem (tip bounds and free
+           time included); what lies outside the optimiser model's modes is
+           left to the smoothness of the move.
+
+        ``success`` means the full model ends at rest within
+        ``rest_tolerance`` (and the limits hold); the optimiser's own
+        convergence is in ``optimizer_success`` / ``optimizer_status``.
 
         Parameters
         ----------
@@ -391,13 +473,21 @@ class RestToRest:
             Start from this solution (same problem: also its multipliers;
             otherwise interpolated onto this grid).
         max_iter : int
-            Iteration limit (>= 1).
+            Iteration limit of each NLP solve (>= 1).
         tol : float
-            Convergence tolerance (> 0).
+            Convergence tolerance of the NLP (> 0).
         verbose : bool
             Print the solver's iteration log.
         options : dict, optional
             Extra solver options (``{"ipopt.xxx": ...}`` / ``{"fatrop": {...}}``).
+        correct : bool
+            Correct the move on the full model (step 3).  With False the move
+            is still checked there (step 2).
+        rest_tolerance : float
+            Largest residual [m] (tip vibration and end-effector error bound on
+            the full model) for ``success`` (> 0).
+        max_corrections : int
+            Largest number of corrected re-solves (>= 0).
 
         Returns
         -------
@@ -405,6 +495,94 @@ class RestToRest:
             Also when the solver fails: the last iterate, its status and the
             names of the violated constraint groups.
         """
+        if isinstance(correct, (bool, np.bool_)) is False:
+            raise TypeError(f"correct must be True or False, got {correct!r}")
+        if (isinstance(rest_tolerance, bool) or not isinstance(rest_tolerance, (int, float, np.floating))
+                or not (rest_tolerance > 0 and math.isfinite(rest_tolerance))):
+            raise ValueError(f"rest_tolerance must be a finite number > 0 [m], got {rest_tolerance!r}")
+        if (isinstance(max_corrections, bool) or not isinstance(max_corrections, (int, np.integer))
+                or max_corrections < 0):
+            raise ValueError(f"max_corrections must be an integer >= 0, got {max_corrections!r}")
+        started = time.perf_counter()
+        self._goal_target, self._tip_scale = None, np.ones(self.model.nu)
+        sol = self._solve_nlp(solver, warm_start=warm_start, max_iter=max_iter, tol=tol, verbose=verbose,
+                              options=options)
+        nlp_time, rounds, iterations = sol.wall_time, 0, sol.iterations
+        check = self._check(sol)
+        history = [check.residual]
+        mapping = self._to_optimizer_coordinates
+        while (correct and rounds < max_corrections and sol.optimizer_success and mapping is not None
+               and not self._good(check, rest_tolerance)):
+            x_goal = self._ends[0][2]
+            target = x_goal if self._goal_target is None else self._goal_target
+            self._goal_target = target - (mapping(check.x_end) - x_goal)
+            if self.tip_deflection_limit is not None:
+                over = check.peak_tip_deflection / self.tip_deflection_limit
+                self._tip_scale = self._tip_scale / np.maximum(over, 1.0)
+            new = self._solve_nlp(solver, warm_start=sol, max_iter=max_iter, tol=tol, verbose=verbose,
+                                  options=options)
+            nlp_time += new.wall_time
+            iterations += new.iterations
+            rounds += 1
+            if not new.optimizer_success:
+                break
+            new_check = self._check(new)
+            history.append(new_check.residual)
+            if new_check.residual >= check.residual and self._good(check, math.inf):
+                break                                  # no progress: keep the better move
+            sol, check = new, new_check
+        sol = dataclasses.replace(sol, iterations=iterations)
+        return self._finish(sol, check, rest_tolerance, rounds, history, nlp_time,
+                            time.perf_counter() - started)
+
+    # ------------------------------------------------------------------
+    # the full model
+    # ------------------------------------------------------------------
+    def _check(self, sol: OCPSolution) -> FullModelCheck:
+        if self._measure is None:
+            self._measure = RestMeasure(self.model, self.goal)
+            self._x_start_full = fm.static_equilibrium(self.model, self.start).x
+        return check_move(self.model, self._measure, self._x_start_full, sol.profile, sol.duration)
+
+    def _good(self, check: FullModelCheck, tol: float) -> bool:
+        ok = check.residual <= tol
+        if self.tip_deflection_limit is not None:
+            ok = ok and bool(np.all(check.peak_tip_deflection <= self.tip_deflection_limit * (1 + 1e-3)))
+        return ok
+
+    @property
+    def _to_optimizer_coordinates(self):
+        """Map from full-model states to the first optimiser model's, or None when there is none."""
+        m, full = self.models[0], self.model
+        if getattr(m, "full_model", None) is full and hasattr(m, "project"):
+            return m.project
+        if m.nx == full.nx:
+            return lambda x: np.asarray(x, float)
+        if m.nq == m.nu:
+            idx = list(full.theta_indices) + [full.nq + i for i in full.theta_indices]
+            return lambda x: np.asarray(x, float)[idx]
+        return None
+
+    def _finish(self, sol: OCPSolution, check: FullModelCheck, tol: float, rounds: int, history: list,
+                nlp_time: float, wall: float) -> OCPSolution:
+        violated = list(sol.violated)
+        if self.tip_deflection_limit is not None and np.any(
+                check.peak_tip_deflection > self.tip_deflection_limit * 1.05):
+            violated.append("tip_deflection_on_full_model")
+        at_rest = check.residual <= tol
+        success = bool(sol.optimizer_success and at_rest and not violated)
+        how = "at rest" if at_rest else "NOT at rest"
+        msg = (f"{sol.solver}: {sol.optimizer_status} ({sol.iterations} iterations in all"
+               f"{f', {rounds} full-model correction(s)' if rounds else ''}); full model {how} at the goal: "
+               f"residual {check.residual:.2e} m (tolerance {tol:.1e} m)"
+               + (f"; violated: {', '.join(violated)}" if violated else ""))
+        return dataclasses.replace(sol, success=success, message=msg, violated=violated, residual=check.residual,
+                                   rest_tolerance=float(tol), check=check, corrections=rounds,
+                                   residual_history=history, optimizer_time=nlp_time, wall_time=wall)
+
+    def _solve_nlp(self, solver: str = "ipopt", *, warm_start: OCPSolution | None = None, max_iter: int = 300,
+                   tol: float = 1e-6, verbose: bool = False, options: dict | None = None) -> OCPSolution:
+        """One NLP solve on the optimiser model (the parameters as in :meth:`solve`)."""
         if solver not in _SOLVERS:
             raise ValueError(f"solver must be one of {_SOLVERS}, got {solver!r}")
         if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
@@ -438,7 +616,11 @@ class RestToRest:
                          # directions the objective does not weigh) once the constraints hold to 1e-10:
                          # accept that point instead of iterating on
                          "ipopt.acceptable_tol": 1e-3, "ipopt.acceptable_iter": 5,
-                         "ipopt.acceptable_constr_viol_tol": 1e-9})
+                         "ipopt.acceptable_constr_viol_tol": 1e-9,
+                         # MUMPS's default pivot tolerance (1e-6) misjudged the KKT inertia on flexible
+                         # optimiser models with fine grids (paper arm, 100 x 6: the Hessian was regularised
+                         # by 1e4 and IPOPT crawled; with 1e-4 it converges in ~20 iterations)
+                         "ipopt.mumps_pivtol": 1e-4})
             if lam_g0 is not None:
                 opts.update({"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-9,
                              "ipopt.warm_start_mult_bound_push": 1e-9, "ipopt.mu_init": 1e-6})
@@ -512,6 +694,7 @@ class RestToRest:
         T = nodes[0][lay.time_index] * self.duration if lay.free_time else self.duration
         t = np.linspace(0.0, T, N + 1)
         torque = np.array([s[lay.tau_slice] for s in nodes]) * b["u_scale"]
+        torque_rate = np.array([s[lay.dtau_slice] for s in nodes]) * b["r_scale"]
         xm = [np.array([s[xsl] for s in nodes]) * blk.x_scale for blk, xsl in zip(b["blocks"], lay.x_slices())]
 
         # constraint groups: rows ...
@@ -531,8 +714,8 @@ class RestToRest:
                                   for k in range(N + 1)])
         maxv["torque_limit"] = float(bviol[tau_idx].max())
         if self.torque_rate_limit is not None:
-            r_idx = np.concatenate([np.arange(k * nv + lay.rate_slice.start, k * nv + lay.rate_slice.stop)
-                                    for k in range(N)])
+            r_idx = np.concatenate([np.arange(k * nv + lay.dtau_slice.start, k * nv + lay.dtau_slice.stop)
+                                    for k in range(N + 1)])
             maxv["torque_rate_limit"] = float(bviol[r_idx].max())
         violated = sorted(k for k, v in maxv.items() if v > viol_tol)
         status = str(stats.get("return_status", "unknown"))
@@ -542,7 +725,8 @@ class RestToRest:
             f"{solver}: {status} after {iters} iterations in {wall:.3g} s"
             + (f"; violated: {', '.join(violated)}" if violated else ""))
         return OCPSolution(
-            success=ok, status=status, message=msg, t=t, torque=torque, x=xm[0], iterations=iters,
+            success=ok, status=status, message=msg, optimizer_success=ok, optimizer_status=status, t=t, torque=torque,
+            torque_rate=torque_rate, x=xm[0], iterations=iters,
             wall_time=wall, build_time=self.build_time, solver=solver,
             objective=float(np.asarray(out["f"]).ravel()[0]), duration=float(T), violated=violated,
             max_violation=maxv, x_models=xm, w=w, lam_g=np.asarray(out["lam_g"]).ravel(),

@@ -19,7 +19,10 @@ class OCPSolution:
     Attributes
     ----------
     success : bool
-        The solver reported convergence *and* every constraint group holds.
+        The move works on the **full model**: it ends at rest at the goal
+        within ``rest_tolerance`` (``residual <= rest_tolerance``), the
+        optimiser converged and every limit holds.  (After :func:`ocp.refine`:
+        refine's own test on the full model.)
     status : str
         Solver return status (e.g. ``"Solve_Succeeded"``,
         ``"Maximum_Iterations_Exceeded"``, ``"Infeasible_Problem_Detected"``).
@@ -28,13 +31,19 @@ class OCPSolution:
     t : numpy.ndarray (N+1,)
         Shooting-node times [s].
     torque : numpy.ndarray (N+1, nu)
-        Joint torques at the nodes [N m]; linear in between.
+        Joint torques at the nodes [N m].
+    torque_rate : numpy.ndarray (N+1, nu) or None
+        Their rates at the nodes [N m/s] when the torque is C1 piecewise
+        quadratic (:class:`ocp.RestToRest`); None when it is linear between
+        the nodes (:func:`ocp.refine`, :class:`ocp.SmoothRestToRest`).
     x : numpy.ndarray (N+1, nx)
         States of the optimiser's (nominal) model at the nodes.
     iterations : int
         Solver iterations.
     wall_time : float
-        Seconds in the solver (building the NLP not included, see ``build_time``).
+        Seconds of :meth:`~ocp.RestToRest.solve`: every NLP solve, the
+        full-model checks and corrections (building the NLP not included, see
+        ``build_time``).
     build_time : float
         Seconds spent forming the NLP and its derivatives.
     solver : str
@@ -64,6 +73,25 @@ class OCPSolution:
         error), one per full-model simulation; empty otherwise.
     refine_time : float
         Seconds spent in :func:`ocp.refine` (included in ``wall_time``).
+    optimizer_success : bool
+        The optimiser converged on its own model and every constraint group
+        holds there.
+    optimizer_status : str
+        The optimiser's return status (the same as ``status``).
+    residual : float
+        Bound on the full model's residual tip vibration and end-effector
+        error after the move [m] (:mod:`ocp.verification`); NaN if not
+        checked.
+    rest_tolerance : float
+        The tolerance ``success`` was judged with [m]; NaN if not checked.
+    check : ocp.verification.FullModelCheck or None
+        The full-model check of the returned move.
+    corrections : int
+        Corrected re-solves made on the full model's terminal error.
+    residual_history : list of float
+        ``residual`` after the first solve and after each correction [m].
+    optimizer_time : float
+        Seconds in the NLP solver(s) (included in ``wall_time``).
     """
 
     success: bool
@@ -85,12 +113,28 @@ class OCPSolution:
     lam_g: np.ndarray | None = None
     lam_x: np.ndarray | None = None
     layout_key: Any = None
+    torque_rate: np.ndarray | None = None
     refine_history: list = field(default_factory=list)
     refine_time: float = 0.0
+    optimizer_success: bool = False
+    optimizer_status: str = ""
+    residual: float = float("nan")
+    rest_tolerance: float = float("nan")
+    check: Any = field(default=None, repr=False)
+    corrections: int = 0
+    residual_history: list = field(default_factory=list)
+    optimizer_time: float = 0.0
 
     @property
-    def profile(self) -> fm.PiecewiseLinear:
-        """The torque as a :class:`flexmanip.PiecewiseLinear` (held at its final value afterwards)."""
+    def profile(self) -> "fm.PiecewiseCubic | fm.PiecewiseLinear":
+        """The torque as a profile, held at its final value afterwards.
+
+        :class:`flexmanip.PiecewiseCubic` (C1, through ``torque`` and
+        ``torque_rate``) when the rates are known, else
+        :class:`flexmanip.PiecewiseLinear`.
+        """
+        if self.torque_rate is not None:
+            return fm.PiecewiseCubic(self.t, self.torque, self.torque_rate)
         return fm.PiecewiseLinear(self.t, self.torque)
 
     def save_csv(self, path: str) -> None:
@@ -105,5 +149,6 @@ class OCPSolution:
         np.savetxt(path, np.column_stack([self.t, self.torque]), delimiter=",", header=head, comments="")
 
     def __repr__(self) -> str:
-        return (f"OCPSolution(success={self.success}, status={self.status!r}, iterations={self.iterations}, "
-                f"wall_time={self.wall_time:.3g} s, nodes={self.t.size}, violated={self.violated})")
+        return (f"OCPSolution(success={self.success}, residual={self.residual:.3g} m, status={self.status!r}, "
+                f"iterations={self.iterations}, wall_time={self.wall_time:.3g} s, nodes={self.t.size}, "
+                f"violated={self.violated})")

@@ -1,10 +1,15 @@
 """Direct multiple shooting with Gauss–Legendre collocation on each interval.
 
 The horizon ``[0, T]`` is split into ``N`` shooting intervals.  The shooting
-node ``k`` carries the (scaled) states of every model and the joint torques
-``tau_k``; on interval ``k`` the torque changes at a constant rate ``r_k``, so
-the torque is *piecewise linear and continuous* and the torque-rate limit is
-a simple bound.  Each interval is integrated by one step of ``d``-stage
+node ``k`` carries the (scaled) states of every model, the joint torques
+``tau_k`` and their rates ``rho_k``; on interval ``k`` the torque's second
+derivative ``c_k`` is constant, so the torque is *piecewise quadratic with a
+continuous rate* (C1), and the torque-rate limit is a simple bound on the
+``rho_k`` (the rate is linear in between).  A C1 torque with zero rate at both
+ends hardly excites the modes the optimiser model leaves out: measured on the
+paper arm with a two-mode optimiser model, the piecewise-linear torque of the
+first design left 2.6e-7 m of tip vibration in the full model's third and
+fourth modes, as much as an unshaped move.  Each interval is integrated by one step of ``d``-stage
 collocation written in the implicit, mass-matrix form of the model::
 
     qdot_poly(t_j) = v_j,     M(q_j) vdot_poly(t_j) = f(q_j, v_j, tau(t_j)),
@@ -135,12 +140,12 @@ class StageLayout:
 
     @property
     def n_state(self) -> int:
-        """States carried from node to node: all models' x, the torques, (T)."""
-        return sum(self.nx) + self.nu + (1 if self.free_time else 0)
+        """States carried from node to node: all models' x, the torques and their rates, (T)."""
+        return sum(self.nx) + 2 * self.nu + (1 if self.free_time else 0)
 
     @property
     def n_control(self) -> int:
-        """Torque rates and every model's stage states."""
+        """Torques' second derivatives and every model's stage states."""
         return self.nu + self.degree * sum(self.nx)
 
     @property
@@ -160,11 +165,18 @@ class StageLayout:
         return slice(o, o + self.nu)
 
     @property
-    def time_index(self) -> int | None:
-        return sum(self.nx) + self.nu if self.free_time else None
+    def dtau_slice(self) -> slice:
+        """Torque rates (states)."""
+        o = sum(self.nx) + self.nu
+        return slice(o, o + self.nu)
 
     @property
-    def rate_slice(self) -> slice:
+    def time_index(self) -> int | None:
+        return sum(self.nx) + 2 * self.nu if self.free_time else None
+
+    @property
+    def ddtau_slice(self) -> slice:
+        """Torques' second derivatives (controls)."""
         return slice(self.n_state, self.n_state + self.nu)
 
     def z_slices(self) -> list[slice]:
@@ -181,8 +193,10 @@ def _stage_functions(blocks: Sequence[ModelBlock], lay: StageLayout, coll: Collo
     """SX functions of one interval: rows, end state, objective and derivatives."""
     v = ca.SX.sym("v", lay.n_stage)
     d = coll.degree
+    a_scale = 4.0 * np.asarray(r_scale) / duration
     tau = v[lay.tau_slice] * ca.DM(u_scale)
-    rate = v[lay.rate_slice] * ca.DM(r_scale)
+    rate = v[lay.dtau_slice] * ca.DM(r_scale)
+    acc = v[lay.ddtau_slice] * ca.DM(a_scale)
     T = v[lay.time_index] * t_scale if lay.free_time else ca.SX(duration)
     h = T / n_intervals
     rows, ends = [], []
@@ -194,14 +208,16 @@ def _stage_functions(blocks: Sequence[ModelBlock], lay: StageLayout, coll: Collo
         P = ca.horzcat(X0, *[Z[:, j] * S for j in range(d)])
         for j in range(1, d + 1):
             xdot = ca.mtimes(P, ca.DM(coll.C[:, j])) / h
-            u_j = tau + rate * (coll.tau[j] * h)
+            s_j = coll.tau[j] * h
+            u_j = tau + rate * s_j + 0.5 * acc * s_j**2
             res = blk.residual(P[:, j], xdot, u_j)
             rows.append(res / ca.DM(blk.row_scale))
         x_end = ca.mtimes(P, ca.DM(coll.D))
         ends.append(x_end / S)
         if tip_bound is not None:
             tip_rows.append(blk.tip(X0) / ca.DM(tip_bound))
-    ends.append(v[lay.tau_slice] + rate * h / ca.DM(u_scale))
+    ends.append((tau + rate * h + 0.5 * acc * h**2) / ca.DM(u_scale))
+    ends.append((rate + acc * h) / ca.DM(r_scale))
     if lay.free_time:
         ends.append(v[lay.time_index])
     g_rows = ca.vertcat(*rows, *tip_rows)
@@ -211,6 +227,7 @@ def _stage_functions(blocks: Sequence[ModelBlock], lay: StageLayout, coll: Collo
     u_lim = ca.DM(objective["torque_norm"])
     J = objective["effort"] * h / duration * ca.sumsqr(tau / u_lim)
     J += objective["smoothness"] * h / duration * ca.sumsqr(rate * duration / u_lim)
+    J += objective.get("curvature", 0.0) * h / duration * ca.sumsqr(acc * duration**2 / u_lim)
     if objective["deflection"] > 0:
         for blk, xs in zip(blocks, lay.x_slices()):
             J += objective["deflection"] * h / duration * ca.sumsqr(

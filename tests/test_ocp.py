@@ -26,12 +26,12 @@ def small_model(one_link_arm) -> fm.FlexibleManipulator:
 
 
 START, GOAL, T = [0.0], [1.0], 0.5
-NI = 20   # shooting intervals of the small problem
 
 
 @pytest.fixture(scope="module")
 def small_problem(small_model):
-    return ocp.RestToRest(small_model, START, GOAL, T, intervals=NI, torque_limit=20.0, degree=6)
+    """The default call: optimiser model, grid and full-model correction chosen by the package."""
+    return ocp.RestToRest(small_model, START, GOAL, T, torque_limit=20.0)
 
 
 @pytest.fixture(scope="module")
@@ -142,43 +142,56 @@ def test_shaped_move_ends_at_duration(small_model):
 # ----------------------------------------------------------------------------
 # the optimal control problem
 # ----------------------------------------------------------------------------
-def test_api_round_trip(small_solution, small_model):
+def test_api_round_trip(small_solution, small_problem, small_model):
     s = small_solution
+    n = small_problem.intervals + 1
+    opt = small_problem.models[0]
+    assert isinstance(opt, fm.ReducedManipulator) and opt.formulation == "floating_frame"
     assert s.success, s.message
-    assert s.status == "Solve_Succeeded"
-    assert s.t.shape == (NI + 1,) and s.torque.shape == (NI + 1, 1) and s.x.shape == (NI + 1, small_model.nx)
-    assert s.iterations > 0 and s.wall_time > 0
+    assert s.optimizer_success and s.status == s.optimizer_status == "Solve_Succeeded"
+    assert s.residual <= s.rest_tolerance == 1e-7
+    assert s.t.shape == (n,) and s.torque.shape == (n, 1) and s.torque_rate.shape == (n, 1)
+    assert s.x.shape == (n, opt.nx)                    # the optimiser model's states at the nodes
+    assert s.iterations > 0 and s.wall_time >= s.optimizer_time > 0
     assert s.violated == []
-    np.testing.assert_allclose(s.torque[[0, -1]], 0.0, atol=1e-9)     # static torque at both ends
+    np.testing.assert_allclose(s.torque[[0, -1]], 0.0, atol=1e-9)     # static torque at both ends ...
+    np.testing.assert_allclose(s.torque_rate[[0, -1]], 0.0, atol=1e-9)  # ... joined smoothly
     assert np.all(np.abs(s.torque) <= 20.0 + 1e-9)
-    # the optimiser's nodes start and end at rest
-    np.testing.assert_allclose(s.x[0], small_model.rest_state(START), atol=1e-10)
-    np.testing.assert_allclose(s.x[-1], small_model.rest_state(GOAL), atol=1e-8)
-    assert isinstance(s.profile, fm.PiecewiseLinear)
+    np.testing.assert_allclose(s.x[0], opt.rest_state(START), atol=1e-10)
+    assert isinstance(s.profile, fm.PiecewiseCubic)
+    np.testing.assert_allclose(s.profile(s.t[3]), s.torque[3], atol=1e-12)
     res = fm.simulate(small_model, np.linspace(0, T, 11), s.profile)
     assert res.success
 
 
-def test_ocp_move_ends_at_rest_on_its_own_model(small_solution, small_model):
-    """Simulated (CVODES, tight tolerance) on the model it was optimised on, the
-    OCP move leaves far less vibration than the unshaped minimum-jerk move."""
+def test_default_move_ends_at_rest_on_the_full_model(small_solution, small_model):
+    """The full model (CVODES, tight tolerance, over a settle window) confirms the check's bound."""
     r_ocp = ocp.residual_vibration(small_model, small_solution.profile, T, settle=0.3, goal=GOAL)
     r_uns = ocp.residual_vibration(small_model, ocp.unshaped_move(small_model, START, GOAL, T), T, settle=0.3,
                                    goal=GOAL)
     assert r_ocp.success and r_uns.success
-    # measured (20 intervals, 6 Gauss points): energy 3.6e-6 J vs 5.1e-5 J, tip 3.2e-5 m vs 1.2e-4 m;
-    # the remainder is the collocation error of the 50 Hz mode (w h = 8) and of the higher modes
-    # (40 intervals: 2.0e-6 m, 80 intervals: 9.5e-8 m, measured outside the suite)
-    assert r_ocp.residual_energy < 0.2 * r_uns.residual_energy
-    assert r_ocp.peak_tip_deflection[0] < 0.5 * r_uns.peak_tip_deflection[0]
-    assert r_ocp.end_effector_error < 1e-4
+    assert r_ocp.peak_tip_deflection[0] <= small_solution.residual * (1 + 1e-2) + 1e-10
+    assert r_ocp.end_effector_error <= small_solution.residual * (1 + 1e-2) + 1e-10
+    assert r_ocp.peak_tip_deflection[0] < 1e-3 * r_uns.peak_tip_deflection[0]
+
+
+def test_correction_needs_a_resolved_optimiser_model(small_model):
+    """Without correction the optimiser model's mismatch is left; the check reports it, success says so."""
+    s = ocp.RestToRest(small_model, START, GOAL, T, torque_limit=20.0).solve(correct=False)
+    assert s.optimizer_success and s.corrections == 0
+    assert s.residual == s.residual_history[0]
+    assert s.success == (s.residual <= 1e-7)
+    tight = ocp.RestToRest(small_model, START, GOAL, T, torque_limit=20.0).solve(rest_tolerance=1e-12,
+                                                                                 max_corrections=1)
+    assert not tight.success and "NOT at rest" in tight.message and tight.corrections == 1
 
 
 def test_warm_start_converges_at_once(small_problem, small_solution):
-    again = small_problem.solve(warm_start=small_solution)
-    assert again.success
-    assert again.iterations < small_solution.iterations
-    np.testing.assert_allclose(again.torque, small_solution.torque, atol=1e-5)
+    cold = small_problem.solve(correct=False)
+    again = small_problem.solve(warm_start=cold, correct=False)
+    assert again.optimizer_success
+    assert again.iterations < cold.iterations
+    np.testing.assert_allclose(again.torque, cold.torque, atol=1e-5)
 
 
 def test_fatrop_agrees_with_ipopt(small_problem, small_solution):
@@ -201,29 +214,29 @@ def test_infeasible_torque_limit_is_reported(small_model):
 
 def test_non_convergence_returns_last_iterate(small_problem):
     s = small_problem.solve(max_iter=2)
-    assert not s.success
+    assert not s.success and not s.optimizer_success
     assert s.status == "Maximum_Iterations_Exceeded"
-    assert s.iterations == 2
-    assert s.torque.shape == (NI + 1, 1) and np.all(np.isfinite(s.torque))
+    assert s.iterations == 2 and s.corrections == 0
+    assert s.torque.shape == (small_problem.intervals + 1, 1) and np.all(np.isfinite(s.torque))
     assert s.w is not None and "dynamics" in s.max_violation
+    assert np.isfinite(s.residual)                     # checked on the full model all the same
 
 
 def test_torque_rate_limit_and_tip_bound(small_model, small_solution):
-    free_rate = np.abs(np.diff(small_solution.torque[:, 0]) / np.diff(small_solution.t)).max()
-    free_tip = np.abs(np.asarray(small_model.tip_deflection(small_solution.x.T))).max()
+    free_rate = np.abs(small_solution.torque_rate).max()
+    free_tip = small_solution.check.peak_tip_deflection[0]        # on the full model
     rate, tip = 0.9 * free_rate, 0.9 * free_tip           # both active
-    prob = ocp.RestToRest(small_model, START, GOAL, T, intervals=20, torque_limit=20.0, degree=6,
-                          torque_rate_limit=rate, tip_deflection_limit=tip)
+    prob = ocp.RestToRest(small_model, START, GOAL, T, torque_limit=20.0, torque_rate_limit=rate,
+                          tip_deflection_limit=tip)
     s = prob.solve()
     assert s.success, s.message
-    assert np.abs(np.diff(s.torque[:, 0]) / np.diff(s.t)).max() <= rate * (1 + 1e-6)
-    tips = np.asarray(small_model.tip_deflection(s.x.T)).ravel()
-    assert np.abs(tips).max() <= tip * (1 + 1e-6)
+    assert np.abs(s.torque_rate).max() <= rate * (1 + 1e-6)
+    # the rate is linear between the nodes: the node values bound it
+    assert s.check.peak_tip_deflection[0] <= tip * 1.05    # on the full model
 
 
 def test_free_final_time_is_shorter(small_model):
-    prob = ocp.RestToRest(small_model, START, GOAL, T, intervals=20, torque_limit=20.0, degree=6, free_time=True,
-                          effort=1e-3)
+    prob = ocp.RestToRest(small_model, START, GOAL, T, torque_limit=20.0, free_time=True)
     s = prob.solve()
     assert s.success, s.message
     assert s.duration < T
