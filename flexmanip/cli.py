@@ -3,18 +3,23 @@
 Each command is a small function ``_cmd_<name>(args)`` registered in
 :func:`build_parser`; heavy imports happen inside the command so that
 ``flexmanip --help`` is instant.
+
+Angles on the command line are in radians, like the Python API; any angle
+value may instead carry an explicit ``deg`` suffix (``--goal 90deg 45deg``,
+``--theta 0.5 30deg``).
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import re
 import sys
 from typing import Sequence
 
 from .params import ManipulatorParams
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "angle"]
 
 
 def load_params(preset: str | None, toml: str | None, payload: bool) -> ManipulatorParams:
@@ -85,7 +90,7 @@ def _cmd_modes(args: argparse.Namespace) -> int:
         from .equilibrium import static_equilibrium
 
         try:
-            x = static_equilibrium(model, np.radians(args.theta)).x
+            x = static_equilibrium(model, np.asarray(args.theta, dtype=float)).x
         except (ValueError, RuntimeError) as exc:
             raise SystemExit(f"flexmanip modes: --theta: {exc}") from None
     import warnings
@@ -134,6 +139,48 @@ def _cmd_paper(args: argparse.Namespace) -> int:
         print(f"flexmanip paper: integration failed for {', '.join(failed)}", file=sys.stderr)
         return 1
     return 0
+
+
+def angle(text: str) -> float:
+    """argparse type: an angle in radians, or in degrees with a ``deg`` suffix.
+
+    Parameters
+    ----------
+    text : str
+        ``"1.5708"`` (radians), ``"90deg"`` / ``"90 deg"`` / ``"-45DEG"`` (degrees); an
+        optional ``rad`` suffix is accepted too.
+
+    Returns
+    -------
+    float
+        The angle in radians (finite).
+    """
+    raw = text.strip()
+    low = raw.lower()
+    factor = 1.0
+    if low.endswith("deg"):
+        raw, factor = raw[:-3].strip(), math.pi / 180.0
+    elif low.endswith("rad"):
+        raw = raw[:-3].strip()
+    try:
+        value = float(raw)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an angle in rad (e.g. 1.5708) or with a deg suffix "
+                                         f"(e.g. 90deg), got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite angle, got {text!r}")
+    return value * factor
+
+
+# negative angles with a unit suffix ("-45deg") are values, not options: argparse's own test only knows
+# plain numbers (private attribute, present in Python 3.10-3.13; without it "--goal=-45deg" still works)
+_NEGATIVE_VALUE = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?\s*(deg|rad)?$", re.IGNORECASE)
+
+
+def _accept_negative_angles(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    if hasattr(parser, "_negative_number_matcher"):
+        parser._negative_number_matcher = _NEGATIVE_VALUE
+    return parser
 
 
 def _positive_int(text: str) -> int:
@@ -282,21 +329,26 @@ def _cmd_cache(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every command."""
     parser = argparse.ArgumentParser(
-        prog="flexmanip", description="Flexible robot manipulators: simulation, modes, torque shaping."
+        prog="flexmanip", description="Flexible robot manipulators: simulation, modes, torque shaping. "
+        "Angles are in radians; append deg for degrees (90deg)."
     )
+    from . import __version__
+
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("info", help="print the model summary (coordinates, sizes, lowest frequencies)")
     _add_model_args(p)
     p.set_defaults(func=_cmd_info)
 
-    p = sub.add_parser("modes", help="natural frequencies [Hz] and kinetic-energy shares of the modes")
+    p = _accept_negative_angles(
+        sub.add_parser("modes", help="natural frequencies [Hz] and kinetic-energy shares of the modes"))
     _add_model_args(p)
     p.add_argument("--n", type=int, default=10, help="number of modes printed (default 10)")
     p.add_argument("--lock-motors", action="store_true", help="hold the motor shafts (default: free)")
     p.add_argument("--elements", type=int, metavar="N", help="elements per link (default: from the parameters)")
-    p.add_argument("--theta", type=float, nargs="+", metavar="DEG",
-                   help="shaft angles of the equilibrium [deg] (default 0)")
+    p.add_argument("--theta", type=angle, nargs="+", metavar="RAD",
+                   help="shaft angles of the equilibrium [rad, or with a deg suffix: 30deg] (default 0)")
     p.add_argument("--spin", type=float, metavar="RAD_S",
                    help="joint 1 spinning at this rate [rad/s], rotating frame (needs --no-gravity)")
     p.add_argument("--no-gravity", action="store_true", help="horizontal plane (gravity 0)")
@@ -312,10 +364,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress messages")
     p.set_defaults(func=_cmd_paper)
 
-    p = sub.add_parser("optimize", help="rest-to-rest torque shaping: torque CSV, plots, residual-vibration report")
+    p = _accept_negative_angles(
+        sub.add_parser("optimize", help="rest-to-rest torque shaping: torque CSV, plots, residual-vibration report"))
     _add_model_args(p)
-    p.add_argument("--goal", type=float, nargs="+", required=True, metavar="RAD", help="goal shaft angles [rad]")
-    p.add_argument("--start", type=float, nargs="+", metavar="RAD", help="start shaft angles [rad] (default 0)")
+    p.add_argument("--goal", type=angle, nargs="+", required=True, metavar="RAD",
+                   help="goal shaft angles [rad, or with a deg suffix: 90deg]")
+    p.add_argument("--start", type=angle, nargs="+", metavar="RAD",
+                   help="start shaft angles [rad, or with a deg suffix] (default 0)")
     p.add_argument("--duration", type=float, default=1.0, metavar="S", help="move time [s] (default 1)")
     p.add_argument("--torque-limit", type=float, nargs="+", metavar="NM", help="|tau_i| limits [N m]")
     p.add_argument("--intervals", type=int, default=50, help="shooting intervals (default 50)")

@@ -87,12 +87,13 @@ def test_sweep_misspelt_key_and_bad_grid(params):
     (["info", "--toml", "/nonexistent/arm.toml"], "cannot read --toml"),
     (["modes", "--theta", "nan", "nan"], "--theta"),
 ])
-def test_cli_clean_errors(argv, words):
+def test_cli_clean_errors(argv, words, capsys):
     from flexmanip.cli import main
 
     with pytest.raises(SystemExit) as info:
         main(argv)
-    assert words in str(info.value.code)
+    # a command's own check exits with the message; an argparse type check prints it (exit code 2)
+    assert words in str(info.value.code) or words in capsys.readouterr().err
 
 
 def test_cli_bad_toml_and_out_is_a_file(tmp_path):

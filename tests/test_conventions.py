@@ -1,0 +1,114 @@
+"""Conventions of a published package: license, citation, change log, one version, CLI units."""
+
+import math
+import pathlib
+import subprocess
+import sys
+
+import pytest
+
+import flexmanip
+from flexmanip.cli import angle, build_parser, main
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+try:  # Python >= 3.11
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover
+    import tomli as tomllib
+
+
+def _pyproject() -> dict:
+    return tomllib.loads((ROOT / "pyproject.toml").read_text())
+
+
+def test_license_file_is_mit_and_in_the_metadata():
+    text = (ROOT / "LICENSE").read_text()
+    assert text.startswith("MIT License")
+    assert "the flexmanip developers" in text
+    project = _pyproject()["project"]
+    assert project["license"] == "MIT"
+    assert "LICENSE" in project["license-files"]
+
+
+def test_version_has_one_source():
+    meta = _pyproject()
+    assert "version" not in meta["project"], "the version is written in pyproject.toml as well"
+    assert "version" in meta["project"]["dynamic"]
+    assert meta["tool"]["setuptools"]["dynamic"]["version"] == {"attr": "flexmanip.__version__"}
+    cff = (ROOT / "CITATION.cff").read_text()
+    assert f"version: {flexmanip.__version__}" in cff
+    changelog = (ROOT / "CHANGELOG.md").read_text()
+    assert f"## [{flexmanip.__version__}]" in changelog
+    assert "## [Unreleased]" in changelog
+
+
+def test_citation_names_the_paper():
+    cff = (ROOT / "CITATION.cff").read_text()
+    assert "cff-version: 1.2.0" in cff
+    assert "Dynamic Simulation and Nonlinear Vibrations of Flexible Robot Arms" in cff
+    assert "Nahvi" in cff and "Ahmadi" in cff
+
+
+def test_metadata_has_classifiers_and_keywords():
+    project = _pyproject()["project"]
+    assert any(c.startswith("Topic :: Scientific/Engineering") for c in project["classifiers"])
+    assert "CasADi" in project["keywords"]
+    extras = project["optional-dependencies"]
+    assert any(r.startswith("pandas") for r in extras["pandas"])
+    assert any(r.startswith("pandas") for r in extras["test"])
+    assert any(r.startswith("sphinx") for r in extras["docs"])
+
+
+def test_version_flag(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["--version"])
+    assert info.value.code == 0
+    assert capsys.readouterr().out.strip() == f"flexmanip {flexmanip.__version__}"
+
+
+def test_python_dash_m_flexmanip():
+    out = subprocess.run([sys.executable, "-m", "flexmanip", "--version"], capture_output=True, text=True,
+                         cwd=ROOT, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == f"flexmanip {flexmanip.__version__}"
+
+
+@pytest.mark.parametrize("text, value", [
+    ("1.5708", 1.5708), ("-0.5", -0.5), ("90deg", math.pi / 2), ("90 deg", math.pi / 2),
+    ("-45DEG", -math.pi / 4), ("0deg", 0.0), ("2rad", 2.0),
+])
+def test_angle_is_radians_or_explicit_degrees(text, value):
+    assert angle(text) == pytest.approx(value, rel=1e-12, abs=1e-15)
+
+
+@pytest.mark.parametrize("text", ["ninety", "90 degrees", "nan", "infdeg", ""])
+def test_angle_rejects_bad_values(text):
+    import argparse
+
+    with pytest.raises(argparse.ArgumentTypeError, match="angle"):
+        angle(text)
+
+
+def test_every_cli_angle_accepts_deg():
+    parser = build_parser()
+    args = parser.parse_args(["optimize", "--goal", "90deg", "0.5", "--start", "0deg", "-10deg"])
+    assert args.goal == pytest.approx([math.pi / 2, 0.5])
+    assert args.start == pytest.approx([0.0, -math.pi / 18])
+    args = parser.parse_args(["modes", "--theta", "90deg", "0"])
+    assert args.theta == pytest.approx([math.pi / 2, 0.0])
+    args = parser.parse_args(["modes", "--theta", "1.0", "0.25"])   # radians now (degrees before 0.2)
+    assert args.theta == pytest.approx([1.0, 0.25])
+
+
+def test_modes_theta_is_radians(capsys):
+    """``--theta 1.5708`` and ``--theta 90deg`` are the same equilibrium (not 1.57 degrees)."""
+    base = ["modes", "--no-gravity", "--elements", "1", "--n", "3", "--lock-motors"]
+    main(base + ["--theta", "0", "1.5707963267948966"])
+    rad = capsys.readouterr().out
+    main(base + ["--theta", "0deg", "90deg"])
+    deg = capsys.readouterr().out
+    main(base + ["--theta", "0", "0"])
+    zero = capsys.readouterr().out
+    assert rad == deg
+    assert rad != zero      # a right-angled elbow has other frequencies than a straight arm
