@@ -185,6 +185,47 @@ class SimulationResult:
         return np.asarray(self.get_model().centerline(self.x[k]))
 
     # ------------------------------------------------------------------
+    # tables
+    # ------------------------------------------------------------------
+    def to_pandas(self, derived: bool = True) -> Any:
+        """The result as a pandas DataFrame, time as the index.
+
+        Columns: every state (``state_names``: ``theta1``, ``psi1``, ...,
+        ``theta1_dot``, ...), the torques ``tau1..tauN`` [N m] and, with
+        ``derived``, the tip deflections ``tip_deflection_1..N`` [m], the
+        end-effector position ``end_effector_x``, ``end_effector_y`` [m] and
+        the energy ``energy`` [J] (these need the model; a loaded result
+        rebuilds it from ``params``).  Needs pandas (the ``pandas`` extra).
+
+        Parameters
+        ----------
+        derived : bool
+            Add the derived columns (skipped when the result has neither a
+            model nor parameters).
+
+        Returns
+        -------
+        pandas.DataFrame
+            One row per sample; index ``t`` [s].
+        """
+        from ._optional import require_pandas
+
+        pd = require_pandas("SimulationResult.to_pandas()")
+        if not isinstance(derived, bool):
+            raise TypeError(f"derived must be True or False, got {derived!r}")
+        data: dict[str, np.ndarray] = {name: self.x[:, k] for k, name in enumerate(self.state_names)}
+        for j in range(self.u.shape[1]):
+            data[f"tau{j + 1}"] = self.u[:, j]
+        if derived and (self.model is not None or self.params is not None):
+            tips = self.tip_deflection
+            for j in range(tips.shape[1]):
+                data[f"tip_deflection_{j + 1}"] = tips[:, j]
+            ee = self.end_effector
+            data["end_effector_x"], data["end_effector_y"] = ee[:, 0], ee[:, 1]
+            data["energy"] = self.energy
+        return pd.DataFrame(data, index=pd.Index(self.t, name="t"))
+
+    # ------------------------------------------------------------------
     # files
     # ------------------------------------------------------------------
     def save(self, path: str | Path) -> Path:

@@ -192,10 +192,23 @@ class SweepTable:
                 w.writerow({k: ("" if v is None else v) for k, v in r.items()})
         return path
 
-    def to_pandas(self):
-        """A pandas DataFrame (requires pandas)."""
-        import pandas as pd
-        return pd.DataFrame(self.rows, columns=self.columns)
+    def to_pandas(self) -> Any:
+        """The table as a pandas DataFrame: one row per case, indexed by ``case``.
+
+        The columns are the swept parameters (in the order of the grid),
+        ``status``, ``message``, ``wall_time`` and every metric (the default
+        metrics: ``success``, ``max_tip_deflection_1``, ..., ``theta1_final``,
+        ...).  Needs pandas (the ``pandas`` extra).
+
+        Returns
+        -------
+        pandas.DataFrame
+        """
+        from ._optional import require_pandas
+
+        pd = require_pandas("SweepTable.to_pandas()")
+        df = pd.DataFrame(self.rows, columns=self.columns)
+        return df.set_index("case")
 
     def __repr__(self) -> str:
         return f"SweepTable({len(self)} cases, {len(self.failed)} failed, columns={self.columns})"
