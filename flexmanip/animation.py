@@ -18,7 +18,7 @@ __all__ = ["animate"]
 
 
 def animate(model: Any, res: Any, path: str | Path, exaggeration: float | None = None, fps: int = 20,
-            max_frames: int = 80, trace: bool = True, dpi: int = 80) -> Path:
+            max_frames: int = 80, trace: bool = True, dpi: int = 80, ax: Any = None) -> Path:
     """Write an animation of the deformed arm.
 
     Parameters
@@ -40,10 +40,15 @@ def animate(model: Any, res: Any, path: str | Path, exaggeration: float | None =
         Draw the path of the tip.
     dpi : int
         Resolution.
+    ax : matplotlib.axes.Axes, optional
+        Animate in this axes (its figure is kept open, and its size and
+        layout are the caller's); default a new 5 x 5 in figure with
+        constrained layout, closed after writing.
 
     Returns
     -------
     Path
+        The file written.
     """
     import matplotlib.pyplot as plt
     from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
@@ -70,7 +75,13 @@ def animate(model: Any, res: Any, path: str | Path, exaggeration: float | None =
     allxy = np.hstack(shapes)
     pad = 0.05 * max(np.ptp(allxy[0]), np.ptp(allxy[1]), 0.1)
 
-    fig, ax = plt.subplots(figsize=(5, 5), constrained_layout=True)
+    own = ax is None
+    if own:
+        fig, ax = plt.subplots(figsize=(5, 5), layout="constrained")
+    elif not hasattr(ax, "plot") or not hasattr(ax, "figure"):
+        raise TypeError(f"ax must be a matplotlib Axes, got {type(ax).__name__}")
+    else:
+        fig = ax.figure
     ax.set_xlim(allxy[0].min() - pad, allxy[0].max() + pad)
     ax.set_ylim(allxy[1].min() - pad, allxy[1].max() + pad)
     ax.set_aspect("equal", adjustable="datalim")
@@ -99,5 +110,6 @@ def animate(model: Any, res: Any, path: str | Path, exaggeration: float | None =
     try:
         anim.save(str(path), writer=writer, dpi=dpi)
     finally:
-        plt.close(fig)
+        if own:
+            plt.close(fig)
     return path

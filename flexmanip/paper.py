@@ -647,7 +647,7 @@ def write_findings_figures(out: Path, study_results: Mapping[str, Any]) -> list[
     if "ratio2" in study_results and "ratio2_rigid_joints" in study_results:
         rf, rr = study_results["ratio2"], study_results["ratio2_rigid_joints"]
         f_lo, f_hi = joint_mode_bracket(rf.params)
-        fig, (a0, a1) = plt.subplots(2, 1, figsize=(7, 6.4), constrained_layout=True)
+        fig, (a0, a1) = plt.subplots(2, 1, figsize=(7, 6.4), layout="constrained")
         for res, lab in ((rf, "flexible joints ($k_t$ = 33000 N m/rad)"), (rr, "rigid joints")):
             f, a = _spectrum(res.t, res["theta1_dot"])
             a0.semilogy(f[1:], a[1:], lw=0.8, label=lab)
@@ -667,7 +667,7 @@ def write_findings_figures(out: Path, study_results: Mapping[str, Any]) -> list[
     if "ratio2" in study_results and "payload" in study_results:
         r0, r1 = study_results["ratio2"], study_results["payload"]
         scale = float(np.max(np.abs(r1.u)) / max(np.max(np.abs(r0.u)), 1e-300))
-        fig, axs = plt.subplots(2, 1, figsize=(7, 6.4), sharex=True, constrained_layout=True)
+        fig, axs = plt.subplots(2, 1, figsize=(7, 6.4), sharex=True, layout="constrained")
         for i, ax in enumerate(axs):
             ax.plot(r0.t, 1e3 * r0.tip_deflection[:, i], lw=0.8, label="no payload")
             ax.plot(r1.t, 1e3 * r1.tip_deflection[:, i], lw=0.8, label=f"with payload (torques x{scale:.3g})")

@@ -3,7 +3,9 @@
 Every ``plot_*`` function draws one quantity of a
 :class:`~flexmanip.SimulationResult` into the given ``ax`` (or a new figure)
 and returns the axes, so figures can be composed freely;
-:func:`plot_overview` draws the paper's whole figure set in one figure.
+:func:`plot_overview` draws the paper's whole figure set into one figure (a
+new one, or the ``fig`` given).  New figures use matplotlib's constrained
+layout and otherwise the user's rcParams (style, sizes, colours).
 Angles are plotted in degrees, deflections in millimetres, torques in N m.
 
 The deformed configuration (:func:`plot_configuration`) is drawn from the
@@ -43,9 +45,7 @@ def _axes(ax: Any, figsize: tuple[float, float] = (6.4, 3.6)) -> Any:
     if ax is not None:
         return ax
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=figsize)
-    # fixed margins: much cheaper than constrained layout, which draws twice
-    fig.subplots_adjust(left=0.14, right=0.97, bottom=0.14, top=0.9)
+    _, ax = plt.subplots(figsize=figsize, layout="constrained")
     return ax
 
 
@@ -134,7 +134,20 @@ def auto_exaggeration(model: Any, res: Any, fraction: float = 0.05) -> float:
 # time series
 # --------------------------------------------------------------------------
 def plot_torques(res: Any, ax: Any = None, title: str | None = "Applied joint torques") -> Any:
-    """Torques ``tau_i(t)`` [N m]."""
+    """Torques ``tau_i(t)`` [N m].
+
+    Parameters
+    ----------
+    res : SimulationResult
+    ax : matplotlib.axes.Axes, optional
+        Draw into this axes; default a new figure.
+    title : str or None
+        Axes title (None: none).
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
     ax = _axes(ax)
     for j in range(_n_links(res)):
         ax.plot(res.t, res.u[:, j], label=f"$\\tau_{j + 1}$")
@@ -148,6 +161,20 @@ def plot_angles(res: Any, ax: Any = None, relative: bool = True,
     ``theta_1`` is absolute, ``theta_{i+1}`` relative to the frame of joint
     ``i+1`` (link ``i``'s tip, turned by its slope when ``tip_slope_coupling``
     is on; design notes §4); positive is counter-clockwise.
+
+    Parameters
+    ----------
+    res : SimulationResult
+    ax : matplotlib.axes.Axes, optional
+        Draw into this axes; default a new figure.
+    relative : bool
+        Subtract the initial angles.
+    title : str or None
+        Axes title.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
     """
     ax = _axes(ax)
     for j in range(_n_links(res)):
@@ -162,7 +189,20 @@ def plot_angles(res: Any, ax: Any = None, relative: bool = True,
 
 
 def plot_velocities(res: Any, ax: Any = None, title: str | None = "Angular velocities of the links") -> Any:
-    """Shaft angular velocities ``theta_i_dot`` [deg/s]."""
+    """Shaft angular velocities ``theta_i_dot`` [deg/s].
+
+    Parameters
+    ----------
+    res : SimulationResult
+    ax : matplotlib.axes.Axes, optional
+        Draw into this axes; default a new figure.
+    title : str or None
+        Axes title.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
     ax = _axes(ax)
     for j in range(_n_links(res)):
         ax.plot(res.t, np.degrees(res[f"theta{j + 1}_dot"]), label=f"$\\dot\\theta_{j + 1}$", lw=0.8)
@@ -170,7 +210,20 @@ def plot_velocities(res: Any, ax: Any = None, title: str | None = "Angular veloc
 
 
 def plot_tip_deflections(res: Any, ax: Any = None, title: str | None = "Tip deflections of the links") -> Any:
-    """Tip deflection of each link in its hub frame [mm]."""
+    """Tip deflection of each link in its hub frame [mm].
+
+    Parameters
+    ----------
+    res : SimulationResult
+    ax : matplotlib.axes.Axes, optional
+        Draw into this axes; default a new figure.
+    title : str or None
+        Axes title.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
     ax = _axes(ax)
     tips = np.asarray(res.tip_deflection)
     for j in range(tips.shape[1]):
@@ -184,9 +237,17 @@ def plot_torsion(res: Any, joint: int = 1, axes: Sequence[Any] | None = None,
 
     Parameters
     ----------
+    res : SimulationResult
     joint : int
         Joint number, 1-based. The joint must be flexible.
     axes : pair of matplotlib axes, optional
+        Draw into these (deflection, velocity); default a new figure.
+    title : str, optional
+        Title of the first axes.
+
+    Returns
+    -------
+    pair of matplotlib.axes.Axes
     """
     name = f"psi{joint}"
     if name not in res.state_names:
@@ -194,8 +255,7 @@ def plot_torsion(res: Any, joint: int = 1, axes: Sequence[Any] | None = None,
                          f"states: {', '.join(res.state_names)}")
     if axes is None:
         plt = _pyplot()
-        fig, axes = plt.subplots(2, 1, figsize=(6.4, 5.0), sharex=True)
-        fig.subplots_adjust(left=0.14, right=0.97, bottom=0.1, top=0.93, hspace=0.3)
+        _, axes = plt.subplots(2, 1, figsize=(6.4, 5.0), sharex=True, layout="constrained")
     a0, a1 = axes
     a0.plot(res.t, 1e3 * res[name], lw=0.8, color="C2")
     _finish(a0, title or f"Torsional deflection of joint {joint}", f"$\\psi_{joint}$ [mrad]")
@@ -217,12 +277,19 @@ def plot_configuration(model: Any, res: Any, times: Sequence[float] | int = 6, e
         Instants [s] to draw (nearest samples), or how many evenly spaced ones.
     exaggeration : float, optional
         Factor on the deflections; by default :func:`auto_exaggeration`.
+    ax : matplotlib.axes.Axes, optional
+        Draw into this axes; default a new figure (legend outside, to the right).
+    title : str or None
+        Axes title (the exaggeration factor is appended).
+
+    Returns
+    -------
+    matplotlib.axes.Axes
     """
     _check_model_result(model, res)
-    outside = ax is None          # own figure: legend to the right of the axes
+    outside = ax is None          # own figure: legend to the right of the axes (constrained layout makes room)
     if ax is None:
         ax = _axes(None, figsize=(7.6, 5.6))
-        ax.figure.subplots_adjust(left=0.12, right=0.78, bottom=0.1, top=0.92)
     if exaggeration is None:
         exaggeration = auto_exaggeration(model, res)
     if isinstance(times, (int, np.integer)):
@@ -260,13 +327,35 @@ def plot_configuration(model: Any, res: Any, times: Sequence[float] | int = 6, e
     return ax
 
 
-def plot_overview(model: Any, res: Any, title: str | None = None, exaggeration: float | None = None) -> Any:
-    """The paper's figure set in one figure: torques, angles, velocities,
-    tip deflections, torsion of joint 1 and the deformed configuration, plus
-    the end-effector path."""
-    plt = _pyplot()
-    fig, axs = plt.subplots(4, 2, figsize=(12, 13))
-    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.04, top=0.95, hspace=0.35, wspace=0.2)
+def plot_overview(model: Any, res: Any, title: str | None = None, exaggeration: float | None = None,
+                  fig: Any = None) -> Any:
+    """The paper's figure set in one figure.
+
+    Torques, angles, velocities, tip deflections, torsion of joint 1 and the
+    deformed configuration, plus the end-effector path, on a 4 x 2 grid.
+
+    Parameters
+    ----------
+    model : FlexibleManipulator
+        The model of ``res``.
+    res : SimulationResult
+    title : str, optional
+        Figure title.
+    exaggeration : float, optional
+        Factor on the deflections of the configuration panel.
+    fig : matplotlib.figure.Figure or SubFigure, optional
+        Draw into this (empty) figure; default a new 12 x 13 in figure with
+        constrained layout.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    if fig is None:
+        fig = _pyplot().figure(figsize=(12, 13), layout="constrained")
+    elif not hasattr(fig, "subplots"):
+        raise TypeError(f"fig must be a matplotlib Figure, got {type(fig).__name__}")
+    axs = fig.subplots(4, 2)
     plot_torques(res, axs[0, 0])
     plot_angles(res, axs[0, 1])
     plot_velocities(res, axs[1, 0])
@@ -291,7 +380,20 @@ def plot_overview(model: Any, res: Any, title: str | None = None, exaggeration: 
 
 
 def save_figure(fig_or_ax: Any, path: str | Path, dpi: int = 110) -> Path:
-    """Save a figure (or the figure of an axes) as PNG and close it."""
+    """Save a figure (or the figure of an axes, or of a sequence of axes) as PNG and close it.
+
+    Parameters
+    ----------
+    fig_or_ax : Figure, Axes or sequence of Axes
+    path : str or Path
+        Output file (parent directories are created).
+    dpi : int
+        Resolution.
+
+    Returns
+    -------
+    Path
+    """
     fig = fig_or_ax.figure if hasattr(fig_or_ax, "figure") and not hasattr(fig_or_ax, "savefig") else fig_or_ax
     if isinstance(fig_or_ax, (list, tuple, np.ndarray)):
         fig = np.ravel(fig_or_ax)[0].figure

@@ -108,7 +108,7 @@ def plot_mode_shapes(
         ncols = ncols or min(4, len(modes))
         nrows = -(-len(modes) // ncols)
         fig, ax_grid = plt.subplots(nrows, ncols, figsize=(3.0 * ncols, 2.6 * nrows), squeeze=False,
-                                    constrained_layout=True)
+                                    layout="constrained")
         axes = ax_grid.ravel()
         for ax in axes[len(modes):]:
             ax.set_visible(False)
