@@ -290,20 +290,11 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
         import matplotlib
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
-        fig, ax = plt.subplots(3, 1, figsize=(7, 8), sharex=True)
-        for name, r in results.items():
-            sim = r.simulation
-            ax[0].plot(sim.t, np.asarray(sim.u), label=name)
-            ax[1].plot(sim.t, np.asarray(model.tip_deflection(np.asarray(sim.x).T)).T[:, -1] * 1e3, label=name)
-            ee = np.asarray(model.end_effector(np.asarray(sim.x).T)).T
-            ax[2].plot(sim.t, np.linalg.norm(ee - ee[-1], axis=1) * 1e3, label=name)
-        ax[0].set_ylabel("torque [N m]")
-        ax[1].set_ylabel("last tip deflection [mm]")
-        ax[2].set_ylabel("EE distance to final [mm]")
-        ax[2].set_xlabel("t [s]")
-        ax[1].legend()
-        fig.tight_layout()
+
+        from ocp.plotting import compare_moves
+        fig = compare_moves(results, goal=args.goal, reference="unshaped")
         fig.savefig(os.path.join(args.out, "optimize.png"), dpi=120)
+        plt.close(fig)
     except ImportError:  # pragma: no cover
         pass
     return 0 if sol.success else 1
