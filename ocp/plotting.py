@@ -70,6 +70,11 @@ def settle_deflection(result: ResidualVibration, goal: Any = None, link: int = -
         Time after the end of the move [s] and ``|w_tip - w_tip,static|`` [m]
         at the samples of the settle window.
     """
+    t, w = _signed_settle(result, goal, link)
+    return t, np.abs(w)
+
+
+def _signed_settle(result: ResidualVibration, goal: Any, link: int) -> tuple[np.ndarray, np.ndarray]:
     if not isinstance(result, ResidualVibration):
         raise TypeError(f"result must be an ocp.ResidualVibration, got {type(result).__name__}")
     sim = result.simulation
@@ -82,7 +87,18 @@ def settle_deflection(result: ResidualVibration, goal: Any = None, link: int = -
     t = np.asarray(sim.t)
     win = t >= result.duration - 1e-12
     w = np.asarray(sim.tip_deflection)[win, i]
-    return t[win] - result.duration, np.abs(w - w_static)
+    return t[win] - result.duration, w - w_static
+
+
+def _period(t: np.ndarray, w: np.ndarray) -> float:
+    """Mean period [s] of an oscillation from its zero crossings about the mean; nan if fewer than 2."""
+    if t.size < 3:
+        return float("nan")
+    s = np.signbit(w - np.mean(w))
+    crossings = np.flatnonzero(s[1:] != s[:-1])
+    if crossings.size < 2:
+        return float("nan")
+    return 2.0 * (t[crossings[-1]] - t[crossings[0]]) / (crossings.size - 1)
 
 
 def _link_index(link: Any, n: int) -> int:
@@ -123,7 +139,9 @@ def compare_moves(results: Mapping[str, ResidualVibration], *, goal: Any = None,
         clipped to it).
     envelope : float, optional
         Width [s] of the running maximum drawn as the settle-window envelope;
-        default a fiftieth of the window; 0 draws the raw ``|w|`` only.
+        default two periods of the reference move's residual oscillation
+        (at least a fiftieth, at most a quarter of the window); 0 draws the
+        raw ``|w|`` only.
 
     Returns
     -------
@@ -146,9 +164,14 @@ def compare_moves(results: Mapping[str, ResidualVibration], *, goal: Any = None,
     if envelope is not None and not (isinstance(envelope, (int, float, np.floating)) and np.isfinite(envelope)
                                      and envelope >= 0):
         raise ValueError(f"envelope must be a finite width >= 0 s, got {envelope!r}")
-    width = first.settle / 50 if envelope is None else float(envelope)
+    if envelope is None:
+        period = _period(*_signed_settle(results[reference], goal, link))
+        width = first.settle / 50 if not np.isfinite(period) else min(max(2 * period, first.settle / 50),
+                                                                       first.settle / 4)
+    else:
+        width = float(envelope)
     if fig is None:
-        fig = plt.figure(figsize=(8.0, 9.0), layout="constrained")
+        fig = plt.figure(figsize=(10.0, 9.0), layout="constrained")
     elif not hasattr(fig, "subplots"):
         raise TypeError(f"fig must be a matplotlib Figure, got {type(fig).__name__}")
     ax_tau, ax_tip, ax_log = fig.subplots(3, 1)
@@ -186,10 +209,11 @@ def compare_moves(results: Mapping[str, ResidualVibration], *, goal: Any = None,
         ax.set_xlabel("time t [s] (vertical line: end of the move)")
     ax_tau.set_ylabel("torque [N m]")
     ax_tau.set_title("joint torques (one colour per move, line style per joint)")
-    ax_tau.legend(fontsize="small", ncol=min(model.nu, 4) if len(results) > 2 else 1)
+    outside = {"loc": "upper left", "bbox_to_anchor": (1.01, 1.0), "fontsize": "small"}
+    ax_tau.legend(**outside)
     ax_tip.set_ylabel(f"tip deflection, link {i + 1} [mm]")
     ax_tip.set_title("tip deflection during the move and after it")
-    ax_tip.legend(fontsize="small")
+    ax_tip.legend(**outside)
     ax_log.set_xlabel("time after the move [s]")
     ax_log.set_ylabel(f"|tip deflection - static|, link {i + 1} [m]")
     ax_log.set_title("settle window, log scale: envelope" + (f" (running max over {1e3 * width:.3g} ms)"
@@ -197,7 +221,7 @@ def compare_moves(results: Mapping[str, ResidualVibration], *, goal: Any = None,
     ax_log.grid(True, alpha=0.3)
     if np.isfinite(lowest):         # the envelopes, not the faint dips of the raw values, set the range
         ax_log.set_ylim(bottom=max(lowest / 10, floor))
-    ax_log.legend(fontsize="small")
+    ax_log.legend(**outside)
     if title is None:
         others = [f"{n} {100 * v:.2g} %" for n, v in ratios.items() if n != reference]
         title = f"residual vibration (peak, link {i + 1}) relative to {reference}: " + ", ".join(others) \
