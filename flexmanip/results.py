@@ -13,9 +13,12 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:  # pandas is optional (the "pandas" extra)
+    import pandas
 
 from .params import ManipulatorParams
 
@@ -187,7 +190,7 @@ class SimulationResult:
     # ------------------------------------------------------------------
     # tables
     # ------------------------------------------------------------------
-    def to_pandas(self, derived: bool = True) -> Any:
+    def to_pandas(self, derived: bool = True) -> "pandas.DataFrame":
         """The result as a pandas DataFrame, time as the index.
 
         Columns: every state (``state_names``: ``theta1``, ``psi1``, ...,

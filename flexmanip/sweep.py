@@ -46,9 +46,12 @@ import time
 import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
+
+if TYPE_CHECKING:  # pandas is optional (the "pandas" extra)
+    import pandas
 
 from .params import ManipulatorParams
 
@@ -192,7 +195,7 @@ class SweepTable:
                 w.writerow({k: ("" if v is None else v) for k, v in r.items()})
         return path
 
-    def to_pandas(self) -> Any:
+    def to_pandas(self) -> "pandas.DataFrame":
         """The table as a pandas DataFrame: one row per case, indexed by ``case``.
 
         The columns are the swept parameters (in the order of the grid),
