@@ -111,3 +111,32 @@ def test_envelope_bounds_the_raw_deflection(evaluations):
     raw = compare_moves(evaluations, goal=GOAL, envelope=0.0).axes[2]
     (line,) = [ln for ln in raw.lines if ln.get_label().startswith("zvd:")]
     np.testing.assert_allclose(line.get_ydata(), np.maximum(w, 1e-12))
+
+
+def test_cli_optimize_draws_the_comparison(one_link_arm, tmp_path, monkeypatch):
+    """``flexmanip optimize`` writes optimize.png with compare_moves: ocp, unshaped and zvd, labelled."""
+    import ocp.plotting as op
+    from flexmanip.cli import main
+
+    drawn = []
+
+    def spy(results, **kwargs):
+        fig = compare_moves(results, **kwargs)
+        drawn.append((list(results), kwargs, fig))
+        return fig
+
+    monkeypatch.setattr(op, "compare_moves", spy)
+    toml = tmp_path / "arm.toml"
+    one_link_arm.params.to_toml(str(toml))
+    out = tmp_path / "out"
+    rc = main(["optimize", "--toml", str(toml), "--goal", "57.29578deg", "--duration", "0.5", "--torque-limit",
+               "20", "--settle", "0.1", "--method", "smooth", "--smooth-order", "4", "--no-refine",
+               "--out", str(out)])
+    assert rc in (0, 1)            # without refine the smooth move need not meet the tolerance
+    assert (out / "optimize.png").stat().st_size > 0
+    (names, kwargs, fig), = drawn
+    assert names == ["ocp", "unshaped", "zvd"]
+    assert kwargs["goal"] == pytest.approx([1.0], rel=1e-6)       # the deg suffix reached the optimiser
+    labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert labels == ["ocp, $\\tau_1$", "unshaped, $\\tau_1$", "zvd, $\\tau_1$"]
+    assert fig.axes[2].get_yscale() == "log"
