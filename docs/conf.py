@@ -77,6 +77,10 @@ os.environ["MPLBACKEND"] = "module://matplotlib_inline.backend_inline"
 def _copy_notebooks() -> None:
     """Copy ``notebooks/*.ipynb`` into ``docs/gallery/`` (when changed) so Sphinx can read them."""
     dest = HERE / "gallery"
+    sources = {nb.name for nb in (ROOT / "notebooks").glob("*.ipynb")}
+    for stale in dest.glob("*.ipynb"):          # a notebook removed or renamed in notebooks/
+        if stale.name not in sources:
+            stale.unlink()
     for nb in sorted((ROOT / "notebooks").glob("*.ipynb")):
         target = dest / nb.name
         if not target.exists() or target.read_bytes() != nb.read_bytes():
