@@ -71,6 +71,8 @@ __all__ = [
     "findings_table",
     "write_case_outputs",
     "write_findings_figures",
+    "plot_joint_flexibility",
+    "plot_payload_effect",
     "run_paper",
 ]
 
@@ -637,45 +639,111 @@ def write_case_outputs(out: Path, case: PaperCase, model: FlexibleManipulator, r
     return files
 
 
+def plot_joint_flexibility(flexible: Any, rigid: Any, fig: Any = None) -> Any:
+    """Spectrum of ``theta1_dot`` with flexible and rigid joints, and their difference in time.
+
+    Parameters
+    ----------
+    flexible, rigid : SimulationResult
+        The same case with flexible joints and with rigid joints (``ratio2``
+        and ``ratio2_rigid_joints`` of the study).
+    fig : matplotlib.figure.Figure, optional
+        Draw into this (empty) figure; default a new 7 x 6.4 in figure with
+        constrained layout.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        With two axes: the spectra (log scale, the analytic joint-mode
+        bracket shaded) and ``theta1_dot(flexible) - theta1_dot(rigid)``.
+    """
+    fig = _figure(fig)
+    a0, a1 = fig.subplots(2, 1)
+    f_lo, f_hi = joint_mode_bracket(flexible.params)
+    for res, lab in ((flexible, "flexible joints ($k_t$ = 33000 N m/rad)"), (rigid, "rigid joints")):
+        f, a = _spectrum(res.t, res["theta1_dot"])
+        a0.semilogy(f[1:], a[1:], lw=0.8, label=lab)
+    a0.axvspan(f_lo, f_hi, color="C2", alpha=0.15, label="analytic joint-mode bracket")
+    a0.set_xlabel("frequency [Hz]")
+    a0.set_ylabel(r"amplitude of $\dot\theta_1$ [rad/s]")
+    a0.set_title(r"Spectrum of $\dot\theta_1$, $\tau_1 = 2\tau_2$: joint flexibility adds a high-frequency mode")
+    a0.grid(True, alpha=0.3)
+    a0.legend(fontsize="small")
+    n = min(len(flexible.t), len(rigid.t))
+    a1.plot(flexible.t[:n], flexible["theta1_dot"][:n] - rigid["theta1_dot"][:n], lw=0.6)
+    a1.set_xlabel("time t [s]")
+    a1.set_ylabel(r"$\Delta\dot\theta_1$ [rad/s]")
+    a1.set_title(r"$\dot\theta_1$(flexible joints) $-$ $\dot\theta_1$(rigid joints)")
+    a1.grid(True, alpha=0.3)
+    return fig
+
+
+def plot_payload_effect(without: Any, with_payload: Any, fig: Any = None) -> Any:
+    """Tip deflections of every link without and with the payload.
+
+    Parameters
+    ----------
+    without, with_payload : SimulationResult
+        The study's ``ratio2`` and ``payload`` cases.
+    fig : matplotlib.figure.Figure, optional
+        Draw into this (empty) figure; default a new 7 x 6.4 in figure with
+        constrained layout.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axes per link (shared time axis).
+    """
+    fig = _figure(fig)
+    n_links = without.tip_deflection.shape[1]
+    axs = np.atleast_1d(fig.subplots(n_links, 1, sharex=True))
+    scale = float(np.max(np.abs(with_payload.u)) / max(np.max(np.abs(without.u)), 1e-300))
+    for i, ax in enumerate(axs):
+        ax.plot(without.t, 1e3 * without.tip_deflection[:, i], lw=0.8, label="no payload")
+        ax.plot(with_payload.t, 1e3 * with_payload.tip_deflection[:, i], lw=0.8,
+                label=f"with payload (torques x{scale:.3g})")
+        ax.set_ylabel(f"tip deflection link {i + 1} [mm]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize="small")
+    axs[0].set_title("Effect of the payload on the tip deflections")
+    axs[-1].set_xlabel("time t [s]")
+    return fig
+
+
+def _figure(fig: Any) -> Any:
+    if fig is None:
+        from . import plotting as pl
+
+        return pl._pyplot().figure(figsize=(7, 6.4), layout="constrained")
+    if not hasattr(fig, "subplots"):
+        raise TypeError(f"fig must be a matplotlib Figure, got {type(fig).__name__}")
+    return fig
+
+
 def write_findings_figures(out: Path, study_results: Mapping[str, Any]) -> list[Path]:
-    """Comparison figures: theta1_dot spectra with flexible/rigid joints; tip deflections without/with payload."""
+    """Comparison figures: theta1_dot spectra with flexible/rigid joints; tip deflections without/with payload.
+
+    Parameters
+    ----------
+    out : Path
+        Directory the PNG files are written to.
+    study_results : mapping of str to SimulationResult
+        The study's results by case name (``ratio2``, ``ratio2_rigid_joints``, ``payload``).
+
+    Returns
+    -------
+    list of Path
+        ``findings_joint_flexibility.png`` and ``findings_payload.png``, for the cases present.
+    """
     from . import plotting as pl
 
-    plt = pl._pyplot()
     files: list[Path] = []
     out = Path(out)
     if "ratio2" in study_results and "ratio2_rigid_joints" in study_results:
-        rf, rr = study_results["ratio2"], study_results["ratio2_rigid_joints"]
-        f_lo, f_hi = joint_mode_bracket(rf.params)
-        fig, (a0, a1) = plt.subplots(2, 1, figsize=(7, 6.4), layout="constrained")
-        for res, lab in ((rf, "flexible joints ($k_t$ = 33000 N m/rad)"), (rr, "rigid joints")):
-            f, a = _spectrum(res.t, res["theta1_dot"])
-            a0.semilogy(f[1:], a[1:], lw=0.8, label=lab)
-        a0.axvspan(f_lo, f_hi, color="C2", alpha=0.15, label="analytic joint-mode bracket")
-        a0.set_xlabel("frequency [Hz]")
-        a0.set_ylabel(r"amplitude of $\dot\theta_1$ [rad/s]")
-        a0.set_title(r"Spectrum of $\dot\theta_1$, $\tau_1 = 2\tau_2$: joint flexibility adds a high-frequency mode")
-        a0.grid(True, alpha=0.3)
-        a0.legend(fontsize="small")
-        n = min(len(rf.t), len(rr.t))
-        a1.plot(rf.t[:n], rf["theta1_dot"][:n] - rr["theta1_dot"][:n], lw=0.6)
-        a1.set_xlabel("time t [s]")
-        a1.set_ylabel(r"$\Delta\dot\theta_1$ [rad/s]")
-        a1.set_title(r"$\dot\theta_1$(flexible joints) $-$ $\dot\theta_1$(rigid joints)")
-        a1.grid(True, alpha=0.3)
+        fig = plot_joint_flexibility(study_results["ratio2"], study_results["ratio2_rigid_joints"])
         files.append(pl.save_figure(fig, out / "findings_joint_flexibility.png"))
     if "ratio2" in study_results and "payload" in study_results:
-        r0, r1 = study_results["ratio2"], study_results["payload"]
-        scale = float(np.max(np.abs(r1.u)) / max(np.max(np.abs(r0.u)), 1e-300))
-        fig, axs = plt.subplots(2, 1, figsize=(7, 6.4), sharex=True, layout="constrained")
-        for i, ax in enumerate(axs):
-            ax.plot(r0.t, 1e3 * r0.tip_deflection[:, i], lw=0.8, label="no payload")
-            ax.plot(r1.t, 1e3 * r1.tip_deflection[:, i], lw=0.8, label=f"with payload (torques x{scale:.3g})")
-            ax.set_ylabel(f"tip deflection link {i + 1} [mm]")
-            ax.grid(True, alpha=0.3)
-            ax.legend(fontsize="small")
-        axs[0].set_title("Effect of the payload on the tip deflections")
-        axs[-1].set_xlabel("time t [s]")
+        fig = plot_payload_effect(study_results["ratio2"], study_results["payload"])
         files.append(pl.save_figure(fig, out / "findings_payload.png"))
     return files
 

@@ -100,3 +100,18 @@ def test_animation_in_a_given_ax_keeps_the_figure(paper_run, tmp_path):
     assert plt.fignum_exists(fig.number) and ax.lines
     with pytest.raises(TypeError, match="ax"):
         fm.animate(model, res, tmp_path / "b.gif", max_frames=3, ax="axes")
+
+
+def test_paper_findings_figures_take_and_return_fig(paper_run):
+    from flexmanip import paper
+
+    model, res = paper_run
+    rigid = res          # the figure code needs two results of the same arm, not a physical difference
+    fig = plt.figure()
+    assert paper.plot_joint_flexibility(res, rigid, fig=fig) is fig and len(fig.axes) == 2
+    assert fig.axes[0].get_yscale() == "log"
+    own = paper.plot_payload_effect(res, res)
+    assert isinstance(own.get_layout_engine(), ConstrainedLayoutEngine)
+    assert len(own.axes) == 2 and all(len(a.lines) == 2 for a in own.axes)
+    with pytest.raises(TypeError, match="fig"):
+        paper.plot_payload_effect(res, res, fig=3)
