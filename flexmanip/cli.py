@@ -211,6 +211,8 @@ def _optimizer_model(kind: str, model, params, start, goal):
 
     from .model import FlexibleManipulator
 
+    if kind == "default":
+        return None                      # ocp.RestToRest picks it: the floating-frame modal model
     if kind == "full":
         return model
     if kind == "no-stiffening":
@@ -257,18 +259,21 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
                                   torque_limit=limits, torque_rate_limit=rate,
                                   optimizer_model=_optimizer_model(kind, model, params, start, args.goal),
                                   degree=args.degree)
-            first = prob.solve(args.solver)
+            first = prob.solve(args.solver, correct=not args.no_correct, rest_tolerance=args.rest_tol)
     except (TypeError, ValueError) as exc:     # limits, angles, duration, order out of range
         raise SystemExit(f"flexmanip optimize: {exc}") from None
     lines = [f"optimiser model: {kind}; solver: {first.solver}, status: {first.status}, iterations: "
              f"{first.iterations}, solve time: {first.wall_time:.2f} s, violated: {', '.join(first.violated) or 'none'}"]
     sol = first
-    if not args.no_refine:
+    if args.method == "smooth":
+        lines[0] += " (a rigid-arm design: it ends near the goal on the full model until refined)"
+    else:
+        lines.append(f"full model: {first.message}")
+    if args.method == "smooth" and not args.no_refine:
         # the smooth move misses the goal slightly (a rigid-arm design): slow sines correct that; with them
-        # the paper arm's reference move needs 8 full-model runs (measured), the collocation move 5
-        smooth = args.method == "smooth"
-        sol = ocp.refine(prob, first, n_modes=args.refine_modes, n_basis=args.refine_knots,
-                         n_smooth=3 if smooth else 0, iterations=10 if smooth else 6, tol=args.refine_tol)
+        # the paper arm's reference move needs 8 full-model runs (measured)
+        sol = ocp.refine(prob, first, n_modes=args.refine_modes, n_basis=args.refine_knots, n_smooth=3,
+                         iterations=10, tol=args.refine_tol)
         lines.append(f"refine on the full model: {sol.status}, largest terminal residual row per run "
                      f"{', '.join(f'{a:.2e}' for a in sol.refine_history)} m, {sol.refine_time:.2f} s, "
                      f"violated: {', '.join(sol.violated) or 'none'}")
@@ -364,16 +369,23 @@ def build_parser() -> argparse.ArgumentParser:
                    help="start shaft angles [rad, or with a deg suffix] (default 0)")
     p.add_argument("--duration", type=float, default=1.0, metavar="S", help="move time [s] (default 1)")
     p.add_argument("--torque-limit", type=float, nargs="+", metavar="NM", help="|tau_i| limits [N m]")
-    p.add_argument("--intervals", type=int, default=50, help="shooting intervals (default 50)")
-    p.add_argument("--degree", type=int, default=4, help="collocation points per interval (default 4)")
+    p.add_argument("--intervals", type=int, default=None,
+                   help="shooting intervals (default: the fewest that resolve the optimiser model's modes)")
+    p.add_argument("--degree", type=int, default=6, help="collocation points per interval (default 6)")
     p.add_argument("--solver", default="ipopt", choices=("ipopt", "fatrop"))
     p.add_argument("--settle", type=float, default=1.0, metavar="S", help="settle window [s] (default 1)")
     p.add_argument("--no-gravity", action="store_true", help="horizontal plane (gravity 0)")
     p.add_argument("--torque-rate-limit", type=float, nargs="+", metavar="NM_S", help="|dtau_i/dt| limits [N m/s]")
-    p.add_argument("--optimizer-model", default="rigid", choices=("rigid", "modal", "no-stiffening", "full"),
-                   help="model the optimiser integrates (default rigid: rigid links and joints, the vibration is "
-                        "then removed on the full model by ocp.refine; modal: flexmanip.reduce_model with 2 modes "
-                        "at start and goal)")
+    p.add_argument("--optimizer-model", default="default",
+                   choices=("default", "rigid", "modal", "no-stiffening", "full"),
+                   help="model the optimiser integrates (default: the floating-frame reduction on the lowest "
+                        "free-shaft modes at start and goal, see ocp.optimizer_model; rigid: rigid links and "
+                        "joints; modal: flexmanip.reduce_model with 2 modes at start and goal, Galerkin)")
+    p.add_argument("--no-correct", action="store_true",
+                   help="--method collocation: check the move on the full model but do not correct it there")
+    p.add_argument("--rest-tol", type=_positive_float, default=1e-7, metavar="M",
+                   help="--method collocation: success when the full model's residual tip vibration and "
+                        "end-effector error bound is below this [m] (default 1e-7); exit code 1 otherwise")
     p.add_argument("--full-optimizer-model", action="store_true", help="same as --optimizer-model full")
     p.add_argument("--method", default="collocation", choices=("collocation", "smooth"),
                    help="collocation (default): ocp.RestToRest on the optimiser model; smooth: "
@@ -383,7 +395,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--smooth-order", type=int, default=6, choices=range(2, 9), metavar="K",
                    help="--method smooth: trajectory derivatives that vanish at both ends (2..8, default 6; "
                         "higher orders leave less vibration but need more torque and torque rate)")
-    p.add_argument("--no-refine", action="store_true", help="skip the terminal correction on the full model")
+    p.add_argument("--no-refine", action="store_true", help="--method smooth: skip ocp.refine on the full model")
     p.add_argument("--refine-modes", type=_positive_int, default=4, metavar="K",
                    help="full-model modes whose terminal amplitude ocp.refine removes (default 4)")
     p.add_argument("--refine-knots", type=_positive_int, default=12, metavar="K",

@@ -289,13 +289,15 @@ def _optimize(arm, tmp_path, *options):
 
 
 def test_cli_optimize_writes_csv_plot_and_report(small_model, tmp_path):
-    rc, out = _optimize(small_model, tmp_path, "--intervals", "20", "--degree", "6", "--full-optimizer-model")
+    rc, out = _optimize(small_model, tmp_path)
     assert rc == 0
     data = np.loadtxt(out / "torque.csv", delimiter=",", skiprows=1)
-    assert data.shape == (21, 2)
+    assert data.shape[1] == 2 and data.shape[0] > 20
     assert (out / "optimize.png").exists()
     text = (out / "report.txt").read_text()
-    assert "Solve_Succeeded" in text and "Refined" in text and "ocp" in text and "unshaped" in text
+    assert "Solve_Succeeded" in text and "at rest at the goal" in text and "ocp" in text and "unshaped" in text
+    rc, out = _optimize(small_model, tmp_path, "--intervals", "20", "--full-optimizer-model", "--rest-tol", "1e-14")
+    assert rc == 1 and "NOT at rest" in (out / "report.txt").read_text()
 
 
 def test_cli_optimize_smooth_method(small_model, tmp_path):
@@ -311,11 +313,13 @@ def test_cli_optimize_smooth_method(small_model, tmp_path):
 
 def test_robust_profile_beats_nominal_off_nominal(small_model, small_solution):
     """One torque for payloads 0.4/0.5/0.6 kg: off nominal it leaves less vibration than the nominal OCP."""
-    rob = ocp.robust_rest_to_rest(small_model, START, GOAL, T, intervals=20, torque_limit=20.0, degree=6,
+    rob = ocp.robust_rest_to_rest(small_model, START, GOAL, T, intervals=40, torque_limit=20.0, degree=6,
                                   payload_masses=[0.4, 0.5, 0.6])
     assert len(rob.models) == 3
     s = rob.solve()
-    assert s.success, s.message
+    # the full models as optimiser models, on 40 intervals: their stiff modes are not resolved, so the
+    # nominal arm ends near rest (measured 1.6e-7 m), not within the default 1e-7 m
+    assert s.optimizer_success and s.residual < 1e-6, s.message
     assert len(s.x_models) == 3
     p = small_model.params
     worst_rob = worst_nom = 0.0

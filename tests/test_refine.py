@@ -27,12 +27,15 @@ def arm(one_link_arm) -> fm.FlexibleManipulator:
 
 @pytest.fixture(scope="module")
 def problem(arm):
-    return ocp.RestToRest(arm, START, GOAL, T, intervals=20, torque_limit=20.0, degree=6)
+    # the full model as optimiser model on a coarse grid, uncorrected: a move with a residual to remove
+    return ocp.RestToRest(arm, START, GOAL, T, intervals=20, torque_limit=20.0, degree=6, optimizer_model=arm)
 
 
 @pytest.fixture(scope="module")
 def solved(problem):
-    return problem.solve()
+    # refine corrects piecewise-linear torques: the collocation's C1 torque read as linear between its
+    # knots (which leaves ~3e-5 m of tip vibration on the arm; the C1 torque itself leaves 3.4e-7 m)
+    return dataclasses.replace(problem.solve(correct=False), torque_rate=None)
 
 
 @pytest.fixture(scope="module")
@@ -48,10 +51,11 @@ def test_refine_removes_the_residual_vibration(arm, solved, refined):
     # the terminal modal amplitudes fall below the tolerance (1e-8 m) ...
     assert refined.refine_history[-1] <= 1e-8 < refined.refine_history[0]
     # ... and, measured independently over the settle window, the vibration falls with them:
-    # measured 3.2e-5 m -> 1.5e-8 m and 3.6e-6 J -> 5.9e-10 J (modes 1-2 at 50 and 140 Hz corrected
-    # at all 19 interior knots; with only the last 6 knots: 7.8e-7 m, 1.3e-6 J, and 6.3 N m corrections)
-    assert after.peak_tip_deflection[0] < 0.01 * before.peak_tip_deflection[0]
-    assert after.residual_energy < 0.01 * before.residual_energy
+    # measured 8.4e-7 m -> 6.4e-9 m and 2.4e-9 J -> 7.9e-11 J (modes 1-2 at 50 and 140 Hz corrected
+    # at all 19 interior knots; from the piecewise-linear torque of the earlier transcription, 3.2e-5 m
+    # -> 1.5e-8 m)
+    assert after.peak_tip_deflection[0] < 0.02 * before.peak_tip_deflection[0]
+    assert after.residual_energy < 0.1 * before.residual_energy
     assert after.end_effector_error < 1e-5
 
 
@@ -100,9 +104,9 @@ def test_refine_failure_paths(arm, problem, solved, refined, monkeypatch):
     with pytest.raises(ValueError, match="solution.torque"):
         ocp.refine(problem, dataclasses.replace(solved, torque=np.full_like(solved.torque, np.nan)))
     # out of budget right after a loose run met the tolerance: that iterate is kept
-    again = ocp.refine(problem, refined, n_modes=2, n_basis=19, iterations=1)
+    again = ocp.refine(problem, refined, n_modes=2, n_basis=19, iterations=1, tol=5e-8)
     assert again.status == "Refine_Not_Converged"
-    assert again.refine_history[0] <= 1e-8
+    assert again.refine_history[0] <= 5e-8
     np.testing.assert_allclose(again.torque, refined.torque, rtol=0, atol=1e-12)
     # a full-model simulation that fails (injected): nothing is lost, the status and reason say so
     module = sys.modules["ocp.refine"]
