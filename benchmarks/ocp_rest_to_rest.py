@@ -1,20 +1,24 @@
-"""Reference rest-to-rest problem of issue 5, measured on the full model.
+"""The optimiser on the reference problem, every figure measured on the full model in one run.
 
-Paper arm with payload, horizontal plane, theta (0, 0) -> (pi/2, pi/4) at rest
-in 1.0 s, |tau1| <= 20 N m, |tau2| <= 10 N m, settle window 1 s.  Prints solve
-times (IPOPT and fatrop), iterations and the residual-vibration ratios against
-the unshaped (minimum-jerk, rigid inverse dynamics) and the ZV/ZVD/EI moves.
+Reference problem (design notes §6): the paper arm with payload, horizontal
+plane, theta (0, 0) -> (pi/2, pi/4) at rest in 1 s, |tau| <= (20, 10) N m,
+settle window 1 s.  Printed:
 
-The optimised move is IPOPT on a cheap optimiser model (default: the rigid arm)
-followed by ``ocp.refine`` on the full model; the printed solve time is the sum.
-The table also has the smooth move (``ocp.SmoothRestToRest``, order 6, the
-reference problem's torque limits; it needs more torque rate than the
-benchmark's default rate limit allows).  ``--robust`` evaluates the smooth
-move, the optimised move and ZVD on arms with payloads within +-20 %.
+* the models: ``ode`` instructions of the full model and of the optimiser
+  models, and the optimiser models' lowest frequencies against the full
+  model's at start and goal;
+* the baselines: unshaped (minimum jerk + rigid inverse dynamics) and ZVD;
+* the default call ``ocp.RestToRest(model, start, goal, 1.0, torque_limit=...).solve()``:
+  total wall time (problem set-up, NLP build, solves, full-model checks and
+  corrections) and its residual vibration on the full model;
+* the flexible optimiser model alone (no correction): IPOPT and fatrop;
+* the tip-deflection bound (80 % of the unshaped move's peak on both links)
+  and the minimum-time problem, each verified on the full model; the minimum
+  time against the rigid-model OCP's;
+* ``--robust``: the smooth move, the default move and ZVD on arms whose payload
+  is off by up to +-20 % (9-point grid).
 
-Run:  python benchmarks/ocp_rest_to_rest.py [--intervals 60] [--degree 6]
-      [--optimizer-model rigid|reduced|modal|no-stiffening|full] [--torque-rate-limit 100 50]
-      [--no-refine] [--no-fatrop] [--robust] [--smooth-order 6]
+Run:  python benchmarks/ocp_rest_to_rest.py [--robust] [--no-fatrop] [--quick]
 """
 
 from __future__ import annotations
@@ -28,156 +32,127 @@ import numpy as np
 
 import flexmanip as fm
 import ocp
+from ocp.verification import RestMeasure, check_move
+
+
+def line(name: str, r: "ocp.ResidualVibration", extra: str = "") -> str:
+    tau = np.abs(np.asarray(r.simulation.u)).max(axis=0)
+    return (f"{name:26s} {r.peak_tip_deflection[0]:11.3e} {r.peak_tip_deflection[1]:11.3e} "
+            f"{r.end_effector_error:11.3e} {tau[0]:7.2f} {tau[1]:6.2f}  {extra}")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--intervals", type=int, default=60)
-    ap.add_argument("--degree", type=int, default=6)
-    ap.add_argument("--optimizer-model", choices=("rigid", "reduced", "modal", "no-stiffening", "full"), default="rigid",
-                    help="rigid (default): rigid links and joints (the vibration is then removed by ocp.refine "
-                         "alone); reduced: rigid joints, 1 element per link, EI tuned to the full model's first "
-                         "mode; modal: flexmanip.reduce_model (2 free-shaft modes at start and goal); "
-                         "no-stiffening: the full model without geometric stiffening; full: the full model")
-    ap.add_argument("--no-refine", action="store_true", help="skip ocp.refine (terminal correction on the full model)")
-    ap.add_argument("--full-optimizer-model", action="store_true", help="same as --optimizer-model full")
-    ap.add_argument("--torque-rate-limit", type=float, nargs=2, default=[100.0, 50.0], metavar=("R1", "R2"),
-                    help="|dtau_i/dt| limits [N m/s] (default 100 50; 0 0 for none)")
-    ap.add_argument("--no-fatrop", action="store_true")
-    ap.add_argument("--fatrop-max-iter", type=int, default=30,
-                    help="iteration cap for fatrop (default 30: uncapped it has run for > 6 min on this problem)")
-    ap.add_argument("--robust", action="store_true", help="also run the robust (payload +-20 %%) study")
-    ap.add_argument("--smooth-order", type=int, default=6, help="order of the smooth move (default 6)")
+    ap.add_argument("--robust", action="store_true", help="also the +-20 %% payload study")
+    ap.add_argument("--no-fatrop", action="store_true", help="skip fatrop")
+    ap.add_argument("--quick", action="store_true", help="skip the tip-bound and minimum-time problems")
     args = ap.parse_args()
 
     p = dataclasses.replace(fm.ManipulatorParams.paper(payload=True), gravity=0.0)
     model = fm.FlexibleManipulator(p)
-    start, goal, T = [0.0, 0.0], [math.pi / 2, math.pi / 4], 1.0
-    limits = [20.0, 10.0]
-    kind = "full" if args.full_optimizer_model else args.optimizer_model
-    if kind == "full":
-        opt_model = model
-    elif kind == "rigid":
-        opt_model = fm.FlexibleManipulator(p.with_joints(stiffness=math.inf).with_links(n_elements=0))
-    elif kind == "modal":
-        opt_model = fm.reduce_model(model, n_modes=2, at=[start, goal])
-    elif kind == "no-stiffening":
-        opt_model = fm.FlexibleManipulator(dataclasses.replace(p, stiffening=False))
-    else:
-        # Only the low modes (~50-250 Hz, resolvable on a coarse grid): rigid joints, one element per link.
-        # Their first frequency is ~1.3 % above the full model's (joint compliance, coarse mesh); the
-        # residual is very sensitive to that (measured: EI x 1 -> tip-2 residual 1.1e-4 m, x 0.974 -> 9e-6
-        # m), so EI is scaled to match the full model's first mode at the goal.
-        red = p.with_joints(stiffness=math.inf).with_links(n_elements=1)
-        f_full = fm.natural_frequencies(model, fm.static_equilibrium(model, goal).x)[0]
-        m_red = fm.FlexibleManipulator(red)
-        f_red = fm.natural_frequencies(m_red, fm.static_equilibrium(m_red, goal).x)[0]
-        scale = (f_full / f_red) ** 2
-        opt_model = fm.FlexibleManipulator(dataclasses.replace(
-            red, links=tuple(dataclasses.replace(l, EI=l.EI * scale) for l in red.links)))
-        print(f"reduced optimiser model: rigid joints, 1 element per link, EI x {scale:.4f} "
-              f"(first mode {f_full / 2 / math.pi:.2f} Hz, untuned {f_red / 2 / math.pi:.2f} Hz)")
-    rate = None if not any(args.torque_rate_limit) else args.torque_rate_limit
-    if rate is not None and min(rate) <= 0:
-        ap.error("--torque-rate-limit: both limits must be > 0 (or 0 0 for none)")
-    print(f"full model: nx = {model.nx}; optimiser model: nx = {opt_model.nx}, stiffening = {opt_model.params.stiffening}")
-    print(f"intervals = {args.intervals}, collocation = Gauss-Legendre degree {args.degree}, torque-rate limit = {rate}")
+    model.compiled                       # compile (or load from the cache) before any timing
+    start, goal, T, limits = (0.0, 0.0), (math.pi / 2, math.pi / 4), 1.0, [20.0, 10.0]
 
-    prob = ocp.RestToRest(model, start, goal, T, intervals=args.intervals, torque_limit=limits,
-                          torque_rate_limit=rate, optimizer_model=opt_model, degree=args.degree)
-    sol = prob.solve("ipopt")
-    print(f"IPOPT : {sol.status}, {sol.iterations} iterations, solve {sol.wall_time:.2f} s "
-          f"(NLP build {sol.build_time:.2f} s), violated: {sol.violated or 'none'}")
-    if not args.no_fatrop:
-        solf = prob.solve("fatrop", max_iter=args.fatrop_max_iter)
-        print(f"fatrop: {solf.status}, {solf.iterations} iterations, solve {solf.wall_time:.2f} s, "
-              f"violated: {solf.violated or 'none'}, max |tau_fatrop - tau_ipopt| = "
-              f"{np.abs(solf.torque - sol.torque).max():.2e} N m")
-    final = sol
-    if not args.no_refine:
-        final = ocp.refine(prob, sol)
-        print(f"refine: {final.status}, largest terminal residual row per full-model run "
-              f"{', '.join(f'{a:.2e}' for a in final.refine_history)} m, {final.refine_time:.2f} s, "
-              f"violated: {final.violated or 'none'}")
-    print(f"peak |tau| = {np.abs(final.torque).max(0)} N m")
-    # the smooth move: the reference problem's torque limits (no rate limit)
-    smooth_prob = ocp.SmoothRestToRest(model, start, goal, T, torque_limit=limits, order=args.smooth_order)
-    smooth = smooth_prob.solve()
-    smooth_rate = np.abs(np.diff(smooth.torque, axis=0) / np.diff(smooth.t)[:, None]).max(0)
-    print(f"smooth: {smooth.status}, {smooth.iterations} iterations, solve {smooth.wall_time:.2f} s "
-          f"(build {smooth.build_time:.2f} s), order {args.smooth_order}, peak |tau| = {np.abs(smooth.torque).max(0)} N m, "
-          f"peak |dtau/dt| = {smooth_rate} N m/s, violated: {smooth.violated or 'none'}")
-    smooth_refined = None
-    if not args.no_refine:
-        # the rigid design drifts slightly on the full model: 3 slow sines (and the usual knots) stop it
-        smooth_refined = ocp.refine(smooth_prob, smooth, n_smooth=3, iterations=10)
-        print(f"smooth+refine: {smooth_refined.status}, largest terminal residual row per full-model run "
-              f"{', '.join(f'{a:.2e}' for a in smooth_refined.refine_history)} m, {smooth_refined.refine_time:.2f} s, "
-              f"max |dtau| = {np.abs(smooth_refined.torque - smooth.torque).max():.3f} N m")
+    # ------------------------------------------------------------------ models
+    print("== models")
+    default_model = ocp.optimizer_model.default_optimizer_model(model, start, goal)
+    four = fm.reduce_model(model, n_modes=4, at=[start, goal], rank_tol=1e-3, formulation="floating_frame")
+    n_full = model.ode.n_instructions()
+    for name, m in (("default optimiser model", default_model), ("4 modes per end", four)):
+        n = m.ode.n_instructions()
+        print(f"{name}: nq = {m.nq}, ode {n} instructions = {n / n_full:.2f} of the full model's {n_full}")
+        for theta in (start, goal):
+            w_full = fm.natural_frequencies(model, model.rest_state(theta)) / (2 * math.pi)
+            w = fm.natural_frequencies(m, m.rest_state(theta)) / (2 * math.pi)
+            k = min(4, w.size)
+            err = 100 * (w[:k] / w_full[:k] - 1)
+            print(f"  at {np.round(theta, 4)}: lowest frequencies {np.round(w[:k], 2)} Hz, full "
+                  f"{np.round(w_full[:k], 2)} Hz, error {np.array2string(err, precision=3)} %")
 
-    rows = {}
+    # --------------------------------------------------------------- baselines
+    print("== moves on the full model (CVODES rtol 1e-9, settle window 1 s)")
+    print(f"{'move':26s} {'tip1 [m]':>11s} {'tip2 [m]':>11s} {'EE err [m]':>11s} {'|tau| max [N m]':>14s}")
+    unshaped = ocp.unshaped_move(model, start, goal, T)
+    r_uns = ocp.residual_vibration(model, unshaped, T, goal=goal)
+    r_zvd = ocp.residual_vibration(model, ocp.shaped_move(model, start, goal, T, shaper="zvd"), T, goal=goal)
+    print(line("unshaped (minimum jerk)", r_uns))
+    print(line("ZVD", r_zvd))
+    u2, z2 = r_uns.peak_tip_deflection[1], r_zvd.peak_tip_deflection[1]
+
+    # ------------------------------------------------------------ default call
     t0 = time.perf_counter()
-    rows["ocp"] = ocp.residual_vibration(model, sol.profile, T, goal=goal)
-    if final is not sol:
-        rows["ocp+refine"] = ocp.residual_vibration(model, final.profile, T, goal=goal)
-    rows["smooth"] = ocp.residual_vibration(model, smooth.profile, T, goal=goal)
-    if smooth_refined is not None:
-        rows["smooth+refine"] = ocp.residual_vibration(model, smooth_refined.profile, T, goal=goal)
-    rows["unshaped"] = ocp.residual_vibration(model, ocp.unshaped_move(model, start, goal, T), T, goal=goal)
-    for shaper in ("zv", "zvd", "ei"):
-        rows[shaper] = ocp.residual_vibration(model, ocp.shaped_move(model, start, goal, T, shaper=shaper), T,
-                                              goal=goal)
-    print(f"(evaluations on the full model, rtol 1e-9: {time.perf_counter() - t0:.1f} s)")
-    print(f"{'move':13s} {'peak tip1 [m]':>14s} {'peak tip2 [m]':>14s} {'energy [J]':>11s} {'EE err [m]':>11s} "
-          f"{'peak |tau| [N m]':>17s}")
-    for k, r in rows.items():
-        tau_peak = np.abs(np.asarray(r.simulation.u)).max(axis=0)
-        print(f"{k:13s} {r.peak_tip_deflection[0]:14.3e} {r.peak_tip_deflection[1]:14.3e} "
-              f"{r.residual_energy:11.3e} {r.end_effector_error:11.3e} {tau_peak[0]:8.2f} {tau_peak[1]:8.2f}")
-    best = "ocp+refine" if final is not sol else "ocp"
-    o, u, z = rows[best].peak_tip_deflection[1], rows["unshaped"].peak_tip_deflection[1], rows["zvd"].peak_tip_deflection[1]
-    print(f"tip-2 ratio {best}/unshaped = {o / u:.4f} (target <= 0.01): {'MET' if o / u <= 0.01 else 'NOT MET'}")
-    print(f"tip-2 ratio {best}/ZVD      = {o / z:.4f} (target <= 0.10): {'MET' if o / z <= 0.10 else 'NOT MET'}")
-    print(f"solve time (IPOPT {sol.wall_time:.2f} s + refine {final.refine_time:.2f} s) = {final.wall_time:.2f} s "
-          f"(target <= 10 s): {'MET' if final.wall_time <= 10 else 'NOT MET'}")
-    sm = rows["smooth"].peak_tip_deflection[1]
-    print(f"smooth move: tip-2 ratio /unshaped = {sm / u:.2e}, /ZVD = {sm / z:.2e}, solve {smooth.wall_time:.2f} s "
-          f"(+ set-up {smooth.build_time:.2f} s); residual energy {rows['smooth'].residual_energy:.2e} J and "
-          f"end-effector error {rows['smooth'].end_effector_error:.2e} m (the rigid design's drift on the full model)")
+    prob = ocp.RestToRest(model, start, goal, T, torque_limit=limits)
+    sol = prob.solve()
+    wall = time.perf_counter() - t0
+    r = ocp.residual_vibration(model, sol.profile, T, goal=goal)
+    print(line("default call", r, f"success={sol.success}"))
+    o2 = r.peak_tip_deflection[1]
+    print(f"default call: {sol.message}")
+    print(f"  {prob.intervals} intervals x {prob.collocation.degree} Gauss points, optimiser model nq = "
+          f"{prob.models[0].nq}; residual bound per solve {np.array2string(np.array(sol.residual_history), precision=2)} m")
+    print(f"  wall time {wall:.2f} s (set-up + NLP build {wall - sol.wall_time:.2f} s, NLP solves "
+          f"{sol.optimizer_time:.2f} s, full-model checks {sol.wall_time - sol.optimizer_time:.2f} s)")
+    print(f"  TARGET tip-2 residual <= 1 % of unshaped: {o2 / u2:.4f} {'MET' if o2 <= 0.01 * u2 else 'NOT MET'}; "
+          f"<= 10 % of ZVD: {o2 / z2:.3f} {'MET' if o2 <= 0.1 * z2 else 'NOT MET'}; "
+          f"wall <= 5 s: {wall:.2f} s {'MET' if wall <= 5 else 'NOT MET'}")
+
+    # ------------------------------------------------ the optimiser model alone
+    for solver in ("ipopt",) + (() if args.no_fatrop else ("fatrop",)):
+        raw = prob.solve(solver, correct=False)
+        rr = ocp.residual_vibration(model, raw.profile, T, goal=goal)
+        print(line(f"{solver}, no correction", rr, f"{raw.optimizer_status}"))
+        print(f"  {solver}: {raw.iterations} iterations, solve {raw.optimizer_time:.2f} s, converged "
+              f"{raw.optimizer_success}; tip-2 residual {rr.peak_tip_deflection[1] / z2:.3f} of ZVD's "
+              f"(target < 1: {'MET' if rr.peak_tip_deflection[1] < z2 else 'NOT MET'}); solve target "
+              f"{'3' if solver == 'ipopt' else '1'} s: "
+              f"{'MET' if raw.optimizer_success and raw.optimizer_time <= (3 if solver == 'ipopt' else 1) else 'NOT MET'}")
+
+    if not args.quick:
+        # --------------------------------------------------- tip-deflection bound
+        measure = RestMeasure(model, goal)
+        x0 = fm.static_equilibrium(model, start).x
+        peak_uns = check_move(model, measure, x0, unshaped, T).peak_tip_deflection
+        bound = 0.8 * peak_uns
+        t0 = time.perf_counter()
+        tip = ocp.RestToRest(model, start, goal, T, torque_limit=limits, tip_deflection_limit=bound).solve()
+        wall_tip = time.perf_counter() - t0
+        peak = tip.check.peak_tip_deflection
+        ok = tip.success and np.all(peak <= 1.05 * bound) and tip.residual <= 1e-6
+        print(f"tip bound {np.array2string(bound, precision=3)} m (80 % of the unshaped move's peak "
+              f"{np.array2string(peak_uns, precision=3)} m): full-model peak {np.array2string(peak, precision=3)} m "
+              f"= {np.array2string(peak / bound, precision=3)} of the bound, residual {tip.residual:.2e} m, "
+              f"{wall_tip:.2f} s, {tip.message}")
+        print(f"  TARGET bound within 5 %, residual <= 1e-6 m, <= 10 s: {'MET' if ok and wall_tip <= 10 else 'NOT MET'}")
+
+        # ------------------------------------------------------------ minimum time
+        t0 = time.perf_counter()
+        fast = ocp.RestToRest(model, start, goal, T, torque_limit=limits, free_time=True).solve()
+        wall_fast = time.perf_counter() - t0
+        rigid = ocp.baselines.rigid_model(model)
+        rigid_fast = ocp.RestToRest(rigid, start, goal, T, torque_limit=limits, free_time=True, intervals=100).solve()
+        rf = ocp.residual_vibration(model, fast.profile, fast.duration, goal=goal)
+        print(line("minimum time", rf, f"T = {fast.duration:.4f} s"))
+        print(f"minimum time: T = {fast.duration:.4f} s (rigid-model OCP's minimum: {rigid_fast.duration:.4f} s, "
+              f"{rigid_fast.optimizer_status}); {fast.message}; {wall_fast:.2f} s")
+        print(f"  TARGET residual <= 1e-6 m, <= 10 s: "
+              f"{'MET' if fast.success and fast.residual <= 1e-6 and wall_fast <= 10 else 'NOT MET'}")
 
     if args.robust:
-        # Robust option: the smooth move.  Its vibration is small at every frequency above the move's
-        # bandwidth, so a payload error, which shifts the modes, hardly changes it (ocp/smooth.py).
-        # Residual = peak tip-2 deflection in the settle window about the equilibrium at the final shaft
-        # angles, on a 9-point payload grid.  Off-nominal arms drift after any open-loop move (the residual
-        # energy then holds the drift's kinetic energy), so the energy is not compared here.
-        def with_payload(mass: float) -> fm.FlexibleManipulator:
-            return fm.FlexibleManipulator(dataclasses.replace(p, payload=dataclasses.replace(p.payload, mass=mass)))
-
-        moves = {"smooth": smooth.profile, **({"smooth+refine": smooth_refined.profile} if smooth_refined else {}),
-                 best: final.profile,
+        smooth = ocp.SmoothRestToRest(model, start, goal, T, torque_limit=limits).solve()
+        moves = {"smooth": smooth.profile, "default call": sol.profile,
                  "zvd": ocp.shaped_move(model, start, goal, T, shaper="zvd")}
         worst = dict.fromkeys(moves, 0.0)
-        t0 = time.perf_counter()
-        print(f"{'payload':>8s} " + " ".join(f"{k + ' tip2 [m]':>17s}" for k in moves) + "  shaft rates at T [rad/s]: smooth, ZVD")
+        print(f"{'payload':>8s} " + " ".join(f"{k + ' tip2 [m]':>20s}" for k in moves))
         for f in np.linspace(0.8, 1.2, 9):
-            mp = with_payload(f * p.payload.mass)
+            mp = fm.FlexibleManipulator(dataclasses.replace(p, payload=dataclasses.replace(p.payload,
+                                                                                           mass=f * p.payload.mass)))
             res = [ocp.residual_vibration(mp, prof, T, rtol=1e-8, atol=1e-10) for prof in moves.values()]
-            for k, r in zip(moves, res):
-                worst[k] = max(worst[k], r.peak_tip_deflection[1])
-            rates = []
-            for r in (res[0], res[-1]):            # the smooth move and ZVD
-                i_end = int(np.searchsorted(np.asarray(r.simulation.t), T))
-                rates.append(np.asarray(r.simulation.x)[i_end, [mp.nq + i for i in mp.theta_indices]])
-            print(f"{f * p.payload.mass:8.3f} " + " ".join(f"{r.peak_tip_deflection[1]:17.3e}" for r in res)
-                  + "  " + "  ".join(np.array2string(v, precision=3) for v in rates))
-        for k in moves:
-            if k.startswith("smooth+"):
-                print(f"worst tip-2 residual, {k}: {worst[k]:.3e} m = {worst[k] / worst['zvd']:.3f} of ZVD's worst")
-        ratio = worst["smooth"] / worst["zvd"]
-        print(f"(payload grid on the full model: {time.perf_counter() - t0:.1f} s)")
-        print(f"worst tip-2 residual over +-20 % payload: smooth {worst['smooth']:.3e} m, {best} {worst[best]:.3e} m, "
-              f"ZVD {worst['zvd']:.3e} m; smooth/ZVD = {ratio:.3f} (target <= 0.2): {'MET' if ratio <= 0.2 else 'NOT MET'}")
+            for k, rv in zip(moves, res):
+                worst[k] = max(worst[k], rv.peak_tip_deflection[1])
+            print(f"{f * p.payload.mass:8.3f} " + " ".join(f"{rv.peak_tip_deflection[1]:20.3e}" for rv in res))
+        print("worst over +-20 %: " + ", ".join(f"{k} {v:.3e} m ({v / worst['zvd']:.3f} of ZVD's)"
+                                                for k, v in worst.items()))
+
 
 if __name__ == "__main__":
     main()

@@ -208,6 +208,7 @@ class RestToRest:
         self._goal_target: np.ndarray | None = None
         self._tip_scale = np.ones(nu)
         self._measure = None
+        self._solvers: dict = {}
 
     # ------------------------------------------------------------------
     # scaling and initial guess
@@ -233,9 +234,11 @@ class RestToRest:
         xs = []
         for m, (x0, u0, x1, u1) in zip(self.models, self._ends):
             X = None
-            if m.nq > m.nu and t.size >= 2 and np.all(np.diff(t) > 0):
-                sim = fm.simulate(m, t, fm.PiecewiseLinear(t_fine, tau_f), x0=x0, rtol=1e-8, atol=1e-10)
-                X = np.asarray(sim.x) if sim.success else None
+            if m.nq > m.nu and t.size >= 2 and np.all(np.diff(t) >= 0):
+                # simulate on the distinct times (stage points of Gauss collocation never hit a node)
+                tu, inv = np.unique(t, return_inverse=True)
+                sim = fm.simulate(m, tu, fm.PiecewiseLinear(t_fine, tau_f), x0=x0, rtol=1e-7, atol=1e-9)
+                X = np.asarray(sim.x)[inv] if sim.success else None
             xs.append(X if X is not None else self._quasi_static(m, x0, x1, t, T, th, thd, thdd))
         return xs, tau
 
@@ -366,7 +369,7 @@ class RestToRest:
         return lbw, ubw, lbg, ubg
 
     def initial_guess(self, duration: float | None = None) -> np.ndarray:
-        """The default initial guess: rigid-model minimum-jerk motion with quasi-static deflections.
+        """The default initial guess: the unshaped (minimum-jerk) move (see :meth:`_rigid_guess`).
 
         Parameters
         ----------
@@ -380,13 +383,18 @@ class RestToRest:
         """
         b = self._build()
         T = self.duration if duration is None else float(duration)
-        lay = b["layout"]
         N, d = self.intervals, self.collocation.degree
         tn = np.linspace(0, T, N + 1)
-        tc = np.concatenate([tn[:-1, None] + np.array(self.collocation.tau[1:])[None, :] * (T / N)]).ravel()
-        xs_n, tau_n = self._rigid_guess(tn, T)
-        xs_c, _ = self._rigid_guess(np.clip(tc, 0, T), T)
-        return self._pack(xs_n, tau_n, xs_c, T)
+        tc = np.clip((tn[:-1, None] + np.array(self.collocation.tau[1:])[None, :] * (T / N)).ravel(), 0, T)
+        # nodes and stage points on one grid: one simulation per model
+        grid = np.concatenate([tn, tc])
+        order = np.argsort(grid, kind="stable")
+        xs, tau = self._rigid_guess(grid[order], T)
+        back = np.empty_like(order)
+        back[order] = np.arange(order.size)
+        xs_n = [X[back[: N + 1]] for X in xs]
+        xs_c = [X[back[N + 1:]] for X in xs]
+        return self._pack(xs_n, tau[back[: N + 1]], xs_c, T)
 
     def _pack(self, xs_n, tau_n, xs_c, T, rates_n=None) -> np.ndarray:
         b = self._built
@@ -652,7 +660,11 @@ class RestToRest:
                                    for k in range(self.intervals)]).astype(int)
             nlp = dict(nlp, g=nlp["g"][perm.tolist()])
         try:
-            S = ca.nlpsol("rest_to_rest", solver, nlp, opts)
+            # one solver object per option set: the corrections re-solve with the same options
+            key_s = (solver, repr(sorted((k, repr(v)) for k, v in opts.items() if k not in ("jac_g", "hess_lag"))))
+            S = self._solvers.get(key_s)
+            if S is None:
+                S = self._solvers[key_s] = ca.nlpsol("rest_to_rest", solver, nlp, opts)
         except RuntimeError as exc:
             # e.g. fatrop's structure detection rejecting the layout: report, do not raise
             first = [l for l in str(exc).splitlines() if l.strip()][-1][:300]
