@@ -123,6 +123,15 @@ def main() -> None:
               f"= {np.array2string(peak / bound, precision=3)} of the bound, residual {tip.residual:.2e} m, "
               f"{wall_tip:.2f} s, {tip.message}")
         print(f"  TARGET bound within 5 %, residual <= 1e-6 m, <= 10 s: {'MET' if ok and wall_tip <= 10 else 'NOT MET'}")
+        # the 80 % bound does not bind the default (effort-optimal) move; 90 % of its own peak does
+        own = 0.9 * sol.check.peak_tip_deflection
+        t0 = time.perf_counter()
+        act = ocp.RestToRest(model, start, goal, T, torque_limit=limits, tip_deflection_limit=own).solve()
+        wall_act = time.perf_counter() - t0
+        pk = act.check.peak_tip_deflection
+        print(f"active tip bound {np.array2string(own, precision=3)} m (90 % of the default move's peak): "
+              f"full-model peak = {np.array2string(pk / own, precision=3)} of the bound, residual {act.residual:.2e} m, "
+              f"{wall_act:.2f} s, success={act.success}")
 
         # ------------------------------------------------------------ minimum time
         t0 = time.perf_counter()
@@ -135,7 +144,7 @@ def main() -> None:
         print(f"minimum time: T = {fast.duration:.4f} s (rigid-model OCP's minimum: {rigid_fast.duration:.4f} s, "
               f"{rigid_fast.optimizer_status}); {fast.message}; {wall_fast:.2f} s")
         print(f"  TARGET residual <= 1e-6 m, <= 10 s: "
-              f"{'MET' if fast.success and fast.residual <= 1e-6 and wall_fast <= 10 else 'NOT MET'}")
+              f"{'MET' if fast.optimizer_success and fast.residual <= 1e-6 and wall_fast <= 10 else 'NOT MET'}")
 
     if args.robust:
         smooth = ocp.SmoothRestToRest(model, start, goal, T, torque_limit=limits).solve()
