@@ -213,31 +213,36 @@ class RestToRest:
     # ------------------------------------------------------------------
     # scaling and initial guess
     # ------------------------------------------------------------------
-    def _rigid_guess(self, t: np.ndarray, T: float) -> tuple[list[np.ndarray], np.ndarray]:
-        """States of every model and torques on ``t`` for the unshaped (minimum-jerk) move.
+    def _rigid_guess(self, t: np.ndarray, T: float, profile: Any = None) -> tuple[list[np.ndarray], np.ndarray]:
+        """States of every model and torques on ``t`` for the unshaped (minimum-jerk) move, or ``profile``.
 
-        The torque is the rigid arm's inverse dynamics; a flexible model's states are its response to
-        that torque, simulated from rest at the start, so the guess satisfies the dynamics (only the
-        rest at the goal is violated, by the unshaped move's residual vibration).  A model that cannot
-        be simulated gets the rigid motion with quasi-static deflections.
+        The torque is the rigid arm's inverse dynamics (or the given profile); a flexible model's states
+        are its response to that torque, simulated from rest at the start, so the guess satisfies the
+        dynamics (only the rest at the goal is violated, by the move's residual vibration).  A model that
+        cannot be simulated gets the rigid motion with quasi-static deflections.
         """
         th, thd, thdd = minimum_jerk(self.start, self.goal, T, t)
-        tau = rigid_inverse_dynamics(self.model, th, thd, thdd, rigid=self._rigid)
-        tau = np.clip(tau, -0.95 * self.torque_limit, 0.95 * self.torque_limit)
-        # static torque at both ends (continuity with the rest before/after)
-        tau[0], tau[-1] = self.u_start, self.u_goal
         t_fine = np.linspace(0.0, T, 201)
-        th_f, thd_f, thdd_f = minimum_jerk(self.start, self.goal, T, t_fine)
-        tau_f = np.clip(rigid_inverse_dynamics(self.model, th_f, thd_f, thdd_f, rigid=self._rigid),
-                        -0.95 * self.torque_limit, 0.95 * self.torque_limit)
-        tau_f[0], tau_f[-1] = self.u_start, self.u_goal
+        if profile is None:
+            tau = rigid_inverse_dynamics(self.model, th, thd, thdd, rigid=self._rigid)
+            tau = np.clip(tau, -0.95 * self.torque_limit, 0.95 * self.torque_limit)
+            # static torque at both ends (continuity with the rest before/after)
+            tau[0], tau[-1] = self.u_start, self.u_goal
+            th_f, thd_f, thdd_f = minimum_jerk(self.start, self.goal, T, t_fine)
+            tau_f = np.clip(rigid_inverse_dynamics(self.model, th_f, thd_f, thdd_f, rigid=self._rigid),
+                            -0.95 * self.torque_limit, 0.95 * self.torque_limit)
+            tau_f[0], tau_f[-1] = self.u_start, self.u_goal
+            torque = fm.PiecewiseLinear(t_fine, tau_f)
+        else:
+            tau = np.array([profile(tk) for tk in t])
+            torque = profile
         xs = []
         for m, (x0, u0, x1, u1) in zip(self.models, self._ends):
             X = None
             if m.nq > m.nu and t.size >= 2 and np.all(np.diff(t) >= 0):
                 # simulate on the distinct times (stage points of Gauss collocation never hit a node)
                 tu, inv = np.unique(t, return_inverse=True)
-                sim = fm.simulate(m, tu, fm.PiecewiseLinear(t_fine, tau_f), x0=x0, rtol=1e-7, atol=1e-9)
+                sim = fm.simulate(m, tu, torque, x0=x0, rtol=1e-7, atol=1e-9)
                 X = np.asarray(sim.x)[inv] if sim.success else None
             xs.append(X if X is not None else self._quasi_static(m, x0, x1, t, T, th, thd, thdd))
         return xs, tau
@@ -435,8 +440,14 @@ class RestToRest:
             rates_n = np.column_stack([np.interp(tn, s, sol.torque_rate[:, j]) for j in range(self.model.nu)])
             rates_n = rates_n * sol.duration / T
         xs_n, xs_c = [], []
-        guess_n, _ = self._rigid_guess(tn, T)
-        guess_c, _ = self._rigid_guess(np.clip(tc, 0, T), T)
+        # models without states in the solution: their response to its torque (one simulation each)
+        grid = np.concatenate([tn, np.clip(tc, 0, T)])
+        order = np.argsort(grid, kind="stable")
+        back = np.empty_like(order)
+        back[order] = np.arange(order.size)
+        sims, _ = self._rigid_guess(grid[order], T, profile=prof)
+        guess_n = [X[back[: N + 1]] for X in sims]
+        guess_c = [X[back[N + 1:]] for X in sims]
         for i, m in enumerate(self.models):
             src = sol.x_models[i] if i < len(sol.x_models) else None
             if src is not None and src.shape[1] == m.nx:
