@@ -1,0 +1,70 @@
+"""The reference problem of the design notes (§6) on the paper arm, judged on the full model.
+
+Paper arm with payload, horizontal plane, (0, 0) -> (pi/2, pi/4) at rest in 1 s,
+|tau| <= (20, 10) N m.  The residuals are measured independently of the
+optimiser's own check: CVODES at rtol 1e-9 over a 1 s settle window
+(``ocp.residual_vibration``).  About a minute on two cores: marked slow
+(``python -m pytest -m slow tests/test_ocp_paper.py``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+import flexmanip as fm
+import ocp
+
+pytestmark = pytest.mark.slow
+
+START, GOAL, T, LIMITS = (0.0, 0.0), (math.pi / 2, math.pi / 4), 1.0, [20.0, 10.0]
+
+
+@pytest.fixture(scope="module")
+def arm() -> fm.FlexibleManipulator:
+    return fm.FlexibleManipulator(dataclasses.replace(fm.ManipulatorParams.paper(payload=True), gravity=0.0))
+
+
+@pytest.fixture(scope="module")
+def default(arm):
+    return ocp.RestToRest(arm, START, GOAL, T, torque_limit=LIMITS).solve()
+
+
+def test_default_call_beats_zvd_tenfold_on_the_full_model(arm, default):
+    assert default.success, default.message
+    r = ocp.residual_vibration(arm, default.profile, T, goal=GOAL)
+    zvd = ocp.residual_vibration(arm, ocp.shaped_move(arm, START, GOAL, T, shaper="zvd"), T, goal=GOAL)
+    uns = ocp.residual_vibration(arm, ocp.unshaped_move(arm, START, GOAL, T), T, goal=GOAL)
+    assert r.peak_tip_deflection[1] <= 0.1 * zvd.peak_tip_deflection[1]
+    assert r.peak_tip_deflection[1] <= 0.01 * uns.peak_tip_deflection[1]
+    # the check's bound holds over the settle window
+    assert np.all(r.peak_tip_deflection <= default.residual * 1.01)
+    assert np.all(np.abs(default.torque) <= np.array(LIMITS) * (1 + 1e-6))
+
+
+def test_uncorrected_optimiser_model_already_beats_zvd(arm, default):
+    raw = ocp.RestToRest(arm, START, GOAL, T, torque_limit=LIMITS).solve(correct=False)
+    assert raw.optimizer_success
+    r = ocp.residual_vibration(arm, raw.profile, T, goal=GOAL)
+    zvd = ocp.residual_vibration(arm, ocp.shaped_move(arm, START, GOAL, T, shaper="zvd"), T, goal=GOAL)
+    assert r.peak_tip_deflection[1] < zvd.peak_tip_deflection[1]
+
+
+def test_active_tip_bound_holds_on_the_full_model(arm, default):
+    bound = 0.9 * default.check.peak_tip_deflection
+    s = ocp.RestToRest(arm, START, GOAL, T, torque_limit=LIMITS, tip_deflection_limit=bound).solve()
+    assert s.success, s.message
+    assert np.all(s.check.peak_tip_deflection <= 1.05 * bound)
+    assert s.residual <= 1e-6
+
+
+def test_minimum_time_is_close_to_the_rigid_arms(arm):
+    s = ocp.RestToRest(arm, START, GOAL, T, torque_limit=LIMITS, free_time=True).solve()
+    assert s.optimizer_success and s.residual <= 1e-6, s.message
+    rigid = ocp.RestToRest(ocp.baselines.rigid_model(arm), START, GOAL, T, torque_limit=LIMITS, free_time=True,
+                           intervals=100).solve()
+    # the flexible arm needs a little longer than the rigid one (the torque must also still the modes)
+    assert rigid.duration <= s.duration <= 1.05 * rigid.duration
