@@ -1,0 +1,569 @@
+"""One validation layer for the arguments of every public function.
+
+Every public function of :mod:`flexmanip` (and of the :mod:`ocp` package)
+checks its arguments with the helpers below, so that a user mistake gives the
+same kind of error everywhere:
+
+* a :class:`TypeError` when the *kind* of value is wrong (a string, a bool, a
+  complex number or a ragged list where a real number or array is expected);
+* a :class:`ValueError` when the kind is right but the value is not (out of
+  range, NaN, wrong shape, not increasing).
+
+The message always names the argument, says what is allowed and shows what
+was received, e.g. ``rtol must be a real number > 0, got True (bool)``.
+
+Rules, chosen after a hostile-input run (issue 15) found silent coercion:
+
+* Real numbers are Python ``int``/``float`` and numpy integer/floating
+  scalars (``np.int64``, ``np.float32``, 0-d arrays of those).  ``bool`` and
+  ``np.bool_`` are *not* numbers here, and neither are strings or complex
+  numbers (whose imaginary part would be dropped).
+* Arrays must already have one of the documented shapes: nothing is
+  flattened, squeezed or transposed.  A scalar is broadcast only where the
+  caller asks for it (``broadcast_scalar=True``).
+* Options passed through to CasADi are checked against an allow-list, and
+  the ones that would override flexmanip's own arguments are refused with the
+  name of the argument to use instead (:func:`check_options`).
+
+The helpers return the cleaned value (a Python ``float``/``int``/``bool`` or a
+fresh ``float64`` array), so callers use the result and never the raw input.
+"""
+
+from __future__ import annotations
+
+import numbers
+import os
+from collections.abc import Mapping
+from typing import Any, Callable, Iterable, Sequence
+
+import numpy as np
+
+__all__ = [
+    "real",
+    "positive",
+    "integer",
+    "boolean",
+    "choice",
+    "real_array",
+    "times",
+    "callable_",
+    "instance",
+    "path_like",
+    "check_options",
+    "describe",
+]
+
+Shape = Sequence["int | None"]
+
+
+# --------------------------------------------------------------------------
+# messages
+# --------------------------------------------------------------------------
+def describe(value: Any, limit: int = 60) -> str:
+    """Short description of a received value for an error message.
+
+    Parameters
+    ----------
+    value : object
+        What the caller passed.
+    limit : int, optional
+        Longest ``repr`` shown before it is cut.
+
+    Returns
+    -------
+    str
+        ``repr(value)`` (cut) and its type, or the shape and dtype of an array.
+    """
+    if isinstance(value, np.ndarray) and value.ndim > 0:
+        return f"an array of shape {value.shape} and dtype {value.dtype}"
+    try:
+        text = repr(value)
+    except Exception:                               # pragma: no cover - a broken __repr__
+        text = object.__repr__(value)
+    if len(text) > limit:
+        text = text[: limit - 3] + "..."
+    return f"{text} ({type(value).__name__})"
+
+
+def _range_text(low: Any, high: Any, low_inclusive: bool, high_inclusive: bool) -> str:
+    parts = []
+    if low is not None:
+        parts.append(f"{'>=' if low_inclusive else '>'} {low:g}")
+    if high is not None:
+        parts.append(f"{'<=' if high_inclusive else '<'} {high:g}")
+    return " and ".join(parts)
+
+
+def _is_real_scalar(value: Any) -> bool:
+    """True for a real number that is not a bool (Python, numpy scalar or 0-d real array)."""
+    if isinstance(value, (bool, np.bool_)):
+        return False
+    if isinstance(value, np.ndarray):
+        return value.ndim == 0 and value.dtype.kind in "iuf"
+    return isinstance(value, (numbers.Integral, numbers.Real, np.integer, np.floating))
+
+
+def _in_range(v: float, low: Any, high: Any, low_inclusive: bool, high_inclusive: bool) -> bool:
+    if low is not None and not (v >= low if low_inclusive else v > low):
+        return False
+    if high is not None and not (v <= high if high_inclusive else v < high):
+        return False
+    return True
+
+
+# --------------------------------------------------------------------------
+# scalars
+# --------------------------------------------------------------------------
+def real(name: str, value: Any, *, low: float | None = None, high: float | None = None,
+         low_inclusive: bool = True, high_inclusive: bool = True, allow_inf: bool = False) -> float:
+    """Check a real number and return it as a Python ``float``.
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in the error message.
+    value : object
+        The value to check: ``int``, ``float``, a numpy integer or floating
+        scalar, or a 0-d array of those.
+    low, high : float, optional
+        Bounds of the allowed range (``None``: unbounded).
+    low_inclusive, high_inclusive : bool, optional
+        Whether the bounds themselves are allowed.
+    allow_inf : bool, optional
+        Whether ``inf``/``-inf`` are allowed (still subject to the bounds).
+        NaN is never allowed.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    TypeError
+        For a bool, string, complex number, array or any other non-real.
+    ValueError
+        For NaN, an infinity when not allowed, or a value out of range.
+    """
+    rng = _range_text(low, high, low_inclusive, high_inclusive)
+    want = "a real number" + (f" {rng}" if rng else "") + ("" if allow_inf else " (finite)")
+    if not _is_real_scalar(value):
+        raise TypeError(f"{name} must be {want}, got {describe(value)}")
+    try:
+        v = float(value)
+    except OverflowError:
+        raise ValueError(f"{name} must be {want}, got {describe(value)} (too large for a float)") from None
+    if v != v:
+        raise ValueError(f"{name} must be {want}, got nan")
+    if not allow_inf and v in (np.inf, -np.inf):
+        raise ValueError(f"{name} must be {want}, got {v}")
+    if not _in_range(v, low, high, low_inclusive, high_inclusive):
+        raise ValueError(f"{name} must be {want}, got {describe(value)}")
+    return v
+
+
+def positive(name: str, value: Any, *, allow_inf: bool = False) -> float:
+    """Check a real number > 0 (shorthand for ``real(name, value, low=0, low_inclusive=False)``).
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in the error message.
+    value : object
+        The value to check.
+    allow_inf : bool, optional
+        Whether ``inf`` is allowed.
+
+    Returns
+    -------
+    float
+    """
+    return real(name, value, low=0.0, low_inclusive=False, allow_inf=allow_inf)
+
+
+def integer(name: str, value: Any, *, low: int | None = None, high: int | None = None) -> int:
+    """Check an integer and return it as a Python ``int``.
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in the error message.
+    value : object
+        ``int`` or a numpy integer scalar (a 0-d integer array too).  Floats,
+        even integral ones like ``3.0``, and bools are refused.
+    low, high : int, optional
+        Inclusive bounds.
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    TypeError
+        For a non-integer.
+    ValueError
+        For a value out of range.
+    """
+    rng = _range_text(low, high, True, True)
+    want = "an integer" + (f" {rng}" if rng else "")
+    ok = (not isinstance(value, (bool, np.bool_))
+          and (isinstance(value, (numbers.Integral, np.integer))
+               or (isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iu")))
+    if not ok:
+        raise TypeError(f"{name} must be {want}, got {describe(value)}")
+    v = int(value)
+    if not _in_range(v, low, high, True, True):
+        raise ValueError(f"{name} must be {want}, got {v}")
+    return v
+
+
+def boolean(name: str, value: Any) -> bool:
+    """Check a bool (``True``/``False`` or ``np.bool_``) and return a Python ``bool``.
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in the error message.
+    value : object
+        The value to check; ``0``/``1``, strings and ``None`` are refused.
+
+    Returns
+    -------
+    bool
+
+    Raises
+    ------
+    TypeError
+        For anything but a bool.
+    """
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    raise TypeError(f"{name} must be True or False, got {describe(value)}")
+
+
+def choice(name: str, value: Any, options: Iterable[Any]) -> Any:
+    """Check that ``value`` is one of ``options`` (same type and equal) and return the option.
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in the error message.
+    value : object
+        The value to check.
+    options : iterable
+        The allowed values (typically strings).
+
+    Returns
+    -------
+    object
+        The matching element of ``options``.
+
+    Raises
+    ------
+    ValueError
+        If ``value`` is not one of the options (``True`` does not match ``1``).
+    """
+    opts = list(options)
+    for o in opts:
+        try:
+            same = isinstance(value, type(o)) and isinstance(o, type(value)) or (
+                isinstance(o, str) and isinstance(value, str))
+            if same and value == o:
+                return o
+        except Exception:                           # an exotic __eq__: not a match
+            continue
+    raise ValueError(f"{name} must be one of {', '.join(map(repr, opts))}, got {describe(value)}")
+
+
+def callable_(name: str, value: Any, *, signature: str = "", allow_none: bool = False) -> Any:
+    """Check a callable (or ``None`` when ``allow_none``) and return it.
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in the error message.
+    value : object
+        The value to check.
+    signature : str, optional
+        How it is called, for the message, e.g. ``"progress(t_reached, t_end)"``.
+    allow_none : bool, optional
+        Whether ``None`` is accepted.
+
+    Returns
+    -------
+    callable or None
+
+    Raises
+    ------
+    TypeError
+        If ``value`` is not callable.
+    """
+    if value is None and allow_none:
+        return None
+    if not callable(value):
+        want = ("None or " if allow_none else "") + "a callable" + (f" {signature}" if signature else "")
+        raise TypeError(f"{name} must be {want}, got {describe(value)}")
+    return value
+
+
+def instance(name: str, value: Any, types: type | tuple[type, ...], *, what: str | None = None) -> Any:
+    """Check ``isinstance(value, types)`` and return ``value``.
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in the error message.
+    value : object
+        The value to check.
+    types : type or tuple of type
+        Accepted types.
+    what : str, optional
+        Description for the message (default: the type names).
+
+    Returns
+    -------
+    object
+
+    Raises
+    ------
+    TypeError
+        If ``value`` is not an instance.
+    """
+    if isinstance(value, (bool, np.bool_)) and bool not in (types if isinstance(types, tuple) else (types,)):
+        ok = False
+    else:
+        ok = isinstance(value, types)
+    if not ok:
+        if what is None:
+            tt = types if isinstance(types, tuple) else (types,)
+            what = "a " + " or ".join(t.__name__ for t in tt)
+        raise TypeError(f"{name} must be {what}, got {describe(value)}")
+    return value
+
+
+def path_like(name: str, value: Any) -> str | os.PathLike:
+    """Check a file path: ``str`` or :class:`os.PathLike` (never an int file descriptor).
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in the error message.
+    value : object
+        The value to check.
+
+    Returns
+    -------
+    str or os.PathLike
+
+    Raises
+    ------
+    TypeError
+        For an int, bool, bytes or anything that is not a path.
+    ValueError
+        For an empty string.
+    """
+    if not isinstance(value, (str, os.PathLike)):
+        raise TypeError(f"{name} must be a file path (str or os.PathLike), got {describe(value)}")
+    if isinstance(value, str) and not value.strip():
+        raise ValueError(f"{name} must be a non-empty file path, got {value!r}")
+    return value
+
+
+# --------------------------------------------------------------------------
+# arrays
+# --------------------------------------------------------------------------
+def _shape_text(shape: Shape) -> str:
+    dims = ["n" if d is None else str(d) for d in shape]
+    return "(" + ", ".join(dims) + ("," if len(dims) == 1 else "") + ")"
+
+
+def _check_elements(name: str, value: Any) -> None:
+    """Refuse bools, strings and complex numbers hidden in a (nested) list or tuple."""
+    stack = [value]
+    while stack:
+        v = stack.pop()
+        if isinstance(v, (list, tuple)):
+            stack.extend(v)
+        elif isinstance(v, np.ndarray):
+            if v.dtype.kind not in "iuf":
+                raise TypeError(f"{name} must contain real numbers, got an element of dtype {v.dtype}")
+        elif not _is_real_scalar(v):
+            raise TypeError(f"{name} must contain real numbers only, got an element {describe(v)}")
+
+
+def real_array(name: str, value: Any, shape: Shape | Sequence[Shape], *, finite: bool = True,
+               low: float | None = None, high: float | None = None, low_inclusive: bool = True,
+               high_inclusive: bool = True, broadcast_scalar: bool = False,
+               shape_text: str | None = None) -> np.ndarray:
+    """Check a real array of a documented shape and return a fresh ``float64`` copy.
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in the error message.
+    value : array_like
+        Nested lists/tuples of real numbers or a numpy array of integer or
+        floating dtype.  Bool, complex, string and object arrays are refused.
+    shape : tuple of (int or None), or a list of such tuples
+        The accepted shape(s); ``None`` stands for any length along that axis.
+        Nothing is reshaped: ``(16, 1)`` does not match ``(16,)``.
+    finite : bool, optional
+        Refuse NaN and infinities (NaN is refused even when ``False``).
+    low, high : float, optional
+        Element-wise bounds.
+    low_inclusive, high_inclusive : bool, optional
+        Whether the bounds themselves are allowed.
+    broadcast_scalar : bool, optional
+        Accept a real scalar and broadcast it to ``shape`` (which must then be
+        a single fully specified shape).
+    shape_text : str, optional
+        How the shape is described in the message, e.g. ``"(model.nx,)"``.
+
+    Returns
+    -------
+    numpy.ndarray
+        A new ``float64`` array of the accepted shape.
+
+    Raises
+    ------
+    TypeError
+        For non-real contents or a value that is not array-like.
+    ValueError
+        For a wrong shape, non-finite values or values out of range.
+    """
+    shapes: list[tuple] = ([tuple(shape)] if not shape or not isinstance(shape[0], (tuple, list))
+                           else [tuple(s) for s in shape])
+    want = shape_text or " or ".join(_shape_text(s) for s in shapes)
+    if isinstance(value, (str, bytes, dict, set)) or value is None:
+        raise TypeError(f"{name} must be a real array of shape {want}, got {describe(value)}")
+    if isinstance(value, (list, tuple)):
+        _check_elements(name, value)
+    try:
+        arr = np.asarray(value)
+    except Exception:
+        raise TypeError(f"{name} must be a real array of shape {want}, got {describe(value)}") from None
+    if arr.dtype.kind == "b":
+        raise TypeError(f"{name} must be a real array of shape {want}, got a bool array")
+    if arr.dtype.kind == "c":
+        raise TypeError(f"{name} must be a real array of shape {want}, got a complex array "
+                        f"(the imaginary part would be dropped)")
+    if arr.dtype.kind not in "iuf":
+        raise TypeError(f"{name} must be a real array of shape {want}, got {describe(value)} "
+                        f"(dtype {arr.dtype})")
+    with np.errstate(over="ignore"):
+        out = np.array(arr, dtype=float)
+    if out.ndim == 0 and broadcast_scalar:
+        if len(shapes) != 1 or any(d is None for d in shapes[0]):
+            raise ValueError(f"{name}: internal error, cannot broadcast to {want}")   # pragma: no cover
+        out = np.full(shapes[0], float(out))
+    if not any(len(s) == out.ndim and all(d is None or d == n for d, n in zip(s, out.shape))
+               for s in shapes):
+        extra = " (or a scalar)" if broadcast_scalar else ""
+        raise ValueError(f"{name} must have shape {want}{extra}, got shape {out.shape}")
+    if np.isnan(out).any():
+        raise ValueError(f"{name} must not contain NaN, got {_first_bad(out, np.isnan(out))}")
+    if finite and not np.isfinite(out).all():
+        raise ValueError(f"{name} must be finite, got {_first_bad(out, ~np.isfinite(out))}"
+                         + (" (or a value too large for a float)" if arr.dtype.kind != "f" else ""))
+    if low is not None or high is not None:
+        ok = np.ones(out.shape, dtype=bool)
+        if low is not None:
+            ok &= out >= low if low_inclusive else out > low
+        if high is not None:
+            ok &= out <= high if high_inclusive else out < high
+        if not ok.all():
+            rng = _range_text(low, high, low_inclusive, high_inclusive)
+            raise ValueError(f"{name} must be {rng} element-wise, got {_first_bad(out, ~ok)}")
+    return out
+
+
+def _first_bad(arr: np.ndarray, mask: np.ndarray) -> str:
+    idx = tuple(int(i) for i in np.argwhere(mask)[0])
+    where = idx[0] if len(idx) == 1 else idx
+    return f"{float(arr[idx])!r} at index {where}" if arr.ndim else repr(float(arr))
+
+
+def times(name: str, value: Any, *, min_size: int = 2, low: float | None = None) -> np.ndarray:
+    """Check a 1-D, finite, strictly increasing array of times [s].
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in the error message.
+    value : array_like (n,)
+        The times.
+    min_size : int, optional
+        Fewest times accepted.
+    low : float, optional
+        Earliest time allowed (e.g. ``0``).
+
+    Returns
+    -------
+    numpy.ndarray (n,)
+
+    Raises
+    ------
+    TypeError
+        For non-real contents.
+    ValueError
+        For a wrong shape, too few, non-finite, or not strictly increasing times.
+    """
+    tt = real_array(name, value, (None,), low=low, shape_text="(n,) (1-D times [s])")
+    if tt.size < min_size:
+        raise ValueError(f"{name} must hold at least {min_size} times, got {tt.size}")
+    d = np.diff(tt)
+    if tt.size > 1 and not (d > 0).all():
+        k = int(np.argmin(d > 0))
+        raise ValueError(f"{name} must be strictly increasing, got {name}[{k}] = {float(tt[k])!r} "
+                         f"and {name}[{k + 1}] = {float(tt[k + 1])!r}")
+    return tt
+
+
+# --------------------------------------------------------------------------
+# option dictionaries passed through to CasADi
+# --------------------------------------------------------------------------
+def check_options(name: str, options: Any, allowed: Iterable[str],
+                  reserved: Mapping[str, str] | None = None) -> dict:
+    """Check a dict of options passed through to CasADi and return a copy.
+
+    Parameters
+    ----------
+    name : str
+        What the options are, for the message (e.g. ``"options"``).
+    options : mapping or None
+        The user's options (``None``: none).
+    allowed : iterable of str
+        Keys the user may pass.
+    reserved : mapping of str to str, optional
+        Keys flexmanip sets itself, mapped to the flexmanip argument to use
+        instead (e.g. ``{"reltol": "rtol", "grid": "t"}``).
+
+    Returns
+    -------
+    dict
+
+    Raises
+    ------
+    TypeError
+        If ``options`` is not a mapping with string keys.
+    ValueError
+        For a reserved key (naming the argument to use) or an unknown key
+        (listing the allowed ones).
+    """
+    if options is None:
+        return {}
+    if not isinstance(options, Mapping):
+        raise TypeError(f"{name} must be a dict of options, got {describe(options)}")
+    reserved = dict(reserved or {})
+    allowed = sorted(set(allowed))
+    out = {}
+    for key, val in options.items():
+        if not isinstance(key, str):
+            raise TypeError(f"{name}: option names must be strings, got {describe(key)}")
+        if key in reserved:
+            raise ValueError(f"{name}: {key!r} conflicts with flexmanip's own argument; "
+                             f"use {reserved[key]} instead")
+        if key not in allowed:
+            raise ValueError(f"{name}: unknown option {key!r}; allowed: {', '.join(allowed)}")
+        out[key] = val
+    return out
