@@ -461,7 +461,8 @@ def real_array(name: str, value: Any, shape: Shape | Sequence[Shape], *, finite:
         extra = " (or a scalar)" if broadcast_scalar else ""
         raise ValueError(f"{name} must have shape {want}{extra}, got shape {out.shape}")
     if np.isnan(out).any():
-        raise ValueError(f"{name} must not contain NaN, got {_first_bad(out, np.isnan(out))}")
+        raise ValueError(f"{name} must {'be finite' if finite else 'not contain NaN'}, "
+                         f"got {_first_bad(out, np.isnan(out))}")
     if finite and not np.isfinite(out).all():
         raise ValueError(f"{name} must be finite, got {_first_bad(out, ~np.isfinite(out))}"
                          + (" (or a value too large for a float)" if arr.dtype.kind != "f" else ""))

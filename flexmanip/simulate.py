@@ -34,11 +34,9 @@ returned in ``res.u``.
 from __future__ import annotations
 
 import io
-import math
-import os
 import re
 import sys
-import tempfile
+import threading
 import time
 from contextlib import contextmanager
 from typing import Any, Callable, Iterator
@@ -47,6 +45,7 @@ import casadi as ca
 import numpy as np
 
 from ._symbolic import spd_solve
+from . import _validate as _v
 from .model import FlexibleManipulator
 from .profiles import Motion, PiecewiseConstant, PiecewiseLinear, TorqueProfile, as_profile
 from .results import SimulationResult
@@ -121,59 +120,62 @@ def equilibrium_state(model: FlexibleManipulator, theta: Any = None) -> np.ndarr
 # validation
 # --------------------------------------------------------------------------
 def _check_model(model: Any) -> None:
-    if not isinstance(model, FlexibleManipulator):
-        raise TypeError(f"model must be a FlexibleManipulator, got {type(model).__name__}")
+    _v.instance("model", model, FlexibleManipulator, what="a FlexibleManipulator")
 
 
 def _check_grid(t: Any) -> np.ndarray:
-    try:
-        tt = np.asarray(t, dtype=float)
-    except (TypeError, ValueError):
-        raise TypeError("t must be a 1-D array of times [s]") from None
-    if tt.ndim != 1 or tt.size < 2:
-        raise ValueError(f"t must be a 1-D array with at least 2 times, got shape {tt.shape}")
-    if not np.all(np.isfinite(tt)):
-        raise ValueError("t must be finite")
-    if not np.all(np.diff(tt) > 0):
-        raise ValueError("t must be strictly increasing")
-    return tt
+    return _v.times("t", t)
 
 
 def _check_x0(x0: Any, n: int, name: str = "x0") -> np.ndarray:
-    try:
-        x = np.asarray(x0, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be an array of {n} numbers") from None
-    if x.shape != (n,):
-        raise ValueError(f"{name} must have shape ({n},) (model.nx), got {np.shape(x0)}")
-    if not np.all(np.isfinite(x)):
-        raise ValueError(f"{name} must be finite, got {x!r}")
-    return x
+    return _v.real_array(name, x0, (n,), shape_text=f"({n},) (model.nx)")
 
 
 def _check_numbers(rtol: Any, atol: Any, max_step: Any, max_num_steps: Any,
                    max_state: Any, max_deflection: Any) -> None:
-    for name, v in (("rtol", rtol), ("atol", atol)):
-        if not (isinstance(v, (int, float, np.floating)) and math.isfinite(v) and v > 0):
-            raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
-    if max_step is not None and not (isinstance(max_step, (int, float, np.floating)) and max_step > 0):
-        raise ValueError(f"max_step must be None or a number > 0 [s], got {max_step!r}")
-    if isinstance(max_num_steps, bool) or not isinstance(max_num_steps, (int, np.integer)) or max_num_steps < 1:
-        raise ValueError(f"max_num_steps must be an integer >= 1, got {max_num_steps!r}")
-    for name, v in (("max_state", max_state), ("max_deflection", max_deflection)):
-        if not (isinstance(v, (int, float, np.floating)) and v > 0):
-            raise ValueError(f"{name} must be a number > 0 (math.inf disables the check), got {v!r}")
+    _v.positive("rtol", rtol)
+    _v.positive("atol", atol)
+    if max_step is not None:
+        _v.positive("max_step", max_step, allow_inf=True)
+    _v.integer("max_num_steps", max_num_steps, low=1)
+    _v.positive("max_state", max_state, allow_inf=True)
+    _v.positive("max_deflection", max_deflection, allow_inf=True)
 
 
 def _check_progress(progress: Any) -> None:
-    if progress is not None and not callable(progress):
-        raise TypeError(f"progress must be None or a callable progress(t_reached, t_end), got {progress!r}")
+    _v.callable_("progress", progress, signature="progress(t_reached, t_end)", allow_none=True)
 
 
 def _check_integrator(kind: Any) -> str:
-    if kind not in INTEGRATORS:
-        raise ValueError(f"integrator must be one of {', '.join(map(repr, INTEGRATORS))}, got {kind!r}")
-    return kind
+    return _v.choice("integrator", kind, INTEGRATORS)
+
+
+# SUNDIALS plugin options a user may pass through ``**options`` (CasADi 3.6-3.8).  The ones flexmanip
+# sets from its own arguments are refused with the argument to use; the IDAS start-up options
+# (calc_ic, suppress_algebraic, init_xdot, first_time) belong to flexmanip's consistent-start
+# formulation and are not offered.
+_COMMON_OPTIONS = (
+    "disable_internal_warnings", "fsens_err_con", "interpolation_type", "linear_solver",
+    "linear_solver_options", "max_krylov", "max_multistep_order", "max_order", "newton_scheme",
+    "nonlin_conv_coeff", "quad_err_con", "scale_abstol", "second_order_correction", "sensitivity_method",
+    "step0", "steps_per_checkpoint", "stop_at_end", "use_preconditioner", "print_stats", "print_time",
+    "record_time", "verbose",
+)
+INTEGRATOR_OPTIONS = {
+    "cvodes": _COMMON_OPTIONS + ("always_recalculate_jacobian", "fsens_all_at_once", "linear_multistep_method",
+                                 "min_step_size", "nonlinear_solver_iteration"),
+    "idas": _COMMON_OPTIONS + ("abstolv", "cj_scaling", "constraints"),
+}
+_RESERVED_OPTIONS = {
+    "abstol": "atol", "reltol": "rtol", "max_num_steps": "max_num_steps", "max_step_size": "max_step",
+    "grid": "t (the output grid)", "t0": "t (the output grid)", "tf": "t (the output grid)",
+    "output_t0": "t (the output grid)",
+}
+
+
+def _check_options(options: Any, kind: str) -> dict:
+    """The ``**options`` of :func:`simulate` / :func:`simulate_motion`, against the plugin's allow-list."""
+    return _v.check_options("options", options, INTEGRATOR_OPTIONS[kind], _RESERVED_OPTIONS)
 
 
 # --------------------------------------------------------------------------
@@ -276,7 +278,7 @@ def _make_integrator(
         # IDAS's own initial-condition line search is not needed.
         opts["calc_ic"] = False
         opts["suppress_algebraic"] = True
-    opts.update(options or {})
+    opts.update(_check_options(options, kind))
     if dynamics is None and kind == "cvodes":
         from .codegen import simulation_dae      # compiled RHS (or VM) + Newton Jacobian, flexmanip.codegen
         dae = simulation_dae(model, dae, u)
@@ -300,33 +302,70 @@ def _decode_error(exc: Exception, max_num_steps: int) -> tuple[str, str]:
     return "step_failure", f"the integrator failed: {line}"
 
 
+class _StderrRouter(io.TextIOBase):
+    """``sys.stderr`` stand-in that sends each capturing thread's writes to that thread's box.
+
+    Threads that are not capturing write through to the stream it replaced.
+    """
+
+    def __init__(self, target: Any) -> None:
+        self.target = target
+
+    def write(self, text: str) -> int:
+        box = getattr(_CAPTURE, "box", None)
+        if box is None:
+            return self.target.write(text)
+        box.append(text)
+        return len(text)
+
+    def flush(self) -> None:
+        if getattr(_CAPTURE, "box", None) is None:
+            self.target.flush()
+
+    def writable(self) -> bool:
+        return True
+
+    def __getattr__(self, name: str) -> Any:          # encoding, fileno, isatty, ... of the real stream
+        return getattr(self.target, name)
+
+
+_CAPTURE = threading.local()             # .box: the list the current thread's stderr text goes to
+_ROUTER_LOCK = threading.Lock()          # guards installing / removing the router
+_ROUTER_USERS = 0
+
+
 @contextmanager
 def _capture_stderr() -> Iterator[list[str]]:
-    """Capture what SUNDIALS prints on file descriptor 2 (its error messages carry the failure time)."""
-    # CasADi may print through Python's sys.stderr or straight to the C stream: catch both
+    """Capture what SUNDIALS prints while this thread integrates (its messages carry the failure time).
+
+    CasADi prints the SUNDIALS error and warning messages through Python's
+    ``sys.stderr`` from the thread that called the integrator (checked with
+    CasADi 3.6-3.8: nothing reaches file descriptor 2).  A process-wide
+    :class:`_StderrRouter` replaces ``sys.stderr`` while any thread
+    captures, and sends each thread's text to its own box, so concurrent
+    simulations in threads (a Dask worker with ``threads_per_worker > 1``)
+    neither swap nor swallow each other's messages, and other threads'
+    output still reaches the real stream.  (The former redirection of file
+    descriptor 2 was process-wide and is gone.)  Nesting in one thread is
+    allowed: the inner box receives the text while it is open.
+    """
+    global _ROUTER_USERS
     box: list[str] = []
-    py_err, sys.stderr = sys.stderr, io.StringIO()
+    with _ROUTER_LOCK:
+        if _ROUTER_USERS == 0 or not isinstance(sys.stderr, _StderrRouter):
+            sys.stderr = _StderrRouter(sys.stderr)
+        router = sys.stderr
+        _ROUTER_USERS += 1
+    outer = getattr(_CAPTURE, "box", None)
+    _CAPTURE.box = box
     try:
-        try:
-            py_err.flush()
-            saved = os.dup(2)
-        except (OSError, ValueError, AttributeError):   # no real stderr: capture the Python side only
-            saved = None
-        if saved is None:
-            yield box
-            return
-        with tempfile.TemporaryFile() as tmp:
-            os.dup2(tmp.fileno(), 2)
-            try:
-                yield box
-            finally:
-                os.dup2(saved, 2)
-                os.close(saved)
-                tmp.seek(0)
-                box.append(tmp.read().decode(errors="replace"))
+        yield box
     finally:
-        captured, sys.stderr = sys.stderr, py_err
-        box.append(captured.getvalue())
+        _CAPTURE.box = outer
+        with _ROUTER_LOCK:
+            _ROUTER_USERS -= 1
+            if _ROUTER_USERS == 0 and sys.stderr is router:
+                sys.stderr = router.target
 
 
 def _sundials_time(text: str) -> float | None:
@@ -662,6 +701,7 @@ def simulate(
     _check_model(model)
     tt = _check_grid(t)
     kind = _check_integrator(integrator)
+    _check_options(options, kind)
     _check_numbers(rtol, atol, max_step, max_num_steps, max_state, max_deflection)
     _check_progress(progress)
     x0 = model.rest_state() if x0 is None else _check_x0(x0, model.nx)
@@ -798,6 +838,7 @@ def simulate_motion(
     _check_model(model)
     tt = _check_grid(t)
     kind = _check_integrator(integrator)
+    _check_options(options, kind)
     _check_numbers(rtol, atol, max_step, max_num_steps, max_state, max_deflection)
     _check_progress(progress)
     x_full0 = model.rest_state() if x0 is None else _check_x0(x0, model.nx)

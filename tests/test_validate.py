@@ -71,7 +71,7 @@ def test_choice():
     ("abcd", TypeError, "real array"),
     (np.array([1, 2, 3, None], dtype=object), TypeError, "dtype object"),
     ([[1, 2], [3]], TypeError, "real array"),
-    (np.full(4, np.nan), ValueError, "NaN"),
+    (np.full(4, np.nan), ValueError, "finite"),
     (np.array([0, 0, np.inf, 0]), ValueError, "finite"),
     (3.0, ValueError, "shape"),
     (None, TypeError, "real array"),
