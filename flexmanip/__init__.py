@@ -6,6 +6,7 @@ generalised to N links.  One CasADi Lagrangian drives simulation, modal
 analysis and trajectory optimisation (the companion ``ocp`` package).
 """
 
+from .errors import FileFormatError, ParamsFileError, ResultFileError
 from .params import JointParams, LinkParams, ManipulatorParams, Payload
 from .model import FlexibleManipulator
 from .equilibrium import EquilibriumResult, static_equilibrium
@@ -47,6 +48,9 @@ __all__ = [
     "rest_state",
     "equilibrium_state",
     "SimulationResult",
+    "FileFormatError",
+    "ResultFileError",
+    "ParamsFileError",
     "Sine",
     "Step",
     "Constant",

@@ -394,7 +394,7 @@ def _check_elements(name: str, value: Any) -> None:
 def real_array(name: str, value: Any, shape: Shape | Sequence[Shape], *, finite: bool = True,
                low: float | None = None, high: float | None = None, low_inclusive: bool = True,
                high_inclusive: bool = True, broadcast_scalar: bool = False,
-               shape_text: str | None = None) -> np.ndarray:
+               shape_text: str | None = None, allow_nan: bool = False) -> np.ndarray:
     """Check a real array of a documented shape and return a fresh ``float64`` copy.
 
     Parameters
@@ -408,7 +408,8 @@ def real_array(name: str, value: Any, shape: Shape | Sequence[Shape], *, finite:
         The accepted shape(s); ``None`` stands for any length along that axis.
         Nothing is reshaped: ``(16, 1)`` does not match ``(16,)``.
     finite : bool, optional
-        Refuse NaN and infinities (NaN is refused even when ``False``).
+        Refuse NaN and infinities (NaN is refused even when ``False``,
+        unless ``allow_nan``).
     low, high : float, optional
         Element-wise bounds.
     low_inclusive, high_inclusive : bool, optional
@@ -418,6 +419,9 @@ def real_array(name: str, value: Any, shape: Shape | Sequence[Shape], *, finite:
         a single fully specified shape).
     shape_text : str, optional
         How the shape is described in the message, e.g. ``"(model.nx,)"``.
+    allow_nan : bool, optional
+        Accept NaN (only with ``finite=False``; for data such as a failed
+        run's samples, never for arguments).
 
     Returns
     -------
@@ -460,7 +464,7 @@ def real_array(name: str, value: Any, shape: Shape | Sequence[Shape], *, finite:
                for s in shapes):
         extra = " (or a scalar)" if broadcast_scalar else ""
         raise ValueError(f"{name} must have shape {want}{extra}, got shape {out.shape}")
-    if np.isnan(out).any():
+    if not (allow_nan and not finite) and np.isnan(out).any():
         raise ValueError(f"{name} must {'be finite' if finite else 'not contain NaN'}, "
                          f"got {_first_bad(out, np.isnan(out))}")
     if finite and not np.isfinite(out).all():
@@ -472,6 +476,7 @@ def real_array(name: str, value: Any, shape: Shape | Sequence[Shape], *, finite:
             ok &= out >= low if low_inclusive else out > low
         if high is not None:
             ok &= out <= high if high_inclusive else out < high
+        ok |= np.isnan(out)                       # only left when allow_nan
         if not ok.all():
             rng = _range_text(low, high, low_inclusive, high_inclusive)
             raise ValueError(f"{name} must be {rng} element-wise, got {_first_bad(out, ~ok)}")

@@ -12,11 +12,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import numbers
+import os
 import sys
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any, BinaryIO, Iterable, Mapping
+
+from . import _validate as _v
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -30,12 +32,8 @@ __all__ = ["LinkParams", "JointParams", "Payload", "ManipulatorParams"]
 # validation helpers
 # --------------------------------------------------------------------------
 def _as_float(owner: str, name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise TypeError(f"{owner}.{name} must be a real number, got {value!r}")
-    value = float(value)
-    if math.isnan(value):
-        raise ValueError(f"{owner}.{name} must not be NaN")
-    return value
+    # Python and numpy reals (np.float32, np.int64, ...); never bool, str or complex; NaN refused
+    return _v.real(f"{owner}.{name}", value, allow_inf=True)
 
 
 def _positive(owner: str, name: str, value: Any) -> float:
@@ -115,12 +113,7 @@ class LinkParams:
         _set(self, "length", _positive(o, "length", self.length))
         _set(self, "mass_per_length", _positive(o, "mass_per_length", self.mass_per_length))
         _set(self, "EI", _positive(o, "EI", self.EI))
-        n = self.n_elements
-        if isinstance(n, bool) or not isinstance(n, numbers.Integral):
-            raise TypeError(f"{o}.n_elements must be an integer >= 0, got {n!r}")
-        if int(n) < 0:
-            raise ValueError(f"{o}.n_elements must be an integer >= 0, got {n!r}")
-        _set(self, "n_elements", int(n))
+        _set(self, "n_elements", _v.integer(f"{o}.n_elements", self.n_elements, low=0))
         for name in ("hub_radius", "hub_inertia", "hub_mass", "rayleigh_mass", "rayleigh_stiffness"):
             _set(self, name, _non_negative(o, name, getattr(self, name)))
 
@@ -228,8 +221,10 @@ class ManipulatorParams:
 
     def __post_init__(self) -> None:
         o = "ManipulatorParams"
-        links = tuple(self.links) if isinstance(self.links, Iterable) else self.links
-        joints = tuple(self.joints) if isinstance(self.joints, Iterable) else self.joints
+        # a str or a dict is iterable too, but never a sequence of parameter sets
+        seq = (list, tuple)
+        links = tuple(self.links) if isinstance(self.links, seq) else self.links
+        joints = tuple(self.joints) if isinstance(self.joints, seq) else self.joints
         if not isinstance(links, tuple) or len(links) == 0:
             raise ValueError(f"{o}.links must be a non-empty sequence of LinkParams")
         for i, link in enumerate(links):
@@ -248,8 +243,7 @@ class ManipulatorParams:
         if not isinstance(self.payload, Payload):
             raise TypeError(f"{o}.payload must be a Payload, got {type(self.payload).__name__}")
         for name in ("stiffening", "tip_slope_coupling"):
-            if not isinstance(getattr(self, name), bool):
-                raise TypeError(f"{o}.{name} must be True or False, got {getattr(self, name)!r}")
+            _set(self, name, _v.boolean(f"{o}.{name}", getattr(self, name)))
         _set(self, "links", links)
         _set(self, "joints", joints)
         _set(self, "gravity", _finite(o, "gravity", self.gravity))
@@ -278,8 +272,8 @@ class ManipulatorParams:
             hub radius 0.05 m, J_h = 4e-3 kg m^2) and joints
             (k_t = 33000 N m/rad, J_s = 11e-3 kg m^2), gravity 9.81 m/s^2.
         """
-        if not isinstance(payload, bool):
-            raise TypeError(f"payload must be True or False, got {payload!r}")
+        payload = _v.boolean("payload", payload)
+        n_elements = _v.integer("n_elements", n_elements, low=0)
         link = LinkParams(
             length=0.5, mass_per_length=1.4, EI=270.0, n_elements=n_elements,
             hub_radius=0.05, hub_inertia=4e-3,
@@ -310,8 +304,12 @@ class ManipulatorParams:
         **options
             Further ``ManipulatorParams`` fields (``gravity``, ...).
         """
-        if isinstance(n_links, bool) or not isinstance(n_links, int) or n_links < 1:
-            raise ValueError(f"n_links must be an integer >= 1, got {n_links!r}")
+        n_links = _v.integer("n_links", n_links, low=1)
+        _v.instance("link", link, LinkParams)
+        _v.instance("joint", joint, JointParams)
+        if payload is not None:
+            _v.instance("payload", payload, Payload, what="a Payload or None")
+        _check_changes("ManipulatorParams.uniform", options, ("gravity", "stiffening", "tip_slope_coupling"))
         return cls(
             links=(link,) * n_links, joints=(joint,) * n_links,
             payload=payload if payload is not None else Payload(), **options,
@@ -322,6 +320,7 @@ class ManipulatorParams:
 
         Example: ``p.with_links(n_elements=8)``.
         """
+        _check_changes("with_links", changes, [f.name for f in fields(LinkParams)])
         return dataclasses.replace(
             self, links=tuple(dataclasses.replace(l, **changes) for l in self.links)
         )
@@ -331,6 +330,7 @@ class ManipulatorParams:
 
         Example: ``p.with_joints(stiffness=math.inf)`` makes every joint rigid.
         """
+        _check_changes("with_joints", changes, [f.name for f in fields(JointParams)])
         return dataclasses.replace(
             self, joints=tuple(dataclasses.replace(j, **changes) for j in self.joints)
         )
@@ -351,7 +351,20 @@ class ManipulatorParams:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "ManipulatorParams":
-        """Inverse of :meth:`to_dict`; unknown keys raise ``ValueError``."""
+        """Inverse of :meth:`to_dict`; unknown keys raise ``ValueError``.
+
+        Parameters
+        ----------
+        data : mapping
+            The TOML layout: ``gravity``, ``stiffening``, ``tip_slope_coupling``,
+            a ``payload`` table and lists of ``links`` and ``joints`` tables.
+
+        Returns
+        -------
+        ManipulatorParams
+        """
+        if not isinstance(data, Mapping):
+            raise TypeError(f"data must be a mapping (the TOML layout), got {_v.describe(data)}")
         data = dict(data)
         allowed = {f.name for f in fields(cls)}
         unknown = set(data) - allowed
@@ -360,6 +373,9 @@ class ManipulatorParams:
         for key in ("links", "joints"):
             if key not in data:
                 raise ValueError(f"ManipulatorParams needs '{key}' (a list of tables)")
+        for key in ("links", "joints"):
+            if not isinstance(data[key], (list, tuple)):
+                raise ValueError(f"ManipulatorParams '{key}' must be a list of tables, got {_v.describe(data[key])}")
         data["links"] = tuple(_build(LinkParams, d, f"links[{i}]") for i, d in enumerate(data["links"]))
         data["joints"] = tuple(_build(JointParams, d, f"joints[{i}]") for i, d in enumerate(data["joints"]))
         if "payload" in data:
@@ -385,14 +401,61 @@ class ManipulatorParams:
                 lines += ["", f"[[{table}]]"] + [f"{k} = {_toml_value(v)}" for k, v in entry.items()]
         text = "\n".join(lines) + "\n"
         if path is not None:
-            Path(path).write_text(text)
+            Path(_v.path_like("path", path)).write_text(text)
         return text
 
     @classmethod
-    def from_toml(cls, path: str | Path) -> "ManipulatorParams":
-        """Read parameters written by :meth:`to_toml` (or by hand)."""
-        with open(path, "rb") as fh:
-            return cls.from_dict(tomllib.load(fh))
+    def from_toml(cls, path: "str | os.PathLike[str] | BinaryIO") -> "ManipulatorParams":
+        """Read parameters written by :meth:`to_toml` (or by hand).
+
+        Parameters
+        ----------
+        path : str, os.PathLike or binary file object
+            The TOML file, or a file opened in binary mode.  An integer (a
+            file descriptor) is refused: ``open(1)`` would read, and then
+            close, the caller's stdout.
+
+        Returns
+        -------
+        ManipulatorParams
+
+        Raises
+        ------
+        flexmanip.ParamsFileError
+            (a ``ValueError``) when the file is not UTF-8 TOML or does not
+            describe valid parameters; the message names the file.
+        FileNotFoundError
+            If there is no such file.
+        """
+        from .errors import ParamsFileError
+
+        if hasattr(path, "read") and not isinstance(path, (str, os.PathLike)):
+            name = getattr(path, "name", "<file object>")
+            raw = path.read()
+            if not isinstance(raw, bytes):
+                raise TypeError(f"path: a file object must be opened in binary mode ('rb'), got text from {name!r}")
+        else:
+            name = _v.path_like("path", path)
+            if os.path.isdir(name):
+                raise ParamsFileError(name, "is a directory, not a TOML file")
+            with open(name, "rb") as fh:
+                raw = fh.read()
+        try:
+            data = tomllib.loads(raw.decode("utf-8"))
+        except UnicodeDecodeError:
+            raise ParamsFileError(name, "not a UTF-8 text file (TOML)") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ParamsFileError(name, f"not valid TOML: {exc}") from None
+        try:
+            return cls.from_dict(data)
+        except (TypeError, ValueError) as exc:
+            raise ParamsFileError(name, f"not valid manipulator parameters: {exc}") from None
+
+
+def _check_changes(where: str, changes: Mapping[str, Any], allowed: Iterable[str]) -> None:
+    unknown = sorted(set(changes) - set(allowed))
+    if unknown:
+        raise TypeError(f"{where}: unknown field(s) {unknown}; allowed: {sorted(allowed)}")
 
 
 def _build(kind: type, data: Any, where: str) -> Any:

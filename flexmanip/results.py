@@ -17,17 +17,11 @@ from typing import Any
 
 import numpy as np
 
+from . import _validate as _v
 from .params import ManipulatorParams
-
-try:  # Python >= 3.11
-    import tomllib
-except ModuleNotFoundError:  # pragma: no cover - Python 3.10
-    import tomli as tomllib
+from .result_files import FORMAT
 
 __all__ = ["SimulationResult"]
-
-_FORMAT = "flexmanip.SimulationResult/1"
-
 
 @dataclass(eq=False)
 class SimulationResult:
@@ -75,15 +69,31 @@ class SimulationResult:
     model: Any = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        self.t = np.asarray(self.t, dtype=float).reshape(-1)
-        n = self.t.size
-        self.state_names = [str(s) for s in self.state_names]
-        x = np.asarray(self.x, dtype=float)
-        u = np.asarray(self.u, dtype=float)
-        self.x = x.reshape(n, -1) if n else x.reshape(0, len(self.state_names))
-        self.u = u.reshape(n, -1) if n else u.reshape(0, u.shape[-1] if u.ndim == 2 else 0)
-        if self.x.shape[1] != len(self.state_names):
-            raise ValueError(f"x has {self.x.shape[1]} columns but {len(self.state_names)} state_names")
+        # the checks of every constructed (and every loaded) result: shapes, strictly increasing finite
+        # t, and no "success" with non-finite samples
+        if isinstance(self.state_names, str) or not all(isinstance(s, str) for s in self.state_names):
+            raise TypeError(f"state_names must be a list of strings, got {_v.describe(self.state_names)}")
+        self.state_names = list(self.state_names)
+        if len(set(self.state_names)) != len(self.state_names):
+            raise ValueError(f"state_names must be unique, got {self.state_names}")
+        self.t = _v.real_array("t", self.t, (None,), shape_text="(n,)")
+        if self.t.size > 1 and not np.all(np.diff(self.t) > 0):
+            raise ValueError("t must be strictly increasing")
+        n, nx = self.t.size, len(self.state_names)
+        self.x = _v.real_array("x", self.x, (n, nx), finite=False, allow_nan=True,
+                               shape_text=f"(len(t), len(state_names)) = ({n}, {nx})")
+        self.u = _v.real_array("u", self.u, (n, None), finite=False, allow_nan=True,
+                               shape_text=f"(len(t), nu) = ({n}, nu)")
+        self.success = _v.boolean("success", self.success)
+        _v.instance("status", self.status, str)
+        _v.instance("message", self.message, str)
+        self.stats = dict(_v.instance("stats", self.stats, dict))
+        self.metadata = dict(_v.instance("metadata", self.metadata, dict))
+        if self.params is not None:
+            _v.instance("params", self.params, ManipulatorParams, what="a ManipulatorParams or None")
+        if self.success and not (np.isfinite(self.x).all() and np.isfinite(self.u).all()):
+            raise ValueError("success=True but x or u holds non-finite values; a run that produced NaN/Inf "
+                             "is not a success (pass success=False and a status)")
 
     # ------------------------------------------------------------------
     # columns
@@ -178,8 +188,7 @@ class SimulationResult:
             Sample index, ``-len(res) <= k < len(res)``.
         """
         n = self.t.size
-        if isinstance(k, bool) or not isinstance(k, (int, np.integer)):
-            raise TypeError(f"k must be an integer sample index, got {k!r}")
+        k = _v.instance("k", k, (int, np.integer), what="an integer sample index")
         if not -n <= k < n:
             raise ValueError(f"k must be a sample index in {-n}..{n - 1} (the result has {n} samples), got {k}")
         return np.asarray(self.get_model().centerline(self.x[k]))
@@ -199,11 +208,11 @@ class SimulationResult:
         -------
         Path
         """
-        path = Path(path)
+        path = Path(_v.path_like("path", path))
         suffix = path.suffix.lower()
         if suffix == ".npz":
             header = {
-                "format": _FORMAT,
+                "format": FORMAT,
                 "state_names": self.state_names,
                 "success": bool(self.success),
                 "status": self.status,
@@ -230,45 +239,39 @@ class SimulationResult:
 
     @classmethod
     def load(cls, path: str | Path) -> "SimulationResult":
-        """Read a result written by :meth:`save` (``.npz`` exact; ``.csv`` states and torques only)."""
-        path = Path(path)
+        """Read a result written by :meth:`save` (``.npz`` exact; ``.csv`` states and torques only).
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            File ending in ``.npz`` or ``.csv``.
+
+        Returns
+        -------
+        SimulationResult
+            Validated like a new result (shapes, strictly increasing ``t``,
+            finite samples unless ``success`` is False).
+
+        Raises
+        ------
+        flexmanip.ResultFileError
+            (a ``ValueError``) for a malformed, truncated, foreign or
+            inconsistent file; the message names the file and the defect.
+        FileNotFoundError
+            If there is no such file.
+        """
+        from .errors import ResultFileError
+        from .result_files import read_csv, read_npz
+
+        path = Path(_v.path_like("path", path))
         suffix = path.suffix.lower()
-        if suffix == ".npz":
-            not_ours = f"{path} is not a flexmanip SimulationResult file (written by SimulationResult.save)"
-            try:
-                data = np.load(path, allow_pickle=False)
-            except (ValueError, OSError) as exc:
-                if isinstance(exc, FileNotFoundError):
-                    raise
-                raise ValueError(f"{not_ours}: {exc}") from None
-            with data:
-                try:
-                    header = json.loads(str(data["header"]))
-                except (KeyError, ValueError):
-                    raise ValueError(not_ours) from None
-                if not isinstance(header, dict) or header.get("format") != _FORMAT:
-                    raise ValueError(not_ours)
-                toml = str(data["params"])
-                params = ManipulatorParams.from_dict(tomllib.loads(toml)) if toml else None
-                return cls(t=data["t"], x=data["x"], u=data["u"], state_names=header["state_names"],
-                           params=params, success=header["success"], status=header["status"],
-                           message=header["message"], stats=header["stats"], metadata=header["metadata"])
-        if suffix == ".csv":
-            with open(path) as fh:
-                lines = [ln for ln in fh.read().splitlines() if ln and not ln.startswith("#")]
-            try:
-                names = lines[0].split(",")
-                data = np.array([[float(v) for v in ln.split(",")] for ln in lines[1:]]).reshape(-1, len(names))
-            except (IndexError, ValueError):
-                raise ValueError(f"{path} is not a CSV written by SimulationResult.save (a header row "
-                                 "'t,<state names>,tau1,...' and rows of numbers)") from None
-            if names[0] != "t":
-                raise ValueError(f"{path}: the first column must be 't', got {names[0]!r}")
-            tau = [i for i, n in enumerate(names) if n.startswith("tau") and n[3:].isdigit()]
-            states = [i for i in range(1, len(names)) if i not in tau]
-            return cls(t=data[:, 0], x=data[:, states], u=data[:, tau],
-                       state_names=[names[i] for i in states], status="loaded", message=f"loaded from {path}")
-        raise ValueError(f"path must end in .npz or .csv, got {str(path)!r}")
+        if suffix not in (".npz", ".csv"):
+            raise ValueError(f"path must end in .npz or .csv, got {str(path)!r}")
+        fields = read_npz(path) if suffix == ".npz" else read_csv(path)
+        try:
+            return cls(**fields)
+        except (TypeError, ValueError) as exc:
+            raise ResultFileError(path, f"inconsistent contents: {exc}") from None
 
     def __eq__(self, other: object) -> bool:
         """Equal when every saved field is equal (arrays exactly, NaN equal to NaN)."""
