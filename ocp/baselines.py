@@ -18,12 +18,34 @@ Closed forms (``K = exp(-zeta pi / sqrt(1 - zeta^2))``, ``T_d = pi / omega_d``):
 
 * ZV:  ``A = [1, K] / (1 + K)``, ``t = [0, T_d]``;
 * ZVD: ``A = [1, 2K, K^2] / (1 + K)^2``, ``t = [0, T_d, 2 T_d]``;
-* EI (undamped form, tolerable vibration ``V``):
+* EI, undamped (tolerable vibration ``V``):
   ``A = [(1+V)/4, (1-V)/2, (1+V)/4]``, ``t = [0, T_d, 2 T_d]``.
+
+The damped EI shaper is *solved* from its defining conditions, not taken from
+a curve fit.  With the residual vibration of Singer & Seering (1990),
+
+    V(w) = exp(-zeta w t_3) |sum_i A_i exp(zeta w t_i) exp(i w sqrt(1 - zeta^2) t_i)|,
+
+the three-impulse EI shaper (Singhose, Seering & Singer) has ``sum A_i = 1``,
+``V(omega) = tolerance``, ``dV/dw(omega) = 0`` (the hump sits on the design
+frequency) and ``V = 0`` at two frequencies either side of it: seven
+equations for ``A_1..A_3, t_2, t_3`` and the two zeros, solved by
+``scipy.optimize.root`` with continuation in ``zeta`` from the undamped
+closed form.  Why: the previous code read the published fit (a polynomial in
+``V`` and ``zeta``) as a series in ``zeta`` alone, ignored ``tolerance`` and
+kept the middle impulse at ``T_d``; it left 8.9 % residual at ``zeta = 0.1``
+and 16.5 % at 0.2 instead of 5 %.  The solved shaper meets the conditions to
+1e-12 (tests/test_shapers.py checks every shaper's defining property at
+``zeta`` in {0, 0.05, 0.1, 0.2}); its middle impulse moves later with
+``zeta`` (``t_2 omega = 3.174`` at ``zeta = 0.1``, V = 5 %, against
+``pi / sqrt(1 - zeta^2) = 3.157``).  A three-impulse EI shaper does not exist
+for every pair: it is solved for ``zeta`` up to about 0.3 at ``V = 0.2`` and
+0.6 at ``V = 0.01``; outside that :func:`shaper` raises ``ValueError``.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -31,29 +53,19 @@ from typing import Any
 import numpy as np
 
 import flexmanip as fm
+from flexmanip import _validate as _v
 
 __all__ = ["minimum_jerk", "rigid_model", "rigid_inverse_dynamics", "unshaped_move", "Shaper", "shaper",
-           "shaped_move", "first_flexible_mode"]
+           "shaped_move", "first_flexible_mode", "SHAPERS"]
 
 
 def _angles(name: str, value: Any, n: int) -> np.ndarray:
     """``value`` as ``n`` finite joint angles, else a TypeError/ValueError naming ``name``."""
-    try:
-        arr = np.array(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be {n} joint angles [rad], got {value!r}") from None
-    if arr.shape != (n,) or not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be {n} finite joint angles [rad], got {value!r}")
-    return arr
+    return _v.real_array(name, value, (n,), shape_text=f"({n},) (joint angles [rad], one per joint)")
 
 
 def _positive(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise TypeError(f"{name} must be a number > 0, got {value!r}")
-    value = float(value)
-    if not (value > 0 and math.isfinite(value)):
-        raise ValueError(f"{name} must be finite and > 0, got {value!r}")
-    return value
+    return _v.positive(name, value)
 
 
 def minimum_jerk(start: Any, goal: Any, duration: float, t: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -72,10 +84,11 @@ def minimum_jerk(start: Any, goal: Any, duration: float, t: Any) -> tuple[np.nda
     -------
     theta, theta_dot, theta_ddot : numpy.ndarray, each (n, N)
     """
-    start = np.atleast_1d(np.asarray(start, dtype=float))
-    goal = np.atleast_1d(np.asarray(goal, dtype=float))
+    start = _v.real_array("start", start, (None,), shape_text="(N,) (joint angles [rad])")
+    goal = _angles("goal", goal, start.size)
     duration = _positive("duration", duration)
-    tt = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, duration) / duration
+    t = np.atleast_1d(_v.real_array("t", t, [(), (None,)], shape_text="() or (n,) (times [s])"))
+    tt = np.clip(t, 0.0, duration) / duration
     s = 10 * tt**3 - 15 * tt**4 + 6 * tt**5
     sd = (30 * tt**2 - 60 * tt**3 + 30 * tt**4) / duration
     sdd = (60 * tt - 180 * tt**2 + 120 * tt**3) / duration**2
@@ -84,7 +97,18 @@ def minimum_jerk(start: Any, goal: Any, duration: float, t: Any) -> tuple[np.nda
 
 
 def rigid_model(model: fm.FlexibleManipulator) -> fm.FlexibleManipulator:
-    """The same arm with rigid links and rigid joints (nq = N)."""
+    """The same arm with rigid links and rigid joints (nq = N).
+
+    Parameters
+    ----------
+    model : FlexibleManipulator
+        The arm.
+
+    Returns
+    -------
+    FlexibleManipulator
+    """
+    _check_model(model)
     p = model.params.with_links(n_elements=0).with_joints(stiffness=math.inf)
     return fm.FlexibleManipulator(p)
 
@@ -107,8 +131,15 @@ def rigid_inverse_dynamics(model: fm.FlexibleManipulator, theta: np.ndarray, the
     numpy.ndarray
         Torques ``(n, N)`` [N m].
     """
-    rigid = rigid_model(model) if rigid is None else rigid
-    out = np.empty_like(np.asarray(theta, dtype=float))
+    _check_model(model)
+    rigid = rigid_model(model) if rigid is None else _v.instance(
+        "rigid", rigid, fm.FlexibleManipulator, what="a FlexibleManipulator or None")
+    n = rigid.nu
+    theta = _v.real_array("theta", theta, (None, n), shape_text=f"(n, {n}) (one row per sample)")
+    shape = theta.shape
+    theta_dot = _v.real_array("theta_dot", theta_dot, shape, shape_text=f"{shape} (like theta)")
+    theta_ddot = _v.real_array("theta_ddot", theta_ddot, shape, shape_text=f"{shape} (like theta)")
+    out = np.empty_like(theta)
     zero = np.zeros(rigid.nu)
     for k in range(out.shape[0]):
         x = np.concatenate([theta[k], theta_dot[k]])
@@ -141,16 +172,14 @@ def unshaped_move(model: fm.FlexibleManipulator, start: Any, goal: Any, duration
     _check_model(model)
     start, goal = _angles("start", start, model.nu), _angles("goal", goal, model.nu)
     duration = _positive("duration", duration)
-    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 2:
-        raise ValueError(f"samples must be an integer >= 2, got {samples!r}")
-    t = np.linspace(0.0, duration, int(samples))
+    samples = _v.integer("samples", samples, low=2)
+    t = np.linspace(0.0, duration, samples)
     th, thd, thdd = minimum_jerk(start, goal, duration, t)
     return fm.PiecewiseLinear(t, rigid_inverse_dynamics(model, th, thd, thdd))
 
 
 def _check_model(model: Any) -> None:
-    if not isinstance(model, fm.FlexibleManipulator):
-        raise TypeError(f"model must be a flexmanip.FlexibleManipulator, got {type(model).__name__}")
+    _v.instance("model", model, fm.FlexibleManipulator, what="a flexmanip.FlexibleManipulator")
 
 
 @dataclass(frozen=True)
@@ -182,6 +211,73 @@ class Shaper:
         """Time from the first to the last impulse [s]."""
         return float(self.times[-1])
 
+    def residual_vibration(self, omega: Any, zeta: Any = None) -> np.ndarray:
+        """Residual vibration ``V`` of a mode of frequency ``omega`` after the shaper (Singer & Seering 1990).
+
+        ``V = exp(-zeta w t_n) |sum_i A_i exp(zeta w t_i) exp(i w_d t_i)|``: the
+        amplitude left after the last impulse relative to that of one unit
+        impulse (1 for no shaping, 0 for a perfect cancellation).
+
+        Parameters
+        ----------
+        omega : float or array_like (n,)
+            Undamped natural frequency of the mode [rad/s] (> 0).
+        zeta : float, optional
+            Its damping ratio, ``0 <= zeta < 1``; default: the design value.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``V``, of the shape of ``omega``.
+        """
+        zeta = self.zeta if zeta is None else _v.real("zeta", zeta, low=0.0, high=1.0, high_inclusive=False)
+        w = (np.array(_v.positive("omega", omega)) if np.ndim(omega) == 0
+             else _v.real_array("omega", omega, (None,), low=0.0, low_inclusive=False))
+        return _residual(self.amplitudes, self.times, w, zeta)
+
+
+def _residual(A: np.ndarray, t: np.ndarray, w: np.ndarray, zeta: float) -> np.ndarray:
+    wd = w * math.sqrt(1.0 - zeta**2)
+    e = np.exp(zeta * np.multiply.outer(w, t - t[-1]) + 1j * np.multiply.outer(wd, t))
+    return np.abs(e @ A)
+
+
+def _ei_conditions(p: np.ndarray, zeta: float, V: float) -> list[float]:
+    """The seven EI conditions at the design frequency 1 (times in units of 1/omega)."""
+    A, t, w_lo, w_hi = p[:3], np.array([0.0, p[3], p[4]]), p[5], p[6]
+    s = math.sqrt(1.0 - zeta**2)
+
+    def W(w):                        # exp(-zeta w t3) sum A exp(zeta w t) exp(i w_d t), and d/dw
+        e = np.exp(zeta * w * (t - t[-1]) + 1j * s * w * t)
+        return np.sum(A * e), np.sum(A * (zeta * (t - t[-1]) + 1j * s * t) * e)
+
+    w1, d1 = W(1.0)
+    lo, hi = W(w_lo)[0], W(w_hi)[0]
+    return [A.sum() - 1.0, abs(w1) - V, float((np.conj(w1) * d1).real), lo.real, lo.imag, hi.real, hi.imag]
+
+
+@functools.lru_cache(maxsize=256)
+def _ei_damped(zeta: float, V: float) -> tuple[np.ndarray, np.ndarray]:
+    """Amplitudes and times (for omega = 1) of the three-impulse EI shaper, solved numerically."""
+    from scipy.optimize import root
+
+    phi = math.acos(-(1.0 - V) / (1.0 + V))         # undamped zeros: cos(pi w) = -(1 - V)/(1 + V)
+    p = np.array([(1 + V) / 4, (1 - V) / 2, (1 + V) / 4, math.pi, 2 * math.pi, phi / math.pi,
+                  2.0 - phi / math.pi])
+    steps = max(1, math.ceil(zeta / 0.02))
+    with np.errstate(over="ignore", invalid="ignore"):   # a failed continuation may wander off
+        for k in range(1, steps + 1):                    # continuation in zeta from the closed form
+            sol = root(_ei_conditions, p, args=(zeta * k / steps, V), method="hybr", tol=1e-14)
+            p = sol.x
+        res = float(np.max(np.abs(_ei_conditions(p, zeta, V))))
+    res = res if math.isfinite(res) else math.inf
+    ok = (res < 1e-10 and np.all(p[:3] > 0) and 0 < p[3] < p[4] and 0 < p[5] < 1 < p[6])
+    if not ok:
+        raise ValueError(f"no three-impulse EI shaper found for zeta = {zeta:g} and tolerance = {V:g} "
+                         f"(its conditions have no solution there); use a smaller zeta or tolerance, or "
+                         f"'zvd'")
+    return p[:3].copy(), np.array([0.0, p[3], p[4]])
+
 
 def shaper(kind: str, omega: float, zeta: float = 0.0, tolerance: float = 0.05) -> Shaper:
     """ZV, ZVD or EI shaper for a mode of natural frequency ``omega`` [rad/s].
@@ -189,18 +285,31 @@ def shaper(kind: str, omega: float, zeta: float = 0.0, tolerance: float = 0.05) 
     Parameters
     ----------
     kind : {"zv", "zvd", "ei"}
+        The shaper (case-insensitive).
     omega : float
         Undamped natural frequency [rad/s] (> 0).
     zeta : float
         Damping ratio, ``0 <= zeta < 1``.
     tolerance : float
         EI only: tolerable residual vibration ``V`` at the design frequency
-        (``0 < V < 1``; 5 % by default).
+        (``0 < V < 1``; 5 % by default), in the normalisation of
+        :meth:`Shaper.residual_vibration`.
+
+    Returns
+    -------
+    Shaper
+
+    Raises
+    ------
+    ValueError
+        For an EI shaper that does not exist at this ``zeta`` and ``tolerance``.
     """
     omega = _positive("omega", omega)
-    if not isinstance(zeta, (int, float)) or not (0.0 <= zeta < 1.0):
-        raise ValueError(f"zeta must be in [0, 1), got {zeta!r}")
-    kind = str(kind).lower() if isinstance(kind, str) else kind
+    zeta = _v.real("zeta", zeta, low=0.0, high=1.0, high_inclusive=False)
+    tolerance = _v.real("tolerance", tolerance, low=0.0, high=1.0, low_inclusive=False, high_inclusive=False)
+    if isinstance(kind, str):
+        kind = kind.lower()
+    kind = _choice_shaper("kind", kind)
     wd = omega * math.sqrt(1.0 - zeta**2)
     Td = math.pi / wd
     K = math.exp(-zeta * math.pi / math.sqrt(1.0 - zeta**2))
@@ -210,34 +319,52 @@ def shaper(kind: str, omega: float, zeta: float = 0.0, tolerance: float = 0.05) 
     elif kind == "zvd":
         A = np.array([1.0, 2 * K, K**2]) / (1.0 + K) ** 2
         t = np.array([0.0, Td, 2 * Td])
-    elif kind == "ei":
-        if not (0.0 < tolerance < 1.0):
-            raise ValueError(f"tolerance must be in (0, 1), got {tolerance!r}")
+    else:
         V = tolerance
         if zeta == 0.0:
             A = np.array([(1 + V) / 4, (1 - V) / 2, (1 + V) / 4])
-        else:
-            # Singer, Seering & Pao (1997) curve fit for the damped EI shaper
-            z = zeta
-            A1 = 0.24968 + 0.24961 * z + 0.80008 * z**2 + 1.23328 * z**3 + 0.495 * z**4 + 3.173 * z**5
-            A3 = 0.25149 + 0.21474 * z - 0.83249 * z**2 + 1.41498 * z**3 + 0.85181 * z**4 - 4.90094 * z**5
-            A = np.array([A1, 1.0 - A1 - A3, A3])
-        t = np.array([0.0, Td, 2 * Td])
-    else:
-        raise ValueError(f"shaper must be 'zv', 'zvd' or 'ei', got {kind!r}")
-    return Shaper(kind, A, t, omega, float(zeta))
+            t = np.array([0.0, Td, 2 * Td])
+        else:                        # solved from the EI conditions (module docstring)
+            A, t1 = _ei_damped(zeta, V)
+            t = t1 / omega
+    return Shaper(kind, A, t, omega, zeta)
+
+
+def _choice_shaper(name: str, kind: Any) -> str:
+    try:
+        return _v.choice(name, kind, SHAPERS)
+    except ValueError as exc:
+        raise ValueError(f"{exc} (the input shaper)") from None
+
+
+SHAPERS = ("zv", "zvd", "ei")
 
 
 def first_flexible_mode(model: fm.FlexibleManipulator, theta: Any = None) -> float:
-    """Lowest natural frequency [rad/s] of the arm (motors free) at the shaft angles ``theta``."""
+    """Lowest natural frequency [rad/s] of the arm (motors free) at the shaft angles ``theta``.
+
+    Parameters
+    ----------
+    model : FlexibleManipulator
+        The arm.
+    theta : array_like (N,), optional
+        Held shaft angles [rad] (the static equilibrium there); default: the
+        rest state at zero angles.
+
+    Returns
+    -------
+    float
+    """
+    _check_model(model)
     x = None
     if theta is not None:
-        x = fm.static_equilibrium(model, np.asarray(theta, dtype=float)).x
+        x = fm.static_equilibrium(model, _angles("theta", theta, model.nu)).x
     return float(np.asarray(fm.natural_frequencies(model, x=x))[0])
 
 
 def shaped_move(model: fm.FlexibleManipulator, start: Any, goal: Any, duration: float, shaper: str = "zvd",
-                omega: float | None = None, zeta: float = 0.0, samples: int = 401) -> fm.PiecewiseLinear:
+                omega: float | None = None, zeta: float = 0.0, samples: int = 401,
+                tolerance: float = 0.05) -> fm.PiecewiseLinear:
     """Input-shaped minimum-jerk move that still ends at ``duration``.
 
     The joint *reference* (a minimum-jerk move of length ``duration - T_s``,
@@ -259,6 +386,8 @@ def shaped_move(model: fm.FlexibleManipulator, start: Any, goal: Any, duration: 
         Damping ratio of that mode (0 for the undamped model).
     samples : int
         Knots of the piecewise-linear torque (>= 2).
+    tolerance : float
+        EI only: tolerable residual vibration at ``omega`` (see :func:`shaper`).
 
     Returns
     -------
@@ -267,16 +396,19 @@ def shaped_move(model: fm.FlexibleManipulator, start: Any, goal: Any, duration: 
     _check_model(model)
     start, goal = _angles("start", start, model.nu), _angles("goal", goal, model.nu)
     duration = _positive("duration", duration)
+    kind = _choice_shaper("shaper", shaper.lower() if isinstance(shaper, str) else shaper)
+    if omega is not None:
+        omega = _positive("omega", omega)
+    zeta = _v.real("zeta", zeta, low=0.0, high=1.0, high_inclusive=False)
+    samples = _v.integer("samples", samples, low=2)
     if omega is None:
         omega = first_flexible_mode(model, 0.5 * (start + goal))
-    sh = globals()["shaper"](shaper, omega, zeta)
+    sh = globals()["shaper"](kind, omega, zeta, tolerance)
     t_ref = duration - sh.length
     if t_ref <= 0:
         raise ValueError(f"duration must exceed the {sh.kind.upper()} shaper length {sh.length:.4g} s, "
                          f"got {duration!r}")
-    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 2:
-        raise ValueError(f"samples must be an integer >= 2, got {samples!r}")
-    t = np.linspace(0.0, duration, int(samples))
+    t = np.linspace(0.0, duration, samples)
     th = np.zeros((t.size, model.nu))
     thd, thdd = np.zeros_like(th), np.zeros_like(th)
     for A, ti in zip(sh.amplitudes, sh.times):
