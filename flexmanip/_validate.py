@@ -463,7 +463,7 @@ def real_array(name: str, value: Any, shape: Shape | Sequence[Shape], *, finite:
     if not any(len(s) == out.ndim and all(d is None or d == n for d, n in zip(s, out.shape))
                for s in shapes):
         extra = " (or a scalar)" if broadcast_scalar else ""
-        raise ValueError(f"{name} must have shape {want}{extra}, got shape {out.shape}")
+        raise ValueError(f"{name} must be an array of shape {want}{extra}, got shape {out.shape}")
     if not (allow_nan and not finite) and np.isnan(out).any():
         raise ValueError(f"{name} must {'be finite' if finite else 'not contain NaN'}, "
                          f"got {_first_bad(out, np.isnan(out))}")

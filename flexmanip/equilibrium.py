@@ -7,15 +7,17 @@ the rows of ``theta``, which give the holding torques.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+from typing import Any
 
-import casadi as ca
 import numpy as np
 
+from . import _validate as _v
+from ._newton import NewtonResult, newton
+from .linearize import _functions
 from .model import FlexibleManipulator
 
-__all__ = ["static_equilibrium", "EquilibriumResult"]
+__all__ = ["static_equilibrium", "EquilibriumResult", "solve_free"]
 
 
 @dataclass(frozen=True)
@@ -49,7 +51,8 @@ def static_equilibrium(
 ) -> EquilibriumResult:
     """Equilibrium under gravity with the shaft angles held at ``theta``.
 
-    Newton's method on the CasADi residual of the torsional and elastic
+    Newton's method with a line search (:func:`solve_free`, the solver modal
+    analysis uses too) on the residual of the torsional and elastic
     coordinates, from zero deflection.
 
     Parameters
@@ -72,47 +75,96 @@ def static_equilibrium(
     ------
     RuntimeError
         If Newton's method does not converge in ``max_iter`` iterations.
+    ValueError
+        For bad arguments, or when the forces overflow (nonsense parameters).
     """
-    if not isinstance(model, FlexibleManipulator):
-        raise TypeError(f"model must be a FlexibleManipulator, got {type(model).__name__}")
-    if isinstance(tol, bool) or not isinstance(tol, (int, float, np.integer, np.floating)):
-        raise TypeError(f"tol must be a number > 0, got {tol!r}")
-    if not (math.isfinite(tol) and tol > 0):
-        raise ValueError(f"tol must be a finite number > 0, got {tol!r}")
-    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)):
-        raise TypeError(f"max_iter must be an integer >= 1, got {max_iter!r}")
-    if max_iter < 1:
-        raise ValueError(f"max_iter must be an integer >= 1, got {max_iter!r}")
+    _v.instance("model", model, FlexibleManipulator, what="a FlexibleManipulator")
+    tol = _v.positive("tol", tol)
+    max_iter = _v.integer("max_iter", max_iter, low=1)
     x0 = model.rest_state(theta)
     held = set(model.theta_indices)
     free = [i for i in range(model.nq) if i not in held]
-    if not free:
-        u = -np.asarray(model.force(x0, np.zeros(model.nu))).ravel()[model.theta_indices]
-        return EquilibriumResult(x0, u, 0, 0.0)
-
-    z = ca.SX.sym("z", len(free))
-    q = ca.SX(ca.DM(x0[: model.nq]))
-    q[free] = z
-    x = ca.vertcat(q, ca.SX.zeros(model.nq))
-    f = model.force(x, ca.DM.zeros(model.nu))
-    res = f[free]
-    newton = ca.Function("newton", [z], [res, ca.jacobian(res, z)])
-
-    zk = np.zeros(len(free))
-    r, J = (np.asarray(v) for v in newton(zk))
-    scale = max(1.0, float(np.max(np.abs(r))))
-    for it in range(1, int(max_iter) + 1):
-        zk = zk - np.linalg.solve(J, r.ravel())
-        r, J = (np.asarray(v) for v in newton(zk))
-        if np.max(np.abs(r)) <= tol * scale:
-            break
-    else:
-        raise RuntimeError(
-            f"static_equilibrium did not converge in {max_iter} Newton iterations "
-            f"(residual {np.max(np.abs(r)):.3e} > tol {tol * scale:.3e}); "
-            "the arm may buckle or have no equilibrium at these angles"
-        )
-    xe = x0.copy()
-    xe[free] = zk
+    xe, info = solve_free(model, x0, np.zeros(model.nu), free, tol, max_iter)
     u = -np.asarray(model.force(xe, np.zeros(model.nu))).ravel()[model.theta_indices]
-    return EquilibriumResult(xe, u, it, float(np.max(np.abs(r))))
+    if not (np.all(np.isfinite(xe)) and np.all(np.isfinite(u))):
+        raise ValueError(f"static_equilibrium: the equilibrium is not finite (deflections or holding torques "
+                         f"overflow: gravity = {model.params.gravity!r} is out of any physical range?)")
+    return EquilibriumResult(xe, u, info.iterations, float(info.residual))
+
+
+def solve_free(
+    model: FlexibleManipulator, x: np.ndarray, u: np.ndarray, free: list[int], tol: float, max_iter: int
+) -> tuple[np.ndarray, NewtonResult]:
+    """Solve ``f[free](x, u) = 0`` for ``q[free]`` (velocities and the other q fixed).
+
+    The one equilibrium solver (:func:`flexmanip._newton.newton`, with a line
+    search), shared by :func:`static_equilibrium` and modal analysis.  At rest
+    (``qdot = 0``) ``f = B u - dV/dq``, so only the gradient and Hessian of
+    ``V`` are needed (cached per model); otherwise the Jacobian of ``f``
+    (a steady spin).
+
+    Parameters
+    ----------
+    model : FlexibleManipulator
+        The arm.
+    x : numpy.ndarray (nx,)
+        Starting state; its velocities and the held coordinates are kept.
+    u : numpy.ndarray (nu,)
+        Constant joint torques [N m].
+    free : list of int
+        Coordinates solved for (indices into ``q``).
+    tol, max_iter : float, int
+        Newton tolerance (relative to the starting residual) and step limit.
+
+    Returns
+    -------
+    x : numpy.ndarray (nx,)
+        The equilibrium state.
+    info : NewtonResult
+        Residual and iterations.
+
+    Raises
+    ------
+    RuntimeError
+        If Newton's method does not converge.
+    ValueError
+        If the equations are not finite (forces overflow).
+    """
+    d = _functions(model)
+    nq = model.nq
+    Bu = model.input_matrix @ u
+    static = not np.any(x[nq:])
+
+    def residual(xk: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if static:
+            g, H = (np.asarray(a) for a in d.V(xk))
+            return (Bu - g.ravel())[free], -H[np.ix_(free, free)]
+        _, f = d.Mf(xk, u)
+        fq = np.asarray(d.fx(xk, u))[:, :nq]
+        return np.asarray(f).ravel()[free], fq[np.ix_(free, free)]
+
+    if not free:
+        return x.copy(), NewtonResult(np.zeros(0), 0.0, 0, True, 0.0)
+
+    def residual_z(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        xk = x.copy()
+        xk[free] = z
+        return residual(xk)
+
+    sol = newton(residual_z, x[free], tol=tol, max_iter=max_iter)
+    xk = x.copy()
+    xk[free] = sol.z
+    norm = sol.residual
+    if sol.converged:
+        return xk, sol
+    tol_scale = sol.threshold
+    what = "static equilibrium" if static else "steady relative equilibrium"
+    why = ("the arm may buckle or have no equilibrium at these angles" if static else
+           "the spin rate may exceed a buckling or divergence limit, or the constant torques u "
+           "may have no relative equilibrium")
+    raise RuntimeError(
+        f"{what} not found: Newton stopped after {sol.iterations} of {max_iter} iterations with "
+        f"residual {norm:.3e} > {tol_scale:.3e}; {why}"
+    )
+
+

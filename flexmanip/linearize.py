@@ -24,6 +24,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from . import _validate as _v
 from .model import FlexibleManipulator
 
 __all__ = ["LinearModel", "linearize"]
@@ -88,19 +89,20 @@ def _vector(name: str, value: Any, n: int, what: str) -> np.ndarray:
     """``value`` as ``n`` finite floats (zeros for None), else a TypeError/ValueError naming ``name``."""
     if value is None:
         return np.zeros(n)
-    try:
-        v = np.asarray(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be {n} {what}, got {value!r}") from None
-    if v.shape != (n,) or not np.all(np.isfinite(v)):
-        raise ValueError(f"{name} must be {n} finite {what}, got shape {v.shape}")
-    return v
+    return _v.real_array(name, value, (n,), shape_text=f"({n},) ({what})")
+
+
+def _require_finite(where: str, arrays: dict[str, np.ndarray]) -> None:
+    """ValueError when a linearisation is not finite (the state or torques overflow the model)."""
+    bad = [name for name, a in arrays.items() if not np.all(np.isfinite(a))]
+    if bad:
+        raise ValueError(f"{where}: {', '.join(bad)} not finite at this operating point: the state x or "
+                         "the torques u are out of the range the model can evaluate (overflow)")
 
 
 def _check_point(model: FlexibleManipulator, x: Any, u: Any) -> tuple[np.ndarray, np.ndarray]:
     """Validate an operating point; returns float arrays of shapes (nx,), (nu,)."""
-    if not isinstance(model, FlexibleManipulator):
-        raise TypeError(f"model must be a FlexibleManipulator, got {type(model).__name__}")
+    _v.instance("model", model, FlexibleManipulator, what="a FlexibleManipulator")
     return (_vector("x", x, model.nx, "numbers (model.state_names)"),
             _vector("u", u, model.nu, "joint torques [N m]"))
 
@@ -200,14 +202,14 @@ def linearize(model: FlexibleManipulator, x: Any = None, u: Any = None) -> Linea
                              "(the default is the static equilibrium at theta = 0 with its holding torques)")
         from .equilibrium import static_equilibrium
 
-        if not isinstance(model, FlexibleManipulator):
-            raise TypeError(f"model must be a FlexibleManipulator, got {type(model).__name__}")
+        _v.instance("model", model, FlexibleManipulator, what="a FlexibleManipulator")
         eq = static_equilibrium(model)
         x, u = eq.x, eq.u
     x, u = _check_point(model, x, u)
     nq = model.nq
     d = _functions(model)
     M, f = (np.asarray(a) for a in d.Mf(x, u))
+    _require_finite("linearize", {"M(q)": M, "f(x, u)": f})
     qdd0 = np.linalg.solve(M, f.ravel())
     fx = np.asarray(d.fx(x, u))
     fq, fqd = fx[:, :nq], fx[:, nq:]
@@ -217,6 +219,7 @@ def linearize(model: FlexibleManipulator, x: Any = None, u: Any = None) -> Linea
     A = np.block([[np.zeros((nq, nq)), np.eye(nq)], [lower_q, lower_qd]])
     B = np.vstack([np.zeros((nq, model.nu)), np.linalg.solve(M, np.asarray(d.fu(x, u)))])
     y0, C = (np.asarray(a) for a in d.out(x))
+    _require_finite("linearize", {"A": A, "B": B, "C": C, "y0": y0})
     n_links = model.nu
     return LinearModel(
         A=A, B=B, C=C, D=np.zeros((C.shape[0], model.nu)),

@@ -78,7 +78,9 @@ import numpy as np
 import scipy.linalg
 
 from . import fem
-from .linearize import _check_point, _functions
+from .equilibrium import solve_free as _solve_free
+from . import _validate as _v
+from .linearize import _check_point, _functions, _require_finite
 from .model import FlexibleManipulator, _assemble
 
 __all__ = ["ModalResult", "modal_analysis", "natural_frequencies", "PARTS"]
@@ -163,10 +165,8 @@ class ModalResult:
         n_modes : int or None
             Number of modes listed (all when None).
         """
-        if n_modes is not None and (isinstance(n_modes, bool) or not isinstance(n_modes, (int, np.integer))):
-            raise TypeError(f"n_modes must be None or an integer >= 1, got {n_modes!r}")
-        if n_modes is not None and n_modes < 1:
-            raise ValueError(f"n_modes must be None or an integer >= 1, got {n_modes!r}")
+        if n_modes is not None:
+            n_modes = _v.integer("n_modes", n_modes, low=1)
         n = self.n_modes if n_modes is None else min(int(n_modes), self.n_modes)
         head = f"{'mode':>4}  {'f [Hz]':>11}  " + "  ".join(f"{p:>8}" for p in PARTS)
         lines = [head, "-" * len(head)]
@@ -185,61 +185,6 @@ class ModalResult:
 # ----------------------------------------------------------------------
 # operating point
 # ----------------------------------------------------------------------
-def _newton_free(
-    model: FlexibleManipulator, x: np.ndarray, u: np.ndarray, free: list[int], tol: float, max_iter: int
-) -> tuple[np.ndarray, float]:
-    """Solve ``f[free](x, u) = 0`` for ``q[free]`` (velocities and other q fixed).
-
-    At rest (``qdot = 0``) ``f = B u - dV/dq``, so only the gradient and Hessian
-    of ``V`` are needed; otherwise the Jacobian of ``f``.
-    """
-    d = _functions(model)
-    nq = model.nq
-    Bu = model.input_matrix @ u
-    static = not np.any(x[nq:])
-
-    def residual(xk: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        if static:
-            g, H = (np.asarray(a) for a in d.V(xk))
-            return (Bu - g.ravel())[free], -H[np.ix_(free, free)]
-        _, f = d.Mf(xk, u)
-        fq = np.asarray(d.fx(xk, u))[:, :nq]
-        return np.asarray(f).ravel()[free], fq[np.ix_(free, free)]
-
-    xk = x.copy()
-    r, J = residual(xk)
-    scale = max(1.0, float(np.max(np.abs(r), initial=0.0)))
-    norm = float(np.max(np.abs(r), initial=0.0))
-    for _ in range(int(max_iter)):
-        if norm <= tol * scale:
-            return xk, norm
-        try:
-            step = np.linalg.solve(J, r)
-        except np.linalg.LinAlgError:
-            break
-        # backtracking keeps Newton from jumping to a folded branch
-        t = 1.0
-        while t > 1e-4:
-            trial = xk.copy()
-            trial[free] = xk[free] - t * step
-            r_t, J_t = residual(trial)
-            n_t = float(np.max(np.abs(r_t)))
-            if n_t < norm or n_t <= tol * scale:
-                break
-            t *= 0.5
-        xk, r, J, norm = trial, r_t, J_t, n_t
-    if norm <= tol * scale:
-        return xk, norm
-    what = "static equilibrium" if static else "steady relative equilibrium"
-    why = ("the arm may buckle or have no equilibrium at these angles" if static else
-           "the spin rate may exceed a buckling or divergence limit, or the constant torques u "
-           "may have no relative equilibrium")
-    raise RuntimeError(
-        f"{what} not found: Newton stopped after {max_iter} iterations with "
-        f"residual {norm:.3e} > {tol * scale:.3e}; {why}"
-    )
-
-
 def _operating_point(
     model: FlexibleManipulator, x: Any, u: Any, lock_motors: bool, spin_rate: float | None,
     tol: float, max_iter: int,
@@ -258,7 +203,7 @@ def _operating_point(
             others = [i for i in range(nq) if i not in thetas]
             xe = np.zeros(model.nx)
             if others:
-                xe, _ = _newton_free(model, xe, np.zeros(model.nu), others, tol, max_iter)
+                xe, _ = _solve_free(model, xe, np.zeros(model.nu), others, tol, max_iter)
             g, _ = _functions(model).V(xe)
             return xe, np.asarray(g).ravel()[thetas], free
         xe, ue = _check_point(model, x, u)
@@ -282,7 +227,7 @@ def _operating_point(
     xe[nq:] = 0.0
     xe[nq + thetas[0]] = spin
     if free:
-        xe, _ = _newton_free(model, xe, ue, free, tol, max_iter)
+        xe, _ = _solve_free(model, xe, ue, free, tol, max_iter)
     return xe, ue, free
 
 
@@ -419,31 +364,22 @@ def modal_analysis(
     RuntimeError
         If the (relative) equilibrium cannot be found.
     """
-    if not isinstance(model, FlexibleManipulator):
-        raise TypeError(f"model must be a FlexibleManipulator, got {type(model).__name__}")
-    if not isinstance(lock_motors, (bool, np.bool_)):
-        raise TypeError(f"lock_motors must be True or False, got {lock_motors!r}")
-    for name, v in (("zero_tol", zero_tol), ("rigid_tol", rigid_tol), ("tol", tol)):
-        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-            raise TypeError(f"{name} must be a number, got {v!r}")
-    if not (0.0 <= float(zero_tol) < 1.0):
-        raise ValueError(f"zero_tol must be in [0, 1), got {zero_tol!r}")
-    if not (0.0 <= float(rigid_tol) < 1.0):
-        raise ValueError(f"rigid_tol must be in [0, 1), got {rigid_tol!r}")
-    if not (math.isfinite(tol) and tol > 0):
-        raise ValueError(f"tol must be a finite number > 0, got {tol!r}")
-    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
-        raise ValueError(f"max_iter must be an integer >= 1, got {max_iter!r}")
-    if n_modes is not None and (isinstance(n_modes, bool) or not isinstance(n_modes, (int, np.integer))
-                                or n_modes < 1):
-        raise ValueError(f"n_modes must be None or an integer >= 1, got {n_modes!r}")
-    if spin_rate is not None and (isinstance(spin_rate, bool) or not isinstance(spin_rate, (int, float, np.floating))):
-        raise TypeError(f"spin_rate must be a number [rad/s] or None, got {spin_rate!r}")
+    _v.instance("model", model, FlexibleManipulator, what="a FlexibleManipulator")
+    lock_motors = _v.boolean("lock_motors", lock_motors)
+    zero_tol = _v.real("zero_tol", zero_tol, low=0.0, high=1.0, high_inclusive=False)
+    rigid_tol = _v.real("rigid_tol", rigid_tol, low=0.0, high=1.0, high_inclusive=False)
+    tol = _v.positive("tol", tol)
+    max_iter = _v.integer("max_iter", max_iter, low=1)
+    if n_modes is not None:
+        n_modes = _v.integer("n_modes", n_modes, low=1)
+    if spin_rate is not None:
+        spin_rate = _v.real("spin_rate", spin_rate)
 
     xe, ue, free = _operating_point(model, x, u, bool(lock_motors), spin_rate, tol, max_iter)
     nq = model.nq
     d = _functions(model)
     M, f = (np.asarray(a) for a in d.Mf(xe, ue))
+    _require_finite("modal_analysis", {"M(q)": M, "f(x, u)": f})
     f = f.ravel()
     Mr = M[np.ix_(free, free)]
     # acceleration of the free coordinates with the others held (zero at an equilibrium)
@@ -464,6 +400,7 @@ def modal_analysis(
         K = -(fx[:, :nq] - dMv)[np.ix_(free, free)]
         G = -fx[:, nq:][np.ix_(free, free)]
         G = 0.5 * (G - G.T)                 # gyroscopic part; the symmetric part is damping
+    _require_finite("modal_analysis", {"K": K, "G": G})
     n = len(free)
 
     empty = np.zeros(0)

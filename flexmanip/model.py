@@ -379,17 +379,19 @@ class FlexibleManipulator:
         Parameters
         ----------
         theta : array_like of shape (N,), optional
-            Shaft angles [rad]; zeros by default.
+            Shaft angles [rad]; zeros by default.  Exactly ``(N,)``: a 2-D
+            array or a scalar is refused, not flattened.
+
+        Returns
+        -------
+        numpy.ndarray (nx,)
         """
+        from ._validate import real_array
+
         x = np.zeros(self.nx)
         if theta is not None:
-            try:
-                theta = np.asarray(theta, dtype=float).reshape(-1)
-            except (TypeError, ValueError):
-                raise TypeError(f"theta must be {self.nu} finite angles [rad], got {theta!r}") from None
-            if theta.shape != (self.nu,) or not np.all(np.isfinite(theta)):
-                raise ValueError(f"theta must be {self.nu} finite angles, got {theta!r}")
-            x[self.theta_indices] = theta
+            x[self.theta_indices] = real_array("theta", theta, (self.nu,),
+                                               shape_text=f"({self.nu},) (shaft angles [rad], one per joint)")
         return x
 
     def summary(self) -> str:

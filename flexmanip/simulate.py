@@ -34,6 +34,7 @@ returned in ``res.u``.
 from __future__ import annotations
 
 import io
+import math
 import re
 import sys
 import threading
@@ -148,6 +149,26 @@ def _check_progress(progress: Any) -> None:
 
 def _check_integrator(kind: Any) -> str:
     return _v.choice("integrator", kind, INTEGRATORS)
+
+
+#: Largest |xdot| at the start that counts as a physical problem.  Beyond it (gravity = 1e300, a
+#: torque of 1e300, ...) CVODES's first-step estimate overflows and it returned the initial state
+#: with "success"; such inputs are refused instead.
+MAX_START_RATE = 1e100
+
+
+def _check_start(model: FlexibleManipulator, x0: np.ndarray, u0: Any) -> None:
+    """Refuse a start whose state derivative is not finite or beyond :data:`MAX_START_RATE`."""
+    u0 = np.asarray(u0, dtype=float).ravel()
+    if not np.all(np.isfinite(u0)):
+        return                          # a non-finite torque is reported as status "nan_input"
+    with np.errstate(all="ignore"):
+        xdot = np.asarray(model.ode(x0, u0), dtype=float).ravel()
+    worst = float(np.max(np.abs(xdot), initial=0.0)) if np.all(np.isfinite(xdot)) else math.inf
+    if worst > MAX_START_RATE:
+        raise ValueError(f"the state derivative at t[0] is {'not finite' if worst == math.inf else f'{worst:.3g}'}"
+                         f" (> {MAX_START_RATE:g}): the parameters (gravity = {model.params.gravity!r}), the "
+                         "torque at t[0] or x0 are out of any physical range")
 
 
 # SUNDIALS plugin options a user may pass through ``**options`` (CasADi 3.6-3.8).  The ones flexmanip
@@ -716,6 +737,7 @@ def simulate(
         profile = as_profile(torque, tt, model.nu, hold=hold)
     except ValueError as exc:
         raise ValueError(f"torque: {exc}") from None
+    _check_start(model, x0, profile(float(tt[0])))
 
     start = time.perf_counter()
     u_samples = profile.sample(tt)
@@ -842,6 +864,7 @@ def simulate_motion(
     _check_numbers(rtol, atol, max_step, max_num_steps, max_state, max_deflection)
     _check_progress(progress)
     x_full0 = model.rest_state() if x0 is None else _check_x0(x0, model.nx)
+    _check_start(model, x_full0, np.zeros(model.nu))
     if isinstance(motion, Motion):
         if motion.n != model.nu:
             raise ValueError(f"motion drives {motion.n} joints, the model has nu = {model.nu}")

@@ -126,7 +126,7 @@ def test_modal_and_linearize_arguments(model):
         fm.natural_frequencies(model, max_iter=0)
     with pytest.raises(TypeError, match="zero_tol"):
         fm.modal_analysis(model, zero_tol="a")
-    with pytest.raises(ValueError, match="n_modes"):
+    with pytest.raises(TypeError, match="n_modes"):
         fm.modal_analysis(model, n_modes="a")
     with pytest.raises(TypeError, match="x must be"):
         fm.linearize(model, x="abc")
