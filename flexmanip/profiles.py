@@ -20,12 +20,13 @@ theta_ddot)`` and ``motion.casadi_expr(t_sym)`` likewise.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import casadi as ca
 import numpy as np
+
+from . import _validate as _v
 
 __all__ = [
     "TorqueProfile",
@@ -46,14 +47,9 @@ __all__ = [
 # helpers
 # --------------------------------------------------------------------------
 def _vector(name: str, value: Any) -> np.ndarray:
-    """A finite 1-D float array (scalars become length 1)."""
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a number or a sequence of numbers, got {value!r}") from None
-    if arr.ndim > 1:
-        raise ValueError(f"{name} must be a scalar or a 1-D sequence (one entry per joint), got shape {arr.shape}")
-    arr = arr.reshape(-1)
+    """A finite 1-D float array; a scalar (documented: one value for every joint) becomes length 1."""
+    arr = _v.real_array(name, value, [(), (None,)],
+                        shape_text="a real number or a 1-D sequence (one entry per joint)").reshape(-1)
     if arr.size == 0:
         raise ValueError(f"{name} must not be empty")
     if not np.all(np.isfinite(arr)):
@@ -86,18 +82,15 @@ def _grid(name: str, times: Any) -> np.ndarray:
 
 
 def _table(name: str, values: Any, n: int) -> np.ndarray:
-    try:
-        v = np.array(values, dtype=float)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be an array of numbers") from None
-    if v.ndim == 1:
+    v = _v.real_array(name, values, [(n, None), (n,)], shape_text=f"(len(times), nu) = ({n}, nu) or ({n},)")
+    if v.ndim == 1:                  # documented: (n,) is one joint
         v = v.reshape(-1, 1)
-    if v.ndim != 2 or v.shape[0] != n:
-        raise ValueError(f"{name} must have shape (len(times), nu) = ({n}, nu), got {np.shape(values)}")
-    if not np.all(np.isfinite(v)):
-        raise ValueError(f"{name} must be finite")
     v.setflags(write=False)
     return v
+
+
+def _time(t: Any) -> float:
+    return _v.real("t", t, allow_inf=True)
 
 
 class TorqueProfile:
@@ -132,7 +125,18 @@ class TorqueProfile:
         raise NotImplementedError
 
     def broadcast(self, nu: int) -> "TorqueProfile":
-        """The same profile for ``nu`` joints (scalar entries repeated)."""
+        """The same profile for ``nu`` joints (scalar entries repeated).
+
+        Parameters
+        ----------
+        nu : int
+            Number of joints (>= 1).
+
+        Returns
+        -------
+        TorqueProfile
+        """
+        nu = _v.integer("nu", nu, low=1)
         if self.nu == nu:
             return self
         if self.nu != 1:
@@ -143,8 +147,19 @@ class TorqueProfile:
         raise NotImplementedError
 
     def sample(self, t: Any) -> np.ndarray:
-        """Values on the times ``t``, shape ``(len(t), nu)``."""
-        return np.array([self(float(tk)) for tk in np.asarray(t, dtype=float).reshape(-1)]).reshape(-1, self.nu)
+        """Values on the times ``t``, shape ``(len(t), nu)``.
+
+        Parameters
+        ----------
+        t : array_like (n,)
+            Times [s].
+
+        Returns
+        -------
+        numpy.ndarray (n, nu)
+        """
+        tt = _v.real_array("t", t, (None,), shape_text="(n,) (times [s])")
+        return np.array([self(float(tk)) for tk in tt]).reshape(-1, self.nu)
 
 
 # --------------------------------------------------------------------------
@@ -181,7 +196,7 @@ class Sine(TorqueProfile):
                                       phase=self.phase, offset=self.offset))
 
     def __call__(self, t: float) -> np.ndarray:
-        t = float(t)
+        t = _time(t)
         return _broadcast(self.offset + self.amplitude * np.sin(2 * np.pi * self.frequency * t + self.phase),
                           self.nu).astype(float)
 
@@ -219,7 +234,7 @@ class Step(TorqueProfile):
         _set(self, "nu", _common_size("Step", value=self.value, time=self.time, initial=self.initial))
 
     def __call__(self, t: float) -> np.ndarray:
-        t = float(t)
+        t = _time(t)
         return np.where(t >= _broadcast(self.time, self.nu), _broadcast(self.value, self.nu),
                         _broadcast(self.initial, self.nu)).astype(float)
 
@@ -244,6 +259,7 @@ class Constant(TorqueProfile):
         _set(self, "nu", self.value.size)
 
     def __call__(self, t: float) -> np.ndarray:
+        _time(t)
         return np.array(self.value, dtype=float)
 
     def casadi_expr(self, t: ca.SX) -> ca.SX:
@@ -277,7 +293,7 @@ class PiecewiseConstant(TorqueProfile):
         _set(self, "nu", self.values.shape[1])
 
     def __call__(self, t: float) -> np.ndarray:
-        k = int(np.searchsorted(self.times, float(t), side="right")) - 1
+        k = int(np.searchsorted(self.times, _time(t), side="right")) - 1
         return np.array(self.values[max(k, 0)], dtype=float)
 
     def casadi_expr(self, t: ca.SX) -> ca.SX:
@@ -313,7 +329,8 @@ class PiecewiseLinear(TorqueProfile):
         _set(self, "nu", self.values.shape[1])
 
     def __call__(self, t: float) -> np.ndarray:
-        return np.array([np.interp(float(t), self.times, self.values[:, j]) for j in range(self.nu)])
+        t = _time(t)
+        return np.array([np.interp(t, self.times, self.values[:, j]) for j in range(self.nu)])
 
     def casadi_expr(self, t: ca.SX) -> ca.SX:
         """The torque as a CasADi expression of the time symbol ``t`` (SX, nu x 1)."""
@@ -348,6 +365,8 @@ def as_profile(
     torque : TorqueProfile, callable, array_like or None
         * a profile: returned (scalar entries broadcast to ``nu`` joints);
         * ``None`` or a scalar: a constant torque (``None`` = zero);
+        * an array of shape ``(nu,)`` (when ``len(t) != nu``): a constant
+          torque per joint;
         * an array of shape ``(len(t), nu)`` (or ``(len(t),)`` when
           ``nu == 1``): values on the grid ``t``, held piecewise-constant
           (``hold="constant"``: ``torque[k]`` on ``[t[k], t[k+1])``) or
@@ -367,9 +386,9 @@ def as_profile(
     -------
     TorqueProfile
     """
-    if hold not in ("constant", "linear"):
-        raise ValueError(f"hold must be 'constant' or 'linear', got {hold!r}")
-    tt = np.asarray(t, dtype=float).reshape(-1)
+    hold = _v.choice("hold", hold, ("constant", "linear"))
+    tt = _v.times("t", t, min_size=1)
+    nu = _v.integer("nu", nu, low=1)
     if torque is None:
         return Constant(np.zeros(nu))
     if isinstance(torque, TorqueProfile):
@@ -378,33 +397,28 @@ def as_profile(
         rows = []
         for tk in tt:
             try:
-                val = np.asarray(torque(float(tk)), dtype=float).reshape(-1)
+                out = torque(float(tk))
             except (TypeError, ValueError) as exc:
                 raise TypeError(f"torque callable must return {nu} numbers for a time t, failed at t={tk}: {exc}") from None
-            if val.size == 1 and nu > 1:
-                val = np.repeat(val, nu)
-            if val.shape != (nu,):
-                raise ValueError(f"torque callable must return shape ({nu},) (nu), got {val.shape} at t={tk}")
-            rows.append(val)
+            # NaN/inf allowed: the simulator stops there with status "nan_input"
+            val = _v.real_array(f"torque callable's value at t={tk}", out, [(nu,), ()] if nu > 1 else [(1,), ()],
+                                finite=False, allow_nan=True, shape_text=f"({nu},) (nu) or a scalar for every joint")
+            rows.append(np.broadcast_to(val.reshape(-1), (nu,)))
         values = np.array(rows)
         return _array_profile(tt, values, hold, source=torque)
     if isinstance(torque, (str, bytes)):
         raise TypeError("torque must be a profile, a callable t -> (nu,), an array of shape (len(t), nu) "
                         f"or None, got the string {torque!r}")
-    if np.isscalar(torque):
-        return Constant(np.full(nu, float(torque)))
-    try:
-        values = np.array(torque, dtype=float)
-    except (TypeError, ValueError):
-        raise TypeError(
-            "torque must be a profile, a callable t -> (nu,), an array of shape (len(t), nu) or None, "
-            f"got {type(torque).__name__}") from None
-    if values.ndim == 1 and nu == 1:
+    if np.ndim(torque) == 0 and not isinstance(torque, (list, tuple)):
+        return Constant(np.full(nu, _v.real("torque", torque)))
+    shapes = [(tt.size, nu)] + ([(tt.size,)] if nu == 1 else []) + ([(nu,)] if tt.size != nu else [])
+    values = _v.real_array("torque", torque, shapes, finite=False, allow_nan=True,
+                           shape_text=f"(len(t), nu) = ({tt.size}, {nu})"
+                                      + (f" or ({nu},) (a constant per joint)" if tt.size != nu else ""))
+    if values.ndim == 1 and nu == 1 and values.size == tt.size:
         values = values.reshape(-1, 1)
-    if values.ndim == 1 and values.size == nu and tt.size != nu:
+    elif values.ndim == 1:
         return Constant(values)
-    if values.shape != (tt.size, nu):
-        raise ValueError(f"torque array must have shape (len(t), nu) = ({tt.size}, {nu}), got {values.shape}")
     return _array_profile(tt, values, hold)
 
 
@@ -439,7 +453,7 @@ class Motion:
     n: int
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        th, thd, thdd = (np.asarray(v, dtype=float).reshape(-1) for v in self.function()(float(t)))
+        th, thd, thdd = (np.asarray(v, dtype=float).reshape(-1) for v in self.function()(_time(t)))
         return th, thd, thdd
 
     def function(self) -> ca.Function:
@@ -484,18 +498,10 @@ class SmoothSpinUp(Motion):
     theta0: Any = 0.0
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.omega_s, (int, float)) and math.isfinite(self.omega_s)):
-            raise ValueError(f"SmoothSpinUp.omega_s must be a finite number, got {self.omega_s!r}")
-        if not (isinstance(self.T_s, (int, float)) and self.T_s > 0 and math.isfinite(self.T_s)):
-            raise ValueError(f"SmoothSpinUp.T_s must be > 0 s, got {self.T_s!r}")
-        for name in ("n_joints", "joint"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
-                raise TypeError(f"SmoothSpinUp.{name} must be an integer, got {v!r}")
-        if int(self.n_joints) < 1:
-            raise ValueError(f"SmoothSpinUp.n_joints must be >= 1, got {self.n_joints!r}")
-        if not 0 <= int(self.joint) < int(self.n_joints):
-            raise ValueError(f"SmoothSpinUp.joint must be in [0, n_joints), got {self.joint!r}")
+        _set(self, "omega_s", _v.real("SmoothSpinUp.omega_s", self.omega_s))
+        _set(self, "T_s", _v.positive("SmoothSpinUp.T_s", self.T_s))
+        _set(self, "n_joints", _v.integer("SmoothSpinUp.n_joints", self.n_joints, low=1))
+        _set(self, "joint", _v.integer("SmoothSpinUp.joint", self.joint, low=0, high=self.n_joints - 1))
         th0 = _vector("SmoothSpinUp.theta0", self.theta0)
         if th0.size not in (1, int(self.n_joints)):
             raise ValueError(f"SmoothSpinUp.theta0 must have 1 or n_joints = {self.n_joints} entries")
@@ -551,10 +557,8 @@ class QuinticMove(Motion):
         a = _vector("QuinticMove.start", self.start)
         b = _vector("QuinticMove.end", self.end)
         n = _common_size("QuinticMove", start=a, end=b)
-        if not (isinstance(self.duration, (int, float)) and self.duration > 0 and math.isfinite(self.duration)):
-            raise ValueError(f"QuinticMove.duration must be > 0 s, got {self.duration!r}")
-        if not (isinstance(self.t0, (int, float)) and math.isfinite(self.t0)):
-            raise ValueError(f"QuinticMove.t0 must be a finite time, got {self.t0!r}")
+        _set(self, "duration", _v.positive("QuinticMove.duration", self.duration))
+        _set(self, "t0", _v.real("QuinticMove.t0", self.t0))
         _set(self, "start", tuple(_broadcast(a, n).tolist()))
         _set(self, "end", tuple(_broadcast(b, n).tolist()))
 
