@@ -50,6 +50,7 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
+from . import _validate as _v
 from .params import ManipulatorParams
 
 __all__ = ["Case", "SweepTable", "sweep", "apply_changes"]
@@ -170,6 +171,7 @@ class SweepTable:
         return iter(self.rows)
 
     def __getitem__(self, column: str) -> np.ndarray:
+        _v.instance("column", column, str, what="a column name (str)")
         if column not in self.columns:
             raise KeyError(f"no column {column!r}; columns: {self.columns}")
         vals = [r.get(column) for r in self.rows]
@@ -184,7 +186,7 @@ class SweepTable:
 
     def to_csv(self, path: "str | os.PathLike") -> Path:
         """Write the table as CSV to ``path`` (one header row); returns the path."""
-        path = Path(path)
+        path = Path(_v.path_like("path", path))
         with path.open("w", newline="") as fh:
             w = csv.DictWriter(fh, fieldnames=self.columns, restval="")
             w.writeheader()
@@ -314,6 +316,29 @@ def _cases(grid: Mapping[str, Sequence] | None, samples: Iterable[Mapping[str, A
     return [dict(s) for s in samples]
 
 
+def _check_simulate_kwargs(simulate_kwargs: Any) -> dict:
+    """``simulate_kwargs`` checked now (not in every case): simulate's keywords or integrator options."""
+    import inspect
+
+    from .simulate import _RESERVED_OPTIONS, INTEGRATOR_OPTIONS, INTEGRATORS, simulate
+
+    if simulate_kwargs is None:
+        return {}
+    if not isinstance(simulate_kwargs, Mapping):
+        raise TypeError(f"simulate_kwargs must be a dict of flexmanip.simulate arguments, "
+                        f"got {_v.describe(simulate_kwargs)}")
+    kw = dict(simulate_kwargs)
+    own = {"t": "sweep's t=", "torque": "sweep's torque=", "x0": "sweep's x0=", "model": "the sweep's cases"}
+    clash = sorted(set(kw) & set(own))
+    if clash:
+        raise ValueError(f"simulate_kwargs: {clash[0]!r} is set by the sweep; use {own[clash[0]]} instead")
+    params = set(inspect.signature(simulate).parameters) - {"options", *own}
+    kind = kw.get("integrator", "cvodes")
+    allowed = params | set(INTEGRATOR_OPTIONS[kind if kind in INTEGRATORS else "cvodes"])
+    reserved = {k: v for k, v in _RESERVED_OPTIONS.items() if k not in params}
+    return _v.check_options("simulate_kwargs", kw, allowed, reserved)
+
+
 def _to_python(v: Any) -> Any:
     return v.item() if isinstance(v, np.generic) else v
 
@@ -400,20 +425,22 @@ def sweep(
         raise ValueError(f"sweep keys {unused} are not parameter paths ('gravity', 'payload.mass', "
                          "'links.EI', 'joints[0].stiffness', ...) and nothing uses free variables "
                          "(give evaluate=, or a callable torque= or x0= that reads case[key])")
-    if n_workers is not None and (isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 1):
-        raise ValueError(f"n_workers must be an integer >= 1, got {n_workers!r}")
-    if evaluate is not None and not callable(evaluate):
-        raise TypeError("evaluate must be callable (Case -> dict)")
+    if n_workers is not None:
+        n_workers = _v.integer("n_workers", n_workers, low=1)
+    _v.callable_("evaluate", evaluate, signature="evaluate(case) -> dict", allow_none=True)
     if isinstance(x0, str) and x0 not in ("equilibrium", "rest"):
         raise ValueError(f"x0 must be 'rest', 'equilibrium', an array or a callable, got {x0!r}")
-    if not (compile in (True, False, "auto")):
-        raise ValueError(f"compile must be True, False or 'auto', got {compile!r}")
+    progress = _v.boolean("progress", progress)
+    compile = (_v.boolean("compile", compile) if isinstance(compile, (bool, np.bool_))
+               else _v.choice("compile", compile, ("auto",)))
+    if client is not None and not callable(getattr(client, "submit", None)):
+        raise TypeError(f"client must be a distributed.Client or None, got {_v.describe(client)}")
     if t is None:
         tt = np.linspace(0.0, 1.0, 201)
     else:
         from .simulate import _check_grid
         tt = _check_grid(t)                             # a bad grid fails now, not in every case
-    kw = dict(simulate_kwargs or {})
+    kw = _check_simulate_kwargs(simulate_kwargs)
     common = (base, evaluate, torque, tt, x0, kw, compile)
 
     bar = _Progress(len(cases), progress)
