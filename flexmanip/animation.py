@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from . import _validate as _v
 from .plotting import _check_model_result, auto_exaggeration, exaggerated_state
 
 __all__ = ["animate"]
@@ -48,17 +49,19 @@ def animate(model: Any, res: Any, path: str | Path, exaggeration: float | None =
     import matplotlib.pyplot as plt
     from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
 
-    path = Path(path)
+    _check_model_result(model, res)
+    path = Path(_v.path_like("path", path))
     suffix = path.suffix.lower()
     if suffix not in (".gif", ".mp4"):
         raise ValueError(f"path must end in .gif or .mp4, got {str(path)!r}")
     if suffix == ".mp4" and shutil.which("ffmpeg") is None:
         raise ValueError("writing .mp4 needs ffmpeg on the PATH; write a .gif instead")
-    if not (isinstance(fps, (int, np.integer)) and 1 <= fps <= 100):
-        raise ValueError(f"fps must be an integer in 1..100, got {fps!r}")
-    if not (isinstance(max_frames, (int, np.integer)) and max_frames >= 2):
-        raise ValueError(f"max_frames must be an integer >= 2, got {max_frames!r}")
-    _check_model_result(model, res)
+    fps = _v.integer("fps", fps, low=1, high=100)
+    max_frames = _v.integer("max_frames", max_frames, low=2)
+    trace = _v.boolean("trace", trace)
+    dpi = _v.positive("dpi", dpi)
+    if exaggeration is not None:
+        exaggeration = _v.positive("exaggeration", exaggeration)
     if len(res.t) < 2:
         raise ValueError("the result needs at least 2 samples to animate")
     if exaggeration is None:

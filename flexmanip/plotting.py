@@ -19,6 +19,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from . import _validate as _v
+
 __all__ = [
     "exaggerated_state",
     "auto_exaggeration",
@@ -88,6 +90,37 @@ def _check_model_result(model: Any, res: Any) -> None:
                          "use res.get_model()")
 
 
+def _check_result(res: Any) -> None:
+    from .results import SimulationResult
+
+    _v.instance("res", res, SimulationResult)
+
+
+def _check_axes(name: str, ax: Any, n: int | None = None) -> None:
+    """``ax`` is None or a matplotlib Axes (``n``: a sequence of that many Axes)."""
+    if ax is None:
+        return
+    from matplotlib.axes import Axes
+
+    if n is None:
+        _v.instance(name, ax, Axes, what="a matplotlib Axes or None")
+        return
+    if isinstance(ax, (str, bytes)) or not hasattr(ax, "__len__") or len(ax) != n \
+            or not all(isinstance(a, Axes) for a in ax):
+        raise TypeError(f"{name} must be None or {n} matplotlib Axes, got {_v.describe(ax)}")
+
+
+def _check_title(title: Any) -> None:
+    if title is not None:
+        _v.instance("title", title, str, what="a str or None")
+
+
+def _check_plot(res: Any, ax: Any, title: Any) -> None:
+    _check_result(res)
+    _check_axes("ax", ax)
+    _check_title(title)
+
+
 def exaggerated_state(model: Any, x: np.ndarray, factor: float) -> np.ndarray:
     """State with every deflection coordinate multiplied by ``factor``.
 
@@ -102,9 +135,11 @@ def exaggerated_state(model: Any, x: np.ndarray, factor: float) -> np.ndarray:
     factor : float
         Exaggeration factor, > 0 (1 draws the true shape).
     """
-    if not (np.isfinite(factor) and factor > 0):
-        raise ValueError(f"exaggeration factor must be finite and > 0, got {factor!r}")
-    x = np.array(x, dtype=float).reshape(-1)
+    from .model import FlexibleManipulator
+
+    _v.instance("model", model, FlexibleManipulator, what="a FlexibleManipulator")
+    factor = _v.positive("factor (the exaggeration)", factor)
+    x = _v.real_array("x", x, (model.nx,), shape_text=f"({model.nx},) (model.nx)")
     idx = list(model.psi_indices) + [k for link in model.elastic_indices for k in link]
     x[idx] *= factor
     return x
@@ -116,6 +151,8 @@ def auto_exaggeration(model: Any, res: Any, fraction: float = 0.05) -> float:
     Chosen so that the largest tip deflection of the run is drawn as about
     ``fraction`` of the arm's reach; 1 when there is no deflection.
     """
+    _check_model_result(model, res)
+    fraction = _v.positive("fraction", fraction)
     tips = np.asarray(res.tip_deflection)
     w_max = float(np.max(np.abs(tips))) if tips.size else 0.0
     reach = sum(link.hub_radius + link.length for link in model.params.links)
@@ -135,6 +172,7 @@ def auto_exaggeration(model: Any, res: Any, fraction: float = 0.05) -> float:
 # --------------------------------------------------------------------------
 def plot_torques(res: Any, ax: Any = None, title: str | None = "Applied joint torques") -> Any:
     """Torques ``tau_i(t)`` [N m]."""
+    _check_plot(res, ax, title)
     ax = _axes(ax)
     for j in range(_n_links(res)):
         ax.plot(res.t, res.u[:, j], label=f"$\\tau_{j + 1}$")
@@ -149,6 +187,8 @@ def plot_angles(res: Any, ax: Any = None, relative: bool = True,
     ``i+1`` (link ``i``'s tip, turned by its slope when ``tip_slope_coupling``
     is on; design notes §4); positive is counter-clockwise.
     """
+    _check_plot(res, ax, title)
+    relative = _v.boolean("relative", relative)
     ax = _axes(ax)
     for j in range(_n_links(res)):
         th = np.degrees(res[f"theta{j + 1}"])
@@ -163,6 +203,7 @@ def plot_angles(res: Any, ax: Any = None, relative: bool = True,
 
 def plot_velocities(res: Any, ax: Any = None, title: str | None = "Angular velocities of the links") -> Any:
     """Shaft angular velocities ``theta_i_dot`` [deg/s]."""
+    _check_plot(res, ax, title)
     ax = _axes(ax)
     for j in range(_n_links(res)):
         ax.plot(res.t, np.degrees(res[f"theta{j + 1}_dot"]), label=f"$\\dot\\theta_{j + 1}$", lw=0.8)
@@ -171,6 +212,7 @@ def plot_velocities(res: Any, ax: Any = None, title: str | None = "Angular veloc
 
 def plot_tip_deflections(res: Any, ax: Any = None, title: str | None = "Tip deflections of the links") -> Any:
     """Tip deflection of each link in its hub frame [mm]."""
+    _check_plot(res, ax, title)
     ax = _axes(ax)
     tips = np.asarray(res.tip_deflection)
     for j in range(tips.shape[1]):
@@ -188,6 +230,10 @@ def plot_torsion(res: Any, joint: int = 1, axes: Sequence[Any] | None = None,
         Joint number, 1-based. The joint must be flexible.
     axes : pair of matplotlib axes, optional
     """
+    _check_result(res)
+    joint = _v.integer("joint", joint, low=1)
+    _check_axes("axes", axes, 2)
+    _check_title(title)
     name = f"psi{joint}"
     if name not in res.state_names:
         raise ValueError(f"joint {joint} has no torsional coordinate (rigid joint or no such joint); "
@@ -219,6 +265,14 @@ def plot_configuration(model: Any, res: Any, times: Sequence[float] | int = 6, e
         Factor on the deflections; by default :func:`auto_exaggeration`.
     """
     _check_model_result(model, res)
+    _check_axes("ax", ax)
+    _check_title(title)
+    if exaggeration is not None:
+        exaggeration = _v.positive("exaggeration", exaggeration)
+    if isinstance(times, (int, np.integer)) and not isinstance(times, (bool, np.bool_)):
+        times = _v.integer("times", times, low=1)
+    else:
+        times = _v.real_array("times", times, (None,), shape_text="(n,) (instants [s]) or an int")
     outside = ax is None          # own figure: legend to the right of the axes
     if ax is None:
         ax = _axes(None, figsize=(7.6, 5.6))
@@ -230,7 +284,7 @@ def plot_configuration(model: Any, res: Any, times: Sequence[float] | int = 6, e
             raise ValueError(f"times must be >= 1 instants, got {times}")
         ks = np.unique(np.linspace(0, len(res.t) - 1, int(times)).round().astype(int))
     else:
-        tv = np.asarray(times, dtype=float).reshape(-1)
+        tv = times
         span = res.t[-1] - res.t[0]
         if tv.size == 0 or np.any(~np.isfinite(tv)) or np.any(tv < res.t[0] - 1e-9 * span) \
                 or np.any(tv > res.t[-1] + 1e-9 * span):
@@ -264,6 +318,10 @@ def plot_overview(model: Any, res: Any, title: str | None = None, exaggeration: 
     """The paper's figure set in one figure: torques, angles, velocities,
     tip deflections, torsion of joint 1 and the deformed configuration, plus
     the end-effector path."""
+    _check_model_result(model, res)
+    _check_title(title)
+    if exaggeration is not None:
+        exaggeration = _v.positive("exaggeration", exaggeration)
     plt = _pyplot()
     fig, axs = plt.subplots(4, 2, figsize=(12, 13))
     fig.subplots_adjust(left=0.07, right=0.98, bottom=0.04, top=0.95, hspace=0.35, wspace=0.2)
@@ -292,6 +350,11 @@ def plot_overview(model: Any, res: Any, title: str | None = None, exaggeration: 
 
 def save_figure(fig_or_ax: Any, path: str | Path, dpi: int = 110) -> Path:
     """Save a figure (or the figure of an axes) as PNG and close it."""
+    path = _v.path_like("path", path)
+    dpi = _v.positive("dpi", dpi)
+    if not (hasattr(fig_or_ax, "savefig") or hasattr(fig_or_ax, "figure")
+            or isinstance(fig_or_ax, (list, tuple, np.ndarray))):
+        raise TypeError(f"fig_or_ax must be a matplotlib Figure or Axes, got {_v.describe(fig_or_ax)}")
     fig = fig_or_ax.figure if hasattr(fig_or_ax, "figure") and not hasattr(fig_or_ax, "savefig") else fig_or_ax
     if isinstance(fig_or_ax, (list, tuple, np.ndarray)):
         fig = np.ravel(fig_or_ax)[0].figure

@@ -17,6 +17,7 @@ from typing import Any, Iterable
 import casadi as ca
 import numpy as np
 
+from . import _validate as _v
 from .modal import ModalResult
 from .model import FlexibleManipulator
 
@@ -41,10 +42,12 @@ def mode_displacement(result: ModalResult, mode: int) -> tuple[np.ndarray, np.nd
         ``(2, K)`` points of the arm at ``result.x`` and their displacement per
         unit modal coordinate (real part for a complex mode).
     """
+    _v.instance("result", result, ModalResult)
     model = result.model
     if model is None:
         raise ValueError("result has no model attached; use flexmanip.modal_analysis")
-    if not (0 <= int(mode) < result.n_modes):
+    mode = _v.integer("mode", mode)
+    if not (0 <= mode < result.n_modes):
         raise ValueError(f"mode must be in 0..{result.n_modes - 1}, got {mode!r}")
     fn = _JAC_CACHE.get(model)
     if fn is None:
@@ -90,18 +93,26 @@ def plot_mode_shapes(
     """
     import matplotlib.pyplot as plt
 
-    if not scale > 0:
-        raise ValueError(f"scale must be > 0, got {scale!r}")
-    if isinstance(modes, (int, np.integer)) and not isinstance(modes, bool):
+    _v.instance("result", result, ModalResult)
+    scale = _v.positive("scale", scale)
+    if ncols is not None:
+        ncols = _v.integer("ncols", ncols, low=1)
+    show_shares = _v.boolean("show_shares", show_shares)
+    if result.model is None:
+        raise ValueError("result has no model attached; use flexmanip.modal_analysis")
+    if isinstance(modes, (int, np.integer)) and not isinstance(modes, (bool, np.bool_)):
         if modes < 1:
             raise ValueError(f"modes: a number of modes must be >= 1, got {modes}")
         modes = list(range(min(int(modes), result.n_modes)))
     if isinstance(modes, (str, bytes)) or not hasattr(modes, "__iter__"):
         raise TypeError(f"modes must be a number of modes or an iterable of 0-based mode numbers, got {modes!r}")
     modes = list(modes)
-    if not all(isinstance(k, (int, np.integer)) and not isinstance(k, bool) for k in modes):
+    if not all(isinstance(k, (int, np.integer)) and not isinstance(k, (bool, np.bool_)) for k in modes):
         raise TypeError(f"modes: mode numbers must be integers (0-based), got {modes!r}")
     modes = [int(k) for k in modes]
+    bad = [k for k in modes if not 0 <= k < result.n_modes]
+    if bad:
+        raise ValueError(f"modes: mode numbers must be in 0..{result.n_modes - 1}, got {bad}")
     if not modes:
         raise ValueError("no modes to draw (the result has no elastic modes?)")
     if axes is None:
@@ -113,7 +124,11 @@ def plot_mode_shapes(
         for ax in axes[len(modes):]:
             ax.set_visible(False)
     else:
-        axes = list(np.ravel(axes))
+        from matplotlib.axes import Axes
+
+        axes = list(np.ravel(np.asarray(axes, dtype=object))) if not isinstance(axes, Axes) else [axes]
+        if not all(isinstance(a, Axes) for a in axes):
+            raise TypeError(f"axes must be a sequence of matplotlib Axes, got {_v.describe(axes)}")
         if len(axes) < len(modes):
             raise ValueError(f"axes: need {len(modes)}, got {len(axes)}")
         fig = axes[0].figure
