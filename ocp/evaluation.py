@@ -16,6 +16,7 @@ import casadi as ca
 import numpy as np
 
 import flexmanip as fm
+from flexmanip import _validate as _v
 
 __all__ = ["ResidualVibration", "residual_vibration"]
 
@@ -89,17 +90,19 @@ def residual_vibration(model: fm.FlexibleManipulator, profile: Any, duration: fl
     -------
     ResidualVibration
     """
-    if not isinstance(model, fm.FlexibleManipulator):
-        raise TypeError(f"model must be a flexmanip.FlexibleManipulator, got {type(model).__name__}")
-    if not callable(profile):
-        raise TypeError(f"profile must be a torque profile (callable t -> (nu,)), got {type(profile).__name__}")
-    for name, v in (("duration", duration), ("settle", settle)):
-        if isinstance(v, bool) or not isinstance(v, (int, float, np.floating)) or not (v > 0 and math.isfinite(v)):
-            raise ValueError(f"{name} must be a finite number > 0 s, got {v!r}")
-    u_end = np.asarray(profile(float(duration)), dtype=float).reshape(-1)
-    if u_end.shape != (model.nu,):
-        raise ValueError(f"profile gives {u_end.size} torques, the model has nu = {model.nu}")
-    held = _Held(profile, float(duration), u_end)
+    _v.instance("model", model, fm.FlexibleManipulator, what="a flexmanip.FlexibleManipulator")
+    _v.callable_("profile", profile, signature="(a torque profile t -> (nu,))")
+    duration = _v.positive("duration", duration)
+    settle = _v.positive("settle", settle)
+    rtol, atol = _v.positive("rtol", rtol), _v.positive("atol", atol)
+    samples_per_second = _v.integer("samples_per_second", samples_per_second, low=1)
+    if goal is not None:
+        goal = _v.real_array("goal", goal, (model.nu,), shape_text=f"({model.nu},) (goal shaft angles [rad])")
+    if x0 is not None:
+        x0 = _v.real_array("x0", x0, (model.nx,), shape_text=f"({model.nx},) (model.nx)")
+    u_end = _v.real_array("profile(duration)", profile(duration), (model.nu,),
+                          shape_text=f"({model.nu},) (one torque per joint, model.nu)")
+    held = _Held(profile, duration, u_end)
     if x0 is None:
         x0 = fm.static_equilibrium(model, np.zeros(model.nu)).x
     n_move = max(int(duration * 200), 20)
@@ -114,7 +117,7 @@ def residual_vibration(model: fm.FlexibleManipulator, profile: Any, duration: fl
     if Xw.shape[0] == 0:
         nan = np.full(model.nu, np.nan)
         return ResidualVibration(nan, math.nan, math.nan, nan, sim, False, float(duration), float(settle))
-    theta_end = Xw[-1, model.theta_indices] if goal is None else np.asarray(goal, dtype=float).reshape(-1)
+    theta_end = Xw[-1, model.theta_indices] if goal is None else goal
     eq = fm.static_equilibrium(model, theta_end)
     xg = eq.x
     tip_g = np.asarray(model.tip_deflection(xg)).ravel()

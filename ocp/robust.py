@@ -9,10 +9,26 @@ from typing import Any, Sequence
 import numpy as np
 
 import flexmanip as fm
+from flexmanip import _validate as _v
 
 from .problem import RestToRest
 
 __all__ = ["robust_rest_to_rest"]
+
+
+def _check_options(options: dict) -> None:
+    """``**options`` must be keywords of :class:`RestToRest`; ``optimizer_model`` is this function's job."""
+    import inspect
+
+    params = inspect.signature(RestToRest.__init__).parameters
+    allowed = [n for n, q in params.items() if q.kind is inspect.Parameter.KEYWORD_ONLY]
+    own = {n: "the positional argument" for n, q in params.items()
+           if q.kind is inspect.Parameter.POSITIONAL_OR_KEYWORD and n != "self"}
+    own["optimizer_model"] = "payload_masses (one optimiser copy per mass)"
+    try:
+        _v.check_options("options", options, [a for a in allowed if a not in own], own)
+    except ValueError as exc:
+        raise TypeError(f"robust_rest_to_rest: {exc}") from None
 
 
 def robust_rest_to_rest(model: fm.FlexibleManipulator, start: Any, goal: Any, duration: float,
@@ -41,17 +57,17 @@ def robust_rest_to_rest(model: fm.FlexibleManipulator, start: Any, goal: Any, du
     **options
         Further :class:`RestToRest` options.
     """
-    if not isinstance(model, fm.FlexibleManipulator):
-        raise TypeError(f"model must be a flexmanip.FlexibleManipulator, got {type(model).__name__}")
-    try:
-        masses = [float(m) for m in payload_masses]
-    except (TypeError, ValueError):
-        raise TypeError(f"payload_masses must be a sequence of masses [kg], got {payload_masses!r}") from None
-    if not masses or any(not (m >= 0 and math.isfinite(m)) for m in masses):
-        raise ValueError(f"payload_masses must be finite masses >= 0 kg, got {payload_masses!r}")
+    _v.instance("model", model, fm.FlexibleManipulator, what="a flexmanip.FlexibleManipulator")
+    masses = list(_v.real_array("payload_masses", payload_masses, (None,), low=0.0,
+                                shape_text="(n,) (payload masses [kg])"))
+    if not masses:
+        raise ValueError("payload_masses must hold at least one mass [kg], got none")
+    if stiffening is not None:
+        stiffening = _v.boolean("stiffening", stiffening)
+    _check_options(options)
     p = model.params
     if stiffening is not None:
-        p = dataclasses.replace(p, stiffening=bool(stiffening))
+        p = dataclasses.replace(p, stiffening=stiffening)
     nominal = p.payload.mass
     others = [m for m in dict.fromkeys(masses) if not np.isclose(m, nominal)]
     models = [fm.FlexibleManipulator(p)] + [
