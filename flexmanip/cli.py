@@ -158,6 +158,28 @@ def _positive_float(text: str) -> float:
     return value
 
 
+def _non_negative_int(text: str) -> int:
+    """argparse type: an integer >= 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {value}")
+    return value
+
+
+def _finite_float(text: str) -> float:
+    """argparse type: a finite number (``nan`` and ``inf`` refused)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text}")
+    return value
+
+
 def _optimizer_model(kind: str, model, params, start, goal):
     """The model ``flexmanip optimize`` hands the collocation optimiser."""
     import dataclasses
@@ -292,19 +314,21 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("modes", help="natural frequencies [Hz] and kinetic-energy shares of the modes")
     _add_model_args(p)
-    p.add_argument("--n", type=int, default=10, help="number of modes printed (default 10)")
+    p.add_argument("--n", type=_positive_int, default=10, help="number of modes printed (default 10)")
     p.add_argument("--lock-motors", action="store_true", help="hold the motor shafts (default: free)")
-    p.add_argument("--elements", type=int, metavar="N", help="elements per link (default: from the parameters)")
-    p.add_argument("--theta", type=float, nargs="+", metavar="DEG",
+    p.add_argument("--elements", type=_non_negative_int, metavar="N",
+                   help="elements per link (default: from the parameters)")
+    p.add_argument("--theta", type=_finite_float, nargs="+", metavar="DEG",
                    help="shaft angles of the equilibrium [deg] (default 0)")
-    p.add_argument("--spin", type=float, metavar="RAD_S",
+    p.add_argument("--spin", type=_finite_float, metavar="RAD_S",
                    help="joint 1 spinning at this rate [rad/s], rotating frame (needs --no-gravity)")
     p.add_argument("--no-gravity", action="store_true", help="horizontal plane (gravity 0)")
     p.set_defaults(func=_cmd_modes)
 
     p = sub.add_parser("paper", help="reproduce the Nahvi & Ahmadi study: figures (PNG), data (CSV), findings")
     p.add_argument("--out", default="paper_results", metavar="DIR", help="output directory (default: paper_results)")
-    p.add_argument("--duration", type=float, default=2.0, metavar="S", help="simulated time per case [s] (default 2)")
+    p.add_argument("--duration", type=_positive_float, default=2.0, metavar="S",
+                   help="simulated time per case [s] (default 2)")
     p.add_argument("--configuration", default="hanging",
                    choices=("hanging", "horizontal-plane", "horizontal-release"), help="hanging (default: vertical plane, released hanging), horizontal-plane (no gravity) "
                         "or horizontal-release (vertical plane, released horizontal)")
@@ -314,14 +338,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("optimize", help="rest-to-rest torque shaping: torque CSV, plots, residual-vibration report")
     _add_model_args(p)
-    p.add_argument("--goal", type=float, nargs="+", required=True, metavar="RAD", help="goal shaft angles [rad]")
-    p.add_argument("--start", type=float, nargs="+", metavar="RAD", help="start shaft angles [rad] (default 0)")
-    p.add_argument("--duration", type=float, default=1.0, metavar="S", help="move time [s] (default 1)")
+    p.add_argument("--goal", type=_finite_float, nargs="+", required=True, metavar="RAD",
+                   help="goal shaft angles [rad]")
+    p.add_argument("--start", type=_finite_float, nargs="+", metavar="RAD", help="start shaft angles [rad] (default 0)")
+    p.add_argument("--duration", type=_positive_float, default=1.0, metavar="S", help="move time [s] (default 1)")
     p.add_argument("--torque-limit", type=float, nargs="+", metavar="NM", help="|tau_i| limits [N m]")
-    p.add_argument("--intervals", type=int, default=50, help="shooting intervals (default 50)")
-    p.add_argument("--degree", type=int, default=4, help="collocation points per interval (default 4)")
+    p.add_argument("--intervals", type=_positive_int, default=50, help="shooting intervals (default 50)")
+    p.add_argument("--degree", type=_positive_int, default=4, help="collocation points per interval (default 4)")
     p.add_argument("--solver", default="ipopt", choices=("ipopt", "fatrop"))
-    p.add_argument("--settle", type=float, default=1.0, metavar="S", help="settle window [s] (default 1)")
+    p.add_argument("--settle", type=_positive_float, default=1.0, metavar="S", help="settle window [s] (default 1)")
     p.add_argument("--no-gravity", action="store_true", help="horizontal plane (gravity 0)")
     p.add_argument("--torque-rate-limit", type=float, nargs="+", metavar="NM_S", help="|dtau_i/dt| limits [N m/s]")
     p.add_argument("--optimizer-model", default="rigid", choices=("rigid", "modal", "no-stiffening", "full"),
@@ -357,7 +382,21 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``flexmanip`` command."""
+    """Entry point of the ``flexmanip`` command.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        Exit status.
+    """
+    if argv is not None and (isinstance(argv, (str, bytes)) or not isinstance(argv, (list, tuple))
+                             or not all(isinstance(a, str) for a in argv)):
+        raise TypeError(f"argv must be None or a list of str, got {argv!r}")
     args = build_parser().parse_args(argv)
     return int(args.func(args) or 0)
 
