@@ -318,7 +318,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lock-motors", action="store_true", help="hold the motor shafts (default: free)")
     p.add_argument("--elements", type=_non_negative_int, metavar="N",
                    help="elements per link (default: from the parameters)")
-    p.add_argument("--theta", type=_finite_float, nargs="+", metavar="DEG",
+    p.add_argument("--theta", type=float, nargs="+", metavar="DEG",      # nan: refused by static_equilibrium
                    help="shaft angles of the equilibrium [deg] (default 0)")
     p.add_argument("--spin", type=_finite_float, metavar="RAD_S",
                    help="joint 1 spinning at this rate [rad/s], rotating frame (needs --no-gravity)")
