@@ -49,6 +49,7 @@ from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
 
+from . import _validate as _v
 from .model import FlexibleManipulator
 from .params import ManipulatorParams
 
@@ -142,11 +143,9 @@ def paper_cases(amplitude: float = 0.5, payload_factor: float = 2.0,
     frequency : float
         Torque frequency [Hz]; > 0.
     """
-    for name, v in (("amplitude", amplitude), ("payload_factor", payload_factor), ("frequency", frequency)):
-        if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-            raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
-    a = float(amplitude)
-    k = float(payload_factor)
+    a = _v.positive("amplitude", amplitude)
+    k = _v.positive("payload_factor", payload_factor)
+    frequency = _v.positive("frequency", frequency)
     cases = [
         PaperCase("equal", "equal amplitudes, tau1 = tau2", (a, a), frequency),
         PaperCase("ratio2", "tau1 = 2 tau2", (2 * a, a), frequency),
@@ -159,7 +158,7 @@ def paper_cases(amplitude: float = 0.5, payload_factor: float = 2.0,
 
 
 def _configuration(configuration: str) -> tuple[float, tuple[float, float]]:
-    if configuration not in CONFIGURATIONS:
+    if not isinstance(configuration, str) or configuration not in CONFIGURATIONS:
         raise ValueError(f"configuration must be one of {sorted(CONFIGURATIONS)}, got {configuration!r}")
     return CONFIGURATIONS[configuration]
 
@@ -175,6 +174,7 @@ def case_params(case: PaperCase, configuration: str = "hanging", n_elements: int
         Elements per link (the paper: 2; 0 gives rigid links, for quick
         studies of the gross motion).
     """
+    _v.instance("case", case, PaperCase)
     gravity, _ = _configuration(configuration)
     p = dataclasses.replace(ManipulatorParams.paper(payload=case.payload, n_elements=n_elements), gravity=gravity)
     if case.rigid_joints:
@@ -188,6 +188,7 @@ def initial_state(model: FlexibleManipulator, configuration: str = "hanging") ->
     Hanging, the equilibrium has no bending; released from the horizontal
     under gravity, the links start in their static sag (held, then released).
     """
+    _v.instance("model", model, FlexibleManipulator)
     gravity, theta = _configuration(configuration)
     if gravity == 0.0 or model.params.gravity == 0.0:
         return model.rest_state(theta)
@@ -229,10 +230,12 @@ def run_case(case: PaperCase, duration: float = DURATION, configuration: str = "
     """
     from .simulate import simulate
 
-    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
-        raise ValueError(f"duration must be a finite number of seconds > 0, got {duration!r}")
-    if not (isinstance(dt, (int, float)) and math.isfinite(dt) and 0 < dt <= duration):
-        raise ValueError(f"dt must be > 0 and <= duration ({duration}), got {dt!r}")
+    _v.instance("case", case, PaperCase)
+    duration = _v.positive("duration", duration)
+    dt = _v.real("dt", dt, low=0.0, high=duration, low_inclusive=False)
+    _configuration(configuration)
+    if model is not None:
+        _v.instance("model", model, FlexibleManipulator, what="a FlexibleManipulator or None")
     if model is None:
         model = FlexibleManipulator(case_params(case, configuration, n_elements))
     n = int(round(duration / dt))
@@ -709,14 +712,18 @@ def run_paper(out: str | Path, duration: float = DURATION, configuration: str = 
     -------
     PaperStudy
     """
-    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration >= 0.01):
-        raise ValueError(f"duration must be a finite number of seconds >= 0.01 (the spectra need samples), "
-                         f"got {duration!r}")
+    duration = _v.real("duration (>= 0.01 s: the spectra need samples)", duration, low=0.01)
+    figures = _v.boolean("figures", figures)
+    animate = _v.boolean("animate", animate)
+    _v.callable_("log", log, signature="log(message)", allow_none=True)
+    if cases is not None:
+        if not isinstance(cases, Mapping) or not all(isinstance(c, PaperCase) for c in cases.values()):
+            raise TypeError(f"cases must be a dict of name -> PaperCase, got {_v.describe(cases)}")
     start = time.perf_counter()
     say = log or (lambda msg: None)
     cases = dict(cases or paper_cases())
     _configuration(configuration)
-    out = Path(out)
+    out = Path(_v.path_like("out", out))
     out.mkdir(parents=True, exist_ok=True)
     results: dict[str, Any] = {}
     models: dict[str, FlexibleManipulator] = {}
