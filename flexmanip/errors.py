@@ -43,8 +43,24 @@ class FileFormatError(ValueError):
 
 
 class ResultFileError(FileFormatError):
-    """A file given to :meth:`flexmanip.SimulationResult.load` that is not a valid saved result."""
+    """A file given to :meth:`flexmanip.SimulationResult.load` that is not a valid saved result.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file.
+    reason : str
+        What is wrong with it.
+    """
 
 
 class ParamsFileError(FileFormatError):
-    """A TOML file given to :meth:`flexmanip.ManipulatorParams.from_toml` that is not valid parameters."""
+    """A TOML file given to :meth:`flexmanip.ManipulatorParams.from_toml` that is not valid parameters.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file.
+    reason : str
+        What is wrong with it.
+    """

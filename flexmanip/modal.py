@@ -129,6 +129,8 @@ class ModalResult:
         Force residual of the free coordinates at ``x`` [N or N m] (zero at an
         equilibrium).
     coordinate_names : list of str
+    model : FlexibleManipulator or None
+        The analysed model (not compared; :func:`plot_mode_shapes` draws with it).
     """
 
     frequencies: np.ndarray
@@ -176,7 +178,21 @@ class ModalResult:
         return "\n".join(lines)
 
     def plot(self, modes: Iterable[int] | int = 4, **kwargs: Any) -> Any:
-        """Figure of the deformed arm per mode; see :func:`flexmanip.plotting_modes.plot_mode_shapes`."""
+        """Figure of the deformed arm per mode; see :func:`flexmanip.plotting_modes.plot_mode_shapes`.
+
+        Parameters
+        ----------
+        modes : int or iterable of int
+            Number of lowest modes, or the 0-based mode numbers to draw.
+        **kwargs
+            ``scale``, ``ncols``, ``axes``, ``show_shares`` of
+            :func:`~flexmanip.plotting_modes.plot_mode_shapes`; anything else
+            is a ``TypeError``.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
         from .plotting_modes import plot_mode_shapes
 
         return plot_mode_shapes(self, modes=modes, **kwargs)

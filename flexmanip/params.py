@@ -319,6 +319,16 @@ class ManipulatorParams:
         """Copy with the same field changes applied to every link.
 
         Example: ``p.with_links(n_elements=8)``.
+
+        Parameters
+        ----------
+        **changes
+            :class:`LinkParams` fields and their new values; an unknown
+            field is a ``TypeError`` listing the allowed ones.
+
+        Returns
+        -------
+        ManipulatorParams
         """
         _check_changes("with_links", changes, [f.name for f in fields(LinkParams)])
         return dataclasses.replace(
@@ -329,6 +339,16 @@ class ManipulatorParams:
         """Copy with the same field changes applied to every joint.
 
         Example: ``p.with_joints(stiffness=math.inf)`` makes every joint rigid.
+
+        Parameters
+        ----------
+        **changes
+            :class:`JointParams` fields and their new values; an unknown
+            field is a ``TypeError`` listing the allowed ones.
+
+        Returns
+        -------
+        ManipulatorParams
         """
         _check_changes("with_joints", changes, [f.name for f in fields(JointParams)])
         return dataclasses.replace(

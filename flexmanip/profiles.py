@@ -201,7 +201,17 @@ class Sine(TorqueProfile):
                           self.nu).astype(float)
 
     def casadi_expr(self, t: ca.SX) -> ca.SX:
-        """The torque as a CasADi expression of the time symbol ``t`` (SX, nu x 1)."""
+        """The torque as a CasADi expression of the time symbol ``t`` (SX, nu x 1).
+
+        Parameters
+        ----------
+        t : casadi.SX
+            The time symbol.
+
+        Returns
+        -------
+        casadi.SX (nu, 1)
+        """
         a, f, ph, o = (ca.DM(_broadcast(v, self.nu)) for v in (self.amplitude, self.frequency, self.phase, self.offset))
         return o + a * ca.sin(2 * np.pi * f * t + ph)
 
@@ -239,7 +249,17 @@ class Step(TorqueProfile):
                         _broadcast(self.initial, self.nu)).astype(float)
 
     def casadi_expr(self, t: ca.SX) -> ca.SX:
-        """The torque as a CasADi expression of the time symbol ``t`` (SX, nu x 1)."""
+        """The torque as a CasADi expression of the time symbol ``t`` (SX, nu x 1).
+
+        Parameters
+        ----------
+        t : casadi.SX
+            The time symbol.
+
+        Returns
+        -------
+        casadi.SX (nu, 1)
+        """
         v, ts, i0 = (ca.DM(_broadcast(a, self.nu)) for a in (self.value, self.time, self.initial))
         return ca.if_else(t >= ts, v, i0)
 
@@ -249,7 +269,13 @@ class Step(TorqueProfile):
 
 @dataclass(frozen=True, eq=False)
 class Constant(TorqueProfile):
-    """A constant torque ``value`` [N m] (scalar or per joint)."""
+    """A constant torque ``value`` [N m] (scalar or per joint).
+
+    Parameters
+    ----------
+    value : float or array_like (nu,)
+        The torque [N m]; a scalar is the same for every joint.
+    """
 
     value: Any
     nu: int = field(init=False, repr=False, compare=False)
@@ -263,7 +289,17 @@ class Constant(TorqueProfile):
         return np.array(self.value, dtype=float)
 
     def casadi_expr(self, t: ca.SX) -> ca.SX:
-        """The torque as a CasADi expression of the time symbol ``t`` (SX, nu x 1)."""
+        """The torque as a CasADi expression of the time symbol ``t`` (SX, nu x 1).
+
+        Parameters
+        ----------
+        t : casadi.SX
+            The time symbol.
+
+        Returns
+        -------
+        casadi.SX (nu, 1)
+        """
         return ca.SX(ca.DM(self.value)) + 0 * t
 
     def _broadcast(self, nu: int) -> "Constant":
@@ -297,7 +333,17 @@ class PiecewiseConstant(TorqueProfile):
         return np.array(self.values[max(k, 0)], dtype=float)
 
     def casadi_expr(self, t: ca.SX) -> ca.SX:
-        """The torque as a CasADi expression of the time symbol ``t`` (SX, nu x 1)."""
+        """The torque as a CasADi expression of the time symbol ``t`` (SX, nu x 1).
+
+        Parameters
+        ----------
+        t : casadi.SX
+            The time symbol.
+
+        Returns
+        -------
+        casadi.SX (nu, 1)
+        """
         if self.times.size == 1:
             return ca.SX(ca.DM(self.values[0])) + 0 * t
         br = ca.DM(self.times[1:])
@@ -333,7 +379,17 @@ class PiecewiseLinear(TorqueProfile):
         return np.array([np.interp(t, self.times, self.values[:, j]) for j in range(self.nu)])
 
     def casadi_expr(self, t: ca.SX) -> ca.SX:
-        """The torque as a CasADi expression of the time symbol ``t`` (SX, nu x 1)."""
+        """The torque as a CasADi expression of the time symbol ``t`` (SX, nu x 1).
+
+        Parameters
+        ----------
+        t : casadi.SX
+            The time symbol.
+
+        Returns
+        -------
+        casadi.SX (nu, 1)
+        """
         if self.times.size == 1:
             return ca.SX(ca.DM(self.values[0])) + 0 * t
         tc = ca.fmin(ca.fmax(t, self.times[0]), self.times[-1])   # pw_lin extrapolates: hold instead
@@ -512,7 +568,17 @@ class SmoothSpinUp(Motion):
         return int(self.n_joints)
 
     def casadi_expr(self, t: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
-        """``(theta, theta_dot, theta_ddot)`` as CasADi expressions of the time symbol ``t`` (SX, N x 1 each)."""
+        """``(theta, theta_dot, theta_ddot)`` as CasADi expressions of the time symbol ``t`` (SX, N x 1 each).
+
+        Parameters
+        ----------
+        t : casadi.SX
+            The time symbol.
+
+        Returns
+        -------
+        tuple of casadi.SX
+        """
         ws, Ts = float(self.omega_s), float(self.T_s)
         w = 2 * np.pi / Ts
         # during spin-up (t < T_s) and after it
@@ -567,7 +633,17 @@ class QuinticMove(Motion):
         return len(self.start)
 
     def casadi_expr(self, t: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
-        """``(theta, theta_dot, theta_ddot)`` as CasADi expressions of the time symbol ``t`` (SX, N x 1 each)."""
+        """``(theta, theta_dot, theta_ddot)`` as CasADi expressions of the time symbol ``t`` (SX, N x 1 each).
+
+        Parameters
+        ----------
+        t : casadi.SX
+            The time symbol.
+
+        Returns
+        -------
+        tuple of casadi.SX
+        """
         T = float(self.duration)
         tau = ca.fmin(ca.fmax((t - self.t0) / T, 0.0), 1.0)
         inside = ca.logic_and(t > self.t0, t < self.t0 + T)

@@ -126,7 +126,19 @@ class Case:
         return self.values[key]
 
     def get(self, key: str, default: Any = None) -> Any:
-        """The swept value ``key`` of this case, or ``default`` if it is not swept."""
+        """The swept value ``key`` of this case, or ``default`` if it is not swept.
+
+        Parameters
+        ----------
+        key : str
+            A swept key.
+        default : object, optional
+            Returned when ``key`` is not swept.
+
+        Returns
+        -------
+        object
+        """
         return self.values.get(key, default)
 
     @property
@@ -185,7 +197,17 @@ class SweepTable:
         return [r for r in self.rows if r["status"] != "ok"]
 
     def to_csv(self, path: "str | os.PathLike") -> Path:
-        """Write the table as CSV to ``path`` (one header row); returns the path."""
+        """Write the table as CSV to ``path`` (one header row); returns the path.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The CSV file.
+
+        Returns
+        -------
+        pathlib.Path
+        """
         path = Path(_v.path_like("path", path))
         with path.open("w", newline="") as fh:
             w = csv.DictWriter(fh, fieldnames=self.columns, restval="")

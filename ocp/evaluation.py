@@ -42,6 +42,10 @@ class ResidualVibration:
         The simulation (move and settle window).
     success : bool
         The simulation reached the end of the window.
+    duration : float
+        End of the move [s].
+    settle : float
+        Length of the settle window [s].
     """
 
     peak_tip_deflection: np.ndarray
