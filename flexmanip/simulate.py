@@ -143,6 +143,11 @@ def _check_numbers(rtol: Any, atol: Any, max_step: Any, max_num_steps: Any,
     _v.positive("max_deflection", max_deflection, allow_inf=True)
 
 
+def _check_chunks(chunks: Any) -> None:
+    if chunks is not None:
+        _v.integer("chunks", chunks, low=1)
+
+
 def _check_progress(progress: Any) -> None:
     _v.callable_("progress", progress, signature="progress(t_reached, t_end)", allow_none=True)
 
@@ -864,6 +869,7 @@ def simulate_motion(
     _check_numbers(rtol, atol, max_step, max_num_steps, max_state, max_deflection)
     _check_progress(progress)
     x_full0 = model.rest_state() if x0 is None else _check_x0(x0, model.nx)
+    _check_chunks(chunks)
     _check_start(model, x_full0, np.zeros(model.nu))
     if isinstance(motion, Motion):
         if motion.n != model.nu:
