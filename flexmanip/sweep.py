@@ -170,6 +170,10 @@ class SweepTable:
     """
 
     def __init__(self, rows: list[dict], keys: Sequence[str]) -> None:
+        if not isinstance(rows, (list, tuple)) or not all(isinstance(r, Mapping) and "case" in r for r in rows):
+            raise TypeError(f"rows must be a list of dicts, each with a 'case' entry, got {_v.describe(rows)}")
+        if isinstance(keys, (str, bytes)) or not all(isinstance(k, str) for k in keys):
+            raise TypeError(f"keys must be a sequence of str, got {_v.describe(keys)}")
         self.rows = sorted(rows, key=lambda r: r["case"])
         cols = ["case", *keys, "status", "message", "wall_time"]
         for r in self.rows:
@@ -453,8 +457,10 @@ def sweep(
     if isinstance(x0, str) and x0 not in ("equilibrium", "rest"):
         raise ValueError(f"x0 must be 'rest', 'equilibrium', an array or a callable, got {x0!r}")
     progress = _v.boolean("progress", progress)
-    compile = (_v.boolean("compile", compile) if isinstance(compile, (bool, np.bool_))
-               else _v.choice("compile", compile, ("auto",)))
+    if isinstance(compile, (bool, np.bool_)):
+        compile = bool(compile)
+    elif not (isinstance(compile, str) and compile == "auto"):
+        raise ValueError(f"compile must be True, False or 'auto', got {_v.describe(compile)}")
     if client is not None and not callable(getattr(client, "submit", None)):
         raise TypeError(f"client must be a distributed.Client or None, got {_v.describe(client)}")
     if t is None:

@@ -206,6 +206,20 @@ class Shaper:
     omega: float
     zeta: float
 
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__                       # frozen: normalise in place
+        set_(self, "kind", _choice_shaper("kind", self.kind))
+        A = _v.real_array("amplitudes", self.amplitudes, (None,), shape_text="(n,) (impulse amplitudes)")
+        t = _v.times("times", self.times, min_size=1, low=0.0)
+        if A.shape != t.shape:
+            raise ValueError(f"amplitudes and times must have the same length, got {A.size} and {t.size}")
+        if abs(A.sum() - 1.0) > 1e-9:
+            raise ValueError(f"amplitudes must sum to 1 (unity gain), got sum {A.sum()!r}")
+        set_(self, "amplitudes", A)
+        set_(self, "times", t)
+        set_(self, "omega", _v.positive("omega", self.omega))
+        set_(self, "zeta", _v.real("zeta", self.zeta, low=0.0, high=1.0, high_inclusive=False))
+
     @property
     def length(self) -> float:
         """Time from the first to the last impulse [s]."""

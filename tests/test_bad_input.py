@@ -207,7 +207,7 @@ def test_motion_and_torque_are_not_mixed_up(model):
 def test_state_helpers_and_paper_cases_check_their_arguments():
     with pytest.raises(TypeError, match="model must be a FlexibleManipulator"):
         fm.rest_state("arm")
-    with pytest.raises(ValueError, match="amplitude"):
+    with pytest.raises(TypeError, match="amplitude"):
         fm.paper_cases(amplitude=True)
 
 
