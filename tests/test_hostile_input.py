@@ -349,6 +349,15 @@ spec("Shaper.residual_vibration", lambda **k: SHAPER.residual_vibration(**{"omeg
      "omega", [b for b in NOT_REAL if not isinstance(b, list)] + NOT_POSITIVE + [[1.0, -1.0], np.zeros((2, 2))])
 spec("Shaper.residual_vibration", lambda **k: SHAPER.residual_vibration(**{"omega": 40.0, **k}), {},
      "zeta", NOT_REAL + [-0.1, 1.0])
+shc = lambda **k: ocp.Shaper(**{"kind": "zv", "amplitudes": [0.5, 0.5], "times": [0.0, 0.1], "omega": 10.0,
+                                "zeta": 0.0, **k})
+spec("Shaper", shc, {}, "kind", NOT_CHOICE)
+spec("Shaper", shc, {}, "amplitudes", [[0.5], [0.5, 0.6], [0.5, np.nan], [True, False], "ab", [0.5 + 1j, 0.5]])
+spec("Shaper", shc, {}, "times", [[0.1, 0.0], [0.0, 0.0], [-1.0, 0.0], ["a", "b"], [0.0, np.inf]])
+spec("Shaper", shc, {}, "omega", NOT_REAL_REQUIRED + NOT_POSITIVE)
+spec("Shaper", shc, {}, "zeta", NOT_REAL_REQUIRED + [1.0, -0.1])
+spec("SweepTable", lambda **k: fm.SweepTable(**{"rows": [], "keys": [], **k}), {}, "rows", [1, [1], [{"a": 1}]])
+spec("SweepTable", lambda **k: fm.SweepTable(**{"rows": [], "keys": [], **k}), {}, "keys", ["ab", [1]])
 mj = lambda **k: ocp.minimum_jerk(**{"start": [0.0], "goal": [1.0], "duration": 1.0, "t": [0.0, 0.5], **k})
 spec("minimum_jerk", mj, {}, "start", ["a", [1j], [True], np.zeros((1, 1))])
 spec("minimum_jerk", mj, {}, "goal", not_array(1))
