@@ -340,12 +340,12 @@ class _StderrRouter(io.TextIOBase):
     def write(self, text: str) -> int:
         box = getattr(_CAPTURE, "box", None)
         if box is None:
-            return self.target.write(text)
+            return self.target.write(text) if self.target is not None else len(text)
         box.append(text)
         return len(text)
 
     def flush(self) -> None:
-        if getattr(_CAPTURE, "box", None) is None:
+        if getattr(_CAPTURE, "box", None) is None and self.target is not None:
             self.target.flush()
 
     def writable(self) -> bool:
