@@ -133,13 +133,31 @@ class SimulationResult:
     # derived quantities (need the model)
     # ------------------------------------------------------------------
     def get_model(self) -> Any:
-        """The model of this result (rebuilt from ``params`` if needed)."""
+        """The model of this result (rebuilt from ``params`` if needed).
+
+        Returns
+        -------
+        FlexibleManipulator
+
+        Raises
+        ------
+        ValueError
+            Without a model and params, or when the model rebuilt from
+            ``params`` has other states than the result (e.g. a result of a
+            reduced model, whose params are the full arm's).
+        """
         if self.model is None:
             if self.params is None:
                 raise ValueError("this result has neither a model nor params; derived quantities need one")
             from .model import FlexibleManipulator
 
-            self.model = FlexibleManipulator(self.params)
+            model = FlexibleManipulator(self.params)
+            if list(model.state_names) != self.state_names:
+                raise ValueError(f"the model rebuilt from this result's params has the states "
+                                 f"{list(model.state_names)[:4]}... ({model.nx}), the result "
+                                 f"{self.state_names[:4]}... ({len(self.state_names)}): it was made by another "
+                                 "model (a reduced one?); set res.model to that model")
+            self.model = model
         return self.model
 
     def _map(self, fname: str) -> np.ndarray:
