@@ -313,6 +313,11 @@ def dominant_frequency(t: np.ndarray, y: np.ndarray, band: tuple[float, float]) 
     The peak is refined by parabolic interpolation of the log-amplitude
     (Hann window); the resolution is ``1/duration``.
     """
+    t = _v.times("t", t, min_size=8)
+    y = _v.real_array("y", y, t.shape, shape_text=f"{t.shape} (like t)")
+    band = _v.real_array("band", band, (2,), low=0.0, shape_text="(2,) (low, high) [Hz]")
+    if not band[0] < band[1]:
+        raise ValueError(f"band must be (low, high) with low < high [Hz], got {tuple(band)}")
     f, a = _spectrum(t, y)
     lo, hi = band
     sel = np.flatnonzero((f >= lo) & (f <= hi))

@@ -161,7 +161,10 @@ class _Held(fm.profiles.TorqueProfile):
         self.inner, self.t_end, self.u_end, self.nu = inner, t_end, u_end, u_end.size
 
     def __call__(self, t: float) -> np.ndarray:
-        return self.u_end.copy() if t >= self.t_end else np.asarray(self.inner(t), dtype=float).reshape(-1)
+        if t >= self.t_end:
+            return self.u_end.copy()
+        return _v.real_array("profile(t)", self.inner(t), (self.nu,), finite=False, allow_nan=True,
+                             shape_text=f"({self.nu},) (one torque per joint)")
 
     def casadi_expr(self, t: ca.SX) -> ca.SX:
         if hasattr(self.inner, "casadi_expr"):
