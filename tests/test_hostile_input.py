@@ -596,3 +596,38 @@ def test_from_toml_reads_a_binary_file_object(tmp_path):
         assert fm.ManipulatorParams.from_toml(fh) == PARAMS
     with open(path) as fh, pytest.raises(TypeError, match="binary"):
         fm.ManipulatorParams.from_toml(fh)
+
+
+# --------------------------------------------------------------------------
+# every CLI subcommand: a clean exit with a message, never a traceback
+# --------------------------------------------------------------------------
+CLI_BAD = [
+    ["info", "--toml", "{missing}"], ["info", "--preset", "bogus"], ["info", "--toml", "{bad}"],
+    ["modes", "--toml", "{arm}", "--n", "0"], ["modes", "--toml", "{arm}", "--n", "x"],
+    ["modes", "--toml", "{arm}", "--elements", "-1"], ["modes", "--toml", "{arm}", "--spin", "nan"],
+    ["modes", "--toml", "{arm}", "--spin", "1"], ["modes", "--toml", "{arm}", "--theta", "1", "2", "3"],
+    ["modes", "--toml", "{arm}", "--theta", "nan"], ["modes", "--toml", "{arm}", "--bogus"],
+    ["paper", "--duration", "0"], ["paper", "--duration", "nan"], ["paper", "--configuration", "upright"],
+    ["optimize", "--toml", "{arm}"], ["optimize", "--toml", "{arm}", "--goal", "nan"],
+    ["optimize", "--toml", "{arm}", "--goal", "1", "2", "3"], ["optimize", "--toml", "{arm}", "--goal", "1",
+                                                               "--duration", "-1"],
+    ["optimize", "--toml", "{arm}", "--goal", "1", "--settle", "0"],
+    ["optimize", "--toml", "{arm}", "--goal", "1", "--intervals", "0"],
+    ["optimize", "--toml", "{arm}", "--goal", "1", "--torque-limit", "-1"],
+    ["optimize", "--toml", "{arm}", "--goal", "1", "--solver", "newton"],
+    ["optimize", "--toml", "{arm}", "--goal", "1", "--refine-tol", "0"],
+    ["cache", "--bogus"], ["bogus"], [],
+]
+
+
+@pytest.mark.parametrize("argv", CLI_BAD, ids=[" ".join(a) or "<none>" for a in CLI_BAD])
+def test_cli_bad_arguments_exit_cleanly(argv, tmp_path, capsys):
+    arm, bad = tmp_path / "arm.toml", tmp_path / "bad.toml"
+    PARAMS.to_toml(arm)
+    bad.write_text("gravity = [1\n")
+    argv = [a.format(arm=arm, bad=bad, missing=tmp_path / "none.toml") for a in argv]
+    with pytest.raises(SystemExit) as info:
+        cli.main(argv)
+    assert info.value.code not in (0, None)
+    message = str(info.value.code) + capsys.readouterr().err
+    assert "Traceback" not in message and message.strip()
