@@ -217,9 +217,10 @@ def read_csv(path: Path) -> dict[str, Any]:
         success, status = finite, "loaded"
         message = f"loaded from {path}" + ("" if finite else " (it holds non-finite values)")
     else:
-        if saved_status == "success" and not finite:
+        ok = saved_status in ("success", "loaded")      # "loaded": a successful result saved again
+        if ok and not finite:
             raise ResultFileError(path, "saved as a successful run but it holds non-finite values")
-        success = saved_status == "success"
+        success = ok
         status = "loaded" if success else saved_status
         message = f"loaded from {path}" + ("" if success else f" (saved with status={saved_status}: "
                                                                  f"{saved_message})")
