@@ -17,7 +17,7 @@ from ._newton import NewtonResult, newton
 from .linearize import _functions
 from .model import FlexibleManipulator
 
-__all__ = ["static_equilibrium", "EquilibriumResult", "solve_free"]
+__all__ = ["static_equilibrium", "EquilibriumResult"]
 
 
 @dataclass(frozen=True)
@@ -51,7 +51,7 @@ def static_equilibrium(
 ) -> EquilibriumResult:
     """Equilibrium under gravity with the shaft angles held at ``theta``.
 
-    Newton's method with a line search (:func:`solve_free`, the solver modal
+    Newton's method with a line search (:func:`_solve_free`, the solver modal
     analysis uses too) on the residual of the torsional and elastic
     coordinates, from zero deflection.
 
@@ -84,7 +84,7 @@ def static_equilibrium(
     x0 = model.rest_state(theta)
     held = set(model.theta_indices)
     free = [i for i in range(model.nq) if i not in held]
-    xe, info = solve_free(model, x0, np.zeros(model.nu), free, tol, max_iter)
+    xe, info = _solve_free(model, x0, np.zeros(model.nu), free, tol, max_iter)
     u = -np.asarray(model.force(xe, np.zeros(model.nu))).ravel()[model.theta_indices]
     if not (np.all(np.isfinite(xe)) and np.all(np.isfinite(u))):
         raise ValueError(f"static_equilibrium: the equilibrium is not finite (deflections or holding torques "
@@ -92,7 +92,7 @@ def static_equilibrium(
     return EquilibriumResult(xe, u, info.iterations, float(info.residual))
 
 
-def solve_free(
+def _solve_free(
     model: FlexibleManipulator, x: np.ndarray, u: np.ndarray, free: list[int], tol: float, max_iter: int
 ) -> tuple[np.ndarray, NewtonResult]:
     """Solve ``f[free](x, u) = 0`` for ``q[free]`` (velocities and the other q fixed).

@@ -78,7 +78,7 @@ import numpy as np
 import scipy.linalg
 
 from . import fem
-from .equilibrium import solve_free as _solve_free
+from .equilibrium import _solve_free
 from . import _validate as _v
 from .linearize import _check_point, _functions, _require_finite
 from .model import FlexibleManipulator, _assemble

@@ -270,8 +270,8 @@ def joint_mode_bracket(params: ManipulatorParams, joint: int = 1) -> tuple[float
     -------
     (f_rigid_arm, f_bare_hub) : tuple of float
     """
-    if not (isinstance(joint, int) and 1 <= joint <= params.n_links):
-        raise ValueError(f"joint must be an integer in 1..{params.n_links}, got {joint!r}")
+    _v.instance("params", params, ManipulatorParams)
+    joint = _v.integer("joint", joint, low=1, high=params.n_links)
     j = params.joints[joint - 1]
     if j.rigid:
         raise ValueError(f"joint {joint} is rigid: it has no torsional mode")
@@ -340,6 +340,10 @@ def swing_sense(res: Any, frequency: float) -> dict[str, np.ndarray]:
     torque is positive (the swing the torques drive); ``"run"``: over the
     whole run.  Positive = counter-clockwise.
     """
+    from .results import SimulationResult
+
+    _v.instance("res", res, SimulationResult)
+    frequency = _v.positive("frequency", frequency)
     n = res.u.shape[1]
     th = np.column_stack([res[f"theta{i + 1}"] for i in range(n)])
     d = th - th[0]
@@ -358,6 +362,10 @@ def elastic_frequencies(model: FlexibleManipulator, x: np.ndarray, u: np.ndarray
     import casadi as ca
     import scipy.linalg
 
+    _v.instance("model", model, FlexibleManipulator)
+    x = _v.real_array("x", x, (model.nx,), shape_text=f"({model.nx},) (model.nx)")
+    u = _v.real_array("u", u, (model.nu,), shape_text=f"({model.nu},) (model.nu)")
+    f_min = _v.real("f_min", f_min, low=0.0)
     s = model.symbols()
     fn = ca.Function("mk", [s["q"], s["qd"], s["u"]], [s["M"], -ca.jacobian(s["f"], s["q"])])
     M, K = (np.asarray(v) for v in fn(x[: model.nq], np.zeros(model.nq), u))
@@ -407,6 +415,13 @@ def check_findings(results: Mapping[str, Any], cases: Mapping[str, PaperCase] | 
     -------
     list of Finding
     """
+    from .results import SimulationResult
+
+    if not isinstance(results, Mapping) or not all(isinstance(r, SimulationResult) for r in results.values()):
+        raise TypeError(f"results must be a dict of case name -> SimulationResult, got {_v.describe(results)}")
+    if cases is not None and (not isinstance(cases, Mapping)
+                              or not all(isinstance(c, PaperCase) for c in cases.values())):
+        raise TypeError(f"cases must be None or a dict of name -> PaperCase, got {_v.describe(cases)}")
     cases = dict(cases or paper_cases())
     out: list[Finding] = []
     freq = {name: cases[name].frequency if name in cases else TORQUE_FREQUENCY for name in results}
@@ -548,7 +563,21 @@ def check_findings(results: Mapping[str, Any], cases: Mapping[str, PaperCase] | 
 
 
 def findings_table(findings: Iterable[Finding]) -> str:
-    """The findings as a Markdown table."""
+    """The findings as a Markdown table.
+
+    Parameters
+    ----------
+    findings : iterable of Finding
+        From :func:`check_findings`.
+
+    Returns
+    -------
+    str
+    """
+    findings = list(findings) if not isinstance(findings, (str, bytes, Finding)) and hasattr(findings, "__iter__") \
+        else None
+    if findings is None or not all(isinstance(f, Finding) for f in findings):
+        raise TypeError("findings must be an iterable of Finding (from check_findings)")
     rows = ["| finding (paper) | holds | evidence |", "|---|---|---|"]
     for f in findings:
         rows.append(f"| {f.statement} | {'yes' if f.holds else 'no'} | {f.evidence} |")

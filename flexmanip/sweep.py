@@ -69,13 +69,30 @@ def _is_param_key(key: str) -> bool:
 def apply_changes(base: ManipulatorParams, changes: Mapping[str, Any]) -> ManipulatorParams:
     """Copy of ``base`` with dotted-path changes applied (free variables ignored).
 
+    Parameters
+    ----------
+    base : ManipulatorParams
+        The arm.
+    changes : mapping of str to value
+        Parameter paths (``"gravity"``, ``"payload.mass"``, ``"links[0].EI"``,
+        ``"joints.stiffness"``) and their values; other keys are ignored.
+
+    Returns
+    -------
+    ManipulatorParams
+
     Raises
     ------
     ValueError
         For an unknown field or a link/joint index out of range.
     """
+    _v.instance("base", base, ManipulatorParams)
+    if not isinstance(changes, Mapping):
+        raise TypeError(f"changes must be a dict of parameter path -> value, got {_v.describe(changes)}")
     p = base
     for key, value in changes.items():
+        if not isinstance(key, str):
+            raise TypeError(f"changes: keys must be parameter paths (str), got {_v.describe(key)}")
         if not _is_param_key(key):
             continue
         try:
@@ -95,8 +112,14 @@ def apply_changes(base: ManipulatorParams, changes: Mapping[str, Any]) -> Manipu
                                          f"{len(items)} {group}; indices 0..{len(items) - 1})")
                     items[i] = dataclasses.replace(items[i], **{name: value})
                 p = dataclasses.replace(p, **{group: tuple(items)})
-        except TypeError as exc:          # dataclasses.replace with an unknown field
-            raise ValueError(f"sweep key {key!r}: unknown parameter ({exc})") from None
+        except TypeError as exc:          # dataclasses.replace with an unknown field, or a value of the wrong kind
+            if "unexpected keyword" in str(exc):
+                raise ValueError(f"sweep key {key!r}: unknown parameter ({exc})") from None
+            raise TypeError(f"sweep key {key!r}: {exc}") from None
+        except ValueError as exc:         # a value out of range: say which key set it
+            if str(exc).startswith("sweep key"):
+                raise
+            raise ValueError(f"sweep key {key!r}: {exc}") from None
     return p
 
 

@@ -336,6 +336,32 @@ spec("case_params", lambda **k: _paper.case_params(**{"case": CASE, **k}), {}, "
 spec("case_params", lambda **k: _paper.case_params(**{"case": CASE, **k}), {}, "n_elements", NOT_INT[:-2] + [-1])
 spec("case_params", lambda **k: _paper.case_params(**k), {}, "case", ["equal", 1])
 
+spec("initial_state", lambda **k: _paper.initial_state(**{"model": MODEL, **k}), {}, "model", ["m", PARAMS])
+spec("initial_state", lambda **k: _paper.initial_state(**{"model": MODEL, **k}), {}, "configuration", NOT_CHOICE)
+spec("joint_mode_bracket", lambda **k: _paper.joint_mode_bracket(**{"params": fm.ManipulatorParams.paper(), **k}),
+     {}, "joint", [True, 1.5, "1", 0, 3])
+spec("joint_mode_bracket", lambda **k: _paper.joint_mode_bracket(**k), {}, "params", [LINK, "p"])
+spec("swing_sense", lambda **k: _paper.swing_sense(**{"res": RES, "frequency": 1.0, **k}), {}, "frequency",
+     NOT_REAL_REQUIRED + NOT_POSITIVE)
+spec("swing_sense", lambda **k: _paper.swing_sense(**{"res": RES, "frequency": 1.0, **k}), {}, "res", ["r", MODAL])
+ef = lambda **k: _paper.elastic_frequencies(**{"model": MODEL, "x": np.zeros(NX), "u": np.zeros(NU), **k})
+spec("elastic_frequencies", ef, {}, "x", not_array(NX))
+spec("elastic_frequencies", ef, {}, "u", not_array(NU))
+spec("elastic_frequencies", ef, {}, "f_min", NOT_REAL_REQUIRED + [-1.0])
+spec("check_findings", lambda **k: _paper.check_findings(**{"results": {}, **k}), {}, "results", [1, {"a": 1}, ["r"]])
+spec("check_findings", lambda **k: _paper.check_findings(**{"results": {}, **k}), {}, "cases", [1, {"a": 1}])
+spec("findings_table", lambda **k: _paper.findings_table(**k), {}, "findings", [1, "ab", [1]])
+df = lambda **k: _paper.dominant_frequency(**{"t": np.linspace(0, 1, 64), "y": np.zeros(64), "band": (1.0, 5.0), **k})
+spec("dominant_frequency", df, {}, "t", [np.linspace(0, 1, 4), np.zeros(64), "ab", np.zeros((64, 1))])
+spec("dominant_frequency", df, {}, "y", [np.zeros(63), np.zeros((64, 1)), np.zeros(64) + 1j, np.full(64, np.nan)])
+spec("dominant_frequency", df, {}, "band", [(5.0, 1.0), (1.0,), "ab", (np.nan, 1.0), (-1.0, 2.0)])
+spec("part_mass_matrices", lambda **k: fm.modal.part_mass_matrices(**{"model": MODEL, **k}), {}, "x", not_array(NX))
+ac = lambda **k: sys.modules["flexmanip.sweep"].apply_changes(**{"base": PARAMS, "changes": {}, **k})
+spec("apply_changes", ac, {}, "base", [LINK, "p"])
+spec("apply_changes", ac, {}, "changes", [1, "gravity", [("gravity", 1.0)], {1: 2}])
+spec("apply_changes", ac, {}, "changes", [{"gravity": "abc"}, {"payload.mass": True}, {"links.EI": -1.0},
+                                          {"links.bogus": 1.0}, {"links[4].EI": 1.0}], "sweep key")
+
 # command line (main refuses non-lists; argparse/commands exit with a message)
 spec("cli.main", lambda **k: cli.main(**k), {}, "argv", ["info", b"info", 3, [1, 2], True])
 
