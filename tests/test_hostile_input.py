@@ -470,6 +470,24 @@ def test_numpy_scalars_are_accepted():
     assert fm.modal_analysis(MODEL, lock_motors=np.bool_(True), n_modes=np.int64(1)).n_modes == 1
     assert ocp.shaper("ei", np.float32(10.0), np.float64(0.05), np.float32(0.05)).amplitudes.size == 3
     assert fm.static_equilibrium(MODEL, np.zeros(1, dtype=np.float32), max_iter=np.int64(5)).x.shape == (NX,)
+    assert fm.simulate(MODEL, T, integrator=np.str_("idas"), chunks=np.int64(1)).success
+    assert RES[np.str_("theta1")].shape == T.shape and RES.centerline(np.int64(-1)).shape[0] == 2
+    assert MODAL.table(np.int64(1)).count("\n") == 2
+    assert fm.SmoothSpinUp(np.float32(1.0), np.int64(2), n_joints=np.int64(2), joint=np.int64(1)).n == 2
+    assert fm.QuinticMove(np.float32(0.0), np.int64(1), np.float32(0.5), t0=np.int64(0)).n == 1
+    assert fm.Step(np.float32(1.0), np.int64(0))(np.float32(0.5))[0] == 1.0
+    assert fm.paper_cases(np.float32(0.5), np.int64(2), np.float64(1.0))["equal"].amplitude[0] == 0.5
+    assert ocp.unshaped_move(MODEL, [0.0], [np.float32(1.0)], np.float32(0.5), samples=np.int64(11)).times.size == 11
+    assert fm.ManipulatorParams.paper(payload=np.bool_(True), n_elements=np.int64(1)).payload.mass > 0
+    assert fm.JointParams(stiffness=np.float32(np.inf)).rigid
+    fig = plotting.plot_angles(RES, relative=np.bool_(False))
+    plotting.save_figure(fig, _tmp_png(), dpi=np.int64(50))
+
+
+def _tmp_png():
+    import tempfile
+
+    return os.path.join(tempfile.mkdtemp(), "f.png")
 
 
 # --------------------------------------------------------------------------
