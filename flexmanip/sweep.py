@@ -145,6 +145,13 @@ class Case:
     compile: "bool | str" = False
     _model: Any = dataclasses.field(default=None, init=False, repr=False)
 
+    def __post_init__(self) -> None:
+        self.index = _v.integer("index", self.index, low=0)
+        self.values = dict(_v.instance("values", self.values, dict))
+        _v.instance("params", self.params, ManipulatorParams)
+        if not (isinstance(self.compile, (bool, np.bool_)) or self.compile == "auto"):
+            raise ValueError(f"compile must be True, False or 'auto', got {_v.describe(self.compile)}")
+
     def __getitem__(self, key: str) -> Any:
         return self.values[key]
 
