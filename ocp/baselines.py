@@ -38,7 +38,14 @@ and 16.5 % at 0.2 instead of 5 %.  The solved shaper meets the conditions to
 1e-12 (tests/test_shapers.py checks every shaper's defining property at
 ``zeta`` in {0, 0.05, 0.1, 0.2}); its middle impulse moves later with
 ``zeta`` (``t_2 omega = 3.174`` at ``zeta = 0.1``, V = 5 %, against
-``pi / sqrt(1 - zeta^2) = 3.157``).  A three-impulse EI shaper does not exist
+``pi / sqrt(1 - zeta^2) = 3.157``).  Against Singhose's published curve fit
+(amplitudes and ``t_2`` polynomials in ``V`` and ``zeta``, ``t_3`` one damped
+period), at V = 5 %: the amplitudes agree to 1e-3 and the times to 1.2 %, so
+both solve the same conditions in the same normalisation; the fit leaves
+4.88 % (zeta = 0), 5.03 % (0.05), 5.06 % (0.1) and 4.93 % (0.2) at the design
+frequency, its hump sits off it (dV/dw = -0.03 at zeta = 0.2) and its "zeros"
+are about 3e-4 - close, but the solved shaper is exact, so it is used
+(tests/test_shapers.py).  A three-impulse EI shaper does not exist
 for every pair: it is solved for ``zeta`` up to about 0.3 at ``V = 0.2`` and
 0.6 at ``V = 0.01``; outside that :func:`shaper` raises ``ValueError``.
 """

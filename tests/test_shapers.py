@@ -115,3 +115,28 @@ def test_residual_vibration_method(kind):
         sh.residual_vibration(-1.0)
     with pytest.raises(TypeError, match="zeta"):
         sh.residual_vibration(W0, "0.1")
+
+
+def _published_ei_fit(zeta, V):
+    """Singhose's published curve fit of the damped EI shaper (omega = 1), as printed in the literature:
+    A1, A3 and t2 / T are polynomials in V and zeta; t3 = T, one damped period."""
+    T = 2 * math.pi / math.sqrt(1 - zeta**2)
+    a1 = 0.24968 + 0.24961 * V + (0.80008 + 1.23328 * V) * zeta + (0.49599 + 3.17316 * V) * zeta**2
+    a3 = 0.25149 + 0.21474 * V + (-0.83249 + 1.41498 * V) * zeta + (0.85181 - 4.90094 * V) * zeta**2
+    t2 = (0.4999 + (0.46159 + 8.57843 * V) * V * zeta + (4.26169 - 108.644 * V) * V * zeta**2
+          + (1.75601 + 336.989 * V) * V * zeta**3)
+    return np.array([a1, 1 - a1 - a3, a3]), np.array([0.0, t2 * T, T])
+
+
+@pytest.mark.parametrize("zeta", ZETAS)
+def test_ei_agrees_with_the_published_fit_and_beats_it(zeta):
+    """The solved shaper is the one the published fit approximates (same conditions, same normalisation):
+    amplitudes within 1e-3, times within 1.2 %.  The fit itself leaves 4.9..5.1 % at the design frequency,
+    a hump off it (dV/dw up to 0.03 at zeta = 0.2) and 'zeros' of a few 1e-4; the solved one is exact."""
+    A_fit, t_fit = _published_ei_fit(zeta, 0.05)
+    sh = ocp.shaper("ei", 1.0, zeta, 0.05)
+    np.testing.assert_allclose(sh.amplitudes, A_fit, atol=1e-3)
+    np.testing.assert_allclose(sh.times, t_fit, rtol=0.012)
+    fit = ocp.Shaper("ei", A_fit / A_fit.sum(), t_fit, 1.0, zeta)
+    assert abs(residual(fit, 1.0, zeta) - 0.05) < 2e-3
+    assert abs(residual(sh, 1.0, zeta) - 0.05) < 1e-10
