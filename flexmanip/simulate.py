@@ -33,7 +33,6 @@ returned in ``res.u``.
 
 from __future__ import annotations
 
-import io
 import math
 import re
 import sys
@@ -328,10 +327,13 @@ def _decode_error(exc: Exception, max_num_steps: int) -> tuple[str, str]:
     return "step_failure", f"the integrator failed: {line}"
 
 
-class _StderrRouter(io.TextIOBase):
+class _StderrRouter:
     """``sys.stderr`` stand-in that sends each capturing thread's writes to that thread's box.
 
-    Threads that are not capturing write through to the stream it replaced.
+    Threads that are not capturing write through to the stream it replaced;
+    every other attribute (``encoding``, ``fileno``, ``isatty``, ...) is the
+    replaced stream's (a plain class, not an ``io`` subclass, whose defaults
+    would hide them).
     """
 
     def __init__(self, target: Any) -> None:
@@ -350,6 +352,10 @@ class _StderrRouter(io.TextIOBase):
 
     def writable(self) -> bool:
         return True
+
+    def writelines(self, lines: Any) -> None:
+        for line in lines:
+            self.write(line)
 
     def __getattr__(self, name: str) -> Any:          # encoding, fileno, isatty, ... of the real stream
         return getattr(self.target, name)
