@@ -62,3 +62,33 @@ def test_dask_threads(model):
         # a model holds CasADi functions, which do not pickle: each task builds its own from the params
         futures = [client.submit(_job_from_params, model.params, s, pure=False) for s in (0.05, 0.1, None, 0.15)]
         _check(client.gather(futures))
+
+
+def test_capture_is_per_thread():
+    """While one thread captures, another thread's stderr output still reaches the real stream."""
+    import importlib
+    import threading
+
+    sim = importlib.import_module("flexmanip.simulate")
+    entered, done = threading.Event(), threading.Event()
+    boxes = {}
+
+    def worker():
+        with sim._capture_stderr() as box:
+            print("from the worker", file=sys.stderr)
+            entered.set()
+            done.wait(5)
+        boxes["worker"] = "".join(box)
+
+    real = sys.stderr
+    th = threading.Thread(target=worker)
+    th.start()
+    entered.wait(5)
+    assert sys.stderr is not real and sys.stderr.encoding == real.encoding   # the router delegates
+    with sim._capture_stderr() as mine:
+        print("from the main thread", file=sys.stderr)
+    done.set()
+    th.join(5)
+    assert boxes["worker"].strip() == "from the worker"
+    assert "".join(mine).strip() == "from the main thread"
+    assert sys.stderr is real
