@@ -3,18 +3,24 @@
 Each command is a small function ``_cmd_<name>(args)`` registered in
 :func:`build_parser`; heavy imports happen inside the command so that
 ``flexmanip --help`` is instant.
+
+Angles on the command line are in radians, like the Python API; any angle
+value may instead carry an explicit ``deg`` suffix (``--goal 90deg 45deg``,
+``--theta 0.5 30deg``).
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import re
 import sys
 from typing import Sequence
 
+from . import _validate as _v
 from .params import ManipulatorParams
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "angle"]
 
 
 def load_params(preset: str | None, toml: str | None, payload: bool) -> ManipulatorParams:
@@ -85,7 +91,7 @@ def _cmd_modes(args: argparse.Namespace) -> int:
         from .equilibrium import static_equilibrium
 
         try:
-            x = static_equilibrium(model, np.radians(args.theta)).x
+            x = static_equilibrium(model, np.asarray(args.theta, dtype=float)).x
         except (ValueError, RuntimeError) as exc:
             raise SystemExit(f"flexmanip modes: --theta: {exc}") from None
     import warnings
@@ -134,6 +140,62 @@ def _cmd_paper(args: argparse.Namespace) -> int:
         print(f"flexmanip paper: integration failed for {', '.join(failed)}", file=sys.stderr)
         return 1
     return 0
+
+
+class _AngleError(argparse.ArgumentTypeError, ValueError):
+    """A text that is not an angle: an :class:`argparse.ArgumentTypeError` (argparse prints its message)
+    and a :class:`ValueError` (what every other flexmanip function raises for a bad value)."""
+
+
+def angle(text: str) -> float:
+    """argparse type: an angle in radians, or in degrees with a ``deg`` suffix.
+
+    Parameters
+    ----------
+    text : str
+        ``"1.5708"`` (radians), ``"90deg"`` / ``"90 deg"`` / ``"-45DEG"`` (degrees); an
+        optional ``rad`` suffix is accepted too.
+
+    Returns
+    -------
+    float
+        The angle in radians (finite).
+
+    Raises
+    ------
+    TypeError
+        If ``text`` is not a ``str`` (a number is refused too: the unit would be a guess).
+    ValueError
+        If ``text`` is not a finite angle; the error is also an :class:`argparse.ArgumentTypeError`,
+        so that argparse prints its message.
+    """
+    _v.instance("text", text, str, what="a str (an angle such as '1.5708' or '90deg')")
+    raw = text.strip()
+    low = raw.lower()
+    factor = 1.0
+    if low.endswith("deg"):
+        raw, factor = raw[:-3].strip(), math.pi / 180.0
+    elif low.endswith("rad"):
+        raw = raw[:-3].strip()
+    try:
+        value = float(raw)
+    except ValueError:
+        raise _AngleError(f"text must be an angle in rad (e.g. 1.5708) or with a deg suffix "
+                         f"(e.g. 90deg), got {text!r}") from None
+    if not math.isfinite(value):
+        raise _AngleError(f"text must be a finite angle, got {text!r}")
+    return value * factor
+
+
+# negative angles with a unit suffix ("-45deg") are values, not options: argparse's own test only knows
+# plain numbers (private attribute, present in Python 3.10-3.13; without it "--goal=-45deg" still works)
+_NEGATIVE_VALUE = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?\s*(deg|rad)?$", re.IGNORECASE)
+
+
+def _accept_negative_angles(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    if hasattr(parser, "_negative_number_matcher"):
+        parser._negative_number_matcher = _NEGATIVE_VALUE
+    return parser
 
 
 def _positive_int(text: str) -> int:
@@ -186,6 +248,8 @@ def _optimizer_model(kind: str, model, params, start, goal):
 
     from .model import FlexibleManipulator
 
+    if kind == "default":
+        return None                      # ocp.RestToRest picks it: the floating-frame modal model
     if kind == "full":
         return model
     if kind == "no-stiffening":
@@ -232,18 +296,21 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
                                   torque_limit=limits, torque_rate_limit=rate,
                                   optimizer_model=_optimizer_model(kind, model, params, start, args.goal),
                                   degree=args.degree)
-            first = prob.solve(args.solver)
+            first = prob.solve(args.solver, correct=not args.no_correct, rest_tolerance=args.rest_tol)
     except (TypeError, ValueError) as exc:     # limits, angles, duration, order out of range
         raise SystemExit(f"flexmanip optimize: {exc}") from None
     lines = [f"optimiser model: {kind}; solver: {first.solver}, status: {first.status}, iterations: "
              f"{first.iterations}, solve time: {first.wall_time:.2f} s, violated: {', '.join(first.violated) or 'none'}"]
     sol = first
-    if not args.no_refine:
+    if args.method == "smooth":
+        lines[0] += " (a rigid-arm design: it ends near the goal on the full model until refined)"
+    else:
+        lines.append(f"full model: {first.message}")
+    if args.method == "smooth" and not args.no_refine:
         # the smooth move misses the goal slightly (a rigid-arm design): slow sines correct that; with them
-        # the paper arm's reference move needs 8 full-model runs (measured), the collocation move 5
-        smooth = args.method == "smooth"
-        sol = ocp.refine(prob, first, n_modes=args.refine_modes, n_basis=args.refine_knots,
-                         n_smooth=3 if smooth else 0, iterations=10 if smooth else 6, tol=args.refine_tol)
+        # the paper arm's reference move needs 8 full-model runs (measured)
+        sol = ocp.refine(prob, first, n_modes=args.refine_modes, n_basis=args.refine_knots, n_smooth=3,
+                         iterations=10, tol=args.refine_tol)
         lines.append(f"refine on the full model: {sol.status}, largest terminal residual row per run "
                      f"{', '.join(f'{a:.2e}' for a in sol.refine_history)} m, {sol.refine_time:.2f} s, "
                      f"violated: {', '.join(sol.violated) or 'none'}")
@@ -265,20 +332,11 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
         import matplotlib
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
-        fig, ax = plt.subplots(3, 1, figsize=(7, 8), sharex=True)
-        for name, r in results.items():
-            sim = r.simulation
-            ax[0].plot(sim.t, np.asarray(sim.u), label=name)
-            ax[1].plot(sim.t, np.asarray(model.tip_deflection(np.asarray(sim.x).T)).T[:, -1] * 1e3, label=name)
-            ee = np.asarray(model.end_effector(np.asarray(sim.x).T)).T
-            ax[2].plot(sim.t, np.linalg.norm(ee - ee[-1], axis=1) * 1e3, label=name)
-        ax[0].set_ylabel("torque [N m]")
-        ax[1].set_ylabel("last tip deflection [mm]")
-        ax[2].set_ylabel("EE distance to final [mm]")
-        ax[2].set_xlabel("t [s]")
-        ax[1].legend()
-        fig.tight_layout()
+
+        from ocp.plotting import compare_moves
+        fig = compare_moves(results, goal=args.goal, reference="unshaped")
         fig.savefig(os.path.join(args.out, "optimize.png"), dpi=120)
+        plt.close(fig)
     except ImportError:  # pragma: no cover
         pass
     return 0 if sol.success else 1
@@ -304,22 +362,27 @@ def _cmd_cache(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every command."""
     parser = argparse.ArgumentParser(
-        prog="flexmanip", description="Flexible robot manipulators: simulation, modes, torque shaping."
+        prog="flexmanip", description="Flexible robot manipulators: simulation, modes, torque shaping. "
+        "Angles are in radians; append deg for degrees (90deg)."
     )
+    from . import __version__
+
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("info", help="print the model summary (coordinates, sizes, lowest frequencies)")
     _add_model_args(p)
     p.set_defaults(func=_cmd_info)
 
-    p = sub.add_parser("modes", help="natural frequencies [Hz] and kinetic-energy shares of the modes")
+    p = _accept_negative_angles(
+        sub.add_parser("modes", help="natural frequencies [Hz] and kinetic-energy shares of the modes"))
     _add_model_args(p)
     p.add_argument("--n", type=_positive_int, default=10, help="number of modes printed (default 10)")
     p.add_argument("--lock-motors", action="store_true", help="hold the motor shafts (default: free)")
     p.add_argument("--elements", type=_non_negative_int, metavar="N",
                    help="elements per link (default: from the parameters)")
-    p.add_argument("--theta", type=float, nargs="+", metavar="DEG",      # nan: refused by static_equilibrium
-                   help="shaft angles of the equilibrium [deg] (default 0)")
+    p.add_argument("--theta", type=angle, nargs="+", metavar="RAD",
+                   help="shaft angles of the equilibrium [rad, or with a deg suffix: 30deg] (default 0)")
     p.add_argument("--spin", type=_finite_float, metavar="RAD_S",
                    help="joint 1 spinning at this rate [rad/s], rotating frame (needs --no-gravity)")
     p.add_argument("--no-gravity", action="store_true", help="horizontal plane (gravity 0)")
@@ -336,23 +399,32 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress messages")
     p.set_defaults(func=_cmd_paper)
 
-    p = sub.add_parser("optimize", help="rest-to-rest torque shaping: torque CSV, plots, residual-vibration report")
+    p = _accept_negative_angles(
+        sub.add_parser("optimize", help="rest-to-rest torque shaping: torque CSV, plots, residual-vibration report"))
     _add_model_args(p)
-    p.add_argument("--goal", type=_finite_float, nargs="+", required=True, metavar="RAD",
-                   help="goal shaft angles [rad]")
-    p.add_argument("--start", type=_finite_float, nargs="+", metavar="RAD", help="start shaft angles [rad] (default 0)")
+    p.add_argument("--goal", type=angle, nargs="+", required=True, metavar="RAD",
+                   help="goal shaft angles [rad, or with a deg suffix: 90deg]")
+    p.add_argument("--start", type=angle, nargs="+", metavar="RAD",
+                   help="start shaft angles [rad, or with a deg suffix] (default 0)")
     p.add_argument("--duration", type=_positive_float, default=1.0, metavar="S", help="move time [s] (default 1)")
     p.add_argument("--torque-limit", type=float, nargs="+", metavar="NM", help="|tau_i| limits [N m]")
-    p.add_argument("--intervals", type=_positive_int, default=50, help="shooting intervals (default 50)")
-    p.add_argument("--degree", type=_positive_int, default=4, help="collocation points per interval (default 4)")
+    p.add_argument("--intervals", type=_positive_int, default=None,
+                   help="shooting intervals (default: the fewest that resolve the optimiser model's modes)")
+    p.add_argument("--degree", type=_positive_int, default=6, help="collocation points per interval (default 6)")
     p.add_argument("--solver", default="ipopt", choices=("ipopt", "fatrop"))
     p.add_argument("--settle", type=_positive_float, default=1.0, metavar="S", help="settle window [s] (default 1)")
     p.add_argument("--no-gravity", action="store_true", help="horizontal plane (gravity 0)")
     p.add_argument("--torque-rate-limit", type=float, nargs="+", metavar="NM_S", help="|dtau_i/dt| limits [N m/s]")
-    p.add_argument("--optimizer-model", default="rigid", choices=("rigid", "modal", "no-stiffening", "full"),
-                   help="model the optimiser integrates (default rigid: rigid links and joints, the vibration is "
-                        "then removed on the full model by ocp.refine; modal: flexmanip.reduce_model with 2 modes "
-                        "at start and goal)")
+    p.add_argument("--optimizer-model", default="default",
+                   choices=("default", "rigid", "modal", "no-stiffening", "full"),
+                   help="model the optimiser integrates (default: the floating-frame reduction on the lowest "
+                        "free-shaft modes at start and goal, see ocp.optimizer_model; rigid: rigid links and "
+                        "joints; modal: flexmanip.reduce_model with 2 modes at start and goal, Galerkin)")
+    p.add_argument("--no-correct", action="store_true",
+                   help="--method collocation: check the move on the full model but do not correct it there")
+    p.add_argument("--rest-tol", type=_positive_float, default=1e-7, metavar="M",
+                   help="--method collocation: success when the full model's residual tip vibration and "
+                        "end-effector error bound is below this [m] (default 1e-7); exit code 1 otherwise")
     p.add_argument("--full-optimizer-model", action="store_true", help="same as --optimizer-model full")
     p.add_argument("--method", default="collocation", choices=("collocation", "smooth"),
                    help="collocation (default): ocp.RestToRest on the optimiser model; smooth: "
@@ -362,7 +434,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--smooth-order", type=int, default=6, choices=range(2, 9), metavar="K",
                    help="--method smooth: trajectory derivatives that vanish at both ends (2..8, default 6; "
                         "higher orders leave less vibration but need more torque and torque rate)")
-    p.add_argument("--no-refine", action="store_true", help="skip the terminal correction on the full model")
+    p.add_argument("--no-refine", action="store_true", help="--method smooth: skip ocp.refine on the full model")
     p.add_argument("--refine-modes", type=_positive_int, default=4, metavar="K",
                    help="full-model modes whose terminal amplitude ocp.refine removes (default 4)")
     p.add_argument("--refine-knots", type=_positive_int, default=12, metavar="K",

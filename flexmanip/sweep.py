@@ -46,9 +46,12 @@ import time
 import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
+
+if TYPE_CHECKING:  # pandas is optional (the "pandas" extra)
+    import pandas
 
 from . import _validate as _v
 from .params import ManipulatorParams
@@ -202,7 +205,7 @@ class SweepTable:
     def __init__(self, rows: list[dict], keys: Sequence[str]) -> None:
         if not isinstance(rows, (list, tuple)) or not all(isinstance(r, Mapping) and "case" in r for r in rows):
             raise TypeError(f"rows must be a list of dicts, each with a 'case' entry, got {_v.describe(rows)}")
-        if isinstance(keys, (str, bytes)) or not all(isinstance(k, str) for k in keys):
+        if not isinstance(keys, (list, tuple)) or not all(isinstance(k, str) for k in keys):
             raise TypeError(f"keys must be a sequence of str, got {_v.describe(keys)}")
         self.rows = sorted(rows, key=lambda r: r["case"])
         cols = ["case", *keys, "status", "message", "wall_time"]
@@ -250,10 +253,23 @@ class SweepTable:
                 w.writerow({k: ("" if v is None else v) for k, v in r.items()})
         return path
 
-    def to_pandas(self):
-        """A pandas DataFrame (requires pandas)."""
-        import pandas as pd
-        return pd.DataFrame(self.rows, columns=self.columns)
+    def to_pandas(self) -> "pandas.DataFrame":
+        """The table as a pandas DataFrame: one row per case, indexed by ``case``.
+
+        The columns are the swept parameters (in the order of the grid),
+        ``status``, ``message``, ``wall_time`` and every metric (the default
+        metrics: ``success``, ``max_tip_deflection_1``, ..., ``theta1_final``,
+        ...).  Needs pandas (the ``pandas`` extra).
+
+        Returns
+        -------
+        pandas.DataFrame
+        """
+        from ._optional import require_pandas
+
+        pd = require_pandas("SweepTable.to_pandas()")
+        df = pd.DataFrame(self.rows, columns=self.columns)
+        return df.set_index("case")
 
     def __repr__(self) -> str:
         return f"SweepTable({len(self)} cases, {len(self.failed)} failed, columns={self.columns})"

@@ -211,6 +211,13 @@ for cls in (fm.PiecewiseConstant, fm.PiecewiseLinear):
                                          [0.0, np.nan], "ab"], f"{cls.__name__}.times")
     spec(cls.__name__, pw, {}, "values", [[0.0], [0.0, 1.0, 2.0], [0.0, np.nan], [0.0, 1j], [True, False],
                                           ["a", "b"], np.zeros((2, 1, 1)), np.zeros((3, 1))], f"{cls.__name__}.values")
+pwc = lambda **k: fm.PiecewiseCubic(**{"times": [0.0, 1.0], "values": [0.0, 1.0], "slopes": [0.0, 0.0], **k})
+spec("PiecewiseCubic", pwc, {}, "times", [[1.0, 0.0], [0.0, 0.0], ["a", "b"], [True, False], np.zeros((2, 1)),
+                                         [0.0, np.nan], "ab"], "PiecewiseCubic.times")
+for name in ("values", "slopes"):
+    spec("PiecewiseCubic", pwc, {}, name, [[0.0], [0.0, 1.0, 2.0], [0.0, np.nan], [0.0, 1j], [True, False],
+                                           ["a", "b"], np.zeros((2, 1, 1)), np.zeros((3, 1))], f"PiecewiseCubic.{name}")
+spec("PiecewiseCubic", pwc, {"values": np.zeros((2, 2))}, "slopes", [np.zeros((2, 1))], "PiecewiseCubic.slopes")
 ssu = lambda **k: fm.SmoothSpinUp(**{"omega_s": 1.0, "T_s": 1.0, **k})
 spec("SmoothSpinUp", ssu, {}, "omega_s", NOT_REAL_REQUIRED + [np.inf], "SmoothSpinUp.omega_s")
 spec("SmoothSpinUp", ssu, {}, "T_s", NOT_REAL_REQUIRED + NOT_POSITIVE, "SmoothSpinUp.T_s")
@@ -224,6 +231,7 @@ spec("QuinticMove", qm, {}, "duration", NOT_REAL_REQUIRED + NOT_POSITIVE, "Quint
 spec("QuinticMove", qm, {}, "t0", NOT_REAL_REQUIRED + [np.inf], "QuinticMove.t0")
 for fid, prof in (("Sine()", fm.Sine(1.0, 1.0)), ("Constant()", PROFILE), ("Step()", fm.Step(1.0)),
                   ("PiecewiseLinear()", fm.PiecewiseLinear([0.0, 1.0], [0.0, 1.0])),
+                  ("PiecewiseCubic()", fm.PiecewiseCubic([0.0, 1.0], [0.0, 1.0], [0.0, 0.0])),
                   ("SmoothSpinUp()", fm.SmoothSpinUp(1.0, 1.0))):
     spec(fid, lambda p=prof, **k: p(**k), {}, "t", [True, "0.5", 1j, None, [0.5], math.nan])
 spec("profile.sample", lambda **k: fm.Sine(1.0, 1.0).sample(**k), {}, "t",
@@ -316,6 +324,51 @@ spec("animate", an, {}, "trace", NOT_BOOL)
 spec("animate", an, {}, "dpi", NOT_REAL + NOT_POSITIVE)
 spec("animate", an, {}, "exaggeration", NOT_REAL + NOT_POSITIVE)
 spec("animate", an, {}, "res", [MODAL, "r"])
+
+spec("animate", an, {}, "ax", ["ax", 1, [1]])
+spec("plot_overview", lambda **k: plotting.plot_overview(**{"model": MODEL, "res": RES, **k}), {}, "fig",
+     ["fig", 1, [1], RES])
+spec("plot_overview", lambda **k: plotting.plot_overview(**{"model": MODEL, "res": RES, **k}), {}, "res",
+     [MODAL, "r", None])
+
+# tables (pandas)
+spec("SimulationResult.to_pandas", lambda **k: RES.to_pandas(**k), {}, "derived", NOT_BOOL)
+stp = lambda **k: fm.SweepTable(**{"rows": [], "keys": [], **k}).to_pandas()
+spec("SweepTable.to_pandas", stp, {}, "rows", [1, "rows", None, [1], [{"a": 1}], {"case": 0}])
+spec("SweepTable.to_pandas", stp, {}, "keys", ["ab", None, 1, [1], [b"k"]])
+
+# command-line angles (argparse type, also a ValueError for a direct call)
+spec("cli.angle", lambda **k: cli.angle(**k), {}, "text",
+     [1.5, 0, True, None, b"90deg", ["90deg"], np.float64(1.0), "ninety", "90 degrees", "nan", "infdeg", "",
+      "1e400", "deg", "1.5 rad rad", "--1"])
+
+# ocp.plotting: the move comparison
+from ocp import plotting as _oplot  # noqa: E402
+
+RV = ocp.residual_vibration(MODEL, PROFILE, 0.01, settle=0.01)
+cm = lambda **k: _oplot.compare_moves(**{"results": {"a": RV}, **k})
+spec("compare_moves", cm, {}, "results", [{}, [RV], RV, "rv", None, {"a": 1.0}, {1: RV}, {"a": RES}])
+spec("compare_moves", cm, {}, "goal", not_array(NU) + [[0.0, 0.0]])
+spec("compare_moves", cm, {}, "link", NOT_INT[:-2] + [0, 2, -2])
+spec("compare_moves", cm, {}, "reference", ["nope", 1, True])
+spec("compare_moves", cm, {}, "fig", ["fig", 1, [1], RES])
+spec("compare_moves", cm, {}, "title", [1, ["t"]])
+spec("compare_moves", cm, {}, "floor", NOT_REAL + NOT_POSITIVE)
+spec("compare_moves", cm, {}, "envelope", NOT_REAL + [-1.0, math.inf])
+sd = lambda **k: _oplot.settle_deflection(**{"result": RV, **k})
+spec("settle_deflection", sd, {}, "result", [RES, None, "rv", {"a": RV}])
+spec("settle_deflection", sd, {}, "goal", not_array(NU))
+spec("settle_deflection", sd, {}, "link", NOT_INT[:-2] + [0, 2, -2])
+
+# the paper study's comparison figures
+for fid, fn, a, b in (("plot_joint_flexibility", "plot_joint_flexibility", "flexible", "rigid"),
+                      ("plot_payload_effect", "plot_payload_effect", "without", "with_payload")):
+    call = lambda f=fn, a=a, b=b, **k: getattr(sys.modules["flexmanip.paper"], f)(**{a: RES, b: RES, **k})
+    spec(fid, call, {}, a, [MODAL, "r", None, RES.x])
+    spec(fid, call, {}, b, [MODAL, "r", None])
+    spec(fid, call, {}, "fig", ["fig", 1, RES])
+spec("plot_joint_flexibility", lambda **k: sys.modules["flexmanip.paper"].plot_joint_flexibility(
+    **{"flexible": RES, "rigid": RES, **k}), {}, "flexible", [dataclasses.replace(RES, params=None)])
 
 # the paper study
 spec("paper_cases", lambda **k: fm.paper_cases(**k), {}, "amplitude", NOT_REAL + NOT_POSITIVE)
@@ -487,6 +540,23 @@ def test_numpy_scalars_are_accepted():
     assert fm.JointParams(stiffness=np.float32(np.inf)).rigid
     fig = plotting.plot_angles(RES, relative=np.bool_(False))
     plotting.save_figure(fig, _tmp_png(), dpi=np.int64(50))
+
+
+def test_valid_calls_of_the_docs_side_functions_still_work():
+    """The baselines of the cases above pass, numpy scalars included (fig/ax, to_pandas, angle, compare_moves)."""
+    import matplotlib.pyplot as plt
+
+    assert list(RES.to_pandas(derived=np.bool_(False)).columns)[-1] == "tau1"
+    assert fm.SweepTable([{"case": 0, "status": "ok", "message": "", "wall_time": 0.0}], ()).to_pandas().shape[0] == 1
+    assert cli.angle(np.str_("90deg")) == pytest.approx(math.pi / 2)
+    fig = plt.figure()
+    assert _oplot.compare_moves({"a": RV}, goal=np.zeros(NU, dtype=np.float32), link=np.int64(1), fig=fig,
+                                floor=np.float32(1e-12), envelope=np.int64(0)) is fig
+    t, w = _oplot.settle_deflection(RV, link=np.int64(-1))
+    assert t.shape == w.shape
+    sub = plt.figure().subfigures(1, 2)[0]
+    assert plotting.plot_overview(MODEL, RES, fig=sub) is sub
+    plt.close("all")
 
 
 def _tmp_png():
@@ -665,6 +735,11 @@ CLI_BAD = [
     ["optimize", "--toml", "{arm}", "--goal", "1", "--torque-limit", "-1"],
     ["optimize", "--toml", "{arm}", "--goal", "1", "--solver", "newton"],
     ["optimize", "--toml", "{arm}", "--goal", "1", "--refine-tol", "0"],
+    ["optimize", "--toml", "{arm}", "--goal", "ninety"], ["optimize", "--toml", "{arm}", "--goal", "infdeg"],
+    ["optimize", "--toml", "{arm}", "--goal", "1", "--start", "90 degrees"],
+    ["optimize", "--toml", "{arm}", "--goal", "1", "--degree", "0"],
+    ["optimize", "--toml", "{arm}", "--goal", "1", "--rest-tol", "0"],
+    ["modes", "--toml", "{arm}", "--theta", "nandeg"], ["modes", "--toml", "{arm}", "--elements", "1.5"],
     ["cache", "--bogus"], ["bogus"], [],
 ]
 
