@@ -17,6 +17,7 @@ import re
 import sys
 from typing import Sequence
 
+from . import _validate as _v
 from .params import ManipulatorParams
 
 __all__ = ["main", "build_parser", "angle"]
@@ -141,6 +142,11 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     return 0
 
 
+class _AngleError(argparse.ArgumentTypeError, ValueError):
+    """A text that is not an angle: an :class:`argparse.ArgumentTypeError` (argparse prints its message)
+    and a :class:`ValueError` (what every other flexmanip function raises for a bad value)."""
+
+
 def angle(text: str) -> float:
     """argparse type: an angle in radians, or in degrees with a ``deg`` suffix.
 
@@ -154,7 +160,16 @@ def angle(text: str) -> float:
     -------
     float
         The angle in radians (finite).
+
+    Raises
+    ------
+    TypeError
+        If ``text`` is not a ``str`` (a number is refused too: the unit would be a guess).
+    ValueError
+        If ``text`` is not a finite angle; the error is also an :class:`argparse.ArgumentTypeError`,
+        so that argparse prints its message.
     """
+    _v.instance("text", text, str, what="a str (an angle such as '1.5708' or '90deg')")
     raw = text.strip()
     low = raw.lower()
     factor = 1.0
@@ -165,10 +180,10 @@ def angle(text: str) -> float:
     try:
         value = float(raw)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an angle in rad (e.g. 1.5708) or with a deg suffix "
-                                         f"(e.g. 90deg), got {text!r}") from None
+        raise _AngleError(f"text must be an angle in rad (e.g. 1.5708) or with a deg suffix "
+                         f"(e.g. 90deg), got {text!r}") from None
     if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"must be a finite angle, got {text!r}")
+        raise _AngleError(f"text must be a finite angle, got {text!r}")
     return value * factor
 
 
@@ -202,6 +217,28 @@ def _positive_float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}") from None
     if not (value > 0 and math.isfinite(value)):
         raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    return value
+
+
+def _non_negative_int(text: str) -> int:
+    """argparse type: an integer >= 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {value}")
+    return value
+
+
+def _finite_float(text: str) -> float:
+    """argparse type: a finite number (``nan`` and ``inf`` refused)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text}")
     return value
 
 
@@ -340,19 +377,21 @@ def build_parser() -> argparse.ArgumentParser:
     p = _accept_negative_angles(
         sub.add_parser("modes", help="natural frequencies [Hz] and kinetic-energy shares of the modes"))
     _add_model_args(p)
-    p.add_argument("--n", type=int, default=10, help="number of modes printed (default 10)")
+    p.add_argument("--n", type=_positive_int, default=10, help="number of modes printed (default 10)")
     p.add_argument("--lock-motors", action="store_true", help="hold the motor shafts (default: free)")
-    p.add_argument("--elements", type=int, metavar="N", help="elements per link (default: from the parameters)")
+    p.add_argument("--elements", type=_non_negative_int, metavar="N",
+                   help="elements per link (default: from the parameters)")
     p.add_argument("--theta", type=angle, nargs="+", metavar="RAD",
                    help="shaft angles of the equilibrium [rad, or with a deg suffix: 30deg] (default 0)")
-    p.add_argument("--spin", type=float, metavar="RAD_S",
+    p.add_argument("--spin", type=_finite_float, metavar="RAD_S",
                    help="joint 1 spinning at this rate [rad/s], rotating frame (needs --no-gravity)")
     p.add_argument("--no-gravity", action="store_true", help="horizontal plane (gravity 0)")
     p.set_defaults(func=_cmd_modes)
 
     p = sub.add_parser("paper", help="reproduce the Nahvi & Ahmadi study: figures (PNG), data (CSV), findings")
     p.add_argument("--out", default="paper_results", metavar="DIR", help="output directory (default: paper_results)")
-    p.add_argument("--duration", type=float, default=2.0, metavar="S", help="simulated time per case [s] (default 2)")
+    p.add_argument("--duration", type=_positive_float, default=2.0, metavar="S",
+                   help="simulated time per case [s] (default 2)")
     p.add_argument("--configuration", default="hanging",
                    choices=("hanging", "horizontal-plane", "horizontal-release"), help="hanging (default: vertical plane, released hanging), horizontal-plane (no gravity) "
                         "or horizontal-release (vertical plane, released horizontal)")
@@ -367,13 +406,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="goal shaft angles [rad, or with a deg suffix: 90deg]")
     p.add_argument("--start", type=angle, nargs="+", metavar="RAD",
                    help="start shaft angles [rad, or with a deg suffix] (default 0)")
-    p.add_argument("--duration", type=float, default=1.0, metavar="S", help="move time [s] (default 1)")
+    p.add_argument("--duration", type=_positive_float, default=1.0, metavar="S", help="move time [s] (default 1)")
     p.add_argument("--torque-limit", type=float, nargs="+", metavar="NM", help="|tau_i| limits [N m]")
-    p.add_argument("--intervals", type=int, default=None,
+    p.add_argument("--intervals", type=_positive_int, default=None,
                    help="shooting intervals (default: the fewest that resolve the optimiser model's modes)")
-    p.add_argument("--degree", type=int, default=6, help="collocation points per interval (default 6)")
+    p.add_argument("--degree", type=_positive_int, default=6, help="collocation points per interval (default 6)")
     p.add_argument("--solver", default="ipopt", choices=("ipopt", "fatrop"))
-    p.add_argument("--settle", type=float, default=1.0, metavar="S", help="settle window [s] (default 1)")
+    p.add_argument("--settle", type=_positive_float, default=1.0, metavar="S", help="settle window [s] (default 1)")
     p.add_argument("--no-gravity", action="store_true", help="horizontal plane (gravity 0)")
     p.add_argument("--torque-rate-limit", type=float, nargs="+", metavar="NM_S", help="|dtau_i/dt| limits [N m/s]")
     p.add_argument("--optimizer-model", default="default",
@@ -415,7 +454,21 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``flexmanip`` command."""
+    """Entry point of the ``flexmanip`` command.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        Exit status.
+    """
+    if argv is not None and (isinstance(argv, (str, bytes)) or not isinstance(argv, (list, tuple))
+                             or not all(isinstance(a, str) for a in argv)):
+        raise TypeError(f"argv must be None or a list of str, got {argv!r}")
     args = build_parser().parse_args(argv)
     return int(args.func(args) or 0)
 

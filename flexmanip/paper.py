@@ -49,6 +49,7 @@ from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
 
+from . import _validate as _v
 from .model import FlexibleManipulator
 from .params import ManipulatorParams
 
@@ -144,11 +145,9 @@ def paper_cases(amplitude: float = 0.5, payload_factor: float = 2.0,
     frequency : float
         Torque frequency [Hz]; > 0.
     """
-    for name, v in (("amplitude", amplitude), ("payload_factor", payload_factor), ("frequency", frequency)):
-        if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-            raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
-    a = float(amplitude)
-    k = float(payload_factor)
+    a = _v.positive("amplitude", amplitude)
+    k = _v.positive("payload_factor", payload_factor)
+    frequency = _v.positive("frequency", frequency)
     cases = [
         PaperCase("equal", "equal amplitudes, tau1 = tau2", (a, a), frequency),
         PaperCase("ratio2", "tau1 = 2 tau2", (2 * a, a), frequency),
@@ -161,7 +160,7 @@ def paper_cases(amplitude: float = 0.5, payload_factor: float = 2.0,
 
 
 def _configuration(configuration: str) -> tuple[float, tuple[float, float]]:
-    if configuration not in CONFIGURATIONS:
+    if not isinstance(configuration, str) or configuration not in CONFIGURATIONS:
         raise ValueError(f"configuration must be one of {sorted(CONFIGURATIONS)}, got {configuration!r}")
     return CONFIGURATIONS[configuration]
 
@@ -177,6 +176,7 @@ def case_params(case: PaperCase, configuration: str = "hanging", n_elements: int
         Elements per link (the paper: 2; 0 gives rigid links, for quick
         studies of the gross motion).
     """
+    _v.instance("case", case, PaperCase)
     gravity, _ = _configuration(configuration)
     p = dataclasses.replace(ManipulatorParams.paper(payload=case.payload, n_elements=n_elements), gravity=gravity)
     if case.rigid_joints:
@@ -190,6 +190,7 @@ def initial_state(model: FlexibleManipulator, configuration: str = "hanging") ->
     Hanging, the equilibrium has no bending; released from the horizontal
     under gravity, the links start in their static sag (held, then released).
     """
+    _v.instance("model", model, FlexibleManipulator)
     gravity, theta = _configuration(configuration)
     if gravity == 0.0 or model.params.gravity == 0.0:
         return model.rest_state(theta)
@@ -231,10 +232,12 @@ def run_case(case: PaperCase, duration: float = DURATION, configuration: str = "
     """
     from .simulate import simulate
 
-    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
-        raise ValueError(f"duration must be a finite number of seconds > 0, got {duration!r}")
-    if not (isinstance(dt, (int, float)) and math.isfinite(dt) and 0 < dt <= duration):
-        raise ValueError(f"dt must be > 0 and <= duration ({duration}), got {dt!r}")
+    _v.instance("case", case, PaperCase)
+    duration = _v.positive("duration", duration)
+    dt = _v.real("dt", dt, low=0.0, high=duration, low_inclusive=False)
+    _configuration(configuration)
+    if model is not None:
+        _v.instance("model", model, FlexibleManipulator, what="a FlexibleManipulator or None")
     if model is None:
         model = FlexibleManipulator(case_params(case, configuration, n_elements))
     n = int(round(duration / dt))
@@ -269,8 +272,8 @@ def joint_mode_bracket(params: ManipulatorParams, joint: int = 1) -> tuple[float
     -------
     (f_rigid_arm, f_bare_hub) : tuple of float
     """
-    if not (isinstance(joint, int) and 1 <= joint <= params.n_links):
-        raise ValueError(f"joint must be an integer in 1..{params.n_links}, got {joint!r}")
+    _v.instance("params", params, ManipulatorParams)
+    joint = _v.integer("joint", joint, low=1, high=params.n_links)
     j = params.joints[joint - 1]
     if j.rigid:
         raise ValueError(f"joint {joint} is rigid: it has no torsional mode")
@@ -312,6 +315,11 @@ def dominant_frequency(t: np.ndarray, y: np.ndarray, band: tuple[float, float]) 
     The peak is refined by parabolic interpolation of the log-amplitude
     (Hann window); the resolution is ``1/duration``.
     """
+    t = _v.times("t", t, min_size=8)
+    y = _v.real_array("y", y, t.shape, shape_text=f"{t.shape} (like t)")
+    band = _v.real_array("band", band, (2,), low=0.0, shape_text="(2,) (low, high) [Hz]")
+    if not band[0] < band[1]:
+        raise ValueError(f"band must be (low, high) with low < high [Hz], got {tuple(band)}")
     f, a = _spectrum(t, y)
     lo, hi = band
     sel = np.flatnonzero((f >= lo) & (f <= hi))
@@ -334,6 +342,10 @@ def swing_sense(res: Any, frequency: float) -> dict[str, np.ndarray]:
     torque is positive (the swing the torques drive); ``"run"``: over the
     whole run.  Positive = counter-clockwise.
     """
+    from .results import SimulationResult
+
+    _v.instance("res", res, SimulationResult)
+    frequency = _v.positive("frequency", frequency)
     n = res.u.shape[1]
     th = np.column_stack([res[f"theta{i + 1}"] for i in range(n)])
     d = th - th[0]
@@ -352,6 +364,10 @@ def elastic_frequencies(model: FlexibleManipulator, x: np.ndarray, u: np.ndarray
     import casadi as ca
     import scipy.linalg
 
+    _v.instance("model", model, FlexibleManipulator)
+    x = _v.real_array("x", x, (model.nx,), shape_text=f"({model.nx},) (model.nx)")
+    u = _v.real_array("u", u, (model.nu,), shape_text=f"({model.nu},) (model.nu)")
+    f_min = _v.real("f_min", f_min, low=0.0)
     s = model.symbols()
     fn = ca.Function("mk", [s["q"], s["qd"], s["u"]], [s["M"], -ca.jacobian(s["f"], s["q"])])
     M, K = (np.asarray(v) for v in fn(x[: model.nq], np.zeros(model.nq), u))
@@ -401,6 +417,13 @@ def check_findings(results: Mapping[str, Any], cases: Mapping[str, PaperCase] | 
     -------
     list of Finding
     """
+    from .results import SimulationResult
+
+    if not isinstance(results, Mapping) or not all(isinstance(r, SimulationResult) for r in results.values()):
+        raise TypeError(f"results must be a dict of case name -> SimulationResult, got {_v.describe(results)}")
+    if cases is not None and (not isinstance(cases, Mapping)
+                              or not all(isinstance(c, PaperCase) for c in cases.values())):
+        raise TypeError(f"cases must be None or a dict of name -> PaperCase, got {_v.describe(cases)}")
     cases = dict(cases or paper_cases())
     out: list[Finding] = []
     freq = {name: cases[name].frequency if name in cases else TORQUE_FREQUENCY for name in results}
@@ -542,7 +565,21 @@ def check_findings(results: Mapping[str, Any], cases: Mapping[str, PaperCase] | 
 
 
 def findings_table(findings: Iterable[Finding]) -> str:
-    """The findings as a Markdown table."""
+    """The findings as a Markdown table.
+
+    Parameters
+    ----------
+    findings : iterable of Finding
+        From :func:`check_findings`.
+
+    Returns
+    -------
+    str
+    """
+    findings = list(findings) if not isinstance(findings, (str, bytes, Finding)) and hasattr(findings, "__iter__") \
+        else None
+    if findings is None or not all(isinstance(f, Finding) for f in findings):
+        raise TypeError("findings must be an iterable of Finding (from check_findings)")
     rows = ["| finding (paper) | holds | evidence |", "|---|---|---|"]
     for f in findings:
         rows.append(f"| {f.statement} | {'yes' if f.holds else 'no'} | {f.evidence} |")
@@ -657,6 +694,10 @@ def plot_joint_flexibility(flexible: Any, rigid: Any, fig: Any = None) -> Any:
         With two axes: the spectra (log scale, the analytic joint-mode
         bracket shaded) and ``theta1_dot(flexible) - theta1_dot(rigid)``.
     """
+    _check_runs(("flexible", flexible), ("rigid", rigid))
+    if flexible.params is None:
+        raise ValueError("flexible must carry its parameters (a result of flexmanip.simulate or a loaded "
+                         "file), got one with params=None")
     fig = _figure(fig)
     a0, a1 = fig.subplots(2, 1)
     f_lo, f_hi = joint_mode_bracket(flexible.params)
@@ -694,6 +735,7 @@ def plot_payload_effect(without: Any, with_payload: Any, fig: Any = None) -> Any
     matplotlib.figure.Figure
         One axes per link (shared time axis).
     """
+    _check_runs(("without", without), ("with_payload", with_payload))
     fig = _figure(fig)
     n_links = without.tip_deflection.shape[1]
     axs = np.atleast_1d(fig.subplots(n_links, 1, sharex=True))
@@ -710,13 +752,24 @@ def plot_payload_effect(without: Any, with_payload: Any, fig: Any = None) -> Any
     return fig
 
 
-def _figure(fig: Any) -> Any:
-    if fig is None:
-        from . import plotting as pl
+def _check_runs(*named: tuple[str, Any]) -> None:
+    """Results of arms with the same number of joints, checked before any drawing."""
+    from .results import SimulationResult
 
+    for name, res in named:
+        _v.instance(name, res, SimulationResult)
+    (n0, r0), (n1, r1) = named
+    if r0.u.shape[1] != r1.u.shape[1]:
+        raise ValueError(f"{n0} and {n1} must be runs of arms with the same number of joints, got "
+                         f"{r0.u.shape[1]} and {r1.u.shape[1]}")
+
+
+def _figure(fig: Any) -> Any:
+    from . import plotting as pl
+
+    pl._check_figure("fig", fig)
+    if fig is None:
         return pl._pyplot().figure(figsize=(7, 6.4), layout="constrained")
-    if not hasattr(fig, "subplots"):
-        raise TypeError(f"fig must be a matplotlib Figure, got {type(fig).__name__}")
     return fig
 
 
@@ -777,14 +830,18 @@ def run_paper(out: str | Path, duration: float = DURATION, configuration: str = 
     -------
     PaperStudy
     """
-    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration >= 0.01):
-        raise ValueError(f"duration must be a finite number of seconds >= 0.01 (the spectra need samples), "
-                         f"got {duration!r}")
+    duration = _v.real("duration (>= 0.01 s: the spectra need samples)", duration, low=0.01)
+    figures = _v.boolean("figures", figures)
+    animate = _v.boolean("animate", animate)
+    _v.callable_("log", log, signature="log(message)", allow_none=True)
+    if cases is not None:
+        if not isinstance(cases, Mapping) or not all(isinstance(c, PaperCase) for c in cases.values()):
+            raise TypeError(f"cases must be a dict of name -> PaperCase, got {_v.describe(cases)}")
     start = time.perf_counter()
     say = log or (lambda msg: None)
     cases = dict(cases or paper_cases())
     _configuration(configuration)
-    out = Path(out)
+    out = Path(_v.path_like("out", out))
     out.mkdir(parents=True, exist_ok=True)
     results: dict[str, Any] = {}
     models: dict[str, FlexibleManipulator] = {}

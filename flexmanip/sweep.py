@@ -53,6 +53,7 @@ import numpy as np
 if TYPE_CHECKING:  # pandas is optional (the "pandas" extra)
     import pandas
 
+from . import _validate as _v
 from .params import ManipulatorParams
 
 __all__ = ["Case", "SweepTable", "sweep", "apply_changes"]
@@ -71,13 +72,30 @@ def _is_param_key(key: str) -> bool:
 def apply_changes(base: ManipulatorParams, changes: Mapping[str, Any]) -> ManipulatorParams:
     """Copy of ``base`` with dotted-path changes applied (free variables ignored).
 
+    Parameters
+    ----------
+    base : ManipulatorParams
+        The arm.
+    changes : mapping of str to value
+        Parameter paths (``"gravity"``, ``"payload.mass"``, ``"links[0].EI"``,
+        ``"joints.stiffness"``) and their values; other keys are ignored.
+
+    Returns
+    -------
+    ManipulatorParams
+
     Raises
     ------
     ValueError
         For an unknown field or a link/joint index out of range.
     """
+    _v.instance("base", base, ManipulatorParams)
+    if not isinstance(changes, Mapping):
+        raise TypeError(f"changes must be a dict of parameter path -> value, got {_v.describe(changes)}")
     p = base
     for key, value in changes.items():
+        if not isinstance(key, str):
+            raise TypeError(f"changes: keys must be parameter paths (str), got {_v.describe(key)}")
         if not _is_param_key(key):
             continue
         try:
@@ -97,8 +115,14 @@ def apply_changes(base: ManipulatorParams, changes: Mapping[str, Any]) -> Manipu
                                          f"{len(items)} {group}; indices 0..{len(items) - 1})")
                     items[i] = dataclasses.replace(items[i], **{name: value})
                 p = dataclasses.replace(p, **{group: tuple(items)})
-        except TypeError as exc:          # dataclasses.replace with an unknown field
-            raise ValueError(f"sweep key {key!r}: unknown parameter ({exc})") from None
+        except TypeError as exc:          # dataclasses.replace with an unknown field, or a value of the wrong kind
+            if "unexpected keyword" in str(exc):
+                raise ValueError(f"sweep key {key!r}: unknown parameter ({exc})") from None
+            raise TypeError(f"sweep key {key!r}: {exc}") from None
+        except ValueError as exc:         # a value out of range: say which key set it
+            if str(exc).startswith("sweep key"):
+                raise
+            raise ValueError(f"sweep key {key!r}: {exc}") from None
     return p
 
 
@@ -124,11 +148,30 @@ class Case:
     compile: "bool | str" = False
     _model: Any = dataclasses.field(default=None, init=False, repr=False)
 
+    def __post_init__(self) -> None:
+        self.index = _v.integer("index", self.index, low=0)
+        self.values = dict(_v.instance("values", self.values, dict))
+        _v.instance("params", self.params, ManipulatorParams)
+        if not (isinstance(self.compile, (bool, np.bool_)) or self.compile == "auto"):
+            raise ValueError(f"compile must be True, False or 'auto', got {_v.describe(self.compile)}")
+
     def __getitem__(self, key: str) -> Any:
         return self.values[key]
 
     def get(self, key: str, default: Any = None) -> Any:
-        """The swept value ``key`` of this case, or ``default`` if it is not swept."""
+        """The swept value ``key`` of this case, or ``default`` if it is not swept.
+
+        Parameters
+        ----------
+        key : str
+            A swept key.
+        default : object, optional
+            Returned when ``key`` is not swept.
+
+        Returns
+        -------
+        object
+        """
         return self.values.get(key, default)
 
     @property
@@ -160,6 +203,10 @@ class SweepTable:
     """
 
     def __init__(self, rows: list[dict], keys: Sequence[str]) -> None:
+        if not isinstance(rows, (list, tuple)) or not all(isinstance(r, Mapping) and "case" in r for r in rows):
+            raise TypeError(f"rows must be a list of dicts, each with a 'case' entry, got {_v.describe(rows)}")
+        if not isinstance(keys, (list, tuple)) or not all(isinstance(k, str) for k in keys):
+            raise TypeError(f"keys must be a sequence of str, got {_v.describe(keys)}")
         self.rows = sorted(rows, key=lambda r: r["case"])
         cols = ["case", *keys, "status", "message", "wall_time"]
         for r in self.rows:
@@ -173,6 +220,7 @@ class SweepTable:
         return iter(self.rows)
 
     def __getitem__(self, column: str) -> np.ndarray:
+        _v.instance("column", column, str, what="a column name (str)")
         if column not in self.columns:
             raise KeyError(f"no column {column!r}; columns: {self.columns}")
         vals = [r.get(column) for r in self.rows]
@@ -186,8 +234,18 @@ class SweepTable:
         return [r for r in self.rows if r["status"] != "ok"]
 
     def to_csv(self, path: "str | os.PathLike") -> Path:
-        """Write the table as CSV to ``path`` (one header row); returns the path."""
-        path = Path(path)
+        """Write the table as CSV to ``path`` (one header row); returns the path.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The CSV file.
+
+        Returns
+        -------
+        pathlib.Path
+        """
+        path = Path(_v.path_like("path", path))
         with path.open("w", newline="") as fh:
             w = csv.DictWriter(fh, fieldnames=self.columns, restval="")
             w.writeheader()
@@ -330,6 +388,29 @@ def _cases(grid: Mapping[str, Sequence] | None, samples: Iterable[Mapping[str, A
     return [dict(s) for s in samples]
 
 
+def _check_simulate_kwargs(simulate_kwargs: Any) -> dict:
+    """``simulate_kwargs`` checked now (not in every case): simulate's keywords or integrator options."""
+    import inspect
+
+    from .simulate import _RESERVED_OPTIONS, INTEGRATOR_OPTIONS, INTEGRATORS, simulate
+
+    if simulate_kwargs is None:
+        return {}
+    if not isinstance(simulate_kwargs, Mapping):
+        raise TypeError(f"simulate_kwargs must be a dict of flexmanip.simulate arguments, "
+                        f"got {_v.describe(simulate_kwargs)}")
+    kw = dict(simulate_kwargs)
+    own = {"t": "sweep's t=", "torque": "sweep's torque=", "x0": "sweep's x0=", "model": "the sweep's cases"}
+    clash = sorted(set(kw) & set(own))
+    if clash:
+        raise ValueError(f"simulate_kwargs: {clash[0]!r} is set by the sweep; use {own[clash[0]]} instead")
+    params = set(inspect.signature(simulate).parameters) - {"options", *own}
+    kind = kw.get("integrator", "cvodes")
+    allowed = params | set(INTEGRATOR_OPTIONS[kind if kind in INTEGRATORS else "cvodes"])
+    reserved = {k: v for k, v in _RESERVED_OPTIONS.items() if k not in params}
+    return _v.check_options("simulate_kwargs", kw, allowed, reserved)
+
+
 def _to_python(v: Any) -> Any:
     return v.item() if isinstance(v, np.generic) else v
 
@@ -416,20 +497,24 @@ def sweep(
         raise ValueError(f"sweep keys {unused} are not parameter paths ('gravity', 'payload.mass', "
                          "'links.EI', 'joints[0].stiffness', ...) and nothing uses free variables "
                          "(give evaluate=, or a callable torque= or x0= that reads case[key])")
-    if n_workers is not None and (isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 1):
-        raise ValueError(f"n_workers must be an integer >= 1, got {n_workers!r}")
-    if evaluate is not None and not callable(evaluate):
-        raise TypeError("evaluate must be callable (Case -> dict)")
+    if n_workers is not None:
+        n_workers = _v.integer("n_workers", n_workers, low=1)
+    _v.callable_("evaluate", evaluate, signature="evaluate(case) -> dict", allow_none=True)
     if isinstance(x0, str) and x0 not in ("equilibrium", "rest"):
         raise ValueError(f"x0 must be 'rest', 'equilibrium', an array or a callable, got {x0!r}")
-    if not (compile in (True, False, "auto")):
-        raise ValueError(f"compile must be True, False or 'auto', got {compile!r}")
+    progress = _v.boolean("progress", progress)
+    if isinstance(compile, (bool, np.bool_)):
+        compile = bool(compile)
+    elif not (isinstance(compile, str) and compile == "auto"):
+        raise ValueError(f"compile must be True, False or 'auto', got {_v.describe(compile)}")
+    if client is not None and not callable(getattr(client, "submit", None)):
+        raise TypeError(f"client must be a distributed.Client or None, got {_v.describe(client)}")
     if t is None:
         tt = np.linspace(0.0, 1.0, 201)
     else:
         from .simulate import _check_grid
         tt = _check_grid(t)                             # a bad grid fails now, not in every case
-    kw = dict(simulate_kwargs or {})
+    kw = _check_simulate_kwargs(simulate_kwargs)
     common = (base, evaluate, torque, tt, x0, kw, compile)
 
     bar = _Progress(len(cases), progress)

@@ -27,6 +27,7 @@ from typing import Any, Mapping
 import numpy as np
 
 import flexmanip as fm
+from flexmanip import _validate as _v
 
 from .evaluation import ResidualVibration
 
@@ -38,16 +39,28 @@ _JOINT_STYLES = ("-", "--", ":", "-.")
 def _check_results(results: Any) -> dict[str, ResidualVibration]:
     if not isinstance(results, Mapping) or not results:
         raise TypeError("results must be a non-empty mapping {move name: ocp.residual_vibration(...) result}, "
-                        f"got {type(results).__name__}")
+                        f"got {_v.describe(results)}")
     out: dict[str, ResidualVibration] = {}
     for name, r in results.items():
         if not isinstance(name, str):
-            raise TypeError(f"results: move names must be strings, got {name!r}")
+            raise TypeError(f"results: move names must be strings, got {_v.describe(name)}")
         if not isinstance(r, ResidualVibration):
             raise TypeError(f"results[{name!r}] must be an ocp.ResidualVibration (from ocp.residual_vibration), "
-                            f"got {type(r).__name__}")
+                            f"got {_v.describe(r)}")
         out[name] = r
+    first = next(iter(out.values()))
+    for name, r in out.items():
+        if list(r.simulation.state_names) != list(first.simulation.state_names):
+            raise ValueError(f"results[{name!r}] must be evaluated on the same model as the first move "
+                             f"({len(first.simulation.state_names)} states), got one with "
+                             f"{len(r.simulation.state_names)} states")
     return out
+
+
+def _check_goal(goal: Any, nu: int) -> np.ndarray | None:
+    if goal is None:
+        return None
+    return _v.real_array("goal", goal, (nu,), shape_text=f"({nu},) (goal shaft angles [rad])")
 
 
 def settle_deflection(result: ResidualVibration, goal: Any = None, link: int = -1) -> tuple[np.ndarray, np.ndarray]:
@@ -75,14 +88,12 @@ def settle_deflection(result: ResidualVibration, goal: Any = None, link: int = -
 
 
 def _signed_settle(result: ResidualVibration, goal: Any, link: int) -> tuple[np.ndarray, np.ndarray]:
-    if not isinstance(result, ResidualVibration):
-        raise TypeError(f"result must be an ocp.ResidualVibration, got {type(result).__name__}")
+    _v.instance("result", result, ResidualVibration, what="an ocp.ResidualVibration (from ocp.residual_vibration)")
     sim = result.simulation
     model = sim.get_model()
     i = _link_index(link, model.nu)
-    theta = np.asarray(result.final_theta if goal is None else goal, dtype=float).reshape(-1)
-    if theta.shape != (model.nu,) or not np.all(np.isfinite(theta)):
-        raise ValueError(f"goal must be {model.nu} finite shaft angles [rad], got {goal!r}")
+    goal = _check_goal(goal, model.nu)
+    theta = np.asarray(result.final_theta, dtype=float).reshape(-1) if goal is None else goal
     w_static = float(np.asarray(model.tip_deflection(fm.static_equilibrium(model, theta).x)).ravel()[i])
     t = np.asarray(sim.t)
     win = t >= result.duration - 1e-12
@@ -102,9 +113,10 @@ def _period(t: np.ndarray, w: np.ndarray) -> float:
 
 
 def _link_index(link: Any, n: int) -> int:
-    if isinstance(link, bool) or not isinstance(link, (int, np.integer)) or not (link == -1 or 1 <= link <= n):
-        raise ValueError(f"link must be 1..{n} or -1 (the last link), got {link!r}")
-    return n - 1 if link == -1 else int(link) - 1
+    link = _v.integer("link", link, low=-1, high=n)
+    if link == 0:
+        raise ValueError(f"link must be 1..{n} or -1 (the last link), got 0")
+    return n - 1 if link == -1 else link - 1
 
 
 def compare_moves(results: Mapping[str, ResidualVibration], *, goal: Any = None, link: int = -1,
@@ -155,15 +167,21 @@ def compare_moves(results: Mapping[str, ResidualVibration], *, goal: Any = None,
     first = next(iter(results.values()))
     model = first.simulation.get_model()
     i = _link_index(link, model.nu)
+    goal = _check_goal(goal, model.nu)
     if reference is None:
         reference = "unshaped" if "unshaped" in results else next(iter(results))
+    _v.instance("reference", reference, str, what="a move name (str) or None")
     if reference not in results:
         raise ValueError(f"reference must be one of the moves {list(results)}, got {reference!r}")
-    if not (isinstance(floor, (int, float, np.floating)) and np.isfinite(floor) and floor > 0):
-        raise ValueError(f"floor must be a finite number > 0 m, got {floor!r}")
-    if envelope is not None and not (isinstance(envelope, (int, float, np.floating)) and np.isfinite(envelope)
-                                     and envelope >= 0):
-        raise ValueError(f"envelope must be a finite width >= 0 s, got {envelope!r}")
+    if title is not None:
+        _v.instance("title", title, str, what="a str or None")
+    floor = _v.positive("floor", floor)
+    if envelope is not None:
+        envelope = _v.real("envelope", envelope, low=0.0)
+    if fig is not None:
+        from matplotlib.figure import FigureBase
+
+        _v.instance("fig", fig, FigureBase, what="a matplotlib Figure or SubFigure or None")
     if envelope is None:
         period = _period(*_signed_settle(results[reference], goal, link))
         width = first.settle / 50 if not np.isfinite(period) else min(max(2 * period, first.settle / 50),
@@ -172,8 +190,6 @@ def compare_moves(results: Mapping[str, ResidualVibration], *, goal: Any = None,
         width = float(envelope)
     if fig is None:
         fig = plt.figure(figsize=(10.0, 9.0), layout="constrained")
-    elif not hasattr(fig, "subplots"):
-        raise TypeError(f"fig must be a matplotlib Figure, got {type(fig).__name__}")
     ax_tau, ax_tip, ax_log = fig.subplots(3, 1)
     colours = plt.rcParams["axes.prop_cycle"].by_key().get("color", [f"C{k}" for k in range(10)])
     ref_peak = float(results[reference].peak_tip_deflection[i])

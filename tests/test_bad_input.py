@@ -127,7 +127,7 @@ def test_modal_and_linearize_arguments(model):
         fm.natural_frequencies(model, max_iter=0)
     with pytest.raises(TypeError, match="zero_tol"):
         fm.modal_analysis(model, zero_tol="a")
-    with pytest.raises(ValueError, match="n_modes"):
+    with pytest.raises(TypeError, match="n_modes"):
         fm.modal_analysis(model, n_modes="a")
     with pytest.raises(TypeError, match="x must be"):
         fm.linearize(model, x="abc")
@@ -208,7 +208,7 @@ def test_motion_and_torque_are_not_mixed_up(model):
 def test_state_helpers_and_paper_cases_check_their_arguments():
     with pytest.raises(TypeError, match="model must be a FlexibleManipulator"):
         fm.rest_state("arm")
-    with pytest.raises(ValueError, match="amplitude"):
+    with pytest.raises(TypeError, match="amplitude"):
         fm.paper_cases(amplitude=True)
 
 
