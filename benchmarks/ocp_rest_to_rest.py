@@ -55,7 +55,7 @@ def main() -> None:
 
     # ------------------------------------------------------------------ models
     print("== models")
-    default_model = ocp.optimizer_model.default_optimizer_model(model, start, goal)
+    default_model = ocp.optimizer_model.default_optimizer_model(model, start, goal, duration=T)
     four = fm.reduce_model(model, n_modes=4, at=[start, goal], rank_tol=1e-3, formulation="floating_frame")
     n_full = model.ode.n_instructions()
     for name, m in (("default optimiser model", default_model), ("4 modes per end", four)):

@@ -2,7 +2,10 @@
 
 Public names
 ------------
-RestToRest            multiple-shooting rest-to-rest problem (``.solve(solver="ipopt"|"fatrop")``)
+RestToRest            the rest-to-rest problem (``.solve(solver="ipopt"|"fatrop", method=...)``): optimised on a
+                      flexible optimiser model, checked and corrected on the full model
+Collocation           its default method: multiple shooting with Gauss-Legendre collocation on an optimiser model
+SmoothTrajectory      the other method: a smooth rigid-arm trajectory, refined on the full model
 OCPSolution           its result (``success, status, t, torque, x, iterations, wall_time, profile``)
 residual_vibration    evaluate a torque profile on the full model after the move
 unshaped_move         minimum-jerk move by rigid-model inverse dynamics
@@ -14,6 +17,7 @@ SmoothRestToRest      smooth (torque-limited minimum-derivative) rest-to-rest mo
 """
 
 from .baselines import minimum_jerk, rigid_inverse_dynamics, shaped_move, shaper, unshaped_move, Shaper
+from .methods import Collocation, SmoothTrajectory
 from .problem import RestToRest
 from .refine import refine
 from .smooth import SmoothRestToRest
@@ -28,6 +32,6 @@ try:
 except ImportError:  # pragma: no cover
     pass
 
-__all__ = ["RestToRest", "OCPSolution", "residual_vibration", "ResidualVibration", "unshaped_move",
+__all__ = ["RestToRest", "Collocation", "SmoothTrajectory", "OCPSolution", "residual_vibration", "ResidualVibration", "unshaped_move",
            "shaped_move", "shaper", "Shaper", "minimum_jerk", "rigid_inverse_dynamics", "robust_rest_to_rest", "refine",
            "SmoothRestToRest"]

@@ -15,13 +15,17 @@ resolve, and the default grid is the one that resolves them:
   formulation="floating_frame")``: the shaft angles plus the lowest free-shaft
   modes at both ends of the move, with floating-frame energies (cheap to
   evaluate, exact to second order in the deflections);
-* ``n_modes`` defaults to the number of links: for the paper arm the two
-  ~50 Hz bending modes, which carry almost all of an unshaped move's residual
-  (measured on the full model, minimum-jerk move, terminal modal amplitudes at
-  the tip of link 2: 5.4e-5 and 1.2e-5 m for the two, 2.1e-7 and 1.6e-7 m for
-  the next two, below 3.5e-8 m each above);
 * the grid has the fewest intervals for which the model's highest mode drifts
-  by less than ``PHASE_TOLERANCE`` over the move.
+  by less than ``PHASE_TOLERANCE`` over the move;
+* ``n_modes`` is the largest number of modes per end whose grid keeps the NLP
+  within ``STATE_INTERVAL_BUDGET`` (intervals times optimiser states), at
+  least one.  For the paper arm (1 s move) that is two: the two ~50 Hz bending
+  modes, which carry almost all of an unshaped move's residual (measured on
+  the full model, minimum-jerk move, terminal modal amplitudes at the tip of
+  link 2: 5.4e-5 and 1.2e-5 m for the two, 2.1e-7 and 1.6e-7 m for the next
+  two, below 3.5e-8 m each above), on 87 intervals; a third mode per end
+  (~190 Hz) would need ~300.  For the one-link test arm (0.5 s move) it is
+  two, 50 and 140 Hz: with the first alone the second is left with ~1e-7 m.
 """
 
 from __future__ import annotations
@@ -33,10 +37,13 @@ import numpy as np
 
 import flexmanip as fm
 
-__all__ = ["PHASE_TOLERANCE", "default_optimizer_model", "phase_error", "resolving_intervals"]
+__all__ = ["PHASE_TOLERANCE", "STATE_INTERVAL_BUDGET", "default_optimizer_model", "highest_frequency",
+           "phase_error", "resolving_intervals"]
 
 #: largest phase drift [rad] of the optimiser model's highest mode over the move
 PHASE_TOLERANCE = 1e-3
+#: largest intervals x optimiser states of the default choice (the paper arm's 87 x 8 = 696 solves in ~2 s)
+STATE_INTERVAL_BUDGET = 1000
 # rank tolerance of the mode basis: start and goal modes closer than ~0.6 degree share one coordinate
 _RANK_TOL = 1e-2
 
@@ -87,7 +94,8 @@ def resolving_intervals(omega_max: float, duration: float, degree: int, toleranc
 
 
 def default_optimizer_model(model: fm.FlexibleManipulator, start: Sequence[float], goal: Sequence[float],
-                            n_modes: "int | None" = None) -> fm.FlexibleManipulator:
+                            n_modes: "int | None" = None, *, duration: float = 1.0,
+                            degree: int = 6) -> fm.FlexibleManipulator:
     """The default optimiser model of a rest-to-rest move.
 
     Parameters
@@ -97,20 +105,38 @@ def default_optimizer_model(model: fm.FlexibleManipulator, start: Sequence[float
     start, goal : array_like (N,)
         Shaft angles at the ends of the move [rad].
     n_modes : int, optional
-        Free-shaft modes kept per end configuration; default the number of
-        links (at most the model's flexible coordinates).
+        Free-shaft modes kept per end configuration.  Default: the most whose
+        resolving grid stays within :data:`STATE_INTERVAL_BUDGET` (at least 1).
+    duration : float
+        Move time [s] (for the grid).
+    degree : int
+        Gauss points per interval (for the grid).
 
     Returns
     -------
     FlexibleManipulator
-        The model itself if it is rigid, else its floating-frame reduction.
+        The model itself if it is rigid or already reduced, else its
+        floating-frame reduction.
     """
     n_free = model.nq - model.nu
     if n_free == 0 or isinstance(model, fm.ReducedManipulator):
         return model
-    k = model.nu if n_modes is None else int(n_modes)
-    return fm.reduce_model(model, n_modes=min(k, n_free), at=[np.asarray(start, float), np.asarray(goal, float)],
-                           formulation="floating_frame", rank_tol=_RANK_TOL, compile=False)
+    at = [np.asarray(start, float), np.asarray(goal, float)]
+
+    def reduced(k: int) -> fm.FlexibleManipulator:
+        return fm.reduce_model(model, n_modes=k, at=at, formulation="floating_frame", rank_tol=_RANK_TOL,
+                               compile=False)
+
+    if n_modes is not None:
+        return reduced(min(int(n_modes), n_free))
+    best = reduced(1)
+    for k in range(2, n_free + 1):
+        candidate = reduced(k)
+        n = resolving_intervals(highest_frequency([candidate], at), duration, degree, maximum=10_000)
+        if n * candidate.nx > STATE_INTERVAL_BUDGET:
+            break
+        best = candidate
+    return best
 
 
 def highest_frequency(models: Sequence[fm.FlexibleManipulator], configurations: Sequence[np.ndarray]) -> float:

@@ -21,9 +21,11 @@ import casadi as ca
 import numpy as np
 
 import flexmanip as fm
+from flexmanip import _validate as _v
 
 from .baselines import _angles, minimum_jerk, rigid_inverse_dynamics, rigid_model
 from .solution import OCPSolution
+from . import methods as _methods
 from .optimizer_model import default_optimizer_model, highest_frequency, resolving_intervals
 from .transcription import Collocation, ModelBlock, build_nlp
 from .verification import FullModelCheck, RestMeasure, check_move
@@ -34,19 +36,10 @@ _SOLVERS = ("ipopt", "fatrop")
 
 
 def _vec(name: str, value: Any, n: int, positive: bool = False) -> np.ndarray:
-    try:
-        arr = np.array(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a number or {n} numbers, got {value!r}") from None
-    if arr.size == 1:
-        arr = np.repeat(arr, n)
-    if arr.shape != (n,):
-        raise ValueError(f"{name} must have {n} entries (one per joint), got {arr.size}")
-    if np.any(np.isnan(arr)):
-        raise ValueError(f"{name} must not be NaN, got {value!r}")
-    if positive and not np.all(arr > 0):
-        raise ValueError(f"{name} must be > 0 (use inf for no limit), got {value!r}")
-    return arr
+    """A number or ``n`` numbers (one per joint), > 0 when ``positive``; ``inf`` means no limit."""
+    return _v.real_array(name, value, (n,), finite=False, broadcast_scalar=True,
+                         low=0.0 if positive else None, low_inclusive=not positive,
+                         shape_text=f"a number or ({n},) (one per joint; inf for no limit)")
 
 
 class RestToRest:
@@ -93,6 +86,10 @@ class RestToRest:
         :mod:`ocp.transcription`).
     scheme : {"legendre", "radau"}
         Collocation points (default Gauss–Legendre: no numerical damping).
+    method : ocp.Collocation, optional
+        The same four settings (``optimizer_model``, ``intervals``,
+        ``degree``, ``scheme``) as one method object; give either it or them.
+        A different method can also be handed to :meth:`solve`.
     effort, smoothness, curvature, deflection, vibration, time_weight : float
         Objective weights (dimensionless; ``effort``, ``smoothness`` and
         ``curvature`` default to 1, 0.1 and 1e-3, a thousand times less with
@@ -121,6 +118,7 @@ class RestToRest:
         optimizer_model: Any = None,
         degree: int = 6,
         scheme: str = "legendre",
+        method: "_methods.Collocation | None" = None,
         effort: "float | None" = None,
         smoothness: "float | None" = None,
         curvature: "float | None" = None,
@@ -128,64 +126,72 @@ class RestToRest:
         vibration: float = 1e-2,
         time_weight: float = 1.0,
     ) -> None:
-        if not isinstance(model, fm.FlexibleManipulator):
-            raise TypeError(f"model must be a flexmanip.FlexibleManipulator, got {type(model).__name__}")
+        _v.instance("model", model, fm.FlexibleManipulator, what="a flexmanip.FlexibleManipulator")
+        if method is not None:
+            _v.instance("method", method, _methods.Collocation,
+                        what="an ocp.Collocation (other methods go to solve())")
+            if (optimizer_model, intervals, degree, scheme) != (None, None, 6, "legendre"):
+                raise ValueError("give either method= or optimizer_model/intervals/degree/scheme, not both")
+            optimizer_model, intervals, degree, scheme = (method.optimizer_model, method.intervals, method.degree,
+                                                          method.scheme)
+        self._spec = dict(model=model, start=start, goal=goal, duration=duration, torque_limit=torque_limit,
+                          torque_rate_limit=torque_rate_limit, tip_deflection_limit=tip_deflection_limit,
+                          free_time=free_time, min_duration=min_duration, max_duration=max_duration,
+                          effort=effort, smoothness=smoothness, curvature=curvature, deflection=deflection,
+                          vibration=vibration, time_weight=time_weight)
         self.model = model
         nu = model.nu
         self.start = _angles("start", start, nu)
         self.goal = _angles("goal", goal, nu)
-        if isinstance(duration, bool) or not isinstance(duration, (int, float, np.floating, np.integer)):
-            raise TypeError(f"duration must be a number of seconds > 0, got {duration!r}")
-        if not (duration > 0 and math.isfinite(duration)):
-            raise ValueError(f"duration must be finite and > 0 s, got {duration!r}")
-        self.duration = float(duration)
-        if intervals is not None and (isinstance(intervals, bool) or not isinstance(intervals, (int, np.integer))
-                                      or intervals < 2):
-            raise ValueError(f"intervals must be None or an integer >= 2, got {intervals!r}")
+        self.duration = _v.positive("duration", duration)
+        if intervals is not None:
+            intervals = _v.integer("intervals", intervals, low=2)
         self.torque_limit = _vec("torque_limit", torque_limit, nu, positive=True)
         self.torque_rate_limit = (None if torque_rate_limit is None
                                   else _vec("torque_rate_limit", torque_rate_limit, nu, positive=True))
         self.tip_deflection_limit = (None if tip_deflection_limit is None
                                      else _vec("tip_deflection_limit", tip_deflection_limit, nu, positive=True))
-        self.free_time = bool(free_time)
-        self.min_duration = self.duration / 10 if min_duration is None else float(min_duration)
-        self.max_duration = 3 * self.duration if max_duration is None else float(max_duration)
+        self.free_time = _v.boolean("free_time", free_time)
+        self.min_duration = self.duration / 10 if min_duration is None else _v.positive("min_duration", min_duration)
+        self.max_duration = 3 * self.duration if max_duration is None else _v.positive("max_duration", max_duration)
         if self.free_time and not (0 < self.min_duration <= self.duration <= self.max_duration):
             raise ValueError(f"need 0 < min_duration <= duration <= max_duration, got {self.min_duration}, "
                              f"{self.duration}, {self.max_duration}")
+        degree = _v.integer("degree", degree, low=1, high=9)
+        scheme = _v.choice("scheme", scheme, ("legendre", "radau"))
         if optimizer_model is None:
-            models = [default_optimizer_model(model, self.start, self.goal)]
+            models = [default_optimizer_model(model, self.start, self.goal, duration=self.duration,
+                                              degree=int(degree))]
         elif isinstance(optimizer_model, fm.FlexibleManipulator):
             models = [optimizer_model]
         else:
-            models = list(optimizer_model)
+            try:
+                models = list(optimizer_model)
+            except TypeError:
+                models = []
             if not models or not all(isinstance(m, fm.FlexibleManipulator) for m in models):
                 raise TypeError("optimizer_model must be a FlexibleManipulator or a non-empty sequence of them")
         for m in models:
             if m.nu != nu:
                 raise ValueError(f"optimizer_model has nu = {m.nu}, the model has nu = {nu}")
         self.models = models
-        if isinstance(degree, bool) or not isinstance(degree, (int, np.integer)) or not 1 <= degree <= 9:
-            raise ValueError(f"degree must be an integer in 1..9, got {degree!r}")
-        if scheme not in ("legendre", "radau"):
-            raise ValueError(f"scheme must be 'legendre' or 'radau', got {scheme!r}")
         self.collocation = Collocation.make(int(degree), scheme)
         if intervals is None:
             omega = highest_frequency(models, [self.start, self.goal])
             intervals = (resolving_intervals(omega, self.duration, int(degree)) if omega > 0
                          else 20)
         self.intervals = int(intervals)
+        self.method = _methods.Collocation(optimizer_model, self.intervals, int(degree), scheme)
         # regularisation: with a fixed time it is the objective; with a free time it only
         # regularises the minimum-time objective (1000 times smaller)
-        reg = 1e-3 if free_time else 1.0
+        reg = 1e-3 if self.free_time else 1.0
         effort = reg * 1.0 if effort is None else effort
         smoothness = reg * 1e-1 if smoothness is None else smoothness
         curvature = reg * 1e-3 if curvature is None else curvature
-        for name, w in (("effort", effort), ("smoothness", smoothness), ("curvature", curvature),
-                        ("deflection", deflection),
-                        ("vibration", vibration), ("time_weight", time_weight)):
-            if not isinstance(w, (int, float)) or not (w >= 0 and math.isfinite(w)):
-                raise ValueError(f"{name} must be a finite number >= 0, got {w!r}")
+        effort, smoothness, curvature, deflection, vibration, time_weight = (
+            _v.real(name, w, low=0.0) for name, w in (
+                ("effort", effort), ("smoothness", smoothness), ("curvature", curvature),
+                ("deflection", deflection), ("vibration", vibration), ("time_weight", time_weight)))
         self.weights = {"effort": float(effort), "smoothness": float(smoothness), "curvature": float(curvature),
                         "deflection": float(deflection), "vibration": float(vibration),
                         "time": float(time_weight)}
@@ -461,8 +467,12 @@ class RestToRest:
     # ------------------------------------------------------------------
     def solve(self, solver: str = "ipopt", *, warm_start: OCPSolution | None = None, max_iter: int = 300,
               tol: float = 1e-6, verbose: bool = False, options: dict | None = None, correct: bool = True,
-              rest_tolerance: float = 1e-7, max_corrections: int = 3) -> OCPSolution:
+              rest_tolerance: float = 1e-7, max_corrections: int = 3,
+              method: "_methods.Collocation | _methods.SmoothTrajectory | None" = None) -> OCPSolution:
         """Solve the problem, check the move on the full model and correct it there.
+
+        With the default method (:class:`ocp.Collocation`, as configured by
+        the constructor):
 
         1. The NLP on the optimiser model (IPOPT or fatrop).
         2. The move is simulated on the full model (:mod:`ocp.verification`):
@@ -507,6 +517,12 @@ class RestToRest:
             the full model) for ``success`` (> 0).
         max_corrections : int
             Largest number of corrected re-solves (>= 0).
+        method : ocp.Collocation or ocp.SmoothTrajectory, optional
+            Solve with another method (:mod:`ocp.methods`).
+            :class:`~ocp.SmoothTrajectory`: the smooth rigid-arm move within
+            the torque (and rate) limits, then, with ``correct``,
+            :func:`ocp.refine` on the full model; the same check and
+            ``success`` (fixed time and no tip bound only).
 
         Returns
         -------
@@ -514,14 +530,20 @@ class RestToRest:
             Also when the solver fails: the last iterate, its status and the
             names of the violated constraint groups.
         """
-        if isinstance(correct, (bool, np.bool_)) is False:
-            raise TypeError(f"correct must be True or False, got {correct!r}")
-        if (isinstance(rest_tolerance, bool) or not isinstance(rest_tolerance, (int, float, np.floating))
-                or not (rest_tolerance > 0 and math.isfinite(rest_tolerance))):
-            raise ValueError(f"rest_tolerance must be a finite number > 0 [m], got {rest_tolerance!r}")
-        if (isinstance(max_corrections, bool) or not isinstance(max_corrections, (int, np.integer))
-                or max_corrections < 0):
-            raise ValueError(f"max_corrections must be an integer >= 0, got {max_corrections!r}")
+        correct = _v.boolean("correct", correct)
+        rest_tolerance = _v.positive("rest_tolerance", rest_tolerance)
+        max_corrections = _v.integer("max_corrections", max_corrections, low=0)
+        self._check_solve_arguments(solver, warm_start, max_iter, tol, verbose, options)
+        if method is not None:
+            _v.instance("method", method, (_methods.Collocation, _methods.SmoothTrajectory),
+                        what="an ocp.Collocation or ocp.SmoothTrajectory")
+            if isinstance(method, _methods.SmoothTrajectory):
+                return self._solve_smooth(method, correct, rest_tolerance, max_iter, verbose)
+            if method != self.method:
+                other = RestToRest(**self._spec, method=method)
+                return other.solve(solver, warm_start=warm_start, max_iter=max_iter, tol=tol, verbose=verbose,
+                                   options=options, correct=correct, rest_tolerance=rest_tolerance,
+                                   max_corrections=max_corrections)
         started = time.perf_counter()
         self._goal_target, self._tip_scale = None, np.ones(self.model.nu)
         sol = self._solve_nlp(solver, warm_start=warm_start, max_iter=max_iter, tol=tol, verbose=verbose,
@@ -553,6 +575,36 @@ class RestToRest:
         sol = dataclasses.replace(sol, iterations=iterations)
         return self._finish(sol, check, rest_tolerance, rounds, history, nlp_time,
                             time.perf_counter() - started)
+
+    def _solve_smooth(self, method: "_methods.SmoothTrajectory", correct: bool, tol: float, max_iter: int,
+                      verbose: bool) -> OCPSolution:
+        """The :class:`SmoothTrajectory` method: smooth rigid-arm move, refined on the full model."""
+        from .refine import refine
+        from .smooth import SmoothRestToRest
+
+        if self.free_time or self.tip_deflection_limit is not None:
+            raise ValueError("method: SmoothTrajectory solves fixed-time problems without a tip-deflection "
+                             "limit; use ocp.Collocation for free_time or tip_deflection_limit")
+        started = time.perf_counter()
+        smooth = SmoothRestToRest(self.model, self.start, self.goal, self.duration, torque_limit=self.torque_limit,
+                                  torque_rate_limit=self.torque_rate_limit, order=method.order,
+                                  n_basis=method.n_basis, samples=method.samples)
+        sol = smooth.solve(max_iter=max_iter, verbose=verbose)
+        sol = dataclasses.replace(sol, optimizer_success=sol.success, optimizer_status=sol.status)
+        nlp_time, rounds = sol.wall_time, 0
+        check = self._check(sol)
+        history = [check.residual]
+        if correct and sol.success and not self._good(check, tol):
+            # refine's rows are single modal amplitudes; the check sums them: ask a little more of refine
+            refined = refine(smooth, sol, n_smooth=3, iterations=method.refine_iterations, tol=0.3 * tol)
+            new_check = self._check(refined)
+            history.append(new_check.residual)
+            rounds = 1
+            if new_check.residual < check.residual:
+                sol = dataclasses.replace(refined, optimizer_success=sol.optimizer_success,
+                                          optimizer_status=sol.optimizer_status)
+                check = new_check
+        return self._finish(sol, check, tol, rounds, history, nlp_time, time.perf_counter() - started)
 
     # ------------------------------------------------------------------
     # the full model
@@ -599,17 +651,23 @@ class RestToRest:
                                    rest_tolerance=float(tol), check=check, corrections=rounds,
                                    residual_history=history, optimizer_time=nlp_time, wall_time=wall)
 
+    @staticmethod
+    def _check_solve_arguments(solver: Any, warm_start: Any, max_iter: Any, tol: Any, verbose: Any,
+                               options: Any) -> None:
+        _v.choice("solver", solver, _SOLVERS)
+        if warm_start is not None:
+            _v.instance("warm_start", warm_start, OCPSolution, what="an OCPSolution or None")
+        _v.integer("max_iter", max_iter, low=1)
+        _v.positive("tol", tol)
+        _v.boolean("verbose", verbose)
+        if options is not None:
+            _v.instance("options", options, dict, what="a dict of solver options or None")
+
     def _solve_nlp(self, solver: str = "ipopt", *, warm_start: OCPSolution | None = None, max_iter: int = 300,
                    tol: float = 1e-6, verbose: bool = False, options: dict | None = None) -> OCPSolution:
         """One NLP solve on the optimiser model (the parameters as in :meth:`solve`)."""
-        if solver not in _SOLVERS:
-            raise ValueError(f"solver must be one of {_SOLVERS}, got {solver!r}")
-        if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
-            raise ValueError(f"max_iter must be an integer >= 1, got {max_iter!r}")
-        if not (isinstance(tol, (int, float)) and tol > 0):
-            raise ValueError(f"tol must be > 0, got {tol!r}")
-        if warm_start is not None and not isinstance(warm_start, OCPSolution):
-            raise TypeError(f"warm_start must be an OCPSolution, got {type(warm_start).__name__}")
+        self._check_solve_arguments(solver, warm_start, max_iter, tol, verbose, options)
+        max_iter, tol = int(max_iter), float(tol)
         b = self._build()
         lbw, ubw, lbg, ubg = self._bounds()
         key = (self.intervals, self.collocation.degree, self.collocation.scheme, b["layout"].n_stage,

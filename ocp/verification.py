@@ -33,9 +33,11 @@ __all__ = ["FullModelCheck", "RestMeasure", "check_move"]
 
 #: integrator tolerances of the check.  Measured on the paper arm's default move (residual 5.18e-8 m at
 #: rtol 1e-10): rtol 1e-7 reads it to 3e-10 m in 0.38 s, 1e-8 to 1e-10 m in 0.58 s, 1e-9 to 1e-11 m in
-#: 1.07 s; rtol 1e-6 is both slower (stability-limited steps) and wrong (2.1e-7 m)
-CHECK_RTOL = 1e-7
-CHECK_ATOL = 1e-9
+#: 1.07 s; rtol 1e-6 is both slower (stability-limited steps) and wrong (2.1e-7 m).  The shaft-drift
+#: term needs 1e-8: on the one-link arm's smooth move rtol 1e-7 read a drift of 6.7e-7 rad/s (3.7e-7 m
+#: in a second) that a settle-window simulation at 1e-9 does not show (3e-9 m)
+CHECK_RTOL = 1e-8
+CHECK_ATOL = 1e-10
 
 
 class RestMeasure:

@@ -333,3 +333,44 @@ def test_robust_profile_beats_nominal_off_nominal(small_model, small_solution):
 def test_robust_bad_input(small_model):
     with pytest.raises(ValueError, match="payload_masses"):
         ocp.robust_rest_to_rest(small_model, START, GOAL, T, payload_masses=[-1.0])
+
+
+# ----------------------------------------------------------------------------
+# methods (ocp.methods): one problem through every method and solver
+# ----------------------------------------------------------------------------
+@pytest.mark.parametrize("method, solver", [
+    (ocp.Collocation(), "ipopt"),
+    (ocp.Collocation(), "fatrop"),
+    (ocp.Collocation(degree=8), "ipopt"),
+    (ocp.SmoothTrajectory(order=4), "ipopt"),
+])
+def test_one_problem_every_method_and_solver(small_problem, small_model, method, solver):
+    s = small_problem.solve(solver, method=method)
+    assert s.success, s.message
+    assert s.residual <= 1e-7
+    # independently, over a settle window on the full model
+    r = ocp.residual_vibration(small_model, s.profile, T, settle=0.3, goal=GOAL)
+    assert r.peak_tip_deflection[0] <= 1.01 * s.residual + 1e-10
+    assert np.all(np.abs(s.torque) <= 20.0 * (1 + 1e-6))
+
+
+def test_method_object_equals_the_constructor_settings(small_model):
+    a = ocp.RestToRest(small_model, START, GOAL, T, torque_limit=20.0, intervals=30, degree=4)
+    b = ocp.RestToRest(small_model, START, GOAL, T, torque_limit=20.0, method=ocp.Collocation(intervals=30, degree=4))
+    assert a.method == b.method and a.intervals == b.intervals == 30
+    with pytest.raises(ValueError, match="method"):
+        ocp.RestToRest(small_model, START, GOAL, T, torque_limit=20.0, intervals=30, method=ocp.Collocation())
+    with pytest.raises(TypeError, match="method"):
+        ocp.RestToRest(small_model, START, GOAL, T, torque_limit=20.0, method="collocation")
+
+
+def test_method_bad_input(small_model, small_problem):
+    with pytest.raises(ValueError, match="degree"):
+        ocp.Collocation(degree=0)
+    with pytest.raises(ValueError, match="order"):
+        ocp.SmoothTrajectory(order=1)
+    with pytest.raises(TypeError, match="method"):
+        small_problem.solve(method="smooth")
+    free = ocp.RestToRest(small_model, START, GOAL, T, torque_limit=20.0, free_time=True)
+    with pytest.raises(ValueError, match="SmoothTrajectory"):
+        free.solve(method=ocp.SmoothTrajectory())
