@@ -256,6 +256,17 @@ def test_free_final_time_is_shorter(small_model):
     (dict(goal=[float("nan")]), ValueError, "goal"),
     (dict(degree=0), ValueError, "degree"),
     (dict(scheme="euler"), ValueError, "scheme"),
+    (dict(free_time=1), TypeError, "free_time"),
+    (dict(torque_limit=True), TypeError, "torque_limit"),
+    (dict(torque_rate_limit=True), TypeError, "torque_rate_limit"),
+    (dict(torque_limit=[[20.0]]), ValueError, "torque_limit"),
+    (dict(tip_deflection_limit=0.0), ValueError, "tip_deflection_limit"),
+    (dict(duration=True), TypeError, "duration"),
+    (dict(intervals=2.5), TypeError, "intervals"),
+    (dict(effort=-1.0), ValueError, "effort"),
+    (dict(curvature="big"), TypeError, "curvature"),
+    (dict(optimizer_model=3), TypeError, "optimizer_model"),
+    (dict(min_duration=-1.0), ValueError, "min_duration"),
 ])
 def test_bad_input(small_model, kwargs, exc, match):
     args = dict(model=small_model, start=START, goal=GOAL, duration=T, intervals=10, torque_limit=20.0)
@@ -269,6 +280,15 @@ def test_bad_solver_and_model(small_problem):
         small_problem.solve("snopt")
     with pytest.raises(ValueError, match="max_iter"):
         small_problem.solve(max_iter=0)
+    for kwargs, exc, name in ((dict(rest_tolerance=0.0), ValueError, "rest_tolerance"),
+                              (dict(rest_tolerance=True), TypeError, "rest_tolerance"),
+                              (dict(max_corrections=-1), ValueError, "max_corrections"),
+                              (dict(correct="yes"), TypeError, "correct"),
+                              (dict(tol=complex(1e-6)), TypeError, "tol"),
+                              (dict(options=[("a", 1)]), TypeError, "options"),
+                              (dict(warm_start="previous"), TypeError, "warm_start")):
+        with pytest.raises(exc, match=name):
+            small_problem.solve(**kwargs)
     with pytest.raises(TypeError, match="model"):
         ocp.RestToRest("arm", START, GOAL, T, intervals=10)
     with pytest.raises(TypeError, match="profile"):
