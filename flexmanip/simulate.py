@@ -53,7 +53,7 @@ from .results import SimulationResult
 
 __all__ = ["simulate", "simulate_motion", "rest_state", "equilibrium_state", "INTEGRATORS"]
 
-INTEGRATORS = ("cvodes", "idas")
+INTEGRATORS = ("cvodes", "idas", "radau")
 
 # SUNDIALS return flags -> (status, explanation)
 _FLAGS = {
@@ -585,6 +585,117 @@ def _bound_checker(model: FlexibleManipulator, max_state: float, max_deflection:
 
 
 # --------------------------------------------------------------------------
+# the structural integrator (Radau IIA(5) in C, flexmanip.structural)
+# --------------------------------------------------------------------------
+def _radau_available(model: FlexibleManipulator, options: dict) -> bool:
+    """Whether ``integrator="radau"`` can run (it needs a C compiler); else warn (CVODES is used)."""
+    import warnings
+
+    from .codegen import CompilationWarning, find_compiler
+    if options:
+        raise ValueError(f"options: integrator='radau' takes no SUNDIALS plugin options, got {sorted(options)}")
+    if not getattr(model, "_compile_enabled", True) or find_compiler() is None:
+        why = "compilation is switched off" if find_compiler() else "no C compiler was found"
+        warnings.warn(f"flexmanip: integrator='radau' runs compiled code but {why}; using cvodes instead",
+                      CompilationWarning, stacklevel=3)
+        return False
+    return True
+
+
+def _radau_chunks(n: int, chunks: "int | None", progress: Any) -> list[tuple[int, int]]:
+    k = int(chunks) if chunks is not None else (8 if progress is not None else 1)
+    k = max(1, min(k, n - 1))
+    size = -(-(n - 1) // k)
+    return [(i, min(i + size, n - 1)) for i in range(0, n - 1, size)]
+
+
+def _radau_run(model: FlexibleManipulator, tt: np.ndarray, x0: np.ndarray, tab: tuple, *, rtol: float,
+               atol: float, max_step: Any, max_num_steps: int, max_state: float, bound: Callable,
+               chunks: Any, progress: Any, free: Any = None, prescribed: Any = None
+               ) -> tuple[np.ndarray, np.ndarray, str, str, dict]:
+    """Run :func:`flexmanip.structural.integrate` chunk by chunk; keep the prefix on failure."""
+    from . import structural
+
+    tab_t, tab_u, bp = tab
+    X = np.full((tt.size, x0.size), np.nan)
+    X[0] = x0
+    stats: dict[str, Any] = {"nsteps": 0, "naccepted": 0, "nrejected": 0, "nfevals": 0, "nlinsetups": 0,
+                             "nniters": 0, "n_chunks": 0}
+    status, message, reached, h = "success", "", tt.size - 1, None
+    steps_left = int(max_num_steps)
+    for i0, i1 in _radau_chunks(tt.size, chunks, progress):
+        out = structural.integrate(model, tt[i0: i1 + 1], X[i0], tab_t, tab_u, bp, rtol=rtol, atol=atol,
+                                   max_step=max_step, max_num_steps=steps_left, max_state=max_state,
+                                   free=free, prescribed=prescribed, first_step=h)
+        st = out["stats"]
+        for key in ("nsteps", "naccepted", "nrejected", "nfevals", "nlinsetups", "nniters"):
+            stats[key] += st[key]
+        stats["n_chunks"] += 1
+        steps_left = max(1, steps_left - st["nsteps"])
+        h = st["h_last"]
+        m = out["x"].shape[0]                      # rows of this chunk reached (the first is X[i0])
+        X[i0: i0 + m] = out["x"]
+        bad = bound(out["x"])
+        if bad is not None:
+            k, why = bad
+            reached = i0 + k - 1 if k > 0 else i0
+            status, message = "blow_up", f"stopped at t = {tt[i0 + k]:.6g} s: {why}"
+            break
+        if out["code"] != 0:
+            reached = i0 + m - 1
+            status, message = structural.failure_message(out["code"], out["t_reached"], float(tt[reached]),
+                                                         int(max_num_steps), max_state)
+            break
+        if progress is not None:
+            progress(float(tt[i1]), float(tt[-1]))
+    return X[: reached + 1], tt[: reached + 1], status, message, stats
+
+
+def _simulate_radau(model: FlexibleManipulator, tt: np.ndarray, profile: TorqueProfile, u_samples: np.ndarray,
+                    x0: np.ndarray, nan_msg: str, metadata: dict, start: float, *, rtol: float, atol: float,
+                    max_step: Any, max_num_steps: int, max_state: float, max_deflection: float, chunks: Any,
+                    progress: Any) -> SimulationResult:
+    """:func:`simulate` with ``integrator="radau"`` (arguments already checked)."""
+    from . import structural
+
+    tab = structural.input_table(profile, float(tt[0]), float(tt[-1]), model.nu)
+    metadata["torque_input"] = "table"
+    metadata["restart_each_interval"] = False
+    X, t_done, status, message, stats = _radau_run(
+        model, tt, x0, tab, rtol=rtol, atol=atol, max_step=max_step, max_num_steps=max_num_steps,
+        max_state=max_state, bound=_bound_checker(model, max_state, max_deflection), chunks=chunks,
+        progress=progress)
+    if status == "success" and nan_msg:
+        status, message = "nan_input", f"stopped at t = {t_done[-1]:.6g} s: {nan_msg}"
+    stats["wall_time"] = time.perf_counter() - start
+    if status == "success":
+        message = f"integrated t = {tt[0]:g}..{tt[-1]:g} s with radau ({stats['nsteps']} steps)"
+    return SimulationResult(t_done, X, u_samples[: t_done.size], model.state_names, model.params,
+                            status == "success", status, message, stats, metadata, model=model)
+
+
+def _motion_radau(model: FlexibleManipulator, tt: np.ndarray, motion_fun: ca.Function, r0: np.ndarray,
+                  free: list[int], th_idx: list[int], **kw: Any
+                  ) -> tuple[np.ndarray, np.ndarray, str, str, dict]:
+    """The free coordinates under a prescribed motion with Radau (the motion tabulated finely)."""
+    from . import structural
+
+    n = max(200, int(np.ceil((tt[-1] - tt[0]) / structural.SAMPLE_STEP)) + 1)
+    ts = np.linspace(tt[0], tt[-1], n)
+    th, thd, thdd = (np.asarray(v, dtype=float).T for v in motion_fun.map(n)(ts.reshape(1, -1)))
+    tab_u = np.hstack([np.zeros((n, model.nu)), th, thd, thdd])
+    w_index, lengths = [], []
+    for link, idx in zip(model.params.links, model.elastic_indices):
+        for j in idx[0::2]:
+            w_index.append(free.index(j))
+            lengths.append(link.length)
+    max_state, max_deflection = kw.pop("max_state"), kw.pop("max_deflection")
+    return _radau_run(model, tt, r0, (ts, tab_u, np.zeros(0)), max_state=max_state,
+                      bound=_bound_checker(model, max_state, max_deflection, w_index, lengths),
+                      free=free, prescribed=th_idx, **kw)
+
+
+# --------------------------------------------------------------------------
 # public API
 # --------------------------------------------------------------------------
 def simulate(
@@ -706,6 +817,15 @@ def simulate(
         return SimulationResult(tt[:n_use], np.tile(x0, (n_use, 1)), u_samples[:n_use], model.state_names,
                                 model.params, False, "nan_input", nan_msg + "; nothing integrated",
                                 {"wall_time": time.perf_counter() - start}, metadata, model=model)
+
+    if kind == "radau":
+        use = _radau_available(model, options)
+        if use:
+            return _simulate_radau(model, tt[:n_use], profile, u_samples, x0, nan_msg, metadata, start,
+                                   rtol=rtol, atol=atol, max_step=max_step, max_num_steps=max_num_steps,
+                                   max_state=max_state, max_deflection=max_deflection, chunks=chunks,
+                                   progress=progress)
+        kind = metadata["integrator"] = "cvodes"
 
     ts = ca.SX.sym("t")
     u_fun = None if on_grid else ca.Function("u_of_t", [ts], [profile.casadi_expr(ts)])
@@ -893,7 +1013,16 @@ def simulate_motion(
         stats: dict[str, Any] = {"nsteps": 0}
         if nr and n_use < 2:
             message = nan_msg + "; nothing integrated"
+    elif kind == "radau" and _radau_available(model, options):
+        R, t_done, status, message, stats = _motion_radau(
+            model, tt[:n_use], motion_fun, r0, free, th_idx, rtol=rtol, atol=atol, max_step=max_step,
+            max_num_steps=max_num_steps, max_state=max_state, max_deflection=max_deflection, chunks=chunks,
+            progress=progress)
+        if status == "success" and nan_msg:
+            status, message = "nan_input", f"stopped at t = {t_done[-1]:.6g} s: {nan_msg}"
     else:
+        if kind == "radau":
+            kind = metadata["integrator"] = "cvodes"
         w_index, lengths = [], []
         for link, idx in zip(model.params.links, model.elastic_indices):
             for j in idx[0::2]:

@@ -1,0 +1,357 @@
+"""Radau IIA (order 5) with step control for the undamped structural dynamics of the arm.
+
+``fm.simulate(model, t, torque, integrator="radau")`` and
+``fm.simulate_motion(..., integrator="radau")`` use this module.
+
+Why Radau IIA and not BDF or generalized-α
+-------------------------------------------
+The arm's finite-element modes are undamped and reach 9.7e3 rad/s (paper arm)
+and ~1.5e5 rad/s (8 elements per link).  CVODES's BDF of order 3-5 is not
+stable near the imaginary axis, so its step follows the highest mode, not the
+accuracy wanted (issue 12: loosening rtol does not reduce the ~2e4 steps per
+second).  Two unconditionally stable candidates were measured with fixed steps
+on the paper arm (payload, hanging, tau = (2, 1) sin 4 pi t, 1 s; error = max
+|tip - tip_ref| / max |tip_ref| on a 1 kHz grid, reference CVODES rtol 1e-11):
+
+=========================  ========  ==========  ==============
+method                     step [s]  tip error   M, f evaluations
+=========================  ========  ==========  ==============
+generalized-α, ρ∞ = 0.8    2.5e-4    7.8e-3      15 k
+generalized-α, ρ∞ = 0.8    6.25e-5   6.7e-4      51 k
+Radau IIA (5)              1e-3      1.2e-4      9 k
+Radau IIA (5)              5e-4      1.1e-4      24 k (tight Newton)
+=========================  ========  ==========  ==============
+
+Generalized-α is second order: 1e-3 needs ~1.6e4 steps per simulated second,
+more work than CVODES.  Radau IIA is fifth order and L-stable: at 1e-3 steps of
+1-2 ms suffice, ~1/20 of CVODES's steps; the unresolved modes (ω h >> 1) are
+damped, the ones carrying the motion (ω h < 1) are not (see "Dissipation").
+
+How
+---
+The step loop runs in C (``radau5.c``), compiled once per model with the
+CasADi-generated C of ``M(q)`` and ``f(x, u)`` and cached like
+:mod:`flexmanip.codegen` (a Python loop over steps costs ~30 µs per CasADi
+call, as much as the whole step).  The unknowns are the three stage
+accelerations; simplified Newton uses ``M`` at the step start and the spring
+stiffness ``K`` and damping ``C`` frozen at the origin (exact for the linear
+springs), decoupled by the eigenvectors of the Butcher matrix into one real
+and one complex ``nq x nq`` LU (as in Hairer & Wanner's RADAU5).  The local
+error estimate is RADAU5's (embedded order 3, filtered so that it stays
+bounded on the stiff modes); the step follows ``rtol``/``atol`` on the state.
+The torque enters as a piecewise-linear table: exact for
+:class:`~flexmanip.profiles.PiecewiseConstant` / ``PiecewiseLinear`` (steps end
+on their knots), other profiles sampled every :data:`SAMPLE_STEP` s (linear
+interpolation error ≤ ``SAMPLE_STEP² max|τ''| / 8``, ~2e-7 of the amplitude
+for the 2 Hz sine of the benchmarks).  Prescribed motions are tabulated the
+same way (angle, rate, acceleration).
+
+Dissipation
+-----------
+On an undamped mode ``y'' = -ω² y`` one step multiplies the mode's amplitude by
+the spectral radius of Radau IIA's stability function
+``R(z) = (1 + 2z/5 + z²/20) / (1 - 3z/5 + 3z²/20 - z³/60)`` at ``z = i ω h``
+(:func:`amplification`): ``|R| = 1 - O((ωh)^6)`` for the resolved modes and
+``|R| ~ 20/(ωh)^2 -> 0`` for the unresolved ones (L-stability).  Energy in the
+modes above ~1/h is removed, which is the point; the tests check ``|R|``
+against a single undamped mode and the energy of the free arm.
+
+Accuracy settings (``benchmarks/work_precision.py``; the table in the README)
+----------------------------------------------------------------------------
+The tolerances are the local-error tolerances of the state; the tip-deflection
+error they give was measured on the benchmark problems and is listed in the
+README ("Speed").  :data:`ACCURACY` maps a target relative tip error to
+tolerances that met it on all three meshes.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import subprocess
+import tempfile
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+__all__ = ["amplification", "butcher", "library", "integrate", "ACCURACY", "SAMPLE_STEP"]
+
+#: sampling step [s] of smooth torque profiles / motions for the input table
+SAMPLE_STEP = 1e-4
+#: relative tip-deflection error -> (rtol, atol) that reached it in benchmarks/work_precision.py
+ACCURACY = {1e-2: (1e-3, 1e-5), 1e-3: (1e-4, 1e-6), 1e-4: (1e-5, 1e-7), 1e-5: (1e-6, 1e-8)}
+
+_STATUS = {
+    1: ("step_failure", "too many steps (max_num_steps = {mns})"),
+    2: ("step_failure", "the step size fell below its minimum (error test or Newton failures)"),
+    3: ("step_failure", "the right-hand side could not be evaluated (NaN/Inf) even with tiny steps"),
+    4: ("blow_up", "|x| exceeded max_state = {ms:g} (blow-up)"),
+    5: ("step_failure", "singular iteration matrix"),
+    6: ("step_failure", "out of memory"),
+}
+_FLAGS = ("-O1",)
+_LOCK = threading.Lock()
+_LIBS: dict[str, ctypes.CDLL] = {}
+
+
+def butcher() -> dict[str, np.ndarray]:
+    """Radau IIA (3 stages) coefficients and the eigen-decomposition used by the Newton solver."""
+    s6 = np.sqrt(6.0)
+    a = np.array([[(88 - 7 * s6) / 360, (296 - 169 * s6) / 1800, (-2 + 3 * s6) / 225],
+                  [(296 + 169 * s6) / 1800, (88 + 7 * s6) / 360, (-2 - 3 * s6) / 225],
+                  [(16 - s6) / 36, (16 + s6) / 36, 1 / 9]])
+    c = a.sum(axis=1)
+    lam, vec = np.linalg.eig(a)
+    real = int(np.argmin(np.abs(lam.imag)))
+    cpx = [i for i in range(3) if i != real and lam[i].imag > 0][0]
+    T = np.column_stack([vec[:, real].real, vec[:, cpx], np.conj(vec[:, cpx])])
+    Ti = np.linalg.inv(T)
+    dd = np.array([-(13 + 7 * s6) / 3, (-13 + 7 * s6) / 3, -1 / 3])
+    return {"a": a, "c": c, "g0": np.array([lam[real].real]), "dd": dd, "T": T, "Tinv": Ti,
+            "lam1": lam[real].real, "lam2": lam[cpx]}
+
+
+def _butcher_vector() -> np.ndarray:
+    b = butcher()
+    return np.concatenate([b["a"].ravel(), b["c"], b["g0"], b["dd"], b["T"].real.ravel(), b["T"].imag.ravel(),
+                           b["Tinv"].real.ravel(), b["Tinv"].imag.ravel(),
+                           [b["lam1"], b["lam2"].real, b["lam2"].imag]])
+
+
+def amplification(omega_h: Any) -> np.ndarray:
+    """``|R(i ω h)|``: amplitude factor per step of Radau IIA(5) on an undamped mode ``y'' = -ω² y``.
+
+    Parameters
+    ----------
+    omega_h : float or array_like
+        ``ω h`` (mode frequency [rad/s] times step [s]), >= 0.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``|R|``: 1 - O((ωh)^6) for resolved modes, -> 0 like 20/(ωh)^2 for unresolved ones.
+    """
+    z = 1j * np.asarray(omega_h, dtype=float)
+    return np.abs((1 + 2 * z / 5 + z**2 / 20) / (1 - 3 * z / 5 + 3 * z**2 / 20 - z**3 / 60))
+
+
+# --------------------------------------------------------------------------
+# the compiled library
+# --------------------------------------------------------------------------
+def _mass_force(model: Any) -> ca.Function:
+    s = model.symbols()
+    M, f = ca.cse([ca.densify(s["M"]), ca.densify(s["f"])])
+    return ca.Function("fm_mass_force", [s["x"], s["u"]], [M, f], ["x", "u"], ["M", "f"])
+
+
+def _key(model: Any, compiler: str) -> str:
+    src = (Path(__file__).with_name("radau5.c")).read_bytes()
+    h = hashlib.sha256()
+    for part in ("radau-1", ca.__version__, compiler, " ".join(_FLAGS)):
+        h.update(part.encode() + b"\0")
+    h.update(src)
+    h.update(model.mass_matrix.serialize().encode())
+    h.update(model.force.serialize().encode())
+    return h.hexdigest()[:32]
+
+
+@dataclass
+class RadauLibrary:
+    """The compiled integrator of one model."""
+
+    cdll: ctypes.CDLL
+    path: Path
+    work: tuple[int, int, int, int]        # sz_arg, sz_res, sz_iw, sz_w of fm_mass_force
+    from_cache: bool
+    seconds: float
+
+
+def library(model: Any, *, directory: "str | os.PathLike | None" = None) -> RadauLibrary:
+    """The compiled Radau integrator of ``model`` (compiled on first use, cached on disk and on the model).
+
+    Raises
+    ------
+    RuntimeError
+        If no C compiler is found or compilation fails.
+    """
+    lib = getattr(model, "_radau_library", None)
+    if lib is not None:
+        return lib
+    from .codegen import _SUFFIX, cache_dir, find_compiler
+    start = time.perf_counter()
+    compiler = find_compiler()
+    if compiler is None:
+        raise RuntimeError("integrator='radau' needs a C compiler (set CC, or install gcc/clang)")
+    mf = _mass_force(model)
+    d = Path(directory) if directory is not None else cache_dir()
+    key = _key(model, compiler)
+    path = d / f"flexmanip_radau_{key}{_SUFFIX}"
+    from_cache = path.is_file()
+    with _LOCK:
+        if not from_cache:
+            d.mkdir(parents=True, exist_ok=True)
+            with tempfile.TemporaryDirectory(dir=d, prefix=".build_") as tmp:
+                gen = Path(tmp) / "fm_mass_force.c"
+                cg = ca.CodeGenerator(gen.name, {"with_header": False, "casadi_int": "long long int"})
+                cg.add(mf)
+                cg.generate(str(tmp) + os.sep)
+                out = Path(tmp) / path.name
+                cmd = [compiler, *_FLAGS, "-shared", "-fPIC", str(Path(__file__).with_name("radau5.c")),
+                       str(gen), "-o", str(out), "-lm"]
+                proc = subprocess.run(cmd, capture_output=True, text=True)
+                if proc.returncode != 0 or not out.is_file():
+                    raise RuntimeError(f"compilation failed ({' '.join(cmd)}):\n{proc.stderr[-2000:]}")
+                os.replace(out, path)
+        key_s = str(path)
+        if key_s not in _LIBS:
+            cdll = ctypes.CDLL(key_s)
+            fn = cdll.fm_radau
+            fn.restype = ctypes.c_int
+            fn.argtypes = [ctypes.c_void_p] * 15
+            _LIBS[key_s] = cdll
+    lib = RadauLibrary(_LIBS[key_s], path, (mf.sz_arg(), mf.sz_res(), mf.sz_iw(), mf.sz_w()), from_cache,
+                       time.perf_counter() - start)
+    model._radau_library = lib
+    return lib
+
+
+def _frozen_matrices(model: Any) -> tuple[np.ndarray, np.ndarray]:
+    """``K = -df/dq`` and ``C = -df/dqd`` at the origin (cached on the model)."""
+    kc = getattr(model, "_radau_kc", None)
+    if kc is None:
+        s = model.symbols()
+        jf = ca.Function("jf", [s["x"], s["u"]], [ca.jacobian(s["f"], s["q"]), ca.jacobian(s["f"], s["qd"])])
+        Kq, Cq = (np.asarray(v, dtype=float) for v in jf(np.zeros(model.nx), np.zeros(model.nu)))
+        kc = (-Kq, -Cq)
+        model._radau_kc = kc
+    return kc
+
+
+def _ptr(a: np.ndarray) -> int:
+    return a.ctypes.data
+
+
+def integrate(model: Any, tout: np.ndarray, x0: np.ndarray, table_t: np.ndarray, table_u: np.ndarray,
+              breakpoints: np.ndarray, *, rtol: float, atol: float, max_step: float | None,
+              max_num_steps: int, max_state: float, free: "list[int] | None" = None,
+              prescribed: "list[int] | None" = None, first_step: float | None = None) -> dict:
+    """Integrate ``M(q) qdd = f`` on the output grid ``tout`` with the compiled Radau IIA(5).
+
+    Parameters
+    ----------
+    model : FlexibleManipulator
+    tout : numpy.ndarray (n,)
+        Output times, increasing; the run starts at ``tout[0]``.
+    x0 : numpy.ndarray (2 nf,)
+        Initial positions and velocities of the free coordinates.
+    table_t, table_u : numpy.ndarray (m,), (m, nu + 3 np)
+        The input as a piecewise-linear table (equal consecutive times = a jump):
+        torque columns, then the prescribed angles, rates and accelerations.
+    breakpoints : numpy.ndarray
+        Times the steps must end on (input jumps and kinks).
+    rtol, atol : float
+        Local error tolerances on the state.
+    max_step, max_num_steps, max_state
+        Largest step [s], largest number of steps in total, blow-up bound on ``|x_i|``.
+    free, prescribed : list of int, optional
+        Coordinate indices integrated / prescribed by the table (default: all free).
+    first_step : float, optional
+        Initial step [s].
+
+    Returns
+    -------
+    dict
+        ``x`` (outputs reached, rows), ``code`` (0 = success), ``t_reached`` and the statistics.
+    """
+    lib = library(model)
+    nq, nu = model.nq, model.nu
+    free = list(range(nq)) if free is None else list(free)
+    prescribed = [] if prescribed is None else list(prescribed)
+    nf, npr = len(free), len(prescribed)
+    K, C = _frozen_matrices(model)
+    Kff = np.ascontiguousarray(K[np.ix_(free, free)])
+    Cff = np.ascontiguousarray(C[np.ix_(free, free)])
+    tout = np.ascontiguousarray(tout, dtype=float)
+    span = float(tout[-1] - tout[0])
+    tab_t = np.ascontiguousarray(table_t, dtype=float)
+    tab_u = np.ascontiguousarray(table_u, dtype=float).reshape(tab_t.size, -1)
+    assert tab_u.shape[1] == nu + 3 * npr
+    bp = np.ascontiguousarray(np.unique(breakpoints[(breakpoints > tout[0]) & (breakpoints < tout[-1])])
+                              if np.size(breakpoints) else np.zeros(0), dtype=float)
+    hmax = float(max_step) if max_step is not None else span
+    h0 = float(first_step) if first_step is not None else min(1e-4, span / 10)
+    kappa = max(10 * 2.2e-16 / rtol, min(0.03, rtol**0.5))
+    w = lib.work
+    iopt = np.array([nq, nu, nf, npr, tab_t.size, tab_u.shape[1], bp.size, tout.size, int(max_num_steps),
+                     w[0], w[1], w[2], w[3]], dtype=np.int64)
+    dopt = np.array([rtol, h0, hmax, float(max_state), kappa, float(tout[0])], dtype=float)
+    bvec = _butcher_vector()
+    fi = np.array(free, dtype=np.int32)
+    pi = np.array(prescribed if prescribed else [0], dtype=np.int32)
+    x0 = np.ascontiguousarray(x0, dtype=float)
+    # the error test is on the positions (what users read: angles, deflections, end effector); the
+    # velocities enter through the positions of the later steps.  Including them with the same atol
+    # makes the estimate of the barely resolved modes' velocities set the step: 5x the work at the same
+    # tip error (measured on the paper arm: 1e-3 tip error in 13 ms vs 4.7e-5... see the module docstring)
+    at = np.concatenate([np.full(nf, float(atol)), np.full(nf, np.inf)])
+    xout = np.full((tout.size, 2 * nf), np.nan)
+    info = np.zeros(9)
+    code = lib.cdll.fm_radau(_ptr(iopt), _ptr(dopt), _ptr(bvec), _ptr(fi), _ptr(pi), _ptr(Kff), _ptr(Cff),
+                             _ptr(tab_t), _ptr(tab_u), _ptr(bp), _ptr(tout), _ptr(x0), _ptr(at), _ptr(xout),
+                             _ptr(info))
+    n_out = int(info[0])
+    stats = {"nsteps": int(info[2]), "naccepted": int(info[3]), "nrejected": int(info[4]),
+             "nfevals": int(info[5]), "nlinsetups": int(info[6]), "nniters": int(info[7]),
+             "h_last": float(info[8]), "compile_seconds": lib.seconds if not lib.from_cache else 0.0}
+    return {"x": xout[:n_out], "code": int(code), "t_reached": float(info[1]), "stats": stats}
+
+
+def failure_message(code: int, t_reached: float, t_kept: float, max_num_steps: int,
+                    max_state: float) -> tuple[str, str]:
+    """Status and message of a failed run (``code`` from :func:`integrate`)."""
+    status, why = _STATUS.get(code, ("step_failure", f"unknown failure (code {code})"))
+    why = why.format(mns=max_num_steps, ms=max_state)
+    if status == "blow_up":
+        return status, f"stopped at t = {t_reached:.6g} s: {why}"
+    return status, (f"radau failed at t = {t_reached:.6g} s (results kept up to t = {t_kept:.6g} s): {why}")
+
+
+def input_table(profile: Any, t0: float, t1: float, nu: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(times, values, breakpoints)``: the torque profile as a piecewise-linear table on ``[t0, t1]``.
+
+    Piecewise-constant profiles become duplicate knots (jumps) and piecewise-linear
+    ones their knots, both exact and with breakpoints at every knot; other
+    profiles are sampled every :data:`SAMPLE_STEP` (at least 200 samples).
+    """
+    from .profiles import PiecewiseConstant, PiecewiseLinear
+    if isinstance(profile, PiecewiseConstant):
+        tk = profile.times
+        vals = np.asarray(profile.values, dtype=float)
+        if vals.shape[1] != nu:
+            vals = np.repeat(vals, nu, axis=1) if vals.shape[1] == 1 else vals
+        tt = np.repeat(tk, 2)[1:]                       # t0 t1 t1 t2 t2 ...
+        vv = np.repeat(vals, 2, axis=0)[:-1]            # v0 v0 v1 v1 ...
+        tt = np.concatenate([[min(t0, tk[0])], tt, [max(t1, tk[-1]) + 1.0]])
+        vv = np.vstack([vals[:1], vv, vals[-1:]])
+        # first row duplicates the start value before times[0]
+        return tt, vv, tk.copy()
+    if isinstance(profile, PiecewiseLinear):
+        vals = np.asarray(profile.values, dtype=float)
+        if vals.shape[1] != nu:
+            vals = np.repeat(vals, nu, axis=1) if vals.shape[1] == 1 else vals
+        return profile.times.copy(), vals, profile.times.copy()
+    n = max(200, int(np.ceil((t1 - t0) / SAMPLE_STEP)) + 1)
+    ts = np.linspace(t0, t1, n)
+    try:                                   # the CasADi expression, mapped (a Python loop is ~100x slower)
+        tsym = ca.SX.sym("t")
+        fun = ca.Function("u_of_t", [tsym], [ca.densify(profile.casadi_expr(tsym))])
+        vals = np.asarray(fun.map(n)(ts.reshape(1, -1)), dtype=float).T
+    except (NotImplementedError, AttributeError, RuntimeError, TypeError):
+        vals = np.asarray(profile.sample(ts), dtype=float)
+    return ts, vals.reshape(n, nu), np.zeros(0)
