@@ -616,7 +616,7 @@ def _radau_run(model: FlexibleManipulator, tt: np.ndarray, x0: np.ndarray, tab: 
     """Run :func:`flexmanip.structural.integrate` chunk by chunk; keep the prefix on failure."""
     from . import structural
 
-    tab_t, tab_u, bp = tab
+    tab_t, tab_u, bp, tab_d = tab
     X = np.full((tt.size, x0.size), np.nan)
     X[0] = x0
     stats: dict[str, Any] = {"nsteps": 0, "naccepted": 0, "nrejected": 0, "nfevals": 0, "nlinsetups": 0,
@@ -626,7 +626,7 @@ def _radau_run(model: FlexibleManipulator, tt: np.ndarray, x0: np.ndarray, tab: 
     for i0, i1 in _radau_chunks(tt.size, chunks, progress):
         out = structural.integrate(model, tt[i0: i1 + 1], X[i0], tab_t, tab_u, bp, rtol=rtol, atol=atol,
                                    max_step=max_step, max_num_steps=steps_left, max_state=max_state,
-                                   free=free, prescribed=prescribed, first_step=h)
+                                   free=free, prescribed=prescribed, first_step=h, table_d=tab_d)
         st = out["stats"]
         for key in ("nsteps", "naccepted", "nrejected", "nfevals", "nlinsetups", "nniters"):
             stats[key] += st[key]
@@ -677,20 +677,19 @@ def _simulate_radau(model: FlexibleManipulator, tt: np.ndarray, profile: TorqueP
 def _motion_radau(model: FlexibleManipulator, tt: np.ndarray, motion_fun: ca.Function, r0: np.ndarray,
                   free: list[int], th_idx: list[int], **kw: Any
                   ) -> tuple[np.ndarray, np.ndarray, str, str, dict]:
-    """The free coordinates under a prescribed motion with Radau (the motion tabulated finely)."""
+    """The free coordinates under a prescribed motion with Radau (the motion tabulated, cubic Hermite)."""
     from . import structural
 
-    n = max(200, int(np.ceil((tt[-1] - tt[0]) / structural.SAMPLE_STEP)) + 1)
-    ts = np.linspace(tt[0], tt[-1], n)
-    th, thd, thdd = (np.asarray(v, dtype=float).T for v in motion_fun.map(n)(ts.reshape(1, -1)))
-    tab_u = np.hstack([np.zeros((n, model.nu)), th, thd, thdd])
+    nu = model.nu
+    tab = structural.smooth_table(lambda t: ca.vertcat(ca.DM.zeros(nu), *motion_fun(t)), float(tt[0]),
+                                  float(tt[-1]), nu + 3 * len(th_idx))
     w_index, lengths = [], []
     for link, idx in zip(model.params.links, model.elastic_indices):
         for j in idx[0::2]:
             w_index.append(free.index(j))
             lengths.append(link.length)
     max_state, max_deflection = kw.pop("max_state"), kw.pop("max_deflection")
-    return _radau_run(model, tt, r0, (ts, tab_u, np.zeros(0)), max_state=max_state,
+    return _radau_run(model, tt, r0, tab, max_state=max_state,
                       bound=_bound_checker(model, max_state, max_deflection, w_index, lengths),
                       free=free, prescribed=th_idx, **kw)
 

@@ -39,12 +39,13 @@ springs), decoupled by the eigenvectors of the Butcher matrix into one real
 and one complex ``nq x nq`` LU (as in Hairer & Wanner's RADAU5).  The local
 error estimate is RADAU5's (embedded order 3, filtered so that it stays
 bounded on the stiff modes); the step follows ``rtol``/``atol`` on the state.
-The torque enters as a piecewise-linear table: exact for
+The torque enters as a table: exact for
 :class:`~flexmanip.profiles.PiecewiseConstant` / ``PiecewiseLinear`` (steps end
-on their knots), other profiles sampled every :data:`SAMPLE_STEP` s (linear
-interpolation error ≤ ``SAMPLE_STEP² max|τ''| / 8``, ~2e-7 of the amplitude
-for the 2 Hz sine of the benchmarks).  Prescribed motions are tabulated the
-same way (angle, rate, acceleration).
+on their knots), other profiles sampled every :data:`SAMPLE_STEP` s with their
+AD time derivative and interpolated by cubic Hermite polynomials (error ≤
+``SAMPLE_STEP**4 max|d4 tau/dt4| / 384``, ~1e-10 of the amplitude for the 2 Hz
+sine of the benchmarks).  Prescribed motions are tabulated the same way (angle,
+rate, acceleration and their derivatives).
 
 Dissipation
 -----------
@@ -82,8 +83,8 @@ import numpy as np
 
 __all__ = ["amplification", "butcher", "library", "integrate", "ACCURACY", "SAMPLE_STEP"]
 
-#: sampling step [s] of smooth torque profiles / motions for the input table
-SAMPLE_STEP = 1e-4
+#: sampling step [s] of smooth torque profiles / motions for the (cubic Hermite) input table
+SAMPLE_STEP = 1e-3
 #: relative tip-deflection error -> (rtol, atol) that reached it in benchmarks/work_precision.py
 ACCURACY = {1e-2: (1e-3, 1e-5), 1e-3: (1e-4, 1e-6), 1e-4: (1e-5, 1e-7), 1e-5: (1e-6, 1e-8)}
 
@@ -213,7 +214,7 @@ def library(model: Any, *, directory: "str | os.PathLike | None" = None) -> Rada
             cdll = ctypes.CDLL(key_s)
             fn = cdll.fm_radau
             fn.restype = ctypes.c_int
-            fn.argtypes = [ctypes.c_void_p] * 15
+            fn.argtypes = [ctypes.c_void_p] * 16
             _LIBS[key_s] = cdll
     lib = RadauLibrary(_LIBS[key_s], path, (mf.sz_arg(), mf.sz_res(), mf.sz_iw(), mf.sz_w()), from_cache,
                        time.perf_counter() - start)
@@ -240,7 +241,8 @@ def _ptr(a: np.ndarray) -> int:
 def integrate(model: Any, tout: np.ndarray, x0: np.ndarray, table_t: np.ndarray, table_u: np.ndarray,
               breakpoints: np.ndarray, *, rtol: float, atol: float, max_step: float | None,
               max_num_steps: int, max_state: float, free: "list[int] | None" = None,
-              prescribed: "list[int] | None" = None, first_step: float | None = None) -> dict:
+              prescribed: "list[int] | None" = None, first_step: float | None = None,
+              table_d: "np.ndarray | None" = None, velocity_atol: float | None = None) -> dict:
     """Integrate ``M(q) qdd = f`` on the output grid ``tout`` with the compiled Radau IIA(5).
 
     Parameters
@@ -263,6 +265,11 @@ def integrate(model: Any, tout: np.ndarray, x0: np.ndarray, table_t: np.ndarray,
         Coordinate indices integrated / prescribed by the table (default: all free).
     first_step : float, optional
         Initial step [s].
+    table_d : numpy.ndarray (m, nu + 3 np), optional
+        Time derivatives of ``table_u``: the table is then cubic Hermite (for smooth inputs).
+    velocity_atol : float, optional
+        Put the velocities into the error test with this absolute tolerance
+        (default: positions only, see the module docstring).
 
     Returns
     -------
@@ -281,6 +288,8 @@ def integrate(model: Any, tout: np.ndarray, x0: np.ndarray, table_t: np.ndarray,
     span = float(tout[-1] - tout[0])
     tab_t = np.ascontiguousarray(table_t, dtype=float)
     tab_u = np.ascontiguousarray(table_u, dtype=float).reshape(tab_t.size, -1)
+    cubic = table_d is not None
+    tab_d = np.ascontiguousarray(table_d if cubic else np.zeros(1), dtype=float)
     assert tab_u.shape[1] == nu + 3 * npr
     bp = np.ascontiguousarray(np.unique(breakpoints[(breakpoints > tout[0]) & (breakpoints < tout[-1])])
                               if np.size(breakpoints) else np.zeros(0), dtype=float)
@@ -289,7 +298,7 @@ def integrate(model: Any, tout: np.ndarray, x0: np.ndarray, table_t: np.ndarray,
     kappa = max(10 * 2.2e-16 / rtol, min(0.03, rtol**0.5))
     w = lib.work
     iopt = np.array([nq, nu, nf, npr, tab_t.size, tab_u.shape[1], bp.size, tout.size, int(max_num_steps),
-                     w[0], w[1], w[2], w[3]], dtype=np.int64)
+                     w[0], w[1], w[2], w[3], int(cubic)], dtype=np.int64)
     dopt = np.array([rtol, h0, hmax, float(max_state), kappa, float(tout[0])], dtype=float)
     bvec = _butcher_vector()
     fi = np.array(free, dtype=np.int32)
@@ -299,11 +308,12 @@ def integrate(model: Any, tout: np.ndarray, x0: np.ndarray, table_t: np.ndarray,
     # velocities enter through the positions of the later steps.  Including them with the same atol
     # makes the estimate of the barely resolved modes' velocities set the step: 5x the work at the same
     # tip error (measured on the paper arm: 1e-3 tip error in 13 ms vs 4.7e-5... see the module docstring)
-    at = np.concatenate([np.full(nf, float(atol)), np.full(nf, np.inf)])
+    vat = np.inf if velocity_atol is None else float(velocity_atol)
+    at = np.concatenate([np.full(nf, float(atol)), np.full(nf, vat)])
     xout = np.full((tout.size, 2 * nf), np.nan)
     info = np.zeros(9)
     code = lib.cdll.fm_radau(_ptr(iopt), _ptr(dopt), _ptr(bvec), _ptr(fi), _ptr(pi), _ptr(Kff), _ptr(Cff),
-                             _ptr(tab_t), _ptr(tab_u), _ptr(bp), _ptr(tout), _ptr(x0), _ptr(at), _ptr(xout),
+                             _ptr(tab_t), _ptr(tab_u), _ptr(tab_d), _ptr(bp), _ptr(tout), _ptr(x0), _ptr(at), _ptr(xout),
                              _ptr(info))
     n_out = int(info[0])
     stats = {"nsteps": int(info[2]), "naccepted": int(info[3]), "nrejected": int(info[4]),
@@ -322,36 +332,45 @@ def failure_message(code: int, t_reached: float, t_kept: float, max_num_steps: i
     return status, (f"radau failed at t = {t_reached:.6g} s (results kept up to t = {t_kept:.6g} s): {why}")
 
 
-def input_table(profile: Any, t0: float, t1: float, nu: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(times, values, breakpoints)``: the torque profile as a piecewise-linear table on ``[t0, t1]``.
+def input_table(profile: Any, t0: float, t1: float, nu: int
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, "np.ndarray | None"]:
+    """``(times, values, breakpoints, slopes)``: the torque profile as a table on ``[t0, t1]``.
 
     Piecewise-constant profiles become duplicate knots (jumps) and piecewise-linear
-    ones their knots, both exact and with breakpoints at every knot; other
-    profiles are sampled every :data:`SAMPLE_STEP` (at least 200 samples).
+    ones their knots, both exact, linear (``slopes`` None) and with breakpoints at
+    every knot; other profiles are sampled every :data:`SAMPLE_STEP` with their time
+    derivative (AD of ``casadi_expr``) for cubic Hermite interpolation (error
+    ``SAMPLE_STEP**4 max|d4 tau/dt4| / 384``).
     """
     from .profiles import PiecewiseConstant, PiecewiseLinear
-    if isinstance(profile, PiecewiseConstant):
+    if isinstance(profile, (PiecewiseConstant, PiecewiseLinear)):
         tk = profile.times
         vals = np.asarray(profile.values, dtype=float)
         if vals.shape[1] != nu:
-            vals = np.repeat(vals, nu, axis=1) if vals.shape[1] == 1 else vals
-        tt = np.repeat(tk, 2)[1:]                       # t0 t1 t1 t2 t2 ...
+            vals = np.repeat(vals, nu, axis=1)
+        if isinstance(profile, PiecewiseLinear):
+            return tk.copy(), vals, tk.copy(), None
+        tt = np.repeat(tk, 2)[1:]                       # t0 t1 t1 t2 t2 ...: a jump at every knot
         vv = np.repeat(vals, 2, axis=0)[:-1]            # v0 v0 v1 v1 ...
         tt = np.concatenate([[min(t0, tk[0])], tt, [max(t1, tk[-1]) + 1.0]])
         vv = np.vstack([vals[:1], vv, vals[-1:]])
-        # first row duplicates the start value before times[0]
-        return tt, vv, tk.copy()
-    if isinstance(profile, PiecewiseLinear):
-        vals = np.asarray(profile.values, dtype=float)
-        if vals.shape[1] != nu:
-            vals = np.repeat(vals, nu, axis=1) if vals.shape[1] == 1 else vals
-        return profile.times.copy(), vals, profile.times.copy()
-    n = max(200, int(np.ceil((t1 - t0) / SAMPLE_STEP)) + 1)
+        return tt, vv, tk.copy(), None
+    return smooth_table(lambda t: profile.casadi_expr(t), t0, t1, nu)
+
+
+def smooth_table(expr: Any, t0: float, t1: float, ncol: int
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, "np.ndarray | None"]:
+    """Values and time derivatives of ``expr(t)`` (a CasADi expression builder) every :data:`SAMPLE_STEP`."""
+    n = max(50, int(np.ceil((t1 - t0) / SAMPLE_STEP)) + 1)
     ts = np.linspace(t0, t1, n)
-    try:                                   # the CasADi expression, mapped (a Python loop is ~100x slower)
-        tsym = ca.SX.sym("t")
-        fun = ca.Function("u_of_t", [tsym], [ca.densify(profile.casadi_expr(tsym))])
-        vals = np.asarray(fun.map(n)(ts.reshape(1, -1)), dtype=float).T
-    except (NotImplementedError, AttributeError, RuntimeError, TypeError):
-        vals = np.asarray(profile.sample(ts), dtype=float)
-    return ts, vals.reshape(n, nu), np.zeros(0)
+    tsym = ca.SX.sym("t")
+    e = ca.densify(ca.vertcat(expr(tsym)))
+    fun = ca.Function("u_of_t", [tsym], [e, ca.densify(ca.jacobian(e, tsym))])
+    vals = np.asarray(fun.map(n)(ts.reshape(1, -1))[0], dtype=float).T.reshape(n, ncol)
+    # slopes at the two ends from just inside: profiles switch on there with if_else, whose AD
+    # derivative at the switching time is the outside one (QuinticMove: d3theta/dt3 = 0 at t0)
+    tsl = ts.copy()
+    tsl[0] += 1e-9 * (t1 - t0)
+    tsl[-1] -= 1e-9 * (t1 - t0)
+    der = np.asarray(fun.map(n)(tsl.reshape(1, -1))[1], dtype=float).T.reshape(n, ncol)
+    return ts, vals, np.zeros(0), der
