@@ -185,6 +185,12 @@ class Sine(TorqueProfile):
         return _broadcast(self.offset + self.amplitude * np.sin(2 * np.pi * self.frequency * t + self.phase),
                           self.nu).astype(float)
 
+    def sample(self, t: Any) -> np.ndarray:
+        """Values on the times ``t``, shape ``(len(t), nu)`` (vectorised: simulate samples every run)."""
+        tt = np.asarray(t, dtype=float).reshape(-1, 1)
+        a, f, ph, o = (_broadcast(v, self.nu) for v in (self.amplitude, self.frequency, self.phase, self.offset))
+        return (o + a * np.sin(2 * np.pi * f * tt + ph)).astype(float)
+
     def casadi_expr(self, t: ca.SX) -> ca.SX:
         """The torque as a CasADi expression of the time symbol ``t`` (SX, nu x 1)."""
         a, f, ph, o = (ca.DM(_broadcast(v, self.nu)) for v in (self.amplitude, self.frequency, self.phase, self.offset))

@@ -68,6 +68,7 @@ tolerances that met it on all three meshes.
 from __future__ import annotations
 
 import ctypes
+import functools
 import hashlib
 import os
 import subprocess
@@ -118,6 +119,7 @@ def butcher() -> dict[str, np.ndarray]:
             "lam1": lam[real].real, "lam2": lam[cpx]}
 
 
+@functools.lru_cache(maxsize=1)
 def _butcher_vector() -> np.ndarray:
     b = butcher()
     return np.concatenate([b["a"].ravel(), b["c"], b["g0"], b["dd"], b["T"].real.ravel(), b["T"].imag.ravel(),

@@ -1,0 +1,225 @@
+"""Work-precision benchmark (issue 12): wall time against tip-deflection error.
+
+Problem: the paper arm with payload and gravity, hanging at rest (static
+equilibrium at theta = (-pi/2, 0)), tau = (2, 1) sin(4 pi t) N m, 1 s, with 2
+(the paper), 4 and 8 elements per link.  Error: max over a 1 kHz grid and both
+links of |tip - tip_ref|, divided by max |tip_ref|, against CVODES at rtol
+1e-11 (1e-10 for 8 elements; cached in the flexmanip cache directory).
+
+Every integrator of ``fm.simulate`` ("radau", "cvodes", "idas") at several
+tolerances, and scipy's BDF, LSODA and Radau (``solve_ivp``) on the same
+compiled right-hand side and Newton Jacobian (``flexmanip.codegen``), are timed
+in the same run (median of ``--repeat`` runs for runs under 1 s); compiling is
+done before and not timed.  Prints the table and the summary (speed at <= 1e-3
+error, ratios), and writes ``docs/work_precision.csv`` and ``.png``.
+
+Run:  python benchmarks/work_precision.py                 # 2 and 4 elements (~3 min)
+      python benchmarks/work_precision.py --mesh 2 4 8    # + 8 elements (~10 min, first time + 4 min reference)
+      python benchmarks/work_precision.py --quick         # paper case, fewer tolerances (~1 min)
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import hashlib
+import statistics
+import time
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+from scipy.integrate import solve_ivp
+
+import flexmanip as fm
+from flexmanip import codegen
+
+from _common import machine, paper_problem, torque_np
+
+DOCS = Path(__file__).resolve().parent.parent / "docs"
+T_END = 1.0
+TARGET = 1e-3
+TORQUE = fm.Sine([2.0, 1.0], 2.0)
+
+
+def reference(model, x0, tt, n_el: int) -> np.ndarray:
+    """Tight CVODES solution on ``tt`` (cached on disk: the 8-element one takes minutes)."""
+    rtol = 1e-11 if n_el <= 4 else 1e-10
+    key = hashlib.sha256(model.force.serialize().encode() + x0.tobytes() + tt.tobytes()
+                         + f"{rtol}".encode()).hexdigest()[:16]
+    path = codegen.cache_dir() / f"work_precision_ref_{n_el}_{key}.npy"
+    if path.is_file():
+        return np.load(path)
+    t0 = time.perf_counter()
+    res = fm.simulate(model, tt, TORQUE, x0=x0, rtol=rtol, atol=rtol * 1e-2, max_num_steps=10**7)
+    assert res.success, res.message
+    print(f"  reference ({n_el} el/link, CVODES rtol {rtol:g}): {time.perf_counter() - t0:.1f} s")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.save(path, res.x)
+    return res.x
+
+
+def timed(fn, repeat: int):
+    t0 = time.perf_counter()
+    out = fn()
+    times = [time.perf_counter() - t0]
+    while len(times) < repeat and times[0] < 1.0:
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), out
+
+
+def plan(n_el: int, quick: bool) -> list[tuple[str, float]]:
+    radau = [1e-4, 1e-5, 3e-6, 1e-6, 1e-7, 1e-8]
+    if quick:
+        return ([("radau", r) for r in (1e-5, 3e-6, 1e-6)] + [("cvodes", r) for r in (1e-5, 1e-6)]
+                + [("scipy Radau", 1e-3)])
+    if n_el <= 2:
+        return ([("radau", r) for r in radau] + [("cvodes", r) for r in (1e-3, 1e-4, 1e-5, 1e-6, 1e-8)]
+                + [("idas", r) for r in (1e-5, 1e-6)]
+                + [(m, r) for m in ("scipy BDF", "scipy LSODA") for r in (1e-3, 1e-5)]
+                + [("scipy Radau", r) for r in (1e-2, 1e-3, 1e-4, 1e-5)])
+    if n_el <= 4:
+        return ([("radau", r) for r in radau] + [("cvodes", r) for r in (1e-4, 1e-5, 1e-6)]
+                + [("idas", 1e-5)] + [(m, 1e-3) for m in ("scipy BDF", "scipy LSODA")]
+                + [("scipy Radau", r) for r in (1e-3, 1e-4)])
+    return [("radau", r) for r in radau] + [("cvodes", 1e-5)] + [("scipy Radau", 1e-3)]
+
+
+def run_case(n_el: int, args) -> list[dict]:
+    model, x0 = paper_problem(n_el, compile=True)
+    tt = np.linspace(0.0, T_END, 1001)
+    print(f"\n{n_el} elements per link: nq = {model.nq}")
+    fm.simulate(model, tt[:3], TORQUE, x0=x0, integrator="radau")       # compile the Radau library
+    xref = reference(model, x0, tt, n_el)
+    tipf = model.tip_deflection.map(tt.size)
+    tip_ref = np.asarray(tipf(xref.T)).T
+    scale = np.max(np.abs(tip_ref))
+
+    def error(X: np.ndarray) -> float:
+        if X.shape[0] != tt.size or not np.all(np.isfinite(X)):
+            return float("nan")
+        return float(np.max(np.abs(np.asarray(tipf(X.T)).T - tip_ref)) / scale)
+
+    comp = model.compiled
+    ode = comp.ode
+    jac = ca.external("jac_ode_sim", str(comp.library))
+    zero = np.zeros(model.nx)
+
+    def rhs(t, x):
+        return ode(x, torque_np(t)).full().ravel()
+
+    def jacobian(t, x):
+        return jac(x, torque_np(t), zero)[0].full()
+
+    rows = []
+    for name, rtol in plan(n_el, args.quick):
+        atol = rtol * 1e-2
+        if name.startswith("scipy"):
+            method = name.split()[1]
+
+            def go():
+                return solve_ivp(rhs, (0.0, T_END), x0, method=method, jac=jacobian, rtol=rtol, atol=atol,
+                                 t_eval=tt, first_step=1e-6)
+            wall, sol = timed(go, args.repeat)
+            X = sol.y.T if sol.success else np.zeros((0, model.nx))
+            steps = sol.t.size and int(sol.nfev)
+            steps_label = f"{sol.nfev} f"
+        else:
+            wall, res = timed(lambda: fm.simulate(model, tt, TORQUE, x0=x0, integrator=name, rtol=rtol,
+                                                  atol=atol, max_num_steps=10**7), args.repeat)
+            X = res.x if res.success else np.zeros((0, model.nx))
+            steps = int(res.stats.get("nsteps", -1))
+            steps_label = f"{steps}"
+        err = error(X)
+        row = {"n_elements": n_el, "nq": model.nq, "integrator": name, "rtol": rtol, "atol": atol,
+               "wall_s": wall, "x_real_time": T_END / wall, "steps_or_fevals": steps_label, "tip_error": err}
+        rows.append(row)
+        print(f"  {name:12s} rtol {rtol:7.0e}  {wall:8.4f} s  {T_END / wall:8.1f}x real time  "
+              f"{steps_label:>10s} steps  tip error {err:9.2e}", flush=True)
+    return rows
+
+
+def best(rows: list[dict], pred) -> "dict | None":
+    ok = [r for r in rows if pred(r) and np.isfinite(r["tip_error"]) and r["tip_error"] <= TARGET]
+    return min(ok, key=lambda r: r["wall_s"]) if ok else None
+
+
+def summary(rows: list[dict]) -> None:
+    print(f"\nAt <= {TARGET:g} relative tip-deflection error (fastest run of each kind):")
+    cost = []
+    for n_el in sorted({r["n_elements"] for r in rows}):
+        rr = [r for r in rows if r["n_elements"] == n_el]
+        b_r = best(rr, lambda r: r["integrator"] == "radau")
+        b_s = best(rr, lambda r: r["integrator"].startswith("scipy"))
+        b_c = best(rr, lambda r: r["integrator"] in ("cvodes", "idas"))
+        line = f"  {n_el} el/link:"
+        if b_r:
+            line += (f" radau {b_r['wall_s']:.4f} s ({b_r['x_real_time']:.1f}x real time, rtol {b_r['rtol']:g},"
+                     f" error {b_r['tip_error']:.1e})")
+            cost.append((n_el, rr[0]["nq"], b_r["wall_s"], b_r["steps_or_fevals"]))
+        for label, b in (("SUNDIALS", b_c), ("scipy", b_s)):
+            if b:
+                line += f"; best {label} {b['integrator']} {b['wall_s']:.3f} s"
+                if b_r:
+                    line += f" = {b['wall_s'] / b_r['wall_s']:.1f}x radau"
+            else:
+                line += f"; no {label} run reached {TARGET:g}"
+        print(line)
+    if len(cost) > 1:
+        n0, q0, w0, _ = cost[0]
+        print("  radau cost growth with the mesh (fixed accuracy): " + ", ".join(
+            f"{n} el/link (nq {q}): {w / w0:.2f}x, {s} steps" for n, q, w, s in cost))
+
+
+def plot(rows: list[dict], path: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    cases = sorted({r["n_elements"] for r in rows})
+    fig, axes = plt.subplots(1, len(cases), figsize=(4.2 * len(cases), 3.6), sharey=True, squeeze=False)
+    styles = {"radau": "o-", "cvodes": "s-", "idas": "^-", "scipy BDF": "v--", "scipy LSODA": "d--",
+              "scipy Radau": "x--"}
+    for ax, n_el in zip(axes[0], cases):
+        rr = [r for r in rows if r["n_elements"] == n_el and np.isfinite(r["tip_error"])]
+        for name, st in styles.items():
+            pts = sorted((r["tip_error"], r["wall_s"]) for r in rr if r["integrator"] == name)
+            if pts:
+                ax.loglog([p[0] for p in pts], [p[1] for p in pts], st, label=name, ms=4)
+        ax.axvline(TARGET, color="0.6", lw=0.8)
+        ax.axhline(T_END, color="0.6", lw=0.8, ls=":")
+        ax.set_title(f"{n_el} elements per link (nq = {rr[0]['nq']})" if rr else f"{n_el} el/link")
+        ax.set_xlabel("max relative tip-deflection error")
+        ax.grid(True, which="both", lw=0.3)
+    axes[0][0].set_ylabel("wall time for 1 s simulated [s]")
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--mesh", type=int, nargs="+", default=None, help="elements per link (default 2 4)")
+    ap.add_argument("--quick", action="store_true", help="paper case only, few tolerances")
+    ap.add_argument("--repeat", type=int, default=3, help="runs per fast variant (median)")
+    ap.add_argument("--out", type=Path, default=DOCS / "work_precision", help="CSV/PNG path stem")
+    args = ap.parse_args()
+    mesh = args.mesh or ([2] if args.quick else [2, 4])
+    print(machine())
+    rows = []
+    for n_el in mesh:
+        rows += run_case(n_el, args)
+    summary(rows)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    with open(args.out.with_suffix(".csv"), "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{v:.4g}" if isinstance(v, float) else v) for k, v in r.items()})
+    plot(rows, args.out.with_suffix(".png"))
+    print(f"wrote {args.out.with_suffix('.csv')} and {args.out.with_suffix('.png')}")
+
+
+if __name__ == "__main__":
+    main()
