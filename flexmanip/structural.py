@@ -52,8 +52,10 @@ Dissipation
 On an undamped mode ``y'' = -ω² y`` one step multiplies the mode's amplitude by
 the spectral radius of Radau IIA's stability function
 ``R(z) = (1 + 2z/5 + z²/20) / (1 - 3z/5 + 3z²/20 - z³/60)`` at ``z = i ω h``
-(:func:`amplification`): ``|R| = 1 - O((ωh)^6)`` for the resolved modes and
-``|R| ~ 20/(ωh)^2 -> 0`` for the unresolved ones (L-stability).  Energy in the
+(:func:`amplification`): ``|R| ≈ 1 - 1.3e-4 (ωh)^6`` for the resolved modes (1 - 1.3e-4 per step at
+ωh = 1, 1 - 1.5e-6 at the ωh ≈ 0.5 the 50 Hz modes see at 1e-3 accuracy) and
+``|R| ≈ 3/(ωh) -> 0`` for the unresolved ones (L-stability: 0.32 per step at
+ωh = 10, 0.003 at ωh = 1000).  Energy in the
 modes above ~1/h is removed, which is the point; the tests check ``|R|``
 against a single undamped mode and the energy of the free arm.
 
@@ -138,7 +140,7 @@ def amplification(omega_h: Any) -> np.ndarray:
     Returns
     -------
     numpy.ndarray
-        ``|R|``: 1 - O((ωh)^6) for resolved modes, -> 0 like 20/(ωh)^2 for unresolved ones.
+        ``|R|``: about 1 - 1.3e-4 (ωh)^6 for resolved modes, -> 0 like 3/(ωh) for unresolved ones.
     """
     z = 1j * np.asarray(omega_h, dtype=float)
     return np.abs((1 + 2 * z / 5 + z**2 / 20) / (1 - 3 * z / 5 + 3 * z**2 / 20 - z**3 / 60))
@@ -244,7 +246,8 @@ def integrate(model: Any, tout: np.ndarray, x0: np.ndarray, table_t: np.ndarray,
               breakpoints: np.ndarray, *, rtol: float, atol: float, max_step: float | None,
               max_num_steps: int, max_state: float, free: "list[int] | None" = None,
               prescribed: "list[int] | None" = None, first_step: float | None = None,
-              table_d: "np.ndarray | None" = None, velocity_atol: float | None = None) -> dict:
+              table_d: "np.ndarray | None" = None, velocity_atol: float | None = None,
+              fixed_step: float | None = None) -> dict:
     """Integrate ``M(q) qdd = f`` on the output grid ``tout`` with the compiled Radau IIA(5).
 
     Parameters
@@ -267,11 +270,15 @@ def integrate(model: Any, tout: np.ndarray, x0: np.ndarray, table_t: np.ndarray,
         Coordinate indices integrated / prescribed by the table (default: all free).
     first_step : float, optional
         Initial step [s].
-    table_d : numpy.ndarray (m, nu + 3 np), optional
-        Time derivatives of ``table_u``: the table is then cubic Hermite (for smooth inputs).
+    table_d : numpy.ndarray (2, m, nu + 3 np), optional
+        Right- and left-hand time derivatives of ``table_u`` at the knots: the table is then
+        cubic Hermite (for smooth inputs).
     velocity_atol : float, optional
         Put the velocities into the error test with this absolute tolerance
         (default: positions only, see the module docstring).
+    fixed_step : float, optional
+        Take equal steps of this size without error test (for convergence-order
+        and dissipation checks); Newton still converges to ``rtol``/``atol``.
 
     Returns
     -------
@@ -292,15 +299,18 @@ def integrate(model: Any, tout: np.ndarray, x0: np.ndarray, table_t: np.ndarray,
     tab_u = np.ascontiguousarray(table_u, dtype=float).reshape(tab_t.size, -1)
     cubic = table_d is not None
     tab_d = np.ascontiguousarray(table_d if cubic else np.zeros(1), dtype=float)
+    assert not cubic or tab_d.shape == (2,) + tab_u.shape
     assert tab_u.shape[1] == nu + 3 * npr
     bp = np.ascontiguousarray(np.unique(breakpoints[(breakpoints > tout[0]) & (breakpoints < tout[-1])])
                               if np.size(breakpoints) else np.zeros(0), dtype=float)
     hmax = float(max_step) if max_step is not None else span
     h0 = float(first_step) if first_step is not None else min(1e-4, span / 10)
+    if fixed_step is not None:
+        hmax = h0 = float(fixed_step)
     kappa = max(10 * 2.2e-16 / rtol, min(0.03, rtol**0.5))
     w = lib.work
     iopt = np.array([nq, nu, nf, npr, tab_t.size, tab_u.shape[1], bp.size, tout.size, int(max_num_steps),
-                     w[0], w[1], w[2], w[3], int(cubic)], dtype=np.int64)
+                     w[0], w[1], w[2], w[3], int(cubic), int(fixed_step is not None)], dtype=np.int64)
     dopt = np.array([rtol, h0, hmax, float(max_state), kappa, float(tout[0])], dtype=float)
     bvec = _butcher_vector()
     fi = np.array(free, dtype=np.int32)
@@ -313,14 +323,14 @@ def integrate(model: Any, tout: np.ndarray, x0: np.ndarray, table_t: np.ndarray,
     vat = np.inf if velocity_atol is None else float(velocity_atol)
     at = np.concatenate([np.full(nf, float(atol)), np.full(nf, vat)])
     xout = np.full((tout.size, 2 * nf), np.nan)
-    info = np.zeros(9)
+    info = np.zeros(10)
     code = lib.cdll.fm_radau(_ptr(iopt), _ptr(dopt), _ptr(bvec), _ptr(fi), _ptr(pi), _ptr(Kff), _ptr(Cff),
                              _ptr(tab_t), _ptr(tab_u), _ptr(tab_d), _ptr(bp), _ptr(tout), _ptr(x0), _ptr(at), _ptr(xout),
                              _ptr(info))
     n_out = int(info[0])
     stats = {"nsteps": int(info[2]), "naccepted": int(info[3]), "nrejected": int(info[4]),
              "nfevals": int(info[5]), "nlinsetups": int(info[6]), "nniters": int(info[7]),
-             "h_last": float(info[8]), "compile_seconds": lib.seconds if not lib.from_cache else 0.0}
+             "h_last": float(info[8]), "njacs": int(info[9]), "compile_seconds": lib.seconds if not lib.from_cache else 0.0}
     return {"x": xout[:n_out], "code": int(code), "t_reached": float(info[1]), "stats": stats}
 
 
@@ -369,10 +379,10 @@ def smooth_table(expr: Any, t0: float, t1: float, ncol: int
     e = ca.densify(ca.vertcat(expr(tsym)))
     fun = ca.Function("u_of_t", [tsym], [e, ca.densify(ca.jacobian(e, tsym))])
     vals = np.asarray(fun.map(n)(ts.reshape(1, -1))[0], dtype=float).T.reshape(n, ncol)
-    # slopes at the two ends from just inside: profiles switch on there with if_else, whose AD
-    # derivative at the switching time is the outside one (QuinticMove: d3theta/dt3 = 0 at t0)
-    tsl = ts.copy()
-    tsl[0] += 1e-9 * (t1 - t0)
-    tsl[-1] -= 1e-9 * (t1 - t0)
-    der = np.asarray(fun.map(n)(tsl.reshape(1, -1))[1], dtype=float).T.reshape(n, ncol)
+    # one-sided slopes from just inside each interval: profiles switch with if_else, whose AD derivative
+    # at the switching time is one side's (QuinticMove: d3theta/dt3 = 0 at its start and end)
+    eps = 1e-9 * (ts[1] - ts[0])
+    d_right = np.asarray(fun.map(n)((ts + eps).reshape(1, -1))[1], dtype=float).T.reshape(n, ncol)
+    d_left = np.asarray(fun.map(n)((ts - eps).reshape(1, -1))[1], dtype=float).T.reshape(n, ncol)
+    der = np.stack([d_right, d_left])
     return ts, vals, np.zeros(0), der
