@@ -79,7 +79,7 @@ def plan(n_el: int, quick: bool) -> list[tuple[str, float]]:
         return ([("radau", r) for r in radau] + [("cvodes", r) for r in (1e-3, 1e-4, 1e-5, 1e-6, 1e-8)]
                 + [("idas", r) for r in (1e-5, 1e-6)]
                 + [(m, r) for m in ("scipy BDF", "scipy LSODA") for r in (1e-3, 1e-5)]
-                + [("scipy Radau", r) for r in (1e-2, 1e-3, 1e-4, 1e-5)])
+                + [("scipy Radau", r) for r in (1e-2, 1e-3, 1e-4)])
     if n_el <= 4:
         return ([("radau", r) for r in radau] + [("cvodes", r) for r in (1e-4, 1e-5, 1e-6)]
                 + [("idas", 1e-5)] + [(m, 1e-3) for m in ("scipy BDF", "scipy LSODA")]

@@ -45,8 +45,9 @@ Switches
 --------
 ``FlexibleManipulator(params, compile=...)``: ``"auto"`` (default: on first use
 by the simulator, load from the cache, or compile when a C compiler is found
-and the model has at most :data:`AUTO_MAX_INSTRUCTIONS` instructions; without
-a compiler warn and use the VM), ``True`` (compile now; warn and fall back if impossible),
+and the model has at most :data:`AUTO_MAX_INSTRUCTIONS` instructions, or when
+the simulation asked for is long enough that compiling pays
+(:func:`compile_pays`); without a compiler warn and use the VM), ``True`` (compile now; warn and fall back if impossible),
 ``False`` (never).  The environment variable ``FLEXMANIP_NO_COMPILE=1``
 turns compilation off everywhere.  The compiler is ``$CC`` if set, else the
 first of ``gcc``, ``cc``, ``clang`` on ``PATH``.
@@ -83,6 +84,8 @@ __all__ = [
     "compile_enabled",
     "find_compiler",
     "simulation_functions",
+    "compile_pays",
+    "compile_for_run",
 ]
 
 #: bump when the generated functions change meaning (invalidates the cache)
@@ -94,6 +97,12 @@ DEFAULT_FLAGS: tuple[str, ...] = ("-O1",)
 #: paper arm with 2 elements per link has ~9k and compiles in ~3 s; 4 elements ~26k, ~20 s);
 #: bigger models are used compiled only if already cached (or with ``compile=True``)
 AUTO_MAX_INSTRUCTIONS = 15000
+#: a bigger model is compiled anyway by a simulation whose ``duration * omega_max`` exceeds this
+#: (:func:`compile_pays`): CVODES's step follows the highest mode (~2.5 omega_max steps per second,
+#: ~4e-9 s per instruction and step in the VM), compiling costs ~1.7e-4 s per instruction, so the
+#: instruction count cancels and compiling pays after 1.7e4 / omega_max seconds simulated (measured,
+#: issue 12: 4 el/link 0.4 s, 8 el/link 0.09 s; VM 9.6 / 157 s per second simulated, compile 4.3 / 12.6 s)
+COMPILE_BREAK_EVEN = 1.7e4
 _SUFFIX = ".dll" if sys.platform == "win32" else ".so"
 
 
@@ -349,6 +358,44 @@ def compile_model(
             os.replace(tmp_lib, lib)             # atomic: concurrent processes see all or nothing
     ode_ext = ca.external("ode_sim", str(lib))
     return CompiledModel(ode_ext, lib, key, from_cache, time.perf_counter() - start, compiler)
+
+
+def highest_frequency_estimate(model: "FlexibleManipulator") -> float:
+    """Rough highest beam frequency [rad/s]: ``45 sqrt(EI / rho) (n / L)^2`` over the links.
+
+    The highest mode of a Hermite-cubic element of length ``l`` is near
+    ``45 sqrt(EI / rho) / l^2`` (paper arm: 9.7e3 rad/s exact vs 9.9e3; 8 el/link
+    1.8e5 vs 1.6e5); cheap, no eigenvalue problem.  0 for rigid links.
+    """
+    w = 0.0
+    for link in model.params.links:
+        if link.n_elements:
+            w = max(w, 45.0 * (link.EI / link.mass_per_length) ** 0.5 * (link.n_elements / link.length) ** 2)
+    return w
+
+
+def compile_pays(model: "FlexibleManipulator", duration: float) -> bool:
+    """Whether compiling beats CasADi's VM for a CVODES run of ``duration`` simulated seconds.
+
+    True when ``duration * omega_max > COMPILE_BREAK_EVEN`` (see :data:`COMPILE_BREAK_EVEN`).
+    """
+    return float(duration) * highest_frequency_estimate(model) > COMPILE_BREAK_EVEN
+
+
+def compile_for_run(model: "FlexibleManipulator", duration: float) -> None:
+    """Compile an uncompiled ``compile="auto"`` model if this run pays for it (:func:`compile_pays`).
+
+    Called by :func:`flexmanip.simulate` before a CVODES run; small models are
+    compiled on first use anyway, big ones so far only when cached.
+    """
+    if model.compiled is not None or not getattr(model, "_compile_enabled", False):
+        return
+    if not getattr(model, "_compile_auto", True) or getattr(model, "_compile_pays_tried", False):
+        return
+    if find_compiler() is None or not compile_pays(model, duration):
+        return
+    model._compile_pays_tried = True           # one attempt per model (a failure warns once)
+    model._compiled = try_compile(model, auto=False)
 
 
 def try_compile(model: "FlexibleManipulator", auto: bool = False, **kwargs) -> CompiledModel | None:

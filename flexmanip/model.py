@@ -65,7 +65,8 @@ class FlexibleManipulator:
         (:mod:`flexmanip.codegen`), cached on disk.  ``"auto"`` (default):
         on first use by the simulator, loaded from the cache, or compiled if
         a C compiler is found and the model is small enough to compile in a
-        few seconds (``codegen.AUTO_MAX_INSTRUCTIONS``);
+        few seconds (``codegen.AUTO_MAX_INSTRUCTIONS``) or the simulation is
+        long enough that compiling pays (``codegen.compile_pays``);
         ``True``: compiled now; ``False``: CasADi's virtual machine only.
         Without a compiler a :class:`~flexmanip.codegen.CompilationWarning`
         is issued and the VM is used.  ``FLEXMANIP_NO_COMPILE=1`` in the

@@ -825,6 +825,10 @@ def simulate(
                                    max_state=max_state, max_deflection=max_deflection, chunks=chunks,
                                    progress=progress)
         kind = metadata["integrator"] = "cvodes"
+    if kind == "cvodes":
+        from .codegen import compile_for_run      # big models: compile when this run pays for it
+        compile_for_run(model, float(tt[n_use - 1] - tt[0]))
+        metadata["compiled"] = model.compiled is not None
 
     ts = ca.SX.sym("t")
     u_fun = None if on_grid else ca.Function("u_of_t", [ts], [profile.casadi_expr(ts)])

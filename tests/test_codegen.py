@@ -228,3 +228,19 @@ def test_spd_solve_matches_numpy(n, k):
     Ms, Bs = ca.SX.sym("M", n, n), ca.SX.sym("B", n, k)
     X = np.asarray(ca.Function("f", [Ms, Bs], [spd_solve(Ms, Bs)])(A, B))
     np.testing.assert_allclose(X, np.linalg.solve(A, B), rtol=1e-12, atol=1e-12)
+
+
+def test_auto_compiles_a_big_model_when_the_run_pays_for_it(tmp_path, monkeypatch, cache):
+    monkeypatch.setenv("FLEXMANIP_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(codegen, "AUTO_MAX_INSTRUCTIONS", 10)      # every model counts as big
+    p = _params(n_links=1, n_elements=1, payload=0.321)
+    model = fm.FlexibleManipulator(p)
+    w = codegen.highest_frequency_estimate(model)
+    assert w > 0
+    monkeypatch.setattr(codegen, "COMPILE_BREAK_EVEN", 0.01 * w)   # break-even after 0.01 s simulated
+    assert not codegen.compile_pays(model, 0.005) and codegen.compile_pays(model, 0.02)
+    fm.simulate(model, np.linspace(0.0, 0.005, 5))                  # short run: the VM
+    assert model.compiled is None and not list(tmp_path.glob("*.so"))
+    r = fm.simulate(model, np.linspace(0.0, 0.05, 11))              # long run: compiled first
+    assert r.success and r.metadata["compiled"] and model.compiled is not None
+    assert list(tmp_path.glob("flexmanip_*.so"))
