@@ -40,6 +40,7 @@ import re
 import sys
 import tempfile
 import time
+from collections import OrderedDict
 from contextlib import contextmanager
 from typing import Any, Callable, Iterator
 
@@ -242,6 +243,16 @@ def _make_integrator(
     """
     nx = model.nx if nx is None else nx
     nu = model.nu if nu is None else nu
+    key = None
+    if dynamics is None:
+        # built integrators are kept on the model: repeated runs on the same grid shape (refine, sweeps,
+        # MPC) reuse them instead of rebuilding (~5 ms each for the paper arm, more for big models)
+        key = _integrator_key(model, kind, tout, torque, (rtol, atol, max_step, max_num_steps, nx, nu, control),
+                              options)
+        cache = model.__dict__.setdefault("_integrator_cache", OrderedDict())
+        if key in cache:
+            cache.move_to_end(key)
+            return cache[key]
     x = ca.SX.sym("x", nx)
     tau = ca.SX.sym("tau")
     t_origin = ca.SX.sym("t_origin")
@@ -281,12 +292,33 @@ def _make_integrator(
         from .codegen import simulation_dae      # compiled RHS (or VM) + Newton Jacobian, flexmanip.codegen
         dae = simulation_dae(model, dae, u)
     try:
-        return ca.integrator("flexmanip_" + kind, kind, dae, 0.0, [float(v) for v in tout], opts)
+        F = ca.integrator("flexmanip_" + kind, kind, dae, 0.0, [float(v) for v in tout], opts)
     except RuntimeError as exc:
         if options:
             raise ValueError(f"options: CasADi rejected the integrator options {sorted(options)}: "
                              f"{str(exc).strip().splitlines()[-1]}") from None
         raise
+    if key is not None:
+        cache[key] = F
+        while len(cache) > _INTEGRATOR_CACHE_SIZE:
+            cache.popitem(last=False)
+    return F
+
+
+#: built CasADi integrators kept per model (least recently used dropped)
+_INTEGRATOR_CACHE_SIZE = 32
+
+
+def _integrator_key(model: FlexibleManipulator, kind: str, tout: np.ndarray, torque: "TorqueProfile | None",
+                    numbers: tuple, options: "dict | None") -> tuple:
+    """What a built integrator depends on: grid, torque expression, tolerances, options, compiled or not."""
+    if torque is None:
+        tkey = "control input"
+    else:
+        ts = ca.SX.sym("t")
+        tkey = ca.Function("u", [ts], [ca.densify(torque.casadi_expr(ts))]).serialize()
+    return (kind, np.asarray(tout, dtype=float).tobytes(), tkey, numbers,
+            repr(sorted((options or {}).items())), model.compiled is not None if kind == "cvodes" else None)
 
 
 def _decode_error(exc: Exception, max_num_steps: int) -> tuple[str, str]:

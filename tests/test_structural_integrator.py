@@ -215,3 +215,14 @@ def test_the_library_is_built_once_per_model(model, x0):
     assert model._radau_library is lib
     twin = _arm(joint_stiffness=2000.0)                          # same model: loaded from the disk cache
     assert structural.library(twin).from_cache
+
+
+def test_cvodes_integrators_are_reused_across_calls(model, x0):
+    t = np.linspace(0.0, 0.05, 11)
+    a = fm.simulate(model, t, np.full((11, 1), 0.1))
+    n = len(model._integrator_cache)
+    b = fm.simulate(model, t, np.full((11, 1), -0.2))            # same grid shape, other torque values
+    assert len(model._integrator_cache) == n and a.success and b.success
+    assert not np.allclose(a.x[-1], b.x[-1])                     # and they did use the new values
+    fm.simulate(model, t, TORQUE, x0=x0, rtol=1e-7)              # other tolerance: one more
+    assert len(model._integrator_cache) == n + 1
