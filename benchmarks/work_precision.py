@@ -6,8 +6,8 @@ equilibrium at theta = (-pi/2, 0)), tau = (2, 1) sin(4 pi t) N m, 1 s, with 2
 links of |tip - tip_ref|, divided by max |tip_ref|, against CVODES at rtol
 1e-11 (1e-10 for 8 elements; cached in the flexmanip cache directory).
 
-Every integrator of ``fm.simulate`` ("radau", "cvodes", "idas") at several
-tolerances, and scipy's BDF, LSODA and Radau (``solve_ivp``) on the same
+Every integrator of ``fm.simulate`` ("radau", "cvodes", and "idas" on the paper
+case: it runs in CasADi's VM, 43 s for 4 el/link) at several tolerances, and scipy's BDF, LSODA and Radau (``solve_ivp``) on the same
 compiled right-hand side and Newton Jacobian (``flexmanip.codegen``), are timed
 in the same run (median of ``--repeat`` runs for runs under 1 s); compiling is
 done before and not timed.  Prints the table and the summary (speed at <= 1e-3
@@ -82,7 +82,7 @@ def plan(n_el: int, quick: bool) -> list[tuple[str, float]]:
                 + [("scipy Radau", r) for r in (1e-2, 1e-3, 1e-4)])
     if n_el <= 4:
         return ([("radau", r) for r in radau] + [("cvodes", r) for r in (1e-4, 1e-5, 1e-6)]
-                + [("idas", 1e-5)] + [(m, 1e-3) for m in ("scipy BDF", "scipy LSODA")]
+                + [(m, 1e-3) for m in ("scipy BDF", "scipy LSODA")]
                 + [("scipy Radau", r) for r in (1e-3, 1e-4)])
     return [("radau", r) for r in radau] + [("cvodes", 1e-5)] + [("scipy Radau", 1e-3)]
 

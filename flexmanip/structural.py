@@ -84,12 +84,13 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-__all__ = ["amplification", "butcher", "library", "integrate", "ACCURACY", "SAMPLE_STEP"]
+__all__ = ["amplification", "butcher", "library", "integrate", "tolerances", "ACCURACY", "SAMPLE_STEP"]
 
 #: sampling step [s] of smooth torque profiles / motions for the (cubic Hermite) input table
 SAMPLE_STEP = 1e-3
-#: relative tip-deflection error -> (rtol, atol) that reached it in benchmarks/work_precision.py
-ACCURACY = {1e-2: (1e-3, 1e-5), 1e-3: (1e-4, 1e-6), 1e-4: (1e-5, 1e-7), 1e-5: (1e-6, 1e-8)}
+#: relative tip-deflection error -> rtol (atol = rtol / 100) that reached it on every mesh of
+#: benchmarks/work_precision.py (2, 4, 8 el/link; largest error measured: 1.5e-3 ... see README "Speed")
+ACCURACY = {1e-2: 1e-5, 1e-3: 3e-6, 1e-4: 1e-7, 1e-5: 1e-8}
 
 _STATUS = {
     1: ("step_failure", "too many steps (max_num_steps = {mns})"),
@@ -102,6 +103,41 @@ _STATUS = {
 _FLAGS = ("-O1",)
 _LOCK = threading.Lock()
 _LIBS: dict[str, ctypes.CDLL] = {}
+
+
+def tolerances(accuracy: float) -> dict[str, float]:
+    """``rtol``/``atol`` for ``integrator="radau"`` that met a relative tip-deflection error.
+
+    ``fm.simulate(model, t, torque, integrator="radau", **tolerances(1e-3))``.  The
+    levels were measured on the benchmark problem (paper arm, 2/4/8 elements
+    per link, forced sine response over 1 s; :data:`ACCURACY`); the error is
+    the largest tip-deflection error over the run relative to the largest tip
+    deflection.  Motions that excite the high modes strongly (torque steps)
+    or long horizons (phase error grows with time) need a check against a
+    tighter run.
+
+    Parameters
+    ----------
+    accuracy : float
+        Wanted relative tip-deflection error, in [1e-5, 1e-2]; rounded down to
+        the next tabulated level (1e-2, 1e-3, 1e-4, 1e-5).
+
+    Returns
+    -------
+    dict
+        ``{"rtol": ..., "atol": ...}``.
+
+    Raises
+    ------
+    ValueError
+        If ``accuracy`` is not a number in [1e-5, 1e-2].
+    """
+    if isinstance(accuracy, bool) or not isinstance(accuracy, (int, float, np.floating)) \
+            or not 1e-5 <= float(accuracy) <= 1e-2:
+        raise ValueError(f"accuracy must be a relative error in [1e-5, 1e-2], got {accuracy!r}")
+    level = max(k for k in ACCURACY if k <= float(accuracy) * (1 + 1e-12))
+    rtol = ACCURACY[level]
+    return {"rtol": rtol, "atol": rtol * 1e-2}
 
 
 def butcher() -> dict[str, np.ndarray]:

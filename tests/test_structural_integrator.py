@@ -226,3 +226,11 @@ def test_cvodes_integrators_are_reused_across_calls(model, x0):
     assert not np.allclose(a.x[-1], b.x[-1])                     # and they did use the new values
     fm.simulate(model, t, TORQUE, x0=x0, rtol=1e-7)              # other tolerance: one more
     assert len(model._integrator_cache) == n + 1
+
+
+def test_tolerances_per_accuracy_level():
+    assert structural.tolerances(1e-3) == pytest.approx({"rtol": 3e-6, "atol": 3e-8})
+    assert structural.tolerances(5e-3)["rtol"] == 3e-6                # rounded down to the 1e-3 level
+    for bad in (0.1, 1e-7, "1e-3", True):
+        with pytest.raises(ValueError, match="accuracy"):
+            structural.tolerances(bad)
