@@ -30,7 +30,7 @@ damped, the ones carrying the motion (ω h < 1) are not (see "Dissipation").
 How
 ---
 The step loop runs in C (``radau5.c``), compiled once per model with the
-CasADi-generated C of ``M(q)`` and ``f(x, u)`` and cached like
+CasADi-generated C of the residual ``M(q) a - f(x, u)`` and of ``M(q)`` and cached like
 :mod:`flexmanip.codegen` (a Python loop over steps costs ~30 µs per CasADi
 call, as much as the whole step).  The unknowns are the three stage
 accelerations; simplified Newton uses ``M`` at the step start and the spring
@@ -185,16 +185,28 @@ def amplification(omega_h: Any) -> np.ndarray:
 # --------------------------------------------------------------------------
 # the compiled library
 # --------------------------------------------------------------------------
-def _mass_force(model: Any) -> ca.Function:
+def _functions(model: Any) -> tuple[ca.Function, ca.Function]:
+    """``fm_resid(x, u, a) = M(q) a - f(x, u)`` and ``fm_mass(q) = M(q)`` (dense), for C.
+
+    ``M a`` is formed as the directional derivative of ``dL/dqdot`` along ``a``
+    (``jtimes``), not from the dense ``M``: 27k instead of 59k instructions for
+    8 elements per link (5.7k vs 8.2k for the paper arm), and the residual is
+    what the stages evaluate ~6 times per step; ``M`` is needed once per step.
+    """
     s = model.symbols()
-    M, f = ca.cse([ca.densify(s["M"]), ca.densify(s["f"])])
-    return ca.Function("fm_mass_force", [s["x"], s["u"]], [M, f], ["x", "u"], ["M", "f"])
+    q, qd, x, u = s["q"], s["qd"], s["x"], s["u"]
+    a = ca.SX.sym("a", model.nq)
+    L = s["T"] - s["V"]
+    Ma = ca.jtimes(ca.gradient(L, qd), qd, a)
+    resid = ca.Function("fm_resid", [x, u, a], [ca.cse(ca.densify(Ma - s["f"]))], ["x", "u", "a"], ["G"])
+    mass = ca.Function("fm_mass", [q], [ca.cse(ca.densify(s["M"]))], ["q"], ["M"])
+    return resid, mass
 
 
 def _key(model: Any, compiler: str) -> str:
     src = (Path(__file__).with_name("radau5.c")).read_bytes()
     h = hashlib.sha256()
-    for part in ("radau-1", ca.__version__, compiler, " ".join(_FLAGS)):
+    for part in ("radau-2", ca.__version__, compiler, " ".join(_FLAGS)):
         h.update(part.encode() + b"\0")
     h.update(src)
     h.update(model.mass_matrix.serialize().encode())
@@ -208,7 +220,7 @@ class RadauLibrary:
 
     cdll: ctypes.CDLL
     path: Path
-    work: tuple[int, int, int, int]        # sz_arg, sz_res, sz_iw, sz_w of fm_mass_force
+    work: tuple[int, ...]                  # sz_arg, sz_res, sz_iw, sz_w (largest of fm_resid, fm_mass)
     from_cache: bool
     seconds: float
 
@@ -229,7 +241,7 @@ def library(model: Any, *, directory: "str | os.PathLike | None" = None) -> Rada
     compiler = find_compiler()
     if compiler is None:
         raise RuntimeError("integrator='radau' needs a C compiler (set CC, or install gcc/clang)")
-    mf = _mass_force(model)
+    resid, mass = _functions(model)
     d = Path(directory) if directory is not None else cache_dir()
     key = _key(model, compiler)
     path = d / f"flexmanip_radau_{key}{_SUFFIX}"
@@ -238,9 +250,10 @@ def library(model: Any, *, directory: "str | os.PathLike | None" = None) -> Rada
         if not from_cache:
             d.mkdir(parents=True, exist_ok=True)
             with tempfile.TemporaryDirectory(dir=d, prefix=".build_") as tmp:
-                gen = Path(tmp) / "fm_mass_force.c"
+                gen = Path(tmp) / "fm_model.c"
                 cg = ca.CodeGenerator(gen.name, {"with_header": False, "casadi_int": "long long int"})
-                cg.add(mf)
+                cg.add(resid)
+                cg.add(mass)
                 cg.generate(str(tmp) + os.sep)
                 out = Path(tmp) / path.name
                 cmd = [compiler, *_FLAGS, "-shared", "-fPIC", str(Path(__file__).with_name("radau5.c")),
@@ -256,8 +269,8 @@ def library(model: Any, *, directory: "str | os.PathLike | None" = None) -> Rada
             fn.restype = ctypes.c_int
             fn.argtypes = [ctypes.c_void_p] * 16
             _LIBS[key_s] = cdll
-    lib = RadauLibrary(_LIBS[key_s], path, (mf.sz_arg(), mf.sz_res(), mf.sz_iw(), mf.sz_w()), from_cache,
-                       time.perf_counter() - start)
+    work = tuple(max(getattr(resid, k)(), getattr(mass, k)()) for k in ("sz_arg", "sz_res", "sz_iw", "sz_w"))
+    lib = RadauLibrary(_LIBS[key_s], path, work, from_cache, time.perf_counter() - start)
     model._radau_library = lib
     return lib
 
@@ -359,14 +372,14 @@ def integrate(model: Any, tout: np.ndarray, x0: np.ndarray, table_t: np.ndarray,
     vat = np.inf if velocity_atol is None else float(velocity_atol)
     at = np.concatenate([np.full(nf, float(atol)), np.full(nf, vat)])
     xout = np.full((tout.size, 2 * nf), np.nan)
-    info = np.zeros(10)
+    info = np.zeros(11)
     code = lib.cdll.fm_radau(_ptr(iopt), _ptr(dopt), _ptr(bvec), _ptr(fi), _ptr(pi), _ptr(Kff), _ptr(Cff),
                              _ptr(tab_t), _ptr(tab_u), _ptr(tab_d), _ptr(bp), _ptr(tout), _ptr(x0), _ptr(at), _ptr(xout),
                              _ptr(info))
     n_out = int(info[0])
     stats = {"nsteps": int(info[2]), "naccepted": int(info[3]), "nrejected": int(info[4]),
              "nfevals": int(info[5]), "nlinsetups": int(info[6]), "nniters": int(info[7]),
-             "h_last": float(info[8]), "njacs": int(info[9]), "compile_seconds": lib.seconds if not lib.from_cache else 0.0}
+             "h_last": float(info[8]), "njacs": int(info[9]), "nmass": int(info[10]), "compile_seconds": lib.seconds if not lib.from_cache else 0.0}
     return {"x": xout[:n_out], "code": int(code), "t_reached": float(info[1]), "stats": stats}
 
 
