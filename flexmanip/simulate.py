@@ -1,6 +1,14 @@
-"""Time simulation of the arm with the SUNDIALS integrators of CasADi.
+"""Time simulation of the arm: the SUNDIALS integrators of CasADi, and Radau IIA in C.
 
-Two formulations of ``M(q) qddot = f(q, qdot, u)``:
+Three integrators of ``M(q) qddot = f(q, qdot, u)``:
+
+* ``integrator="radau"``: Radau IIA (order 5, L-stable) with step control, its
+  step loop compiled to C (:mod:`flexmanip.structural`).  Its step follows the
+  accuracy in the modes that carry the motion, not the highest (undamped)
+  finite-element mode, which limits BDF's step: ~600 steps per simulated
+  second at 1e-3 relative tip error on every mesh, 10-50x less work than
+  CVODES (``benchmarks/work_precision.py``).  Tolerances per accuracy level:
+  :func:`flexmanip.structural.tolerances`.
 
 * ``integrator="cvodes"``: the explicit ODE ``xdot = (qdot, M^-1 f)``
   (``model.ode``), integrated by CVODES with BDF and Newton iterations on the
@@ -770,11 +778,15 @@ def simulate(
     x0 : array_like (nx,), optional
         Initial state; default: rest at zero angles (see also
         :func:`rest_state`, :func:`equilibrium_state`).
-    integrator : {"cvodes", "idas"}
-        CVODES on the explicit ODE, or IDAS on the implicit DAE
-        ``M(q) a = f(q, qdot, u)``.
+    integrator : {"cvodes", "idas", "radau"}
+        CVODES on the explicit ODE, IDAS on the implicit DAE
+        ``M(q) a = f(q, qdot, u)``, or Radau IIA(5) compiled to C
+        (:mod:`flexmanip.structural`: the fast choice at engineering accuracy;
+        needs a C compiler, else CVODES with a warning; no ``**options``).
     rtol, atol : float
-        Relative and absolute tolerances (> 0).
+        Relative and absolute tolerances (> 0).  With ``"radau"`` they apply
+        to the positions; :func:`flexmanip.structural.tolerances` gives the
+        values per relative tip-deflection error (``3e-6``/``3e-8`` for 1e-3).
     max_step : float, optional
         Largest integrator step [s].
     max_num_steps : int

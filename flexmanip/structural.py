@@ -6,7 +6,7 @@
 Why Radau IIA and not BDF or generalized-α
 -------------------------------------------
 The arm's finite-element modes are undamped and reach 9.7e3 rad/s (paper arm)
-and ~1.5e5 rad/s (8 elements per link).  CVODES's BDF of order 3-5 is not
+and 1.8e5 rad/s (8 elements per link).  CVODES's BDF of order 3-5 is not
 stable near the imaginary axis, so its step follows the highest mode, not the
 accuracy wanted (issue 12: loosening rtol does not reduce the ~2e4 steps per
 second).  Two unconditionally stable candidates were measured with fixed steps
@@ -35,10 +35,19 @@ CasADi-generated C of the residual ``M(q) a - f(x, u)`` and of ``M(q)`` and cach
 call, as much as the whole step).  The unknowns are the three stage
 accelerations; simplified Newton uses ``M`` at the step start and the spring
 stiffness ``K`` and damping ``C`` frozen at the origin (exact for the linear
-springs), decoupled by the eigenvectors of the Butcher matrix into one real
-and one complex ``nq x nq`` LU (as in Hairer & Wanner's RADAU5).  The local
-error estimate is RADAU5's (embedded order 3, filtered so that it stays
-bounded on the stiff modes); the step follows ``rtol``/``atol`` on the state.
+springs; replaced by a difference Jacobian of the residual when Newton
+contracts slowly, e.g. large rigid-body motion with long steps), decoupled by
+the eigenvectors of the Butcher matrix into one real and one complex
+``nq x nq`` LU (as in Hairer & Wanner's RADAU5).  The local error estimate is
+RADAU5's (embedded order 3, filtered so that it stays bounded on the stiff
+modes), with the error test on the positions only (what users read: angles,
+deflections, end effector; velocity errors show up in the positions of the
+following steps).  Measured on the paper arm: with the velocities in the test
+too, the step count jumps erratically with the tolerance (rtol 1e-3: 667
+steps, 9.8e-4 tip error; 1e-4: 5644 steps, 4.7e-5), as the estimate of the
+barely resolved modes' velocities takes over; positions only: 619 steps for
+4.4e-4 (rtol 3e-6), 808 for 2.0e-4 (1e-6), 3279 for 9.8e-5 (1e-7).
+``structural.integrate(..., velocity_atol=...)`` puts them back.
 The torque enters as a table: exact for
 :class:`~flexmanip.profiles.PiecewiseConstant` / ``PiecewiseLinear`` (steps end
 on their knots), other profiles sampled every :data:`SAMPLE_STEP` s with their
@@ -365,10 +374,7 @@ def integrate(model: Any, tout: np.ndarray, x0: np.ndarray, table_t: np.ndarray,
     fi = np.array(free, dtype=np.int32)
     pi = np.array(prescribed if prescribed else [0], dtype=np.int32)
     x0 = np.ascontiguousarray(x0, dtype=float)
-    # the error test is on the positions (what users read: angles, deflections, end effector); the
-    # velocities enter through the positions of the later steps.  Including them with the same atol
-    # makes the estimate of the barely resolved modes' velocities set the step: 5x the work at the same
-    # tip error (measured on the paper arm: 1e-3 tip error in 13 ms vs 4.7e-5... see the module docstring)
+    # the error test is on the positions (what users read); see the module docstring for why
     vat = np.inf if velocity_atol is None else float(velocity_atol)
     at = np.concatenate([np.full(nf, float(atol)), np.full(nf, vat)])
     xout = np.full((tout.size, 2 * nf), np.nan)
