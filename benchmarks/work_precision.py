@@ -60,10 +60,12 @@ def reference(model, x0, tt, n_el: int) -> np.ndarray:
 
 
 def timed(fn, repeat: int):
+    """Median wall time (``repeat`` runs if under 1 s, twice as many under 0.2 s: the machine is shared)."""
     t0 = time.perf_counter()
     out = fn()
     times = [time.perf_counter() - t0]
-    while len(times) < repeat and times[0] < 1.0:
+    n = 2 * repeat + 1 if times[0] < 0.2 else repeat
+    while len(times) < n and times[0] < 1.0:
         t0 = time.perf_counter()
         out = fn()
         times.append(time.perf_counter() - t0)
