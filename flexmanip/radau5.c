@@ -256,7 +256,7 @@ int fm_radau(const long long *iopt, const double *dopt, const double *butcher,
     }
     double t = tout[0], tend = tout[nout - 1];
     double uround = 2.2e-16;
-    long nsteps = 0, nacc = 0, nrej = 0, nlu = 0, nnewt = 0;
+    long nsteps = 0, nacc = 0, nrej = 0, nlu = 0, nnewt = 0, steps_at_out = 0;
     int iout = 1, ibp = 0;
     memcpy(q, x0, sizeof(double) * nf);
     memcpy(v, x0 + nf, sizeof(double) * nf);
@@ -282,7 +282,7 @@ int fm_radau(const long long *iopt, const double *dopt, const double *butcher,
     double h_prev = h;
     if (h > hmax) h = hmax;
     while (t < tend) {
-        if (nsteps >= max_steps) { status = ST_MAX_STEPS; break; }
+        if (nsteps - steps_at_out >= max_steps) { status = ST_MAX_STEPS; break; }   /* per output interval */
         double tstop = (ibp < nbp && bp[ibp] < tend) ? bp[ibp] : tend;
         int hit = 0;
         double h_free = h;                 /* the step the controller asked for */
@@ -485,6 +485,7 @@ int fm_radau(const long long *iopt, const double *dopt, const double *butcher,
                     }
                 }
                 iout++;
+                steps_at_out = nsteps;
             }
             memcpy(q, Q + 2 * nf, sizeof(double) * nf);
             memcpy(v, V + 2 * nf, sizeof(double) * nf);

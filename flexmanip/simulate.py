@@ -662,16 +662,14 @@ def _radau_run(model: FlexibleManipulator, tt: np.ndarray, x0: np.ndarray, tab: 
     stats: dict[str, Any] = {"nsteps": 0, "naccepted": 0, "nrejected": 0, "nfevals": 0, "nlinsetups": 0,
                              "nniters": 0, "n_chunks": 0}
     status, message, reached, h = "success", "", tt.size - 1, None
-    steps_left = int(max_num_steps)
     for i0, i1 in _radau_chunks(tt.size, chunks, progress):
         out = structural.integrate(model, tt[i0: i1 + 1], X[i0], tab_t, tab_u, bp, rtol=rtol, atol=atol,
-                                   max_step=max_step, max_num_steps=steps_left, max_state=max_state,
+                                   max_step=max_step, max_num_steps=max_num_steps, max_state=max_state,
                                    free=free, prescribed=prescribed, first_step=h, table_d=tab_d)
         st = out["stats"]
         for key in ("nsteps", "naccepted", "nrejected", "nfevals", "nlinsetups", "nniters"):
             stats[key] += st[key]
         stats["n_chunks"] += 1
-        steps_left = max(1, steps_left - st["nsteps"])
         h = st["h_last"]
         m = out["x"].shape[0]                      # rows of this chunk reached (the first is X[i0])
         X[i0: i0 + m] = out["x"]

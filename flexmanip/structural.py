@@ -102,7 +102,7 @@ SAMPLE_STEP = 1e-3
 ACCURACY = {1e-2: 1e-5, 1e-3: 3e-6, 1e-4: 1e-7, 1e-5: 1e-8}
 
 _STATUS = {
-    1: ("step_failure", "too many steps (max_num_steps = {mns})"),
+    1: ("step_failure", "too many steps in one output interval (max_num_steps = {mns})"),
     2: ("step_failure", "the step size fell below its minimum (error test or Newton failures)"),
     3: ("step_failure", "the right-hand side could not be evaluated (NaN/Inf) even with tiny steps"),
     4: ("blow_up", "|x| exceeded max_state = {ms:g} (blow-up)"),
@@ -323,7 +323,8 @@ def integrate(model: Any, tout: np.ndarray, x0: np.ndarray, table_t: np.ndarray,
     rtol, atol : float
         Local error tolerances on the state.
     max_step, max_num_steps, max_state
-        Largest step [s], largest number of steps in total, blow-up bound on ``|x_i|``.
+        Largest step [s], largest number of steps per output interval (as CVODES's
+        ``max_num_steps``), blow-up bound on ``|x_i|``.
     free, prescribed : list of int, optional
         Coordinate indices integrated / prescribed by the table (default: all free).
     first_step : float, optional

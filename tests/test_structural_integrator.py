@@ -162,10 +162,10 @@ def test_simulate_motion_agrees_with_cvodes():
 
 def test_too_many_steps_returns_the_prefix(model, x0):
     t = np.linspace(0.0, 0.2, 101)
-    r = fm.simulate(model, t, TORQUE, x0=x0, integrator="radau", max_num_steps=20)
-    assert not r.success and r.status == "step_failure"
-    assert "max_num_steps = 20" in r.message and "radau failed at t = " in r.message
     full = fm.simulate(model, t, TORQUE, x0=x0, integrator="radau")
+    r = fm.simulate(model, t, TORQUE, x0=x0, integrator="radau", max_num_steps=2)   # per output interval
+    assert not r.success and r.status == "step_failure"
+    assert "max_num_steps = 2" in r.message and "radau failed at t = " in r.message
     assert 1 <= r.t.size < t.size and np.allclose(r.x, full.x[: r.t.size], atol=1e-12)
 
 
@@ -195,6 +195,7 @@ def test_chunks_and_progress(model, x0):
     assert np.max(np.abs(r.tip_deflection - one.tip_deflection)) < 1e-3 * np.max(np.abs(one.tip_deflection))
 
 
+@pytest.mark.filterwarnings("ignore:flexmanip. compiled model functions unavailable")
 def test_options_are_refused_and_no_compiler_falls_back_to_cvodes(model, x0, monkeypatch):
     t = np.linspace(0.0, 0.05, 11)
     with pytest.raises(ValueError, match="options"):
