@@ -279,12 +279,18 @@ int fm_radau(const long long *iopt, const double *dopt, const double *butcher,
     double hmin = 1e-14 * (fabs(tend) + fabs(t) + 1.0);
     double eta_old = 1.0;
     int first = 1, rejected = 0, have_prev = 0;
+    int lu_valid = 0, m0_fresh = 1, since_lu = 0;   /* M0 is fresh from the initial acceleration */
+    double h_lu = 0.0, theta_last = 1.0;
     double h_prev = h;
     if (h > hmax) h = hmax;
     while (t < tend) {
         if (nsteps - steps_at_out >= max_steps) { status = ST_MAX_STEPS; break; }   /* per output interval */
         double tstop = (ibp < nbp && bp[ibp] < tend) ? bp[ibp] : tend;
         int hit = 0;
+        /* keep the factorised iteration matrix if the controller asks for a step only slightly
+           longer (RADAU5's quot1/quot2 = 1/1.2), Newton contracted fast and it is recent */
+        if (lu_valid && !need_jac && h >= h_lu && h <= 1.2 * h_lu && since_lu < 10 && theta_last < 0.1)
+            h = h_lu;
         double h_free = h;                 /* the step the controller asked for */
         if (t + h >= tstop - 1e-12 * fabs(tstop) || t + 1.05 * h >= tstop) { h = tstop - t; hit = 1; }
         if (h < hmin) { status = ST_STEP_SMALL; break; }
@@ -317,14 +323,21 @@ int fm_radau(const long long *iopt, const double *dopt, const double *butcher,
             njac++;
             jac_fresh = 1;
         }
+        int reuse = lu_valid && !need_jac && h == h_lu && !fixed;
         need_jac = 0;
-        /* iteration matrices */
-        for (size_t k = 0; k < nn; k++) {
-            E1[k] = M0[k] + h * lam1 * Cc[k] + h * h * lam1 * lam1 * Kc[k];
-            E2[k] = M0[k] + h * lam2 * Cc[k] + h * h * lam2 * lam2 * Kc[k];
+        if (reuse) {
+            since_lu++;
+        } else {
+            /* iteration matrices with M at the step start */
+            if (!m0_fresh) mass_only(&s, t, q, M0);
+            for (size_t k = 0; k < nn; k++) {
+                E1[k] = M0[k] + h * lam1 * Cc[k] + h * h * lam1 * lam1 * Kc[k];
+                E2[k] = M0[k] + h * lam2 * Cc[k] + h * h * lam2 * lam2 * Kc[k];
+            }
+            nlu++;
+            if (lu_r(nf, E1, p1) || lu_c(nf, E2, p2)) { status = ST_SINGULAR; break; }
+            lu_valid = 1; h_lu = h; since_lu = 0; m0_fresh = 1;
         }
-        nlu++;
-        if (lu_r(nf, E1, p1) || lu_c(nf, E2, p2)) { status = ST_SINGULAR; break; }
         for (int i = 0; i < nf; i++) {
             sc[i] = atol[i] + rtol * fabs(q[i]);
             sc[nf + i] = atol[nf + i] + rtol * fabs(v[i]);
@@ -399,6 +412,7 @@ int fm_radau(const long long *iopt, const double *dopt, const double *butcher,
             continue;
         }
         eta_old = eta;
+        theta_last = theta;
         if (theta > 0.3) need_jac = 1;        /* slow contraction: refresh the matrix for the next step */
         /* final stages from the converged accelerations */
         for (int i = 0; i < 3; i++)
@@ -491,8 +505,7 @@ int fm_radau(const long long *iopt, const double *dopt, const double *butcher,
             memcpy(v, V + 2 * nf, sizeof(double) * nf);
             memcpy(an, A + 2 * nf, sizeof(double) * nf);
             memcpy(Aold, A, sizeof(double) * 3 * nf);
-            /* M at the new point for the next iteration matrix (one call per step) */
-            mass_only(&s, t, q, M0);
+            m0_fresh = 0;                  /* M0 is now from an earlier point */
             h_prev = h;
             have_prev = 1;
             int big = 0;
@@ -503,6 +516,7 @@ int fm_radau(const long long *iopt, const double *dopt, const double *butcher,
                 /* the input may jump here: acceleration from the right limit, no extrapolation */
                 memset(tmp, 0, sizeof(double) * nf);
                 if (residual(&s, t, +1, q, v, tmp, G, M0)) { status = ST_NONFINITE; break; }
+                m0_fresh = 1; lu_valid = 0;
                 memcpy(LS, M0, sizeof(double) * nn);
                 if (lu_r(nf, LS, p1)) { status = ST_SINGULAR; break; }
                 for (int i = 0; i < nf; i++) an[i] = -G[i];
