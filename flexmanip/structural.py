@@ -49,8 +49,8 @@ barely resolved modes' velocities takes over; positions only: 619 steps for
 4.4e-4 (rtol 3e-6), 808 for 2.0e-4 (1e-6), 3279 for 9.8e-5 (1e-7).
 ``structural.integrate(..., velocity_atol=...)`` puts them back.
 The torque enters as a table: exact for
-:class:`~flexmanip.profiles.PiecewiseConstant` / ``PiecewiseLinear`` (steps end
-on their knots), other profiles sampled every :data:`SAMPLE_STEP` s with their
+:class:`~flexmanip.profiles.PiecewiseConstant` / ``PiecewiseLinear`` /
+``PiecewiseCubic`` (steps end on their knots), other profiles sampled every :data:`SAMPLE_STEP` s with their
 AD time derivative and interpolated by cubic Hermite polynomials (error ≤
 ``SAMPLE_STEP**4 max|d4 tau/dt4| / 384``, ~1e-10 of the amplitude for the 2 Hz
 sine of the benchmarks).  Prescribed motions are tabulated the same way (angle,
@@ -406,11 +406,17 @@ def input_table(profile: Any, t0: float, t1: float, nu: int
 
     Piecewise-constant profiles become duplicate knots (jumps) and piecewise-linear
     ones their knots, both exact, linear (``slopes`` None) and with breakpoints at
-    every knot; other profiles are sampled every :data:`SAMPLE_STEP` with their time
+    every knot; :class:`~flexmanip.profiles.PiecewiseCubic` (cubic Hermite, the
+    optimiser's torque) is the table itself, exact, breakpoints at its knots; other profiles are sampled every :data:`SAMPLE_STEP` with their time
     derivative (AD of ``casadi_expr``) for cubic Hermite interpolation (error
     ``SAMPLE_STEP**4 max|d4 tau/dt4| / 384``).
     """
-    from .profiles import PiecewiseConstant, PiecewiseLinear
+    from .profiles import PiecewiseConstant, PiecewiseCubic, PiecewiseLinear
+    if isinstance(profile, PiecewiseCubic):           # the table's own form: exact, steps end on the knots
+        vals, slopes = (np.asarray(v, dtype=float) for v in (profile.values, profile.slopes))
+        if vals.shape[1] != nu:
+            vals, slopes = np.repeat(vals, nu, axis=1), np.repeat(slopes, nu, axis=1)
+        return profile.times.copy(), vals, profile.times.copy(), np.stack([slopes, slopes])
     if isinstance(profile, (PiecewiseConstant, PiecewiseLinear)):
         tk = profile.times
         vals = np.asarray(profile.values, dtype=float)

@@ -235,3 +235,16 @@ def test_tolerances_per_accuracy_level():
     for bad in (0.1, 1e-7, "1e-3", True):
         with pytest.raises(ValueError, match="accuracy"):
             structural.tolerances(bad)
+
+
+def test_piecewise_cubic_torque_is_exact(model, x0):
+    """The optimiser's C1 torque (ocp.RestToRest) is the input table's own form."""
+    knots = np.linspace(0.0, 0.2, 9)
+    prof = fm.PiecewiseCubic(knots, 0.3 * np.sin(20 * knots), 6.0 * np.cos(20 * knots))
+    tab = structural.input_table(prof, 0.0, 0.25, 1)
+    assert np.array_equal(tab[0], knots) and np.array_equal(tab[2], knots)
+    t = np.linspace(0.0, 0.25, 51)
+    ref = fm.simulate(model, t, prof, x0=x0, rtol=1e-10, atol=1e-12)
+    r = fm.simulate(model, t, prof, x0=x0, integrator="radau", rtol=1e-9, atol=1e-11)
+    assert r.success, r.message
+    assert _rel_tip_error(r, ref) < 1e-6
