@@ -202,8 +202,18 @@ class Sine(TorqueProfile):
                           self.nu).astype(float)
 
     def sample(self, t: Any) -> np.ndarray:
-        """Values on the times ``t``, shape ``(len(t), nu)`` (vectorised: simulate samples every run)."""
-        tt = np.asarray(t, dtype=float).reshape(-1, 1)
+        """Values on the times ``t``, shape ``(len(t), nu)`` (vectorised: simulate samples every run).
+
+        Parameters
+        ----------
+        t : array_like (n,)
+            Times [s].
+
+        Returns
+        -------
+        numpy.ndarray (n, nu)
+        """
+        tt = _v.real_array("t", t, (None,), shape_text="(n,) (times [s])").reshape(-1, 1)
         a, f, ph, o = (_broadcast(v, self.nu) for v in (self.amplitude, self.frequency, self.phase, self.offset))
         return (o + a * np.sin(2 * np.pi * f * tt + ph)).astype(float)
 

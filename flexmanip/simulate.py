@@ -199,6 +199,7 @@ INTEGRATOR_OPTIONS = {
     "cvodes": _COMMON_OPTIONS + ("always_recalculate_jacobian", "fsens_all_at_once", "linear_multistep_method",
                                  "min_step_size", "nonlinear_solver_iteration"),
     "idas": _COMMON_OPTIONS + ("abstolv", "cj_scaling", "constraints"),
+    "radau": (),            # flexmanip's own integrator: no SUNDIALS plugin options
 }
 _RESERVED_OPTIONS = {
     "abstol": "atol", "reltol": "rtol", "max_num_steps": "max_num_steps", "max_step_size": "max_step",
