@@ -13,6 +13,7 @@ from .profiles import (Constant, PiecewiseConstant, PiecewiseCubic, PiecewiseLin
                        SmoothSpinUp, Step, as_profile)
 from .results import SimulationResult
 from .simulate import equilibrium_state, rest_state, simulate, simulate_motion
+from .closed_loop import measurement, simulate_closed_loop
 from .sweep import Case, SweepTable, sweep
 from .linearize import LinearModel, linearize
 from .modal import ModalResult, modal_analysis, natural_frequencies
@@ -44,6 +45,8 @@ __all__ = [
     "SweepTable",
     "Case",
     "simulate_motion",
+    "simulate_closed_loop",
+    "measurement",
     "rest_state",
     "equilibrium_state",
     "SimulationResult",

@@ -19,6 +19,8 @@ from .refine import refine
 from .smooth import SmoothRestToRest
 from .solution import OCPSolution
 
+from .servo import Servo, ServoResidual, servo, servo_gains  # closed loop (issue 14)
+
 try:  # modules that land in later steps
     from .evaluation import ResidualVibration, residual_vibration
 except ImportError:  # pragma: no cover
@@ -31,3 +33,4 @@ except ImportError:  # pragma: no cover
 __all__ = ["RestToRest", "OCPSolution", "residual_vibration", "ResidualVibration", "unshaped_move",
            "shaped_move", "shaper", "Shaper", "minimum_jerk", "rigid_inverse_dynamics", "robust_rest_to_rest", "refine",
            "SmoothRestToRest"]
+__all__ += ["servo", "servo_gains", "Servo", "ServoResidual"]  # closed loop (issue 14)

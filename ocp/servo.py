@@ -1,0 +1,371 @@
+"""Joint servo with feed-forward: a PD loop on the shaft angles about a move's own reference.
+
+Real arms run a shaped move as a feed-forward torque *plus* a reference
+trajectory for the joint servos.  :func:`servo` builds that pair for any move
+the package makes (``ocp.unshaped_move``, ``ocp.shaped_move``,
+``SmoothRestToRest(...).solve()``, ``RestToRest(...).solve()``, or any torque
+profile):
+
+* **feed-forward**: the move's torque, held at its final value afterwards;
+* **reference**: the nominal arm's *own* shaft response to that torque.  The
+  full model is simulated open loop from rest at ``start``; its shaft angles
+  and rates are fitted by cubic B-splines (CasADi ``interpolant``, so the law
+  lives inside the compiled integrator).  An open-loop move generally ends a
+  little off the goal and still turning (rigid-arm designs: the unshaped
+  move ends ~8 mm off), so the correction
+
+      ``(goal - theta_nom(T)) S(t/T) - theta_dot_nom(T) T G(t/T)``
+
+  is added, with the quintic smoothstep ``S`` (``S(0) = 0, S(1) = 1``, zero
+  first and second derivatives at both ends) and ``G = tau^3 (-3 tau^2 + 7
+  tau - 4)`` (``G = G' = G'' = 0`` at 0; ``G(1) = 0, G'(1) = 1, G''(1) = 0``):
+  the reference ends exactly at the goal with zero rate, and after ``T``
+  holds the goal.  On the nominal arm the servo's error is then only that
+  correction, so the feedback adds almost nothing to a good move; on an
+  off-nominal arm it removes the drift an open-loop torque leaves.
+* **feedback**: ``u_fb = kp (theta_ref - theta) + kd (theta_dot_ref - theta_dot)``
+  on the shaft encoders, as a :class:`casadi.Function` for
+  :func:`flexmanip.simulate_closed_loop`.
+
+Gains (:func:`servo_gains`): ``kp = J w^2``, ``kd = 2 zeta J w`` per joint,
+with ``J`` the diagonal of the rigid arm's mass matrix at the goal and ``w = 2
+pi bandwidth``.  The trade-off (issue 14, paper arm): a stiff servo (300 N
+m/rad, 20 N m s/rad) ends within 0.03 mm of the goal at 0.8-1.2x payload, but
+its corrections excite the modes (5e-5 to 1.7e-4 m of tip-2 vibration, 20-60x
+ZVD's open-loop residual); a soft one (30, 4) leaves as much vibration and
+ends 8-21 mm off.  The servo cannot see the modes; the benchmark
+``benchmarks/closed_loop.py`` measures both effects for every move.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+import flexmanip as fm
+
+from .baselines import _angles, rigid_model
+
+__all__ = ["Servo", "ServoResidual", "servo", "servo_gains"]
+
+
+def _gain(name: str, value: Any, n: int) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a number or {n} numbers (one per joint), got {value!r}") from None
+    if arr.size == 1:
+        arr = np.repeat(arr, n)
+    if arr.shape != (n,) or not np.all(np.isfinite(arr) & (arr >= 0)):
+        raise ValueError(f"{name} must be finite and >= 0, a number or {n} numbers (one per joint), got {value!r}")
+    return arr
+
+
+def _number(name: str, value: Any, lo: float, hi: float = math.inf, lo_open: bool = True) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise TypeError(f"{name} must be a number, got {value!r}")
+    v = float(value)
+    ok = (v > lo if lo_open else v >= lo) and v < hi and math.isfinite(v)
+    if not ok:
+        raise ValueError(f"{name} must be in {'(' if lo_open else '['}{lo:g}, {hi:g}), got {value!r}")
+    return v
+
+
+def servo_gains(model: fm.FlexibleManipulator, bandwidth_hz: float, damping: float = 0.7, *,
+                at: Any = None) -> tuple[np.ndarray, np.ndarray]:
+    """PD gains that give each joint of the rigid arm a bandwidth and damping.
+
+    ``kp_i = J_i w^2``, ``kd_i = 2 zeta J_i w`` with ``w = 2 pi bandwidth_hz``
+    and ``J_i`` the ``i``-th diagonal entry of the rigid arm's mass matrix
+    (:func:`ocp.baselines.rigid_model`) at the shaft angles ``at``.
+
+    Stiff gains end closer to the goal on an off-nominal arm but excite the
+    flexible modes; keep the bandwidth well below the first flexible mode
+    (see the module docstring for the measured trade-off).
+
+    Parameters
+    ----------
+    model : FlexibleManipulator
+        The arm.
+    bandwidth_hz : float
+        Closed-loop natural frequency of each joint [Hz] (> 0).
+    damping : float
+        Damping ratio zeta (> 0, < 10).
+    at : array_like (N,), optional
+        Shaft angles of the inertia [rad] (e.g. the move's goal); zeros by default.
+
+    Returns
+    -------
+    kp, kd : numpy.ndarray (N,)
+        [N m/rad], [N m s/rad].
+    """
+    if not isinstance(model, fm.FlexibleManipulator):
+        raise TypeError(f"model must be a flexmanip.FlexibleManipulator, got {type(model).__name__}")
+    bw = _number("bandwidth_hz", bandwidth_hz, 0.0)
+    zeta = _number("damping", damping, 0.0, 10.0)
+    theta = np.zeros(model.nu) if at is None else _angles("at", at, model.nu)
+    rigid = rigid_model(model)
+    J = np.diag(np.asarray(rigid.mass_matrix(theta), dtype=float)).copy()
+    w = 2 * math.pi * bw
+    return J * w**2, 2 * zeta * J * w
+
+
+@dataclass
+class ServoResidual:
+    """What a servo run leaves in the settle window ``[duration, duration + settle]``.
+
+    Attributes
+    ----------
+    peak_tip_deflection : numpy.ndarray (N,)
+        ``max |w_tip,i - w_tip,i(static at goal)|`` over the window [m].
+    end_effector_error : float
+        Distance of the end effector from its static goal position at the
+        end of the window [m].
+    peak_torque : numpy.ndarray (N,)
+        ``max |u_i|`` over the whole run [N m].
+    simulation : flexmanip.SimulationResult
+        The closed-loop run.
+    success : bool
+        The run reached the end of the window.
+    """
+
+    peak_tip_deflection: np.ndarray
+    end_effector_error: float
+    peak_torque: np.ndarray
+    simulation: Any = field(repr=False)
+    success: bool = True
+
+
+@dataclass
+class Servo:
+    """A PD servo about a move's reference with the move's torque as feed-forward.
+
+    Made by :func:`servo`.  Run it with :meth:`simulate` (any plant: the
+    nominal arm or an off-nominal one), or hand ``controller`` and
+    ``feedforward`` to :func:`flexmanip.simulate_closed_loop` yourself.
+
+    Attributes
+    ----------
+    controller : casadi.Function
+        ``(y, t) -> u_fb`` with ``y = [theta, theta_dot]`` (outputs
+        ``("theta", "theta_dot")``).
+    reference : casadi.Function
+        ``t -> (theta_ref, theta_dot_ref)``.
+    feedforward : flexmanip.profiles.TorqueProfile
+        The move's torque.
+    start, goal : numpy.ndarray (N,)
+        Shaft angles at rest [rad].
+    duration : float
+        Move time [s]; the reference holds the goal afterwards.
+    kp, kd : numpy.ndarray (N,)
+        Gains [N m/rad], [N m s/rad].
+    nominal : flexmanip.SimulationResult
+        The open-loop run of the model the reference came from.
+    end_correction : numpy.ndarray (N,)
+        ``goal - theta_nom(T)`` blended into the reference [rad].
+    """
+
+    controller: ca.Function
+    reference: ca.Function
+    feedforward: Any
+    start: np.ndarray
+    goal: np.ndarray
+    duration: float
+    kp: np.ndarray
+    kd: np.ndarray
+    nominal: Any = field(repr=False)
+    end_correction: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    def simulate(self, plant: fm.FlexibleManipulator, t: Any = None, *, settle: float = 1.0, x0: Any = None,
+                 **kwargs: Any) -> fm.SimulationResult:
+        """Run the servo on ``plant`` (:func:`flexmanip.simulate_closed_loop`).
+
+        Parameters
+        ----------
+        plant : FlexibleManipulator
+            The arm it runs on (same number of joints).
+        t : array_like, optional
+            Output times; default ``[0, duration + settle]`` at 1 kHz.
+        settle : float
+            Settle window after the move [s] (for the default ``t``).
+        x0 : array_like (nx,), optional
+            Initial state; default rest at ``start`` (``static_equilibrium``).
+        **kwargs
+            Passed on (``rate``, ``noise``, ``seed``, ``torque_limit``,
+            ``rtol``, ``atol``, ...); ``outputs`` is fixed to the shaft encoders.
+
+        Returns
+        -------
+        flexmanip.SimulationResult
+        """
+        if not isinstance(plant, fm.FlexibleManipulator):
+            raise TypeError(f"plant must be a flexmanip.FlexibleManipulator, got {type(plant).__name__}")
+        if plant.nu != self.start.size:
+            raise ValueError(f"plant has nu = {plant.nu} joints, the servo drives {self.start.size}")
+        if "outputs" in kwargs:
+            raise TypeError("outputs is fixed for the servo (shaft angles and rates); unexpected keyword 'outputs'")
+        settle = _number("settle", settle, 0.0, lo_open=False)
+        if t is None:
+            end = self.duration + settle
+            t = np.linspace(0.0, end, max(int(round(end * 1000)), 2) + 1)
+        if x0 is None:
+            x0 = fm.static_equilibrium(plant, self.start).x
+        return fm.simulate_closed_loop(plant, t, self.controller, x0, feedforward=self.feedforward,
+                                       outputs=("theta", "theta_dot"), **kwargs)
+
+    def residual(self, plant: fm.FlexibleManipulator, settle: float = 1.0, *, rtol: float = 1e-9,
+                 atol: float = 1e-11, samples_per_second: int = 2000, **kwargs: Any) -> ServoResidual:
+        """Run on ``plant`` and measure the settle window (as :func:`ocp.residual_vibration` does).
+
+        Parameters
+        ----------
+        plant : FlexibleManipulator
+            The arm it runs on.
+        settle : float
+            Settle window [s] (> 0).
+        rtol, atol : float
+            Integrator tolerances (tight by default: this is an evaluation).
+        samples_per_second : int
+            Output rate; the peaks are taken over the samples.
+        **kwargs
+            Passed to :meth:`simulate`.
+
+        Returns
+        -------
+        ServoResidual
+        """
+        settle = _number("settle", settle, 0.0)
+        if isinstance(samples_per_second, bool) or not isinstance(samples_per_second, (int, np.integer)) \
+                or samples_per_second < 10:
+            raise ValueError(f"samples_per_second must be an integer >= 10, got {samples_per_second!r}")
+        end = self.duration + settle
+        t = np.linspace(0.0, end, int(math.ceil(end * samples_per_second)) + 1)
+        sim = self.simulate(plant, t, rtol=rtol, atol=atol, max_num_steps=1_000_000, **kwargs)
+        return _settle_measure(plant, sim, self.goal, self.duration, end)
+
+
+def _settle_measure(plant: fm.FlexibleManipulator, sim: fm.SimulationResult, goal: np.ndarray, duration: float,
+                    end: float) -> ServoResidual:
+    eq = fm.static_equilibrium(plant, goal).x
+    win = sim.t >= duration - 1e-12
+    if not np.any(win):
+        nan = np.full(plant.nu, np.nan)
+        return ServoResidual(nan, math.nan, np.abs(sim.u).max(axis=0) if sim.t.size else nan, sim, False)
+    Xw = sim.x[win]
+    tips = np.asarray(plant.tip_deflection(Xw.T)).T - np.asarray(plant.tip_deflection(eq)).ravel()
+    ee_err = float(np.linalg.norm(np.asarray(plant.end_effector(Xw[-1])).ravel()
+                                  - np.asarray(plant.end_effector(eq)).ravel()))
+    return ServoResidual(np.abs(tips).max(axis=0), ee_err, np.abs(sim.u).max(axis=0), sim,
+                         bool(sim.success) and sim.t[-1] >= end - 1e-9)
+
+
+def _move_profile(move: Any, duration: Any) -> tuple[Any, float]:
+    """(torque profile, duration) of a move: an OCPSolution-like object or a torque profile."""
+    if hasattr(move, "profile") and hasattr(move, "duration") and not isinstance(move, fm.profiles.TorqueProfile):
+        profile = move.profile
+        T = float(move.duration) if duration is None else _number("duration", duration, 0.0)
+    elif isinstance(move, fm.profiles.TorqueProfile):
+        profile = move
+        if duration is not None:
+            T = _number("duration", duration, 0.0)
+        elif hasattr(move, "times"):
+            T = float(np.asarray(move.times)[-1])
+            if T <= 0:
+                raise ValueError("duration: the move's last knot is at t <= 0; give duration= [s]")
+        else:
+            raise ValueError(f"duration: a {type(move).__name__} profile has no end time; give duration= [s]")
+    else:
+        raise TypeError(f"move must be a torque profile (ocp.unshaped_move, ocp.shaped_move, ...) or a solution "
+                        f"with .profile and .duration (RestToRest / SmoothRestToRest), got {type(move).__name__}")
+    if not hasattr(profile, "casadi_expr"):
+        raise TypeError("move: its torque profile needs casadi_expr (a flexmanip torque profile)")
+    return profile, T
+
+
+def servo(model: fm.FlexibleManipulator, move: Any, kp: Any, kd: Any, *, start: Any, goal: Any,
+          duration: float | None = None, samples_per_second: int = 1000, rtol: float = 1e-9,
+          atol: float = 1e-11) -> Servo:
+    """Joint PD servo about ``move``'s reference, with its torque as feed-forward.
+
+    Parameters
+    ----------
+    model : FlexibleManipulator
+        The nominal arm the reference is computed on (the plant may differ).
+    move : TorqueProfile or OCPSolution
+        The move: ``ocp.unshaped_move(...)``, ``ocp.shaped_move(...)``, a
+        ``RestToRest`` / ``SmoothRestToRest`` solution (its ``profile`` and
+        ``duration``), or any torque profile with ``casadi_expr``.
+    kp, kd : float or array_like (N,)
+        Proportional [N m/rad] and derivative [N m s/rad] gains, >= 0
+        (:func:`servo_gains` helps choose them).
+    start, goal : array_like (N,)
+        Shaft angles at rest before and after the move [rad].
+    duration : float, optional
+        Move time [s]; default the solution's ``duration`` or the profile's
+        last knot.
+    samples_per_second : int
+        Samples of the nominal run the reference splines are fitted to (>= 50).
+    rtol, atol : float
+        Tolerances of the nominal run.
+
+    Returns
+    -------
+    Servo
+
+    Raises
+    ------
+    TypeError, ValueError
+        Bad input (naming the argument); RuntimeError if the nominal open-loop
+        run fails.
+    """
+    if not isinstance(model, fm.FlexibleManipulator):
+        raise TypeError(f"model must be a flexmanip.FlexibleManipulator, got {type(model).__name__}")
+    n = model.nu
+    profile, T = _move_profile(move, duration)
+    kp, kd = _gain("kp", kp, n), _gain("kd", kd, n)
+    start, goal = _angles("start", start, n), _angles("goal", goal, n)
+    if isinstance(samples_per_second, bool) or not isinstance(samples_per_second, (int, np.integer)) \
+            or samples_per_second < 50:
+        raise ValueError(f"samples_per_second must be an integer >= 50, got {samples_per_second!r}")
+    u0 = np.asarray(profile(0.0), dtype=float).reshape(-1)
+    if u0.shape != (n,):
+        raise ValueError(f"move gives {u0.size} torques, the model has nu = {n}")
+
+    m = max(int(math.ceil(T * samples_per_second)), 20)
+    tg = np.linspace(0.0, T, m + 1)
+    x0 = fm.static_equilibrium(model, start).x
+    nom = fm.simulate(model, tg, profile, x0=x0, rtol=rtol, atol=atol, max_num_steps=1_000_000)
+    if not nom.success:
+        raise RuntimeError(f"servo: the nominal open-loop run of the move failed: {nom.message}")
+    th_i = list(model.theta_indices)
+    th = nom.x[:, th_i]
+    thd = nom.x[:, [model.nq + i for i in th_i]]
+    delta = goal - th[-1]
+    v_end = thd[-1]
+
+    t = ca.MX.sym("t")
+    tc = ca.fmin(ca.fmax(t, 0.0), T)
+    tau = tc / T
+    S = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+    Sd = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / T
+    G = tau**3 * (-3 * tau**2 + 7 * tau - 4)
+    Gd = -15 * tau**4 + 28 * tau**3 - 12 * tau**2
+    ref_th, ref_thd = [], []
+    for j in range(n):
+        f_th = ca.interpolant(f"theta{j + 1}_nom", "bspline", [tg], th[:, j])
+        f_thd = ca.interpolant(f"theta{j + 1}_dot_nom", "bspline", [tg], thd[:, j])
+        a = f_th(tc) + delta[j] * S - v_end[j] * T * G
+        b = f_thd(tc) + delta[j] * Sd - v_end[j] * Gd
+        ref_th.append(ca.if_else(t >= T, goal[j], a))
+        ref_thd.append(ca.if_else(t >= T, 0.0, b))
+    r_th, r_thd = ca.vertcat(*ref_th), ca.vertcat(*ref_thd)
+    reference = ca.Function("servo_reference", [t], [r_th, r_thd], ["t"], ["theta_ref", "theta_dot_ref"])
+    y = ca.MX.sym("y", 2 * n)
+    rt, rtd = reference(t)
+    u = ca.DM(kp) * (rt - y[:n]) + ca.DM(kd) * (rtd - y[n:])
+    controller = ca.Function("servo_pd", [y, t], [u], ["y", "t"], ["u"])
+    return Servo(controller, reference, profile, start, goal, T, kp, kd, nom, delta)
