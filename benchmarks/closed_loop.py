@@ -1,0 +1,120 @@
+"""The payload-robustness study in closed loop (issue 14): open loop against the joint servo.
+
+Reference problem: the paper arm with payload, horizontal plane, theta (0, 0)
+-> (pi/2, pi/4) at rest in 1 s, |tau| <= (20, 10) N m, settle window 1 s.
+Moves: unshaped (minimum jerk), ZVD, smooth (``ocp.SmoothRestToRest``) and
+optimised (``ocp.RestToRest``, its defaults), each designed on the nominal
+arm.  Every move runs open loop and under ``ocp.servo`` (PD on the shaft
+angles about the move's own reference, the move's torque as feed-forward) on
+arms whose payload mass is 0.8-1.2x nominal.  Everything is simulated on the
+full model at rtol 1e-9.
+
+Printed per move, loop and payload: peak tip-2 deflection over the settle
+window (about the static goal equilibrium), end-effector distance from the
+goal at the end of the window, peak |tau| over the run; then the worst over
+the grid and the issue's target (servo: every move within 0.1 mm of the goal).
+
+The servo's torque saturates at the drive limits (20, 10) N m (``torque_limit``
+of ``fm.simulate_closed_loop``; ``--no-saturation`` to lift it).
+
+Run:  python benchmarks/closed_loop.py [--full] [--kp 300] [--kd 20] [--no-optimised] [--no-saturation]
+      (default: payloads 0.8, 1.0, 1.2, ~4 min on 2 shared cores; --full: the 9-point grid, ~12 min)
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import time
+
+import numpy as np
+
+import flexmanip as fm
+import ocp
+
+START, GOAL, DURATION, SETTLE = [0.0, 0.0], [math.pi / 2, math.pi / 4], 1.0, 1.0
+TORQUE_LIMIT = [20.0, 10.0]
+
+
+def open_loop(plant: fm.FlexibleManipulator, profile, goal) -> tuple[float, float, np.ndarray]:
+    """Peak tip-2 residual over the window, end-effector error at its end, peak |tau|."""
+    r = ocp.residual_vibration(plant, profile, DURATION, settle=SETTLE, goal=goal)
+    sim = r.simulation
+    eq = fm.static_equilibrium(plant, goal).x
+    ee = float(np.linalg.norm(np.asarray(plant.end_effector(sim.x[-1])).ravel()
+                              - np.asarray(plant.end_effector(eq)).ravel()))
+    return float(r.peak_tip_deflection[-1]), ee, np.abs(sim.u).max(axis=0)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--full", action="store_true", help="the 9-point payload grid 0.8..1.2 (default: 0.8, 1.0, 1.2)")
+    ap.add_argument("--no-saturation", action="store_true", help="do not saturate the servo's torque at (20, 10) N m")
+    ap.add_argument("--kp", type=float, nargs="+", default=[300.0], help="servo P gain(s) [N m/rad]")
+    ap.add_argument("--kd", type=float, nargs="+", default=[20.0], help="servo D gain(s) [N m s/rad]")
+    ap.add_argument("--no-optimised", action="store_true", help="skip the RestToRest move (~15 s solve)")
+    args = ap.parse_args()
+
+    p = dataclasses.replace(fm.ManipulatorParams.paper(payload=True), gravity=0.0)
+    model = fm.FlexibleManipulator(p)
+    factors = list(np.linspace(0.8, 1.2, 9)) if args.full else [0.8, 1.0, 1.2]
+    limit = None if args.no_saturation else TORQUE_LIMIT
+    kp, kd = np.array(args.kp), np.array(args.kd)
+
+    t0 = time.perf_counter()
+    moves = {"unshaped": ocp.unshaped_move(model, START, GOAL, DURATION),
+             "ZVD": ocp.shaped_move(model, START, GOAL, DURATION, shaper="zvd")}
+    ts = time.perf_counter()
+    moves["smooth"] = ocp.SmoothRestToRest(model, START, GOAL, DURATION, torque_limit=TORQUE_LIMIT).solve()
+    print(f"smooth move solved in {time.perf_counter() - ts:.1f} s")
+    if not args.no_optimised:
+        ts = time.perf_counter()
+        sol = ocp.RestToRest(model, START, GOAL, DURATION, torque_limit=TORQUE_LIMIT).solve()
+        print(f"optimised move solved in {time.perf_counter() - ts:.1f} s: success={sol.success}, "
+              f"residual {sol.residual:.2e} m")
+        moves["optimised"] = sol
+    servos = {}
+    for name, mv in moves.items():
+        servos[name] = ocp.servo(model, mv, kp, kd, start=START, goal=GOAL)
+    print(f"moves and servo references built in {time.perf_counter() - t0:.1f} s")
+    bw = math.sqrt(kp[0] / np.diag(np.asarray(ocp.baselines.rigid_model(model).mass_matrix(GOAL)))[0]) / (2 * math.pi)
+    print(f"servo gains kp = {kp.tolist()} N m/rad, kd = {kd.tolist()} N m s/rad "
+          f"(joint 1 bandwidth {bw:.2f} Hz on the rigid arm at the goal); servo torque saturated at "
+          f"{limit if limit else 'no limit'}\n")
+
+    head = f"{'move':10s} {'loop':6s} {'payload':>8s} {'tip-2 peak [m]':>15s} {'EE error [m]':>13s} {'peak |tau| [N m]':>17s}"
+    print(head)
+    print("-" * len(head))
+    worst: dict[tuple[str, str], list[float]] = {}
+    t_runs = time.perf_counter()
+    for f in factors:
+        plant = fm.FlexibleManipulator(dataclasses.replace(p, payload=dataclasses.replace(
+            p.payload, mass=f * p.payload.mass)))
+        for name, mv in moves.items():
+            prof = mv if isinstance(mv, fm.profiles.TorqueProfile) else mv.profile
+            rows = [("open", open_loop(plant, prof, GOAL))]
+            r = servos[name].residual(plant, settle=SETTLE, torque_limit=limit)
+            if not r.success:
+                print(f"  !! servo run failed: {r.simulation.message}")
+            rows.append(("servo", (float(r.peak_tip_deflection[-1]), r.end_effector_error, r.peak_torque)))
+            for loop, (tip2, ee, tau) in rows:
+                print(f"{name:10s} {loop:6s} {f:7.2f}x {tip2:15.3e} {ee:13.3e} {tau[0]:8.2f} {tau[1]:8.2f}")
+                w = worst.setdefault((name, loop), [0.0, 0.0, 0.0, 0.0])
+                w[0], w[1] = max(w[0], tip2), max(w[1], ee)
+                w[2], w[3] = max(w[2], tau[0]), max(w[3], tau[1])
+    print(f"\n({len(factors) * len(moves) * 2} full-model runs in {time.perf_counter() - t_runs:.1f} s)\n")
+
+    print(f"worst over payload {factors[0]:.2f}x..{factors[-1]:.2f}x ({len(factors)} points):")
+    print(f"{'move':10s} {'loop':6s} {'tip-2 peak [m]':>15s} {'EE error [m]':>13s} {'peak |tau| [N m]':>17s}")
+    for (name, loop), w in worst.items():
+        print(f"{name:10s} {loop:6s} {w[0]:15.3e} {w[1]:13.3e} {w[2]:8.2f} {w[3]:8.2f}")
+    ok = all(w[1] <= 1e-4 for (name, loop), w in worst.items() if loop == "servo")
+    within = all(w[2] <= TORQUE_LIMIT[0] + 1e-9 and w[3] <= TORQUE_LIMIT[1] + 1e-9
+                 for (name, loop), w in worst.items() if loop == "servo")
+    print(f"\ntarget (servo: every move ends within 0.1 mm of the goal at every payload): "
+          f"{'met' if ok else 'NOT met'}; servo torques within |tau| <= {TORQUE_LIMIT}: {'yes' if within else 'no'}")
+
+
+if __name__ == "__main__":
+    main()
