@@ -35,6 +35,13 @@ its corrections excite the modes (5e-5 to 1.7e-4 m of tip-2 vibration, 20-60x
 ZVD's open-loop residual); a soft one (30, 4) leaves as much vibration and
 ends 8-21 mm off.  The servo cannot see the modes; the benchmark
 ``benchmarks/closed_loop.py`` measures both effects for every move.
+
+Sampled (``rate=`` in :meth:`Servo.simulate`) the D gain needs a fast loop: at
+high frequency it acts on the motor shaft alone (through the flexible joint),
+so the digital loop is stable only while roughly ``kd T / J_shaft < 1``.
+Measured (one-off runs): 300/20 on the paper arm is unstable at 1 kHz and at
+2 kHz; a 4 Hz servo on the one-link rigid-joint arm of the tests is unstable at
+500 Hz and stable at 1 kHz.
 """
 
 from __future__ import annotations
