@@ -335,3 +335,13 @@ def test_servo_unknown_keywords_are_refused(one_link_arm, unshaped_servo):
         sv.simulate(one_link_arm, outputs=("theta",))
     with pytest.raises(TypeError, match="bogus"):
         sv.residual(one_link_arm, bogus=1)
+
+
+def test_closed_loop_result_saves_and_loads(rigid_arm, tmp_path):
+    res = fm.simulate_closed_loop(rigid_arm, np.linspace(0, 0.2, 21), pd_python, rate=100.0, noise=1e-4, seed=5,
+                                  torque_limit=3.0)
+    back = fm.SimulationResult.load(res.save(tmp_path / "loop.npz"))
+    np.testing.assert_array_equal(back.x, res.x)
+    np.testing.assert_array_equal(back.u, res.u)
+    assert back.metadata["rate"] == 100.0 and back.metadata["seed"] == 5
+    assert back.metadata["torque_limit"] == [3.0] and back.metadata["mode"] == "sample_and_hold"
