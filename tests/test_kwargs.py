@@ -58,7 +58,15 @@ def model():
 
 T = np.linspace(0.0, 0.01, 3)
 
+def _servo(m):
+    """A servo on the small arm (an unshaped move of 0.2 rad in 0.1 s)."""
+    import ocp
+    return ocp.servo(m, ocp.unshaped_move(m, [0.0], [0.2], 0.1), 1.0, 0.1, start=[0.0], goal=[0.2])
+
+
 KWARG_TESTS = {
+    "ocp.servo.Servo.simulate": lambda m: _servo(m).simulate(m, T, **{BOGUS: 1}),
+    "ocp.servo.Servo.residual": lambda m: _servo(m).residual(m, 0.01, **{BOGUS: 1}),
     "flexmanip.simulate.simulate": lambda m: fm.simulate(m, T, **{BOGUS: 1}),
     "flexmanip.simulate.simulate_motion": lambda m: fm.simulate_motion(m, T, fm.SmoothSpinUp(1.0, 1.0), **{BOGUS: 1}),
     "flexmanip.modal.natural_frequencies": lambda m: fm.natural_frequencies(m, **{BOGUS: 1}),
