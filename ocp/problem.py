@@ -4,9 +4,10 @@
 shaft angles ``start`` to rest at the static equilibrium with shaft angles
 ``goal`` ("at rest": every torsional and elastic coordinate at its static
 value, every velocity zero, torque equal to the static holding torque, gravity
-included).  The torque is piecewise linear and continuous on the shooting grid
-(it starts and ends at the static torques, so holding it after the move keeps
-the arm still); limits on torque, torque rate and tip deflection are optional.
+included).  The torque is C1 piecewise quadratic on the shooting grid (it
+starts and ends at the full model's static torques with zero rate, so holding
+it after the move keeps the arm still); the move is checked and corrected on
+the full model (:meth:`RestToRest.solve`); limits on torque, torque rate and tip deflection are optional.
 See :mod:`ocp.transcription` for the discretisation and why it was chosen.
 """
 
@@ -202,8 +203,17 @@ class RestToRest:
             e0 = fm.static_equilibrium(m, self.start)
             e1 = fm.static_equilibrium(m, self.goal)
             self._ends.append((e0.x, e0.u, e1.x, e1.u))
-        self.u_start = self._ends[0][1]
-        self.u_goal = self._ends[0][3]
+        # The move starts and ends where the *full* model rests, under its holding torques.  Under gravity
+        # an optimiser model's own equilibria differ from the full model's (the sag leaks into the shaft
+        # angles of a reduced model): the correction would then converge to the wrong state, and the held
+        # torque would leave the full arm drifting (measured by review: 2.9e-4 m, 1.1e-3 m in a second).
+        full0 = fm.static_equilibrium(model, self.start)
+        full1 = fm.static_equilibrium(model, self.goal)
+        self._full_ends = (full0.x, full0.u, full1.x, full1.u)
+        mapping = self._to_optimizer_coordinates
+        if mapping is not None and models[0] is not model:
+            self._ends[0] = (mapping(full0.x), full0.u, mapping(full1.x), full1.u)
+        self.u_start, self.u_goal = full0.u, full1.u
         for name, u in (("start", self.u_start), ("goal", self.u_goal)):
             if np.any(np.abs(u) > self.torque_limit):
                 raise ValueError(f"the static holding torque at {name} {u} exceeds torque_limit {self.torque_limit}")
@@ -374,9 +384,13 @@ class RestToRest:
             ubw[o + lay.dtau_slice.start: o + lay.dtau_slice.stop] = 0.0
         ng = len(b["groups"])
         lbg, ubg = np.zeros(ng), np.zeros(ng)
-        tip = ~np.array(b["equality"])
+        groups = np.array(b["groups"], dtype=object)
+        tip = groups == "tip_deflection"
         scale = np.tile(self._tip_scale, int(tip.sum()) // self.model.nu) if tip.any() else np.ones(0)
         lbg[tip], ubg[tip] = -scale, scale
+        mid = groups == "torque_limit"                 # the torque between the nodes
+        limit = np.tile(self.torque_limit / us, int(mid.sum()) // self.model.nu)
+        lbg[mid], ubg[mid] = -limit, limit
         return lbw, ubw, lbg, ubg
 
     def initial_guess(self, duration: float | None = None) -> np.ndarray:
@@ -553,7 +567,7 @@ class RestToRest:
         history = [check.residual]
         mapping = self._to_optimizer_coordinates
         while (correct and rounds < max_corrections and sol.optimizer_success and mapping is not None
-               and not self._good(check, rest_tolerance)):
+               and math.isfinite(check.residual) and not self._good(check, rest_tolerance)):
             x_goal = self._ends[0][2]
             target = x_goal if self._goal_target is None else self._goal_target
             self._goal_target = target - (mapping(check.x_end) - x_goal)
@@ -612,8 +626,7 @@ class RestToRest:
     def _check(self, sol: OCPSolution) -> FullModelCheck:
         if self._measure is None:
             self._measure = RestMeasure(self.model, self.goal)
-            self._x_start_full = fm.static_equilibrium(self.model, self.start).x
-        return check_move(self.model, self._measure, self._x_start_full, sol.profile, sol.duration)
+        return check_move(self.model, self._measure, self._full_ends[0], sol.profile, sol.duration)
 
     def _good(self, check: FullModelCheck, tol: float) -> bool:
         ok = check.residual <= tol
@@ -793,7 +806,7 @@ class RestToRest:
         bviol = np.maximum(np.maximum(lbw - w, w - ubw), 0.0)
         tau_idx = np.concatenate([np.arange(k * nv + lay.tau_slice.start, k * nv + lay.tau_slice.stop)
                                   for k in range(N + 1)])
-        maxv["torque_limit"] = float(bviol[tau_idx].max())
+        maxv["torque_limit"] = max(float(bviol[tau_idx].max()), maxv.get("torque_limit", 0.0))
         if self.torque_rate_limit is not None:
             r_idx = np.concatenate([np.arange(k * nv + lay.dtau_slice.start, k * nv + lay.dtau_slice.stop)
                                     for k in range(N + 1)])

@@ -451,7 +451,11 @@ def refine(problem: RestToRest | SmoothRestToRest, solution: OCPSolution, *, n_m
                f"reach x shaft error) {amp:.3e} m after {len(history)} full-model simulation(s) ({before} "
                f"before), refine {wall:.3g} s" + failure
                + (f"; violated: {', '.join(violated)}" if violated else ""))
-    return replace(solution, torque_rate=None, success=bool(ok and solution.success and not violated), status=status,
+    # refine's own test on the full model replaces the solution's check (which was of the old torque)
+    base_ok = solution.optimizer_success if solution.optimizer_status else solution.success
+    return replace(solution, torque_rate=None, success=bool(ok and base_ok and not violated), status=status,
+                   residual=float("nan"), rest_tolerance=float("nan"), check=None, residual_history=[],
+                   corrections=0,
                    message=message, torque=tau, x=x_knots, wall_time=solution.wall_time + wall,
                    solver=f"{solution.solver}+refine", violated=violated, w=None, lam_g=None, lam_x=None,
                    refine_history=history, refine_time=wall)

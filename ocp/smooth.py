@@ -335,7 +335,8 @@ class SmoothRestToRest:
                                            f"{status} after {iters} iterations in {wall:.3g} s"
                                            + (f"; violated: {', '.join(violated)}" if violated else ""))
         x = np.hstack([th, thd])
-        return OCPSolution(success=ok, status=status, message=message, t=b["t"].copy(), torque=tau, x=x,
+        return OCPSolution(success=ok, status=status, message=message, optimizer_success=ok, optimizer_status=status,
+                           t=b["t"].copy(), torque=tau, x=x,
                            iterations=iters, wall_time=wall, build_time=build_time, solver="ipopt",
                            objective=objective, duration=self.duration, violated=violated, max_violation=maxv,
                            x_models=[x], w=w, layout_key=("smooth", self.order, self.n_basis, self.samples))

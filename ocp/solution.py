@@ -138,15 +138,26 @@ class OCPSolution:
         return fm.PiecewiseLinear(self.t, self.torque)
 
     def save_csv(self, path: str) -> None:
-        """Write ``t, tau1, ..., tauN`` (header line, SI units).
+        """Write ``t, tau1, ..., tauN`` and, for a C1 torque, ``dtau1, ..., dtauN`` (header line, SI units).
+
+        With the rates the torque between the rows is the cubic Hermite
+        interpolant of values and rates (:class:`flexmanip.PiecewiseCubic`);
+        read linearly it is a different, much worse move (measured on the
+        reference problem: 7.6e-4 m of residual instead of 5.2e-8 m).
+        Without them it is linear between the rows.
 
         Parameters
         ----------
         path : str
             CSV file to write.
         """
-        head = "t," + ",".join(f"tau{i + 1}" for i in range(self.torque.shape[1]))
-        np.savetxt(path, np.column_stack([self.t, self.torque]), delimiter=",", header=head, comments="")
+        n = self.torque.shape[1]
+        head = "t," + ",".join(f"tau{i + 1}" for i in range(n))
+        cols = [self.t, self.torque]
+        if self.torque_rate is not None:
+            head += "," + ",".join(f"dtau{i + 1}" for i in range(n))
+            cols.append(self.torque_rate)
+        np.savetxt(path, np.column_stack(cols), delimiter=",", header=head, comments="")
 
     def __repr__(self) -> str:
         return (f"OCPSolution(success={self.success}, residual={self.residual:.3g} m, status={self.status!r}, "

@@ -216,11 +216,14 @@ def _stage_functions(blocks: Sequence[ModelBlock], lay: StageLayout, coll: Collo
         ends.append(x_end / S)
         if tip_bound is not None:
             tip_rows.append(blk.tip(X0) / ca.DM(tip_bound))
+    # the quadratic torque on the interval lies in the hull of its Bernstein control points tau_k,
+    # tau_k + rho_k h / 2 and tau_k+1: bounding the middle one too bounds the torque between the nodes
+    mid_rows = (tau + 0.5 * rate * h) / ca.DM(u_scale)
     ends.append((tau + rate * h + 0.5 * acc * h**2) / ca.DM(u_scale))
     ends.append((rate + acc * h) / ca.DM(r_scale))
     if lay.free_time:
         ends.append(v[lay.time_index])
-    g_rows = ca.vertcat(*rows, *tip_rows)
+    g_rows = ca.vertcat(*rows, *tip_rows, mid_rows)
     end = ca.vertcat(*ends)
 
     # objective: effort + smoothness (+ tip deflection) (+ time), all dimensionless
@@ -256,6 +259,7 @@ def _stage_functions(blocks: Sequence[ModelBlock], lay: StageLayout, coll: Collo
         "HESS": ca.Function("stage_hess", [v, lam_f, lam_r, lam_e], [H]),
         "n_rows": n_rows,
         "n_col_rows": sum(r.shape[0] for r in rows),
+        "n_mid_rows": int(mid_rows.shape[0]),
         "n_end": n_end,
     }
 
@@ -308,9 +312,11 @@ def build_nlp(blocks: Sequence[ModelBlock], nu: int, n_intervals: int, coll: Col
     hess = ca.Function("nlp_hess_l", [W, P, lam_f, lam_g], [ca.triu(H)],
                        ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
 
-    n_col, n_tip = fns["n_col_rows"], nr - fns["n_col_rows"]
-    groups = (["dynamics"] * n_col + ["tip_deflection"] * n_tip + ["continuity"] * ns) * N
-    equality = ([True] * n_col + [False] * n_tip + [True] * ns) * N
+    n_col, n_mid = fns["n_col_rows"], fns["n_mid_rows"]
+    n_tip = nr - n_col - n_mid
+    groups = (["dynamics"] * n_col + ["tip_deflection"] * n_tip + ["torque_limit"] * n_mid
+              + ["continuity"] * ns) * N
+    equality = ([True] * n_col + [False] * (n_tip + n_mid) + [True] * ns) * N
     return {"nlp": {"x": W, "p": P, "f": f, "g": g}, "jac_g": jac_g, "hess_lag": hess, "layout": lay,
             "n_rows": nr, "n_tip": n_tip, "groups": groups, "equality": equality, "stage": fns["F"],
             "tip_rows": n_tip}

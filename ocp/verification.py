@@ -11,11 +11,13 @@ model's own free-shaft modes there:
   window stays within ``sum_k |J_tip,i phi_k| a_k`` of its static value (the
   linearised free vibration; exact for small residuals);
 * the end effector stays within ``sum_k |J_ee phi_k| a_k`` plus the
-  shaft-angle error's and one second of the shaft-rate drift's effect.
+  shaft-angle error's and one second of the shaft-rate drift's effect, and of
+  the drift that a held torque other than the goal's holding torque starts
+  (``1/2 |J_ee theta_dd| (1 s)^2``).
 
 ``residual`` is the larger of the two bounds [m].  This needs one simulation of
 the move only, not of a settle window, and it bounds what
-:func:`ocp.residual_vibration` measures afterwards.
+:func:`ocp.residual_vibration` measures in a settle window of up to a second.
 """
 
 from __future__ import annotations
@@ -53,7 +55,7 @@ class RestMeasure:
 
     def __init__(self, model: fm.FlexibleManipulator, goal: Any) -> None:
         eq = fm.static_equilibrium(model, goal)
-        self.model, self.x_goal, self.nq = model, eq.x, model.nq
+        self.model, self.x_goal, self.u_goal, self.nq = model, eq.x, eq.u, model.nq
         s = model.symbols()
         J = ca.Function("J", [s["x"]], [ca.jacobian(model.tip_deflection(s["x"]), s["q"]),
                                         ca.jacobian(model.end_effector(s["x"]), s["q"])])
@@ -73,18 +75,27 @@ class RestMeasure:
         R[self.theta, range(len(self.theta))] = 1.0
         self.project_rigid = np.linalg.solve(R.T @ M @ R, R.T @ M)
         self.J_ee_theta = J_ee[:, self.theta]
+        # shaft accelerations per unit torque imbalance (rigid-body part of M^-1 B)
+        self.accel_rigid = self.project_rigid @ np.linalg.solve(M, model.input_matrix)
 
-    def __call__(self, x: np.ndarray) -> dict:
-        """Bounds for one full-model state ``x`` (nx,): ``tip`` (N,), ``end_effector`` and ``residual`` [m]."""
+    def __call__(self, x: np.ndarray, u_held: "np.ndarray | None" = None) -> dict:
+        """Bounds for one full-model state ``x`` (nx,) with torque ``u_held`` held afterwards.
+
+        Returns ``tip`` (N,), ``end_effector`` and ``residual`` [m] (module docstring);
+        ``u_held`` defaults to the goal's holding torque.
+        """
         dq = x[: self.nq] - self.x_goal[: self.nq]
         qd = x[self.nq:]
         amp = np.hypot(self.project @ dq, (self.project @ qd) / np.maximum(self.omega, 1e-300))
         tip = self.tip_weight @ amp
         shaft, drift = self.project_rigid @ dq, self.project_rigid @ qd
+        du = np.zeros(self.u_goal.size) if u_held is None else np.asarray(u_held, float) - self.u_goal
+        accel = self.accel_rigid @ du
         ee = float(self.ee_weight @ amp + np.linalg.norm(self.J_ee_theta @ shaft)
-                   + np.linalg.norm(self.J_ee_theta @ drift) * 1.0)
+                   + np.linalg.norm(self.J_ee_theta @ drift) * 1.0
+                   + 0.5 * np.linalg.norm(self.J_ee_theta @ accel) * 1.0**2)
         return {"tip": tip, "end_effector": ee, "residual": float(max(tip.max(initial=0.0), ee)),
-                "modal_amplitudes": amp, "shaft_error": shaft, "shaft_drift": drift}
+                "modal_amplitudes": amp, "shaft_error": shaft, "shaft_drift": drift, "torque_imbalance": du}
 
 
 @dataclass
@@ -153,6 +164,6 @@ def check_move(model: fm.FlexibleManipulator, measure: RestMeasure, x0: np.ndarr
         nan = np.full(model.nu, np.inf)
         return FullModelCheck(float("inf"), nan, float("inf"), peak, np.full(model.nx, np.nan), sim,
                               time.perf_counter() - start, {"message": sim.message})
-    m = measure(X[-1])
+    m = measure(X[-1], np.asarray(profile(float(duration)), float).reshape(-1))
     return FullModelCheck(m["residual"], m["tip"], m["end_effector"], peak, X[-1].copy(), sim,
                           time.perf_counter() - start, m)
