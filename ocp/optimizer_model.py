@@ -31,6 +31,7 @@ resolve, and the default grid is the one that resolves them:
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Sequence
 
 import numpy as np
@@ -124,8 +125,11 @@ def default_optimizer_model(model: fm.FlexibleManipulator, start: Sequence[float
     at = [np.asarray(start, float), np.asarray(goal, float)]
 
     def reduced(k: int) -> fm.FlexibleManipulator:
-        return fm.reduce_model(model, n_modes=k, at=at, formulation="floating_frame", rank_tol=_RANK_TOL,
-                               compile=False)
+        with warnings.catch_warnings():
+            # a free-shaft arm held under gravity may be unstable in its rigid motion: not a mode to keep
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return fm.reduce_model(model, n_modes=k, at=at, formulation="floating_frame", rank_tol=_RANK_TOL,
+                                   compile=False)
 
     if n_modes is not None:
         return reduced(min(int(n_modes), n_free))
@@ -147,7 +151,9 @@ def highest_frequency(models: Sequence[fm.FlexibleManipulator], configurations: 
             continue
         for theta in configurations:
             eq = fm.static_equilibrium(m, theta)
-            w = fm.natural_frequencies(m, eq.x, eq.u)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                w = fm.natural_frequencies(m, eq.x, eq.u)
             if w.size:
                 top = max(top, float(w[-1]))
     return top

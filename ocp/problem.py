@@ -481,7 +481,7 @@ class RestToRest:
     # ------------------------------------------------------------------
     def solve(self, solver: str = "ipopt", *, warm_start: OCPSolution | None = None, max_iter: int = 300,
               tol: float = 1e-6, verbose: bool = False, options: dict | None = None, correct: bool = True,
-              rest_tolerance: float = 1e-7, max_corrections: int = 3,
+              rest_tolerance: float = 1e-7, max_corrections: int = 5,
               method: "_methods.Collocation | _methods.SmoothTrajectory | None" = None) -> OCPSolution:
         """Solve the problem, check the move on the full model and correct it there.
 

@@ -23,6 +23,7 @@ the move only, not of a settle window, and it bounds what
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -63,7 +64,11 @@ class RestMeasure:
         M = np.asarray(model.mass_matrix(eq.x[: model.nq]))
         self.theta = list(model.theta_indices)
         if model.nq > model.nu:
-            modal = fm.modal_analysis(model, eq.x, eq.u, n_modes=model.nq - model.nu)
+            with warnings.catch_warnings():
+                # under gravity the held, free-shaft arm can be neutrally or weakly unstable in its rigid
+                # motion; those modes are excluded here and measured by the rigid part below
+                warnings.simplefilter("ignore", RuntimeWarning)
+                modal = fm.modal_analysis(model, eq.x, eq.u, n_modes=model.nq - model.nu)
             Phi, self.omega = modal.modes, modal.frequencies
         else:
             Phi, self.omega = np.zeros((model.nq, 0)), np.zeros(0)

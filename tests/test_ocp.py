@@ -395,3 +395,17 @@ def test_method_bad_input(small_model, small_problem):
     free = ocp.RestToRest(small_model, START, GOAL, T, torque_limit=20.0, free_time=True)
     with pytest.raises(ValueError, match="SmoothTrajectory"):
         free.solve(method=ocp.SmoothTrajectory())
+
+
+def test_default_call_under_gravity_ends_at_rest_on_the_full_model(small_model):
+    """Hanging start: the optimiser model's own equilibria differ from the full model's (sag); the move
+    must still start and end where the *full* model rests, under its holding torques."""
+    arm = fm.FlexibleManipulator(dataclasses.replace(small_model.params, gravity=9.81))
+    start, goal = [-math.pi / 2], [-math.pi / 2 + 1.0]
+    s = ocp.RestToRest(arm, start, goal, T, torque_limit=20.0).solve()
+    assert s.success, s.message
+    holding = fm.static_equilibrium(arm, goal).u
+    np.testing.assert_allclose(s.torque[-1], holding, rtol=0, atol=1e-9)
+    r = ocp.residual_vibration(arm, s.profile, T, settle=0.3, goal=goal, x0=fm.static_equilibrium(arm, start).x)
+    assert r.peak_tip_deflection[0] <= 1.01 * s.residual + 1e-10
+    assert r.end_effector_error <= 1.01 * s.residual + 1e-10
