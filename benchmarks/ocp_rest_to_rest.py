@@ -138,7 +138,10 @@ def main() -> None:
         fast = ocp.RestToRest(model, start, goal, T, torque_limit=limits, free_time=True).solve()
         wall_fast = time.perf_counter() - t0
         rigid = ocp.baselines.rigid_model(model)
-        rigid_fast = ocp.RestToRest(rigid, start, goal, T, torque_limit=limits, free_time=True, intervals=100).solve()
+        # the rigid OCP on its own (a correction would re-solve it); on 100 intervals IPOPT stops at a local
+        # optimum of 0.932 s (measured), on 40 at 0.601 s
+        rigid_fast = ocp.RestToRest(rigid, start, goal, T, torque_limit=limits, free_time=True,
+                                    intervals=40).solve(correct=False)
         rf = ocp.residual_vibration(model, fast.profile, fast.duration, goal=goal)
         print(line("minimum time", rf, f"T = {fast.duration:.4f} s"))
         print(f"minimum time: T = {fast.duration:.4f} s (rigid-model OCP's minimum: {rigid_fast.duration:.4f} s, "

@@ -65,6 +65,6 @@ def test_minimum_time_is_close_to_the_rigid_arms(arm):
     s = ocp.RestToRest(arm, START, GOAL, T, torque_limit=LIMITS, free_time=True).solve()
     assert s.optimizer_success and s.residual <= 1e-6, s.message
     rigid = ocp.RestToRest(ocp.baselines.rigid_model(arm), START, GOAL, T, torque_limit=LIMITS, free_time=True,
-                           intervals=100).solve()
+                           intervals=40).solve(correct=False)
     # the flexible arm needs a little longer than the rigid one (the torque must also still the modes)
     assert rigid.duration <= s.duration <= 1.05 * rigid.duration
