@@ -553,7 +553,10 @@ class RestToRest:
                         what="an ocp.Collocation or ocp.SmoothTrajectory")
             if isinstance(method, _methods.SmoothTrajectory):
                 return self._solve_smooth(method, correct, rest_tolerance, max_iter, verbose)
-            if method != self.method:
+            same = (method.optimizer_model is self.method.optimizer_model
+                    and method.intervals in (None, self.method.intervals)
+                    and (method.degree, method.scheme) == (self.method.degree, self.method.scheme))
+            if not same:
                 other = RestToRest(**self._spec, method=method)
                 return other.solve(solver, warm_start=warm_start, max_iter=max_iter, tol=tol, verbose=verbose,
                                    options=options, correct=correct, rest_tolerance=rest_tolerance,
@@ -683,7 +686,8 @@ class RestToRest:
         max_iter, tol = int(max_iter), float(tol)
         b = self._build()
         lbw, ubw, lbg, ubg = self._bounds()
-        key = (self.intervals, self.collocation.degree, self.collocation.scheme, b["layout"].n_stage,
+        # the raw variables and multipliers are reused only by the same problem (same scaling and ends)
+        key = (id(self), self.intervals, self.collocation.degree, self.collocation.scheme, b["layout"].n_stage,
                self.free_time)
         lam_x0 = lam_g0 = None
         if warm_start is None:
