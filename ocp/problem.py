@@ -198,17 +198,17 @@ class RestToRest:
                         "time": float(time_weight)}
 
         # static end points of every optimiser model
+        full0 = fm.static_equilibrium(model, self.start)
+        full1 = fm.static_equilibrium(model, self.goal)
         self._ends = []
         for m in models:
-            e0 = fm.static_equilibrium(m, self.start)
-            e1 = fm.static_equilibrium(m, self.goal)
+            e0 = full0 if m is model else fm.static_equilibrium(m, self.start)
+            e1 = full1 if m is model else fm.static_equilibrium(m, self.goal)
             self._ends.append((e0.x, e0.u, e1.x, e1.u))
         # The move starts and ends where the *full* model rests, under its holding torques.  Under gravity
         # an optimiser model's own equilibria differ from the full model's (the sag leaks into the shaft
         # angles of a reduced model): the correction would then converge to the wrong state, and the held
         # torque would leave the full arm drifting (measured by review: 2.9e-4 m, 1.1e-3 m in a second).
-        full0 = fm.static_equilibrium(model, self.start)
-        full1 = fm.static_equilibrium(model, self.goal)
         self._full_ends = (full0.x, full0.u, full1.x, full1.u)
         mapping = self._to_optimizer_coordinates
         if mapping is not None and models[0] is not model:
@@ -238,17 +238,10 @@ class RestToRest:
         cannot be simulated gets the rigid motion with quasi-static deflections.
         """
         th, thd, thdd = minimum_jerk(self.start, self.goal, T, t)
-        t_fine = np.linspace(0.0, T, 201)
         if profile is None:
-            tau = rigid_inverse_dynamics(self.model, th, thd, thdd, rigid=self._rigid)
-            tau = np.clip(tau, -0.95 * self.torque_limit, 0.95 * self.torque_limit)
-            # static torque at both ends (continuity with the rest before/after)
-            tau[0], tau[-1] = self.u_start, self.u_goal
-            th_f, thd_f, thdd_f = minimum_jerk(self.start, self.goal, T, t_fine)
-            tau_f = np.clip(rigid_inverse_dynamics(self.model, th_f, thd_f, thdd_f, rigid=self._rigid),
-                            -0.95 * self.torque_limit, 0.95 * self.torque_limit)
-            tau_f[0], tau_f[-1] = self.u_start, self.u_goal
-            torque = fm.PiecewiseLinear(t_fine, tau_f)
+            tau = self._unshaped_torque(t, T)
+            t_fine = np.linspace(0.0, T, 201)
+            torque = fm.PiecewiseLinear(t_fine, self._unshaped_torque(t_fine, T))
         else:
             tau = np.array([profile(tk) for tk in t])
             torque = profile
@@ -262,6 +255,26 @@ class RestToRest:
                 X = np.asarray(sim.x)[inv] if sim.success else None
             xs.append(X if X is not None else self._quasi_static(m, x0, x1, t, T, th, thd, thdd))
         return xs, tau
+
+    def _unshaped_torque(self, t: np.ndarray, T: float) -> np.ndarray:
+        """The rigid arm's minimum-jerk torque on ``t`` within 95 % of the limits, the holding torques at the ends."""
+        th, thd, thdd = minimum_jerk(self.start, self.goal, T, t)
+        tau = np.clip(rigid_inverse_dynamics(self.model, th, thd, thdd, rigid=self._rigid),
+                      -0.95 * self.torque_limit, 0.95 * self.torque_limit)
+        tau[0], tau[-1] = self.u_start, self.u_goal     # continuity with the rest before and after
+        return tau
+
+    def _guess_on_grid(self, T: float, profile: Any = None) -> tuple[list, list, np.ndarray]:
+        """States at the nodes and at the stage points, and node torques, from one simulation per model."""
+        N = self.intervals
+        tn = np.linspace(0, T, N + 1)
+        tc = np.clip((tn[:-1, None] + np.array(self.collocation.tau[1:])[None, :] * (T / N)).ravel(), 0, T)
+        grid = np.concatenate([tn, tc])
+        order = np.argsort(grid, kind="stable")
+        back = np.empty_like(order)
+        back[order] = np.arange(order.size)
+        xs, tau = self._rigid_guess(grid[order], T, profile)
+        return [X[back[: N + 1]] for X in xs], [X[back[N + 1:]] for X in xs], tau[back[: N + 1]]
 
     def _quasi_static(self, m, x0, x1, t, T, th, thd, thdd) -> np.ndarray:
         """The rigid motion with the deflection that its inertial load causes quasi-statically."""
@@ -406,20 +419,10 @@ class RestToRest:
         numpy.ndarray
             The raw (scaled) NLP variables.
         """
-        b = self._build()
+        self._build()
         T = self.duration if duration is None else float(duration)
-        N, d = self.intervals, self.collocation.degree
-        tn = np.linspace(0, T, N + 1)
-        tc = np.clip((tn[:-1, None] + np.array(self.collocation.tau[1:])[None, :] * (T / N)).ravel(), 0, T)
-        # nodes and stage points on one grid: one simulation per model
-        grid = np.concatenate([tn, tc])
-        order = np.argsort(grid, kind="stable")
-        xs, tau = self._rigid_guess(grid[order], T)
-        back = np.empty_like(order)
-        back[order] = np.arange(order.size)
-        xs_n = [X[back[: N + 1]] for X in xs]
-        xs_c = [X[back[N + 1:]] for X in xs]
-        return self._pack(xs_n, tau[back[: N + 1]], xs_c, T)
+        xs_n, xs_c, tau_n = self._guess_on_grid(T)
+        return self._pack(xs_n, tau_n, xs_c, T)
 
     def _pack(self, xs_n, tau_n, xs_c, T, rates_n=None) -> np.ndarray:
         b = self._built
@@ -430,7 +433,7 @@ class RestToRest:
         h = T / N
         rates = np.gradient(tau_n, h, axis=0) if rates_n is None else np.asarray(rates_n, float)
         rates[0], rates[-1] = 0.0, 0.0
-        a_scale = 4.0 * b["r_scale"] / self.duration
+        a_scale = b["a_scale"]
         for k in range(N + 1):
             o = k * nv
             for blk, X, Xc, xsl, zsl in zip(b["blocks"], xs_n, xs_c, lay.x_slices(), lay.z_slices()):
@@ -461,13 +464,7 @@ class RestToRest:
             rates_n = rates_n * sol.duration / T
         xs_n, xs_c = [], []
         # models without states in the solution: their response to its torque (one simulation each)
-        grid = np.concatenate([tn, np.clip(tc, 0, T)])
-        order = np.argsort(grid, kind="stable")
-        back = np.empty_like(order)
-        back[order] = np.arange(order.size)
-        sims, _ = self._rigid_guess(grid[order], T, profile=prof)
-        guess_n = [X[back[: N + 1]] for X in sims]
-        guess_c = [X[back[N + 1:]] for X in sims]
+        guess_n, guess_c, _ = self._guess_on_grid(T, prof)
         for i, m in enumerate(self.models):
             src = sol.x_models[i] if i < len(sol.x_models) else None
             if src is not None and src.shape[1] == m.nx:
@@ -681,8 +678,7 @@ class RestToRest:
 
     def _solve_nlp(self, solver: str = "ipopt", *, warm_start: OCPSolution | None = None, max_iter: int = 300,
                    tol: float = 1e-6, verbose: bool = False, options: dict | None = None) -> OCPSolution:
-        """One NLP solve on the optimiser model (the parameters as in :meth:`solve`)."""
-        self._check_solve_arguments(solver, warm_start, max_iter, tol, verbose, options)
+        """One NLP solve on the optimiser model (the parameters as in :meth:`solve`, which checks them)."""
         max_iter, tol = int(max_iter), float(tol)
         b = self._build()
         lbw, ubw, lbg, ubg = self._bounds()

@@ -187,13 +187,18 @@ class StageLayout:
         return out
 
 
+def acceleration_scale(r_scale: np.ndarray, duration: float) -> np.ndarray:
+    """Scale of the torques' second derivatives (the controls) from that of their rates [N m/s^2]."""
+    return 4.0 * np.asarray(r_scale) / duration
+
+
 def _stage_functions(blocks: Sequence[ModelBlock], lay: StageLayout, coll: Collocation, n_intervals: int,
                      duration: float, u_scale: np.ndarray, r_scale: np.ndarray, t_scale: float,
                      objective: dict, tip_bound: np.ndarray | None) -> dict:
     """SX functions of one interval: rows, end state, objective and derivatives."""
     v = ca.SX.sym("v", lay.n_stage)
     d = coll.degree
-    a_scale = 4.0 * np.asarray(r_scale) / duration
+    a_scale = acceleration_scale(r_scale, duration)
     tau = v[lay.tau_slice] * ca.DM(u_scale)
     rate = v[lay.dtau_slice] * ca.DM(r_scale)
     acc = v[lay.ddtau_slice] * ca.DM(a_scale)
@@ -318,5 +323,6 @@ def build_nlp(blocks: Sequence[ModelBlock], nu: int, n_intervals: int, coll: Col
               + ["continuity"] * ns) * N
     equality = ([True] * n_col + [False] * (n_tip + n_mid) + [True] * ns) * N
     return {"nlp": {"x": W, "p": P, "f": f, "g": g}, "jac_g": jac_g, "hess_lag": hess, "layout": lay,
+            "a_scale": acceleration_scale(r_scale, duration),
             "n_rows": nr, "n_tip": n_tip, "groups": groups, "equality": equality, "stage": fns["F"],
             "tip_rows": n_tip}
