@@ -36,6 +36,23 @@ def torque_np(t: float) -> np.ndarray:
     return np.array([2 * s, s])
 
 
+def scipy_functions(model: fm.FlexibleManipulator) -> tuple[Callable, Callable]:
+    """``rhs(t, x)`` and ``jacobian(t, x)`` for scipy's solvers: the compiled right-hand side and its
+    Newton Jacobian (:mod:`flexmanip.codegen`) under :func:`torque_np`.  The model must be compiled."""
+    comp = model.compiled
+    ode = comp.ode
+    jac = ca.external("jac_ode_sim", str(comp.library))
+    zero = np.zeros(model.nx)
+
+    def rhs(t, x):
+        return ode(x, torque_np(t)).full().ravel()
+
+    def jacobian(t, x):
+        return jac(x, torque_np(t), zero)[0].full()
+
+    return rhs, jacobian
+
+
 def cvodes(ode: ca.Function, nx: int, rtol: float = RTOL, atol: float = ATOL, t_end: float = T_END,
            **opts) -> ca.Function:
     """A CVODES integrator over [0, t_end] of ``ode(x, u(t))`` (MX graph, so ``ode`` may be external)."""

@@ -22,14 +22,13 @@ from __future__ import annotations
 import argparse
 import time
 
-import casadi as ca
 import numpy as np
 from scipy.integrate import solve_ivp
 
 import flexmanip as fm
 from flexmanip import codegen
 
-from _common import machine, ATOL, RTOL, T_END, cvodes, paper_problem, timed, torque_np, weighted_error
+from _common import machine, ATOL, RTOL, T_END, cvodes, paper_problem, scipy_functions, timed, weighted_error
 
 
 def main() -> None:
@@ -83,15 +82,7 @@ def main() -> None:
         if comp is None:
             print("  scipy baselines need the compiled RHS; skipped")
         else:
-            ode = comp.ode
-            jac = ca.external("jac_ode_sim", str(comp.library))
-            zero = np.zeros(model.nx)
-
-            def rhs(t, x):
-                return ode(x, torque_np(t)).full().ravel()
-
-            def jacobian(t, x):
-                return jac(x, torque_np(t), zero)[0].full()
+            rhs, jacobian = scipy_functions(model)
 
             for method in ("BDF", "LSODA"):
                 t0 = time.perf_counter()

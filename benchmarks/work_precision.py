@@ -27,14 +27,13 @@ import statistics
 import time
 from pathlib import Path
 
-import casadi as ca
 import numpy as np
 from scipy.integrate import solve_ivp
 
 import flexmanip as fm
 from flexmanip import codegen
 
-from _common import machine, paper_problem, torque_np
+from _common import machine, paper_problem, scipy_functions
 
 DOCS = Path(__file__).resolve().parent.parent / "docs"
 T_END = 1.0
@@ -104,16 +103,7 @@ def run_case(n_el: int, args) -> list[dict]:
             return float("nan")
         return float(np.max(np.abs(np.asarray(tipf(X.T)).T - tip_ref)) / scale)
 
-    comp = model.compiled
-    ode = comp.ode
-    jac = ca.external("jac_ode_sim", str(comp.library))
-    zero = np.zeros(model.nx)
-
-    def rhs(t, x):
-        return ode(x, torque_np(t)).full().ravel()
-
-    def jacobian(t, x):
-        return jac(x, torque_np(t), zero)[0].full()
+    rhs, jacobian = scipy_functions(model)
 
     rows = []
     for name, rtol in plan(n_el, args.quick):
