@@ -1,24 +1,28 @@
-"""The payload-robustness study in closed loop (issue 14): open loop against the joint servo.
+"""The payload-robustness study in closed loop (issue 14): open loop, joint servo and MPC.
 
 Reference problem: the paper arm with payload, horizontal plane, theta (0, 0)
 -> (pi/2, pi/4) at rest in 1 s, |tau| <= (20, 10) N m, settle window 1 s.
 Moves: unshaped (minimum jerk), ZVD, smooth (``ocp.SmoothRestToRest``) and
 optimised (``ocp.RestToRest``, its defaults), each designed on the nominal
-arm.  Every move runs open loop and under ``ocp.servo`` (PD on the shaft
-angles about the move's own reference, the move's torque as feed-forward) on
-arms whose payload mass is 0.8-1.2x nominal.  Everything is simulated on the
-full model at rtol 1e-9.
+arm.  Every move runs open loop, under ``ocp.servo`` (PD on the shaft
+angles about the move's own reference, the move's torque as feed-forward) and
+under ``ocp.MPC`` (its defaults: linear time-varying MPC about the move on the
+flexible optimiser model, 250 Hz, fatrop) on arms whose payload mass is
+0.8-1.2x nominal.  Everything is simulated on the full model at rtol 1e-9.
 
 Printed per move, loop and payload: peak tip-2 deflection over the settle
 window (about the static goal equilibrium), end-effector distance from the
 goal at the end of the window, peak |tau| over the run; then the worst over
-the grid and the issue's target (servo: every move within 0.1 mm of the goal).
+the grid, the issue's targets (servo: every move within 0.1 mm of the goal;
+MPC: worst tip-2 residual <= 1/5 of ZVD-with-servo's worst, within the torque
+limits; nominal MPC below ZVD open loop and within 0.1 mm) and the
+distribution of the MPC's QP solve times over every step of every run.
 
 The servo's torque saturates at the drive limits (20, 10) N m (``torque_limit``
 of ``fm.simulate_closed_loop``; ``--no-saturation`` to lift it).
 
-Run:  python benchmarks/closed_loop.py [--full] [--kp 300] [--kd 20] [--no-optimised] [--no-saturation]
-      (default: payloads 0.8, 1.0, 1.2, ~4 min on 2 shared cores; --full: the 9-point grid, ~12 min)
+Run:  python benchmarks/closed_loop.py [--full] [--kp 300] [--kd 20] [--no-optimised] [--no-saturation] [--no-mpc]
+      (default: payloads 0.8, 1.0, 1.2, ~10 min on 2 shared cores; --full: the 9-point grid, ~30 min)
 """
 
 from __future__ import annotations
@@ -54,6 +58,7 @@ def main() -> None:
     ap.add_argument("--kp", type=float, nargs="+", default=[300.0], help="servo P gain(s) [N m/rad]")
     ap.add_argument("--kd", type=float, nargs="+", default=[20.0], help="servo D gain(s) [N m s/rad]")
     ap.add_argument("--no-optimised", action="store_true", help="skip the RestToRest move (~15 s solve)")
+    ap.add_argument("--no-mpc", action="store_true", help="skip the MPC runs")
     args = ap.parse_args()
 
     p = dataclasses.replace(fm.ManipulatorParams.paper(payload=True), gravity=0.0)
@@ -74,9 +79,11 @@ def main() -> None:
         print(f"optimised move solved in {time.perf_counter() - ts:.1f} s: success={sol.success}, "
               f"residual {sol.residual:.2e} m")
         moves["optimised"] = sol
-    servos = {}
+    servos, mpcs = {}, {}
     for name, mv in moves.items():
         servos[name] = ocp.servo(model, mv, kp, kd, start=START, goal=GOAL)
+        if not args.no_mpc:
+            mpcs[name] = ocp.MPC(model, mv, start=START, goal=GOAL, torque_limit=TORQUE_LIMIT)
     print(f"moves and servo references built in {time.perf_counter() - t0:.1f} s")
     bw = math.sqrt(kp[0] / np.diag(np.asarray(ocp.baselines.rigid_model(model).mass_matrix(GOAL)))[0]) / (2 * math.pi)
     print(f"servo gains kp = {kp.tolist()} N m/rad, kd = {kd.tolist()} N m s/rad "
@@ -87,6 +94,8 @@ def main() -> None:
     print(head)
     print("-" * len(head))
     worst: dict[tuple[str, str], list[float]] = {}
+    nominal: dict[tuple[str, str], tuple[float, float]] = {}
+    solve_times, fallbacks, steps = [], 0, 0
     t_runs = time.perf_counter()
     for f in factors:
         plant = fm.FlexibleManipulator(dataclasses.replace(p, payload=dataclasses.replace(
@@ -98,12 +107,23 @@ def main() -> None:
             if not r.success:
                 print(f"  !! servo run failed: {r.simulation.message}")
             rows.append(("servo", (float(r.peak_tip_deflection[-1]), r.end_effector_error, r.peak_torque)))
+            if name in mpcs:
+                rm = mpcs[name].residual(plant, settle=SETTLE)
+                if not rm.success:
+                    print(f"  !! MPC run failed: {rm.simulation.message}")
+                solve_times.append(rm.run.solve_times)
+                fallbacks += len(rm.run.fallback_steps)
+                steps += rm.run.solve_times.size
+                rows.append(("MPC", (float(rm.peak_tip_deflection[-1]), rm.end_effector_error, rm.peak_torque)))
             for loop, (tip2, ee, tau) in rows:
+                if abs(f - 1.0) < 1e-12:
+                    nominal[(name, loop)] = (tip2, ee)
                 print(f"{name:10s} {loop:6s} {f:7.2f}x {tip2:15.3e} {ee:13.3e} {tau[0]:8.2f} {tau[1]:8.2f}")
                 w = worst.setdefault((name, loop), [0.0, 0.0, 0.0, 0.0])
                 w[0], w[1] = max(w[0], tip2), max(w[1], ee)
                 w[2], w[3] = max(w[2], tau[0]), max(w[3], tau[1])
-    print(f"\n({len(factors) * len(moves) * 2} full-model runs in {time.perf_counter() - t_runs:.1f} s)\n")
+    n_loops = 2 + (0 if args.no_mpc else 1)
+    print(f"\n({len(factors) * len(moves) * n_loops} full-model runs in {time.perf_counter() - t_runs:.1f} s)\n")
 
     print(f"worst over payload {factors[0]:.2f}x..{factors[-1]:.2f}x ({len(factors)} points):")
     print(f"{'move':10s} {'loop':6s} {'tip-2 peak [m]':>15s} {'EE error [m]':>13s} {'peak |tau| [N m]':>17s}")
@@ -114,6 +134,32 @@ def main() -> None:
                  for (name, loop), w in worst.items() if loop == "servo")
     print(f"\ntarget (servo: every move ends within 0.1 mm of the goal at every payload): "
           f"{'met' if ok else 'NOT met'}; servo torques within |tau| <= {TORQUE_LIMIT}: {'yes' if within else 'no'}")
+    if mpcs:
+        zvd_servo = worst[("ZVD", "servo")][0]
+        mpc_worst = max(w[0] for (name, loop), w in worst.items() if loop == "MPC")
+        mpc_within = all(w[2] <= TORQUE_LIMIT[0] + 1e-9 and w[3] <= TORQUE_LIMIT[1] + 1e-9
+                         for (name, loop), w in worst.items() if loop == "MPC")
+        print(f"target (MPC: worst tip-2 residual over the grid, every move, <= 1/5 of ZVD-with-servo's worst "
+              f"{zvd_servo:.3e} m, within the torque limits): worst {mpc_worst:.3e} m = "
+              f"{mpc_worst / zvd_servo:.3f} of it, torques within limits: {'yes' if mpc_within else 'no'} -> "
+              f"{'met' if mpc_worst <= zvd_servo / 5 and mpc_within else 'NOT met'}")
+        zvd_open = nominal.get(("ZVD", "open"), (math.nan, math.nan))[0]
+        for name in mpcs:
+            if (name, "MPC") in nominal:
+                tip2, ee = nominal[(name, "MPC")]
+                print(f"target (nominal payload, {name} under MPC: tip-2 residual < ZVD open loop {zvd_open:.3e} m, "
+                      f"ends within 0.1 mm): {tip2:.3e} m, {ee:.3e} m -> "
+                      f"{'met' if tip2 < zvd_open and ee <= 1e-4 else 'NOT met'}")
+        st = np.concatenate(solve_times) * 1e3
+        print(f"\nMPC QP solve time per step ({mpcs[next(iter(mpcs))].settings.solver}, "
+              f"{mpcs[next(iter(mpcs))].settings.rate:g} Hz, {st.size} steps, {fallbacks} fall-backs): "
+              f"median {np.median(st):.2f} ms, p90 {np.percentile(st, 90):.2f} ms, p99 {np.percentile(st, 99):.2f} ms, "
+              f"max {st.max():.2f} ms")
+        edges = [0, 1, 2, 3, 5, 10, 20, 50, np.inf]
+        hist, _ = np.histogram(st, bins=edges)
+        print("  distribution: " + ", ".join(f"{lo:g}-{hi:g} ms: {c}" for lo, hi, c in zip(edges[:-1], edges[1:], hist)))
+        print(f"target (median <= 20 ms, p99 <= 50 ms at >= 50 Hz): "
+              f"{'met' if np.median(st) <= 20 and np.percentile(st, 99) <= 50 else 'NOT met'}")
 
 
 if __name__ == "__main__":

@@ -66,7 +66,13 @@ OUTPUTS: dict[str, str] = {
     "tip_rate": "time derivative of the tip deflections [m/s]",
     "tip_acceleration": ("second time derivative of the tip deflections (hub frame, relative to the rigid "
                          "motion) [m/s^2]; depends on the applied torque, so it needs rate="),
+    "state": "the whole state x = [q, qdot] (nx values: state feedback, e.g. for ocp.MPC)",
 }
+
+
+def _output_size(name: str, model: FlexibleManipulator) -> int:
+    """Values an output gives: ``nx`` for ``"state"``, else one per joint or link."""
+    return model.nx if name == "state" else model.nu
 
 
 # --------------------------------------------------------------------------
@@ -99,12 +105,12 @@ def measurement(model: FlexibleManipulator, outputs: Sequence[str] = ("theta", "
         The arm.
     outputs : sequence of str
         Names from :data:`OUTPUTS`, concatenated in this order; each gives
-        ``N`` values (one per joint or link).
+        ``N`` values (one per joint or link), ``"state"`` gives ``nx``.
 
     Returns
     -------
     casadi.Function
-        ``y = measurement(x, u)``, ``y`` of size ``N * len(outputs)``.  Only
+        ``y = measurement(x, u)``, the outputs' values concatenated.  Only
         ``"tip_acceleration"`` depends on the applied torque ``u``.
 
     Raises
@@ -119,7 +125,9 @@ def measurement(model: FlexibleManipulator, outputs: Sequence[str] = ("theta", "
     th = list(model.theta_indices)
     parts = []
     for n in names:
-        if n == "theta":
+        if n == "state":
+            parts.append(x)
+        elif n == "theta":
             parts.append(q[th])
         elif n == "theta_dot":
             parts.append(qd[th])
@@ -169,8 +177,9 @@ def _per_joint(name: str, value: Any, n: int, *, allow_zero: bool, allow_inf: bo
     return arr
 
 
-def _noise_std(noise: Any, names: tuple[str, ...], n: int) -> np.ndarray | None:
-    ny = n * len(names)
+def _noise_std(noise: Any, names: tuple[str, ...], sizes: list[int]) -> np.ndarray | None:
+    ny = sum(sizes)
+    offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
     if noise is None:
         return None
     if isinstance(noise, Mapping):
@@ -179,7 +188,8 @@ def _noise_std(noise: Any, names: tuple[str, ...], n: int) -> np.ndarray | None:
             if key not in names:
                 raise ValueError(f"noise: {key!r} is not a measured output; outputs = {names!r}")
             i = names.index(key)
-            std[i * n:(i + 1) * n] = _per_joint(f"noise[{key!r}]", v, n, allow_zero=True, allow_inf=False)
+            std[offsets[i]:offsets[i + 1]] = _per_joint(f"noise[{key!r}]", v, sizes[i], allow_zero=True,
+                                                        allow_inf=False)
         return std
     try:
         arr = np.array(noise, dtype=float).reshape(-1)
@@ -203,7 +213,7 @@ def _check_controller(controller: Any, ny: int, nu: int) -> str:
                              f"{controller.n_in()} inputs and {controller.n_out()} outputs")
         if controller.numel_in(0) != ny:
             raise ValueError(f"controller: its input y has {controller.numel_in(0)} entries, the outputs "
-                             f"give {ny} (N values per output name)")
+                             f"give {ny} (N values per output name, nx for 'state')")
         if controller.n_in() == 2 and controller.numel_in(1) != 1:
             raise ValueError(f"controller: its second input t must be a scalar, got {controller.numel_in(1)} entries")
         if controller.numel_out(0) != nu:
@@ -269,7 +279,7 @@ def simulate_closed_loop(
     noise : float, array_like or dict, optional
         Standard deviation of Gaussian measurement noise: one value for all
         outputs, ``len(y)`` values, or ``{output name: std}`` (a number or
-        ``N`` numbers per name).  Drawn at every controller sample (with
+        ``N`` numbers per name, ``nx`` for ``"state"``).  Drawn at every controller sample (with
         ``rate``), else once per output interval and held over it.
     seed : int, optional
         Seed of ``numpy.random.default_rng`` for the noise.
@@ -301,7 +311,8 @@ def simulate_closed_loop(
     x0 = model.rest_state() if x0 is None else _check_x0(x0, model.nx)
     names = _check_outputs(outputs)
     nu, nx = model.nu, model.nx
-    ny = nu * len(names)
+    sizes = [_output_size(n_, model) for n_ in names]
+    ny = sum(sizes)
     kind = _check_controller(controller, ny, nu)
     rate = _positive_or_none("rate", rate, "[Hz]")
     if kind == "python" and rate is None:
@@ -310,7 +321,7 @@ def simulate_closed_loop(
     if "tip_acceleration" in names and rate is None and kind != "none":
         raise ValueError("outputs: 'tip_acceleration' depends on the applied torque; it needs rate= [Hz] "
                          "(it is then measured with the torque held over the period before each sample)")
-    std = _noise_std(noise, names, nu)
+    std = _noise_std(noise, names, sizes)
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))):
         raise TypeError(f"seed must be None or an integer, got {seed!r}")
     limit = None if torque_limit is None else _per_joint("torque_limit", torque_limit, nu,

@@ -38,3 +38,7 @@ __all__ = ["RestToRest", "Collocation", "SmoothTrajectory", "OCPSolution", "resi
            "shaped_move", "shaper", "Shaper", "minimum_jerk", "rigid_inverse_dynamics", "robust_rest_to_rest", "refine",
            "SmoothRestToRest"]
 __all__ += ["servo", "servo_gains", "Servo", "ServoResidual"]  # closed loop (issue 14)
+
+from .mpc import MPC, MPCResidual, MPCRun, MPCSettings  # closed loop (issue 14)
+
+__all__ += ["MPC", "MPCSettings", "MPCRun", "MPCResidual"]

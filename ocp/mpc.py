@@ -1,0 +1,525 @@
+"""Model-predictive control about a planned move, on the flexible optimiser model.
+
+:class:`MPC` runs a planned move (any move the package makes, by default the
+optimised ``RestToRest`` move) in closed loop on the full model.  At every
+controller sample ``t_k`` it measures the plant's state, maps it to the
+optimiser model's coordinates, and solves a tracking problem over a receding
+horizon of ``H`` samples::
+
+    min  sum_j (dx_j' Q dx_j + du_j' R du_j) + dx_H' P dx_H
+    s.t. dx_{j+1} = A_{k+j} dx_j + B_{k+j} du_j,   dx_0 = project(x(t_k)) - x_ref(t_k),
+         |u_ff(t_{k+j}) + du_j| <= torque_limit,
+
+then applies ``u_ff(t) + du_0`` until the next sample (zero-order hold of the
+correction; the feed-forward stays continuous).  ``x_ref`` is the nominal
+full model's own response to the move, projected on the optimiser model
+(:meth:`flexmanip.ReducedManipulator.project`), and the goal at rest after the
+move; ``A_k, B_k`` are the optimiser model's dynamics linearised about the
+reference and discretised exactly for the hold (matrix exponential), all
+computed once when the controller is built.  So on the nominal arm the
+controller sees no error and leaves the planned move alone, and on an
+off-nominal arm it corrects the drift *and* the vibration it can see.
+
+Why it is built this way
+------------------------
+* **Linear time-varying tracking, not a nonlinear re-plan.**  The move is
+  already optimal on the nominal arm; what is left is a perturbation, and the
+  linearisation about the plan is exact to first order in it.  The QP per
+  step is then small (optimiser model: 8 states and 2 torques on the paper
+  arm) and has the stage-wise structure of an optimal-control problem, which
+  is what fatrop's Riccati recursion is for.  acados' real-time iteration
+  makes the same trade (one QP per sample about a trajectory).
+* **Energy weights.**  ``Q`` is ``diag(K + k_theta, M)`` at the goal (stiffness
+  and mass matrices of the optimiser model, plus ``angle_weight`` on the shaft
+  angles, which have no stiffness): ``dx' Q dx`` is twice the mechanical energy
+  of the deviation plus a virtual servo spring, a scale-free measure of the
+  vibration.  ``P`` solves the discrete Riccati equation at the goal, so the
+  tail beyond the horizon is costed as by the infinite-horizon regulator.
+* **Controller rate.**  The first flexible modes of the paper arm are near 50
+  Hz.  A zero-order hold samples a mode of frequency ``f`` at ``rate`` as the
+  rotation ``2 pi f / rate`` per sample: at 100 Hz the 50 Hz pair rotates by
+  ``pi`` per sample and cannot be steered (the discrete pair has a double
+  eigenvalue -1 and one input direction), so the default rate is 250 Hz.
+* **Fall-back.**  A step whose QP fails (not converged, or an error) applies
+  the next correction of the last good plan (zero once that plan is used up),
+  and it is recorded in :attr:`MPCRun.fallback_steps`.
+
+The solve time of every step (the QP alone, and the whole controller call:
+projection, data, solve) is recorded in :class:`MPCRun`.  There is no
+estimator yet: the state is fed back (``outputs=("state",)`` of
+:func:`flexmanip.simulate_closed_loop`), optionally with measurement noise.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+import scipy.linalg
+
+import flexmanip as fm
+from flexmanip import _validate as _v
+
+from .baselines import _angles
+from .optimizer_model import default_optimizer_model
+from .servo import ServoResidual, _move_profile, _settle_measure
+
+__all__ = ["MPC", "MPCResidual", "MPCRun", "MPCSettings"]
+
+_QP_SOLVERS = ("fatrop", "ipopt")
+
+
+@dataclass(frozen=True)
+class MPCSettings:
+    """Settings of :class:`MPC`.
+
+    Attributes
+    ----------
+    rate : float
+        Controller rate [Hz] (>= 50).  The correction is held between samples;
+        keep ``2 * f_mode / rate`` away from 1 for the modes to be steered
+        (module docstring).  Default 250 Hz.
+    horizon : float
+        Prediction horizon [s] (> 0, at least one sample).  Default 0.1 s,
+        five periods of the paper arm's first modes.
+    angle_weight : float
+        Weight of the shaft-angle error in ``Q`` [N m/rad], a virtual servo
+        stiffness (>= 0).  Default 300.
+    torque_weight : float
+        Weight ``R`` of the torque correction [J/(N m)^2] per sample (> 0).
+        Default 1e-3.
+    solver : {"fatrop", "ipopt"}
+        Solver of the QP (both through CasADi's ``nlpsol``).
+    max_iter : int
+        Iteration limit of the QP solver (>= 1).
+    tol : float
+        Tolerance of the QP solver (> 0).
+    """
+
+    rate: float = 250.0
+    horizon: float = 0.1
+    angle_weight: float = 300.0
+    torque_weight: float = 1e-3
+    solver: str = "fatrop"
+    max_iter: int = 50
+    tol: float = 1e-8
+
+    def __post_init__(self) -> None:
+        _v.real("rate", self.rate, low=50.0)
+        _v.positive("horizon", self.horizon)
+        if self.horizon * self.rate < 1.0 - 1e-9:
+            raise ValueError(f"horizon must hold at least one sample (1/rate = {1 / self.rate:g} s), "
+                             f"got {self.horizon!r}")
+        _v.real("angle_weight", self.angle_weight, low=0.0)
+        _v.positive("torque_weight", self.torque_weight)
+        _v.choice("solver", self.solver, _QP_SOLVERS)
+        _v.integer("max_iter", self.max_iter, low=1)
+        _v.positive("tol", self.tol)
+
+
+@dataclass
+class MPCRun:
+    """A closed-loop run under :class:`MPC`.
+
+    Attributes
+    ----------
+    simulation : flexmanip.SimulationResult
+        The plant's run (``u``: the applied torque).
+    sample_times : numpy.ndarray
+        Times of the controller samples [s].
+    solve_times : numpy.ndarray
+        Wall time of each step's QP solve [s].
+    step_times : numpy.ndarray
+        Wall time of each whole controller call (projection, data, solve) [s].
+    iterations : numpy.ndarray
+        QP solver iterations per step.
+    fallback_steps : list of int
+        Samples whose QP failed (the last good plan was applied instead).
+    messages : list of str
+        The solver's status at each fall-back step.
+    """
+
+    simulation: Any = field(repr=False)
+    sample_times: np.ndarray
+    solve_times: np.ndarray
+    step_times: np.ndarray
+    iterations: np.ndarray
+    fallback_steps: list = field(default_factory=list)
+    messages: list = field(default_factory=list)
+
+    @property
+    def success(self) -> bool:
+        """The plant's run reached its end (fall-backs are reported, not failures)."""
+        return bool(self.simulation.success)
+
+    def timing(self) -> dict:
+        """Median, 99th percentile and maximum of the QP solve time [s]."""
+        s = self.solve_times
+        if s.size == 0:
+            return {"median": math.nan, "p99": math.nan, "max": math.nan, "n": 0}
+        return {"median": float(np.median(s)), "p99": float(np.percentile(s, 99)), "max": float(s.max()),
+                "n": int(s.size)}
+
+
+@dataclass
+class MPCResidual(ServoResidual):
+    """What an MPC run leaves in the settle window (fields of :class:`ocp.ServoResidual`), plus the run.
+
+    Attributes
+    ----------
+    run : MPCRun
+        The run with the solve times and fall-backs (``simulation`` is ``run.simulation``).
+    """
+
+    run: Any = field(default=None, repr=False)
+
+
+class MPC:
+    """Model-predictive control about a planned move on the flexible optimiser model.
+
+    Parameters
+    ----------
+    model : FlexibleManipulator
+        The nominal (full) arm: the plan's reference is its response.
+    move : TorqueProfile or OCPSolution
+        The planned move (``RestToRest(...).solve()``, ``SmoothRestToRest``,
+        ``ocp.shaped_move``, ``ocp.unshaped_move``, any torque profile with
+        ``casadi_expr``); its torque is the feed-forward.
+    start, goal : array_like (N,)
+        Shaft angles at rest before and after the move [rad].
+    torque_limit : float or array_like (N,)
+        Drive limits ``|u_i| <= torque_limit_i`` [N m] (> 0): the QP keeps
+        feed-forward plus correction within them, and the simulator saturates.
+    duration : float, optional
+        Move time [s]; default the solution's ``duration`` or the profile's
+        last knot.
+    optimizer_model : FlexibleManipulator, optional
+        The prediction model: a reduced model of ``model`` (its ``project``
+        maps the measured state).  Default the optimiser model ``RestToRest``
+        uses (:func:`ocp.optimizer_model.default_optimizer_model`).
+    settings : MPCSettings, optional
+        Rate, horizon, weights and QP solver.
+
+    Raises
+    ------
+    TypeError, ValueError
+        Bad input, naming the argument.
+
+    Examples
+    --------
+    >>> mpc = ocp.MPC(model, ocp.RestToRest(model, start, goal, 1.0, torque_limit=[20, 10]).solve(),
+    ...               start=start, goal=goal, torque_limit=[20, 10])        # doctest: +SKIP
+    >>> r = mpc.residual(off_nominal_arm)                                   # doctest: +SKIP
+    >>> r.peak_tip_deflection, r.end_effector_error, r.run.timing()         # doctest: +SKIP
+    """
+
+    def __init__(self, model: fm.FlexibleManipulator, move: Any, *, start: Any, goal: Any, torque_limit: Any,
+                 duration: float | None = None, optimizer_model: fm.FlexibleManipulator | None = None,
+                 settings: MPCSettings | None = None) -> None:
+        if not isinstance(model, fm.FlexibleManipulator) or isinstance(model, fm.ReducedManipulator):
+            raise TypeError(f"model must be a full flexmanip.FlexibleManipulator, got {type(model).__name__}")
+        n = model.nu
+        self.model = model
+        self.profile, self.duration = _move_profile(move, duration)
+        self.start, self.goal = _angles("start", start, n), _angles("goal", goal, n)
+        self.torque_limit = _v.real_array("torque_limit", torque_limit, (n,), low=0.0, low_inclusive=False,
+                                          broadcast_scalar=True,
+                                          shape_text=f"a number or ({n},) (drive limits [N m], one per joint)")
+        self.settings = settings if settings is not None else MPCSettings()
+        if not isinstance(self.settings, MPCSettings):
+            raise TypeError(f"settings must be an ocp.MPCSettings, got {type(self.settings).__name__}")
+        if optimizer_model is None:
+            optimizer_model = default_optimizer_model(model, self.start, self.goal, duration=self.duration)
+        if not isinstance(optimizer_model, fm.ReducedManipulator) or optimizer_model.full_model.nx != model.nx:
+            raise TypeError("optimizer_model must be a reduced model of model (flexmanip.reduce_model), got "
+                            f"{type(optimizer_model).__name__}")
+        u0 = np.asarray(self.profile(0.0), dtype=float).reshape(-1)
+        if u0.shape != (n,):
+            raise ValueError(f"move gives {u0.size} torques, the model has nu = {n}")
+        self.optimizer_model = optimizer_model
+        self.h = 1.0 / self.settings.rate
+        self.n_horizon = max(int(round(self.settings.horizon * self.settings.rate)), 1)
+        self._reference()
+        self._weights()
+        self._build_qp()
+        self._reset()
+
+    # ------------------------------------------------------------------ set-up
+    def _reference(self) -> None:
+        """Reference states on the samples, and the linearised, discretised dynamics about them."""
+        om, model, h = self.optimizer_model, self.model, self.h
+        n_move = int(math.ceil(self.duration / h - 1e-9))
+        t = np.arange(n_move + 1) * h
+        during = t < self.duration - 1e-12
+        grid = np.append(t[during], self.duration)
+        x0 = fm.static_equilibrium(model, self.start).x
+        nom = fm.simulate(model, grid, self.profile, x0=x0, rtol=1e-9, atol=1e-11, max_num_steps=1_000_000)
+        if not nom.success:
+            raise RuntimeError(f"MPC: the nominal open-loop run of the move failed: {nom.message}")
+        self.x_goal = om.project(fm.static_equilibrium(model, self.goal).x)
+        ref = np.array([om.project(x) for x in nom.x])
+        # a move that does not end at rest on the goal (rigid-arm designs end a little off and still
+        # turning) is blended into the goal as the servo's reference is (ocp.servo): shaft angles
+        # + (goal - theta(T)) S(t/T) - theta_dot(T) T G(t/T), rates the derivative, so they end at rest
+        nq, T = om.nq, self.duration
+        th = list(om.theta_indices)            # the shaft angles only: the modes' small residual is regulated
+        thd = [nq + i for i in th]
+        delta, v_end = self.x_goal[th] - ref[-1, th], ref[-1, thd].copy()
+        tau = grid / T
+        S = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+        Sd = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / T
+        G = tau**3 * (-3 * tau**2 + 7 * tau - 4)
+        Gd = -15 * tau**4 + 28 * tau**3 - 12 * tau**2
+        ref[:, th] += np.outer(S, delta) - np.outer(G, v_end) * T
+        ref[:, thd] += np.outer(Sd, delta) - np.outer(Gd, v_end)
+        self.x_ref = np.vstack([ref[:-1], np.tile(self.x_goal, (n_move + 1 - int(during.sum()), 1))])
+        ref = self.x_ref                                         # (n_move + 1, nx_r); the goal after
+        # linearisation about the middle of each sample interval, exact zero-order-hold discretisation
+        x, u = ca.SX.sym("x", om.nx), ca.SX.sym("u", om.nu)
+        f = om.ode(x, u)
+        jac = ca.Function("mpc_jac", [x, u], [ca.jacobian(f, x), ca.jacobian(f, u)])
+        nx, nu = om.nx, om.nu
+        A_list, B_list = [], []
+        for k in range(n_move + 1):
+            xm = 0.5 * (ref[k] + ref[min(k + 1, n_move)])
+            um = np.asarray(self.profile(min(k * h + 0.5 * h, self.duration)), float).ravel()
+            A_list.append(xm), B_list.append(um)
+        X = np.array(A_list).T
+        U = np.array(B_list).T
+        Ac, Bc = jac.map(X.shape[1])(X, U)
+        Ac, Bc = np.asarray(Ac), np.asarray(Bc)
+        self.A, self.B = [], []
+        for k in range(X.shape[1]):
+            Ak, Bk = self._discretise(Ac[:, k * nx:(k + 1) * nx], Bc[:, k * nu:(k + 1) * nu])
+            self.A.append(Ak)
+            self.B.append(Bk)
+        # at the goal (after the move): the last entry holds
+        u_goal = fm.static_equilibrium(model, self.goal).u
+        Ag, Bg = jac(self.x_goal, u_goal)
+        self.A_goal, self.B_goal = self._discretise(np.asarray(Ag), np.asarray(Bg))
+        self.A[-1], self.B[-1] = self.A_goal, self.B_goal
+        self.u_goal = np.asarray(u_goal, float).ravel()
+
+    def _discretise(self, Ac: np.ndarray, Bc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        nx, nu = Bc.shape
+        E = np.zeros((nx + nu, nx + nu))
+        E[:nx, :nx], E[:nx, nx:] = Ac, Bc
+        Phi = scipy.linalg.expm(E * self.h)
+        return Phi[:nx, :nx], Phi[:nx, nx:]
+
+    def _weights(self) -> None:
+        om, s = self.optimizer_model, self.settings
+        nq = om.nq
+        q = ca.SX.sym("q", nq)
+        xs = ca.vertcat(q, ca.SX.zeros(nq))
+        V = om.potential_energy(xs)
+        K = np.asarray(ca.Function("K", [q], [ca.hessian(V, q)[0]])(self.x_goal[:nq]))
+        M = np.asarray(om.mass_matrix(self.x_goal[:nq]))
+        K = 0.5 * (K + K.T)
+        Kp = K.copy()
+        for i in om.theta_indices:
+            Kp[i, i] += s.angle_weight
+        Q = scipy.linalg.block_diag(Kp, M) * self.h
+        R = s.torque_weight * np.eye(om.nu)
+        try:
+            P = scipy.linalg.solve_discrete_are(self.A_goal, self.B_goal, Q, R)
+        except (np.linalg.LinAlgError, ValueError):
+            P = Q / self.h                                       # a regulator-free tail: energy at the end
+        self.Q, self.R, self.P = Q, R, 0.5 * (P + P.T)
+
+    def _build_qp(self) -> None:
+        """The horizon's QP as a structured NLP (fatrop: stage-wise layout, gap rows x_{j+1} - F first)."""
+        om, H = self.optimizer_model, self.n_horizon
+        nx, nu = om.nx, om.nu
+        d = [ca.SX.sym(f"dx{j}", nx) for j in range(H + 1)]
+        v = [ca.SX.sym(f"du{j}", nu) for j in range(H)]
+        dx0 = ca.SX.sym("dx0", nx)
+        Ap = [ca.SX.sym(f"A{j}", nx, nx) for j in range(H)]
+        Bp = [ca.SX.sym(f"B{j}", nx, nu) for j in range(H)]
+        Q, R, P = ca.DM(self.Q), ca.DM(self.R), ca.DM(self.P)
+        w, g, J = [], [], 0
+        for j in range(H):
+            w += [d[j], v[j]]
+            g.append(d[j + 1] - ca.mtimes(Ap[j], d[j]) - ca.mtimes(Bp[j], v[j]))
+            if j == 0:
+                g.append(d[0] - dx0)              # stage 0's path rows after its gap rows
+            J += ca.bilin(Q, d[j], d[j]) + ca.bilin(R, v[j], v[j])
+        w.append(d[H])
+        J += ca.bilin(P, d[H], d[H])
+        p = ca.vertcat(dx0, *[ca.vec(a) for a in Ap], *[ca.vec(b) for b in Bp])
+        nlp = {"x": ca.vertcat(*w), "p": p, "f": J, "g": ca.vertcat(*g)}
+        s = self.settings
+        if s.solver == "fatrop":
+            opts = {"structure_detection": "manual", "N": H, "nx": [nx] * (H + 1), "nu": [nu] * H + [0],
+                    "ng": [nx] + [0] * H, "equality": [True] * (nx * (H + 1)), "print_time": False,
+                    "fatrop": {"print_level": 0, "max_iter": int(s.max_iter), "tol": float(s.tol)}}
+        else:
+            opts = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
+                    "ipopt.max_iter": int(s.max_iter), "ipopt.tol": float(s.tol)}
+        self._solver = ca.nlpsol("mpc_qp", s.solver, nlp, opts)
+        self._nw = nlp["x"].shape[0]
+        self._u_offsets = [j * (nx + nu) + nx for j in range(H)]
+
+    # ------------------------------------------------------------------ the law
+    def _reset(self) -> None:
+        self._plan: np.ndarray | None = None       # (H, nu) corrections of the last good plan
+        self._plan_step = 0
+        self._w_prev: np.ndarray | None = None
+        self._log: dict[str, list] = {"t": [], "solve": [], "step": [], "iter": [], "fallback": [], "msg": []}
+
+    def _window(self, k: int) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        n = len(self.A)
+        idx = [min(k + j, n - 1) for j in range(self.n_horizon)]
+        return [self.A[i] for i in idx], [self.B[i] for i in idx]
+
+    def _ref(self, k: int) -> np.ndarray:
+        return self.x_ref[min(k, len(self.x_ref) - 1)]
+
+    def _feedforward(self, t: float) -> np.ndarray:
+        return np.asarray(self.profile(t), float).ravel()
+
+    def correction(self, x: Any, t: float) -> np.ndarray:
+        """The torque correction ``du_0`` for the measured full state ``x`` at time ``t`` [N m].
+
+        Parameters
+        ----------
+        x : array_like (nx,)
+            The plant's state (full model coordinates).
+        t : float
+            Time since the start of the move [s].
+
+        Returns
+        -------
+        numpy.ndarray (N,)
+            Added to the feed-forward until the next sample.
+        """
+        t0 = time.perf_counter()
+        om, H, nu = self.optimizer_model, self.n_horizon, self.optimizer_model.nu
+        k = max(int(round(float(t) / self.h)), 0)
+        dx0 = om.project(np.asarray(x, float)) - self._ref(k)
+        As, Bs = self._window(k)
+        p = np.concatenate([dx0] + [a.ravel(order="F") for a in As] + [b.ravel(order="F") for b in Bs])
+        lbw, ubw = np.full(self._nw, -np.inf), np.full(self._nw, np.inf)
+        for j, o in enumerate(self._u_offsets):
+            uf = self._feedforward(min((k + j) * self.h, max(self.duration, (k + j) * self.h)))
+            lbw[o:o + nu] = -self.torque_limit - uf
+            ubw[o:o + nu] = self.torque_limit - uf
+        w0 = np.zeros(self._nw) if self._w_prev is None else self._w_prev
+        w0 = np.clip(w0, lbw, ubw)
+        ts = time.perf_counter()
+        ok, msg, iters = False, "", 0
+        try:
+            out = self._solver(x0=w0, p=p, lbx=lbw, ubx=ubw, lbg=0.0, ubg=0.0)
+            st = self._solver.stats()
+            ok, msg, iters = bool(st.get("success", False)), str(st.get("return_status", "")), \
+                int(st.get("iter_count", 0) or 0)
+        except RuntimeError as exc:
+            out, msg = None, str(exc).splitlines()[-1][:200]
+        solve = time.perf_counter() - ts
+        if ok and out is not None:
+            wopt = np.asarray(out["x"]).ravel()
+            if not np.all(np.isfinite(wopt)):
+                ok, msg = False, "non-finite QP solution"
+        if ok:
+            plan = np.array([wopt[o:o + nu] for o in self._u_offsets])
+            self._plan, self._plan_step = plan, k
+            # warm start of the next step: the plan shifted by one sample
+            nx = om.nx
+            shifted = np.concatenate([wopt[nx + nu:], wopt[-nx:]])
+            self._w_prev = np.concatenate([shifted[: self._nw - nx - nu], np.zeros(nu), shifted[-nx:]])[: self._nw]
+            du = plan[0]
+        else:
+            j = k - self._plan_step
+            du = self._plan[j] if self._plan is not None and 0 <= j < len(self._plan) else np.zeros(nu)
+            self._log["fallback"].append(k)
+            self._log["msg"].append(msg or "QP failed")
+        self._log["t"].append(float(t))
+        self._log["solve"].append(solve)
+        self._log["iter"].append(iters)
+        self._log["step"].append(time.perf_counter() - t0)
+        return np.asarray(du, float)
+
+    # ------------------------------------------------------------------ runs
+    def simulate(self, plant: fm.FlexibleManipulator, t: Any = None, *, settle: float = 1.0, x0: Any = None,
+                 **kwargs: Any) -> MPCRun:
+        """Run the MPC on ``plant`` (:func:`flexmanip.simulate_closed_loop` with state feedback).
+
+        Parameters
+        ----------
+        plant : FlexibleManipulator
+            The arm it runs on (same coordinates as ``model``; e.g. another payload).
+        t : array_like, optional
+            Output times; default ``[0, duration + settle]`` at 1 kHz.
+        settle : float
+            Settle window after the move [s] (for the default ``t``).
+        x0 : array_like (nx,), optional
+            Initial state; default rest at ``start`` (``static_equilibrium``).
+        **kwargs
+            Passed on (``noise``, ``seed``, ``rtol``, ``atol``, ...);
+            ``outputs``, ``rate`` and ``torque_limit`` are the controller's.
+
+        Returns
+        -------
+        MPCRun
+        """
+        if not isinstance(plant, fm.FlexibleManipulator) or isinstance(plant, fm.ReducedManipulator):
+            raise TypeError(f"plant must be a full flexmanip.FlexibleManipulator, got {type(plant).__name__}")
+        if plant.nx != self.model.nx or plant.nu != self.model.nu:
+            raise ValueError(f"plant has nx = {plant.nx}, nu = {plant.nu}; the controller's model has "
+                             f"nx = {self.model.nx}, nu = {self.model.nu}")
+        for key in ("outputs", "rate", "torque_limit", "feedforward"):
+            if key in kwargs:
+                raise TypeError(f"{key} is the controller's own (set it in MPCSettings / MPC); "
+                                f"unexpected keyword {key!r}")
+        settle = _v.real("settle", settle, low=0.0)
+        if t is None:
+            end = self.duration + settle
+            t = np.linspace(0.0, end, max(int(round(end * 1000)), 2) + 1)
+        if x0 is None:
+            x0 = fm.static_equilibrium(plant, self.start).x
+        self._reset()
+        sim = fm.simulate_closed_loop(plant, t, lambda y, tk: self.correction(y, tk), x0,
+                                      feedforward=self.profile, outputs=("state",), rate=self.settings.rate,
+                                      torque_limit=self.torque_limit, **kwargs)
+        log = self._log
+        return MPCRun(sim, np.array(log["t"]), np.array(log["solve"]), np.array(log["step"]),
+                      np.array(log["iter"], dtype=int), list(log["fallback"]), list(log["msg"]))
+
+    def residual(self, plant: fm.FlexibleManipulator, settle: float = 1.0, *, rtol: float = 1e-9,
+                 atol: float = 1e-11, samples_per_second: int = 2000, **kwargs: Any) -> MPCResidual:
+        """Run on ``plant`` and measure the settle window (as :meth:`ocp.Servo.residual` does).
+
+        Parameters
+        ----------
+        plant : FlexibleManipulator
+            The arm it runs on.
+        settle : float
+            Settle window [s] (> 0).
+        rtol, atol : float
+            Integrator tolerances (tight by default: this is an evaluation).
+        samples_per_second : int
+            Output rate; the peaks are taken over the samples (>= 10).
+        **kwargs
+            Passed to :meth:`simulate`.
+
+        Returns
+        -------
+        MPCResidual
+        """
+        settle = _v.positive("settle", settle)
+        sps = _v.integer("samples_per_second", samples_per_second, low=10)
+        end = self.duration + settle
+        t = np.linspace(0.0, end, int(math.ceil(end * sps)) + 1)
+        run = self.simulate(plant, t, rtol=rtol, atol=atol, max_num_steps=1_000_000, **kwargs)
+        r = _settle_measure(plant, run.simulation, self.goal, self.duration, end)
+        return MPCResidual(r.peak_tip_deflection, r.end_effector_error, r.peak_torque, r.simulation, r.success,
+                           run=run)
+
+    def __repr__(self) -> str:
+        s = self.settings
+        return (f"MPC(rate={s.rate:g} Hz, horizon={self.n_horizon} samples, solver={s.solver!r}, "
+                f"optimizer model nx={self.optimizer_model.nx})")
