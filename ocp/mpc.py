@@ -29,17 +29,24 @@ Why it is built this way
   arm) and has the stage-wise structure of an optimal-control problem, which
   is what fatrop's Riccati recursion is for.  acados' real-time iteration
   makes the same trade (one QP per sample about a trajectory).
-* **Energy weights.**  ``Q`` is ``diag(K + k_theta, M)`` at the goal (stiffness
-  and mass matrices of the optimiser model, plus ``angle_weight`` on the shaft
-  angles, which have no stiffness): ``dx' Q dx`` is twice the mechanical energy
-  of the deviation plus a virtual servo spring, a scale-free measure of the
+* **Energy weights.**  ``Q = h diag(e K + k_theta, e M)`` at the goal
+  (stiffness and mass matrices of the optimiser model; ``e`` =
+  ``energy_weight``, ``k_theta`` = ``angle_weight`` on the shaft angles, which
+  have no stiffness): ``dx' Q dx`` is twice the mechanical energy of the
+  deviation plus a virtual servo spring, a scale-free measure of the
   vibration.  ``P`` solves the discrete Riccati equation at the goal, so the
   tail beyond the horizon is costed as by the infinite-horizon regulator.
+  Only the ratio of the two weights to ``torque_weight`` matters much; the
+  defaults trade vibration against the end-effector error (measured, paper
+  arm, optimised move, 1.2x payload, peak tip-2 residual / end-effector
+  error after the 1 s window: angle weight 3e4 with energy weight 1e2: 6.7e-6 /
+  6e-9 m; 1e3 (default): 2.7e-6 / 8.8e-6 m; 1e4: 1.5e-6 / 2.7e-4 m).
 * **Controller rate.**  The first flexible modes of the paper arm are near 50
   Hz.  A zero-order hold samples a mode of frequency ``f`` at ``rate`` as the
   rotation ``2 pi f / rate`` per sample: at 100 Hz the 50 Hz pair rotates by
-  ``pi`` per sample and cannot be steered (the discrete pair has a double
-  eigenvalue -1 and one input direction), so the default rate is 250 Hz.
+  almost ``pi`` per sample and is nearly uncontrollable (an undamped pair
+  sampled at exactly ``pi`` has the transition matrix ``-I`` and one input
+  direction), so the default rate is 250 Hz (1.26 rad per sample).
 * **Fall-back.**  A step whose QP fails (not converged, or an error) applies
   the next correction of the last good plan (zero once that plan is used up),
   and it is recorded in :attr:`MPCRun.fallback_steps`.
@@ -86,12 +93,15 @@ class MPCSettings:
     horizon : float
         Prediction horizon [s] (> 0, at least one sample).  Default 0.1 s,
         five periods of the paper arm's first modes.
+    energy_weight : float
+        Weight of the deviation's mechanical energy in ``Q`` (dimensionless,
+        >= 0): ``dx' Q dx = h (energy_weight dx' diag(K, M) dx + angle_weight
+        |dtheta|^2)`` per sample of length ``h``.
     angle_weight : float
         Weight of the shaft-angle error in ``Q`` [N m/rad], a virtual servo
-        stiffness (>= 0).  Default 300.
+        stiffness (>= 0).
     torque_weight : float
         Weight ``R`` of the torque correction [J/(N m)^2] per sample (> 0).
-        Default 1e-3.
     solver : {"fatrop", "ipopt"}
         Solver of the QP (both through CasADi's ``nlpsol``).
     max_iter : int
@@ -102,8 +112,9 @@ class MPCSettings:
 
     rate: float = 250.0
     horizon: float = 0.1
-    angle_weight: float = 300.0
-    torque_weight: float = 1e-3
+    energy_weight: float = 1e3
+    angle_weight: float = 3e4
+    torque_weight: float = 1e-4
     solver: str = "fatrop"
     max_iter: int = 50
     tol: float = 1e-8
@@ -114,6 +125,7 @@ class MPCSettings:
         if self.horizon * self.rate < 1.0 - 1e-9:
             raise ValueError(f"horizon must hold at least one sample (1/rate = {1 / self.rate:g} s), "
                              f"got {self.horizon!r}")
+        _v.real("energy_weight", self.energy_weight, low=0.0)
         _v.real("angle_weight", self.angle_weight, low=0.0)
         _v.positive("torque_weight", self.torque_weight)
         _v.choice("solver", self.solver, _QP_SOLVERS)
@@ -320,7 +332,7 @@ class MPC:
         K = np.asarray(ca.Function("K", [q], [ca.hessian(V, q)[0]])(self.x_goal[:nq]))
         M = np.asarray(om.mass_matrix(self.x_goal[:nq]))
         K = 0.5 * (K + K.T)
-        Kp = K.copy()
+        Kp, M = s.energy_weight * K, s.energy_weight * M
         for i in om.theta_indices:
             Kp[i, i] += s.angle_weight
         Q = scipy.linalg.block_diag(Kp, M) * self.h
