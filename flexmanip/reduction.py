@@ -247,7 +247,9 @@ def reduce_model(
         As for :class:`FlexibleManipulator`.
     rank_tol : float
         Basis vectors whose M-norm after orthogonalisation falls below this
-        fraction (0 < rank_tol < 1) are dropped as repeats.
+        fraction (0 < rank_tol < 1) are dropped as repeats (and so are those
+        whose squared M-norm is at rounding level, below ``10 k eps`` for
+        ``k`` vectors, whatever ``rank_tol``).
     formulation : {"galerkin", "floating_frame"}
         How the reduced energies are formed.  ``"galerkin"`` (default): the
         full model's energies at ``q = P q_r``, exact on the subspace, but as
@@ -310,7 +312,10 @@ def reduce_model(
     Phi = Phi / np.sqrt(np.einsum("ik,ij,jk->k", Phi, M_ref, Phi))   # unit M-norm: modes and sags alike
     G = Phi.T @ M_ref @ Phi
     g, U = np.linalg.eigh(0.5 * (G + G.T))
-    keep = g > rank_tol**2 * g.max()             # g: squared M-norms of the independent parts
+    # g: squared M-norms of the independent parts, each known to about len(g) eps g.max(); a repeat's g
+    # is rounding (measured 1.03e-16 g.max() for the complete basis under gravity, above rank_tol^2 =
+    # 1e-16), so below 10 len(g) eps g.max() a vector is dropped whatever rank_tol says
+    keep = g > max(rank_tol**2, 10 * g.size * np.finfo(float).eps) * g.max()
     Phi = Phi @ U[:, keep] / np.sqrt(g[keep])
     lam, Z = scipy.linalg.eigh(Phi.T @ K_ref @ Phi, Phi.T @ M_ref @ Phi)
     Phi = Phi @ Z
