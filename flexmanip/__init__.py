@@ -8,6 +8,7 @@ analysis and trajectory optimisation (the companion ``ocp`` package).
 
 from .errors import FileFormatError, ParamsFileError, ResultFileError
 from .params import JointParams, LinkParams, ManipulatorParams, Payload
+from .interface import DerivedCache, ManipulatorModel
 from .model import FlexibleManipulator
 from .equilibrium import EquilibriumResult, static_equilibrium
 from .profiles import (Constant, PiecewiseConstant, PiecewiseCubic, PiecewiseLinear, QuinticMove, Sine,
@@ -18,7 +19,7 @@ from .closed_loop import measurement, simulate_closed_loop
 from .sweep import Case, SweepTable, sweep
 from .linearize import LinearModel, linearize
 from .modal import ModalResult, modal_analysis, natural_frequencies
-from .reduction import ReducedManipulator, reduce_model
+from .reduction import ReducedManipulator, ReductionRecipe, reduce_model
 from .paper import paper_cases, run_paper
 from .animation import animate
 from .plotting_modes import plot_mode_shapes
@@ -31,6 +32,8 @@ __all__ = [
     "Payload",
     "ManipulatorParams",
     "FlexibleManipulator",
+    "ManipulatorModel",
+    "DerivedCache",
     "static_equilibrium",
     "EquilibriumResult",
     "linearize",
@@ -40,6 +43,7 @@ __all__ = [
     "ModalResult",
     "reduce_model",
     "ReducedManipulator",
+    "ReductionRecipe",
     "plot_mode_shapes",
     "simulate",
     "sweep",

@@ -161,15 +161,16 @@ def simulation_ode(model: "FlexibleManipulator") -> ca.Function:
     comp = model.compiled
     if comp is not None:
         return comp.ode
-    vm = getattr(model, "_ode_sim_vm", None)
-    if vm is None:
-        ode, jac = simulation_functions(model)
-        X, U = ca.MX.sym("x", model.nx), ca.MX.sym("u", model.nu)
-        vm = ca.Function("ode_sim", [X, U], [ode(X, U)], ["x", "u"], ["xdot"],
-                         # jac_penalty 0: always use the full (custom) Jacobian, never AD sweeps through ode
-                         {"custom_jacobian": jac, "jac_penalty": 0})
-        model._ode_sim_vm = vm
-    return vm
+    return model.cache.get("codegen.ode_sim_vm", lambda: _vm_simulation_ode(model))
+
+
+def _vm_simulation_ode(model: "FlexibleManipulator") -> ca.Function:
+    """``ode_sim`` in CasADi's VM with the Newton Jacobian as its custom Jacobian."""
+    ode, jac = simulation_functions(model)
+    X, U = ca.MX.sym("x", model.nx), ca.MX.sym("u", model.nu)
+    return ca.Function("ode_sim", [X, U], [ode(X, U)], ["x", "u"], ["xdot"],
+                       # jac_penalty 0: always use the full (custom) Jacobian, never AD sweeps through ode
+                       {"custom_jacobian": jac, "jac_penalty": 0})
 
 
 def simulation_dae(model: "FlexibleManipulator", dae: dict, u: "ca.SX") -> dict:
@@ -390,12 +391,16 @@ def compile_for_run(model: "FlexibleManipulator", duration: float) -> None:
     """
     if model.compiled is not None or not getattr(model, "_compile_enabled", False):
         return
-    if not getattr(model, "_compile_auto", True) or getattr(model, "_compile_pays_tried", False):
+    if not getattr(model, "_compile_auto", True) or "codegen.compile_for_run_tried" in model.cache:
         return
     if find_compiler() is None or not compile_pays(model, duration):
         return
-    model._compile_pays_tried = True           # one attempt per model (a failure warns once)
-    model._compiled = try_compile(model, auto=False)
+    model.cache.set("codegen.compile_for_run_tried", True)    # one attempt per model (a failure warns once)
+    model.cache.set("codegen.compiled", try_compile(model, auto=False))
+
+
+#: the keyword arguments of :func:`compile_model` that :func:`try_compile` passes on
+_COMPILE_KEYWORDS = ("directory", "flags", "force")
 
 
 def try_compile(model: "FlexibleManipulator", auto: bool = False, **kwargs) -> CompiledModel | None:
@@ -405,7 +410,26 @@ def try_compile(model: "FlexibleManipulator", auto: bool = False, **kwargs) -> C
     :data:`AUTO_MAX_INSTRUCTIONS` instructions is only loaded if it is
     already cached (compiling it would take longer than it saves for a
     typical short simulation); otherwise None is returned without a warning.
+
+    Parameters
+    ----------
+    model : FlexibleManipulator
+        The model to compile.
+    auto : bool
+        Apply the size rule above (the ``compile="auto"`` behaviour).
+    **kwargs
+        Passed to :func:`compile_model`: ``directory``, ``flags``, ``force``.
+        Any other keyword is a mistake, refused with a :class:`TypeError`
+        (not turned into a warning and a None like a failed compilation).
+
+    Returns
+    -------
+    CompiledModel or None
     """
+    unknown = sorted(set(kwargs) - set(_COMPILE_KEYWORDS))
+    if unknown:
+        raise TypeError(f"try_compile() got unexpected keyword argument(s) {', '.join(map(repr, unknown))}; "
+                        f"allowed: {', '.join(_COMPILE_KEYWORDS)} (those of compile_model)")
     try:
         if auto and model.ode.n_instructions() > AUTO_MAX_INSTRUCTIONS:
             compiler = find_compiler()

@@ -137,6 +137,9 @@ class FloatingFrameManipulator(ReducedManipulator):
     frequencies : array_like, optional
         Natural frequencies of the modal coordinates [rad/s] (set by
         :func:`~flexmanip.reduce_model`).
+    reduction : ReductionRecipe, optional
+        The :func:`~flexmanip.reduce_model` arguments that made ``basis``
+        (set by :func:`~flexmanip.reduce_model`).
     """
 
     formulation = "floating_frame"

@@ -17,7 +17,6 @@ link (in its hub frame) and the end-effector XY position; ``D = 0``.
 
 from __future__ import annotations
 
-import weakref
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -41,15 +40,11 @@ class _Derivatives:
 
     def __init__(self, model: FlexibleManipulator) -> None:
         self._model = model
-        self._fns: dict[str, ca.Function] = {}
 
     def __getattr__(self, name: str) -> ca.Function:
-        if name.startswith("_"):
+        if name.startswith("_") or name not in _DERIVATIVES:
             raise AttributeError(name)
-        fn = self._fns.get(name)
-        if fn is None:
-            fn = self._fns[name] = self._build(name)
-        return fn
+        return self._model.cache.get(f"linearize.{name}", lambda: self._build(name))
 
     def _build(self, name: str) -> ca.Function:
         model = self._model
@@ -73,16 +68,12 @@ class _Derivatives:
         raise AttributeError(name)
 
 
-# per-model cache (weak: dropped with the model)
-_CACHE: "weakref.WeakKeyDictionary[FlexibleManipulator, _Derivatives]" = weakref.WeakKeyDictionary()
+_DERIVATIVES = ("Mf", "fx", "fu", "dMv", "V", "out")
 
 
 def _functions(model: FlexibleManipulator) -> _Derivatives:
-    """The model's derivative functions (cached per model)."""
-    d = _CACHE.get(model)
-    if d is None:
-        d = _CACHE[model] = _Derivatives(model)
-    return d
+    """The model's derivative functions (kept in ``model.cache`` as ``"linearize.<name>"``)."""
+    return _Derivatives(model)
 
 
 def _vector(name: str, value: Any, n: int, what: str) -> np.ndarray:

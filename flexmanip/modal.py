@@ -69,7 +69,6 @@ from __future__ import annotations
 
 import math
 import warnings
-import weakref
 from dataclasses import dataclass, field
 from typing import Any, Iterable
 
@@ -87,9 +86,6 @@ __all__ = ["ModalResult", "modal_analysis", "natural_frequencies", "PARTS"]
 
 #: Names of the parts whose kinetic-energy shares are reported.
 PARTS: tuple[str, ...] = ("motor", "hub", "link", "payload")
-
-_KIN_CACHE: "weakref.WeakKeyDictionary[FlexibleManipulator, ca.Function]" = weakref.WeakKeyDictionary()
-
 
 @dataclass(frozen=True)
 class ModalResult:
@@ -251,16 +247,16 @@ def _operating_point(
 # kinetic-energy split
 # ----------------------------------------------------------------------
 def _kinematic_jacobians(model: FlexibleManipulator) -> ca.Function:
-    fn = _KIN_CACHE.get(model)
-    if fn is None:
+    """``x -> (d beta/dq, d vec(joint_positions)/dq, d end_effector/dq)`` (kept in ``model.cache``)."""
+    def build() -> ca.Function:
         s = model.symbols()
         x, q = s["x"], s["q"]
         beta = model.hub_angles(x)
         xy = model.joint_positions(x)
         ee = model.end_effector(x)
-        fn = ca.Function("kin_jac", [x], [ca.jacobian(beta, q), ca.jacobian(ca.vec(xy), q), ca.jacobian(ee, q)])
-        _KIN_CACHE[model] = fn
-    return fn
+        return ca.Function("kin_jac", [x], [ca.jacobian(beta, q), ca.jacobian(ca.vec(xy), q), ca.jacobian(ee, q)])
+
+    return model.cache.get("modal.kinematic_jacobians", build)
 
 
 def part_mass_matrices(model: FlexibleManipulator, x: np.ndarray) -> dict[str, np.ndarray]:
@@ -279,10 +275,9 @@ def part_mass_matrices(model: FlexibleManipulator, x: np.ndarray) -> dict[str, n
         module docstring for their construction.
     """
     x, _ = _check_point(model, x, None)
-    full = getattr(model, "full_model", None)
-    if full is not None:            # a ReducedManipulator: project the full model's parts on its basis
+    if model.is_reduced:            # project the full model's parts on the reduction's basis
         P = model.basis
-        return {name: P.T @ part @ P for name, part in part_mass_matrices(full, model.expand(x)).items()}
+        return {name: P.T @ part @ P for name, part in part_mass_matrices(model.full_model, model.expand(x)).items()}
     p = model.params
     nq = model.nq
     Jb, Jp, Je = (np.asarray(a) for a in _kinematic_jacobians(model)(x))
@@ -491,9 +486,8 @@ def modal_analysis(
 
 def _elastic_stiffness(model: FlexibleManipulator) -> np.ndarray:
     """Hessian of the strain energy (beams and joint springs) in the model's coordinates."""
-    full = getattr(model, "full_model", None)
-    if full is not None:            # a ReducedManipulator
-        return model.basis.T @ _elastic_stiffness(full) @ model.basis
+    if model.is_reduced:
+        return model.basis.T @ _elastic_stiffness(model.full_model) @ model.basis
     p = model.params
     K = np.zeros((model.nq, model.nq))
     for link, joint, lay in zip(p.links, p.joints, model._layout):

@@ -36,6 +36,7 @@ import numpy as np
 
 from . import fem
 from ._symbolic import spd_solve
+from .interface import DerivedCache
 from .params import ManipulatorParams
 
 __all__ = ["FlexibleManipulator"]
@@ -113,6 +114,21 @@ class FlexibleManipulator:
         acts on ``theta_i``).
     build_time : float
         Seconds spent forming the expressions and functions.
+    cache : DerivedCache
+        Functions derived from the model on demand (Jacobians, integrators,
+        the compiled right-hand side), each built once
+        (:class:`flexmanip.DerivedCache`).
+    is_reduced : bool
+        False (True on a :class:`~flexmanip.ReducedManipulator`).
+    full_model : FlexibleManipulator
+        The model itself (a reduction's full model on a reduction).
+    reduction : None
+        (The :class:`~flexmanip.ReductionRecipe` on a reduction.)
+
+    Notes
+    -----
+    Satisfies :class:`flexmanip.ManipulatorModel`, the interface every model
+    offers; so do its reductions.
     """
 
     def __init__(self, params: ManipulatorParams, compile: "bool | str" = "auto") -> None:
@@ -122,21 +138,16 @@ class FlexibleManipulator:
         compile_enabled = codegen.compile_enabled(compile)   # validates the switch before the build
         start = time.perf_counter()
         self.params = params
-        self._layout = self._make_layout(params)
+        self._compile_enabled = compile_enabled
+        self._compile_auto = compile is not True
+        self.cache = DerivedCache()
+        self._define_coordinates()
         self.nq = len(self.coordinate_names)
         self.nx = 2 * self.nq
         self.nu = params.n_links
         self.state_names = self.coordinate_names + [n + "_dot" for n in self.coordinate_names]
         self._build()
         self.build_time = time.perf_counter() - start
-        self._setup_compilation(compile, compile_enabled)
-
-    def _setup_compilation(self, compile: "bool | str", enabled: bool) -> None:
-        """State of the lazily compiled functions; compile now when ``compile is True``."""
-        self._compile_enabled = enabled
-        self._compile_auto = compile is not True
-        self._compiled = None
-        self._compile_tried = False
         if compile is True and self._compile_enabled:
             self.compiled  # noqa: B018 - compile (or load from the cache) now
 
@@ -146,36 +157,44 @@ class FlexibleManipulator:
 
         Compiled (or loaded from the on-disk cache) on first access; None when
         compilation is switched off or impossible (then with a warning).
+        Kept in :attr:`cache` (entry ``"codegen.compiled"``).
         """
-        if not self._compile_tried:
-            self._compile_tried = True
-            if self._compile_enabled:
-                from . import codegen
-                self._compiled = codegen.try_compile(self, auto=self._compile_auto)
-        return self._compiled
+        return self.cache.get("codegen.compiled", self._compile_on_first_use)
+
+    def _compile_on_first_use(self) -> "object | None":
+        if not self._compile_enabled:
+            return None
+        from . import codegen
+        return codegen.try_compile(self, auto=self._compile_auto)
+
+    # ------------------------------------------------------------------
+    # what kind of model (flexmanip.ManipulatorModel)
+    # ------------------------------------------------------------------
+    @property
+    def is_reduced(self) -> bool:
+        """False: this is the finite-element arm itself (True on its reductions)."""
+        return self.full_model is not self
+
+    @property
+    def full_model(self) -> "FlexibleManipulator":
+        """The full arm this model stands for: the model itself (a reduction's full model on a reduction)."""
+        return self
+
+    @property
+    def reduction(self) -> "object | None":
+        """None: a full model is not a reduction (a :class:`~flexmanip.ReductionRecipe` on reductions)."""
+        return None
 
     # ------------------------------------------------------------------
     # coordinates
     # ------------------------------------------------------------------
-    def _make_layout(self, p: ManipulatorParams) -> list[_LinkLayout]:
-        names: list[str] = []
-        rigid_idx: list[tuple[int, int | None]] = []
-        for i, joint in enumerate(p.joints, start=1):
-            names.append(f"theta{i}")
-            t = len(names) - 1
-            psi = None
-            if not joint.rigid:
-                names.append(f"psi{i}")
-                psi = len(names) - 1
-            rigid_idx.append((t, psi))
-        layout = []
-        for i, (link, (t, psi)) in enumerate(zip(p.links, rigid_idx), start=1):
-            start = len(names)
-            for k in range(1, link.n_elements + 1):
-                names += [f"w{i}_{k}", f"s{i}_{k}"]
-            layout.append(_LinkLayout(t, psi, tuple(range(start, len(names)))))
-        self.coordinate_names = names
-        return layout
+    def _define_coordinates(self) -> None:
+        """Set :attr:`coordinate_names` (and the per-link index layout) from :attr:`params`.
+
+        Called by the constructor before :meth:`_build`; a subclass with other
+        coordinates overrides both.
+        """
+        self.coordinate_names, self._layout = _coordinate_layout(self.params)
 
     @property
     def theta_indices(self) -> list[int]:
@@ -195,11 +214,28 @@ class FlexibleManipulator:
     def index(self, name: str) -> int:
         """Position of a coordinate or state name in ``q`` or ``x``.
 
+        Parameters
+        ----------
+        name : str
+            A coordinate name (its position in ``q``, which is also its
+            position in ``x``) or a state name, one of :attr:`state_names`
+            (e.g. ``"theta1"``, ``"w1_2_dot"``).
+
+        Returns
+        -------
+        int
+            Position of ``name`` in :attr:`state_names`.
+
         Raises
         ------
+        TypeError
+            If ``name`` is not a string.
         KeyError
             If ``name`` is not in :attr:`state_names`.
         """
+        from ._validate import instance
+
+        instance("name", name, str, what=f"a state name (str, one of {self.state_names})")
         try:
             return self.state_names.index(name)
         except ValueError:
@@ -417,6 +453,27 @@ class FlexibleManipulator:
 
     def __repr__(self) -> str:
         return f"FlexibleManipulator(n_links={self.params.n_links}, nq={self.nq})"
+
+
+def _coordinate_layout(p: ManipulatorParams) -> tuple[list[str], list[_LinkLayout]]:
+    """Coordinate names of the arm ``p`` and, per link, where its coordinates sit in ``q``."""
+    names: list[str] = []
+    rigid_idx: list[tuple[int, int | None]] = []
+    for i, joint in enumerate(p.joints, start=1):
+        names.append(f"theta{i}")
+        t = len(names) - 1
+        psi = None
+        if not joint.rigid:
+            names.append(f"psi{i}")
+            psi = len(names) - 1
+        rigid_idx.append((t, psi))
+    layout = []
+    for i, (link, (t, psi)) in enumerate(zip(p.links, rigid_idx), start=1):
+        start = len(names)
+        for k in range(1, link.n_elements + 1):
+            names += [f"w{i}_{k}", f"s{i}_{k}"]
+        layout.append(_LinkLayout(t, psi, tuple(range(start, len(names)))))
+    return names, layout
 
 
 def _rotate(v: ca.SX, angle: ca.SX) -> ca.SX:

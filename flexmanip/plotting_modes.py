@@ -11,7 +11,6 @@ amplitude.  The amplitude ``a`` makes the largest point displacement
 
 from __future__ import annotations
 
-import weakref
 from typing import Any, Iterable
 
 import casadi as ca
@@ -23,7 +22,11 @@ from .model import FlexibleManipulator
 
 __all__ = ["plot_mode_shapes", "mode_displacement"]
 
-_JAC_CACHE: "weakref.WeakKeyDictionary[FlexibleManipulator, ca.Function]" = weakref.WeakKeyDictionary()
+def _centerline_jacobian(model: FlexibleManipulator) -> ca.Function:
+    """``x -> (centerline, d vec(centerline)/dq)``."""
+    s = model.symbols()
+    c = model.centerline(s["x"])
+    return ca.Function("centerline_jac", [s["x"]], [c, ca.jacobian(ca.vec(c), s["q"])])
 
 
 def mode_displacement(result: ModalResult, mode: int) -> tuple[np.ndarray, np.ndarray]:
@@ -49,13 +52,8 @@ def mode_displacement(result: ModalResult, mode: int) -> tuple[np.ndarray, np.nd
     mode = _v.integer("mode", mode)
     if not (0 <= mode < result.n_modes):
         raise ValueError(f"mode must be in 0..{result.n_modes - 1}, got {mode!r}")
-    fn = _JAC_CACHE.get(model)
-    if fn is None:
-        s = model.symbols()
-        c = model.centerline(s["x"])
-        fn = ca.Function("centerline_jac", [s["x"]], [c, ca.jacobian(ca.vec(c), s["q"])])
-        _JAC_CACHE[model] = fn
-    base, J = (np.asarray(a) for a in fn(result.x))
+    base, J = (np.asarray(a) for a in model.cache.get("plotting_modes.centerline_jacobian",
+                                                      lambda: _centerline_jacobian(model))(result.x))
     phi = np.real(result.modes[:, int(mode)])
     delta = (J @ phi).reshape(base.shape, order="F")
     return base, delta

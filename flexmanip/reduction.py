@@ -29,22 +29,134 @@ basis, so the reduced model's static equilibria there are the full model's.
 
 from __future__ import annotations
 
-import time
+from dataclasses import dataclass
 from typing import Any, Sequence
 
 import casadi as ca
 import numpy as np
 import scipy.linalg
 
-from .model import FlexibleManipulator, _LinkLayout
+from . import _validate as _v
+from .model import FlexibleManipulator
 
-__all__ = ["ReducedManipulator", "reduce_model"]
+__all__ = ["ReducedManipulator", "ReductionRecipe", "reduce_model"]
+
+_SHAFTS = ("free", "locked")
+_FORMULATIONS = ("galerkin", "floating_frame")
+
+
+@dataclass(frozen=True)
+class ReductionRecipe:
+    """How :func:`reduce_model` made a reduced model: the arguments that rebuild it.
+
+    Every reduced model made by :func:`reduce_model` carries its recipe
+    (``reduced.reduction``), and so does a :class:`~flexmanip.SimulationResult`
+    simulated on it, in memory and in its saved files: a reloaded result
+    rebuilds the reduced model with ``recipe.apply(full)``.  The reduction is
+    deterministic, so the rebuilt model has the same basis and equations.
+
+    Attributes
+    ----------
+    n_modes : int
+        Modes kept per configuration (>= 1).
+    at : tuple of tuple of float
+        The shaft configurations [rad] the modes were taken at, one tuple of
+        ``N`` angles each (``reduce_model``'s default ``at=None`` is recorded
+        as the one configuration ``theta = 0``).
+    shafts : {"free", "locked"}
+        Which modes (see :func:`reduce_model`).
+    rank_tol : float
+        Basis rank tolerance, 0 < rank_tol < 1.
+    formulation : {"galerkin", "floating_frame"}
+        How the reduced energies are formed.
+    """
+
+    n_modes: int
+    at: tuple
+    shafts: str = "free"
+    rank_tol: float = 1e-8
+    formulation: str = "galerkin"
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__                           # frozen: normalise in place
+        set_(self, "n_modes", _v.integer("n_modes", self.n_modes, low=1))
+        at = _v.real_array("at", self.at, (None, None), shape_text="(k, N) (k >= 1 shaft configurations [rad])")
+        if at.shape[0] < 1 or at.shape[1] < 1:
+            raise ValueError(f"at must hold at least one shaft configuration, got shape {at.shape}")
+        set_(self, "at", tuple(tuple(float(v) for v in row) for row in at))
+        set_(self, "shafts", _v.choice("shafts", self.shafts, _SHAFTS))
+        set_(self, "rank_tol", _v.real("rank_tol", self.rank_tol, low=0.0, high=1.0, low_inclusive=False,
+                                       high_inclusive=False))
+        set_(self, "formulation", _v.choice("formulation", self.formulation, _FORMULATIONS))
+
+    def apply(self, model: FlexibleManipulator, compile: "bool | str" = "auto") -> "ReducedManipulator":
+        """Reduce ``model`` with this recipe.
+
+        Parameters
+        ----------
+        model : FlexibleManipulator
+            The full arm (with ``N`` joints, ``N`` the length of each
+            configuration in :attr:`at`).
+        compile : {"auto", True, False}
+            As for :class:`FlexibleManipulator` (not part of the recipe: it
+            changes how fast the model runs, not its equations).
+
+        Returns
+        -------
+        ReducedManipulator
+            ``reduce_model(model, n_modes, at, shafts=..., rank_tol=..., formulation=...)``.
+        """
+        return reduce_model(model, self.n_modes, [list(c) for c in self.at], shafts=self.shafts,
+                            compile=compile, rank_tol=self.rank_tol, formulation=self.formulation)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The recipe as plain JSON types (what result files store).
+
+        Returns
+        -------
+        dict
+            Keys ``n_modes``, ``at`` (list of lists), ``shafts``, ``rank_tol``, ``formulation``.
+        """
+        return {"n_modes": self.n_modes, "at": [list(c) for c in self.at], "shafts": self.shafts,
+                "rank_tol": self.rank_tol, "formulation": self.formulation}
+
+    @classmethod
+    def from_dict(cls, data: Any) -> "ReductionRecipe":
+        """The recipe written by :meth:`to_dict` (validated).
+
+        Parameters
+        ----------
+        data : dict
+            Keys as in :meth:`to_dict`; ``shafts``, ``rank_tol`` and
+            ``formulation`` may be omitted (defaults), other keys are refused.
+
+        Returns
+        -------
+        ReductionRecipe
+
+        Raises
+        ------
+        TypeError, ValueError
+            Not a dict, unknown or missing keys, or invalid values (naming them).
+        """
+        _v.instance("data", data, dict, what="a dict (ReductionRecipe.to_dict())")
+        known = ("n_modes", "at", "shafts", "rank_tol", "formulation")
+        unknown = sorted(set(map(str, data)) - set(known))
+        if unknown:
+            raise ValueError(f"data: unknown reduction recipe key(s) {unknown}; known: {', '.join(known)}")
+        missing = [k for k in ("n_modes", "at") if k not in data]
+        if missing:
+            raise ValueError(f"data: the reduction recipe has no {', '.join(missing)}")
+        return cls(**data)
 
 
 class ReducedManipulator(FlexibleManipulator):
     """A :class:`FlexibleManipulator` projected on shaft angles and a few modes.
 
-    Build it with :func:`reduce_model`.  It is used like the full model
+    Build it with :func:`reduce_model`.  It is built by the
+    :class:`FlexibleManipulator` constructor (with its own coordinates and
+    energies) and offers the same :class:`~flexmanip.ManipulatorModel`
+    interface, so it is used like the full model
     (``ode``, ``mass_matrix``, ``force``, ``energy``, ``tip_deflection``,
     ``end_effector``, simulation, modal analysis, static equilibrium, and as an
     optimiser model in :class:`ocp.RestToRest`); its coordinates are
@@ -62,11 +174,19 @@ class ReducedManipulator(FlexibleManipulator):
     frequencies : array_like, optional
         Locked-shaft natural frequencies of the modal coordinates [rad/s]
         (set by :func:`reduce_model`), stored as the attribute.
+    reduction : ReductionRecipe, optional
+        The :func:`reduce_model` arguments that made ``basis`` (set by
+        :func:`reduce_model`); without it a result simulated on this model
+        cannot rebuild it after saving.
 
     Attributes
     ----------
     full_model : FlexibleManipulator
-        The model that was reduced.
+        The model that was reduced (:class:`~flexmanip.ManipulatorModel`).
+    is_reduced : bool
+        True.
+    reduction : ReductionRecipe or None
+        As above.
     basis : numpy.ndarray
         ``P``, as above.
     frequencies : numpy.ndarray
@@ -75,8 +195,8 @@ class ReducedManipulator(FlexibleManipulator):
     """
 
     def __init__(self, full: FlexibleManipulator, basis: np.ndarray, compile: "bool | str" = "auto",
-                 frequencies: "np.ndarray | None" = None) -> None:
-        if not isinstance(full, FlexibleManipulator) or isinstance(full, ReducedManipulator):
+                 frequencies: "np.ndarray | None" = None, reduction: "ReductionRecipe | None" = None) -> None:
+        if not isinstance(full, FlexibleManipulator) or full.is_reduced:
             raise TypeError(f"full must be a (full) FlexibleManipulator, got {type(full).__name__}")
         P = np.asarray(basis, dtype=float)
         N = full.nu
@@ -88,30 +208,39 @@ class ReducedManipulator(FlexibleManipulator):
         if not np.array_equal(P[:, :N], shaft_cols) or np.any(P[full.theta_indices, N:]):
             raise ValueError("basis: the first N columns must be the shaft-angle unit vectors and "
                              "the other columns must not move the shafts")
-        from . import codegen
-        compile_enabled = codegen.compile_enabled(compile)
-        start = time.perf_counter()
-        self.full_model = full
-        self.basis = P
-        self.params = full.params
+        if reduction is not None and not isinstance(reduction, ReductionRecipe):
+            raise TypeError(f"reduction must be a ReductionRecipe or None, got {type(reduction).__name__}")
         n_modes = P.shape[1] - N
-        self.coordinate_names = [f"theta{i}" for i in range(1, N + 1)] + [f"eta{k}" for k in range(1, n_modes + 1)]
-        self._layout = [_LinkLayout(i, None, ()) for i in range(N)]
-        self.nq = P.shape[1]
-        self.nx = 2 * self.nq
-        self.nu = N
-        self.state_names = self.coordinate_names + [n + "_dot" for n in self.coordinate_names]
-        self.input_matrix = P.T @ full.input_matrix
+        self._full = full
+        self._reduction = reduction
+        self.basis = P
         self.frequencies = np.zeros(n_modes) if frequencies is None else np.asarray(frequencies, dtype=float)
+        super().__init__(full.params, compile=compile)
 
+    def _define_coordinates(self) -> None:
+        """Shaft angles ``theta1..thetaN``, then the modal coordinates ``eta1..etaK``."""
+        N = self._full.nu
+        self.coordinate_names = ([f"theta{i}" for i in range(1, N + 1)]
+                                 + [f"eta{k}" for k in range(1, self.basis.shape[1] - N + 1)])
+
+    def _build(self) -> None:
         q = ca.SX.sym("q", self.nq)
         qd = ca.SX.sym("qd", self.nq)
         u = ca.SX.sym("u", self.nu)
+        self.input_matrix = self.basis.T @ self._full.input_matrix
         T, V, Q_damp, outputs = self._energies(q, qd)
         self._make_functions(q, qd, u, T, V, Q_damp, outputs)
-        self.centerline_link = full.centerline_link
-        self.build_time = time.perf_counter() - start
-        self._setup_compilation(compile, compile_enabled)
+        self.centerline_link = self._full.centerline_link
+
+    @property
+    def full_model(self) -> FlexibleManipulator:
+        """The model that was reduced."""
+        return self._full
+
+    @property
+    def reduction(self) -> "ReductionRecipe | None":
+        """How :func:`reduce_model` made this model (None when built from a hand-written basis)."""
+        return self._reduction
 
     #: how the energies are formed: "galerkin" (the full model's, at ``q = P q_r``)
     formulation = "galerkin"
@@ -131,6 +260,11 @@ class ReducedManipulator(FlexibleManipulator):
         return T, V, Q_damp, outputs
 
     @property
+    def theta_indices(self) -> list[int]:
+        """Indices of the shaft angles ``theta_i`` in ``q``: the first ``N``."""
+        return list(range(self.nu))
+
+    @property
     def psi_indices(self) -> list[int]:
         """Empty: the joint torsion is inside the modal coordinates."""
         return []
@@ -138,7 +272,7 @@ class ReducedManipulator(FlexibleManipulator):
     @property
     def elastic_indices(self) -> list[list[int]]:
         """Empty per link: the deflections are inside the modal coordinates."""
-        return [[] for _ in self._layout]
+        return [[] for _ in range(self.nu)]
 
     @property
     def modal_indices(self) -> list[int]:
@@ -275,7 +409,7 @@ def reduce_model(
     from .equilibrium import static_equilibrium
     from .modal import modal_analysis
 
-    if not isinstance(model, FlexibleManipulator) or isinstance(model, ReducedManipulator):
+    if not isinstance(model, FlexibleManipulator) or model.is_reduced:
         raise TypeError(f"model must be a (full) FlexibleManipulator, got {type(model).__name__}")
     n_free = model.nq - model.nu
     if n_free == 0:
@@ -284,9 +418,9 @@ def reduce_model(
         raise ValueError(f"n_modes must be an integer in 1..{n_free}, got {n_modes!r}")
     if isinstance(rank_tol, bool) or not isinstance(rank_tol, (int, float)) or not 0 < rank_tol < 1:
         raise ValueError(f"rank_tol must be a number in (0, 1), got {rank_tol!r}")
-    if shafts not in ("free", "locked"):
+    if shafts not in _SHAFTS:
         raise ValueError(f"shafts must be 'free' or 'locked', got {shafts!r}")
-    if formulation not in ("galerkin", "floating_frame"):
+    if formulation not in _FORMULATIONS:
         raise ValueError(f"formulation must be 'galerkin' or 'floating_frame', got {formulation!r}")
     configs = _check_configurations(at, model.nu)
     thetas = model.theta_indices
@@ -328,4 +462,5 @@ def reduce_model(
     cls = ReducedManipulator
     if formulation == "floating_frame":
         from .floating_frame import FloatingFrameManipulator as cls   # noqa: N813 - the class to build
-    return cls(model, P, compile=compile, frequencies=np.sqrt(np.maximum(lam, 0.0)))
+    recipe = ReductionRecipe(int(n_modes), np.asarray(configs), shafts, float(rank_tol), formulation)
+    return cls(model, P, compile=compile, frequencies=np.sqrt(np.maximum(lam, 0.0)), reduction=recipe)

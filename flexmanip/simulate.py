@@ -285,7 +285,7 @@ def _make_integrator(
         # MPC) reuse them instead of rebuilding (~5 ms each for the paper arm, more for big models)
         key = _integrator_key(model, kind, tout, torque, (rtol, atol, max_step, max_num_steps, nx, nu, control),
                               options)
-        cache = model.__dict__.setdefault("_integrator_cache", OrderedDict())
+        cache = model.cache.get("simulate.integrators", OrderedDict)
         if key in cache:
             cache.move_to_end(key)
             return cache[key]

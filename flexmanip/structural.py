@@ -235,16 +235,18 @@ class RadauLibrary:
 
 
 def library(model: Any, *, directory: "str | os.PathLike | None" = None) -> RadauLibrary:
-    """The compiled Radau integrator of ``model`` (compiled on first use, cached on disk and on the model).
+    """The compiled Radau integrator of ``model`` (compiled on first use, cached on disk and in ``model.cache``).
 
     Raises
     ------
     RuntimeError
         If no C compiler is found or compilation fails.
     """
-    lib = getattr(model, "_radau_library", None)
-    if lib is not None:
-        return lib
+    return model.cache.get("structural.radau_library", lambda: _build_library(model, directory))
+
+
+def _build_library(model: Any, directory: "str | os.PathLike | None") -> RadauLibrary:
+    """Compile (or load from the disk cache) the Radau integrator of ``model``."""
     from .codegen import _SUFFIX, cache_dir, find_compiler
     start = time.perf_counter()
     compiler = find_compiler()
@@ -279,21 +281,18 @@ def library(model: Any, *, directory: "str | os.PathLike | None" = None) -> Rada
             fn.argtypes = [ctypes.c_void_p] * 16
             _LIBS[key_s] = cdll
     work = tuple(max(getattr(resid, k)(), getattr(mass, k)()) for k in ("sz_arg", "sz_res", "sz_iw", "sz_w"))
-    lib = RadauLibrary(_LIBS[key_s], path, work, from_cache, time.perf_counter() - start)
-    model._radau_library = lib
-    return lib
+    return RadauLibrary(_LIBS[key_s], path, work, from_cache, time.perf_counter() - start)
 
 
 def _frozen_matrices(model: Any) -> tuple[np.ndarray, np.ndarray]:
-    """``K = -df/dq`` and ``C = -df/dqd`` at the origin (cached on the model)."""
-    kc = getattr(model, "_radau_kc", None)
-    if kc is None:
+    """``K = -df/dq`` and ``C = -df/dqd`` at the origin (kept in ``model.cache``)."""
+    def build() -> tuple[np.ndarray, np.ndarray]:
         s = model.symbols()
         jf = ca.Function("jf", [s["x"], s["u"]], [ca.jacobian(s["f"], s["q"]), ca.jacobian(s["f"], s["qd"])])
         Kq, Cq = (np.asarray(v, dtype=float) for v in jf(np.zeros(model.nx), np.zeros(model.nu)))
-        kc = (-Kq, -Cq)
-        model._radau_kc = kc
-    return kc
+        return -Kq, -Cq
+
+    return model.cache.get("structural.frozen_matrices", build)
 
 
 def _ptr(a: np.ndarray) -> int:

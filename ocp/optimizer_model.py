@@ -120,7 +120,7 @@ def default_optimizer_model(model: fm.FlexibleManipulator, start: Sequence[float
         floating-frame reduction.
     """
     n_free = model.nq - model.nu
-    if n_free == 0 or isinstance(model, fm.ReducedManipulator):
+    if n_free == 0 or model.is_reduced:
         return model
     at = [np.asarray(start, float), np.asarray(goal, float)]
 

@@ -638,7 +638,7 @@ class RestToRest:
     def _to_optimizer_coordinates(self):
         """Map from full-model states to the first optimiser model's, or None when there is none."""
         m, full = self.models[0], self.model
-        if getattr(m, "full_model", None) is full and hasattr(m, "project"):
+        if m.is_reduced and m.full_model is full:
             return m.project
         if m.nx == full.nx:
             return lambda x: np.asarray(x, float)

@@ -335,7 +335,7 @@ def refine(problem: RestToRest | SmoothRestToRest, solution: OCPSolution, *, n_m
         jacobian_model = _cheap_model(model, n_modes, problem.goal)
     elif not isinstance(jacobian_model, fm.FlexibleManipulator) or jacobian_model.nu != model.nu:
         raise TypeError("jacobian_model must be a FlexibleManipulator with the model's number of joints")
-    if getattr(jacobian_model, "full_model", jacobian_model).nx != model.nx:
+    if jacobian_model.full_model.nx != model.nx:
         raise ValueError("jacobian_model must be a reduction of the model (flexmanip.reduce_model) "
                          "or have the model's states")
     for m in others:

@@ -42,9 +42,7 @@ def test_public_callable_has_docstring(qualname, obj):
 
 # Public callables in modules whose owners are rewriting them in parallel (issue 15 left them alone);
 # the test still runs and must fail there until they are documented (strict xfail).
-KNOWN_GAPS = {
-    "flexmanip.FlexibleManipulator.index": "flexmanip/model.py: index(name) has no Parameters section",
-}
+KNOWN_GAPS: dict[str, str] = {}
 
 
 def _signature_names(target):
@@ -69,6 +67,8 @@ def test_every_argument_is_documented(qualname, obj):
         pytest.xfail(KNOWN_GAPS[qualname])
     doc = inspect.getdoc(obj) or ""
     target, kinds = obj, PARAMETER_SECTIONS
+    if inspect.isclass(obj) and getattr(obj, "_is_protocol", False):
+        return              # a typing.Protocol has no constructor (typing's *args, **kwargs stub); methods are checked
     if inspect.isclass(obj):
         target = obj.__init__
         kinds = PARAMETER_SECTIONS + ("Attributes",)

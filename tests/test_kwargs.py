@@ -36,8 +36,10 @@ def _public_kwargs_callables():
                     continue
                 members = [(name, obj)]
                 if inspect.isclass(obj):
+                    # a typing.Protocol cannot be instantiated: its __init__ is typing's (*args, **kwargs) stub
+                    protocol = getattr(obj, "_is_protocol", False)
                     members = [(f"{name}.{k}", getattr(v, "__func__", v)) for k, v in vars(obj).items()
-                               if (not k.startswith("_") or k == "__init__")
+                               if (not k.startswith("_") or (k == "__init__" and not protocol))
                                and (inspect.isfunction(getattr(v, "__func__", v)))]
                 for qual, f in members:
                     try:
@@ -80,9 +82,8 @@ KWARG_TESTS = {
     "flexmanip.codegen.try_compile": lambda m: _no_warnings(lambda: fm.codegen.try_compile(m, **{BOGUS: 1})),
 }
 
-# owned by another engineer in this round (flexmanip/codegen.py): swallows the TypeError into a
-# CompilationWarning and returns None.  Strict xfail: it must fail until fixed there.
-KNOWN_GAPS = {"flexmanip.codegen.try_compile": "codegen.try_compile turns an unknown keyword into a warning"}
+# public functions whose unknown-keyword check is known to be missing (strict xfail): none
+KNOWN_GAPS: dict[str, str] = {}
 
 
 def _no_warnings(fn):

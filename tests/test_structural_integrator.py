@@ -211,9 +211,9 @@ def test_options_are_refused_and_no_compiler_falls_back_to_cvodes(model, x0, mon
 def test_the_library_is_built_once_per_model(model, x0):
     t = np.linspace(0.0, 0.05, 11)
     fm.simulate(model, t, TORQUE, x0=x0, integrator="radau")
-    lib = model._radau_library
+    lib = model.cache["structural.radau_library"]
     fm.simulate(model, t, TORQUE, x0=x0, integrator="radau")
-    assert model._radau_library is lib
+    assert model.cache["structural.radau_library"] is lib
     twin = _arm(joint_stiffness=2000.0)                          # same model: loaded from the disk cache
     assert structural.library(twin).from_cache
 
@@ -221,12 +221,12 @@ def test_the_library_is_built_once_per_model(model, x0):
 def test_cvodes_integrators_are_reused_across_calls(model, x0):
     t = np.linspace(0.0, 0.05, 11)
     a = fm.simulate(model, t, np.full((11, 1), 0.1))
-    n = len(model._integrator_cache)
+    n = len(model.cache["simulate.integrators"])
     b = fm.simulate(model, t, np.full((11, 1), -0.2))            # same grid shape, other torque values
-    assert len(model._integrator_cache) == n and a.success and b.success
+    assert len(model.cache["simulate.integrators"]) == n and a.success and b.success
     assert not np.allclose(a.x[-1], b.x[-1])                     # and they did use the new values
     fm.simulate(model, t, TORQUE, x0=x0, rtol=1e-7)              # other tolerance: one more
-    assert len(model._integrator_cache) == n + 1
+    assert len(model.cache["simulate.integrators"]) == n + 1
 
 
 def test_tolerances_per_accuracy_level():
