@@ -31,9 +31,13 @@ try:  # Python >= 3.11
 except ModuleNotFoundError:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-__all__ = ["FORMAT", "read_npz", "read_csv"]
+__all__ = ["FORMAT", "MODEL_COMMENT", "MODEL_KINDS", "read_npz", "read_csv"]
 
 FORMAT = "flexmanip.SimulationResult/1"
+#: the kinds of model a result records (``SimulationResult.model_kind``)
+MODEL_KINDS = ("full", "reduced")
+#: the CSV comment line that records the model: this prefix, then the JSON of the npz header's "model"
+MODEL_COMMENT = "# flexmanip model: "
 _NOT_OURS = "not a flexmanip SimulationResult file (written by SimulationResult.save)"
 _ENTRIES = ("t", "x", "u", "header", "params")
 _HEADER_TYPES = {"state_names": list, "success": bool, "status": str, "message": str, "stats": dict,
@@ -93,6 +97,31 @@ def read_npz(path: Path) -> dict[str, Any]:
     return dict(t=raw["t"], x=raw["x"], u=raw["u"], params=params, **header)
 
 
+def _model_record(path: Path, record: Any) -> dict[str, Any]:
+    """``model_kind`` and ``reduction`` of a stored ``{"kind": ..., "reduction": ...}`` (None: a full model).
+
+    Files written before the model kind was recorded have no record: they
+    load as results of the full model.
+    """
+    from .reduction import ReductionRecipe
+
+    if record is None:
+        return {"model_kind": "full", "reduction": None}
+    if not isinstance(record, dict) or set(record) != {"kind", "reduction"}:
+        raise ResultFileError(path, f"the model record must be {{'kind': ..., 'reduction': ...}}, got {record!r}")
+    if record["kind"] not in MODEL_KINDS:
+        raise ResultFileError(path, f"the model kind must be one of {MODEL_KINDS}, got {record['kind']!r}")
+    recipe = record["reduction"]
+    if recipe is not None:
+        if record["kind"] != "reduced":
+            raise ResultFileError(path, "the model record holds a reduction recipe but its kind is 'full'")
+        try:
+            recipe = ReductionRecipe.from_dict(recipe)
+        except (TypeError, ValueError) as exc:
+            raise ResultFileError(path, f"the stored reduction recipe is not valid: {exc}") from None
+    return {"model_kind": record["kind"], "reduction": recipe}
+
+
 def _text(path: Path, entry: str, arr: np.ndarray) -> str:
     if arr.shape != () or arr.dtype.kind != "U":
         raise ResultFileError(path, f"{_NOT_OURS}: entry {entry!r} must be a text scalar, "
@@ -120,6 +149,7 @@ def _header(path: Path, arr: np.ndarray) -> dict[str, Any]:
         raise ResultFileError(path, "header 'state_names' must be a list of strings")
     if out["success"] and out["status"] not in ("success", "loaded"):
         raise ResultFileError(path, f"the header says success but status {out['status']!r}")
+    out.update(_model_record(path, header.get("model")))
     return out
 
 
@@ -145,7 +175,9 @@ def read_csv(path: Path) -> dict[str, Any]:
     be positions then ``_dot`` velocities (an even number of columns).  A
     file saved from a failed run loads with ``success=False``; a hand-made
     file without the comment loads as ``status="loaded"``, successful if its
-    values are finite.
+    values are finite.  A second comment line ``# flexmanip model: {...}``
+    records the kind of model (JSON, as the ``.npz`` header's ``"model"``);
+    without it the file loads as a result of the full model.
 
     Parameters
     ----------
@@ -173,11 +205,17 @@ def read_csv(path: Path) -> dict[str, Any]:
     except UnicodeDecodeError:
         raise ResultFileError(path, f"not a text file; {layout}") from None
     saved_status, saved_message = None, ""
+    record = None
     lines = []
     for ln in text.splitlines():
         m = _COMMENT.match(ln)
         if m and saved_status is None and not lines:
             saved_status, saved_message = m.group(1), m.group(2)
+        if ln.startswith(MODEL_COMMENT) and record is None and not lines:
+            try:
+                record = json.loads(ln[len(MODEL_COMMENT):])
+            except json.JSONDecodeError as exc:
+                raise ResultFileError(path, f"the model comment line is not JSON ({exc})") from None
         if ln.strip() and not ln.startswith("#"):
             lines.append(ln)
     if not lines:
@@ -228,5 +266,5 @@ def read_csv(path: Path) -> dict[str, Any]:
         raise ResultFileError(path, f"a successful run has at least 2 samples, the file has {data.shape[0]}")
     return dict(t=data[:, 0], x=data[:, 1:len(names) - n_tau], u=data[:, len(names) - n_tau:],
                 state_names=states, params=None, success=success, status=status, message=message,
-                stats={}, metadata={})
+                stats={}, metadata={}, **_model_record(path, record))
 

@@ -22,7 +22,8 @@ if TYPE_CHECKING:  # pandas is optional (the "pandas" extra)
 
 from . import _validate as _v
 from .params import ManipulatorParams
-from .result_files import FORMAT
+from .reduction import ReductionRecipe
+from .result_files import FORMAT, MODEL_COMMENT, MODEL_KINDS
 
 __all__ = ["SimulationResult"]
 
@@ -56,7 +57,16 @@ class SimulationResult:
     metadata : dict
         Free-form JSON-serialisable information (integrator, tolerances, ...).
     model : FlexibleManipulator or None
-        The model (not saved; rebuilt from ``params`` when needed).
+        The model (not saved; rebuilt from ``params``, ``model_kind`` and
+        ``reduction`` when needed).
+    model_kind : {"full", "reduced"}
+        Which kind of model made the result (saved).  Default: that of
+        ``model``, else ``"full"`` (also for files saved before it was
+        recorded).
+    reduction : ReductionRecipe or None
+        For a result of a reduced model, how :func:`flexmanip.reduce_model`
+        rebuilds it from the full arm of ``params`` (saved; default: that of
+        ``model``).
     """
 
     t: np.ndarray
@@ -70,6 +80,8 @@ class SimulationResult:
     stats: dict[str, Any] = field(default_factory=dict)
     metadata: dict[str, Any] = field(default_factory=dict)
     model: Any = field(default=None, repr=False, compare=False)
+    model_kind: "str | None" = None
+    reduction: "ReductionRecipe | None" = None
 
     def __post_init__(self) -> None:
         # the checks of every constructed (and every loaded) result: shapes, strictly increasing finite
@@ -94,9 +106,29 @@ class SimulationResult:
         self.metadata = dict(_v.instance("metadata", self.metadata, dict))
         if self.params is not None:
             _v.instance("params", self.params, ManipulatorParams, what="a ManipulatorParams or None")
+        self._check_model_kind()
         if self.success and not (np.isfinite(self.x).all() and np.isfinite(self.u).all()):
             raise ValueError("success=True but x or u holds non-finite values; a run that produced NaN/Inf "
                              "is not a success (pass success=False and a status)")
+
+    def _check_model_kind(self) -> None:
+        """Fill ``model_kind``/``reduction`` from ``model`` and check that they agree."""
+        if self.model is not None:
+            kind = "reduced" if self.model.is_reduced else "full"
+            if self.model_kind is None:
+                self.model_kind = kind
+            if self.reduction is None:
+                self.reduction = self.model.reduction
+        if self.model_kind is None:
+            self.model_kind = "full"
+        self.model_kind = _v.choice("model_kind", self.model_kind, MODEL_KINDS)
+        if self.reduction is not None:
+            _v.instance("reduction", self.reduction, ReductionRecipe, what="a flexmanip.ReductionRecipe or None")
+            if self.model_kind != "reduced":
+                raise ValueError("reduction is a recipe of a reduced model, but model_kind is 'full'")
+        if self.model is not None and (self.model_kind, self.reduction) != (kind, self.model.reduction):
+            raise ValueError(f"model_kind={self.model_kind!r} and reduction={self.reduction!r} disagree with "
+                             f"the model (a {kind} model, reduction={self.model.reduction!r})")
 
     # ------------------------------------------------------------------
     # columns
@@ -138,28 +170,38 @@ class SimulationResult:
     def get_model(self) -> Any:
         """The model of this result (rebuilt from ``params`` if needed).
 
+        A result of a reduced model rebuilds the full arm from ``params`` and
+        reduces it with the stored ``reduction`` recipe.
+
         Returns
         -------
         FlexibleManipulator
+            ``model`` (a :class:`~flexmanip.ReducedManipulator` for
+            ``model_kind="reduced"``).
 
         Raises
         ------
         ValueError
-            Without a model and params, or when the model rebuilt from
-            ``params`` has other states than the result (e.g. a result of a
-            reduced model, whose params are the full arm's).
+            Without a model and params, for a reduced result without its
+            recipe (a reduction of a hand-written basis), or when the
+            rebuilt model has other states than the result.
         """
         if self.model is None:
             if self.params is None:
                 raise ValueError("this result has neither a model nor params; derived quantities need one")
+            if self.model_kind == "reduced" and self.reduction is None:
+                raise ValueError("this result was made by a reduced model without a ReductionRecipe (a "
+                                 "hand-written basis): it cannot be rebuilt; set res.model to that model")
             from .model import FlexibleManipulator
 
             model = FlexibleManipulator(self.params)
+            if self.reduction is not None:
+                model = self.reduction.apply(model)
             if list(model.state_names) != self.state_names:
                 raise ValueError(f"the model rebuilt from this result's params has the states "
                                  f"{list(model.state_names)[:4]}... ({model.nx}), the result "
                                  f"{self.state_names[:4]}... ({len(self.state_names)}): it was made by another "
-                                 "model (a reduced one?); set res.model to that model")
+                                 "model; set res.model to that model")
             self.model = model
         return self.model
 
@@ -260,6 +302,11 @@ class SimulationResult:
     def save(self, path: str | Path) -> Path:
         """Write to ``.npz`` (everything, exact) or ``.csv`` (time, states, torques).
 
+        Both record the kind of model (``model_kind``, ``reduction``): the
+        ``.npz`` header always, the ``.csv`` in a comment line
+        ``# flexmanip model: {...}`` after the status line, for a reduced
+        model only (without the line a file loads as a full-model result).
+
         Parameters
         ----------
         path : str or Path
@@ -280,6 +327,7 @@ class SimulationResult:
                 "message": self.message,
                 "stats": _jsonable(self.stats),
                 "metadata": _jsonable(self.metadata),
+                "model": self._model_record(),
             }
             params_toml = self.params.to_toml() if self.params is not None else ""
             with open(path, "wb") as fh:
@@ -291,6 +339,8 @@ class SimulationResult:
             comment = f"# flexmanip simulation, status={self.status}: {self.message}".replace("\n", " ")
             with open(path, "w", newline="") as fh:
                 fh.write(comment + "\n")
+                if self.model_kind != "full":         # a full model's CSV keeps the layout it always had
+                    fh.write(f"{MODEL_COMMENT}{json.dumps(self._model_record())}\n")
                 fh.write(",".join(names) + "\n")
                 for row in data:
                     fh.write(",".join(repr(float(v)) for v in row) + "\n")
@@ -334,6 +384,11 @@ class SimulationResult:
         except (TypeError, ValueError) as exc:
             raise ResultFileError(path, f"inconsistent contents: {exc}") from None
 
+    def _model_record(self) -> dict[str, Any]:
+        """``{"kind": ..., "reduction": recipe dict or None}``: what the files store of the model."""
+        return {"kind": self.model_kind,
+                "reduction": None if self.reduction is None else self.reduction.to_dict()}
+
     def __eq__(self, other: object) -> bool:
         """Equal when every saved field is equal (arrays exactly, NaN equal to NaN)."""
         if not isinstance(other, SimulationResult):
@@ -341,6 +396,7 @@ class SimulationResult:
         return (all(np.array_equal(getattr(self, k), getattr(other, k), equal_nan=True) for k in ("t", "x", "u"))
                 and self.state_names == other.state_names and self.params == other.params
                 and (self.success, self.status, self.message) == (other.success, other.status, other.message)
+                and (self.model_kind, self.reduction) == (other.model_kind, other.reduction)
                 and _jsonable(self.stats) == _jsonable(other.stats)
                 and _jsonable(self.metadata) == _jsonable(other.metadata))
 
