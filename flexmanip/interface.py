@@ -143,6 +143,10 @@ class ManipulatorModel(Protocol):
     [q, qdot]``, inputs ``u`` the joint torques; every function below is a
     :class:`casadi.Function` of the model's own coordinates.
 
+    ``isinstance`` checks that every member is present; before Python 3.12 it
+    does so by reading them, so on a model built with ``compile="auto"`` it
+    triggers the compilation that ``compiled`` does on first access.
+
     Attributes
     ----------
     params : ManipulatorParams
