@@ -232,7 +232,7 @@ class MPC:
     def __init__(self, model: fm.FlexibleManipulator, move: Any, *, start: Any, goal: Any, torque_limit: Any,
                  duration: float | None = None, optimizer_model: fm.FlexibleManipulator | None = None,
                  settings: MPCSettings | None = None) -> None:
-        if not isinstance(model, fm.FlexibleManipulator) or isinstance(model, fm.ReducedManipulator):
+        if not isinstance(model, fm.FlexibleManipulator) or model.is_reduced:
             raise TypeError(f"model must be a full flexmanip.FlexibleManipulator, got {type(model).__name__}")
         n = model.nu
         self.model = model
@@ -246,7 +246,8 @@ class MPC:
             raise TypeError(f"settings must be an ocp.MPCSettings, got {type(self.settings).__name__}")
         if optimizer_model is None:
             optimizer_model = default_optimizer_model(model, self.start, self.goal, duration=self.duration)
-        if not isinstance(optimizer_model, fm.ReducedManipulator) or optimizer_model.full_model.nx != model.nx:
+        if (not isinstance(optimizer_model, fm.FlexibleManipulator) or not optimizer_model.is_reduced
+                or optimizer_model.full_model.nx != model.nx):
             raise TypeError("optimizer_model must be a reduced model of model (flexmanip.reduce_model), got "
                             f"{type(optimizer_model).__name__}")
         u0 = np.asarray(self.profile(0.0), dtype=float).reshape(-1)
@@ -478,7 +479,7 @@ class MPC:
         -------
         MPCRun
         """
-        if not isinstance(plant, fm.FlexibleManipulator) or isinstance(plant, fm.ReducedManipulator):
+        if not isinstance(plant, fm.FlexibleManipulator) or plant.is_reduced:
             raise TypeError(f"plant must be a full flexmanip.FlexibleManipulator, got {type(plant).__name__}")
         if plant.nx != self.model.nx or plant.nu != self.model.nu:
             raise ValueError(f"plant has nx = {plant.nx}, nu = {plant.nu}; the controller's model has "
