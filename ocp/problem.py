@@ -67,7 +67,11 @@ class RestToRest:
         ``|w_tip,i| <=`` this at every node [m] (links with no elastic
         coordinates are unaffected).
     free_time : bool
-        Minimise the move time instead of fixing it.
+        Minimise the move time instead of fixing it.  On a flexible arm
+        :meth:`solve` then starts from the rigid arm's minimum-time move
+        under the same limits (and, unless ``intervals`` is given, on the
+        grid that resolves the optimiser model over that move time): from
+        the unshaped move IPOPT crawls and stops at a worse local optimum.
     min_duration, max_duration : float, optional
         Bounds on the move time with ``free_time`` (default ``duration/10`` and
         ``3 duration``).
@@ -177,6 +181,7 @@ class RestToRest:
                 raise ValueError(f"optimizer_model has nu = {m.nu}, the model has nu = {nu}")
         self.models = models
         self.collocation = Collocation.make(int(degree), scheme)
+        self._grid_from_duration = intervals is None     # the grid is sized for ``duration``
         if intervals is None:
             omega = highest_frequency(models, [self.start, self.goal])
             intervals = (resolving_intervals(omega, self.duration, int(degree)) if omega > 0
@@ -559,6 +564,13 @@ class RestToRest:
                                    options=options, correct=correct, rest_tolerance=rest_tolerance,
                                    max_corrections=max_corrections)
         started = time.perf_counter()
+        if self.free_time and warm_start is None and self.model.nq > self.model.nu:
+            guess = self._rigid_minimum_time(max_iter)
+            if guess is not None:
+                return self._solve_from_time_guess(guess, time.perf_counter() - started, solver=solver,
+                                                   max_iter=max_iter, tol=tol, verbose=verbose, options=options,
+                                                   correct=correct, rest_tolerance=rest_tolerance,
+                                                   max_corrections=max_corrections)
         self._goal_target, self._tip_scale = None, np.ones(self.model.nu)
         sol = self._solve_nlp(solver, warm_start=warm_start, max_iter=max_iter, tol=tol, verbose=verbose,
                               options=options)
@@ -589,6 +601,43 @@ class RestToRest:
         sol = dataclasses.replace(sol, iterations=iterations)
         return self._finish(sol, check, rest_tolerance, rounds, history, nlp_time,
                             time.perf_counter() - started)
+
+    #: intervals of the rigid-arm minimum-time problem that gives a free-time problem its guess (measured on
+    #: the reference problem: 40 intervals reach 0.601 s in 14 iterations; 100 stop at a local optimum, 0.932 s)
+    RIGID_GUESS_INTERVALS = 40
+
+    def _rigid_minimum_time(self, max_iter: int) -> OCPSolution | None:
+        """The rigid arm's minimum-time move under the same limits: the guess of a free-time problem.
+
+        From the default guess (the unshaped move at ``duration``) IPOPT crawls towards the minimum time a
+        few milliseconds per iteration and stops at a worse local optimum (reference problem: 0.610 s after
+        118-147 iterations); from the rigid arm's minimum-time move (0.601 s, 14 iterations on the rigid
+        arm) the flexible problem converges in 14 iterations to 0.542 s.  None if the rigid problem fails.
+        """
+        rigid = rigid_model(self.model)
+        spec = dict(self._spec, model=rigid, tip_deflection_limit=None, min_duration=self.min_duration,
+                    max_duration=self.max_duration)
+        try:
+            sol = RestToRest(**spec, intervals=self.RIGID_GUESS_INTERVALS).solve(correct=False, max_iter=max_iter)
+        except (RuntimeError, ValueError):
+            return None
+        return sol if sol.optimizer_success else None
+
+    def _solve_from_time_guess(self, guess: OCPSolution, guess_time: float, **solve_args: Any) -> OCPSolution:
+        """Solve warm-started from ``guess``; on a grid sized for its move time if this grid was sized for ours."""
+        prob = self
+        T = float(np.clip(guess.duration, self.min_duration, self.max_duration))
+        if self._grid_from_duration and abs(T - self.duration) > 0.05 * self.duration:
+            prob = RestToRest(**dict(self._spec, duration=T, min_duration=self.min_duration,
+                                     max_duration=self.max_duration),
+                              optimizer_model=self.method.optimizer_model, degree=self.collocation.degree,
+                              scheme=self.collocation.scheme)
+        sol = prob.solve(warm_start=guess, **solve_args)
+        return dataclasses.replace(
+            sol, iterations=sol.iterations + guess.iterations, wall_time=sol.wall_time + guess_time,
+            optimizer_time=sol.optimizer_time + guess.optimizer_time,
+            message=sol.message + f"; started from the rigid arm's minimum-time move ({guess.duration:.4f} s, "
+                                  f"{guess.iterations} iterations)")
 
     def _solve_smooth(self, method: "_methods.SmoothTrajectory", correct: bool, tol: float, max_iter: int,
                       verbose: bool) -> OCPSolution:
