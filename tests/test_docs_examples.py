@@ -3,7 +3,7 @@
 Each page's ``python`` blocks are executed in order in one namespace, in a
 temporary directory (they write small files).  The torque-shaping page is left
 out: its optimiser runs take minutes (notebook 03 covers the same calls); the
-sweeps page is marked slow (``python -m pytest -m slow`` runs it).
+sweeps and closed-loop pages are marked slow (``python -m pytest -m slow`` runs them).
 """
 
 import re
@@ -14,7 +14,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PAGES = ["getting_started.md", "guide/modelling.md", "guide/simulation.md", "guide/modal.md",
-         pytest.param("guide/sweeps.md", marks=pytest.mark.slow)]   # 6 paper-arm runs on a pool: ~30 s
+         pytest.param("guide/sweeps.md", marks=pytest.mark.slow),   # 6 paper-arm runs on a pool: ~30 s
+         pytest.param("guide/closed_loop.md", marks=pytest.mark.slow)]   # an optimised move, servo and MPC runs
 
 
 def _blocks(page: Path) -> list[str]:
