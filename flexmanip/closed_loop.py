@@ -161,7 +161,18 @@ def _positive_or_none(name: str, value: Any, what: str) -> float | None:
     return float(value)
 
 
+def _refuse_bool(name: str, value: Any) -> None:
+    """``np.array(True, float)`` is 1.0: refuse booleans before converting."""
+    try:
+        flat = np.asarray(value, dtype=object).ravel()
+    except (TypeError, ValueError):
+        return
+    if any(isinstance(v, (bool, np.bool_)) for v in flat):
+        raise TypeError(f"{name} must be real numbers, not booleans, got {value!r}")
+
+
 def _per_joint(name: str, value: Any, n: int, *, allow_zero: bool, allow_inf: bool) -> np.ndarray:
+    _refuse_bool(name, value)
     try:
         arr = np.array(value, dtype=float).reshape(-1)
     except (TypeError, ValueError):
@@ -191,6 +202,7 @@ def _noise_std(noise: Any, names: tuple[str, ...], sizes: list[int]) -> np.ndarr
             std[offsets[i]:offsets[i + 1]] = _per_joint(f"noise[{key!r}]", v, sizes[i], allow_zero=True,
                                                         allow_inf=False)
         return std
+    _refuse_bool("noise", noise)
     try:
         arr = np.array(noise, dtype=float).reshape(-1)
     except (TypeError, ValueError):

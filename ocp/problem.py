@@ -68,10 +68,13 @@ class RestToRest:
         coordinates are unaffected).
     free_time : bool
         Minimise the move time instead of fixing it.  On a flexible arm
-        :meth:`solve` then starts from the rigid arm's minimum-time move
-        under the same limits (and, unless ``intervals`` is given, on the
-        grid that resolves the optimiser model over that move time): from
-        the unshaped move IPOPT crawls and stops at a worse local optimum.
+        :meth:`solve` then starts from a fast rigid-arm move under the
+        same limits (the rigid arm's free-time problem on a coarse grid),
+        and, unless ``intervals`` is given, on the grid that resolves the
+        optimiser model over that move time: from the unshaped move IPOPT
+        crawled and stopped at a worse local optimum (reference problem:
+        0.610 s after 118-194 iterations, against 0.542 s in 13).  If that
+        fails, from the unshaped move.
     min_duration, max_duration : float, optional
         Bounds on the move time with ``free_time`` (default ``duration/10`` and
         ``3 duration``).
@@ -565,12 +568,13 @@ class RestToRest:
                                    max_corrections=max_corrections)
         started = time.perf_counter()
         if self.free_time and warm_start is None and self.model.nq > self.model.nu:
-            guess = self._rigid_minimum_time(max_iter)
+            args = dict(solver=solver, max_iter=max_iter, tol=tol, verbose=verbose, options=options)
+            guess = self._rigid_minimum_time(**args)
             if guess is not None:
-                return self._solve_from_time_guess(guess, time.perf_counter() - started, solver=solver,
-                                                   max_iter=max_iter, tol=tol, verbose=verbose, options=options,
-                                                   correct=correct, rest_tolerance=rest_tolerance,
-                                                   max_corrections=max_corrections)
+                sol = self._solve_from_time_guess(guess, started, correct=correct, rest_tolerance=rest_tolerance,
+                                                  max_corrections=max_corrections, **args)
+                if sol.optimizer_success:
+                    return sol
         self._goal_target, self._tip_scale = None, np.ones(self.model.nu)
         sol = self._solve_nlp(solver, warm_start=warm_start, max_iter=max_iter, tol=tol, verbose=verbose,
                               options=options)
@@ -602,29 +606,36 @@ class RestToRest:
         return self._finish(sol, check, rest_tolerance, rounds, history, nlp_time,
                             time.perf_counter() - started)
 
-    #: intervals of the rigid-arm minimum-time problem that gives a free-time problem its guess (measured on
-    #: the reference problem: 40 intervals reach 0.601 s in 14 iterations; 100 stop at a local optimum, 0.932 s)
+    #: intervals of the rigid-arm free-time problem that gives a free-time problem its guess (measured on the
+    #: reference problem: 40 intervals reach 0.601 s in 14 iterations; 100 stop at 0.932 s)
     RIGID_GUESS_INTERVALS = 40
 
-    def _rigid_minimum_time(self, max_iter: int) -> OCPSolution | None:
-        """The rigid arm's minimum-time move under the same limits: the guess of a free-time problem.
+    def _rigid_minimum_time(self, **solve_args: Any) -> OCPSolution | None:
+        """A fast rigid-arm move under the same limits: the guess of a free-time problem.
 
-        From the default guess (the unshaped move at ``duration``) IPOPT crawls towards the minimum time a
-        few milliseconds per iteration and stops at a worse local optimum (reference problem: 0.610 s after
-        118-147 iterations); from the rigid arm's minimum-time move (0.601 s, 14 iterations on the rigid
-        arm) the flexible problem converges in 14 iterations to 0.542 s.  None if the rigid problem fails.
+        The rigid arm's free-time problem on a coarse grid (:attr:`RIGID_GUESS_INTERVALS`), without tip
+        bounds.  Its move is a local optimum, not the rigid arm's true minimum time (on the reference
+        problem 0.601 s, while the rigid arm driven by the flexible optimum's 0.542 s torque ends within
+        6 mrad of the goal), but it is close to the fast moves: from it the flexible problem, on a grid
+        sized for its move time, converges in 13 iterations to 0.542 s; from the default guess (the
+        unshaped move at ``duration``) IPOPT crawled for 118-194 iterations to a worse local optimum,
+        0.610 s.  None if the rigid problem fails.
         """
         rigid = rigid_model(self.model)
         spec = dict(self._spec, model=rigid, tip_deflection_limit=None, min_duration=self.min_duration,
                     max_duration=self.max_duration)
         try:
-            sol = RestToRest(**spec, intervals=self.RIGID_GUESS_INTERVALS).solve(correct=False, max_iter=max_iter)
+            sol = RestToRest(**spec, intervals=self.RIGID_GUESS_INTERVALS).solve(correct=False, **solve_args)
         except (RuntimeError, ValueError):
             return None
         return sol if sol.optimizer_success else None
 
-    def _solve_from_time_guess(self, guess: OCPSolution, guess_time: float, **solve_args: Any) -> OCPSolution:
-        """Solve warm-started from ``guess``; on a grid sized for its move time if this grid was sized for ours."""
+    def _solve_from_time_guess(self, guess: OCPSolution, started: float, **solve_args: Any) -> OCPSolution:
+        """Solve warm-started from ``guess``; on a grid sized for its move time if this grid was sized for ours.
+
+        With the default optimiser model (``optimizer_model=None``) the re-gridded problem also picks its
+        optimiser model for the guess's move time (:func:`ocp.optimizer_model.default_optimizer_model`).
+        """
         prob = self
         T = float(np.clip(guess.duration, self.min_duration, self.max_duration))
         if self._grid_from_duration and abs(T - self.duration) > 0.05 * self.duration:
@@ -633,11 +644,13 @@ class RestToRest:
                               optimizer_model=self.method.optimizer_model, degree=self.collocation.degree,
                               scheme=self.collocation.scheme)
         sol = prob.solve(warm_start=guess, **solve_args)
-        return dataclasses.replace(
-            sol, iterations=sol.iterations + guess.iterations, wall_time=sol.wall_time + guess_time,
-            optimizer_time=sol.optimizer_time + guess.optimizer_time,
-            message=sol.message + f"; started from the rigid arm's minimum-time move ({guess.duration:.4f} s, "
-                                  f"{guess.iterations} iterations)")
+        sol = dataclasses.replace(sol, iterations=sol.iterations + guess.iterations,
+                                  optimizer_time=sol.optimizer_time + guess.optimizer_time,
+                                  wall_time=time.perf_counter() - started)
+        note = (f"; started from a rigid-arm move ({guess.duration:.4f} s, {guess.iterations} of the iterations)"
+                + ("" if prob is self else f", on {prob.intervals} intervals"))
+        return dataclasses.replace(sol, message=prob._message(sol, sol.check, sol.rest_tolerance, sol.corrections,
+                                                              sol.violated) + note)
 
     def _solve_smooth(self, method: "_methods.SmoothTrajectory", correct: bool, tol: float, max_iter: int,
                       verbose: bool) -> OCPSolution:
@@ -704,14 +717,18 @@ class RestToRest:
             violated.append("tip_deflection_on_full_model")
         at_rest = check.residual <= tol
         success = bool(sol.optimizer_success and at_rest and not violated)
-        how = "at rest" if at_rest else "NOT at rest"
-        msg = (f"{sol.solver}: {sol.optimizer_status} ({sol.iterations} iterations in all"
-               f"{f', {rounds} full-model correction(s)' if rounds else ''}); full model {how} at the goal: "
-               f"residual {check.residual:.2e} m (tolerance {tol:.1e} m)"
-               + (f"; violated: {', '.join(violated)}" if violated else ""))
+        msg = self._message(sol, check, tol, rounds, violated)
         return dataclasses.replace(sol, success=success, message=msg, violated=violated, residual=check.residual,
                                    rest_tolerance=float(tol), check=check, corrections=rounds,
                                    residual_history=history, optimizer_time=nlp_time, wall_time=wall)
+
+    @staticmethod
+    def _message(sol: OCPSolution, check: FullModelCheck, tol: float, rounds: int, violated: list) -> str:
+        how = "at rest" if check.residual <= tol else "NOT at rest"
+        return (f"{sol.solver}: {sol.optimizer_status} ({sol.iterations} iterations in all"
+                f"{f', {rounds} full-model correction(s)' if rounds else ''}); full model {how} at the goal: "
+                f"residual {check.residual:.2e} m (tolerance {tol:.1e} m)"
+                + (f"; violated: {', '.join(violated)}" if violated else ""))
 
     @staticmethod
     def _check_solve_arguments(solver: Any, warm_start: Any, max_iter: Any, tol: Any, verbose: Any,

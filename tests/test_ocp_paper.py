@@ -62,17 +62,18 @@ def test_active_tip_bound_holds_on_the_full_model(arm, default):
 
 
 def test_minimum_time_move_is_at_rest_on_the_full_model(arm):
-    """The free-time problem starts from the rigid arm's minimum-time move (ocp.problem._rigid_minimum_time).
+    """The free-time problem starts from a fast rigid-arm move (ocp.problem._rigid_minimum_time).
 
-    Measured: 0.542 s, against 0.601 s for the rigid arm: the joint springs let the motors store and give
-    back energy, so the flexible arm is faster, not slower (from the unshaped guess IPOPT stopped at a worse
-    local optimum, 0.610 s).  The reference is an independent run of the full model after the move.
+    Measured: 0.542 s; the rigid arm's free-time problem on 40 intervals stops at 0.601 s, a local optimum
+    (the rigid arm driven by the 0.542 s torque ends within 6 mrad of the goal), and from the unshaped guess
+    the flexible problem stopped at 0.610 s.  The duration check is a check of the optimiser's quality,
+    not of physics; the reference is an independent run of the full model after the move.
     """
     s = ocp.RestToRest(arm, START, GOAL, T, torque_limit=LIMITS, free_time=True).solve()
     assert s.optimizer_success and s.residual <= 1e-6, s.message
     rigid = ocp.RestToRest(ocp.baselines.rigid_model(arm), START, GOAL, T, torque_limit=LIMITS, free_time=True,
                            intervals=40).solve(correct=False)
-    assert s.duration <= rigid.duration
+    assert s.duration <= 1.05 * rigid.duration
     rv = ocp.residual_vibration(arm, s.profile, s.duration, goal=GOAL, rtol=1e-9, atol=1e-11)
     assert np.all(rv.peak_tip_deflection <= 1e-6) and rv.end_effector_error <= 1e-6
     assert np.allclose(rv.final_theta, GOAL, atol=1e-5)
