@@ -96,7 +96,7 @@ def main() -> None:
     print("-" * len(head))
     worst: dict[tuple[str, str], list[float]] = {}
     nominal: dict[tuple[str, str], tuple[float, float]] = {}
-    solve_times, fallbacks, steps = [], 0, 0
+    solve_times, step_times, fallbacks, steps = [], [], 0, 0
     t_runs = time.perf_counter()
     for f in factors:
         plant = fm.FlexibleManipulator(dataclasses.replace(p, payload=dataclasses.replace(
@@ -113,6 +113,7 @@ def main() -> None:
                 if not rm.success:
                     print(f"  !! MPC run failed: {rm.simulation.message}")
                 solve_times.append(rm.run.solve_times)
+                step_times.append(rm.run.step_times)
                 fallbacks += len(rm.run.fallback_steps)
                 steps += rm.run.solve_times.size
                 rows.append(("MPC", (float(rm.peak_tip_deflection[-1]), rm.end_effector_error, rm.peak_torque)))
@@ -168,6 +169,12 @@ def main() -> None:
         print("  distribution: " + ", ".join(f"{lo:g}-{hi:g} ms: {c}" for lo, hi, c in zip(edges[:-1], edges[1:], hist)))
         print(f"target (median <= 20 ms, p99 <= 50 ms at >= 50 Hz): "
               f"{'met' if np.median(st) <= 20 and np.percentile(st, 99) <= 50 else 'NOT met'}")
+        sp = np.concatenate(step_times) * 1e3
+        period = 1e3 / mpcs[next(iter(mpcs))].settings.rate
+        print(f"whole controller call per step (projection, QP data, solve): median {np.median(sp):.2f} ms, "
+              f"p99 {np.percentile(sp, 99):.2f} ms; {100 * np.mean(sp > period):.1f} % of the steps take longer "
+              f"than the {period:g} ms period (the simulation applies each correction at its sample: no "
+              f"computational delay is modelled)")
 
 
 if __name__ == "__main__":
