@@ -28,7 +28,7 @@ from .baselines import _angles, minimum_jerk, rigid_inverse_dynamics, rigid_mode
 from .solution import OCPSolution
 from . import methods as _methods
 from .optimizer_model import default_optimizer_model, highest_frequency, resolving_intervals
-from .transcription import Collocation, ModelBlock, build_nlp
+from .transcription import Collocation, ModelBlock, NLPFunctions, NLPOracle, build_nlp
 from .verification import FullModelCheck, RestMeasure, check_move
 
 __all__ = ["RestToRest"]
@@ -695,10 +695,7 @@ class RestToRest:
             w0 = self._guess_from_solution(warm_start)
         w0 = np.clip(w0, lbw, ubw)
 
-        # fatrop's interface takes no user derivative functions: CasADi differentiates the NLP
         opts: dict = {"print_time": False}
-        if solver == "ipopt":
-            opts.update({"jac_g": b["jac_g"], "hess_lag": b["hess_lag"]})
         if solver == "ipopt":
             opts.update({"ipopt.max_iter": int(max_iter), "ipopt.tol": tol, "ipopt.print_level": 5 if verbose else 0,
                          "ipopt.sb": "yes", "ipopt.mu_strategy": "adaptive",
@@ -720,8 +717,7 @@ class RestToRest:
             # rows first, then the stage's other rows, so the constraint vector is permuted
             lay = b["layout"]
             N, nr, ns = self.intervals, b["n_rows"], lay.n_state
-            perm = np.concatenate([np.r_[k * (nr + ns) + nr: (k + 1) * (nr + ns), k * (nr + ns): k * (nr + ns) + nr]
-                                   for k in range(N)]).astype(int)
+            perm = b["fatrop_order"]
             opts.update({"structure_detection": "manual", "N": N, "nx": [ns] * (N + 1),
                          "nu": [lay.n_control] * N + [0], "ng": [nr] * N + [0],
                          "equality": [bool(e) for e in np.asarray(b["equality"])[perm]],
@@ -732,20 +728,18 @@ class RestToRest:
                     opts[k_].update(v_)
                 else:
                     opts[k_] = v_
-        nlp = b["nlp"]
-        perm = None
-        if solver == "fatrop":
-            perm = np.concatenate([np.r_[k * (b["n_rows"] + b["layout"].n_state) + b["n_rows"]:
-                                         (k + 1) * (b["n_rows"] + b["layout"].n_state),
-                                         k * (b["n_rows"] + b["layout"].n_state):
-                                         k * (b["n_rows"] + b["layout"].n_state) + b["n_rows"]]
-                                   for k in range(self.intervals)]).astype(int)
-            nlp = dict(nlp, g=nlp["g"][perm.tolist()])
+        # the NLP as an oracle whose factory hands the solver our assembled stage derivatives
+        # (transcription.NLPOracle): fatrop's interface takes no user derivative functions, and
+        # CasADi's AD of the mapped graph cost it 0.65 s per Hessian (paper arm, 87 x 6)
+        perm = b["fatrop_order"] if solver == "fatrop" else None
         try:
             # one solver object per option set: the corrections re-solve with the same options
-            key_s = (solver, repr(sorted((k, repr(v)) for k, v in opts.items() if k not in ("jac_g", "hess_lag"))))
+            key_s = (solver, repr(sorted((k, repr(v)) for k, v in opts.items())))
             S = self._solvers.get(key_s)
             if S is None:
+                # nlpsol's own AD (e.g. options={"expand": True}) needs the MX expressions
+                nlp = self._oracle(solver)
+                nlp = nlp.functions.nlp if opts.get("expand") else nlp
                 S = self._solvers[key_s] = ca.nlpsol("rest_to_rest", solver, nlp, opts)
         except RuntimeError as exc:
             # e.g. fatrop's structure detection rejecting the layout: report, do not raise
@@ -778,12 +772,25 @@ class RestToRest:
             out = dict(out, lam_g=ca.DM(back))
         return self._solution(out, stats, solver, wall, key, lbw, ubw, lbg, ubg)
 
+    def _oracle(self, solver: str) -> "NLPOracle":
+        """The NLP oracle for ``solver`` (fatrop wants its rows stage by stage, gap rows first); built once."""
+        b = self._built
+        name = f"oracle_{solver}"
+        if name not in b:
+            fns = b["functions"]
+            if solver == "fatrop":
+                lay = b["layout"]
+                fns = NLPFunctions(b["stage_functions"], self.intervals, lay.n_stage, lay.n_state,
+                                   row_order=b["fatrop_order"], parallel=b["parallel"])
+            b[name] = fns.oracle()
+        return b[name]
+
     def _solution(self, out, stats, solver, wall, key, lbw, ubw, lbg, ubg) -> OCPSolution:
         b = self._built
         lay = b["layout"]
         N, nv, ns = self.intervals, lay.n_stage, lay.n_state
         w = np.asarray(out["x"]).ravel()
-        g = np.asarray(b["jac_g"](w, [])[0]).ravel()
+        g = np.asarray(b["functions"].g(w, [])).ravel()
         nodes = [w[k * nv: k * nv + ns] for k in range(N + 1)]
         T = nodes[0][lay.time_index] * self.duration if lay.free_time else self.duration
         t = np.linspace(0.0, T, N + 1)

@@ -47,15 +47,22 @@ Why this integrator (measured, see ``benchmarks/ocp_rest_to_rest.py``):
   9.5e-8 m with 80, against 1.2e-4 m unshaped and 2.7e-7 m ZVD).  On the
   paper's two-link arm the resolution this needs is not affordable yet: see
   the benchmark.
-* Derivatives: the stage residual is an SX function; its sparse Jacobian and
-  the Hessian of its Lagrangian are formed symbolically *once per interval
-  type* and mapped over the intervals, then assembled into the NLP's
-  Jacobian and Hessian (the ``jac_g`` / ``hess_lag`` options of IPOPT).
-  Letting CasADi differentiate the mapped MX graph was measured 6-10x slower
-  per evaluation (paper arm, 50 intervals: Hessian 277 ms vs 24-54 ms,
-  Jacobian 165 ms vs 28-38 ms; it seeds every interval's ~100 inputs as
-  separate forward directions).  Per iteration the sparse factorisation of
-  the KKT system (MUMPS, with inertia corrections) then dominates.
+* Derivatives: the stage residual is an SX function; its sparse Jacobian,
+  the Hessian and gradient of its Lagrangian and the objective's gradient are
+  formed symbolically *once per interval type* and mapped over the intervals,
+  then assembled into the NLP's functions (:class:`NLPFunctions`).  Letting
+  CasADi differentiate the mapped MX graph was measured 6-10x slower per
+  evaluation (paper arm, 50 intervals: Hessian 277 ms vs 24-54 ms, Jacobian
+  165 ms vs 28-38 ms; it seeds every interval's ~100 inputs as separate
+  forward directions).  Every solver gets these through the NLP oracle's
+  ``factory`` (:class:`NLPOracle`): fatrop's CasADi interface takes no user
+  derivative functions, and through CasADi's AD it spent 14.2 s of a 21 s
+  solve in the Hessian (paper arm, 87 x 6, 22 iterations; with the oracle
+  3.2 s, 22 iterations, the same iterates; load 3.5).  IPOPT asks for the
+  objective's gradient twice per iteration: CasADi's reverse AD of the mapped
+  graph cost 0.55 s of a 3.6 s solve, the mapped stage gradient 4 ms.  Per
+  iteration the sparse factorisation of the KKT system (MUMPS, with inertia
+  corrections) then dominates.
 """
 
 from __future__ import annotations
@@ -66,7 +73,7 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 
-__all__ = ["Collocation", "ModelBlock", "StageLayout", "build_nlp"]
+__all__ = ["Collocation", "ModelBlock", "NLPFunctions", "NLPOracle", "StageLayout", "build_nlp"]
 
 
 @dataclass(frozen=True)
@@ -257,11 +264,16 @@ def _stage_functions(blocks: Sequence[ModelBlock], lay: StageLayout, coll: Collo
     lam_e = ca.SX.sym("lam_e", n_end)
     # the gap row of interval k is s_{k+1} - end_k(v_k): its curvature is -end's
     lag = lam_f * J + ca.dot(lam_r, g_rows) - ca.dot(lam_e, end)
-    H = ca.triu(ca.hessian(lag, v)[0])
+    H, grad_lag = ca.hessian(lag, v)
     return {
-        "F": ca.Function("stage", [v], [g_rows, end, J]),
-        "JAC": ca.Function("stage_jac", [v], [ca.jacobian(g_rows, v), ca.jacobian(end, v)]),
-        "HESS": ca.Function("stage_hess", [v, lam_f, lam_r, lam_e], [H]),
+        "F": ca.Function("stage", [v], [g_rows, end], ["v"], ["rows", "end"]),
+        "JAC": ca.Function("stage_jac", [v], [ca.jacobian(g_rows, v), ca.jacobian(end, v)],
+                           ["v"], ["jac_rows", "jac_end"]),
+        # the objective alone: IPOPT asks for its gradient twice per iteration, and through the
+        # Jacobian that cost 34 ms a call (paper arm, 87 x 6)
+        "GRAD": ca.Function("stage_grad", [v], [J, ca.gradient(J, v)], ["v"], ["J", "grad_J"]),
+        "HESS": ca.Function("stage_hess", [v, lam_f, lam_r, lam_e], [H, grad_lag],
+                            ["v", "lam_f", "lam_rows", "lam_end"], ["hess", "grad"]),
         "n_rows": n_rows,
         "n_col_rows": sum(r.shape[0] for r in rows),
         "n_mid_rows": int(mid_rows.shape[0]),
@@ -269,60 +281,173 @@ def _stage_functions(blocks: Sequence[ModelBlock], lay: StageLayout, coll: Collo
     }
 
 
+def _mapped(fn: ca.Function, n: int, parallel: str) -> ca.Function:
+    return fn.map(n, parallel, 2) if parallel != "serial" else fn.map(n)
+
+
+class NLPFunctions:
+    """The NLP's functions and derivatives, assembled from the mapped stage functions.
+
+    One object per order of the constraint rows (IPOPT: stage-wise ``[rows_k;
+    gaps_k]``; fatrop: ``[gaps_k; rows_k]``).  Every derivative a solver asks
+    for is one call of a mapped stage function (``F``, ``JAC``, ``HESS``)
+    plus sparse bookkeeping, never CasADi's AD of the mapped graph.
+
+    Parameters
+    ----------
+    stage : dict
+        ``F``, ``JAC``, ``HESS`` (SX or compiled) and the row counts of
+        :func:`_stage_functions`.
+    n_intervals, n_stage, n_state : int
+        Intervals and the sizes of a stage vector and of its state part.
+    row_order : array_like of int, optional
+        ``g = g_stagewise[row_order]``.
+    parallel : str
+        ``"serial"`` or a :meth:`casadi.Function.map` parallelisation.
+    """
+
+    def __init__(self, stage: dict, n_intervals: int, n_stage: int, n_state: int,
+                 row_order: "Sequence[int] | None" = None, parallel: str = "serial") -> None:
+        N, nv, ns = n_intervals, n_stage, n_state
+        nr = stage["n_rows"]
+        ng = N * (nr + ns)
+        self.n_x, self.n_g = N * nv + ns, ng
+        order = np.arange(ng) if row_order is None else np.asarray(row_order, int)
+        if sorted(order.tolist()) != list(range(ng)):
+            raise ValueError("row_order must be a permutation of the constraint rows")
+        inverse = np.empty(ng, int)
+        inverse[order] = np.arange(ng)
+        W = ca.MX.sym("x", self.n_x)
+        P = ca.MX.sym("p", 0, 1)
+        lam_f = ca.MX.sym("lam_f")
+        lam_g = ca.MX.sym("lam_g", ng)
+        V = ca.reshape(W[: N * nv], nv, N)
+        S_last = W[N * nv:]
+        rows, ends = _mapped(stage["F"], N, parallel)(V)
+        S_next = ca.horzcat(V[:ns, 1:], S_last) if N > 1 else S_last
+        g = ca.vec(ca.vertcat(rows, S_next - ends))[order.tolist()]
+
+        # Jacobian: block k = [d rows_k / d v_k ; -d end_k / d v_k], plus +I for s_{k+1}
+        Jr, Je = _mapped(stage["JAC"], N, parallel)(V)
+        Jf, gJ = _mapped(stage["GRAD"], N, parallel)(V)
+        f = ca.sum2(Jf)
+        blocks = [ca.vertcat(Jr[:, k * nv:(k + 1) * nv], -Je[:, k * nv:(k + 1) * nv]) for k in range(N)]
+        Jg = ca.horzcat(ca.diagcat(*blocks), ca.MX(ng, ns))
+        rows_i = [k * (nr + ns) + nr + i for k in range(N) for i in range(ns)]
+        cols_i = [(k + 1) * nv + i for k in range(N) for i in range(ns)]
+        E = ca.DM(ca.Sparsity.triplet(ng, self.n_x, rows_i, cols_i), 1.0)
+        Jg = (Jg + E)[order.tolist(), :]
+        # vectors dense: solvers copy them as dense arrays (fatrop read a structurally sparse
+        # gradient's missing tail as stale memory: 301 iterations instead of 22)
+        grad_f = ca.densify(ca.vertcat(ca.vec(gJ), ca.MX(ns, 1)))
+
+        # Lagrangian: the stage Hessians are block-diagonal (a gap row is linear in s_{k+1})
+        LG = ca.reshape(lam_g[inverse.tolist()], nr + ns, N)
+        Hs, gl = _mapped(stage["HESS"], N, parallel)(V, lam_f, LG[:nr, :], LG[nr:, :])
+        H = ca.diagcat(*[Hs[:, k * nv:(k + 1) * nv] for k in range(N)], ca.MX(ns, ns))
+        grad_lag = ca.densify(ca.vertcat(ca.vec(gl), ca.MX(ns, 1)) + ca.mtimes(E.T, lam_g[inverse.tolist()]))
+        self._sym = {"x": W, "p": P, "lam:f": lam_f, "lam:g": lam_g}
+        self._expr = {"f": f, "g": g, "grad:f:x": grad_f, "jac:f:x": grad_f.T, "jac:g:x": Jg,
+                      "grad:gamma:x": grad_lag, "grad:gamma:p": ca.MX(0, 1), "hess:gamma:x:x": H,
+                      "triu:hess:gamma:x:x": ca.triu(H)}
+        #: the same NLP as MX expressions (for nlpsol's own AD, e.g. with ``expand``)
+        self.nlp = {"x": W, "p": P, "f": f, "g": g}
+        self.f = self.function("nlp_f", ["x", "p"], ["f"])
+        self.g = self.function("nlp_g", ["x", "p"], ["g"])
+
+    def function(self, name: str, s_in: Sequence[str], s_out: Sequence[str]) -> ca.Function:
+        """A Function of the inputs ``s_in`` (``x``, ``p``, ``lam:f``, ``lam:g``) to the outputs ``s_out``.
+
+        The names follow :meth:`casadi.Function.factory` (``"jac:g:x"``,
+        ``"hess:gamma:x:x"`` with ``gamma = lam_f f + lam_g' g``, ...).
+
+        Raises
+        ------
+        KeyError
+            For an input or output this NLP does not provide.
+        """
+        missing = [s for s in s_in if s not in self._sym] + [s for s in s_out if s not in self._expr]
+        if missing:
+            raise KeyError(f"NLPFunctions: {name} asks for {missing}; available inputs {list(self._sym)}, "
+                           f"outputs {list(self._expr)}")
+        return ca.Function(name, [self._sym[s] for s in s_in], [self._expr[s] for s in s_out],
+                           [s.replace(":", "_") for s in s_in], [s.replace(":", "_") for s in s_out])
+
+    def oracle(self) -> "NLPOracle":
+        """The NLP as a Function whose :meth:`~casadi.Function.factory` serves these derivatives."""
+        return NLPOracle(self)
+
+
+class NLPOracle(ca.Callback):
+    """An NLP ``(x, p) -> (f, g)`` for :func:`casadi.nlpsol` whose derivatives are :class:`NLPFunctions`'.
+
+    :func:`casadi.nlpsol` builds every function a solver needs with the
+    oracle's ``factory``: for an MX problem that is CasADi's AD of the mapped
+    graph (measured, paper arm, 87 x 6 intervals: fatrop's Hessian 0.65 s
+    per call), and fatrop's interface takes no user derivatives.  This
+    callback's ``get_factory`` returns the assembled stage derivatives
+    instead.  Keep a reference to it while a solver built on it lives.
+    """
+
+    def __init__(self, functions: NLPFunctions) -> None:
+        ca.Callback.__init__(self)
+        self.functions = self._fns = functions
+        self._made: dict = {}
+        self.construct("nlp_oracle", {})
+
+    def get_n_in(self) -> int:
+        return 2
+
+    def get_n_out(self) -> int:
+        return 2
+
+    def get_name_in(self, i: int) -> str:
+        return ("x", "p")[i]
+
+    def get_name_out(self, i: int) -> str:
+        return ("f", "g")[i]
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        return ca.Sparsity.dense(self._fns.n_x, 1) if i == 0 else ca.Sparsity(0, 1)
+
+    def get_sparsity_out(self, i: int) -> ca.Sparsity:
+        return ca.Sparsity.dense(1, 1) if i == 0 else ca.Sparsity.dense(self._fns.n_g, 1)
+
+    def eval(self, arg):
+        return [self._fns.f(arg[0], arg[1]), self._fns.g(arg[0], arg[1])]
+
+    def get_factory(self, name, s_in, s_out, aux, opts):
+        fn = self._fns.function(name, list(s_in), list(s_out))
+        self._made[name] = fn           # the solver holds C++ references; keep the Python ones too
+        return fn
+
+
 def build_nlp(blocks: Sequence[ModelBlock], nu: int, n_intervals: int, coll: Collocation, duration: float,
               free_time: bool, u_scale: np.ndarray, r_scale: np.ndarray, objective: dict,
               tip_bound: np.ndarray | None, parallel: str = "serial") -> dict:
     """The NLP in the variables ``w = [v_0, ..., v_{N-1}, s_N]`` (scaled).
 
-    Returns a dict with the problem (``nlp``), the custom ``jac_g`` and
-    ``hess_lag`` functions, the layout and the row bookkeeping (equality flags,
-    names of the constraint groups by row).
+    Returns a dict with the stage functions (``stage_functions``: ``F``,
+    ``JAC``, ``HESS``), the NLP's functions with stage-wise rows
+    (``functions``, :class:`NLPFunctions`), the layout, the row permutation
+    fatrop's stage layout wants (``fatrop_order``) and the row bookkeeping
+    (equality flags, names of the constraint groups by row).
     """
     lay = StageLayout([b.nx for b in blocks], nu, free_time, coll.degree)
     fns = _stage_functions(blocks, lay, coll, n_intervals, duration, u_scale, r_scale, duration, objective,
                            tip_bound)
-    N, nv, ns = n_intervals, lay.n_stage, lay.n_state
+    N, ns = n_intervals, lay.n_state
     nr, ne = fns["n_rows"], fns["n_end"]
     assert ne == ns
-    W = ca.MX.sym("w", N * nv + ns)
-    P = ca.MX.sym("p", 0, 1)
-    V = ca.reshape(W[: N * nv], nv, N)
-    S_last = W[N * nv:]
-    mapF = fns["F"].map(N, parallel, 2) if parallel != "serial" else fns["F"].map(N)
-    rows, ends, Js = mapF(V)
-    S_next = ca.horzcat(V[:ns, 1:], S_last) if N > 1 else S_last
-    g = ca.vec(ca.vertcat(rows, S_next - ends))
-    f = ca.sum2(Js)
-
-    # Jacobian: block k = [d rows_k / d v_k ; -d end_k / d v_k], plus +I for s_{k+1}
-    mapJ = fns["JAC"].map(N, parallel, 2) if parallel != "serial" else fns["JAC"].map(N)
-    Jr, Je = mapJ(V)
-    blocks_j = [ca.vertcat(Jr[:, k * nv:(k + 1) * nv], -Je[:, k * nv:(k + 1) * nv]) for k in range(N)]
-    Jg = ca.horzcat(ca.diagcat(*blocks_j), ca.MX(N * (nr + ns), ns))
-    rows_i, cols_i = [], []
-    for k in range(N):
-        for i in range(ns):
-            rows_i.append(k * (nr + ns) + nr + i)
-            cols_i.append((k + 1) * nv + i)
-    E = ca.DM(ca.Sparsity.triplet(N * (nr + ns), N * nv + ns, rows_i, cols_i), 1.0)
-    Jg = Jg + E
-    jac_g = ca.Function("nlp_jac_g", [W, P], [g, Jg], ["x", "p"], ["g", "jac_g_x"])
-
-    lam_f = ca.MX.sym("lam_f")
-    lam_g = ca.MX.sym("lam_g", N * (nr + ns))
-    LG = ca.reshape(lam_g, nr + ns, N)
-    mapH = fns["HESS"].map(N, parallel, 2) if parallel != "serial" else fns["HESS"].map(N)
-    Hs = mapH(V, lam_f, LG[:nr, :], LG[nr:, :])
-    H = ca.diagcat(*[Hs[:, k * nv:(k + 1) * nv] for k in range(N)], ca.MX(ns, ns))
-    hess = ca.Function("nlp_hess_l", [W, P, lam_f, lam_g], [ca.triu(H)],
-                       ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
-
     n_col, n_mid = fns["n_col_rows"], fns["n_mid_rows"]
     n_tip = nr - n_col - n_mid
     groups = (["dynamics"] * n_col + ["tip_deflection"] * n_tip + ["torque_limit"] * n_mid
               + ["continuity"] * ns) * N
     equality = ([True] * n_col + [False] * (n_tip + n_mid) + [True] * ns) * N
-    return {"nlp": {"x": W, "p": P, "f": f, "g": g}, "jac_g": jac_g, "hess_lag": hess, "layout": lay,
-            "a_scale": acceleration_scale(r_scale, duration),
-            "n_rows": nr, "n_tip": n_tip, "groups": groups, "equality": equality, "stage": fns["F"],
-            "tip_rows": n_tip}
+    # fatrop's manual stage layout: per stage the gap-closing rows first, then the stage's other rows
+    fatrop_order = np.concatenate([np.r_[k * (nr + ns) + nr:(k + 1) * (nr + ns), k * (nr + ns):k * (nr + ns) + nr]
+                                   for k in range(N)]).astype(int)
+    return {"stage_functions": fns, "functions": NLPFunctions(fns, N, lay.n_stage, ns, parallel=parallel),
+            "layout": lay, "a_scale": acceleration_scale(r_scale, duration), "n_rows": nr, "n_tip": n_tip,
+            "groups": groups, "equality": equality, "fatrop_order": fatrop_order, "parallel": parallel,
+            "stage": fns["F"], "tip_rows": n_tip}
