@@ -11,7 +11,10 @@ settle window 1 s.  Printed:
 * the default call ``ocp.RestToRest(model, start, goal, 1.0, torque_limit=...).solve()``:
   total wall time (problem set-up, NLP build, solves, full-model checks and
   corrections) and its residual vibration on the full model;
-* the flexible optimiser model alone (no correction): IPOPT and fatrop;
+* the flexible optimiser model alone (no correction): IPOPT and fatrop, with
+  the NLP's stage functions in CasADi's VM and compiled to C (the compile
+  time, or the cache load, printed apart), iterations, per-call evaluation
+  times and the VM / C ratio measured in the same run;
 * the tip-deflection bound (80 % of the unshaped move's peak on both links)
   and the minimum-time problem, each verified on the full model; the minimum
   time against the rigid-model OCP's;
@@ -24,6 +27,7 @@ Run:  python benchmarks/ocp_rest_to_rest.py [--robust] [--no-fatrop] [--quick]
 from __future__ import annotations
 
 import argparse
+import os
 import dataclasses
 import math
 import time
@@ -39,6 +43,11 @@ def line(name: str, r: "ocp.ResidualVibration", extra: str = "") -> str:
     tau = np.abs(np.asarray(r.simulation.u)).max(axis=0)
     return (f"{name:26s} {r.peak_tip_deflection[0]:11.3e} {r.peak_tip_deflection[1]:11.3e} "
             f"{r.end_effector_error:11.3e} {tau[0]:7.2f} {tau[1]:6.2f}  {extra}")
+
+
+def _load() -> str:
+    """The 1-minute load average (the machine is shared: timings inflate under load)."""
+    return f"{os.getloadavg()[0]:.2f}"
 
 
 def main() -> None:
@@ -90,22 +99,50 @@ def main() -> None:
     print(f"default call: {sol.message}")
     print(f"  {prob.intervals} intervals x {prob.collocation.degree} Gauss points, optimiser model nq = "
           f"{prob.models[0].nq}; residual bound per solve {np.array2string(np.array(sol.residual_history), precision=2)} m")
-    print(f"  wall time {wall:.2f} s (set-up + NLP build {wall - sol.wall_time:.2f} s, NLP solves "
+    print(f"  wall time {wall:.2f} s (load {_load()}; set-up + NLP build {wall - sol.wall_time:.2f} s, NLP solves "
           f"{sol.optimizer_time:.2f} s, full-model checks {sol.wall_time - sol.optimizer_time:.2f} s)")
     print(f"  TARGET tip-2 residual <= 1 % of unshaped: {o2 / u2:.4f} {'MET' if o2 <= 0.01 * u2 else 'NOT MET'}; "
           f"<= 10 % of ZVD: {o2 / z2:.3f} {'MET' if o2 <= 0.1 * z2 else 'NOT MET'}; "
           f"wall <= 5 s: {wall:.2f} s {'MET' if wall <= 5 else 'NOT MET'}")
 
     # ------------------------------------------------ the optimiser model alone
-    for solver in ("ipopt",) + (() if args.no_fatrop else ("fatrop",)):
-        raw = prob.solve(solver, correct=False)
-        rr = ocp.residual_vibration(model, raw.profile, T, goal=goal)
-        print(line(f"{solver}, no correction", rr, f"{raw.optimizer_status}"))
-        print(f"  {solver}: {raw.iterations} iterations, solve {raw.optimizer_time:.2f} s, converged "
-              f"{raw.optimizer_success}; tip-2 residual {rr.peak_tip_deflection[1] / z2:.3f} of ZVD's "
-              f"(target < 1: {'MET' if rr.peak_tip_deflection[1] < z2 else 'NOT MET'}); solve target "
-              f"{'3' if solver == 'ipopt' else '1'} s: "
-              f"{'MET' if raw.optimizer_success and raw.optimizer_time <= (3 if solver == 'ipopt' else 1) else 'NOT MET'}")
+    # every solver on the same problem object: the NLP is built once; first with the stage functions in
+    # CasADi's VM, then compiled to C (compile time printed separately: once per problem, cached on disk)
+    solvers = ("ipopt",) + (() if args.no_fatrop else ("fatrop",))
+    lib = prob._built.get("compiled")
+    print(f"  default call's stage functions: {'compiled C (cached)' if lib is not None else 'CasADi VM'}")
+    results = {}
+    for compiled in (False, True):
+        if compiled:
+            t0 = time.perf_counter()
+            stage, lib = ocp.transcription.compiled_stage_functions(prob._built["stage_functions"], True)
+            print(f"stage functions compiled: {'loaded from the cache' if lib is not None and lib.from_cache else 'compiled'}"
+                  f" in {time.perf_counter() - t0:.2f} s (load {_load()})" if lib is not None else
+                  "stage functions: no C compiler, VM only")
+            if lib is None:
+                break
+        for solver in solvers:
+            raw = prob.solve(solver, correct=False, compile=compiled)
+            st = prob._last_solver.stats()
+            evals = {k[7:]: (st[k], st.get("n_call_" + k[7:], 0)) for k in st if k.startswith("t_wall_nlp")}
+            ev = ", ".join(f"{k} {1e3 * t / n:.1f} ms x {n}" for k, (t, n) in evals.items() if n)
+            where = "C" if compiled else "VM"
+            results[(solver, compiled)] = raw
+            rr = ocp.residual_vibration(model, raw.profile, T, goal=goal)
+            limit = 3 if solver == "ipopt" else 1
+            print(line(f"{solver} ({where}), no correction", rr, f"{raw.optimizer_status}"))
+            print(f"  {solver} ({where}): {raw.iterations} iterations, solve {raw.optimizer_time:.2f} s (load {_load()}), "
+                  f"converged {raw.optimizer_success}, objective {raw.objective:.10f}; tip-2 residual "
+                  f"{rr.peak_tip_deflection[1] / z2:.3f} of ZVD's (target < 1: "
+                  f"{'MET' if rr.peak_tip_deflection[1] < z2 else 'NOT MET'}); solve target {limit} s: "
+                  f"{'MET' if raw.optimizer_success and raw.optimizer_time <= limit else 'NOT MET'}")
+            print(f"    evaluations: {ev}"
+                  + (f"; fatrop's own step computation {st['fatrop']['compute_sd_time']:.2f} s" if 'fatrop' in st else ""))
+    for solver in solvers:
+        a, b = results.get((solver, False)), results.get((solver, True))
+        if a is not None and b is not None:
+            print(f"  {solver}: VM / C solve time {a.optimizer_time / b.optimizer_time:.2f}, same iterates: "
+                  f"{a.iterations == b.iterations and np.allclose(a.w, b.w, rtol=0, atol=1e-8)}")
 
     if not args.quick:
         # --------------------------------------------------- tip-deflection bound

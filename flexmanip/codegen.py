@@ -41,6 +41,14 @@ version.  A second process with the same model loads the library without
 compiling.  Writing is atomic (compile to a temporary name, then rename), so
 concurrent processes may race harmlessly.
 
+Other functions
+---------------
+:func:`compile_functions` compiles any set of CasADi Functions (e.g. the
+optimiser's stage functions in :mod:`ocp.transcription`) the same way, one C
+file per function compiled in parallel and linked into one library, cached
+under a SHA-256 of their serialised expressions, the CasADi version, the
+compiler and its flags.
+
 Switches
 --------
 ``FlexibleManipulator(params, compile=...)``: ``"auto"`` (default: on first use
@@ -86,6 +94,9 @@ __all__ = [
     "simulation_functions",
     "compile_pays",
     "compile_for_run",
+    "CompiledFunctions",
+    "compile_functions",
+    "try_compile_functions",
 ]
 
 #: bump when the generated functions change meaning (invalidates the cache)
@@ -358,6 +369,131 @@ def compile_model(
             os.replace(tmp_lib, lib)             # atomic: concurrent processes see all or nothing
     ode_ext = ca.external("ode_sim", str(lib))
     return CompiledModel(ode_ext, lib, key, from_cache, time.perf_counter() - start, compiler)
+
+
+@dataclass
+class CompiledFunctions:
+    """Compiled versions of a set of CasADi Functions (:func:`compile_functions`).
+
+    Attributes
+    ----------
+    functions : dict of str to casadi.Function
+        The external functions, by name (values only: no derivatives).
+    library, key, from_cache, seconds, compiler
+        As in :class:`CompiledModel`.
+    """
+
+    functions: dict
+    library: Path
+    key: str
+    from_cache: bool
+    seconds: float
+    compiler: str
+
+
+def functions_key(functions: Sequence[ca.Function], compiler: str, flags: Sequence[str]) -> str:
+    """Cache key of :func:`compile_functions`: SHA-256 of the serialised functions, CasADi version, compiler, flags."""
+    h = hashlib.sha256()
+    for part in (FORMAT_VERSION, "functions", ca.__version__, compiler, " ".join(flags)):
+        h.update(part.encode())
+        h.update(b"\0")
+    for f in functions:
+        h.update(f.name().encode())
+        h.update(f.serialize().encode())
+    return h.hexdigest()[:32]
+
+
+def compile_functions(
+    functions: Sequence[ca.Function],
+    *,
+    directory: "str | os.PathLike | None" = None,
+    flags: Sequence[str] | None = None,
+    force: bool = False,
+    cached_only: bool = False,
+) -> "CompiledFunctions | None":
+    """Compile (or load from the cache) ``functions`` into one shared library.
+
+    Each function is written to its own C file; the files are compiled in
+    parallel (the biggest dominates: the optimiser's stage Hessian, ~50k
+    instructions, takes ~7 s at ``-O1``) and linked.
+
+    Parameters
+    ----------
+    functions : sequence of casadi.Function
+        Functions with distinct names (the names of the loaded externals).
+    directory, flags, force
+        As in :func:`compile_model`.
+    cached_only : bool
+        Only load a cached library; None if there is none (nothing compiled).
+
+    Returns
+    -------
+    CompiledFunctions or None
+
+    Raises
+    ------
+    RuntimeError
+        If no C compiler is found or compilation fails.
+    """
+    start = time.perf_counter()
+    functions = list(functions)
+    names = [f.name() for f in functions]
+    if len(set(names)) != len(names):
+        raise ValueError(f"compile_functions: function names must be distinct, got {names}")
+    compiler = find_compiler()
+    if compiler is None:
+        if cached_only:
+            return None
+        raise RuntimeError("no C compiler found (set CC, or install gcc/clang)")
+    flags = tuple(DEFAULT_FLAGS if flags is None else flags)
+    d = Path(directory) if directory is not None else cache_dir()
+    key = functions_key(functions, compiler, flags)
+    lib = d / f"flexmanip_{key}{_SUFFIX}"
+    from_cache = lib.is_file() and not force
+    if not from_cache:
+        if cached_only:
+            return None
+        d.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=d, prefix=".build_") as tmp:
+            procs, objects = [], []
+            for i, f in enumerate(functions):
+                src = Path(tmp) / f"fn{i}.c"
+                cg = ca.CodeGenerator(src.name, {"with_header": False})
+                cg.add(f)
+                cg.generate(str(tmp) + os.sep)
+                obj = src.with_suffix(".o")
+                cmd = [compiler, *flags, "-fPIC", "-c", str(src), "-o", str(obj)]
+                procs.append((cmd, subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)))
+                objects.append(str(obj))
+            for cmd, proc in procs:
+                _, err = proc.communicate()
+                if proc.returncode != 0:
+                    raise RuntimeError(f"compilation failed ({' '.join(cmd)}):\n{err[-2000:]}")
+            tmp_lib = Path(tmp) / lib.name
+            cmd = [compiler, "-shared", *objects, "-o", str(tmp_lib), "-lm"]
+            proc = subprocess.run(cmd, capture_output=True, text=True)
+            if proc.returncode != 0 or not tmp_lib.is_file():
+                raise RuntimeError(f"linking failed ({' '.join(cmd)}):\n{proc.stderr[-2000:]}")
+            os.replace(tmp_lib, lib)             # atomic: concurrent processes see all or nothing
+    loaded = {name: ca.external(name, str(lib)) for name in names}
+    return CompiledFunctions(loaded, lib, key, from_cache, time.perf_counter() - start, compiler)
+
+
+def try_compile_functions(functions: Sequence[ca.Function], **kwargs) -> "CompiledFunctions | None":
+    """:func:`compile_functions`, or None with a :class:`CompilationWarning` if that fails.
+
+    None without a warning when compilation is switched off
+    (``FLEXMANIP_NO_COMPILE=1``) or, with ``cached_only=True``, when nothing
+    is cached.
+    """
+    if not compile_enabled("auto"):
+        return None
+    try:
+        return compile_functions(functions, **kwargs)
+    except Exception as exc:  # noqa: BLE001 - any failure means: use the VM
+        warnings.warn(f"flexmanip: compiled functions unavailable ({exc}); using CasADi's VM (slower). "
+                      f"Set FLEXMANIP_NO_COMPILE=1 to silence.", CompilationWarning, stacklevel=3)
+        return None
 
 
 def highest_frequency_estimate(model: "FlexibleManipulator") -> float:

@@ -28,7 +28,7 @@ from .baselines import _angles, minimum_jerk, rigid_inverse_dynamics, rigid_mode
 from .solution import OCPSolution
 from . import methods as _methods
 from .optimizer_model import default_optimizer_model, highest_frequency, resolving_intervals
-from .transcription import Collocation, ModelBlock, NLPFunctions, NLPOracle, build_nlp
+from .transcription import Collocation, ModelBlock, NLPFunctions, NLPOracle, build_nlp, compiled_stage_functions
 from .verification import FullModelCheck, RestMeasure, check_move
 
 __all__ = ["RestToRest"]
@@ -479,7 +479,8 @@ class RestToRest:
     def solve(self, solver: str = "ipopt", *, warm_start: OCPSolution | None = None, max_iter: int = 300,
               tol: float = 1e-6, verbose: bool = False, options: dict | None = None, correct: bool = True,
               rest_tolerance: float = 1e-7, max_corrections: int = 5,
-              method: "_methods.Collocation | _methods.SmoothTrajectory | None" = None) -> OCPSolution:
+              method: "_methods.Collocation | _methods.SmoothTrajectory | None" = None,
+              compile: "bool | str" = "auto") -> OCPSolution:
         """Solve the problem, check the move on the full model and correct it there.
 
         With the default method (:class:`ocp.Collocation`, as configured by
@@ -534,6 +535,13 @@ class RestToRest:
             the torque (and rate) limits, then, with ``correct``,
             :func:`ocp.refine` on the full model; the same check and
             ``success`` (fixed time and no tip bound only).
+        compile : {"auto", True, False}
+            Evaluate the NLP's stage functions as compiled C
+            (:func:`ocp.transcription.compiled_stage_functions`; 5-8x faster
+            per call).  True compiles them (about 10-20 s once per problem,
+            cached on disk); "auto" uses them only if they are cached; False
+            never.  Without a C compiler (or with ``FLEXMANIP_NO_COMPILE=1``)
+            CasADi's VM is used; the iterates are the same either way.
 
         Returns
         -------
@@ -544,7 +552,7 @@ class RestToRest:
         correct = _v.boolean("correct", correct)
         rest_tolerance = _v.positive("rest_tolerance", rest_tolerance)
         max_corrections = _v.integer("max_corrections", max_corrections, low=0)
-        self._check_solve_arguments(solver, warm_start, max_iter, tol, verbose, options)
+        self._check_solve_arguments(solver, warm_start, max_iter, tol, verbose, options, compile)
         if method is not None:
             _v.instance("method", method, (_methods.Collocation, _methods.SmoothTrajectory),
                         what="an ocp.Collocation or ocp.SmoothTrajectory")
@@ -557,11 +565,11 @@ class RestToRest:
                 other = RestToRest(**self._spec, method=method)
                 return other.solve(solver, warm_start=warm_start, max_iter=max_iter, tol=tol, verbose=verbose,
                                    options=options, correct=correct, rest_tolerance=rest_tolerance,
-                                   max_corrections=max_corrections)
+                                   max_corrections=max_corrections, compile=compile)
         started = time.perf_counter()
         self._goal_target, self._tip_scale = None, np.ones(self.model.nu)
         sol = self._solve_nlp(solver, warm_start=warm_start, max_iter=max_iter, tol=tol, verbose=verbose,
-                              options=options)
+                              options=options, compile=compile)
         nlp_time, rounds, iterations = sol.wall_time, 0, sol.iterations
         check = self._check(sol)
         history = [check.residual]
@@ -575,7 +583,7 @@ class RestToRest:
                 over = check.peak_tip_deflection / self.tip_deflection_limit
                 self._tip_scale = self._tip_scale / np.maximum(over, 1.0)
             new = self._solve_nlp(solver, warm_start=sol, max_iter=max_iter, tol=tol, verbose=verbose,
-                                  options=options)
+                                  options=options, compile=compile)
             nlp_time += new.wall_time
             iterations += new.iterations
             rounds += 1
@@ -666,7 +674,7 @@ class RestToRest:
 
     @staticmethod
     def _check_solve_arguments(solver: Any, warm_start: Any, max_iter: Any, tol: Any, verbose: Any,
-                               options: Any) -> None:
+                               options: Any, compile: Any = "auto") -> None:
         _v.choice("solver", solver, _SOLVERS)
         if warm_start is not None:
             _v.instance("warm_start", warm_start, OCPSolution, what="an OCPSolution or None")
@@ -675,9 +683,12 @@ class RestToRest:
         _v.boolean("verbose", verbose)
         if options is not None:
             _v.instance("options", options, dict, what="a dict of solver options or None")
+        if compile not in (True, False, "auto") or (isinstance(compile, (int, float)) and not isinstance(compile, bool)):
+            raise ValueError(f"compile must be True, False or 'auto', got {compile!r}")
 
     def _solve_nlp(self, solver: str = "ipopt", *, warm_start: OCPSolution | None = None, max_iter: int = 300,
-                   tol: float = 1e-6, verbose: bool = False, options: dict | None = None) -> OCPSolution:
+                   tol: float = 1e-6, verbose: bool = False, options: dict | None = None,
+                   compile: "bool | str" = "auto") -> OCPSolution:
         """One NLP solve on the optimiser model (the parameters as in :meth:`solve`, which checks them)."""
         max_iter, tol = int(max_iter), float(tol)
         b = self._build()
@@ -722,6 +733,12 @@ class RestToRest:
                          "nu": [lay.n_control] * N + [0], "ng": [nr] * N + [0],
                          "equality": [bool(e) for e in np.asarray(b["equality"])[perm]],
                          "fatrop": {"max_iter": int(max_iter), "tol": tol, "print_level": 5 if verbose else 0}})
+            if not self.free_time:
+                # a smaller initial barrier parameter than fatrop's 0.1 (measured, fatrop iterations, default
+                # -> 1e-2: paper arm reference problem 22 -> 16, the same in 0.8 s 34 -> 20, (0,0) -> (pi/4,
+                # -pi/4) 10 -> 8, under gravity 29 -> 32, one-link test arm 5 -> 4; 1e-3 on the reference
+                # problem 31, 3e-2 25).  Not for free time: its minimum-time problem took 109 -> 146
+                opts["fatrop"]["mu_init"] = 1e-2
         if options:
             for k_, v_ in options.items():
                 if isinstance(v_, dict) and isinstance(opts.get(k_), dict):
@@ -734,12 +751,12 @@ class RestToRest:
         perm = b["fatrop_order"] if solver == "fatrop" else None
         try:
             # one solver object per option set: the corrections re-solve with the same options
-            key_s = (solver, repr(sorted((k, repr(v)) for k, v in opts.items())))
+            oracle = self._oracle(solver, compile)
+            key_s = (solver, id(oracle), repr(sorted((k, repr(v)) for k, v in opts.items())))
             S = self._solvers.get(key_s)
             if S is None:
-                # nlpsol's own AD (e.g. options={"expand": True}) needs the MX expressions
-                nlp = self._oracle(solver)
-                nlp = nlp.functions.nlp if opts.get("expand") else nlp
+                # nlpsol's own AD (e.g. options={"expand": True}) needs the SX stage functions' expressions
+                nlp = self._oracle(solver, False).functions.nlp if opts.get("expand") else oracle
                 S = self._solvers[key_s] = ca.nlpsol("rest_to_rest", solver, nlp, opts)
         except RuntimeError as exc:
             # e.g. fatrop's structure detection rejecting the layout: report, do not raise
@@ -755,6 +772,7 @@ class RestToRest:
             args["lbg"], args["ubg"] = lbg[perm], ubg[perm]
             if lam_g0 is not None:
                 args["lam_g0"] = np.asarray(lam_g0)[perm]
+        self._last_solver = S                  # its stats() are the last solve's (benchmarks read them)
         t0 = time.perf_counter()
         try:
             out = S(**args)
@@ -772,18 +790,30 @@ class RestToRest:
             out = dict(out, lam_g=ca.DM(back))
         return self._solution(out, stats, solver, wall, key, lbw, ubw, lbg, ubg)
 
-    def _oracle(self, solver: str) -> "NLPOracle":
-        """The NLP oracle for ``solver`` (fatrop wants its rows stage by stage, gap rows first); built once."""
+    def _oracle(self, solver: str, compile: "bool | str" = "auto") -> "NLPOracle":
+        """The NLP oracle for ``solver`` on compiled or SX stage functions; each built once.
+
+        fatrop wants its rows stage by stage, gap rows first.  A compiled library, once loaded,
+        serves every later solve of the problem with ``compile`` True or "auto"; False always
+        means the SX functions.
+        """
         b = self._built
-        name = f"oracle_{solver}"
-        if name not in b:
-            fns = b["functions"]
-            if solver == "fatrop":
-                lay = b["layout"]
-                fns = NLPFunctions(b["stage_functions"], self.intervals, lay.n_stage, lay.n_state,
-                                   row_order=b["fatrop_order"], parallel=b["parallel"])
-            b[name] = fns.oracle()
-        return b[name]
+        tried = b.setdefault("compile_tried", set())
+        if compile is not False and b.get("compiled") is None and compile not in tried:
+            tried.add(compile)                  # one attempt per switch value (a failure warns once)
+            b["compiled_stage"], b["compiled"] = compiled_stage_functions(b["stage_functions"], compile)
+        use_c = compile is not False and b.get("compiled") is not None
+        name = (solver, use_c)
+        oracles = b.setdefault("oracles", {})
+        if name == ("ipopt", False) and name not in oracles:
+            oracles[name] = b["functions"].oracle()      # the stage-wise VM functions: built already
+        if name not in oracles:
+            stage = b["compiled_stage"] if use_c else b["stage_functions"]
+            lay = b["layout"]
+            order = b["fatrop_order"] if solver == "fatrop" else None
+            oracles[name] = NLPFunctions(stage, self.intervals, lay.n_stage, lay.n_state, row_order=order,
+                                         parallel=b["parallel"]).oracle()
+        return oracles[name]
 
     def _solution(self, out, stats, solver, wall, key, lbw, ubw, lbg, ubg) -> OCPSolution:
         b = self._built

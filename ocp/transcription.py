@@ -60,9 +60,30 @@ Why this integrator (measured, see ``benchmarks/ocp_rest_to_rest.py``):
   solve in the Hessian (paper arm, 87 x 6, 22 iterations; with the oracle
   3.2 s, 22 iterations, the same iterates; load 3.5).  IPOPT asks for the
   objective's gradient twice per iteration: CasADi's reverse AD of the mapped
-  graph cost 0.55 s of a 3.6 s solve, the mapped stage gradient 4 ms.  Per
-  iteration the sparse factorisation of the KKT system (MUMPS, with inertia
-  corrections) then dominates.
+  graph cost 0.55 s of a 3.6 s solve, the mapped stage gradient 4 ms.
+* Compiled stage functions (``solve(compile=True)``,
+  :func:`compiled_stage_functions`): the four stage functions written to C
+  and cached on disk (:func:`flexmanip.codegen.compile_functions`).  Paper
+  arm, 87 x 6, per call (benchmark, load 4): Hessian 2.1-2.9 ms (VM 25-39),
+  Jacobian 2.7 ms (25-28), residuals 0.3 ms (5.2); IPOPT's solve 6.6 -> 2.2
+  s, fatrop's 2.0 -> 0.95 s, the same iterates.  Compiling takes 17 s (two
+  files of ~7 s CPU each at -O1, compiled in parallel) once per problem, so
+  the default (``"auto"``) only loads a library already cached: one default
+  solve saves less than that.
+* What is left per iteration: IPOPT's sparse factorisation of the KKT system
+  (MUMPS, with inertia corrections), and fatrop's Riccati recursion, 0.7 of
+  its 0.95 s (44 ms per iteration at load 4): every stage carries its 48
+  lifted collocation states as fatrop "controls" (nu = 50, 48 stage
+  equalities).  Condensing them (an implicit integrator per interval) would
+  leave nu = 2, at the price of a nested Newton solve and second-order
+  sensitivities per interval; not done.
+* fatrop's initial barrier parameter: 1e-2 instead of its 0.1 for fixed
+  time (see ``RestToRest._solve_nlp``: 22 -> 16 iterations on the reference
+  problem).
+* ``parallel="thread"`` (``map(N, "thread", 2)``) is not the default:
+  measured with both cores busy (load 4.4), serial / threaded time per call
+  VM 1.06-1.25, compiled 0.59-0.96 (the threads compete with the other
+  jobs; not measured on an idle machine).
 """
 
 from __future__ import annotations
@@ -279,6 +300,51 @@ def _stage_functions(blocks: Sequence[ModelBlock], lay: StageLayout, coll: Collo
         "n_mid_rows": int(mid_rows.shape[0]),
         "n_end": n_end,
     }
+
+
+#: the stage functions that are compiled (their SX originals stay in the stage dict under "sx")
+STAGE_FUNCTIONS = ("F", "JAC", "GRAD", "HESS")
+
+
+def compiled_stage_functions(stage: dict, compile: "bool | str" = "auto") -> tuple[dict, object]:
+    """The stage functions as compiled C (:func:`flexmanip.codegen.compile_functions`), when allowed.
+
+    Measured (paper arm, 87 x 6, gcc -O1, load 3.2): mapped over the
+    intervals the C functions take Hessian 6.7 ms (VM 36.6), Jacobian 2.9
+    ms (24.7), residuals 0.75 ms (5.4); compiling them takes ~16 s of CPU
+    (7.4 s each for the Hessian and the Jacobian; -O0 compiles in half the
+    time and runs 1.7-2.4x slower), once per problem: the library is cached
+    on disk under a hash of the functions.
+
+    Parameters
+    ----------
+    stage : dict
+        :func:`_stage_functions`' output.
+    compile : {True, False, "auto"}
+        True: compile (or load from the cache); "auto": load from the cache
+        only (compiling costs more than one default solve saves); False: the
+        SX functions.  ``FLEXMANIP_NO_COMPILE=1`` means False; no compiler or
+        a failed compilation falls back to the SX functions (with a warning
+        for True).
+
+    Returns
+    -------
+    (dict, CompiledFunctions or None)
+        The stage dict with ``F``, ``JAC``, ``GRAD`` and ``HESS`` replaced by
+        the compiled functions (the same dict if none), and the library.
+    """
+    from flexmanip import codegen
+
+    if not codegen.compile_enabled(compile) or codegen.find_compiler() is None and compile == "auto":
+        return stage, None
+    fns = [stage[k] for k in STAGE_FUNCTIONS]
+    lib = codegen.try_compile_functions(fns, cached_only=compile == "auto")
+    if lib is None:
+        return stage, None
+    out = dict(stage)
+    for k, f in zip(STAGE_FUNCTIONS, fns):
+        out[k] = lib.functions[f.name()]
+    return out, lib
 
 
 def _mapped(fn: ca.Function, n: int, parallel: str) -> ca.Function:

@@ -15,6 +15,7 @@ import pytest
 
 import flexmanip as fm
 import ocp
+from flexmanip import codegen
 
 
 # ----------------------------------------------------------------------------
@@ -198,6 +199,79 @@ def test_fatrop_agrees_with_ipopt(small_problem, small_solution):
     f = small_problem.solve("fatrop")
     assert f.success, f.message
     np.testing.assert_allclose(f.torque, small_solution.torque, atol=1e-4 * 20)
+
+
+@pytest.mark.parametrize("solver, extra", [("ipopt", {}), ("fatrop", {}),
+                                           ("fatrop", {"free_time": True, "tip_deflection_limit": 1e-3})])
+def test_oracle_derivatives_equal_casadi_ad(small_model, solver, extra):
+    """What the NLP oracle's factory hands a solver equals CasADi's AD of the same f and g (both row orders)."""
+    import casadi as ca
+
+    prob = ocp.RestToRest(small_model, START, GOAL, T, torque_limit=20.0, intervals=6, degree=4, **extra)
+    prob._build()
+    fns = prob._oracle(solver, False).functions
+    ref = ca.Function("ref", [fns.nlp["x"], fns.nlp["p"]], [fns.nlp["f"], fns.nlp["g"]], ["x", "p"], ["f", "g"])
+    rng = np.random.default_rng(1)
+    w = prob.initial_guess() + 1e-2 * rng.standard_normal(fns.n_x)
+    lam_g = rng.standard_normal(fns.n_g)
+    for name, s_in, s_out in [("nlp_grad_f", ["x", "p"], ["f", "grad:f:x"]),
+                              ("nlp_jac_g", ["x", "p"], ["g", "jac:g:x"]),
+                              ("nlp_hess_l", ["x", "p", "lam:f", "lam:g"], ["grad:gamma:x", "hess:gamma:x:x"]),
+                              ("nlp_hess_triu", ["x", "p", "lam:f", "lam:g"], ["triu:hess:gamma:x:x"])]:
+        aux = {"gamma": ["f", "g"]} if "lam:f" in s_in else {}
+        args = [w, []] + ([0.7, lam_g] if "lam:f" in s_in else [])
+        want = ref.factory(name, s_in, s_out, aux).call(args)
+        got = fns.function(name, s_in, s_out).call(args)
+        for a, b, out in zip(want, got, s_out):
+            np.testing.assert_allclose(np.asarray(ca.densify(b)), np.asarray(ca.densify(a)), rtol=1e-10,
+                                       atol=1e-10 * max(1.0, float(ca.norm_inf(a))), err_msg=f"{name}: {out}")
+            if not out.startswith(("jac", "hess", "triu")):
+                assert b.is_dense(), f"{name}: {out} must be dense (solvers copy vectors as dense arrays)"
+    with pytest.raises(KeyError, match="available"):
+        fns.function("bad", ["x"], ["jac:f:p"])
+
+
+def test_compile_switch_is_checked(small_problem):
+    with pytest.raises(ValueError, match="compile"):
+        small_problem.solve(compile="yes")
+
+
+def test_no_compiler_falls_back_to_the_vm(small_model, monkeypatch, tmp_path):
+    """Without a C compiler compile=True warns and solves on CasADi's VM; "auto" says nothing."""
+    monkeypatch.setenv("FLEXMANIP_CACHE_DIR", str(tmp_path))
+    monkeypatch.delenv("FLEXMANIP_NO_COMPILE", raising=False)
+    monkeypatch.setattr(codegen, "find_compiler", lambda: None)
+    prob = ocp.RestToRest(small_model, START, GOAL, T, torque_limit=20.0, intervals=20, degree=4)
+    with pytest.warns(codegen.CompilationWarning, match="no C compiler"):
+        s = prob.solve("fatrop", correct=False, compile=True)
+    assert s.optimizer_success, s.message
+    assert prob._built["compiled"] is None and not list(tmp_path.iterdir())
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        a = ocp.RestToRest(small_model, START, GOAL, T, torque_limit=20.0, intervals=20, degree=4).solve(
+            "fatrop", correct=False)
+    assert a.iterations == s.iterations
+    np.testing.assert_allclose(a.w, s.w, rtol=0, atol=1e-12)
+
+
+@pytest.mark.skipif(codegen.find_compiler() is None, reason="no C compiler")
+def test_compiled_stage_functions_give_the_same_iterates(small_model, monkeypatch, tmp_path):
+    """compile=True: the stage functions run as C (cached on disk, reloaded by "auto"); same iterates."""
+    monkeypatch.setenv("FLEXMANIP_CACHE_DIR", str(tmp_path))
+    monkeypatch.delenv("FLEXMANIP_NO_COMPILE", raising=False)
+    make = lambda: ocp.RestToRest(small_model, START, GOAL, T, torque_limit=20.0, intervals=20, degree=4)  # noqa: E731
+    vm = make().solve("ipopt", correct=False, compile=False)
+    prob = make()
+    c = prob.solve("ipopt", correct=False, compile=True)
+    lib = prob._built["compiled"]
+    assert lib is not None and not lib.from_cache and lib.library.parent == tmp_path
+    assert c.iterations == vm.iterations
+    np.testing.assert_allclose(c.w, vm.w, rtol=0, atol=1e-9)
+    again = make()
+    f = again.solve("fatrop", correct=False)           # "auto": the cached library, nothing compiled
+    assert again._built["compiled"].from_cache and f.optimizer_success, f.message
+    np.testing.assert_allclose(f.torque, vm.torque, atol=1e-4 * 20)
 
 
 def test_infeasible_torque_limit_is_reported(small_model):
