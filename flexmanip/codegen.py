@@ -315,6 +315,12 @@ def model_key(model: "FlexibleManipulator", compiler: str, flags: Sequence[str])
 # ----------------------------------------------------------------------------
 # compile / load
 # ----------------------------------------------------------------------------
+def _toolchain(directory: "str | os.PathLike | None", flags: Sequence[str] | None) -> tuple:
+    """(compiler or None, flags, cache directory) for a compilation."""
+    return (find_compiler(), tuple(DEFAULT_FLAGS if flags is None else flags),
+            Path(directory) if directory is not None else cache_dir())
+
+
 def compile_model(
     model: "FlexibleManipulator",
     *,
@@ -344,11 +350,9 @@ def compile_model(
         If no C compiler is found or compilation fails (the message says why).
     """
     start = time.perf_counter()
-    compiler = find_compiler()
+    compiler, flags, d = _toolchain(directory, flags)
     if compiler is None:
         raise RuntimeError("no C compiler found (set CC, or install gcc/clang)")
-    flags = tuple(DEFAULT_FLAGS if flags is None else flags)
-    d = Path(directory) if directory is not None else cache_dir()
     key = model_key(model, compiler, flags)
     lib = d / f"flexmanip_{key}{_SUFFIX}"
     from_cache = lib.is_file() and not force
@@ -440,13 +444,11 @@ def compile_functions(
     names = [f.name() for f in functions]
     if len(set(names)) != len(names):
         raise ValueError(f"compile_functions: function names must be distinct, got {names}")
-    compiler = find_compiler()
+    compiler, flags, d = _toolchain(directory, flags)
     if compiler is None:
         if cached_only:
             return None
         raise RuntimeError("no C compiler found (set CC, or install gcc/clang)")
-    flags = tuple(DEFAULT_FLAGS if flags is None else flags)
-    d = Path(directory) if directory is not None else cache_dir()
     key = functions_key(functions, compiler, flags)
     lib = d / f"flexmanip_{key}{_SUFFIX}"
     from_cache = lib.is_file() and not force

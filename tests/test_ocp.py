@@ -274,6 +274,25 @@ def test_compiled_stage_functions_give_the_same_iterates(small_model, monkeypatc
     np.testing.assert_allclose(f.torque, vm.torque, atol=1e-4 * 20)
 
 
+@pytest.mark.skipif(codegen.find_compiler() is None, reason="no C compiler")
+def test_compile_functions_cache(tmp_path):
+    """flexmanip.codegen.compile_functions: one library for several functions, found again by its key."""
+    import casadi as ca
+
+    x = ca.SX.sym("x", 3)
+    fs = [ca.Function("sq", [x], [x * x]), ca.Function("tot", [x], [ca.sum1(ca.sin(x))])]
+    assert codegen.compile_functions(fs, directory=tmp_path, cached_only=True) is None   # nothing compiled
+    lib = codegen.compile_functions(fs, directory=tmp_path)
+    assert not lib.from_cache and set(lib.functions) == {"sq", "tot"}
+    again = codegen.compile_functions(fs, directory=tmp_path, cached_only=True)
+    assert again.from_cache and again.library == lib.library
+    v = np.array([0.1, -2.0, 3.0])
+    np.testing.assert_array_equal(np.asarray(again.functions["sq"](v)).ravel(), v * v)
+    np.testing.assert_allclose(float(again.functions["tot"](v)), np.sin(v).sum(), rtol=1e-15)
+    with pytest.raises(ValueError, match="distinct"):
+        codegen.compile_functions([fs[0], fs[0]], directory=tmp_path)
+
+
 def test_infeasible_torque_limit_is_reported(small_model):
     # 1 rad in 0.5 s needs a peak torque of about 5 N m; 0.3 N m cannot do it
     prob = ocp.RestToRest(small_model, START, GOAL, T, intervals=10, torque_limit=0.3, degree=4)
