@@ -302,7 +302,7 @@ def _stage_functions(blocks: Sequence[ModelBlock], lay: StageLayout, coll: Collo
     }
 
 
-#: the stage functions that are compiled (their SX originals stay in the stage dict under "sx")
+#: the stage functions that are compiled (build_nlp's "stage_functions" keeps the SX originals)
 STAGE_FUNCTIONS = ("F", "JAC", "GRAD", "HESS")
 
 
@@ -421,7 +421,7 @@ class NLPFunctions:
         self.f = self.function("nlp_f", ["x", "p"], ["f"])
         self.g = self.function("nlp_g", ["x", "p"], ["g"])
 
-    def function(self, name: str, s_in: Sequence[str], s_out: Sequence[str]) -> ca.Function:
+    def function(self, name: str, s_in: Sequence[str], s_out: Sequence[str], aux: "dict | None" = None) -> ca.Function:
         """A Function of the inputs ``s_in`` (``x``, ``p``, ``lam:f``, ``lam:g``) to the outputs ``s_out``.
 
         The names follow :meth:`casadi.Function.factory` (``"jac:g:x"``,
@@ -430,9 +430,12 @@ class NLPFunctions:
         Raises
         ------
         KeyError
-            For an input or output this NLP does not provide.
+            For an input or output this NLP does not provide, or a ``gamma``
+            (in ``aux``) other than ``[f, g]``.
         """
         missing = [s for s in s_in if s not in self._sym] + [s for s in s_out if s not in self._expr]
+        if any("gamma" in s for s in s_out) and list((aux or {}).get("gamma", ["f", "g"])) != ["f", "g"]:
+            missing.append(f"gamma = {list(aux['gamma'])}")
         if missing:
             raise KeyError(f"NLPFunctions: {name} asks for {missing}; available inputs {list(self._sym)}, "
                            f"outputs {list(self._expr)}")
@@ -482,8 +485,8 @@ class NLPOracle(ca.Callback):
     def eval(self, arg):
         return [self._fns.f(arg[0], arg[1]), self._fns.g(arg[0], arg[1])]
 
-    def get_factory(self, name, s_in, s_out, aux, opts):
-        fn = self._fns.function(name, list(s_in), list(s_out))
+    def get_factory(self, name: str, s_in: list, s_out: list, aux: dict, opts: dict) -> ca.Function:
+        fn = self._fns.function(name, list(s_in), list(s_out), dict(aux) if aux else None)
         self._made[name] = fn           # the solver holds C++ references; keep the Python ones too
         return fn
 

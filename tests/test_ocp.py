@@ -229,6 +229,8 @@ def test_oracle_derivatives_equal_casadi_ad(small_model, solver, extra):
                 assert b.is_dense(), f"{name}: {out} must be dense (solvers copy vectors as dense arrays)"
     with pytest.raises(KeyError, match="available"):
         fns.function("bad", ["x"], ["jac:f:p"])
+    with pytest.raises(KeyError, match="gamma"):
+        fns.function("bad", ["x", "lam:f"], ["hess:gamma:x:x"], {"gamma": ["f"]})
 
 
 def test_compile_switch_is_checked(small_problem):
