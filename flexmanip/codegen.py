@@ -481,17 +481,32 @@ def compile_functions(
     return CompiledFunctions(loaded, lib, key, from_cache, time.perf_counter() - start, compiler)
 
 
-def try_compile_functions(functions: Sequence[ca.Function], **kwargs) -> "CompiledFunctions | None":
+def try_compile_functions(
+    functions: Sequence[ca.Function],
+    *,
+    directory: "str | os.PathLike | None" = None,
+    flags: Sequence[str] | None = None,
+    force: bool = False,
+    cached_only: bool = False,
+) -> "CompiledFunctions | None":
     """:func:`compile_functions`, or None with a :class:`CompilationWarning` if that fails.
 
-    None without a warning when compilation is switched off
-    (``FLEXMANIP_NO_COMPILE=1``) or, with ``cached_only=True``, when nothing
-    is cached.
+    Parameters
+    ----------
+    functions, directory, flags, force, cached_only
+        As in :func:`compile_functions`.
+
+    Returns
+    -------
+    CompiledFunctions or None
+        None without a warning when compilation is switched off
+        (``FLEXMANIP_NO_COMPILE=1``) or, with ``cached_only=True``, when
+        nothing is cached.
     """
     if not compile_enabled("auto"):
         return None
     try:
-        return compile_functions(functions, **kwargs)
+        return compile_functions(functions, directory=directory, flags=flags, force=force, cached_only=cached_only)
     except Exception as exc:  # noqa: BLE001 - any failure means: use the VM
         warnings.warn(f"flexmanip: compiled functions unavailable ({exc}); using CasADi's VM (slower). "
                       f"Set FLEXMANIP_NO_COMPILE=1 to silence.", CompilationWarning, stacklevel=3)
