@@ -114,13 +114,17 @@ def main() -> None:
     results = {}
     for compiled in (False, True):
         if compiled:
+            stage_sx = prob._built["stage_functions"]
             t0 = time.perf_counter()
-            stage, lib = ocp.transcription.compiled_stage_functions(prob._built["stage_functions"], True)
-            print(f"stage functions compiled: {'loaded from the cache' if lib is not None and lib.from_cache else 'compiled'}"
-                  f" in {time.perf_counter() - t0:.2f} s (load {_load()})" if lib is not None else
-                  "stage functions: no C compiler, VM only")
+            _, lib = ocp.transcription.compiled_stage_functions(stage_sx, True)
             if lib is None:
+                print("stage functions: no C compiler, VM only")
                 break
+            first = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            ocp.transcription.compiled_stage_functions(stage_sx, "auto")      # what a later process pays
+            print(f"stage functions to C: {'loaded from the cache' if lib.from_cache else 'compiled'} in {first:.2f} s, "
+                  f"a cached load {time.perf_counter() - t0:.2f} s (load {_load()})")
         for solver in solvers:
             raw = prob.solve(solver, correct=False, compile=compiled)
             st = prob._last_solver.stats()
