@@ -576,7 +576,8 @@ class RestToRest:
                                    max_corrections=max_corrections, compile=compile)
         started = time.perf_counter()
         if self.free_time and warm_start is None and self.model.nq > self.model.nu:
-            args = dict(solver=solver, max_iter=max_iter, tol=tol, verbose=verbose, options=options)
+            args = dict(solver=solver, max_iter=max_iter, tol=tol, verbose=verbose, options=options,
+                        compile=compile)
             guess = self._rigid_minimum_time(**args)
             if guess is not None:
                 sol = self._solve_from_time_guess(guess, started, correct=correct, rest_tolerance=rest_tolerance,
