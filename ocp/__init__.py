@@ -42,3 +42,7 @@ __all__ += ["servo", "servo_gains", "Servo", "ServoResidual"]  # closed loop (is
 from .mpc import MPC, MPCResidual, MPCRun, MPCSettings  # closed loop (issue 14)
 
 __all__ += ["MPC", "MPCSettings", "MPCRun", "MPCResidual"]
+
+from .estimator import EstimatorSettings, PlanKalmanFilter  # the MPC's state estimator (issue 14)
+
+__all__ += ["EstimatorSettings", "PlanKalmanFilter"]

@@ -72,6 +72,7 @@ import flexmanip as fm
 from flexmanip import _validate as _v
 
 from .baselines import _angles
+from .estimator import EstimatorSettings, PlanKalmanFilter
 from .optimizer_model import default_optimizer_model
 from .servo import ServoResidual, _move_profile, _settle_measure
 
@@ -153,6 +154,10 @@ class MPCRun:
         Samples whose QP failed (the last good plan was applied instead).
     messages : list of str
         The solver's status at each fall-back step.
+    estimates : numpy.ndarray or None
+        With an estimator: the estimated deviation from the reference at each
+        sample (``(n, nx_r)``, optimiser-model coordinates; the estimated
+        state is ``x_ref[k] + estimates[k]``).  None under state feedback.
     """
 
     simulation: Any = field(repr=False)
@@ -162,6 +167,7 @@ class MPCRun:
     iterations: np.ndarray
     fallback_steps: list = field(default_factory=list)
     messages: list = field(default_factory=list)
+    estimates: Any = None
 
     @property
     def success(self) -> bool:
@@ -215,6 +221,16 @@ class MPC:
         uses (:func:`ocp.optimizer_model.default_optimizer_model`).
     settings : MPCSettings, optional
         Rate, horizon, weights and QP solver.
+    estimator : EstimatorSettings, optional
+        Feed back an estimate instead of the state: a
+        :class:`ocp.PlanKalmanFilter` on the measured ``estimator.outputs``
+        (default shaft encoders and tip gauges).  Default None: the plant's
+        state is fed back (``outputs=("state",)``).
+
+    Attributes
+    ----------
+    estimator : PlanKalmanFilter or None
+        The filter (built from ``estimator``), or None for state feedback.
 
     Raises
     ------
@@ -231,7 +247,7 @@ class MPC:
 
     def __init__(self, model: fm.FlexibleManipulator, move: Any, *, start: Any, goal: Any, torque_limit: Any,
                  duration: float | None = None, optimizer_model: fm.FlexibleManipulator | None = None,
-                 settings: MPCSettings | None = None) -> None:
+                 settings: MPCSettings | None = None, estimator: EstimatorSettings | None = None) -> None:
         if not isinstance(model, fm.FlexibleManipulator) or model.is_reduced:
             raise TypeError(f"model must be a full flexmanip.FlexibleManipulator, got {type(model).__name__}")
         n = model.nu
@@ -244,6 +260,8 @@ class MPC:
         self.settings = settings if settings is not None else MPCSettings()
         if not isinstance(self.settings, MPCSettings):
             raise TypeError(f"settings must be an ocp.MPCSettings, got {type(self.settings).__name__}")
+        if estimator is not None and not isinstance(estimator, EstimatorSettings):
+            raise TypeError(f"estimator must be None or an ocp.EstimatorSettings, got {type(estimator).__name__}")
         if optimizer_model is None:
             optimizer_model = default_optimizer_model(model, self.start, self.goal, duration=self.duration)
         if (not isinstance(optimizer_model, fm.FlexibleManipulator) or not optimizer_model.is_reduced
@@ -259,6 +277,7 @@ class MPC:
         self._reference()
         self._weights()
         self._build_qp()
+        self.estimator = PlanKalmanFilter(self, estimator) if estimator is not None else None
         self._reset()
 
     # ------------------------------------------------------------------ set-up
@@ -274,6 +293,7 @@ class MPC:
         if not nom.success:
             raise RuntimeError(f"MPC: the nominal open-loop run of the move failed: {nom.message}")
         self.x_goal = om.project(fm.static_equilibrium(model, self.goal).x)
+        self.x_nominal = np.asarray(nom.x)                       # the nominal full arm on the samples
         ref = np.array([om.project(x) for x in nom.x])
         # a move that does not end at rest on the goal (rigid-arm designs end a little off and still
         # turning) is blended into the goal as the servo's reference is (ocp.servo): shaft angles
@@ -382,7 +402,11 @@ class MPC:
         self._plan: np.ndarray | None = None       # (H, nu) corrections of the last good plan
         self._plan_step = 0
         self._w_prev: np.ndarray | None = None
-        self._log: dict[str, list] = {"t": [], "solve": [], "step": [], "iter": [], "fallback": [], "msg": []}
+        self._log: dict[str, list] = {"t": [], "solve": [], "step": [], "iter": [], "fallback": [], "msg": [],
+                                      "dx": []}
+        self._du_applied: np.ndarray | None = None
+        if getattr(self, "estimator", None) is not None:
+            self.estimator.k = None
 
     def _window(self, k: int) -> tuple[list[np.ndarray], list[np.ndarray]]:
         n = len(self.A)
@@ -411,9 +435,59 @@ class MPC:
             Added to the feed-forward until the next sample.
         """
         t0 = time.perf_counter()
-        om, H, nu = self.optimizer_model, self.n_horizon, self.optimizer_model.nu
-        k = max(int(round(float(t) / self.h)), 0)
-        dx0 = om.project(np.asarray(x, float)) - self._ref(k)
+        k = self._sample(t)
+        dx0 = self.optimizer_model.project(np.asarray(x, float)) - self._ref(k)
+        return self._solve(dx0, k, float(t), t0)
+
+    def output_feedback(self, y: Any, t: float) -> np.ndarray:
+        """The torque correction ``du_0`` for the measured outputs ``y`` at time ``t`` (runs the estimator).
+
+        The filter is advanced from the previous sample with the correction
+        applied over it (or started at this sample on the first call after
+        :meth:`simulate` starts), updated with ``y``, and its estimate of the
+        deviation from the reference is what the QP starts from.
+
+        Parameters
+        ----------
+        y : array_like
+            The measured ``estimator.settings.outputs`` (as
+            :func:`flexmanip.simulate_closed_loop` gives them).
+        t : float
+            Time since the start of the move [s], on the controller's samples.
+
+        Returns
+        -------
+        numpy.ndarray (N,)
+            Added to the feed-forward until the next sample.
+
+        Raises
+        ------
+        RuntimeError
+            If the MPC was built without ``estimator``.
+        """
+        t0 = time.perf_counter()
+        if self.estimator is None:
+            raise RuntimeError("MPC.output_feedback needs an estimator (MPC(..., estimator=ocp.EstimatorSettings())); "
+                               "use correction(x, t) for state feedback")
+        est, k = self.estimator, self._sample(t)
+        if est.k is not None and k == est.k + 1 and self._du_applied is not None:
+            est.predict(self._du_applied)
+        else:
+            est.reset(k)                           # the first sample of a run (or a jump): prior on the reference
+        est.update(y)
+        dx0 = est.deviation()
+        self._log["dx"].append(dx0)
+        return self._solve(dx0, k, float(t), t0)
+
+    def _sample(self, t: float) -> int:
+        return max(int(round(float(t) / self.h)), 0)
+
+    def _solve(self, dx0: np.ndarray, k: int, t: float, t0: float) -> np.ndarray:
+        """The QP from the deviation ``dx0`` at sample ``k`` (time ``t``): its first correction, logged.
+
+        ``t0`` is the ``time.perf_counter()`` at the start of the controller call.
+        """
+        om, nu = self.optimizer_model, self.optimizer_model.nu
         As, Bs = self._window(k)
         p = np.concatenate([dx0] + [a.ravel(order="F") for a in As] + [b.ravel(order="F") for b in Bs])
         lbw, ubw = np.full(self._nw, -np.inf), np.full(self._nw, np.inf)
@@ -450,16 +524,26 @@ class MPC:
             du = self._plan[j] if self._plan is not None and 0 <= j < len(self._plan) else np.zeros(nu)
             self._log["fallback"].append(k)
             self._log["msg"].append(msg or "QP failed")
+        du = np.asarray(du, float)
+        uf = self._feedforward(k * self.h)
+        self._du_applied = np.clip(uf + du, -self.torque_limit, self.torque_limit) - uf
         self._log["t"].append(float(t))
         self._log["solve"].append(solve)
         self._log["iter"].append(iters)
         self._log["step"].append(time.perf_counter() - t0)
-        return np.asarray(du, float)
+        return du
 
     # ------------------------------------------------------------------ runs
     def simulate(self, plant: fm.FlexibleManipulator, t: Any = None, *, settle: float = 1.0, x0: Any = None,
                  **kwargs: Any) -> MPCRun:
-        """Run the MPC on ``plant`` (:func:`flexmanip.simulate_closed_loop` with state feedback).
+        """Run the MPC on ``plant`` (:func:`flexmanip.simulate_closed_loop`).
+
+        Without an estimator the plant's state is fed back
+        (``outputs=("state",)``, :meth:`correction`); with one, the plant's
+        ``estimator.settings.outputs`` are measured and filtered
+        (:meth:`output_feedback`).  Measurement noise is added only when
+        ``noise=`` is given (e.g. ``mpc.estimator.settings.simulation_noise()``,
+        the noise the filter assumes).
 
         Parameters
         ----------
@@ -495,12 +579,16 @@ class MPC:
         if x0 is None:
             x0 = fm.static_equilibrium(plant, self.start).x
         self._reset()
-        sim = fm.simulate_closed_loop(plant, t, lambda y, tk: self.correction(y, tk), x0,
-                                      feedforward=self.profile, outputs=("state",), rate=self.settings.rate,
-                                      torque_limit=self.torque_limit, **kwargs)
+        if self.estimator is None:
+            law, outputs = self.correction, ("state",)
+        else:
+            law, outputs = self.output_feedback, self.estimator.settings.outputs
+        sim = fm.simulate_closed_loop(plant, t, law, x0, feedforward=self.profile, outputs=outputs,
+                                      rate=self.settings.rate, torque_limit=self.torque_limit, **kwargs)
         log = self._log
         return MPCRun(sim, np.array(log["t"]), np.array(log["solve"]), np.array(log["step"]),
-                      np.array(log["iter"], dtype=int), list(log["fallback"]), list(log["msg"]))
+                      np.array(log["iter"], dtype=int), list(log["fallback"]), list(log["msg"]),
+                      np.array(log["dx"]) if self.estimator is not None else None)
 
     def residual(self, plant: fm.FlexibleManipulator, settle: float = 1.0, *, rtol: float = 1e-9,
                  atol: float = 1e-11, samples_per_second: int = 2000, **kwargs: Any) -> MPCResidual:
@@ -534,5 +622,6 @@ class MPC:
 
     def __repr__(self) -> str:
         s = self.settings
+        fb = "state" if self.estimator is None else "+".join(self.estimator.settings.outputs)
         return (f"MPC(rate={s.rate:g} Hz, horizon={self.n_horizon} samples, solver={s.solver!r}, "
-                f"optimizer model nx={self.optimizer_model.nx})")
+                f"optimizer model nx={self.optimizer_model.nx}, feedback={fb})")

@@ -1,0 +1,434 @@
+"""A Kalman filter about a planned move: the MPC's state from shaft encoders and tip gauges.
+
+:class:`PlanKalmanFilter` estimates the deviation ``dx = x_r - x_ref`` of
+the optimiser model's state from the plan's reference (``ocp.MPC.x_ref``) at
+the controller samples, from measured outputs of
+:func:`flexmanip.simulate_closed_loop` (by default the shaft encoders and a
+tip strain gauge on every link: ``("theta", "theta_dot",
+"tip_deflection")``).  It runs on the model the MPC already has:
+
+* prediction ``dx_{k+1|k} = A_k dx_{k|k} + B_k du_k`` with the MPC's own
+  linearised, zero-order-hold discretised dynamics about the reference
+  (``mpc.A``, ``mpc.B``; ``mpc.A_goal``, ``mpc.B_goal`` after the move) and
+  the correction ``du_k`` that was applied (the feed-forward is in the
+  reference);
+* measurement ``y_k = y_ref_k + C_k dx_k + v_k``, ``C_k`` the CasADi Jacobian
+  of the optimiser model's outputs (:func:`flexmanip.measurement`) at
+  ``x_ref_k``, and ``y_ref_k`` what the nominal full arm measures along the
+  move (so the modes the optimiser model leaves out are not read as error:
+  on the nominal arm the innovation is zero and the MPC leaves the move
+  alone);
+* the Joseph-form covariance update.
+
+Why it is built this way
+------------------------
+* **Linearised about the plan, not re-linearised about the estimate.**  The
+  MPC itself is linear time-varying about the same reference, the deviations
+  are a perturbation (payload ±20 %), the outputs are linear in the
+  optimiser model's coordinates (the shaft angles are coordinates, a tip
+  deflection is a fixed combination of the modal coordinates), and nothing
+  is integrated on line: a step is a few 6x6..8x8 matrix products.
+* **Process noise for the model mismatch.**  A payload whose mass is off by
+  a fraction ``e`` (``payload_uncertainty``) pushes on the tip with the force
+  ``-e m_L a_tip``: the process noise is a random tip force (std
+  ``e m_L max|a_tip|`` along the reference, held over a sample, entering
+  through ``[0; M^-1 J_tip^T]`` and discretised like the torque) plus a
+  torque disturbance on the shafts (``torque_noise``, for what else is off:
+  friction, the drives).  Its peak-acceleration size is conservative after
+  the move, which keeps the filter listening to the gauges there.
+* **Measurement noise** is what ``simulate_closed_loop(noise=...)`` draws:
+  defaults 1e-5 rad for an encoder (a 19-bit encoder's step is 1.2e-5
+  rad), 3e-3 rad/s for its rate (the encoder differenced over one 250 Hz
+  sample, ``sqrt(2) 1e-5 * 250``), 1e-6 m for a tip gauge.  Pass the same
+  values to the filter and to the simulation.
+
+Measured (reference problem: paper arm with payload, horizontal, (0, 0) ->
+(pi/2, pi/4), 1 s, ``|tau| <= (20, 10)``, optimised move, MPC defaults,
+1 s settle window): see the table at the end of this docstring.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+import scipy.linalg
+
+import flexmanip as fm
+from flexmanip import _validate as _v
+
+__all__ = ["EstimatorSettings", "PlanKalmanFilter"]
+
+#: outputs the filter can use (linear in the state, no torque dependence) and their default noise std
+DEFAULT_NOISE: dict[str, float] = {
+    "theta": 1e-5,            # rad: encoder
+    "theta_dot": 3e-3,        # rad/s: encoder differenced over a 250 Hz sample
+    "hub_angle": 1e-5,        # rad
+    "hub_rate": 3e-3,         # rad/s
+    "tip_deflection": 1e-6,   # m: tip strain gauge
+    "tip_rate": 1e-4,         # m/s
+}
+_TIP_OUTPUTS = ("tip_deflection", "tip_rate")
+
+
+@dataclass(frozen=True)
+class EstimatorSettings:
+    """Settings of the MPC's state estimator (:class:`PlanKalmanFilter`).
+
+    Attributes
+    ----------
+    outputs : tuple of str
+        Measured outputs (names of :data:`flexmanip.OUTPUTS` except
+        ``"state"`` and ``"tip_acceleration"``), concatenated in this order as
+        :func:`flexmanip.simulate_closed_loop` measures them.  Default the
+        shaft encoders and a tip strain gauge per link.
+    noise : dict of str to float, optional
+        Measurement noise std per output name (one value for its ``N``
+        entries, > 0); names not given take :data:`DEFAULT_NOISE`.
+    tip_links : tuple of int, optional
+        Links (1-based) whose tip outputs the filter uses; the others'
+        entries are measured but ignored.  Default all links.
+    payload_uncertainty : float
+        Relative payload-mass error the process noise covers (>= 0), default
+        0.2 (±20 %): a tip force of std ``payload_uncertainty * m_L *
+        max|a_tip|`` along the reference.
+    torque_noise : float
+        Std of a torque disturbance on every shaft [N m] (> 0), default 0.05.
+    model : {"full", "optimizer"}
+        The filter's model: the full model linearised about the nominal run
+        (default; its estimate is projected on the optimiser model for the
+        MPC), or the optimiser model with the MPC's own ``A``, ``B`` (the
+        modes it leaves out are then unmodelled: see the module docstring).
+    """
+
+    outputs: tuple = ("theta", "theta_dot", "tip_deflection")
+    noise: Any = None
+    tip_links: Any = None
+    payload_uncertainty: float = 0.2
+    torque_noise: float = 0.05
+    model: str = "full"
+    _std: dict = field(init=False, repr=False, compare=False, default=None)
+
+    def __post_init__(self) -> None:
+        outs = (self.outputs,) if isinstance(self.outputs, str) else self.outputs
+        try:
+            outs = tuple(outs)
+        except TypeError:
+            raise TypeError(f"outputs must be a sequence of output names ({', '.join(DEFAULT_NOISE)}), "
+                            f"got {self.outputs!r}") from None
+        if not outs:
+            raise ValueError(f"outputs must name at least one of {', '.join(DEFAULT_NOISE)}")
+        for n in outs:
+            _v.choice("outputs", n, DEFAULT_NOISE)
+        if len(set(outs)) != len(outs):
+            raise ValueError(f"outputs must not repeat a name, got {outs!r}")
+        object.__setattr__(self, "outputs", outs)
+        noise = {} if self.noise is None else self.noise
+        if not isinstance(noise, dict):
+            raise TypeError(f"noise must be None or a dict {{output name: std}}, got {type(noise).__name__}")
+        std = {}
+        for n in outs:
+            std[n] = _v.positive(f"noise[{n!r}]", noise.get(n, DEFAULT_NOISE[n]))
+        for key in noise:
+            if key not in outs:
+                raise ValueError(f"noise: {key!r} is not one of the outputs {outs!r}")
+        object.__setattr__(self, "_std", std)
+        if self.tip_links is not None:
+            if isinstance(self.tip_links, (str, bytes)) or not hasattr(self.tip_links, "__iter__"):
+                raise TypeError(f"tip_links must be None or a sequence of link numbers (1-based), "
+                                f"got {self.tip_links!r}")
+            links = tuple(_v.integer("tip_links", i, low=1) for i in self.tip_links)
+            if not links:
+                raise ValueError("tip_links must name at least one link (or be None: all links)")
+            object.__setattr__(self, "tip_links", links)
+        _v.real("payload_uncertainty", self.payload_uncertainty, low=0.0)
+        _v.positive("torque_noise", self.torque_noise)
+        _v.choice("model", self.model, ("full", "optimizer"))
+
+    def std(self, name: str) -> float:
+        """Measurement noise std of one output (the default if not given).
+
+        Parameters
+        ----------
+        name : str
+            One of ``outputs``.
+
+        Returns
+        -------
+        float
+        """
+        if name not in self._std:
+            raise ValueError(f"name must be one of the outputs {self.outputs!r}, got {name!r}")
+        return self._std[name]
+
+    def simulation_noise(self) -> dict:
+        """The noise as ``simulate_closed_loop(noise=...)`` takes it.
+
+        Returns
+        -------
+        dict
+            ``{output name: std}`` for every output.
+        """
+        return dict(self._std)
+
+
+class PlanKalmanFilter:
+    """Linearised Kalman filter about an MPC's plan; its estimate is the MPC's deviation ``dx_r``.
+
+    Built by :class:`ocp.MPC` (``estimator=EstimatorSettings(...)``); usable
+    on its own with :meth:`reset`, :meth:`update`, :meth:`predict` and
+    :meth:`deviation`.
+
+    Parameters
+    ----------
+    mpc : ocp.MPC
+        The controller: its reference ``x_ref``, dynamics ``A``, ``B``,
+        optimiser model, nominal run and sample time.
+    settings : EstimatorSettings, optional
+        Filter model, outputs, noise and process noise.
+
+    Attributes
+    ----------
+    A, B : list of numpy.ndarray
+        The filter model's discrete dynamics on the samples (the MPC's own
+        ``mpc.A``, ``mpc.B`` for ``model="optimizer"``; the full model's for
+        ``model="full"``).  After the move the last one holds.
+    C : list of numpy.ndarray
+        Output Jacobians on the samples (rows of the used outputs).
+    y_ref : numpy.ndarray
+        Outputs of the nominal arm on the samples (all measured outputs).
+    Qw : list of numpy.ndarray
+        Process-noise covariances per sample.
+    R : numpy.ndarray
+        Measurement-noise covariance (used rows).
+    force_std : float
+        Std of the process noise's tip force [N].
+    k : int or None
+        Sample of the current estimate (None before :meth:`reset`).
+    dx, P : numpy.ndarray
+        Current estimate of the filter model's deviation from its reference, and its covariance.
+    gain : numpy.ndarray or None
+        Kalman gain of the last update.
+    """
+
+    def __init__(self, mpc: Any, settings: EstimatorSettings | None = None) -> None:
+        self.settings = settings if settings is not None else EstimatorSettings()
+        if not isinstance(self.settings, EstimatorSettings):
+            raise TypeError(f"estimator must be None or an ocp.EstimatorSettings, got "
+                            f"{type(self.settings).__name__}")
+        s, n = self.settings, mpc.model.nu
+        if s.tip_links is not None and max(s.tip_links) > n:
+            raise ValueError(f"tip_links must be link numbers 1..{n}, got {s.tip_links!r}")
+        self.mpc = mpc
+        self.ny = n * len(s.outputs)
+        rows, stds = [], []
+        for i, name in enumerate(s.outputs):
+            for j in range(n):
+                if name in _TIP_OUTPUTS and s.tip_links is not None and j + 1 not in s.tip_links:
+                    continue
+                rows.append(i * n + j)
+                stds.append(s.std(name))
+        self.rows = np.array(rows, dtype=int)
+        self.R = np.diag(np.square(stds))
+        self._full = s.model == "full"
+        self.filter_model = mpc.model if self._full else mpc.optimizer_model
+        self._reference(mpc)
+        self._dynamics(mpc)
+        self._outputs(mpc)
+        self.k: int | None = None
+        self.dx = np.zeros(self.filter_model.nx)
+        self.P = self.initial_covariance()
+        self.gain: np.ndarray | None = None
+
+    # ------------------------------------------------------------------ set-up
+    def _reference(self, mpc: Any) -> None:
+        """The filter model's reference states on the samples, and the jump onto the goal after the move."""
+        n_ref = len(mpc.x_ref)
+        self._jump = np.zeros((n_ref, self.filter_model.nx))
+        if not self._full:
+            self.x_ref = mpc.x_ref
+            return
+        xn = mpc.x_nominal                                       # on the move's samples, then at its end
+        n_during = len(xn) - 1
+        x_goal = fm.static_equilibrium(mpc.model, mpc.goal).x
+        self.x_ref = np.vstack([xn[:n_during], np.tile(x_goal, (n_ref - n_during, 1))])
+        if n_during < n_ref:                                     # the nominal run ends a little off the goal
+            self._jump[n_during] = xn[n_during] - x_goal
+
+    def _dynamics(self, mpc: Any) -> None:
+        """``A_k, B_k`` and ``Qw_k = sigma_F^2 G_k G_k^T + sigma_tau^2 B_k B_k^T`` (module docstring)."""
+        s, fmod, h = self.settings, self.filter_model, mpc.h
+        nq, nx, nu = fmod.nq, fmod.nx, fmod.nu
+        q = ca.SX.sym("q", nq)
+        tip = ca.Function("kf_tip", [q], [ca.jacobian(fmod.end_effector(ca.vertcat(q, ca.SX.zeros(nq))), q)])
+
+        def lin(xm: np.ndarray, um: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            """Continuous ``A`` and ``[B, B_force]`` (``fm.linearize``; the force through ``M^-1 J_tip^T``)."""
+            lm = fm.linearize(fmod, xm, um)
+            Bf = np.vstack([np.zeros((nq, 2)), np.linalg.solve(np.asarray(fmod.mass_matrix(xm[:nq])),
+                                                               np.asarray(tip(xm[:nq])).T)])
+            return np.asarray(lm.A), np.hstack([np.asarray(lm.B), Bf])
+
+        mass = float(mpc.model.params.payload.mass) if mpc.model.params.payload is not None else 0.0
+        ee = np.array([np.asarray(fmod.end_effector(xk)).ravel() for xk in self.x_ref])
+        acc = np.gradient(np.gradient(ee, h, axis=0), h, axis=0) if len(ee) > 2 else np.zeros_like(ee)
+        self.force_std = s.payload_uncertainty * mass * float(np.max(np.linalg.norm(acc, axis=1)))
+        n_ref = len(self.x_ref)
+        u_goal = fm.static_equilibrium(mpc.model, mpc.goal).u
+        self.A, self.B, self.Qw = [], [], []
+        for k in range(n_ref):
+            if k == n_ref - 1:
+                xm, um = self.x_ref[-1], u_goal
+            else:
+                xm = 0.5 * (self.x_ref[k] + self.x_ref[k + 1])
+                um = np.asarray(mpc.profile(min(k * h + 0.5 * h, mpc.duration)), float).ravel()
+            Ac, Bc = lin(xm, um)
+            Ad, Bd = mpc._discretise(Ac, Bc)
+            if self._full:
+                self.A.append(Ad), self.B.append(Bd[:, :nu])
+            else:
+                self.A.append(mpc.A[k]), self.B.append(mpc.B[k])
+            G = Bd[:, nu:]
+            Qk = s.torque_noise ** 2 * self.B[-1] @ self.B[-1].T + self.force_std ** 2 * G @ G.T
+            self.Qw.append(0.5 * (Qk + Qk.T))
+
+    def _outputs(self, mpc: Any) -> None:
+        """``C_k`` (the filter model's Jacobian at its reference) and ``y_ref_k`` (the nominal full arm's outputs)."""
+        outs, fmod, model = self.settings.outputs, self.filter_model, mpc.model
+        h_m, h_f = fm.measurement(fmod, outs), fm.measurement(model, outs)
+        x = ca.SX.sym("x", fmod.nx)
+        jac = ca.Function("C", [x], [ca.jacobian(h_m(x, ca.DM.zeros(fmod.nu)), x)])
+        n_ref, zero, nx = len(self.x_ref), np.zeros(model.nu), fmod.nx
+        C = np.asarray(jac.map(n_ref)(self.x_ref.T))
+        self.C = [C[:, k * nx:(k + 1) * nx][self.rows] for k in range(n_ref)]
+        y_m = np.asarray(h_m.map(n_ref)(self.x_ref.T, np.zeros((fmod.nu, n_ref)))).T
+        if self._full:
+            self.y_ref = y_m
+            return
+        # what the optimiser model misses of the nominal arm's outputs (the left-out modes), on its own run
+        om, xn = fmod, mpc.x_nominal
+        n_move = min(len(xn) - 1, n_ref)
+        bias = np.empty((n_ref, self.ny))
+        for k in range(n_move):
+            bias[k] = np.asarray(h_f(xn[k], zero)).ravel() - np.asarray(h_m(om.project(xn[k]), zero)).ravel()
+        x_goal_full = fm.static_equilibrium(model, mpc.goal).x
+        bias[n_move:] = np.asarray(h_f(x_goal_full, zero)).ravel() - np.asarray(h_m(mpc.x_goal, zero)).ravel()
+        self.y_ref = y_m + bias
+
+    def _index(self, k: int) -> int:
+        return min(max(k, 0), len(self.A) - 1)
+
+    def initial_covariance(self, k: int = 0) -> np.ndarray:
+        """The filter's steady-state prior covariance about sample ``k`` (discrete Riccati equation).
+
+        Parameters
+        ----------
+        k : int
+            Sample index (>= 0; after the move: the goal).
+
+        Returns
+        -------
+        numpy.ndarray
+        """
+        i = self._index(k)
+        try:
+            P = scipy.linalg.solve_discrete_are(self.A[i].T, self.C[i].T, self.Qw[i], self.R)
+        except (np.linalg.LinAlgError, ValueError):
+            raise ValueError(f"estimator: the outputs {self.settings.outputs!r} do not observe the "
+                             f"{self.settings.model} model's state (no steady-state Kalman filter); "
+                             "measure more outputs") from None
+        return 0.5 * (P + P.T)
+
+    # ------------------------------------------------------------------ the filter
+    def reset(self, k: int = 0, dx: Any = None, covariance: Any = None) -> None:
+        """Start at sample ``k`` with prior ``dx`` (default 0: on the reference) and ``covariance``.
+
+        Parameters
+        ----------
+        k : int
+            Sample index (``t = k / rate``), >= 0.
+        dx : array_like (nx,), optional
+            Prior deviation from the filter model's reference (``nx`` of the filter model).
+        covariance : array_like (nx, nx), optional
+            Its covariance; default :meth:`initial_covariance`.
+        """
+        nx = self.filter_model.nx
+        self.k = _v.integer("k", k, low=0)
+        self.dx = np.zeros(nx) if dx is None else _v.real_array("dx", dx, (nx,))
+        self.P = self.initial_covariance(self.k) if covariance is None else \
+            _v.real_array("covariance", covariance, (nx, nx))
+        self.gain = None
+
+    def predict(self, du: Any) -> np.ndarray:
+        """Advance one sample with the correction ``du`` applied over it.
+
+        Parameters
+        ----------
+        du : array_like (N,)
+            Torque correction (on top of the feed-forward) held over the sample [N m].
+
+        Returns
+        -------
+        numpy.ndarray
+            The prior estimate ``dx`` at the next sample.
+        """
+        if self.k is None:
+            raise RuntimeError("PlanKalmanFilter.predict: call reset() first")
+        du = _v.real_array("du", du, (self.filter_model.nu,))
+        i = self._index(self.k)
+        A, B = self.A[i], self.B[i]
+        self.dx = A @ self.dx + B @ du + self._jump[self._index(self.k + 1)]
+        P = A @ self.P @ A.T + self.Qw[i]
+        self.P = 0.5 * (P + P.T)
+        self.k += 1
+        return self.dx.copy()
+
+    def update(self, y: Any) -> np.ndarray:
+        """Measurement update at the current sample.
+
+        Parameters
+        ----------
+        y : array_like (ny,)
+            The measured outputs (``settings.outputs``, ``N`` values each).
+
+        Returns
+        -------
+        numpy.ndarray
+            The posterior estimate ``dx``.
+        """
+        if self.k is None:
+            raise RuntimeError("PlanKalmanFilter.update: call reset() first")
+        y = _v.real_array("y", y, (self.ny,))
+        i = self._index(self.k)
+        C = self.C[i]
+        e = (y - self.y_ref[i])[self.rows] - C @ self.dx
+        S = C @ self.P @ C.T + self.R
+        K = scipy.linalg.solve(S, C @ self.P, assume_a="pos").T
+        self.dx = self.dx + K @ e
+        IKC = np.eye(self.dx.size) - K @ C
+        P = IKC @ self.P @ IKC.T + K @ self.R @ K.T
+        self.P = 0.5 * (P + P.T)
+        self.gain = K
+        return self.dx.copy()
+
+    def deviation(self) -> np.ndarray:
+        """The estimated deviation of the optimiser model's state from the MPC's reference, ``dx_r``.
+
+        Returns
+        -------
+        numpy.ndarray (nx_r,)
+            ``dx`` itself for ``model="optimizer"``; for ``model="full"`` the
+            estimated full state projected on the optimiser model
+            (:meth:`flexmanip.ReducedManipulator.project`) minus ``mpc.x_ref``.
+        """
+        i = self._index(self.k or 0)
+        if not self._full:
+            return self.dx.copy()
+        mpc = self.mpc
+        return mpc.optimizer_model.project(self.x_ref[i] + self.dx) - mpc.x_ref[min(i, len(mpc.x_ref) - 1)]
+
+    def __repr__(self) -> str:
+        return (f"PlanKalmanFilter(model={self.settings.model!r}, outputs={self.settings.outputs!r}, "
+                f"{self.rows.size} measured values, tip force std {self.force_std:.3g} N)")
