@@ -1,50 +1,97 @@
 """A Kalman filter about a planned move: the MPC's state from shaft encoders and tip gauges.
 
-:class:`PlanKalmanFilter` estimates the deviation ``dx = x_r - x_ref`` of
-the optimiser model's state from the plan's reference (``ocp.MPC.x_ref``) at
-the controller samples, from measured outputs of
-:func:`flexmanip.simulate_closed_loop` (by default the shaft encoders and a
-tip strain gauge on every link: ``("theta", "theta_dot",
-"tip_deflection")``).  It runs on the model the MPC already has:
+:class:`PlanKalmanFilter` estimates, at the controller samples, the
+deviation of the arm's state from the plan, and hands :class:`ocp.MPC` the
+deviation ``dx_r = x_r - x_ref`` of the optimiser model's state that the
+state-feedback MPC gets from ``project(x)``.  It filters measured outputs of
+:func:`flexmanip.simulate_closed_loop`, by default the shaft encoders and a
+tip strain gauge on every link: ``("theta", "theta_dot", "tip_deflection")``.
 
-* prediction ``dx_{k+1|k} = A_k dx_{k|k} + B_k du_k`` with the MPC's own
-  linearised, zero-order-hold discretised dynamics about the reference
-  (``mpc.A``, ``mpc.B``; ``mpc.A_goal``, ``mpc.B_goal`` after the move) and
-  the correction ``du_k`` that was applied (the feed-forward is in the
-  reference);
+* prediction ``dx_{k+1|k} = A_k dx_{k|k} + B_k du_k``: the dynamics
+  linearised about the plan's reference and discretised exactly for the
+  zero-order hold, with the correction ``du_k`` that was applied (the
+  feed-forward is in the reference);
 * measurement ``y_k = y_ref_k + C_k dx_k + v_k``, ``C_k`` the CasADi Jacobian
-  of the optimiser model's outputs (:func:`flexmanip.measurement`) at
-  ``x_ref_k``, and ``y_ref_k`` what the nominal full arm measures along the
-  move (so the modes the optimiser model leaves out are not read as error:
-  on the nominal arm the innovation is zero and the MPC leaves the move
-  alone);
-* the Joseph-form covariance update.
+  of :func:`flexmanip.measurement` at the reference, ``y_ref_k`` what the
+  nominal full arm measures along the move (on the nominal arm the
+  innovation is zero and the MPC leaves the move alone);
+* the Joseph-form covariance update; the initial covariance is the steady
+  state of the filter (discrete Riccati equation).
+
+Two filter models (``EstimatorSettings.model``):
+
+* ``"optimizer"``: the optimiser model with the MPC's own ``mpc.A``,
+  ``mpc.B`` about ``mpc.x_ref`` (``mpc.A_goal``, ``mpc.B_goal`` after the
+  move), and ``y_ref`` corrected by what the optimiser model misses of the
+  nominal arm's outputs;
+* ``"full"`` (default): the full model linearised about the nominal run
+  (``mpc.x_nominal``, then rest at the goal; ``flexmanip.linearize``), whose
+  estimate is projected on the optimiser model for the QP.
 
 Why it is built this way
 ------------------------
+* **The full model in the filter, by default.**  The optimiser-model filter
+  works on the small rigid-joint arm of the tests but not on the paper arm:
+  its encoders and gauges also see the modes the optimiser model leaves out
+  (139, 163, 298 Hz ... on the paper arm at the goal), and the 250 Hz
+  sampling folds them onto the modelled ones (298 Hz onto 48 Hz, next to the
+  50 Hz pair).  The filter reads them as the modelled state, the MPC acts on
+  it: observation spill-over.  Measured at 0.8x payload: the closed loop
+  saturates both drives from 0.08 s on and leaves 0.12 m of tip-2 vibration;
+  the loop's linearisation at the goal has spectral radius 2.34-2.38 per
+  sample at 0.8, 1.0 and 1.2x payload.  The full model knows those modes
+  and their aliases; projecting its estimate does what ``project(x)`` does
+  for state feedback.  A step is a few 24x24 matrix products on the paper
+  arm; building it linearises the full model on the ~250 samples of the move
+  (about 5-15 s on 2 loaded cores).
 * **Linearised about the plan, not re-linearised about the estimate.**  The
-  MPC itself is linear time-varying about the same reference, the deviations
-  are a perturbation (payload ±20 %), the outputs are linear in the
-  optimiser model's coordinates (the shaft angles are coordinates, a tip
-  deflection is a fixed combination of the modal coordinates), and nothing
-  is integrated on line: a step is a few 6x6..8x8 matrix products.
+  MPC itself is linear time-varying about the same reference, the
+  deviations are a perturbation (payload ±20 %), the outputs are nearly
+  linear in the state, and nothing is integrated on line.
 * **Process noise for the model mismatch.**  A payload whose mass is off by
   a fraction ``e`` (``payload_uncertainty``) pushes on the tip with the force
   ``-e m_L a_tip``: the process noise is a random tip force (std
-  ``e m_L max|a_tip|`` along the reference, held over a sample, entering
-  through ``[0; M^-1 J_tip^T]`` and discretised like the torque) plus a
-  torque disturbance on the shafts (``torque_noise``, for what else is off:
-  friction, the drives).  Its peak-acceleration size is conservative after
-  the move, which keeps the filter listening to the gauges there.
+  ``e m_L max|a_tip|`` along the reference, 1.7 N on the reference problem,
+  held over a sample, entering through ``[0; M^-1 J_tip^T]`` and discretised
+  like the torque) plus a torque disturbance on the shafts (``torque_noise``,
+  for what else is off: friction, the drives).  Its peak-acceleration size is
+  conservative after the move, which keeps the filter listening to the
+  gauges there.
 * **Measurement noise** is what ``simulate_closed_loop(noise=...)`` draws:
   defaults 1e-5 rad for an encoder (a 19-bit encoder's step is 1.2e-5
   rad), 3e-3 rad/s for its rate (the encoder differenced over one 250 Hz
   sample, ``sqrt(2) 1e-5 * 250``), 1e-6 m for a tip gauge.  Pass the same
-  values to the filter and to the simulation.
+  values to the filter and to the simulation
+  (``noise=settings.simulation_noise()``).
+* **A gauge on every link, not only the last.**  Spectral radius of the
+  closed loop linearised at the goal (full filter, MPC defaults;
+  state feedback for comparison), payload 0.8x / 1.0x / 1.2x:
+
+  =========================================  ======  ======  ======
+  feedback                                   0.8x    1.0x    1.2x
+  =========================================  ======  ======  ======
+  state (``project(x)``)                     1.0119  1.0005  1.0015
+  encoders + tip gauges on both links        1.0146  1.0005  1.0182
+  encoders + gauge on link 2 only            1.0504  1.0005  1.0506
+  encoders only (``theta``, ``theta_dot``)   1.0661  1.0005  1.0762
+  encoders + gauges + tip rates              1.0494  1.0005  1.0690
+  optimiser-model filter (default outputs)   2.3763  2.3419  2.3136
+  =========================================  ======  ======  ======
+
+  Every loop here, state feedback included, is weakly unstable at the goal
+  off-nominal (the unmodelled 163 Hz mode, aliased to 87 Hz, is the one
+  that grows, by at most 1.2 % per sample with state feedback): the 1 s
+  settle window does not show it, a longer hold would.  That is a property
+  of the MPC at 250 Hz on the optimiser model, measured here, not fixed here.
+  Other filter settings scanned (``payload_uncertainty`` 0, 0.05, 1;
+  ``torque_noise`` 1; all measurement noise x0.1, x10) give a worst
+  off-nominal radius of 1.0202 to 1.088; the defaults' 1.0182 is the
+  smallest of the scan.
 
 Measured (reference problem: paper arm with payload, horizontal, (0, 0) ->
 (pi/2, pi/4), 1 s, ``|tau| <= (20, 10)``, optimised move, MPC defaults,
-1 s settle window): see the table at the end of this docstring.
+1 s settle window, ``python benchmarks/mpc_estimator.py``): see
+``benchmarks/mpc_estimator.py`` and the table below.
 """
 
 from __future__ import annotations

@@ -52,9 +52,13 @@ Why it is built this way
   and it is recorded in :attr:`MPCRun.fallback_steps`.
 
 The solve time of every step (the QP alone, and the whole controller call:
-projection, data, solve) is recorded in :class:`MPCRun`.  There is no
-estimator yet: the state is fed back (``outputs=("state",)`` of
+projection, data, solve) is recorded in :class:`MPCRun`.  By default the
+state is fed back (``outputs=("state",)`` of
 :func:`flexmanip.simulate_closed_loop`), optionally with measurement noise.
+With ``estimator=ocp.EstimatorSettings()`` the shaft encoders and tip gauges
+are measured instead and a Kalman filter about the plan
+(:class:`ocp.PlanKalmanFilter`, :mod:`ocp.estimator`) gives the QP its
+starting deviation (:meth:`MPC.output_feedback`).
 """
 
 from __future__ import annotations
