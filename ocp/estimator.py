@@ -88,10 +88,41 @@ Why it is built this way
   off-nominal radius of 1.0202 to 1.088; the defaults' 1.0182 is the
   smallest of the scan.
 
-Measured (reference problem: paper arm with payload, horizontal, (0, 0) ->
-(pi/2, pi/4), 1 s, ``|tau| <= (20, 10)``, optimised move, MPC defaults,
-1 s settle window, ``python benchmarks/mpc_estimator.py``): see
-``benchmarks/mpc_estimator.py`` and the table below.
+Measured on the reference problem (paper arm with payload, horizontal,
+(0, 0) -> (pi/2, pi/4), 1 s, ``|tau| <= (20, 10)``, the optimised move, MPC
+defaults at 250 Hz, 1 s settle window, full model at rtol 1e-9;
+``python benchmarks/mpc_estimator.py``, 2 shared cores, load average 3-7):
+peak tip-2 residual in the window / end-effector error at its end / peak
+torque / QP median and 99th percentile per step / whole controller call
+(filter included), median.  Noise: encoder 1e-5 rad, rate 3e-3 rad/s, gauge
+1e-6 m, ``seed=0``.
+
+=======  ==========  =======  =======  ============  ==============  =========
+payload  feedback    tip-2    EE       peak |tau|    QP med/p99      step med
+=======  ==========  =======  =======  ============  ==============  =========
+0.8x     state       2.1e-06  1.1e-05  8.74, 3.65    2.7 / 7.3 ms    5.1 ms
+0.8x     KF          2.0e-04  6.2e-05  8.75, 3.66    2.5 / 6.7 ms    4.6 ms
+0.8x     KF + noise  1.1e-03  5.9e-04  8.90, 4.39    2.5 / 3.7 ms    4.5 ms
+1.0x     state       4.1e-08  4.2e-09  9.51, 4.23    2.4 / 3.1 ms    3.6 ms
+1.0x     KF          1.0e-07  3.2e-06  9.51, 4.23    2.3 / 3.3 ms    3.9 ms
+1.0x     KF + noise  8.3e-05  2.5e-05  9.64, 4.25    2.2 / 3.1 ms    3.8 ms
+1.2x     state       2.7e-06  8.8e-06  10.28, 4.82   2.3 / 6.3 ms    3.7 ms
+1.2x     KF          1.0e-03  1.1e-02  10.31, 8.88   6.0 / 14.0 ms   8.6 ms
+1.2x     KF + noise  7.6e-03  3.5e-02  20.00, 10.00  2.5 / 5.2 ms    4.5 ms
+=======  ==========  =======  =======  ============  ==============  =========
+
+So the filter works (on the nominal arm it leaves the move alone: 1.0e-7 m;
+the estimate converges to the projected state, tests/test_estimator.py) and
+the filtered MPC still removes most of the drift (open loop the arm ends
+0.3 m off), but off-nominal it does **not** keep the vibration down: 2e-4
+to 8e-3 m of tip-2 residual, against 2-3e-6 m under state feedback, 7e-6 m
+open loop and 2e-5 to 8e-5 m with the joint servo.  The loop is weakly
+unstable at the goal (spectral radius 1.015 and 1.018 per sample at 0.8x
+and 1.2x, table above; 47 Hz and the aliased 139/163 Hz modes grow) and
+noise drives it.  Raising the MPC rate to 500 Hz does not help (1.034 /
+1.016); ``MPCSettings(torque_weight=1e-3)`` lowers the 0.8x radius to
+1.008 (1.2x: 1.017).  What is left is on the MPC's side (a prediction
+model with the modes the sensors see, or robust weights), not the filter's.
 """
 
 from __future__ import annotations

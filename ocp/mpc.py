@@ -193,6 +193,17 @@ class MPCResidual(ServoResidual):
 
     Attributes
     ----------
+    peak_tip_deflection : numpy.ndarray (N,)
+        ``max |w_tip,i - w_tip,i(static at goal)|`` over the window [m].
+    end_effector_error : float
+        Distance of the end effector from its static goal position at the
+        end of the window [m].
+    peak_torque : numpy.ndarray (N,)
+        ``max |u_i|`` over the whole run [N m].
+    simulation : flexmanip.SimulationResult
+        The closed-loop run.
+    success : bool
+        The run reached the end of the window.
     run : MPCRun
         The run with the solve times and fall-backs (``simulation`` is ``run.simulation``).
     """

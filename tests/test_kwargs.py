@@ -66,7 +66,20 @@ def _servo(m):
     return ocp.servo(m, ocp.unshaped_move(m, [0.0], [0.2], 0.1), 1.0, 0.1, start=[0.0], goal=[0.2])
 
 
+_MPCS: dict = {}
+
+
+def _mpc(m):
+    """An MPC on the small arm (the same unshaped move), built once."""
+    if id(m) not in _MPCS:
+        _MPCS[id(m)] = ocp.MPC(m, ocp.unshaped_move(m, [0.0], [0.2], 0.1), start=[0.0], goal=[0.2],
+                               torque_limit=100.0, duration=0.1)
+    return _MPCS[id(m)]
+
+
 KWARG_TESTS = {
+    "ocp.mpc.MPC.simulate": lambda m: _mpc(m).simulate(m, T, **{BOGUS: 1}),
+    "ocp.mpc.MPC.residual": lambda m: _mpc(m).residual(m, 0.01, **{BOGUS: 1}),
     "ocp.servo.Servo.simulate": lambda m: _servo(m).simulate(m, T, **{BOGUS: 1}),
     "ocp.servo.Servo.residual": lambda m: _servo(m).residual(m, 0.01, **{BOGUS: 1}),
     "flexmanip.simulate.simulate": lambda m: fm.simulate(m, T, **{BOGUS: 1}),
