@@ -98,7 +98,7 @@ torque / QP median and 99th percentile per step / whole controller call
 1e-6 m, ``seed=0``.
 
 =======  ==========  =======  =======  ============  ==============  =========
-payload  feedback    tip-2    EE       peak |tau|    QP med/p99      step med
+payload  feedback    tip-2    EE       peak torque   QP med/p99      step med
 =======  ==========  =======  =======  ============  ==============  =========
 0.8x     state       2.1e-06  1.1e-05  8.74, 3.65    2.7 / 7.3 ms    5.1 ms
 0.8x     KF          2.0e-04  6.2e-05  8.75, 3.66    2.5 / 6.7 ms    4.6 ms
