@@ -136,6 +136,7 @@ import scipy.linalg
 
 import flexmanip as fm
 from flexmanip import _validate as _v
+from flexmanip.closed_loop import _check_outputs
 
 __all__ = ["EstimatorSettings", "PlanKalmanFilter"]
 
@@ -190,18 +191,11 @@ class EstimatorSettings:
     _std: dict = field(init=False, repr=False, compare=False, default=None)
 
     def __post_init__(self) -> None:
-        outs = (self.outputs,) if isinstance(self.outputs, str) else self.outputs
-        try:
-            outs = tuple(outs)
-        except TypeError:
-            raise TypeError(f"outputs must be a sequence of output names ({', '.join(DEFAULT_NOISE)}), "
-                            f"got {self.outputs!r}") from None
-        if not outs:
-            raise ValueError(f"outputs must name at least one of {', '.join(DEFAULT_NOISE)}")
+        outs = _check_outputs(self.outputs)              # names of flexmanip.OUTPUTS, none repeated
         for n in outs:
-            _v.choice("outputs", n, DEFAULT_NOISE)
-        if len(set(outs)) != len(outs):
-            raise ValueError(f"outputs must not repeat a name, got {outs!r}")
+            if n not in DEFAULT_NOISE:
+                raise ValueError(f"outputs: the filter cannot use {n!r} (it needs outputs of the state "
+                                 f"alone, other than the state itself); allowed: {', '.join(DEFAULT_NOISE)}")
         object.__setattr__(self, "outputs", outs)
         noise = {} if self.noise is None else self.noise
         if not isinstance(noise, dict):
