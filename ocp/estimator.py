@@ -263,6 +263,15 @@ class PlanKalmanFilter:
 
     Attributes
     ----------
+    filter_model : FlexibleManipulator
+        The filter's model (``mpc.model`` or ``mpc.optimizer_model``).
+    x_ref : numpy.ndarray
+        The filter model's reference states on the samples (``mpc.x_ref``,
+        or the nominal full run then rest at the goal).
+    rows : numpy.ndarray of int
+        The entries of the measured ``y`` the filter uses (``tip_links``).
+    ny : int
+        Length of the measured ``y``.
     A, B : list of numpy.ndarray
         The filter model's discrete dynamics on the samples (the MPC's own
         ``mpc.A``, ``mpc.B`` for ``model="optimizer"``; the full model's for

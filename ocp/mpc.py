@@ -246,6 +246,10 @@ class MPC:
     ----------
     estimator : PlanKalmanFilter or None
         The filter (built from ``estimator``), or None for state feedback.
+    x_nominal : numpy.ndarray
+        The nominal full arm's open-loop response to the move on the
+        controller samples during the move, then at its end (full-model
+        states; ``x_ref`` is built from it).
 
     Raises
     ------
@@ -308,7 +312,7 @@ class MPC:
         if not nom.success:
             raise RuntimeError(f"MPC: the nominal open-loop run of the move failed: {nom.message}")
         self.x_goal = om.project(fm.static_equilibrium(model, self.goal).x)
-        self.x_nominal = np.asarray(nom.x)                       # the nominal full arm on the samples
+        self.x_nominal = np.asarray(nom.x)                       # on the samples of the move, then its end
         ref = np.array([om.project(x) for x in nom.x])
         # a move that does not end at rest on the goal (rigid-arm designs end a little off and still
         # turning) is blended into the goal as the servo's reference is (ocp.servo): shaft angles
