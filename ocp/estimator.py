@@ -91,27 +91,30 @@ Why it is built this way
 Measured on the reference problem (paper arm with payload, horizontal,
 (0, 0) -> (pi/2, pi/4), 1 s, ``|tau| <= (20, 10)``, the optimised move, MPC
 defaults at 250 Hz, 1 s settle window, full model at rtol 1e-9;
-``python benchmarks/mpc_estimator.py``, 2 shared cores, load average 3-7):
-peak tip-2 residual in the window / end-effector error at its end / peak
-torque / QP median and 99th percentile per step / whole controller call
-(filter included), median.  Noise: encoder 1e-5 rad, rate 3e-3 rad/s, gauge
-1e-6 m, ``seed=0``.
+``python benchmarks/mpc_estimator.py``, 2 shared cores): peak tip-2
+residual in the window / end-effector error at its end / peak torque / QP
+median and 99th percentile per step / whole controller call (filter
+included), median.  Noise: encoder 1e-5 rad, rate 3e-3 rad/s, gauge 1e-6 m,
+``seed=0``.  The times depend on the load: state feedback and the first KF
+rows ran at load average 3-7; the KF rows below, rerun after a fix, at
+load 3.4-4.1 beside the test suite (the same runs at the lighter load took
+2.2-6.0 ms median QP, 3.8-8.6 ms per step).
 
 =======  ==========  =======  =======  ============  ==============  =========
 payload  feedback    tip-2    EE       peak torque   QP med/p99      step med
 =======  ==========  =======  =======  ============  ==============  =========
 0.8x     state       2.1e-06  1.1e-05  8.74, 3.65    2.7 / 7.3 ms    5.1 ms
-0.8x     KF          2.0e-04  6.2e-05  8.75, 3.66    2.5 / 6.7 ms    4.6 ms
-0.8x     KF + noise  1.1e-03  5.9e-04  8.90, 4.39    2.5 / 3.7 ms    4.5 ms
+0.8x     KF          2.0e-04  6.4e-05  8.75, 3.66    10.6 / 16.2 ms  12.9 ms
+0.8x     KF + noise  1.1e-03  5.9e-04  8.90, 4.39    11.2 / 26.8 ms  16.0 ms
 1.0x     state       4.1e-08  4.2e-09  9.51, 4.23    2.4 / 3.1 ms    3.6 ms
-1.0x     KF          1.0e-07  3.2e-06  9.51, 4.23    2.3 / 3.3 ms    3.9 ms
-1.0x     KF + noise  8.3e-05  2.5e-05  9.64, 4.25    2.2 / 3.1 ms    3.8 ms
+1.0x     KF          4.0e-08  4.2e-09  9.51, 4.23    10.3 / 30.8 ms  12.4 ms
+1.0x     KF + noise  8.4e-05  2.8e-05  9.64, 4.25    6.8 / 14.5 ms   11.9 ms
 1.2x     state       2.7e-06  8.8e-06  10.28, 4.82   2.3 / 6.3 ms    3.7 ms
-1.2x     KF          1.0e-03  1.1e-02  10.31, 8.88   6.0 / 14.0 ms   8.6 ms
-1.2x     KF + noise  7.6e-03  3.5e-02  20.00, 10.00  2.5 / 5.2 ms    4.5 ms
+1.2x     KF          1.0e-03  1.1e-02  10.31, 8.88   6.2 / 13.6 ms   8.3 ms
+1.2x     KF + noise  7.6e-03  3.5e-02  20.00, 10.00  7.1 / 17.4 ms   10.5 ms
 =======  ==========  =======  =======  ============  ==============  =========
 
-So the filter works (on the nominal arm it leaves the move alone: 1.0e-7 m;
+So the filter works (on the nominal arm, noise-free, it is state feedback;
 the estimate converges to the projected state, tests/test_estimator.py) and
 the filtered MPC still removes most of the drift (open loop the arm ends
 0.3 m off), but off-nominal it does **not** keep the vibration down: 2e-4
@@ -460,7 +463,8 @@ class PlanKalmanFilter:
         du = _v.real_array("du", du, (self.filter_model.nu,))
         i = self._index(self.k)
         A, B = self.A[i], self.B[i]
-        self.dx = A @ self.dx + B @ du + self._jump[self._index(self.k + 1)]
+        jump = self._jump[self.k + 1] if self.k + 1 < len(self._jump) else 0.0     # onto the goal, once
+        self.dx = A @ self.dx + B @ du + jump
         P = A @ self.P @ A.T + self.Qw[i]
         self.P = 0.5 * (P + P.T)
         self.k += 1
