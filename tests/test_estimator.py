@@ -123,11 +123,17 @@ def test_the_estimate_converges_to_the_projected_state(one_link_arm, mpc, mpc_op
 
 
 def test_on_the_nominal_arm_the_filtered_mpc_leaves_the_move_alone(one_link_arm, move, mpc):
-    run = mpc.simulate(one_link_arm, np.linspace(0, T + 0.2, 351), rtol=1e-10, atol=1e-12)
+    grid = np.arange(int(round((T + 0.2) * mpc.settings.rate)) + 1) * mpc.h       # the samples
+    run = mpc.simulate(one_link_arm, grid, rtol=1e-10, atol=1e-12)
     assert run.success, run.simulation.message
     ff = np.array([move.profile(tk) for tk in run.simulation.t])
     assert np.abs(run.simulation.u - ff).max() < 1e-3 * np.abs(ff).max()
     assert run.estimates.shape == (run.solve_times.size, mpc.optimizer_model.nx)
+    # what it estimates is what state feedback sees, during the move and after it
+    ref = mpc.x_ref[np.minimum(np.arange(grid.size), len(mpc.x_ref) - 1)]
+    true = mpc.optimizer_model.project(run.simulation.x) - ref
+    err = np.abs(run.estimates - true).max(axis=0)
+    assert np.all(err <= 0.05 * np.abs(true).max(axis=0)), err
     assert run.simulation.metadata["outputs"] == list(mpc.estimator.settings.outputs)
 
 
