@@ -14,8 +14,16 @@ the whole controller call, filter included) for
 * ``KF+noise``: the same with the noise the filter assumes, seeded
   (encoder 1e-5 rad, rate 3e-3 rad/s, tip gauge 1e-6 m; ``seed=0``).
 
+With ``--radius`` it prints instead the spectral radius per sample of the
+closed loop linearised at rest at the goal (plant: the full model with that
+payload; the MPC's unconstrained first correction, which is its LQR gain;
+the filter's steady-state gain), for state feedback and for the filter
+settings given (``--radius "" "model='optimizer'" "tip_links=(2,)"``: each a
+string of ``EstimatorSettings`` keywords).  A radius above 1 grows.
+
 Run:  python benchmarks/mpc_estimator.py [--payloads 0.8 1.0 1.2] [--tip-links 2]
       (~30 s per closed-loop run on 2 shared cores; 9 runs by default)
+      python benchmarks/mpc_estimator.py --radius "" "model='optimizer'"   (~1-2 min)
 """
 
 from __future__ import annotations
@@ -26,7 +34,9 @@ import math
 import os
 import time
 
+import casadi as ca
 import numpy as np
+import scipy.linalg
 
 import flexmanip as fm
 import ocp
@@ -35,12 +45,50 @@ START, GOAL, DURATION, SETTLE = [0.0, 0.0], [math.pi / 2, math.pi / 4], 1.0, 1.0
 TORQUE_LIMIT = [20.0, 10.0]
 
 
+def spectral_radii(model, mpc, payloads, settings) -> dict:
+    """Spectral radius of the loop linearised at the goal, per payload: state feedback, then each filter."""
+    om, p = mpc.optimizer_model, model.params
+    A, B = mpc.A_goal, mpc.B_goal
+    P = scipy.linalg.solve_discrete_are(A, B, mpc.Q, mpc.R)
+    K = np.linalg.solve(mpc.R + B.T @ P @ B, B.T @ P @ A)            # the MPC's unconstrained first step
+    M = np.asarray(model.mass_matrix(fm.static_equilibrium(model, GOAL).x[:model.nq]))
+    Pb = om.basis
+    proj = np.linalg.solve(Pb.T @ M @ Pb, Pb.T @ M)
+    Pi = scipy.linalg.block_diag(proj, proj)                           # om.project, linear at the goal
+    filters = [ocp.PlanKalmanFilter(mpc, s) for s in settings]
+    out = {}
+    for f in payloads:
+        plant = fm.FlexibleManipulator(dataclasses.replace(p, payload=dataclasses.replace(
+            p.payload, mass=f * p.payload.mass)))
+        xp = fm.static_equilibrium(plant, GOAL).x
+        lm = fm.linearize(plant, xp, np.zeros(plant.nu))
+        Ap, Bp = mpc._discretise(np.asarray(lm.A), np.asarray(lm.B))
+        row = [max(abs(np.linalg.eigvals(Ap - Bp @ K @ Pi)))]
+        for kf in filters:
+            Af, Bf, C, Q, R = kf.A[-1], kf.B[-1], kf.C[-1], kf.Qw[-1], kf.R
+            Pf = scipy.linalg.solve_discrete_are(Af.T, C.T, Q, R)
+            L = Pf @ C.T @ np.linalg.inv(C @ Pf @ C.T + R)
+            xs = ca.SX.sym("x", plant.nx)
+            h = fm.measurement(plant, kf.settings.outputs)
+            Cp = np.asarray(ca.Function("Cp", [xs], [ca.jacobian(h(xs, np.zeros(plant.nu)), xs)])(xp))[kf.rows]
+            Pk = Pi if kf.filter_model.nx == model.nx else np.eye(om.nx)
+            IL = np.eye(Af.shape[0]) - L @ C
+            # plant x, prior xm:  xhat = IL xm + L Cp x,  u = -K Pk xhat
+            Fx, Fm = -K @ Pk @ L @ Cp, -K @ Pk @ IL
+            loop = np.block([[Ap + Bp @ Fx, Bp @ Fm], [Af @ L @ Cp + Bf @ Fx, Af @ IL + Bf @ Fm]])
+            row.append(max(abs(np.linalg.eigvals(loop))))
+        out[f] = row
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--payloads", type=float, nargs="+", default=[0.8, 1.0, 1.2], help="payload mass factors")
     ap.add_argument("--tip-links", type=int, nargs="+", default=None,
                     help="links whose tip gauge the filter uses (default all)")
     ap.add_argument("--loops", nargs="+", default=["state", "KF", "KF+noise"], help="which feedbacks to run")
+    ap.add_argument("--radius", nargs="*", default=None,
+                    help="print the linearised loop's spectral radius at the goal for these filter settings")
     args = ap.parse_args()
 
     print(f"load average: {os.getloadavg()}")
@@ -49,6 +97,16 @@ def main() -> None:
     ts = time.perf_counter()
     sol = ocp.RestToRest(model, START, GOAL, DURATION, torque_limit=TORQUE_LIMIT).solve()
     print(f"optimised move solved in {time.perf_counter() - ts:.1f} s: success={sol.success}")
+    if args.radius is not None:
+        mpc = ocp.MPC(model, sol, start=START, goal=GOAL, torque_limit=TORQUE_LIMIT)
+        specs = args.radius or [""]
+        settings = [ocp.EstimatorSettings(**eval(f"dict({spec})")) for spec in specs]
+        radii = spectral_radii(model, mpc, args.payloads, settings)
+        print(f"{'feedback':45s} " + " ".join(f"{f:>8.2f}x" for f in args.payloads))
+        for j, name in enumerate(["state"] + [f"filter({spec})" for spec in specs]):
+            print(f"{name:45s} " + " ".join(f"{radii[f][j]:9.4f}" for f in args.payloads))
+        print(f"load average: {os.getloadavg()}")
+        return
     est = ocp.EstimatorSettings(tip_links=args.tip_links)
     ts = time.perf_counter()
     mpcs = {"state": ocp.MPC(model, sol, start=START, goal=GOAL, torque_limit=TORQUE_LIMIT)}

@@ -63,9 +63,10 @@ Why it is built this way
   sample, ``sqrt(2) 1e-5 * 250``), 1e-6 m for a tip gauge.  Pass the same
   values to the filter and to the simulation
   (``noise=settings.simulation_noise()``).
-* **A gauge on every link, not only the last.**  Spectral radius of the
-  closed loop linearised at the goal (full filter, MPC defaults;
-  state feedback for comparison), payload 0.8x / 1.0x / 1.2x:
+* **A gauge on every link, not only the last.**  Spectral radius per sample
+  of the closed loop linearised at rest at the goal (full filter, MPC
+  defaults; state feedback for comparison), payload 0.8x / 1.0x / 1.2x
+  (``python benchmarks/mpc_estimator.py --radius "" "tip_links=(2,)" ...``):
 
   =========================================  ======  ======  ======
   feedback                                   0.8x    1.0x    1.2x
