@@ -36,8 +36,9 @@ Why it is built this way
   (139, 163, 298 Hz ... on the paper arm at the goal), and the 250 Hz
   sampling folds them onto the modelled ones (298 Hz onto 48 Hz, next to the
   50 Hz pair).  The filter reads them as the modelled state, the MPC acts on
-  it: observation spill-over.  Measured at 0.8x payload: the closed loop
-  saturates both drives from 0.08 s on and leaves 0.12 m of tip-2 vibration;
+  it: observation spill-over.  Measured at 0.8x payload: its corrections pass
+  1 N m at 0.08 s, both drives then saturate, and it leaves 0.12 m of tip-2
+  vibration (0.65 m end-effector error);
   the loop's linearisation at the goal has spectral radius 2.34-2.38 per
   sample at 0.8, 1.0 and 1.2x payload.  The full model knows those modes
   and their aliases; projecting its estimate does what ``project(x)`` does
