@@ -51,6 +51,29 @@ Why it is built this way
   the next correction of the last good plan (zero once that plan is used up),
   and it is recorded in :attr:`MPCRun.fallback_steps`.
 
+Known limits (measured)
+-----------------------
+* **Spillover at rest.**  The paper arm's model is undamped, and the loop
+  linearised at rest at the goal grows slowly: spectral radius per sample
+  (250 Hz, state feedback) 1.0005 on the nominal arm, 1.012 at 0.8x and
+  1.0015 at 1.2x payload (``benchmarks/mpc_estimator.py --radius``).  The
+  growing eigenvector is the full model's 163 Hz mode, which the optimiser
+  model leaves out, folded to 86 Hz by the sampling (at 500 Hz it grows at
+  162 Hz): the projection of the measured state sees it (observation
+  spillover) and the corrections excite it (control spillover).  At 0.8x it
+  e-folds in 0.35 s, from an amplitude far below the residuals reported in
+  the settle window, which it does not yet affect; a long hold under MPC
+  would show it.  Projecting out the full model's unmodelled modes at the
+  goal makes the nominal loop neutral (1.000000) but leaves 1.011 / 1.0016
+  off-nominal; a larger ``torque_weight`` (1e-2) only slows the growth
+  (1.002).  Not fixed: a roll-off of the corrections, a penalty on their
+  rate, or the residual modes in the prediction model are the next steps.
+* **No integral action.**  After the move the QP is linearised about the
+  goal's holding torque, while the feed-forward holds the move's last torque.
+  Under gravity, for a move whose last torque is not exactly the holding
+  torque of the full model (e.g. the unshaped move's rigid-arm torque), the
+  difference stays as a small offset (one-link arm, g = 9.81: 2.4e-5 m).
+
 The solve time of every step (the QP alone, and the whole controller call:
 projection, data, solve) is recorded in :class:`MPCRun`.  By default the
 state is fed back (``outputs=("state",)`` of
@@ -92,11 +115,11 @@ class MPCSettings:
     Attributes
     ----------
     rate : float
-        Controller rate [Hz] (>= 50).  The correction is held between samples;
+        Controller rate [Hz] (50 to 1e5).  The correction is held between samples;
         keep ``2 * f_mode / rate`` away from 1 for the modes to be steered
         (module docstring).  Default 250 Hz.
     horizon : float
-        Prediction horizon [s] (> 0, at least one sample).  Default 0.1 s,
+        Prediction horizon [s] (> 0, 1 to 1000 samples).  Default 0.1 s,
         five periods of the paper arm's first modes.
     energy_weight : float
         Weight of the deviation's mechanical energy in ``Q`` (dimensionless,
@@ -125,17 +148,23 @@ class MPCSettings:
     tol: float = 1e-8
 
     def __post_init__(self) -> None:
-        _v.real("rate", self.rate, low=50.0)
-        _v.positive("horizon", self.horizon)
-        if self.horizon * self.rate < 1.0 - 1e-9:
-            raise ValueError(f"horizon must hold at least one sample (1/rate = {1 / self.rate:g} s), "
-                             f"got {self.horizon!r}")
-        _v.real("energy_weight", self.energy_weight, low=0.0)
-        _v.real("angle_weight", self.angle_weight, low=0.0)
-        _v.positive("torque_weight", self.torque_weight)
-        _v.choice("solver", self.solver, _QP_SOLVERS)
-        _v.integer("max_iter", self.max_iter, low=1)
-        _v.positive("tol", self.tol)
+        clean = {"rate": _v.real("rate", self.rate, low=50.0, high=1e5),
+                 "horizon": _v.positive("horizon", self.horizon),
+                 "energy_weight": _v.real("energy_weight", self.energy_weight, low=0.0),
+                 "angle_weight": _v.real("angle_weight", self.angle_weight, low=0.0),
+                 "torque_weight": _v.positive("torque_weight", self.torque_weight),
+                 "solver": _v.choice("solver", self.solver, _QP_SOLVERS),
+                 "max_iter": _v.integer("max_iter", self.max_iter, low=1),
+                 "tol": _v.positive("tol", self.tol)}
+        for name, value in clean.items():               # frozen: store the checked values (no numpy scalars)
+            object.__setattr__(self, name, value)
+        samples = self.horizon * self.rate
+        if samples < 1.0 - 1e-9 or samples > 1000:
+            raise ValueError(f"horizon must hold 1 to 1000 samples of 1/rate = {1 / self.rate:g} s, "
+                             f"got {self.horizon!r} s ({samples:.4g} samples)")
+        if self.energy_weight == 0 and self.angle_weight == 0:
+            raise ValueError("energy_weight and angle_weight are both 0: the controller would not act; "
+                             "give at least one > 0")
 
 
 @dataclass
@@ -454,8 +483,10 @@ class MPC:
             Added to the feed-forward until the next sample.
         """
         t0 = time.perf_counter()
+        t = _v.real("t", t)
+        x = _v.real_array("x", x, (self.model.nx,), shape_text=f"({self.model.nx},) (the plant's full state)")
         k = self._sample(t)
-        dx0 = self.optimizer_model.project(np.asarray(x, float)) - self._ref(k)
+        dx0 = self.optimizer_model.project(x) - self._ref(k)
         return self._solve(dx0, k, float(t), t0)
 
     def output_feedback(self, y: Any, t: float) -> np.ndarray:
@@ -488,6 +519,7 @@ class MPC:
         if self.estimator is None:
             raise RuntimeError("MPC.output_feedback needs an estimator (MPC(..., estimator=ocp.EstimatorSettings())); "
                                "use correction(x, t) for state feedback")
+        t = _v.real("t", t)
         est, k = self.estimator, self._sample(t)
         if est.k is not None and k == est.k + 1 and self._du_applied is not None:
             est.predict(self._du_applied)
@@ -511,7 +543,7 @@ class MPC:
         p = np.concatenate([dx0] + [a.ravel(order="F") for a in As] + [b.ravel(order="F") for b in Bs])
         lbw, ubw = np.full(self._nw, -np.inf), np.full(self._nw, np.inf)
         for j, o in enumerate(self._u_offsets):
-            uf = self._feedforward(min((k + j) * self.h, max(self.duration, (k + j) * self.h)))
+            uf = self._feedforward((k + j) * self.h)          # profiles hold their last value
             lbw[o:o + nu] = -self.torque_limit - uf
             ubw[o:o + nu] = self.torque_limit - uf
         w0 = np.zeros(self._nw) if self._w_prev is None else self._w_prev
@@ -533,14 +565,14 @@ class MPC:
         if ok:
             plan = np.array([wopt[o:o + nu] for o in self._u_offsets])
             self._plan, self._plan_step = plan, k
-            # warm start of the next step: the plan shifted by one sample
+            # warm start of the next step: the plan shifted by one sample (last stage: no correction)
             nx = om.nx
-            shifted = np.concatenate([wopt[nx + nu:], wopt[-nx:]])
-            self._w_prev = np.concatenate([shifted[: self._nw - nx - nu], np.zeros(nu), shifted[-nx:]])[: self._nw]
+            self._w_prev = np.concatenate([wopt[nx + nu:], np.zeros(nu), wopt[-nx:]])
             du = plan[0]
         else:
             j = k - self._plan_step
             du = self._plan[j] if self._plan is not None and 0 <= j < len(self._plan) else np.zeros(nu)
+            self._w_prev = None                       # the last good plan's start is out of date
             self._log["fallback"].append(k)
             self._log["msg"].append(msg or "QP failed")
         du = np.asarray(du, float)

@@ -167,3 +167,28 @@ def test_mpc_bad_plant_and_keywords(mpc, one_link_arm):
             mpc.simulate(one_link_arm, **{key: None})
     with pytest.raises(TypeError, match="model"):
         ocp.MPC(mpc.optimizer_model, mpc.profile, start=START, goal=GOAL, torque_limit=LIMIT, duration=T)
+
+
+@pytest.mark.parametrize("t, x_bad, exc, words", [
+    (float("nan"), False, ValueError, "t"),
+    ("soon", False, TypeError, "t"),
+    (True, False, TypeError, "t"),
+    (0.1, True, ValueError, "x"),
+])
+def test_correction_bad_input(mpc, one_link_arm, t, x_bad, exc, words):
+    x = fm.static_equilibrium(one_link_arm, GOAL).x
+    if x_bad:
+        x = np.full_like(x, np.nan)
+    with pytest.raises(exc, match=words):
+        mpc.correction(x, t)
+
+
+def test_settings_store_checked_values_and_refuse_extremes():
+    s = ocp.MPCSettings(rate=np.float64(300.0), max_iter=np.int64(20))
+    assert type(s.rate) is float and type(s.max_iter) is int
+    with pytest.raises(ValueError, match="rate"):
+        ocp.MPCSettings(rate=1e9)
+    with pytest.raises(ValueError, match="horizon"):
+        ocp.MPCSettings(horizon=10.0)                      # 2500 samples
+    with pytest.raises(ValueError, match="energy_weight and angle_weight"):
+        ocp.MPCSettings(energy_weight=0.0, angle_weight=0.0)
