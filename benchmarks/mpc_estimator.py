@@ -48,9 +48,15 @@ TORQUE_LIMIT = [20.0, 10.0]
 def spectral_radii(model, mpc, payloads, settings) -> dict:
     """Spectral radius of the loop linearised at the goal, per payload: state feedback, then each filter."""
     om, p = mpc.optimizer_model, model.params
-    A, B = mpc.A_goal, mpc.B_goal
-    P = scipy.linalg.solve_discrete_are(A, B, mpc.Q, mpc.R)
-    K = np.linalg.solve(mpc.R + B.T @ P @ B, B.T @ P @ A)            # the MPC's unconstrained first step
+    # the MPC's unconstrained first step is the regulator of z = [dx, u_prev] (ocp.MPC.augmented):
+    # c = -Kz dx - Ku u_prev, u = u_prev + c
+    Aa, Ba, Qa, Ra, Na = mpc.augmented(mpc.A_goal, mpc.B_goal, mpc.Q, mpc.R, mpc.R_rate)
+    P = scipy.linalg.solve_discrete_are(Aa, Ba, Qa, Ra, s=Na)
+    Ka = np.linalg.solve(Ra + Ba.T @ P @ Ba, Ba.T @ P @ Aa + Na.T)
+    nxr = mpc.A_goal.shape[0]
+    K, Ku = Ka[:, :nxr], Ka[:, nxr:]
+    nu = Ku.shape[0]
+    I_u = np.eye(nu)
     M = np.asarray(model.mass_matrix(fm.static_equilibrium(model, GOAL).x[:model.nq]))
     Pb = om.basis
     proj = np.linalg.solve(Pb.T @ M @ Pb, Pb.T @ M)
@@ -63,7 +69,9 @@ def spectral_radii(model, mpc, payloads, settings) -> dict:
         xp = fm.static_equilibrium(plant, GOAL).x
         lm = fm.linearize(plant, xp, np.zeros(plant.nu))
         Ap, Bp = mpc._discretise(np.asarray(lm.A), np.asarray(lm.B))
-        row = [max(abs(np.linalg.eigvals(Ap - Bp @ K @ Pi)))]
+        # state feedback: plant x, previous correction u_prev
+        loop = np.block([[Ap - Bp @ K @ Pi, Bp @ (I_u - Ku)], [-K @ Pi, I_u - Ku]])
+        row = [max(abs(np.linalg.eigvals(loop)))]
         for kf in filters:
             Af, Bf, C, Q, R = kf.A[-1], kf.B[-1], kf.C[-1], kf.Qw[-1], kf.R
             Pf = scipy.linalg.solve_discrete_are(Af.T, C.T, Q, R)
@@ -73,9 +81,11 @@ def spectral_radii(model, mpc, payloads, settings) -> dict:
             Cp = np.asarray(ca.Function("Cp", [xs], [ca.jacobian(h(xs, np.zeros(plant.nu)), xs)])(xp))[kf.rows]
             Pk = Pi if kf.filter_model.nx == model.nx else np.eye(om.nx)
             IL = np.eye(Af.shape[0]) - L @ C
-            # plant x, prior xm:  xhat = IL xm + L Cp x,  u = -K Pk xhat
-            Fx, Fm = -K @ Pk @ L @ Cp, -K @ Pk @ IL
-            loop = np.block([[Ap + Bp @ Fx, Bp @ Fm], [Af @ L @ Cp + Bf @ Fx, Af @ IL + Bf @ Fm]])
+            # plant x, prior xm, previous correction up:  xhat = IL xm + L Cp x,  u = (I - Ku) up - K Pk xhat
+            Fx, Fm, Fu = -K @ Pk @ L @ Cp, -K @ Pk @ IL, I_u - Ku
+            loop = np.block([[Ap + Bp @ Fx, Bp @ Fm, Bp @ Fu],
+                             [Af @ L @ Cp + Bf @ Fx, Af @ IL + Bf @ Fm, Bf @ Fu],
+                             [Fx, Fm, Fu]])
             row.append(max(abs(np.linalg.eigvals(loop))))
         out[f] = row
     return out

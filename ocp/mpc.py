@@ -53,21 +53,25 @@ Why it is built this way
 
 Known limits (measured)
 -----------------------
-* **Spillover at rest.**  The paper arm's model is undamped, and the loop
-  linearised at rest at the goal grows slowly: spectral radius per sample
-  (250 Hz, state feedback) 1.0005 on the nominal arm, 1.012 at 0.8x and
-  1.0015 at 1.2x payload (``benchmarks/mpc_estimator.py --radius``).  The
-  growing eigenvector is the full model's 163 Hz mode, which the optimiser
-  model leaves out, folded to 86 Hz by the sampling (at 500 Hz it grows at
-  162 Hz): the projection of the measured state sees it (observation
-  spillover) and the corrections excite it (control spillover).  At 0.8x it
-  e-folds in 0.35 s, from an amplitude far below the residuals reported in
-  the settle window, which it does not yet affect; a long hold under MPC
-  would show it.  Projecting out the full model's unmodelled modes at the
-  goal makes the nominal loop neutral (1.000000) but leaves 1.011 / 1.0016
-  off-nominal; a larger ``torque_weight`` (1e-2) only slows the growth
-  (1.002).  Not fixed: a roll-off of the corrections, a penalty on their
-  rate, or the residual modes in the prediction model are the next steps.
+* **Spillover at rest.**  The paper arm's model is undamped.  Without the
+  rate penalty (``rate_weight=0``) the loop linearised at rest at the goal
+  grows: spectral radius per sample (250 Hz, state feedback) 1.0005 on the
+  nominal arm, 1.012 at 0.8x and 1.0015 at 1.2x payload
+  (``benchmarks/mpc_estimator.py --radius``).  The growing eigenvector is the
+  full model's 163 Hz mode, which the optimiser model leaves out, folded to
+  86 Hz by the sampling: the projection of the measured state sees it
+  (observation spillover) and the corrections excite it (control
+  spillover); at 0.8x it e-folds in 0.35 s.  Penalising the change of the
+  correction from sample to sample keeps the corrections out of that band:
+  with the default ``rate_weight`` 0.1 the radius is 1.0002 / 1.0000 /
+  1.0000 (0.8x / 1x / 1.2x; the largest, 1.00015, e-folds in 27 s, which any
+  structural damping of the real arm outweighs), at the cost of a little
+  vibration in the settle window (optimised move, peak tip-2 residual at
+  0.8x / 1.2x: 2.9e-6 / 3.9e-6 m, against 2.1e-6 / 2.7e-6 m with 0).
+  Projecting out the full model's unmodelled modes at the goal, tried
+  too, makes only the nominal loop neutral.  With the estimator the radius
+  is 1.0019 / 1.0000 / 1.0099: that loop still grows off-nominal
+  (:mod:`ocp.estimator`).
 * **No integral action.**  After the move the QP is linearised about the
   goal's holding torque, while the feed-forward holds the move's last torque.
   Under gravity, for a move whose last torque is not exactly the holding
@@ -130,6 +134,12 @@ class MPCSettings:
         stiffness (>= 0).
     torque_weight : float
         Weight ``R`` of the torque correction [J/(N m)^2] per sample (> 0).
+    rate_weight : float
+        Weight of the change of the correction from one sample to the next
+        [J/(N m)^2] (>= 0).  It keeps the corrections from exciting the
+        modes the optimiser model leaves out (module docstring: with 0 the
+        loop at rest grows by up to 1.2 % per sample off-nominal, with 0.1 by
+        0.015 %).
     solver : {"fatrop", "ipopt"}
         Solver of the QP (both through CasADi's ``nlpsol``).
     max_iter : int
@@ -143,6 +153,7 @@ class MPCSettings:
     energy_weight: float = 1e3
     angle_weight: float = 3e4
     torque_weight: float = 1e-4
+    rate_weight: float = 0.1
     solver: str = "fatrop"
     max_iter: int = 50
     tol: float = 1e-8
@@ -153,6 +164,7 @@ class MPCSettings:
                  "energy_weight": _v.real("energy_weight", self.energy_weight, low=0.0),
                  "angle_weight": _v.real("angle_weight", self.angle_weight, low=0.0),
                  "torque_weight": _v.positive("torque_weight", self.torque_weight),
+                 "rate_weight": _v.real("rate_weight", self.rate_weight, low=0.0),
                  "solver": _v.choice("solver", self.solver, _QP_SOLVERS),
                  "max_iter": _v.integer("max_iter", self.max_iter, low=1),
                  "tol": _v.positive("tol", self.tol)}
@@ -406,44 +418,78 @@ class MPC:
             Kp[i, i] += s.angle_weight
         Q = scipy.linalg.block_diag(Kp, M) * self.h
         R = s.torque_weight * np.eye(om.nu)
+        R_rate = s.rate_weight * np.eye(om.nu)
+        # the QP's state is z = [dx, u_prev] and its control the change of the correction, so the terminal
+        # cost solves the Riccati equation of that system (stage cost dx'Q dx + u'R u + du'R_rate du)
+        Aa, Ba, Qa, Ra, Na = self.augmented(self.A_goal, self.B_goal, Q, R, R_rate)
         try:
-            P = scipy.linalg.solve_discrete_are(self.A_goal, self.B_goal, Q, R)
+            P = scipy.linalg.solve_discrete_are(Aa, Ba, Qa, Ra, s=Na)
+            self.terminal_cost = "riccati"
         except (np.linalg.LinAlgError, ValueError):
-            P = Q / self.h                                       # a regulator-free tail: energy at the end
-        self.Q, self.R, self.P = Q, R, 0.5 * (P + P.T)
+            P = Qa / self.h                                      # a regulator-free tail: energy at the end
+            self.terminal_cost = "energy"
+        self.Q, self.R, self.R_rate, self.P = Q, R, R_rate, 0.5 * (P + P.T)
+
+    @staticmethod
+    def augmented(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray,
+                  R_rate: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The QP's system in ``z = [dx, u_prev]`` with the change ``c`` of the correction as control.
+
+        ``u = u_prev + c``; stage cost ``dx'Q dx + u'R u + c'R_rate c = z'Qa z + c'Ra c + 2 z'Na c``.
+
+        Returns
+        -------
+        Aa, Ba, Qa, Ra, Na : numpy.ndarray
+        """
+        nx, nu = B.shape
+        Aa = np.block([[A, B], [np.zeros((nu, nx)), np.eye(nu)]])
+        Ba = np.vstack([B, np.eye(nu)])
+        Qa = scipy.linalg.block_diag(Q, R)
+        Na = np.vstack([np.zeros((nx, nu)), R])
+        return Aa, Ba, Qa, R + R_rate, Na
 
     def _build_qp(self) -> None:
-        """The horizon's QP as a structured NLP (fatrop: stage-wise layout, gap rows x_{j+1} - F first)."""
+        """The horizon's QP as a structured NLP (fatrop: stage-wise layout, gap rows x_{j+1} - F first).
+
+        Stage ``j`` has the state ``z_j = [dx_j, u_{j-1}]`` (the deviation and the correction applied
+        before) and the control ``c_j``, the change of the correction: ``u_j = u_{j-1} + c_j``.  Carrying
+        the previous correction in the state keeps the rate penalty inside a stage, as fatrop's
+        structure needs.  The drive limits bound ``u_j``, i.e. the second part of ``z_{j+1}``.
+        """
         om, H = self.optimizer_model, self.n_horizon
         nx, nu = om.nx, om.nu
-        d = [ca.SX.sym(f"dx{j}", nx) for j in range(H + 1)]
-        v = [ca.SX.sym(f"du{j}", nu) for j in range(H)]
-        dx0 = ca.SX.sym("dx0", nx)
+        nz = nx + nu
+        z = [ca.SX.sym(f"z{j}", nz) for j in range(H + 1)]
+        c = [ca.SX.sym(f"c{j}", nu) for j in range(H)]
+        dx0, u_prev = ca.SX.sym("dx0", nx), ca.SX.sym("u_prev", nu)
         Ap = [ca.SX.sym(f"A{j}", nx, nx) for j in range(H)]
         Bp = [ca.SX.sym(f"B{j}", nx, nu) for j in range(H)]
-        Q, R, P = ca.DM(self.Q), ca.DM(self.R), ca.DM(self.P)
+        Q, R, Rr, P = ca.DM(self.Q), ca.DM(self.R), ca.DM(self.R_rate), ca.DM(self.P)
         w, g, J = [], [], 0
         for j in range(H):
-            w += [d[j], v[j]]
-            g.append(d[j + 1] - ca.mtimes(Ap[j], d[j]) - ca.mtimes(Bp[j], v[j]))
+            w += [z[j], c[j]]
+            d, u = z[j][:nx], z[j][nx:] + c[j]
+            g.append(z[j + 1] - ca.vertcat(ca.mtimes(Ap[j], d) + ca.mtimes(Bp[j], u), u))
             if j == 0:
-                g.append(d[0] - dx0)              # stage 0's path rows after its gap rows
-            J += ca.bilin(Q, d[j], d[j]) + ca.bilin(R, v[j], v[j])
-        w.append(d[H])
-        J += ca.bilin(P, d[H], d[H])
-        p = ca.vertcat(dx0, *[ca.vec(a) for a in Ap], *[ca.vec(b) for b in Bp])
+                g.append(z[0] - ca.vertcat(dx0, u_prev))     # stage 0's path rows after its gap rows
+            J += ca.bilin(Q, d, d) + ca.bilin(R, u, u) + ca.bilin(Rr, c[j], c[j])
+        w.append(z[H])
+        J += ca.bilin(P, z[H], z[H])
+        p = ca.vertcat(dx0, u_prev, *[ca.vec(a) for a in Ap], *[ca.vec(b) for b in Bp])
         nlp = {"x": ca.vertcat(*w), "p": p, "f": J, "g": ca.vertcat(*g)}
         s = self.settings
         if s.solver == "fatrop":
-            opts = {"structure_detection": "manual", "N": H, "nx": [nx] * (H + 1), "nu": [nu] * H + [0],
-                    "ng": [nx] + [0] * H, "equality": [True] * (nx * (H + 1)), "print_time": False,
+            opts = {"structure_detection": "manual", "N": H, "nx": [nz] * (H + 1), "nu": [nu] * H + [0],
+                    "ng": [nz] + [0] * H, "equality": [True] * (nz * (H + 1)), "print_time": False,
                     "fatrop": {"print_level": 0, "max_iter": int(s.max_iter), "tol": float(s.tol)}}
         else:
             opts = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
                     "ipopt.max_iter": int(s.max_iter), "ipopt.tol": float(s.tol)}
         self._solver = ca.nlpsol("mpc_qp", s.solver, nlp, opts)
         self._nw = nlp["x"].shape[0]
-        self._u_offsets = [j * (nx + nu) + nx for j in range(H)]
+        self._nz = nz
+        # u_j is the second part of z_{j+1}
+        self._u_offsets = [(j + 1) * (nz + nu) + nx for j in range(H)]
 
     # ------------------------------------------------------------------ the law
     def _reset(self) -> None:
@@ -540,7 +586,8 @@ class MPC:
         """
         om, nu = self.optimizer_model, self.optimizer_model.nu
         As, Bs = self._window(k)
-        p = np.concatenate([dx0] + [a.ravel(order="F") for a in As] + [b.ravel(order="F") for b in Bs])
+        u_prev = np.zeros(nu) if self._du_applied is None else self._du_applied
+        p = np.concatenate([dx0, u_prev] + [a.ravel(order="F") for a in As] + [b.ravel(order="F") for b in Bs])
         lbw, ubw = np.full(self._nw, -np.inf), np.full(self._nw, np.inf)
         for j, o in enumerate(self._u_offsets):
             uf = self._feedforward((k + j) * self.h)          # profiles hold their last value
@@ -565,9 +612,9 @@ class MPC:
         if ok:
             plan = np.array([wopt[o:o + nu] for o in self._u_offsets])
             self._plan, self._plan_step = plan, k
-            # warm start of the next step: the plan shifted by one sample (last stage: no correction)
-            nx = om.nx
-            self._w_prev = np.concatenate([wopt[nx + nu:], np.zeros(nu), wopt[-nx:]])
+            # warm start of the next step: the plan shifted by one sample (last stage: no change)
+            nz = self._nz
+            self._w_prev = np.concatenate([wopt[nz + nu:], np.zeros(nu), wopt[-nz:]])
             du = plan[0]
         else:
             j = k - self._plan_step

@@ -133,7 +133,8 @@ def test_on_the_nominal_arm_the_filtered_mpc_leaves_the_move_alone(one_link_arm,
     ref = mpc.x_ref[np.minimum(np.arange(grid.size), len(mpc.x_ref) - 1)]
     true = mpc.optimizer_model.project(run.simulation.x) - ref
     err = np.abs(run.estimates - true).max(axis=0)
-    assert np.all(err <= 0.05 * np.abs(true).max(axis=0)), err
+    # 5 % of each component, or rounding level for a component that hardly moves (one is ~5e-11)
+    assert np.all(err <= 0.05 * np.abs(true).max(axis=0) + 1e-10), err
     assert run.simulation.metadata["outputs"] == list(mpc.estimator.settings.outputs)
 
 

@@ -57,11 +57,21 @@ def test_unconstrained_step_is_the_lqr_gain(one_link_arm, move, solver):
     m = ocp.MPC(one_link_arm, move, start=START, goal=GOAL, torque_limit=1e6,
                 settings=ocp.MPCSettings(solver=solver, horizon=0.04))
     x, dx = _perturbed_goal_state(m, one_link_arm)
-    A, B, Q, R = m.A_goal, m.B_goal, m.Q, m.R
-    P = scipy.linalg.solve_discrete_are(A, B, Q, R)
-    K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
+    A, B, Q, R, Rr = m.A_goal, m.B_goal, m.Q, m.R, m.R_rate
+    nx, nu = B.shape
+    # the regulator of z = [dx, u_prev] with control c = u - u_prev and cost dx'Q dx + u'R u + c'Rr c
+    Aa = np.block([[A, B], [np.zeros((nu, nx)), np.eye(nu)]])
+    Ba = np.vstack([B, np.eye(nu)])
+    Qa, Na, Ra = scipy.linalg.block_diag(Q, R), np.vstack([np.zeros((nx, nu)), R]), R + Rr
+    P = scipy.linalg.solve_discrete_are(Aa, Ba, Qa, Ra, s=Na)
+    K = np.linalg.solve(Ra + Ba.T @ P @ Ba, Ba.T @ P @ Aa + Na.T)
+    z = np.concatenate([dx, np.zeros(nu)])               # the first call of a run: no correction before
     du = m.correction(x, 10 * T)                       # long after the move: the reference is the goal
-    np.testing.assert_allclose(du, -K @ dx, rtol=1e-5, atol=1e-9 * np.abs(K @ dx).max())
+    np.testing.assert_allclose(du, -K @ z, rtol=1e-5, atol=1e-9 * np.abs(K @ z).max())
+    # the next call starts from that correction
+    du2 = m.correction(x, 10 * T + m.h)
+    z2 = np.concatenate([dx, du])
+    np.testing.assert_allclose(du2, du - K @ z2, rtol=1e-5, atol=1e-9 * np.abs(K @ z2).max())
 
 
 def test_on_the_nominal_arm_the_run_is_the_open_loop_move(one_link_arm, move, mpc):
