@@ -18,6 +18,18 @@ tip strain gauge on every link: ``("theta", "theta_dot", "tip_deflection")``.
 * the Joseph-form covariance update; the initial covariance is the steady
   state of the filter (discrete Riccati equation).
 
+**Update, with the MPC's rate penalty** (``MPCSettings.rate_weight`` = 0.1,
+the default since the measurements further down): the loop at rest at the
+goal has spectral radius 1.0019 / 1.0000 / 1.0099 per sample at 0.8x / 1x /
+1.2x payload with this filter (state feedback: 1.0002 / 1.0000 / 1.0000),
+and the filtered MPC keeps the vibration down off-nominal.  Reference
+problem, optimised move (``python benchmarks/mpc_estimator.py --loops KF
+KF+noise``, load 1.8-2.5): noise-free, peak tip-2 residual / end-effector
+error 3.4e-6 / 1.8e-5 m at 0.8x and 5.4e-6 / 1.5e-5 m at 1.2x; with the
+default measurement noise (seed 0) 1.4e-5 / 4.2e-5 m at 0.8x, 1.4e-5 /
+2.4e-5 m at 1x and 1.8e-5 / 8.1e-6 m at 1.2x (the noise sets that floor);
+QP median 2.5-5.6 ms.  The tables below are from before the rate penalty.
+
 Two filter models (``EstimatorSettings.model``):
 
 * ``"optimizer"``: the optimiser model with the MPC's own ``mpc.A``,
