@@ -22,3 +22,23 @@ def one_link_arm():
     p = fm.ManipulatorParams.paper(payload=True)
     p = dataclasses.replace(p, links=p.links[:1], joints=p.joints[:1], gravity=0.0).with_joints(stiffness=math.inf)
     return fm.FlexibleManipulator(p)
+
+
+@pytest.fixture(scope="session")
+def one_link_move(one_link_arm):
+    """The default optimised move of the small arm, 0 -> 1 rad in 0.5 s, |tau| <= 20 N m (the MPC tests' plan)."""
+    import ocp
+
+    sol = ocp.RestToRest(one_link_arm, [0.0], [1.0], 0.5, torque_limit=20.0).solve()
+    assert sol.success, sol.message
+    return sol
+
+
+@pytest.fixture(scope="session")
+def heavy_one_link_arm(one_link_arm):
+    """The small arm with a 1.3x payload: the off-nominal plant of the closed-loop tests."""
+    import flexmanip as fm
+
+    p = one_link_arm.params
+    return fm.FlexibleManipulator(dataclasses.replace(p, payload=dataclasses.replace(p.payload,
+                                                                                      mass=1.3 * p.payload.mass)))

@@ -13,7 +13,6 @@ References that are not the filter itself:
 
 from __future__ import annotations
 
-import dataclasses
 
 import numpy as np
 import pytest
@@ -26,10 +25,8 @@ START, GOAL, T, LIMIT = [0.0], [1.0], 0.5, 20.0
 
 
 @pytest.fixture(scope="module")
-def move(one_link_arm):
-    sol = ocp.RestToRest(one_link_arm, START, GOAL, T, torque_limit=LIMIT).solve()
-    assert sol.success, sol.message
-    return sol
+def move(one_link_move):
+    return one_link_move                      # START -> GOAL in T, |tau| <= LIMIT (tests/conftest.py)
 
 
 @pytest.fixture(scope="module")
@@ -45,10 +42,8 @@ def mpc_optimizer(one_link_arm, move):
 
 
 @pytest.fixture(scope="module")
-def heavy_arm(one_link_arm):
-    p = one_link_arm.params
-    return fm.FlexibleManipulator(dataclasses.replace(p, payload=dataclasses.replace(p.payload,
-                                                                                      mass=1.3 * p.payload.mass)))
+def heavy_arm(heavy_one_link_arm):
+    return heavy_one_link_arm
 
 
 @pytest.mark.parametrize("which", ["full", "optimizer"])
