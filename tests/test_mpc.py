@@ -197,3 +197,38 @@ def test_settings_store_checked_values_and_refuse_extremes():
         ocp.MPCSettings(horizon=10.0)                      # 2500 samples
     with pytest.raises(ValueError, match="energy_weight and angle_weight"):
         ocp.MPCSettings(energy_weight=0.0, angle_weight=0.0)
+
+
+@pytest.mark.parametrize("at", [0.5, 0.8])
+def test_mid_move_step_agrees_between_fatrop_and_ipopt(one_link_arm, move, at):
+    """A time-varying window (the move's own linearisations): fatrop's stage layout against IPOPT."""
+    steps = {}
+    for solver in ("fatrop", "ipopt"):
+        m = ocp.MPC(one_link_arm, move, start=START, goal=GOAL, torque_limit=LIMIT,
+                    settings=ocp.MPCSettings(solver=solver))
+        k = int(round(at * T * m.settings.rate))
+        x = m.x_nominal[k].copy()
+        x[one_link_arm.theta_indices[0]] += 2e-3                   # off the plan by 2 mrad
+        steps[solver] = m.correction(x, k * m.h)
+    assert np.abs(steps["fatrop"]).max() > 1e-3                    # it acts
+    np.testing.assert_allclose(steps["fatrop"], steps["ipopt"], rtol=1e-5, atol=1e-8)
+
+
+@pytest.mark.parametrize("solver", ["fatrop", "ipopt"])
+def test_an_active_torque_limit_holds(one_link_arm, move, solver):
+    m = ocp.MPC(one_link_arm, move, start=START, goal=GOAL, torque_limit=LIMIT,
+                settings=ocp.MPCSettings(solver=solver))
+    x = fm.static_equilibrium(one_link_arm, GOAL).x.copy()
+    x[one_link_arm.theta_indices[0]] -= 0.5                       # half a radian short of the goal, at rest
+    t = 10 * T
+    uf = np.asarray(move.profile(t), float).ravel()
+    m.correction(x, t)
+    # the unconstrained regulator would ask for far more than the drive has: the planned torques reach the
+    # limit (the rate penalty ramps them up over the first samples) and never pass it
+    planned = uf + m._plan[:, 0]
+    assert planned.max() == pytest.approx(LIMIT, rel=1e-6)
+    assert np.all(np.abs(planned) <= LIMIT + 1e-6)     # interior-point bound relaxation: 2e-7 N m measured
+    # without the rate penalty the first step is already at the limit
+    m0 = ocp.MPC(one_link_arm, move, start=START, goal=GOAL, torque_limit=LIMIT,
+                 settings=ocp.MPCSettings(solver=solver, rate_weight=0.0))
+    np.testing.assert_allclose(uf + m0.correction(x, t), [LIMIT], rtol=1e-6)
