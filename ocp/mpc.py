@@ -376,13 +376,12 @@ class MPC:
         f = om.ode(x, u)
         jac = ca.Function("mpc_jac", [x, u], [ca.jacobian(f, x), ca.jacobian(f, u)])
         nx, nu = om.nx, om.nu
-        A_list, B_list = [], []
+        mid_x, mid_u = [], []                  # the linearisation points: the middle of each sample
         for k in range(n_move + 1):
-            xm = 0.5 * (ref[k] + ref[min(k + 1, n_move)])
-            um = np.asarray(self.profile(min(k * h + 0.5 * h, self.duration)), float).ravel()
-            A_list.append(xm), B_list.append(um)
-        X = np.array(A_list).T
-        U = np.array(B_list).T
+            mid_x.append(0.5 * (ref[k] + ref[min(k + 1, n_move)]))
+            mid_u.append(np.asarray(self.profile(min(k * h + 0.5 * h, self.duration)), float).ravel())
+        X = np.array(mid_x).T
+        U = np.array(mid_u).T
         Ac, Bc = jac.map(X.shape[1])(X, U)
         Ac, Bc = np.asarray(Ac), np.asarray(Bc)
         self.A, self.B = [], []
