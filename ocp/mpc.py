@@ -654,7 +654,8 @@ class MPC:
             Initial state; default rest at ``start`` (``static_equilibrium``).
         **kwargs
             Passed on (``noise``, ``seed``, ``rtol``, ``atol``, ...);
-            ``outputs``, ``rate`` and ``torque_limit`` are the controller's.
+            ``outputs``, ``rate``, ``torque_limit`` and ``feedforward`` are
+            the controller's (refused here).
 
         Returns
         -------
