@@ -105,7 +105,7 @@ from flexmanip import _validate as _v
 from .baselines import _angles
 from .estimator import EstimatorSettings, PlanKalmanFilter
 from .optimizer_model import default_optimizer_model
-from .servo import ServoResidual, _move_profile, _settle_measure
+from .servo import ServoResidual, _move_profile, _settle_measure, _end_blend
 
 __all__ = ["MPC", "MPCResidual", "MPCRun", "MPCSettings"]
 
@@ -362,11 +362,7 @@ class MPC:
         th = list(om.theta_indices)            # the shaft angles only: the modes' small residual is regulated
         thd = [nq + i for i in th]
         delta, v_end = self.x_goal[th] - ref[-1, th], ref[-1, thd].copy()
-        tau = grid / T
-        S = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
-        Sd = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / T
-        G = tau**3 * (-3 * tau**2 + 7 * tau - 4)
-        Gd = -15 * tau**4 + 28 * tau**3 - 12 * tau**2
+        S, Sd, G, Gd = _end_blend(grid / T, T)
         ref[:, th] += np.outer(S, delta) - np.outer(G, v_end) * T
         ref[:, thd] += np.outer(Sd, delta) - np.outer(Gd, v_end)
         self.x_ref = np.vstack([ref[:-1], np.tile(self.x_goal, (n_move + 1 - int(during.sum()), 1))])

@@ -270,6 +270,33 @@ def _settle_measure(plant: fm.FlexibleManipulator, sim: fm.SimulationResult, goa
                          bool(sim.success) and sim.t[-1] >= end - 1e-9)
 
 
+def _end_blend(tau: Any, T: float) -> tuple[Any, Any, Any, Any]:
+    """The polynomials that blend a reference's end error into the goal, and their time derivatives.
+
+    ``S = 10 tau^3 - 15 tau^4 + 6 tau^5`` (``S(0) = 0, S(1) = 1``, first and second derivatives zero at
+    both ends) and ``G = tau^3 (-3 tau^2 + 7 tau - 4)`` (``G = G' = G'' = 0`` at 0; ``G(1) = 0,
+    G'(1) = 1, G''(1) = 0``), with ``tau = t / T``: adding ``delta S - v_end T G`` to a trajectory that
+    ends ``delta`` short of the goal at the rate ``v_end`` makes it end on the goal at rest.
+
+    Parameters
+    ----------
+    tau : float, numpy.ndarray or casadi expression
+        Normalised time ``t / T`` in ``[0, 1]``.
+    T : float
+        Move time [s].
+
+    Returns
+    -------
+    S, dS/dt, G, dG/dt
+        Of the type of ``tau`` (``dG/dt`` is ``dG/dtau``, as the blend multiplies ``G`` by ``T``).
+    """
+    S = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+    Sd = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / T
+    G = tau**3 * (-3 * tau**2 + 7 * tau - 4)
+    Gd = -15 * tau**4 + 28 * tau**3 - 12 * tau**2
+    return S, Sd, G, Gd
+
+
 def _move_profile(move: Any, duration: Any) -> tuple[Any, float]:
     """(torque profile, duration) of a move: an OCPSolution-like object or a torque profile."""
     if hasattr(move, "profile") and hasattr(move, "duration") and not isinstance(move, fm.profiles.TorqueProfile):
@@ -356,11 +383,7 @@ def servo(model: fm.FlexibleManipulator, move: Any, kp: Any, kd: Any, *, start: 
 
     t = ca.MX.sym("t")
     tc = ca.fmin(ca.fmax(t, 0.0), T)
-    tau = tc / T
-    S = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
-    Sd = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / T
-    G = tau**3 * (-3 * tau**2 + 7 * tau - 4)
-    Gd = -15 * tau**4 + 28 * tau**3 - 12 * tau**2
+    S, Sd, G, Gd = _end_blend(tc / T, T)
     ref_th, ref_thd = [], []
     for j in range(n):
         f_th = ca.interpolant(f"theta{j + 1}_nom", "bspline", [tg], th[:, j])
