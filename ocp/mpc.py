@@ -101,6 +101,7 @@ import scipy.linalg
 
 import flexmanip as fm
 from flexmanip import _validate as _v
+from flexmanip.linearize import _functions as _model_derivatives
 
 from .baselines import _angles
 from .estimator import EstimatorSettings, PlanKalmanFilter
@@ -402,10 +403,8 @@ class MPC:
     def _weights(self) -> None:
         om, s = self.optimizer_model, self.settings
         nq = om.nq
-        q = ca.SX.sym("q", nq)
-        xs = ca.vertcat(q, ca.SX.zeros(nq))
-        V = om.potential_energy(xs)
-        K = np.asarray(ca.Function("K", [q], [ca.hessian(V, q)[0]])(self.x_goal[:nq]))
+        # d2V/dq2 at the goal: the model's own cached derivative (what modal analysis uses)
+        K = np.asarray(_model_derivatives(om).V(self.x_goal)[1])
         M = np.asarray(om.mass_matrix(self.x_goal[:nq]))
         K = 0.5 * (K + K.T)
         Kp, M = s.energy_weight * K, s.energy_weight * M
