@@ -286,9 +286,9 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
     rate = None if not rate else (rate * n if len(rate) == 1 else rate)
     try:
         if args.method == "smooth":
-            prob = ocp.SmoothRestToRest(model, start, args.goal, args.duration, torque_limit=limits,
-                                        torque_rate_limit=rate, order=args.smooth_order)
-            first = prob.solve()
+            prob = ocp.RestToRest(model, start, args.goal, args.duration, torque_limit=limits,
+                                  torque_rate_limit=rate, method=ocp.SmoothTrajectory(order=args.smooth_order))
+            first = prob.solve(correct=False)        # the design, checked on the full model; refined below
             kind = f"rigid arm, smooth trajectory of order {args.smooth_order}"
         else:
             kind = "full" if args.full_optimizer_model else args.optimizer_model
@@ -304,8 +304,7 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
     sol = first
     if args.method == "smooth":
         lines[0] += " (a rigid-arm design: it ends near the goal on the full model until refined)"
-    else:
-        lines.append(f"full model: {first.message}")
+    lines.append(f"full model: {first.message}")
     if args.method == "smooth" and not args.no_refine:
         # the smooth move misses the goal slightly (a rigid-arm design): slow sines correct that; with them
         # the paper arm's reference move needs 8 full-model runs (measured)
@@ -428,7 +427,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--full-optimizer-model", action="store_true", help="same as --optimizer-model full")
     p.add_argument("--method", default="collocation", choices=("collocation", "smooth"),
                    help="collocation (default): ocp.RestToRest on the optimiser model; smooth: "
-                        "ocp.SmoothRestToRest, a torque-limited smooth trajectory of the rigid arm (fast, and far "
+                        "ocp.SmoothTrajectory, a torque-limited smooth trajectory of the rigid arm (fast, and far "
                         "less sensitive to payload error than input shaping; --optimizer-model, --intervals, "
                         "--degree and --solver unused)")
     p.add_argument("--smooth-order", type=int, default=6, choices=range(2, 9), metavar="K",

@@ -41,16 +41,17 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
 
 import flexmanip as fm
 
-from .problem import RestToRest
-from .smooth import SmoothRestToRest
 from .solution import OCPSolution
+
+if TYPE_CHECKING:
+    from .problem import RestToRest
 
 __all__ = ["refine"]
 
@@ -241,18 +242,21 @@ def _cheap_model(model: fm.FlexibleManipulator, n_modes: int, goal: np.ndarray) 
     return fm.reduce_model(model, n_modes=min(int(n_modes), model.nq - model.nu), at=[goal])
 
 
-def refine(problem: RestToRest | SmoothRestToRest, solution: OCPSolution, *, n_modes: int = 4, n_basis: int = 12,
+#: what refine reads of a problem (a RestToRest, or the smooth method's design)
+_PROBLEM_ATTRIBUTES = ("model", "start", "goal", "duration", "torque_limit", "torque_rate_limit", "free_time")
+
+
+def refine(problem: "RestToRest", solution: OCPSolution, *, n_modes: int = 4, n_basis: int = 12,
            iterations: int = 6, tol: float = 1e-8, jacobian_model: Any = None, rtol: float = 1e-9,
            atol: float = 1e-11, also: Any = None, n_smooth: int = 0) -> OCPSolution:
     """Correct a solution's torque so that the *full* model ends at rest at the goal.
 
     Parameters
     ----------
-    problem : RestToRest or SmoothRestToRest
+    problem : RestToRest
         The problem ``solution`` solves; its ``model`` is the full model.
     solution : OCPSolution
-        The starting torque (from :meth:`RestToRest.solve` or
-        :meth:`SmoothRestToRest.solve`).
+        The starting torque (from :meth:`RestToRest.solve`, any method).
     n_modes : int
         Flexible modes of the full model (free shafts, at the goal) whose
         terminal amplitudes are driven to zero (>= 1; at most the model's
@@ -309,8 +313,10 @@ def refine(problem: RestToRest | SmoothRestToRest, solution: OCPSolution, *, n_m
         ``refine_history`` lists the largest modal tip amplitude (or shaft
         row) per full-model simulation [m], over all models.
     """
-    if not isinstance(problem, (RestToRest, SmoothRestToRest)):
-        raise TypeError(f"problem must be an ocp.RestToRest or ocp.SmoothRestToRest, got {type(problem).__name__}")
+    missing = [a for a in _PROBLEM_ATTRIBUTES if not hasattr(problem, a)]
+    if missing or not isinstance(getattr(problem, "model", None), fm.FlexibleManipulator):
+        raise TypeError(f"problem must be an ocp.RestToRest (or have its attributes {', '.join(_PROBLEM_ATTRIBUTES)}"
+                        f" with a FlexibleManipulator model), got {type(problem).__name__}")
     if not isinstance(solution, OCPSolution):
         raise TypeError(f"solution must be an ocp.OCPSolution, got {type(solution).__name__}")
     for name, v, lo in (("n_modes", n_modes, 1), ("n_basis", n_basis, 1), ("iterations", iterations, 1),

@@ -14,8 +14,10 @@ Measured on the paper arm in a one-off run, 1 s move, torque-unlimited
 smoothstep moves, residual tip-2 deflection: ``k = 2`` (minimum jerk) 6.4e-5 m,
 ``k = 3`` 8.9e-6, ``k = 4`` 1.8e-7, ``k = 5`` 3.7e-8, ``k = 6`` 2.6e-9 m.
 
-:class:`SmoothRestToRest` finds such a trajectory within the torque limits by
-differential flatness of the *rigid* arm.  The joint trajectory is the
+:class:`ocp.SmoothTrajectory` (``RestToRest(...).solve(method=ocp.SmoothTrajectory())``)
+finds such a trajectory within the torque limits by differential flatness of
+the *rigid* arm (:class:`SmoothDesign`; :func:`solve_smooth` runs the method:
+the design, the full-model check and :func:`ocp.refine`).  The joint trajectory is the
 decision variable::
 
     theta(s) = theta_0 + (theta_1 - theta_0) S_k(s) + sum_j c_j b_j(s),   s = t / T,
@@ -52,10 +54,12 @@ torque (measured on the paper arm: a shaft-rate drift of ~0.05 rad/s).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
+import warnings
 from math import comb
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
@@ -64,9 +68,15 @@ import flexmanip as fm
 
 from .baselines import _angles, _positive, rigid_model
 from .problem import _vec
+from .correction import FullModelCorrection, at_rest, judge
 from .solution import OCPSolution
+from .solvers import Ipopt, _Solver
 
-__all__ = ["SmoothRestToRest", "smoothstep"]
+if TYPE_CHECKING:
+    from .methods import SmoothTrajectory
+    from .problem import RestToRest
+
+__all__ = ["SmoothDesign", "SmoothRestToRest", "smoothstep", "solve_smooth"]
 
 # relative slack of the limit check on the returned torque (IPOPT meets bounds to ~1e-8 relative)
 _LIMIT_SLACK = 1e-6
@@ -121,15 +131,14 @@ def _bumps(order: int, n_basis: int, s: np.ndarray, r: int) -> np.ndarray:
     return raw(np.asarray(s, dtype=float), int(r)) / np.abs(raw(fine, 0)).max(axis=0)
 
 
-class SmoothRestToRest:
-    """Rest-to-rest move along a smooth joint trajectory within torque limits.
+class SmoothDesign:
+    """The smooth joint trajectory within torque limits, designed on the rigid arm (no full-model check).
 
-    See the module docstring for the method.  The problem has the attributes
-    of :class:`ocp.RestToRest` that :func:`ocp.refine` uses (``model``,
-    ``start``, ``goal``, ``duration``, ``torque_limit``,
-    ``torque_rate_limit``, ``free_time``), so ``refine`` accepts it.  The
-    limits are keyword-only (``RestToRest``'s fifth positional argument is
-    ``intervals``).
+    See the module docstring for the method; :class:`ocp.SmoothTrajectory` is
+    its public face.  The design has the attributes of :class:`ocp.RestToRest`
+    that :func:`ocp.refine` uses (``model``, ``start``, ``goal``,
+    ``duration``, ``torque_limit``, ``torque_rate_limit``, ``free_time``), so
+    ``refine`` accepts it.
 
     Parameters
     ----------
@@ -269,7 +278,8 @@ class SmoothRestToRest:
         self.build_time = time.perf_counter() - t0
         return self._built
 
-    def solve(self, *, max_iter: int = 200, tol: float = 1e-8, verbose: bool = False) -> OCPSolution:
+    def solve(self, *, max_iter: int = 200, tol: float = 1e-8, verbose: bool = False,
+              options: "dict | None" = None) -> OCPSolution:
         """Find the trajectory coefficients with IPOPT (exact Hessian).
 
         Parameters
@@ -280,13 +290,16 @@ class SmoothRestToRest:
             IPOPT's convergence tolerance (> 0).
         verbose : bool
             Print IPOPT's iteration log.
+        options : dict, optional
+            Extra IPOPT options for ``casadi.nlpsol``.
 
         Returns
         -------
         OCPSolution
-            ``t`` the samples, ``torque`` the torque there, ``x`` (and
-            ``x_models[0]``) the *rigid* arm's states ``[theta, theta_dot]``
-            there, ``w`` the coefficients (``(n_basis, N)`` column-major).
+            ``t`` the samples, ``torque`` the torque there, ``x_models[0]``
+            the *rigid* arm's states ``[theta, theta_dot]`` there (``x``,
+            the full model's, is None: the design is not checked on the full
+            model), ``w`` the coefficients (``(n_basis, N)`` column-major).
             ``wall_time`` is IPOPT's run, ``build_time`` the NLP's forming
             and the solver's set-up.  ``violated`` names ``torque_limit`` /
             ``torque_rate_limit`` when the returned torque breaks them by
@@ -303,7 +316,7 @@ class SmoothRestToRest:
         b = self._build()
         n_par = self.n_basis * self.model.nu
         opts = {"print_time": False, "ipopt.max_iter": int(max_iter), "ipopt.tol": float(tol),
-                "ipopt.print_level": 5 if verbose else 0, "ipopt.sb": "yes"}
+                "ipopt.print_level": 5 if verbose else 0, "ipopt.sb": "yes", **(options or {})}
         t_setup = time.perf_counter()
         solver = ca.nlpsol("smooth_rest_to_rest", "ipopt", b["nlp"], opts)
         build_time = self.build_time + time.perf_counter() - t_setup
@@ -336,7 +349,88 @@ class SmoothRestToRest:
                                            + (f"; violated: {', '.join(violated)}" if violated else ""))
         x = np.hstack([th, thd])
         return OCPSolution(success=ok, status=status, message=message, optimizer_success=ok, optimizer_status=status,
-                           t=b["t"].copy(), torque=tau, x=x,
+                           t=b["t"].copy(), torque=tau, x=None,
                            iterations=iters, wall_time=wall, build_time=build_time, solver="ipopt",
                            objective=objective, duration=self.duration, violated=violated, max_violation=maxv,
                            x_models=[x], w=w, layout_key=("smooth", self.order, self.n_basis, self.samples))
+
+
+class SmoothRestToRest(SmoothDesign):
+    """Deprecated: use ``ocp.RestToRest(...).solve(method=ocp.SmoothTrajectory(...))``.
+
+    The smooth design alone (:class:`SmoothDesign`), with its own signature:
+    its ``solve()`` returns the rigid-arm design, not checked on the full
+    model (``success`` is the optimiser's).  The problem-and-method
+    ``RestToRest(model, start, goal, duration, torque_limit=...,
+    torque_rate_limit=...).solve(method=ocp.SmoothTrajectory(order=...,
+    n_basis=..., samples=...))`` gives the same move, checked and corrected on
+    the full model.
+
+    Parameters
+    ----------
+    model, start, goal, duration, torque_limit, torque_rate_limit, order, n_basis, samples
+        As for :class:`SmoothDesign`.
+    """
+
+    def __init__(self, model: fm.FlexibleManipulator, start: Any, goal: Any, duration: float, *,
+                 torque_limit: Any = math.inf, torque_rate_limit: Any = None, order: int = 6,
+                 n_basis: int = 6, samples: int = 401) -> None:
+        warnings.warn("ocp.SmoothRestToRest is deprecated; use ocp.RestToRest(model, start, goal, duration, "
+                      "torque_limit=..., torque_rate_limit=...).solve(method=ocp.SmoothTrajectory(order=..., "
+                      "n_basis=..., samples=...)), which also checks and corrects the move on the full model",
+                      DeprecationWarning, stacklevel=2)
+        super().__init__(model, start, goal, duration, torque_limit=torque_limit,
+                         torque_rate_limit=torque_rate_limit, order=order, n_basis=n_basis, samples=samples)
+
+
+def solve_smooth(problem: "RestToRest", method: "SmoothTrajectory", solver: _Solver,
+                 correction: FullModelCorrection) -> OCPSolution:
+    """The :class:`ocp.SmoothTrajectory` method: the smooth rigid-arm move, checked and refined on the full model.
+
+    Parameters
+    ----------
+    problem : ocp.RestToRest
+        A fixed-time problem without a tip-deflection limit.
+    method : ocp.SmoothTrajectory
+        The design's settings.
+    solver : ocp.Ipopt
+        Its ``max_iter``, ``verbose`` and ``options`` (the design's tolerance
+        is 1e-8: it is a small NLP, solved to the bounds' accuracy).
+    correction : ocp.FullModelCorrection
+        With ``max_rounds >= 1``, one :func:`ocp.refine` (of at most
+        ``method.refine_iterations`` full-model simulations) when the check
+        fails.
+
+    Returns
+    -------
+    OCPSolution
+    """
+    from .refine import refine
+
+    if problem.free_time or problem.tip_deflection_limit is not None:
+        raise ValueError("method: SmoothTrajectory solves fixed-time problems without a tip-deflection "
+                         "limit; use ocp.Collocation for free_time or tip_deflection_limit")
+    if not isinstance(solver, Ipopt):
+        raise ValueError(f"solver: SmoothTrajectory's NLP (trajectory coefficients) has no shooting stages for "
+                         f"{solver.name}; use ocp.Ipopt / 'ipopt'")
+    started = time.perf_counter()
+    design = SmoothDesign(problem.model, problem.start, problem.goal, problem.duration,
+                          torque_limit=problem.torque_limit, torque_rate_limit=problem.torque_rate_limit,
+                          order=method.order, n_basis=method.n_basis, samples=method.samples)
+    sol = design.solve(max_iter=int(solver.max_iter), verbose=solver.verbose, options=solver.options)
+    nlp_time, rounds = sol.wall_time, 0
+    check = problem.check(sol)
+    history = [check.residual]
+    if correction.max_rounds >= 1 and sol.optimizer_success and not at_rest(problem, check,
+                                                                             correction.rest_tolerance):
+        # refine's rows are single modal amplitudes; the check sums them: ask a little more of refine
+        refined = refine(design, sol, n_smooth=3, iterations=method.refine_iterations,
+                         tol=0.3 * correction.rest_tolerance)
+        new_check = problem.check(refined)
+        history.append(new_check.residual)
+        rounds = 1
+        if new_check.residual < check.residual:
+            sol = dataclasses.replace(refined, optimizer_success=sol.optimizer_success,
+                                      optimizer_status=sol.optimizer_status)
+            check = new_check
+    return judge(problem, sol, check, correction, rounds, history, nlp_time, time.perf_counter() - started)

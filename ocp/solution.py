@@ -14,15 +14,19 @@ __all__ = ["OCPSolution"]
 
 @dataclass
 class OCPSolution:
-    """Torque profile found by :meth:`ocp.RestToRest.solve`.
+    """Torque profile found by :meth:`ocp.RestToRest.solve` (any method, any solver).
+
+    Every field means the same whoever made the solution: states of the *full
+    model* are ``x``; the states the method planned with (an optimiser model,
+    the rigid arm) are ``x_models``.
 
     Attributes
     ----------
     success : bool
         The move works on the **full model**: it ends at rest at the goal
         within ``rest_tolerance`` (``residual <= rest_tolerance``), the
-        optimiser converged and every limit holds.  (After :func:`ocp.refine`:
-        refine's own test on the full model.)
+        optimiser converged and every limit holds.  (After :func:`ocp.refine`
+        alone: refine's own test on the full model.)
     status : str
         Solver return status (e.g. ``"Solve_Succeeded"``,
         ``"Maximum_Iterations_Exceeded"``, ``"Infeasible_Problem_Detected"``).
@@ -33,11 +37,10 @@ class OCPSolution:
     torque : numpy.ndarray (N+1, nu)
         Joint torques at the nodes [N m].
     torque_rate : numpy.ndarray (N+1, nu) or None
-        Their rates at the nodes [N m/s] when the torque is C1 piecewise
-        quadratic (:class:`ocp.RestToRest`); None when it is linear between
-        the nodes (:func:`ocp.refine`, :class:`ocp.SmoothRestToRest`).
-    x : numpy.ndarray (N+1, nx)
-        States of the optimiser's (nominal) model at the nodes.
+        Their rates at the nodes [N m/s] when the torque is C1 (cubic
+        Hermite between the nodes: :class:`ocp.Collocation`); None when it is
+        linear between the nodes (:class:`ocp.SmoothTrajectory`,
+        :func:`ocp.refine`).
     iterations : int
         Solver iterations.
     wall_time : float
@@ -59,7 +62,10 @@ class OCPSolution:
     max_violation : dict
         Largest violation per constraint group (scaled units).
     x_models : list of numpy.ndarray
-        Node states of every optimiser model (robust problems have several).
+        Node states of every model the method planned with, for its plan
+        before any full-model correction: the optimiser model(s) of
+        :class:`ocp.Collocation` (robust problems have several), the rigid arm
+        ``[theta, theta_dot]`` of :class:`ocp.SmoothTrajectory`.
     w : numpy.ndarray
         Raw (scaled) NLP variables, for warm starts.
     lam_g, lam_x : numpy.ndarray
@@ -92,6 +98,11 @@ class OCPSolution:
         ``residual`` after the first solve and after each correction [m].
     optimizer_time : float
         Seconds in the NLP solver(s) (included in ``wall_time``).
+    x : numpy.ndarray (len(t), nx) or None
+        States of the **full model** at the nodes ``t``, under ``torque``
+        from rest at the start (the full-model check's simulation, or
+        :func:`ocp.refine`'s); None when the move was not simulated on the
+        full model.
     """
 
     success: bool
@@ -99,7 +110,6 @@ class OCPSolution:
     message: str
     t: np.ndarray
     torque: np.ndarray
-    x: np.ndarray
     iterations: int
     wall_time: float
     build_time: float
@@ -124,6 +134,7 @@ class OCPSolution:
     corrections: int = 0
     residual_history: list = field(default_factory=list)
     optimizer_time: float = 0.0
+    x: "np.ndarray | None" = None
 
     @property
     def profile(self) -> "fm.PiecewiseCubic | fm.PiecewiseLinear":

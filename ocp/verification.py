@@ -125,6 +125,8 @@ class FullModelCheck:
         The simulation of the move.
     wall_time : float
         Seconds the check took.
+    x_nodes : numpy.ndarray (len(nodes), nx) or None
+        Full-model states at the ``nodes`` given to :func:`check_move`.
     """
 
     residual: float
@@ -135,11 +137,12 @@ class FullModelCheck:
     simulation: Any = field(repr=False)
     wall_time: float = 0.0
     details: dict = field(default_factory=dict, repr=False)
+    x_nodes: "np.ndarray | None" = field(default=None, repr=False)
 
 
 def check_move(model: fm.FlexibleManipulator, measure: RestMeasure, x0: np.ndarray, profile: Any,
                duration: float, *, rtol: float = CHECK_RTOL, atol: float = CHECK_ATOL,
-               samples: int = 401) -> FullModelCheck:
+               samples: int = 401, nodes: "np.ndarray | None" = None) -> FullModelCheck:
     """Simulate the full model under a move's torque and measure its rest at the goal.
 
     Parameters
@@ -158,17 +161,25 @@ def check_move(model: fm.FlexibleManipulator, measure: RestMeasure, x0: np.ndarr
         Integrator tolerances.
     samples : int
         Output points of the move (for the peak tip deflection).
+    nodes : numpy.ndarray, optional
+        Further output times in ``[0, duration]`` whose states are kept
+        (``x_nodes``: a solution's states on its own grid).
     """
     start = time.perf_counter()
     tt = np.linspace(0.0, float(duration), int(samples))
+    if nodes is not None:
+        tt, where = np.unique(np.concatenate([tt, np.clip(np.asarray(nodes, float), 0.0, float(duration))]),
+                              return_inverse=True)
+        where = where[int(samples):]
     sim = fm.simulate(model, tt, profile, x0=x0, rtol=rtol, atol=atol, max_num_steps=1_000_000)
     X = np.asarray(sim.x)
+    x_nodes = X[where].copy() if nodes is not None and X.shape[0] == tt.size else None
     peak = (np.abs(np.asarray(model.tip_deflection(X.T))).max(axis=1) if X.shape[0]
             else np.full(model.nu, np.nan))
     if not sim.success:
         nan = np.full(model.nu, np.inf)
         return FullModelCheck(float("inf"), nan, float("inf"), peak, np.full(model.nx, np.nan), sim,
-                              time.perf_counter() - start, {"message": sim.message})
+                              time.perf_counter() - start, {"message": sim.message}, x_nodes)
     m = measure(X[-1], np.asarray(profile(float(duration)), float).reshape(-1))
     return FullModelCheck(m["residual"], m["tip"], m["end_effector"], peak, X[-1].copy(), sim,
-                          time.perf_counter() - start, m)
+                          time.perf_counter() - start, m, x_nodes)

@@ -90,6 +90,8 @@ KWARG_TESTS = {
         1, m.params.links[0], m.params.joints[0], **{BOGUS: 1}),
     "flexmanip.params.ManipulatorParams.with_links": lambda m: m.params.with_links(**{BOGUS: 1}),
     "flexmanip.params.ManipulatorParams.with_joints": lambda m: m.params.with_joints(**{BOGUS: 1}),
+    "ocp.problem.RestToRest.replace": lambda m: ocp.RestToRest(m, [0.0], [0.1], 0.2, intervals=4, degree=2).replace(
+        **{BOGUS: 1}),
     "ocp.robust.robust_rest_to_rest": lambda m: ocp.robust_rest_to_rest(
         m, [0.0], [1.0], 1.0, payload_masses=[0.0], **{BOGUS: 1}),
     "flexmanip.codegen.try_compile": lambda m: _no_warnings(lambda: fm.codegen.try_compile(m, **{BOGUS: 1})),

@@ -152,13 +152,16 @@ def test_api_round_trip(small_solution, small_problem, small_model):
     assert s.optimizer_success and s.status == s.optimizer_status == "Solve_Succeeded"
     assert s.residual <= s.rest_tolerance == 1e-7
     assert s.t.shape == (n,) and s.torque.shape == (n, 1) and s.torque_rate.shape == (n, 1)
-    assert s.x.shape == (n, opt.nx)                    # the optimiser model's states at the nodes
+    assert s.x.shape == (n, small_model.nx)             # the full model's states at the nodes ...
+    assert s.x_models[0].shape == (n, opt.nx)           # ... and the optimiser model's (its plan)
+    np.testing.assert_allclose(s.x[0], fm.static_equilibrium(small_model, START).x, atol=1e-12)
+    np.testing.assert_allclose(s.x[-1], s.check.x_end, rtol=0, atol=0)
     assert s.iterations > 0 and s.wall_time >= s.optimizer_time > 0
     assert s.violated == []
     np.testing.assert_allclose(s.torque[[0, -1]], 0.0, atol=1e-9)     # static torque at both ends ...
     np.testing.assert_allclose(s.torque_rate[[0, -1]], 0.0, atol=1e-9)  # ... joined smoothly
     assert np.all(np.abs(s.torque) <= 20.0 + 1e-9)
-    np.testing.assert_allclose(s.x[0], opt.rest_state(START), atol=1e-10)
+    np.testing.assert_allclose(s.x_models[0][0], opt.rest_state(START), atol=1e-10)
     assert isinstance(s.profile, fm.PiecewiseCubic)
     np.testing.assert_allclose(s.profile(s.t[3]), s.torque[3], atol=1e-12)
     res = fm.simulate(small_model, np.linspace(0, T, 11), s.profile)
@@ -208,8 +211,9 @@ def test_oracle_derivatives_equal_casadi_ad(small_model, solver, extra):
     import casadi as ca
 
     prob = ocp.RestToRest(small_model, START, GOAL, T, torque_limit=20.0, intervals=6, degree=4, **extra)
-    prob._build()
-    fns = prob._oracle(solver, False).functions
+    nlp = prob.transcription
+    nlp.build()
+    fns = nlp.oracle(solver, False).functions
     ref = ca.Function("ref", [fns.nlp["x"], fns.nlp["p"]], [fns.nlp["f"], fns.nlp["g"]], ["x", "p"], ["f", "g"])
     rng = np.random.default_rng(1)
     w = prob.initial_guess() + 1e-2 * rng.standard_normal(fns.n_x)
@@ -247,7 +251,7 @@ def test_no_compiler_falls_back_to_the_vm(small_model, monkeypatch, tmp_path):
     with pytest.warns(codegen.CompilationWarning, match="no C compiler"):
         s = prob.solve("fatrop", correct=False, compile=True)
     assert s.optimizer_success, s.message
-    assert prob._built["compiled"] is None and not list(tmp_path.iterdir())
+    assert prob.transcription.build()["compiled"] is None and not list(tmp_path.iterdir())
     import warnings
     with warnings.catch_warnings():
         warnings.simplefilter("error")
@@ -266,13 +270,13 @@ def test_compiled_stage_functions_give_the_same_iterates(small_model, monkeypatc
     vm = make().solve("ipopt", correct=False, compile=False)
     prob = make()
     c = prob.solve("ipopt", correct=False, compile=True)
-    lib = prob._built["compiled"]
+    lib = prob.transcription.build()["compiled"]
     assert lib is not None and not lib.from_cache and lib.library.parent == tmp_path
     assert c.iterations == vm.iterations
     np.testing.assert_allclose(c.w, vm.w, rtol=0, atol=1e-9)
     again = make()
     f = again.solve("fatrop", correct=False)           # "auto": the cached library, nothing compiled
-    assert again._built["compiled"].from_cache and f.optimizer_success, f.message
+    assert again.transcription.build()["compiled"].from_cache and f.optimizer_success, f.message
     np.testing.assert_allclose(f.torque, vm.torque, atol=1e-4 * 20)
 
 

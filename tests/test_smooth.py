@@ -1,4 +1,4 @@
-"""Tests of ocp.smooth.SmoothRestToRest: smooth, torque-limited rest-to-rest moves.
+"""Tests of the smooth method (ocp.SmoothTrajectory, its design ocp.smooth.SmoothDesign): smooth, torque-limited moves.
 
 The arms are the ones of tests/test_refine.py: the paper arm cut to one
 flexible link (two elements, rigid joint, payload, horizontal plane), and for
@@ -21,7 +21,7 @@ import pytest
 import flexmanip as fm
 import ocp
 from ocp.baselines import rigid_model
-from ocp.smooth import SmoothRestToRest, smoothstep
+from ocp.smooth import SmoothDesign, smoothstep
 
 START, GOAL, T = [0.0], [1.0], 0.5
 START2, GOAL2 = [0.0, 0.0], [1.0, -0.5]
@@ -53,7 +53,7 @@ def arm2() -> fm.FlexibleManipulator:
 @pytest.fixture(scope="module")
 def plain(arm) -> dict:
     """Torque-unlimited plain smoothstep moves (no bumps) of order 2, 4, 6."""
-    return {k: SmoothRestToRest(arm, START, GOAL, T, order=k, n_basis=0).solve() for k in (2, 4, 6)}
+    return {k: SmoothDesign(arm, START, GOAL, T, order=k, n_basis=0).solve() for k in (2, 4, 6)}
 
 
 @pytest.fixture(scope="module")
@@ -62,8 +62,8 @@ def residual(arm, plain) -> dict:
 
 
 @pytest.fixture(scope="module")
-def limited_problem(arm) -> SmoothRestToRest:
-    return SmoothRestToRest(arm, START, GOAL, T, torque_limit=LIMIT, order=6)
+def limited_problem(arm) -> SmoothDesign:
+    return SmoothDesign(arm, START, GOAL, T, torque_limit=LIMIT, order=6)
 
 
 @pytest.fixture(scope="module")
@@ -109,13 +109,13 @@ def test_smoothstep_order_two_is_minimum_jerk():
 @pytest.mark.parametrize("two_links", [False, True])
 def test_order_two_torque_is_minimum_jerk_inverse_dynamics(arm, arm2, two_links):
     model, a, b = (arm2, START2, GOAL2) if two_links else (arm, START, GOAL)
-    sol = SmoothRestToRest(model, a, b, T, order=2, n_basis=0, samples=101).solve()
+    sol = SmoothDesign(model, a, b, T, order=2, n_basis=0, samples=101).solve()
     assert sol.success, sol.message
     th, thd, thdd = ocp.minimum_jerk(a, b, T, sol.t)
     ref = ocp.rigid_inverse_dynamics(model, th, thd, thdd)
     # the two-link case has configuration-dependent M, Coriolis and gravity terms
     np.testing.assert_allclose(sol.torque, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
-    np.testing.assert_allclose(sol.x, np.hstack([th, thd]), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(sol.x_models[0], np.hstack([th, thd]), rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("k", [2, 6])
@@ -126,7 +126,7 @@ def test_bumps_do_not_improve_the_unconstrained_smoothstep(arm, k):
     rounding at any number of samples (with the earlier trapezoid sum it was off by O(h^2)).
     """
     for samples in (51, 401):
-        sol = SmoothRestToRest(arm, START, GOAL, T, order=k, n_basis=4, samples=samples).solve()
+        sol = SmoothDesign(arm, START, GOAL, T, order=k, n_basis=4, samples=samples).solve()
         assert sol.success, sol.message
         assert sol.objective == pytest.approx(1.0, abs=1e-10)
         assert np.abs(sol.w).max() < 1e-8
@@ -146,7 +146,7 @@ def test_flatness_one_link(arm, rigid):
     1.2e-8 rad / 2.0e-8 rad/s.  (A torque 0.1 % off leaves 1e-3 rad.)
     """
     n = 1001
-    problem = SmoothRestToRest(arm, START, GOAL, T, torque_limit=LIMIT, order=6, samples=n)
+    problem = SmoothDesign(arm, START, GOAL, T, torque_limit=LIMIT, order=6, samples=n)
     sol = problem.solve()
     assert sol.success, sol.message
     assert sol.objective > 1.0 + 0.1                     # the bumps are active
@@ -157,7 +157,7 @@ def test_flatness_one_link(arm, rigid):
     idx = np.arange(0, n, 10)
     sim = fm.simulate(rigid, sol.t[idx], sol.profile, x0=np.zeros(2), rtol=1e-10, atol=1e-12)
     assert sim.success
-    err = np.asarray(sim.x) - sol.x[idx]
+    err = np.asarray(sim.x) - sol.x_models[0][idx]
     # the error is the interpolation error: without the prediction it is of its size ...
     assert np.abs(err).max(axis=0) == pytest.approx(np.abs(pred[idx]).max(axis=0), rel=0.1)
     # ... and with it removed, a small remainder is left
@@ -175,12 +175,12 @@ def test_flatness_two_links(arm2):
     x0 = fm.static_equilibrium(arm2, np.array(START2)).x
     errs = []
     for n in (251, 501):
-        sol = SmoothRestToRest(arm2, START2, GOAL2, T, order=4, n_basis=2, samples=n).solve()
+        sol = SmoothDesign(arm2, START2, GOAL2, T, order=4, n_basis=2, samples=n).solve()
         assert sol.success, sol.message
         idx = np.linspace(0, n - 1, 51).astype(int)
         sim = fm.simulate(arm2, sol.t[idx], sol.profile, x0=x0, rtol=1e-10, atol=1e-12)
         assert sim.success
-        errs.append(np.abs(np.asarray(sim.x) - sol.x[idx]).max(axis=0))
+        errs.append(np.abs(np.asarray(sim.x) - sol.x_models[0][idx]).max(axis=0))
         x_end = np.asarray(sim.x)[-1]
         np.testing.assert_allclose(x_end, np.r_[GOAL2, 0.0, 0.0], rtol=0, atol=errs[-1].max())
     ratio = errs[0] / errs[1]
@@ -198,8 +198,8 @@ def test_active_torque_limit(plain, limited_problem, limited):
     assert LIMIT * (1 - 1e-6) <= peak <= LIMIT * (1 + 1e-6)       # active and met
     assert limited.objective > 1.5                                 # measured 2.26
     # rest to rest: the design ends at the goal at rest, the torque at the holding torque (0, gravity 0)
-    np.testing.assert_allclose(limited.x[0], [0.0, 0.0], atol=1e-12)
-    np.testing.assert_allclose(limited.x[-1], [GOAL[0], 0.0], atol=1e-7)
+    np.testing.assert_allclose(limited.x_models[0][0], [0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(limited.x_models[0][-1], [GOAL[0], 0.0], atol=1e-7)
     np.testing.assert_array_equal(limited_problem.u_start, [0.0])
     np.testing.assert_array_equal(limited_problem.u_goal, [0.0])
     # exact zeros analytically; with the bumps as Legendre series the round-off is below 1e-12 N m
@@ -213,7 +213,7 @@ def test_infeasible_torque_limit(arm, rigid):
     I = float(np.asarray(rigid.mass_matrix(np.zeros(1))).ravel()[0])
     bound = 4 * I * (GOAL[0] - START[0]) / T**2
     limit = 0.9 * bound
-    sol = SmoothRestToRest(arm, START, GOAL, T, torque_limit=limit, order=6).solve()
+    sol = SmoothDesign(arm, START, GOAL, T, torque_limit=limit, order=6).solve()
     assert not sol.success
     assert sol.status != "Solve_Succeeded"
     assert "torque_limit" in sol.violated
@@ -226,12 +226,12 @@ def test_infeasible_torque_limit(arm, rigid):
 def test_torque_rate_limit(arm, plain):
     rate = lambda s: np.abs(np.diff(s.torque, axis=0)) / np.diff(s.t)[:, None]   # noqa: E731
     assert rate(plain[6]).max() > 1.2 * RATE_LIMIT                # the rate limit binds
-    sol = SmoothRestToRest(arm, START, GOAL, T, torque_rate_limit=RATE_LIMIT, order=6).solve()
+    sol = SmoothDesign(arm, START, GOAL, T, torque_rate_limit=RATE_LIMIT, order=6).solve()
     assert sol.success, sol.message
     assert sol.violated == [] and sol.max_violation["torque_rate_limit"] <= 1e-6 * RATE_LIMIT
     assert RATE_LIMIT * (1 - 1e-6) <= rate(sol).max() <= RATE_LIMIT * (1 + 1e-6)
     assert sol.objective > 1.2                                     # measured 1.79
-    np.testing.assert_allclose(sol.x[-1], [GOAL[0], 0.0], atol=1e-7)
+    np.testing.assert_allclose(sol.x_models[0][-1], [GOAL[0], 0.0], atol=1e-7)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -280,7 +280,7 @@ def test_refine_a_smooth_move(arm, samples):
     end Refine_Not_Converged, stepping from a best point measured that loosely; it now measures
     that point again at the tighter tolerance (measured: Refined in 8 runs).
     """
-    problem = SmoothRestToRest(arm, START, GOAL, T, order=6, n_basis=0, samples=samples)
+    problem = SmoothDesign(arm, START, GOAL, T, order=6, n_basis=0, samples=samples)
     sol = problem.solve()
     out = ocp.refine(problem, sol, n_modes=2, n_basis=40, n_smooth=3, iterations=10)
     assert out.status == "Refined", out.message
@@ -299,7 +299,7 @@ def test_refine_a_smooth_move(arm, samples):
 # 9. gravity: holding torques
 def test_gravity_holding_torques(arm):
     vertical = fm.FlexibleManipulator(dataclasses.replace(arm.params, gravity=9.81))
-    problem = SmoothRestToRest(vertical, START, GOAL, T, torque_limit=30.0, order=6)
+    problem = SmoothDesign(vertical, START, GOAL, T, torque_limit=30.0, order=6)
     rig = rigid_model(vertical)
     for u, angle in ((problem.u_start, START), (problem.u_goal, GOAL)):
         static = fm.static_equilibrium(rig, np.array(angle)).u
@@ -312,28 +312,28 @@ def test_gravity_holding_torques(arm):
     np.testing.assert_allclose(sol.torque[-1], problem.u_goal, rtol=0, atol=1e-6)
     # the holding torque is too large for a 2 N m limit
     with pytest.raises(ValueError, match="holding torque.*torque_limit"):
-        SmoothRestToRest(vertical, START, GOAL, T, torque_limit=2.0)
+        SmoothDesign(vertical, START, GOAL, T, torque_limit=2.0)
 
 
 # ----------------------------------------------------------------------------------------------
 # 10. bad input
 def test_bad_input(arm, limited_problem):
     with pytest.raises(TypeError, match="model"):
-        SmoothRestToRest("arm", START, GOAL, T)
+        SmoothDesign("arm", START, GOAL, T)
     for order in (1, 9, True, 2.0):
         with pytest.raises(ValueError, match="order"):
-            SmoothRestToRest(arm, START, GOAL, T, order=order)
+            SmoothDesign(arm, START, GOAL, T, order=order)
     with pytest.raises(ValueError, match="n_basis"):
-        SmoothRestToRest(arm, START, GOAL, T, n_basis=-1)
+        SmoothDesign(arm, START, GOAL, T, n_basis=-1)
     with pytest.raises(ValueError, match="samples"):
-        SmoothRestToRest(arm, START, GOAL, T, samples=5)
+        SmoothDesign(arm, START, GOAL, T, samples=5)
     with pytest.raises(ValueError, match="duration"):
-        SmoothRestToRest(arm, START, GOAL, 0.0)
+        SmoothDesign(arm, START, GOAL, 0.0)
     for limit in (0.0, -1.0):
         with pytest.raises(ValueError, match="torque_limit"):
-            SmoothRestToRest(arm, START, GOAL, T, torque_limit=limit)
+            SmoothDesign(arm, START, GOAL, T, torque_limit=limit)
     with pytest.raises(ValueError, match="torque_rate_limit"):
-        SmoothRestToRest(arm, START, GOAL, T, torque_rate_limit=0.0)
+        SmoothDesign(arm, START, GOAL, T, torque_rate_limit=0.0)
     with pytest.raises(ValueError, match="max_iter"):
         limited_problem.solve(max_iter=0)
     with pytest.raises(ValueError, match="tol"):
@@ -349,7 +349,17 @@ def test_many_bumps_keep_the_end_conditions(arm, n_basis):
     bumps), which lost the end conditions at s = 1 while reporting success: measured n_basis 16:
     theta(T) - goal 3.9e-6 rad, theta_dot(T) 2.4e-3 rad/s, tau(T) -0.037 N m; n_basis 20: 3.4e-3
     rad, 0.15 rad/s, 2.0 N m.  They are now a window times a Legendre series."""
-    sol = SmoothRestToRest(arm, START, GOAL, T, torque_limit=LIMIT, order=6, n_basis=n_basis).solve()
+    sol = SmoothDesign(arm, START, GOAL, T, torque_limit=LIMIT, order=6, n_basis=n_basis).solve()
     assert sol.success, sol.message
-    np.testing.assert_allclose(sol.x[-1], [GOAL[0], 0.0], atol=1e-6)
+    np.testing.assert_allclose(sol.x_models[0][-1], [GOAL[0], 0.0], atol=1e-6)
     np.testing.assert_allclose(sol.torque[-1], [0.0], atol=1e-6)
+
+
+def test_smooth_rest_to_rest_is_deprecated_and_gives_the_design(arm):
+    """The old problem-and-method class warns, names its replacement and still returns the same design."""
+    with pytest.warns(DeprecationWarning, match="SmoothTrajectory"):
+        old = ocp.SmoothRestToRest(arm, START, GOAL, T, torque_limit=LIMIT, order=6)
+    new = SmoothDesign(arm, START, GOAL, T, torque_limit=LIMIT, order=6)
+    a, b = old.solve(), new.solve()
+    np.testing.assert_array_equal(a.torque, b.torque)
+    assert a.x is None and a.x_models[0].shape == (401, 2 * arm.nu)     # rigid-arm states; not checked
