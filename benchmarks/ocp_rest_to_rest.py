@@ -11,6 +11,9 @@ settle window 1 s.  Printed:
 * the default call ``ocp.RestToRest(model, start, goal, 1.0, torque_limit=...).solve()``:
   total wall time (problem set-up, NLP build, solves, full-model checks and
   corrections) and its residual vibration on the full model;
+* every method x solver, checked and corrected on the full model
+  (``solve(solver, method=...)``: Collocation with IPOPT and fatrop,
+  SmoothTrajectory with IPOPT; SmoothTrajectory has no stages for fatrop);
 * the flexible optimiser model alone (no correction): IPOPT and fatrop, with
   the NLP's stage functions in CasADi's VM and compiled to C (the compile
   time, or the cache load, printed apart), iterations, per-call evaluation
@@ -105,16 +108,32 @@ def main() -> None:
           f"<= 10 % of ZVD: {o2 / z2:.3f} {'MET' if o2 <= 0.1 * z2 else 'NOT MET'}; "
           f"wall <= 5 s: {wall:.2f} s {'MET' if wall <= 5 else 'NOT MET'}")
 
+    # ------------------------------------------------ every method x solver, corrected
+    for name, method, solver in (("Collocation", ocp.Collocation(), "ipopt"),
+                                 ("Collocation", ocp.Collocation(), "fatrop"),
+                                 ("SmoothTrajectory", ocp.SmoothTrajectory(), "ipopt")):
+        if solver == "fatrop" and args.no_fatrop:
+            continue
+        t0 = time.perf_counter()
+        ms = ocp.RestToRest(model, start, goal, T, torque_limit=limits).solve(solver, method=method)
+        wall_ms = time.perf_counter() - t0
+        rm = ocp.residual_vibration(model, ms.profile, T, goal=goal)
+        print(line(f"{name} x {solver}", rm, f"success={ms.success}"))
+        print(f"  {name} x {solver}: residual bound {ms.residual:.2e} m, {ms.corrections} correction(s), "
+              f"{ms.iterations} iterations, {wall_ms:.2f} s in all (load {_load()}); tip-2 residual "
+              f"{rm.peak_tip_deflection[1] / u2:.4f} of unshaped, {rm.peak_tip_deflection[1] / z2:.3f} of ZVD")
+
     # ------------------------------------------------ the optimiser model alone
     # every solver on the same problem object: the NLP is built once; first with the stage functions in
     # CasADi's VM, then compiled to C (compile time printed separately: once per problem, cached on disk)
     solvers = ("ipopt",) + (() if args.no_fatrop else ("fatrop",))
-    lib = prob._built.get("compiled")
+    nlp = prob.transcription                # the default Collocation's NLP (built by the default call)
+    lib = nlp.build().get("compiled")
     print(f"  default call's stage functions: {'compiled C (cached)' if lib is not None else 'CasADi VM'}")
     results = {}
     for compiled in (False, True):
         if compiled:
-            stage_sx = prob._built["stage_functions"]
+            stage_sx = nlp.build()["stage_functions"]
             t0 = time.perf_counter()
             _, lib = ocp.transcription.compiled_stage_functions(stage_sx, True)
             if lib is None:
@@ -127,7 +146,7 @@ def main() -> None:
                   f"a cached load {time.perf_counter() - t0:.2f} s (load {_load()})")
         for solver in solvers:
             raw = prob.solve(solver, correct=False, compile=compiled)
-            st = prob._last_solver.stats()
+            st = nlp.last_solver.stats()
             evals = {k[7:]: (st[k], st.get("n_call_" + k[7:], 0)) for k in st if k.startswith("t_wall_nlp")}
             ev = ", ".join(f"{k} {1e3 * t / n:.1f} ms x {n}" for k, (t, n) in evals.items() if n)
             where = "C" if compiled else "VM"
@@ -191,7 +210,8 @@ def main() -> None:
               f"{'MET' if fast.optimizer_success and fast.residual <= 1e-6 and wall_fast <= 10 else 'NOT MET'}")
 
     if args.robust:
-        smooth = ocp.SmoothRestToRest(model, start, goal, T, torque_limit=limits).solve()
+        smooth = ocp.RestToRest(model, start, goal, T, torque_limit=limits).solve(method=ocp.SmoothTrajectory(),
+                                                                                   correct=False)
         moves = {"smooth": smooth.profile, "default call": sol.profile,
                  "zvd": ocp.shaped_move(model, start, goal, T, shaper="zvd")}
         worst = dict.fromkeys(moves, 0.0)

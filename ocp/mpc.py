@@ -261,7 +261,7 @@ class MPC:
     model : FlexibleManipulator
         The nominal (full) arm: the plan's reference is its response.
     move : TorqueProfile or OCPSolution
-        The planned move (``RestToRest(...).solve()``, ``SmoothRestToRest``,
+        The planned move (``RestToRest(...).solve()`` with any method,
         ``ocp.shaped_move``, ``ocp.unshaped_move``, any torque profile with
         ``casadi_expr``); its torque is the feed-forward.
     start, goal : array_like (N,)

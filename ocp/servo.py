@@ -3,7 +3,7 @@
 Real arms run a shaped move as a feed-forward torque *plus* a reference
 trajectory for the joint servos.  :func:`servo` builds that pair for any move
 the package makes (``ocp.unshaped_move``, ``ocp.shaped_move``,
-``SmoothRestToRest(...).solve()``, ``RestToRest(...).solve()``, or any torque
+``RestToRest(...).solve()`` (any method), or any torque
 profile):
 
 * **feed-forward**: the move's torque, held at its final value afterwards;
@@ -314,7 +314,7 @@ def _move_profile(move: Any, duration: Any) -> tuple[Any, float]:
             raise ValueError(f"duration: a {type(move).__name__} profile has no end time; give duration= [s]")
     else:
         raise TypeError(f"move must be a torque profile (ocp.unshaped_move, ocp.shaped_move, ...) or a solution "
-                        f"with .profile and .duration (RestToRest / SmoothRestToRest), got {type(move).__name__}")
+                        f"with .profile and .duration (an OCPSolution), got {type(move).__name__}")
     if not hasattr(profile, "casadi_expr"):
         raise TypeError("move: its torque profile needs casadi_expr (a flexmanip torque profile)")
     return profile, T
@@ -331,7 +331,7 @@ def servo(model: fm.FlexibleManipulator, move: Any, kp: Any, kd: Any, *, start: 
         The nominal arm the reference is computed on (the plant may differ).
     move : TorqueProfile or OCPSolution
         The move: ``ocp.unshaped_move(...)``, ``ocp.shaped_move(...)``, a
-        ``RestToRest`` / ``SmoothRestToRest`` solution (its ``profile`` and
+        ``RestToRest`` solution (its ``profile`` and
         ``duration``), or any torque profile with ``casadi_expr``.
     kp, kd : float or array_like (N,)
         Proportional [N m/rad] and derivative [N m s/rad] gains, >= 0

@@ -4,7 +4,8 @@ The default call: ``ocp.RestToRest(...).solve()`` optimises on a cheap flexible
 model of the arm (shaft angles plus the lowest modes at start and goal), checks
 the move on the *full* model (flexible links and joints, 24 states) and
 corrects it there until the full model ends at rest.  The comparison with the
-smooth move (``ocp.SmoothRestToRest``), the unshaped and the ZVD moves is
+smooth move (``solve(method=ocp.SmoothTrajectory())``: a rigid-arm design, refined
+on the full model), the unshaped and the ZVD moves is
 simulated on the full model.
 
 Run: python -m ocp.examples.rest_to_rest   (under a minute on 2 cores, most of it
@@ -21,9 +22,10 @@ p = dataclasses.replace(fm.ManipulatorParams.paper(payload=True), gravity=0.0)
 model = fm.FlexibleManipulator(p)
 start, goal, T = [0.0, 0.0], [math.pi / 2, math.pi / 4], 1.0
 
-solution = ocp.RestToRest(model, start, goal, T, torque_limit=[20.0, 10.0]).solve()
+problem = ocp.RestToRest(model, start, goal, T, torque_limit=[20.0, 10.0])
+solution = problem.solve()                                  # Collocation, IPOPT, corrected on the full model
 print(solution.message)
-smooth = ocp.SmoothRestToRest(model, start, goal, T, torque_limit=[20.0, 10.0]).solve()
+smooth = problem.solve(method=ocp.SmoothTrajectory())       # the same problem, another method
 print(smooth.message)
 for name, profile in [("ocp", solution.profile), ("smooth", smooth.profile),
                       ("unshaped", ocp.unshaped_move(model, start, goal, T)),

@@ -1,0 +1,145 @@
+"""One problem through every method and solver (the rockit split of ``ocp``), and the split's API.
+
+Small arm (``one_link_arm``: one flexible link, payload, horizontal plane).
+Every combination's move is judged on the full model twice: by the solve's own
+check (``success``, ``residual``) and independently by a settle-window
+simulation of the full model (``ocp.residual_vibration``), against the
+unshaped move's residual.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import flexmanip as fm
+import ocp
+from ocp.correction import judge
+
+START, GOAL, T, LIMIT = [0.0], [1.0], 0.5, 20.0
+METHODS = {"collocation": ocp.Collocation(), "smooth": ocp.SmoothTrajectory()}
+
+
+@pytest.fixture(scope="module")
+def problem(one_link_arm):
+    return ocp.RestToRest(one_link_arm, START, GOAL, T, torque_limit=LIMIT)
+
+
+@pytest.fixture(scope="module")
+def unshaped_residual(one_link_arm):
+    move = ocp.unshaped_move(one_link_arm, START, GOAL, T)
+    return ocp.residual_vibration(one_link_arm, move, T, settle=0.3, goal=GOAL).peak_tip_deflection.max()
+
+
+@pytest.mark.parametrize("solver", ["ipopt", "fatrop"])
+@pytest.mark.parametrize("method", list(METHODS))
+def test_every_method_and_solver(problem, one_link_arm, unshaped_residual, method, solver):
+    """Each method x solver ends at rest on the full model, or (smooth x fatrop) refuses clearly."""
+    if method == "smooth" and solver == "fatrop":
+        with pytest.raises(ValueError, match="solver.*ipopt"):
+            problem.solve(solver, method=METHODS[method])
+        return
+    sol = problem.solve(solver, method=METHODS[method])
+    assert sol.success and sol.optimizer_success, sol.message
+    assert sol.residual <= sol.rest_tolerance == 1e-7
+    assert np.all(np.abs(sol.torque) <= LIMIT * (1 + 1e-6))
+    # one meaning per field: x is the full model's states at the nodes, from rest at the start
+    assert sol.x.shape == (sol.t.size, one_link_arm.nx)
+    np.testing.assert_allclose(sol.x[0], fm.static_equilibrium(one_link_arm, START).x, atol=1e-12)
+    np.testing.assert_allclose(sol.x[-1], sol.check.x_end, rtol=0, atol=0)
+    assert len(sol.x_models) == 1 and sol.x_models[0].shape[0] == sol.t.size
+    # independent reference: a settle-window simulation of the full model
+    r = ocp.residual_vibration(one_link_arm, sol.profile, sol.duration, settle=0.3, goal=GOAL)
+    assert r.peak_tip_deflection.max() <= 0.01 * unshaped_residual
+    assert r.end_effector_error <= 1e-6
+
+
+def test_solver_objects_are_the_short_form(problem):
+    """solve("ipopt", max_iter=...) and solve(ocp.Ipopt(max_iter=...)) run the same solver."""
+    a = problem.solve("fatrop", max_iter=200, correct=False)
+    b = problem.solve(ocp.Fatrop(max_iter=200), correction=ocp.FullModelCorrection(max_rounds=0))
+    assert a.iterations == b.iterations and a.solver == b.solver == "fatrop"
+    np.testing.assert_allclose(a.torque, b.torque, rtol=0, atol=1e-12)
+    assert a.corrections == b.corrections == 0 and len(a.residual_history) == 1
+
+
+def test_failed_solve_keeps_its_iterate(problem):
+    """An iteration limit: the solution reports it, keeps the last iterate and is still judged on the full model."""
+    sol = problem.solve(ocp.Ipopt(max_iter=2))
+    assert not sol.success and not sol.optimizer_success
+    assert sol.optimizer_status == "Maximum_Iterations_Exceeded"
+    assert np.all(np.isfinite(sol.torque)) and sol.check is not None and sol.corrections == 0
+    assert sol.violated and "Maximum_Iterations_Exceeded" in sol.message     # what failed, by name
+
+
+def test_a_new_method_is_one_class(problem, one_link_arm):
+    """Anything with Method.solve is a method: here the unshaped move, judged by the shared full-model stage."""
+
+    class Unshaped:
+        def solve(self, problem, solver, correction, *, warm_start=None, compile="auto"):
+            t = np.linspace(0.0, problem.duration, 51)
+            move = ocp.unshaped_move(problem.model, problem.start, problem.goal, problem.duration)
+            tau = np.array([move(tk) for tk in t])
+            sol = ocp.OCPSolution(success=True, status="done", message="", t=t, torque=tau, iterations=0,
+                                  wall_time=0.0, build_time=0.0, solver=solver.name, objective=0.0,
+                                  duration=problem.duration, optimizer_success=True, optimizer_status="done")
+            return judge(problem, sol, problem.check(sol), correction, 0, [], 0.0, 0.0)
+
+    assert isinstance(Unshaped(), ocp.Method)
+    sol = problem.solve(method=Unshaped())
+    assert sol.optimizer_success and not sol.success        # the unshaped move rings on the full model
+    assert sol.residual > 1e-5 and "NOT at rest" in sol.message
+    assert sol.x.shape == (51, one_link_arm.nx)
+
+
+def test_replace_and_check(problem, one_link_arm):
+    """replace() changes problem data only; check() judges any move of the problem on the full model."""
+    slower = problem.replace(duration=0.6)
+    assert slower.duration == 0.6 and slower.intervals >= 2
+    np.testing.assert_array_equal(slower.torque_limit, problem.torque_limit)
+    with pytest.raises(TypeError, match="unknown problem argument.*degree"):
+        problem.replace(degree=4)
+    sol = problem.solve(correct=False)
+    chk = problem.check(sol)
+    assert chk.residual == pytest.approx(sol.residual, rel=1e-9, abs=1e-14)
+    with pytest.raises(TypeError, match="solution"):
+        problem.check(sol.profile)
+
+
+@pytest.mark.parametrize("call, match", [
+    (lambda p: p.solve("snopt"), "solver"),
+    (lambda p: p.solve(ocp.Ipopt(), max_iter=3), "max_iter.*not both"),
+    (lambda p: p.solve(correction=ocp.FullModelCorrection(), rest_tolerance=1e-6), "rest_tolerance.*not both"),
+    (lambda p: p.solve(correction=1e-7), "correction"),
+    (lambda p: p.solve(method="collocation"), "method"),
+    (lambda p: p.solve(method=ocp.SmoothTrajectory(), warm_start=p.solve(correct=False)), "warm_start"),
+    (lambda p: ocp.FullModelCorrection(rest_tolerance=0.0), "rest_tolerance"),
+    (lambda p: ocp.FullModelCorrection(max_rounds=-1), "max_rounds"),
+    (lambda p: ocp.Ipopt(max_iter=0), "max_iter"),
+    (lambda p: ocp.Fatrop(tol=-1.0), "tol"),
+    (lambda p: ocp.Ipopt(options=[1]), "options"),
+    (lambda p: ocp.refine(object(), p.solve(correct=False)), "problem"),
+])
+def test_bad_input_names_the_argument(problem, call, match):
+    with pytest.raises((TypeError, ValueError), match=match):
+        call(problem)
+
+
+def test_smooth_method_refuses_what_it_cannot_do(one_link_arm):
+    for extra in ({"free_time": True}, {"tip_deflection_limit": 1e-3}):
+        prob = ocp.RestToRest(one_link_arm, START, GOAL, T, torque_limit=LIMIT, **extra)
+        with pytest.raises(ValueError, match="SmoothTrajectory"):
+            prob.solve(method=ocp.SmoothTrajectory())
+
+
+def test_the_problem_default_method_can_be_smooth(one_link_arm):
+    """method= in the constructor is the default of solve(); the smooth plan is the rigid arm's states."""
+    prob = ocp.RestToRest(one_link_arm, START, GOAL, T, torque_limit=LIMIT, method=ocp.SmoothTrajectory(order=4))
+    sol = prob.solve(correct=False)
+    assert sol.torque_rate is None and sol.x_models[0].shape == (401, 2 * one_link_arm.nu)
+    np.testing.assert_allclose(sol.x_models[0][-1], [GOAL[0], 0.0], atol=1e-6)   # the rigid plan ends at the goal
+    assert sol.x.shape == (401, one_link_arm.nx)                                 # the full model near it
+    assert abs(sol.x[-1, one_link_arm.theta_indices[0]] - GOAL[0]) < 1e-2
+    assert dataclasses.replace(prob.method, order=4) == prob.method
