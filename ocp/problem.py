@@ -32,6 +32,7 @@ from flexmanip import _validate as _v
 from .baselines import _angles
 from .collocation import CollocationNLP
 from .correction import as_correction
+from .objectives import TERMS, default_weights
 from .solution import OCPSolution
 from . import methods as _methods
 from .solvers import as_solver
@@ -103,15 +104,16 @@ class RestToRest:
         (``optimizer_model``, ``intervals``, ``degree``, ``scheme``) as one
         object; give either it or them.  Another method can also be handed to
         :meth:`solve`.
-    effort, smoothness, curvature, deflection, vibration, time_weight : float
-        Objective weights (dimensionless; ``effort``, ``smoothness`` and
-        ``curvature`` default to 1, 0.1 and 1e-3, a thousand times less with
-        ``free_time``): mean squared torque / limit,
-        mean squared torque rate * duration / limit, mean squared torque
-        second derivative * duration^2 / limit, mean squared tip
-        deflection / nominal deflection, mean squared scaled torsional and
-        elastic coordinates and their rates (vibration; it also gives the
-        NLP's reduced Hessian curvature), move time / duration.
+    effort, smoothness, curvature, deflection, vibration, time_weight : float, optional
+        Objective weights (dimensionless, >= 0; the terms are listed in
+        :data:`ocp.objectives.TERMS`).  Defaults: 1, 0.1, 1e-3, 0, 1e-2, 1;
+        ``effort``, ``smoothness`` and ``curvature`` a thousand times less
+        with ``free_time``.  The terms: mean squared torque / limit, mean
+        squared torque rate * duration / limit, mean squared torque second
+        derivative * duration^2 / limit, mean squared tip deflection /
+        nominal deflection, mean squared scaled torsional and elastic
+        coordinates and their rates (vibration; it also gives the NLP's
+        reduced Hessian curvature), move time / duration.
 
     Attributes
     ----------
@@ -161,9 +163,9 @@ class RestToRest:
         effort: "float | None" = None,
         smoothness: "float | None" = None,
         curvature: "float | None" = None,
-        deflection: float = 0.0,
-        vibration: float = 1e-2,
-        time_weight: float = 1.0,
+        deflection: "float | None" = None,
+        vibration: "float | None" = None,
+        time_weight: "float | None" = None,
     ) -> None:
         _v.instance("model", model, fm.FlexibleManipulator, what="a flexmanip.FlexibleManipulator")
         collocation_settings = (optimizer_model, intervals, degree, scheme)
@@ -192,19 +194,14 @@ class RestToRest:
         if self.free_time and not (0 < self.min_duration <= self.duration <= self.max_duration):
             raise ValueError(f"need 0 < min_duration <= duration <= max_duration, got {self.min_duration}, "
                              f"{self.duration}, {self.max_duration}")
-        # regularisation: with a fixed time it is the objective; with a free time it only
-        # regularises the minimum-time objective (1000 times smaller)
-        reg = 1e-3 if self.free_time else 1.0
-        effort = reg * 1.0 if effort is None else effort
-        smoothness = reg * 1e-1 if smoothness is None else smoothness
-        curvature = reg * 1e-3 if curvature is None else curvature
-        effort, smoothness, curvature, deflection, vibration, time_weight = (
-            _v.real(name, w, low=0.0) for name, w in (
-                ("effort", effort), ("smoothness", smoothness), ("curvature", curvature),
-                ("deflection", deflection), ("vibration", vibration), ("time_weight", time_weight)))
-        self.weights = {"effort": float(effort), "smoothness": float(smoothness), "curvature": float(curvature),
-                        "deflection": float(deflection), "vibration": float(vibration),
-                        "time": float(time_weight)}
+        # the objective's weights (ocp.objectives.TERMS): with a fixed time the effort terms are the
+        # objective; with a free time they only regularise the minimum-time objective (1000 times smaller)
+        given = {"effort": effort, "smoothness": smoothness, "curvature": curvature, "deflection": deflection,
+                 "vibration": vibration, "time_weight": time_weight}
+        self.weights = default_weights(self.free_time)
+        for term in TERMS:
+            if given.get(term.keyword) is not None:
+                self.weights[term.weight] = float(_v.real(term.keyword, given[term.keyword], low=0.0))
         # where the full model rests at the start and goal, under its holding torques
         full0 = fm.static_equilibrium(model, self.start)
         full1 = fm.static_equilibrium(model, self.goal)

@@ -94,6 +94,8 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 
+from .objectives import TERMS, NodeQuantities
+
 __all__ = ["Collocation", "ModelBlock", "NLPFunctions", "NLPOracle", "StageLayout", "build_nlp"]
 
 
@@ -259,25 +261,15 @@ def _stage_functions(blocks: Sequence[ModelBlock], lay: StageLayout, coll: Collo
     g_rows = ca.vertcat(*rows, *tip_rows, mid_rows)
     end = ca.vertcat(*ends)
 
-    # objective: effort + smoothness (+ tip deflection) (+ time), all dimensionless
-    u_lim = ca.DM(objective["torque_norm"])
-    J = objective["effort"] * h / duration * ca.sumsqr(tau / u_lim)
-    J += objective["smoothness"] * h / duration * ca.sumsqr(rate * duration / u_lim)
-    J += objective.get("curvature", 0.0) * h / duration * ca.sumsqr(acc * duration**2 / u_lim)
-    if objective["deflection"] > 0:
-        for blk, xs in zip(blocks, lay.x_slices()):
-            J += objective["deflection"] * h / duration * ca.sumsqr(
-                blk.tip(v[xs] * ca.DM(blk.x_scale)) / ca.DM(objective["tip_norm"]))
-    if objective.get("vibration", 0.0) > 0:
-        # scaled torsional/elastic coordinates and all velocities of the free coordinates: a convex
-        # quadratic that discourages exciting the structure and gives the reduced Hessian curvature
-        for blk, xs in zip(blocks, lay.x_slices()):
-            free = [i for i in range(blk.nq) if i not in blk.theta_indices]
-            idx = free + [blk.nq + i for i in free]
-            if idx:
-                J += objective["vibration"] * h / duration * ca.sumsqr(v[xs][idx]) / len(idx)
-    if lay.free_time:
-        J += objective["time"] * T / duration / n_intervals
+    # objective: the mean over the move of every weighted term of ocp.objectives.TERMS (dimensionless)
+    q = NodeQuantities(tau=tau, rate=rate, acc=acc, duration=duration, torque_norm=objective["torque_norm"],
+                       tip_norm=objective["tip_norm"], free_time=lay.free_time,
+                       states=[(blk, v[xs]) for blk, xs in zip(blocks, lay.x_slices())])
+    J = ca.SX(0)
+    for term in TERMS:
+        weight = objective.get(term.weight, 0.0)
+        if weight > 0:
+            J += weight * h / duration * term.integrand(q)
 
     n_rows, n_end = g_rows.shape[0], end.shape[0]
     lam_f = ca.SX.sym("lam_f")

@@ -143,3 +143,25 @@ def test_the_problem_default_method_can_be_smooth(one_link_arm):
     assert sol.x.shape == (401, one_link_arm.nx)                                 # the full model near it
     assert abs(sol.x[-1, one_link_arm.theta_indices[0]] - GOAL[0]) < 1e-2
     assert dataclasses.replace(prob.method, order=4) == prob.method
+
+
+def test_objective_terms_table(one_link_arm):
+    """Every term of ocp.objectives.TERMS is a documented RestToRest keyword; the effort term is the mean
+    squared torque / limit over the nodes (computed here from the returned torque)."""
+    import inspect
+
+    from ocp.objectives import TERMS, default_weights
+
+    params = inspect.signature(ocp.RestToRest.__init__).parameters
+    assert all(t.keyword in params and params[t.keyword].default is None for t in TERMS)
+    assert set(default_weights(False)) == {t.weight for t in TERMS}
+    assert default_weights(True)["effort"] == 1e-3 * default_weights(False)["effort"]
+    prob = ocp.RestToRest(one_link_arm, START, GOAL, T, torque_limit=LIMIT, smoothness=0.0, curvature=0.0,
+                          vibration=0.0, effort=2.0, intervals=20, degree=4)
+    assert prob.weights["effort"] == 2.0 and prob.weights["time"] == 1.0
+    sol = prob.solve(correct=False)
+    assert sol.optimizer_success, sol.message
+    mean_sq = np.mean((sol.torque[:-1] / LIMIT) ** 2)          # the nodes k = 0..N-1, each weighted h / T
+    assert sol.objective == pytest.approx(2.0 * mean_sq, rel=1e-9)
+    with pytest.raises(ValueError, match="vibration"):
+        ocp.RestToRest(one_link_arm, START, GOAL, T, vibration=-1.0)
