@@ -346,7 +346,7 @@ class CollocationNLP:
             return self._built
         t0 = time.perf_counter()
         self._rigid = rigid_model(self.problem.model)
-        N, d = self.intervals, self.collocation.degree
+        N = self.intervals
         tgrid = np.linspace(0, self.problem.duration, N + 1)
         xs, tau = self._rigid_guess(tgrid, self.problem.duration)
         self._guess_tau = tau
@@ -462,7 +462,7 @@ class CollocationNLP:
     def _guess_from_solution(self, sol: OCPSolution) -> np.ndarray:
         """Interpolate a previous solution onto this grid (states of the nominal model)."""
         T = sol.duration
-        N, d = self.intervals, self.collocation.degree
+        N = self.intervals
         tn = np.linspace(0, T, N + 1)
         tc = (tn[:-1, None] + np.array(self.collocation.tau[1:])[None, :] * (T / N)).ravel()
         s = sol.t / sol.duration * T

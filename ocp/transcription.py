@@ -78,7 +78,7 @@ Why this integrator (measured, see ``benchmarks/ocp_rest_to_rest.py``):
   leave nu = 2, at the price of a nested Newton solve and second-order
   sensitivities per interval; not done.
 * fatrop's initial barrier parameter: 1e-2 instead of its 0.1 for fixed
-  time (see ``RestToRest._solve_nlp``: 22 -> 16 iterations on the reference
+  time (see ``ocp.collocation.CollocationNLP.solver_options``: 22 -> 16 iterations on the reference
   problem).
 * ``parallel="thread"`` (``map(N, "thread", 2)``) is not the default:
   measured with both cores busy (load 4.4), serial / threaded time per call

@@ -62,7 +62,7 @@ def test_active_tip_bound_holds_on_the_full_model(arm, default):
 
 
 def test_minimum_time_move_is_at_rest_on_the_full_model(arm):
-    """The free-time problem starts from a fast rigid-arm move (ocp.problem._rigid_minimum_time).
+    """The free-time problem starts from a fast rigid-arm move (ocp.collocation.CollocationNLP._rigid_minimum_time).
 
     Measured: 0.542 s; the rigid arm's free-time problem on 40 intervals stops at 0.601 s, a local optimum
     (the rigid arm driven by the 0.542 s torque ends within 6 mrad of the goal), and from the unshaped guess
@@ -78,3 +78,16 @@ def test_minimum_time_move_is_at_rest_on_the_full_model(arm):
     assert np.all(rv.peak_tip_deflection <= 1e-6) and rv.end_effector_error <= 1e-6
     assert np.allclose(rv.final_theta, GOAL, atol=1e-5)
     assert np.all(np.abs(rv.simulation.u).max(axis=0) <= np.asarray(LIMITS) * (1 + 1e-9))
+
+@pytest.mark.parametrize("method, solver", [(ocp.Collocation(), "fatrop"), (ocp.SmoothTrajectory(), "ipopt")],
+                         ids=["collocation-fatrop", "smooth-ipopt"])
+def test_reference_problem_through_the_other_methods_and_solvers(arm, default, method, solver):
+    """The same problem, another method or solver (the default call is Collocation x IPOPT): at rest on the
+    full model, measured independently over the settle window, and ten times better than ZVD."""
+    s = ocp.RestToRest(arm, START, GOAL, T, torque_limit=LIMITS).solve(solver, method=method)
+    assert s.success, s.message
+    r = ocp.residual_vibration(arm, s.profile, T, goal=GOAL)
+    zvd = ocp.residual_vibration(arm, ocp.shaped_move(arm, START, GOAL, T, shaper="zvd"), T, goal=GOAL)
+    assert r.peak_tip_deflection[1] <= 0.1 * zvd.peak_tip_deflection[1]
+    assert np.all(r.peak_tip_deflection <= s.residual * 1.01) and r.end_effector_error <= 1e-6
+    assert np.all(np.abs(s.torque) <= np.array(LIMITS) * (1 + 1e-6))
