@@ -671,7 +671,9 @@ class CollocationNLP:
                                     for k in range(N + 1)])
             maxv["torque_rate_limit"] = float(bviol[r_idx].max())
         violated = sorted(k for k, v in maxv.items() if v > viol_tol)
-        status = str(stats.get("return_status", "unknown"))
+        status = stats.get("return_status", "unknown")
+        if not isinstance(status, str):        # fatrop returns a number: give CasADi's name for it too
+            status = f"{stats.get('unified_return_status', 'unknown')} (return flag {status})"
         ok = bool(stats.get("success", False)) and not violated
         iters = int(stats.get("iter_count", 0) or 0)
         msg = stats.get("message") or (
