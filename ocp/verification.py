@@ -18,6 +18,43 @@ model's own free-shaft modes there:
 ``residual`` is the larger of the two bounds [m].  This needs one simulation of
 the move only, not of a settle window, and it bounds what
 :func:`ocp.residual_vibration` measures in a settle window of up to a second.
+
+The simulation: Radau IIA(5) compiled to C (``integrator="radau"``,
+:mod:`flexmanip.structural`) at rtol 1e-10, CVODES at rtol 1e-8 where Radau
+cannot run.  Measured on the reference problem's default move (its last
+correction, residual 5.1776e-8 m by CVODES at rtol 1e-10; in brackets the
+first, uncorrected move, 1.9294e-4 m), ``atol = rtol / 100``, 401 output
+points, one run of three interleaved repeats at load 3.6-3.8 on 2 cores
+(``benchmarks/check_integrators.py``; in an earlier run at load 0.4 the
+times were about a third: CVODES 1e-8 0.38 s, Radau 1e-10 0.12 s):
+
+================  =========  =====  ===================  ===============
+integrator, rtol  time [s]   steps  residual error [m]   time / CVODES
+================  =========  =====  ===================  ===============
+CVODES 1e-7       0.20-0.47  15207  2.1e-10 (2.5e-8)     0.65
+CVODES 1e-8       0.29-0.70  21522  1.4e-10 (2.4e-9)     1
+CVODES 1e-9       0.48-1.05  38708  1.4e-11 (1.8e-10)    1.85
+Radau 1e-8        0.03-0.04  1387   1.9e-9 (1.8e-9)      0.08
+Radau 1e-9        0.05-0.07  3722   7.2e-10 (1.6e-10)    0.20
+Radau 1e-10       0.11-0.13  8858   4.3e-11 (2.3e-11)    0.35
+================  =========  =====  ===================  ===============
+
+On 14 moves of seven problems (the reference problem, the same in 0.8 s,
+``(0, 0) -> (pi/4, -pi/4)``, hanging to horizontal under gravity, a binding
+tip bound, the one-link test arm level and hanging; the first and the
+third-corrected move of each) Radau at 1e-10 was within 5.1e-11 m of CVODES
+at 1e-10 (peak tip deflections within 2.7e-11 m), CVODES at 1e-8 within
+3.0e-9 m (1.4e-9 m off on the one-link arm's corrected move, whose residual
+is 7.6e-10 m).  On the one-link arm's refined smooth move (``SmoothTrajectory``,
+0 -> 1 rad in 0.5 s; residual 1.0808e-8 m, mostly the shaft-drift term)
+Radau at 1e-10 agrees with CVODES at 1e-12 to 4e-12 m, while CVODES at 1e-10
+is 4.3e-10 m off and at 1e-8 1.0e-8 m.  CVODES's BDF step is bounded by the highest
+(undamped) finite-element mode, Radau's by the accuracy asked for; at 1e-10
+its steps (~1e-4 s) still resolve the paper arm's highest mode (9.7e3 rad/s),
+whose numerical damping (:func:`flexmanip.structural.amplification`) then
+stays small, and that mode carries no measurable tip motion anyway.  The
+first use of Radau on a model compiles it (2.1 s on the paper arm at load
+0.6, once; cached on disk like :mod:`flexmanip.codegen`).
 """
 
 from __future__ import annotations
@@ -34,13 +71,22 @@ import flexmanip as fm
 
 __all__ = ["FullModelCheck", "RestMeasure", "check_move"]
 
-#: integrator tolerances of the check.  Measured on the paper arm's default move (residual 5.18e-8 m at
-#: rtol 1e-10): rtol 1e-7 reads it to 3e-10 m in 0.38 s, 1e-8 to 1e-10 m in 0.58 s, 1e-9 to 1e-11 m in
-#: 1.07 s; rtol 1e-6 is both slower (stability-limited steps) and wrong (2.1e-7 m).  The shaft-drift
-#: term needs 1e-8: on the one-link arm's smooth move rtol 1e-7 read a drift of 6.7e-7 rad/s (3.7e-7 m
-#: in a second) that a settle-window simulation at 1e-9 does not show (3e-9 m)
-CHECK_RTOL = 1e-8
-CHECK_ATOL = 1e-10
+#: integrator of the check and its tolerances: Radau IIA(5) in C at rtol 1e-10 reads the paper arm's default
+#: move (residual 5.18e-8 m, CVODES reference at rtol 1e-10) to 4e-11 m in 0.35 of CVODES-1e-8's time
+#: (0.12 s at load 0.4), and the uncorrected move (1.93e-4 m) to 2e-11 m; at 1e-9 it is 7e-10 m off
+#: (module docstring)
+CHECK_INTEGRATOR = "radau"
+CHECK_RTOL = 1e-10
+CHECK_ATOL = 1e-12
+
+#: CVODES tolerances where Radau cannot run (no C compiler, compilation switched off) or fails.  Measured
+#: (an earlier run) on the paper arm's default move (residual 5.18e-8 m at rtol 1e-10): rtol 1e-7 reads it
+#: to 3e-10 m in 0.38 s, 1e-8 to 1e-10 m in 0.58 s, 1e-9 to 1e-11 m in 1.07 s; rtol 1e-6 is both slower
+#: (stability-limited steps) and wrong (2.1e-7 m).  The shaft-drift term needs 1e-8: on the one-link arm's
+#: smooth move rtol 1e-7 read a drift of 6.7e-7 rad/s (3.7e-7 m in a second) that a settle-window
+#: simulation at 1e-9 does not show (3e-9 m)
+CVODES_RTOL = 1e-8
+CVODES_ATOL = 1e-10
 
 
 class RestMeasure:
@@ -140,9 +186,30 @@ class FullModelCheck:
     x_nodes: "np.ndarray | None" = field(default=None, repr=False)
 
 
+def _radau_usable(model: fm.FlexibleManipulator) -> bool:
+    """Whether the compiled Radau integrator can run on ``model`` (the same conditions as ``fm.simulate``).
+
+    The library is compiled once (kept in ``model.cache`` by :func:`flexmanip.structural.library`); a
+    failed compilation is remembered, so that it is not retried at every check.
+    """
+    from flexmanip import codegen, structural
+
+    if not getattr(model, "_compile_enabled", True) or codegen.find_compiler() is None:
+        return False
+    if "verification.radau_failed" in model.cache:
+        return False
+    try:
+        structural.library(model)
+    except RuntimeError:                     # compilation failed: CVODES, as without a compiler
+        model.cache.set("verification.radau_failed", True)
+        return False
+    return True
+
+
 def check_move(model: fm.FlexibleManipulator, measure: RestMeasure, x0: np.ndarray, profile: Any,
-               duration: float, *, rtol: float = CHECK_RTOL, atol: float = CHECK_ATOL,
-               samples: int = 401, nodes: "np.ndarray | None" = None) -> FullModelCheck:
+               duration: float, *, integrator: "str | None" = None, rtol: "float | None" = None,
+               atol: "float | None" = None, samples: int = 401, nodes: "np.ndarray | None" = None
+               ) -> FullModelCheck:
     """Simulate the full model under a move's torque and measure its rest at the goal.
 
     Parameters
@@ -157,8 +224,12 @@ def check_move(model: fm.FlexibleManipulator, measure: RestMeasure, x0: np.ndarr
         The move's torque (e.g. ``OCPSolution.profile``).
     duration : float
         Length of the move [s].
-    rtol, atol : float
-        Integrator tolerances.
+    integrator : {"radau", "cvodes", "idas"}, optional
+        Default :data:`CHECK_INTEGRATOR` (Radau), or CVODES where Radau
+        cannot run; a failed Radau run is repeated with CVODES.
+    rtol, atol : float, optional
+        Integrator tolerances; default :data:`CHECK_RTOL` / :data:`CHECK_ATOL`
+        for Radau, :data:`CVODES_RTOL` / :data:`CVODES_ATOL` otherwise.
     samples : int
         Output points of the move (for the peak tip deflection).
     nodes : numpy.ndarray, optional
@@ -166,12 +237,23 @@ def check_move(model: fm.FlexibleManipulator, measure: RestMeasure, x0: np.ndarr
         (``x_nodes``: a solution's states on its own grid).
     """
     start = time.perf_counter()
+    kind = CHECK_INTEGRATOR if integrator is None else integrator
+    if kind == "radau" and integrator is None and not _radau_usable(model):
+        kind = "cvodes"
     tt = np.linspace(0.0, float(duration), int(samples))
     if nodes is not None:
         tt, where = np.unique(np.concatenate([tt, np.clip(np.asarray(nodes, float), 0.0, float(duration))]),
                               return_inverse=True)
         where = where[int(samples):]
-    sim = fm.simulate(model, tt, profile, x0=x0, rtol=rtol, atol=atol, max_num_steps=1_000_000)
+
+    def run(kind: str) -> Any:
+        r = (rtol if rtol is not None else CHECK_RTOL if kind == "radau" else CVODES_RTOL)
+        a = (atol if atol is not None else CHECK_ATOL if kind == "radau" else CVODES_ATOL)
+        return fm.simulate(model, tt, profile, x0=x0, integrator=kind, rtol=r, atol=a, max_num_steps=1_000_000)
+
+    sim = run(kind)
+    if not sim.success and kind == "radau" and integrator is None:
+        sim = run("cvodes")                  # a failure of the fast integrator does not judge the move
     X = np.asarray(sim.x)
     x_nodes = X[where].copy() if nodes is not None and X.shape[0] == tt.size else None
     peak = (np.abs(np.asarray(model.tip_deflection(X.T))).max(axis=1) if X.shape[0]
