@@ -5,29 +5,96 @@ times :func:`ocp.verification.check_move` on them with CVODES and Radau at sever
 interleaved repeats, one run), each against CVODES at rtol 1e-10.  Prints the table of the
 ``ocp/verification.py`` docstring with the load average.
 
-Run:  python benchmarks/check_integrators.py
+``--default-call N``: instead, the default call of the reference problem N times with the check on CVODES
+(rtol 1e-8, the previous default) and on Radau (rtol 1e-10), interleaved in one run, with the split of its
+wall time: problem set-up, NLP build, each NLP solve, each check.  The default call evaluates the NLP's
+stage functions as C if they are in the disk cache (``compile="auto"``), else in CasADi's VM; ``--vm``
+forces the VM (a first run on a machine).
+
+Run:  python benchmarks/check_integrators.py [--default-call N [--vm]]
 """
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import math
 import os
+import time
 
 import numpy as np
 
 import flexmanip as fm
 import ocp
 import ocp.problem
+import ocp.verification
 from flexmanip import structural
 from ocp.verification import RestMeasure, check_move
 
 
+def default_call(model: fm.FlexibleManipulator, repeats: int) -> None:
+    """The reference problem's default call, check on CVODES and on Radau alternately, with its time split."""
+    cls = ocp.problem.RestToRest
+    originals = {name: getattr(cls, name) for name in ("_check", "_solve_nlp", "_build")}
+    log: list = []
+
+    def timed(name):
+        def wrapper(self, *a, **k):
+            t0 = time.perf_counter()
+            out = originals[name](self, *a, **k)
+            dt = time.perf_counter() - t0
+            if name != "_build" or dt > 1e-3:         # _build returns the cached NLP after the first call
+                log.append((name, dt))
+            return out
+        return wrapper
+
+    for name in originals:
+        setattr(cls, name, timed(name))
+    walls: dict = {"cvodes": [], "radau": []}
+    try:
+        for rep in range(repeats):
+            for kind in ("cvodes", "radau"):
+                ocp.verification.CHECK_INTEGRATOR = kind
+                log.clear()
+                t0 = time.perf_counter()
+                prob = ocp.RestToRest(model, (0.0, 0.0), (math.pi / 2, math.pi / 4), 1.0, torque_limit=[20, 10])
+                setup = time.perf_counter() - t0
+                sol = prob.solve()
+                wall = time.perf_counter() - t0
+                walls[kind].append(wall)
+                build = sum(t for n, t in log if n == "_build")
+                nlp = [t for n, t in log if n == "_solve_nlp"]
+                checks = [t for n, t in log if n == "_check"]
+                print(f"check on {kind:6s}: wall {wall:.2f} s (load {os.getloadavg()[0]:.2f}); set-up {setup:.2f} s, "
+                      f"NLP build {build:.2f} s, NLP solves (build included in the first) "
+                      f"{' + '.join(f'{t:.2f}' for t in nlp)} = {sum(nlp):.2f} s, checks "
+                      f"{' + '.join(f'{t:.2f}' for t in checks)} = {sum(checks):.2f} s; success {sol.success}, "
+                      f"residual {sol.residual:.3e} m, {sol.corrections} corrections, stage functions "
+                      f"{'C' if prob._built.get('compiled') is not None else 'VM'}", flush=True)
+    finally:
+        for name, f in originals.items():
+            setattr(cls, name, f)
+        ocp.verification.CHECK_INTEGRATOR = "radau"
+    ratio = np.median(walls["radau"]) / np.median(walls["cvodes"])
+    print(f"median wall: CVODES check {np.median(walls['cvodes']):.2f} s, Radau check "
+          f"{np.median(walls['radau']):.2f} s, ratio {ratio:.2f}")
+
+
 def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--default-call", type=int, default=0, metavar="N",
+                    help="time the default call N times with each check integrator instead")
+    ap.add_argument("--vm", action="store_true", help="with --default-call: NLP stage functions in the VM")
+    args = ap.parse_args()
+    if args.vm:                           # as if the stage functions were not in the disk cache
+        ocp.problem.compiled_stage_functions = lambda stage, compile="auto": (stage, None)
     p = dataclasses.replace(fm.ManipulatorParams.paper(payload=True), gravity=0.0)
     model = fm.FlexibleManipulator(p)
     model.compiled                        # compile (or load) both integrators' C before any timing
     structural.library(model)
+    if args.default_call:
+        default_call(model, args.default_call)
+        return
     start, goal, T = (0.0, 0.0), (math.pi / 2, math.pi / 4), 1.0
     moves = []
     original = ocp.problem.RestToRest._check
