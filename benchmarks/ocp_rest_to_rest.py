@@ -102,8 +102,11 @@ def main() -> None:
     print(f"default call: {sol.message}")
     print(f"  {prob.intervals} intervals x {prob.collocation.degree} Gauss points, optimiser model nq = "
           f"{prob.models[0].nq}; residual bound per solve {np.array2string(np.array(sol.residual_history), precision=2)} m")
-    print(f"  wall time {wall:.2f} s (load {_load()}; set-up + NLP build {wall - sol.wall_time:.2f} s, NLP solves "
-          f"{sol.optimizer_time:.2f} s, full-model checks {sol.wall_time - sol.optimizer_time:.2f} s)")
+    # sol.wall_time - sol.optimizer_time is not the checks alone: it holds the NLP build, the solver objects'
+    # set-up and the guess too (the split per phase: benchmarks/check_integrators.py --default-call)
+    print(f"  wall time {wall:.2f} s (load {_load()}; problem set-up {wall - sol.wall_time:.2f} s, NLP solves "
+          f"{sol.optimizer_time:.2f} s, NLP build + solver set-up + {sol.corrections + 1} full-model checks "
+          f"{sol.wall_time - sol.optimizer_time:.2f} s, the last check {sol.check.wall_time:.2f} s)")
     print(f"  TARGET tip-2 residual <= 1 % of unshaped: {o2 / u2:.4f} {'MET' if o2 <= 0.01 * u2 else 'NOT MET'}; "
           f"<= 10 % of ZVD: {o2 / z2:.3f} {'MET' if o2 <= 0.1 * z2 else 'NOT MET'}; "
           f"wall <= 5 s: {wall:.2f} s {'MET' if wall <= 5 else 'NOT MET'}")
