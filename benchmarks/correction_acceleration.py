@@ -27,7 +27,7 @@ Schemes:
   the full model barely shows (reference problem: ``|F|`` 8e-5 rad/s at a
   residual of 1e-7 m).
 
-Measured (this script, load 2.2-2.4; corrections to 1e-7 m, None: not within 5):
+Measured (this script, load 2.2-2.4, the minimum time 2.0; corrections to 1e-7 m, None: not within 5):
 
 ============================  =====  =========  ===========
 problem                       fixed  anderson2  anderson2-W
@@ -37,6 +37,7 @@ reference in 0.8 s            3      4          3
 (0,0) -> (pi/4,-pi/4)         1      1          1
 g = 9.81, (-pi/2,0) -> (0,0)  None   5          4
 tip bound 0.9 x own peak      3      None       3
+minimum time                  None   None       None
 one-link 0 -> 1 in 0.5 s      0      0          0
 one-link hanging              1      1          1
 ============================  =====  =========  ===========
@@ -46,8 +47,12 @@ hanging-to-horizontal move under gravity, which the fixed point leaves at
 8.3e-6 m after 5 corrections (its contraction is ~0.7 per round there), into a
 success after 4 (8.98e-8 m).  Unweighted, Anderson is worse than the fixed
 point on two problems (on the tip bound its step raises the residual, 1.26e-7
--> 3.27e-7 m, and the loop stops).  On the reference problem no scheme saves
-a round: the first correction takes the residual from 1.93e-4 to 3.66e-7 m,
+-> 3.27e-7 m, and the loop stops).  The minimum-time problem (free time; the
+rigid-arm guess, then 50 intervals; run separately at load 2.0) stalls at a
+floor of 7.7e-7 m with every scheme (1.70e-3, 4.42e-6, 1.30e-6, 8.5e-7,
+7.7e-7 m with the fixed point; rounds 4 and 5 gain 10 % and nothing):
+presumably what is left there lies outside the optimiser model.  On the
+reference problem no scheme saves a round: the first correction takes the residual from 1.93e-4 to 3.66e-7 m,
 then each round contracts the part the optimiser model can correct by 0.2-0.3
 towards a floor of ~3.7e-8 m that it cannot (modes it leaves out), and round
 2 ends at 1.08e-7 m, 8 % above the tolerance, for every scheme: with two
@@ -222,6 +227,7 @@ def problems():
         return ocp.RestToRest(paper, S, G, 1.0, torque_limit=lim, tip_deflection_limit=0.9 * own)
 
     yield "tip bound 0.9 x own peak", tip_bound
+    yield "minimum time", lambda: ocp.RestToRest(paper, S, G, 1.0, torque_limit=lim, free_time=True)
     pl = fm.ManipulatorParams.paper(payload=True)
     pl = dataclasses.replace(pl, links=pl.links[:1], joints=pl.joints[:1], gravity=0.0).with_joints(
         stiffness=math.inf)
@@ -239,8 +245,16 @@ def main() -> None:
         if only and name not in only:
             continue
         prob = make()
+        warm = None
+        if prob.free_time:
+            # as RestToRest.solve: a rigid-arm minimum-time move, then the problem on the grid for its time
+            warm = prob._rigid_minimum_time(solver="ipopt", max_iter=300, tol=1e-6, verbose=False, options=None,
+                                            compile="auto")
+            T = float(np.clip(warm.duration, prob.min_duration, prob.max_duration))
+            prob = ocp.RestToRest(**dict(prob._spec, duration=T, min_duration=prob.min_duration,
+                                         max_duration=prob.max_duration))
         prob._goal_target, prob._tip_scale = None, np.ones(prob.model.nu)
-        sol0 = prob._solve_nlp()
+        sol0 = prob._solve_nlp(warm_start=warm)
         check0 = prob._check(sol0)
         W = measure_metric(prob._measure, prob.models[0])
         schemes = {"fixed": fixed_point, "anderson2": lambda h: anderson(h),
