@@ -67,7 +67,8 @@ def default_call(model: fm.FlexibleManipulator, repeats: int) -> None:
                 checks = [t for n, t in log if n == "_check"]
                 print(f"check on {kind:6s}: wall {wall:.2f} s (load {os.getloadavg()[0]:.2f}); set-up {setup:.2f} s, "
                       f"NLP build {build:.2f} s, NLP solves (build included in the first) "
-                      f"{' + '.join(f'{t:.2f}' for t in nlp)} = {sum(nlp):.2f} s, checks "
+                      f"{' + '.join(f'{t:.2f}' for t in nlp)} = {sum(nlp):.2f} s (IPOPT {sol.optimizer_time:.2f} s), "
+                      f"checks "
                       f"{' + '.join(f'{t:.2f}' for t in checks)} = {sum(checks):.2f} s; success {sol.success}, "
                       f"residual {sol.residual:.3e} m, {sol.corrections} corrections, stage functions "
                       f"{'C' if prob._built.get('compiled') is not None else 'VM'}", flush=True)
