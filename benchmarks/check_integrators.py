@@ -26,6 +26,7 @@ import numpy as np
 
 import flexmanip as fm
 import ocp
+import ocp.collocation
 import ocp.problem
 import ocp.verification
 from flexmanip import structural
@@ -34,8 +35,9 @@ from ocp.verification import RestMeasure, check_move
 
 def default_call(model: fm.FlexibleManipulator, repeats: int) -> None:
     """The reference problem's default call, check on CVODES and on Radau alternately, with its time split."""
-    cls = ocp.problem.RestToRest
-    originals = {name: getattr(cls, name) for name in ("_check", "_solve_nlp", "_build")}
+    classes = {"check": ocp.problem.RestToRest, "solve_nlp": ocp.collocation.CollocationNLP,
+               "build": ocp.collocation.CollocationNLP}
+    originals = {name: getattr(cls, name) for name, cls in classes.items()}
     log: list = []
 
     def timed(name):
@@ -43,12 +45,12 @@ def default_call(model: fm.FlexibleManipulator, repeats: int) -> None:
             t0 = time.perf_counter()
             out = originals[name](self, *a, **k)
             dt = time.perf_counter() - t0
-            if name != "_build" or dt > 1e-3:         # _build returns the cached NLP after the first call
+            if name != "build" or dt > 1e-3:          # build returns the cached NLP after the first call
                 log.append((name, dt))
             return out
         return wrapper
 
-    for name in originals:
+    for name, cls in classes.items():
         setattr(cls, name, timed(name))
     walls: dict = {"cvodes": [], "radau": []}
     try:
@@ -62,19 +64,20 @@ def default_call(model: fm.FlexibleManipulator, repeats: int) -> None:
                 sol = prob.solve()
                 wall = time.perf_counter() - t0
                 walls[kind].append(wall)
-                build = sum(t for n, t in log if n == "_build")
-                nlp = [t for n, t in log if n == "_solve_nlp"]
-                checks = [t for n, t in log if n == "_check"]
+                build = sum(t for n, t in log if n == "build")
+                nlp = [t for n, t in log if n == "solve_nlp"]
+                checks = [t for n, t in log if n == "check"]
+                compiled = prob.transcription.build().get("compiled") is not None
                 print(f"check on {kind:6s}: wall {wall:.2f} s (load {os.getloadavg()[0]:.2f}); set-up {setup:.2f} s, "
                       f"NLP build {build:.2f} s, NLP solves (build included in the first) "
                       f"{' + '.join(f'{t:.2f}' for t in nlp)} = {sum(nlp):.2f} s (IPOPT {sol.optimizer_time:.2f} s), "
                       f"checks "
                       f"{' + '.join(f'{t:.2f}' for t in checks)} = {sum(checks):.2f} s; success {sol.success}, "
                       f"residual {sol.residual:.3e} m, {sol.corrections} corrections, stage functions "
-                      f"{'C' if prob._built.get('compiled') is not None else 'VM'}", flush=True)
+                      f"{'C' if compiled else 'VM'}", flush=True)
     finally:
         for name, f in originals.items():
-            setattr(cls, name, f)
+            setattr(classes[name], name, f)
         ocp.verification.CHECK_INTEGRATOR = "radau"
     ratio = np.median(walls["radau"]) / np.median(walls["cvodes"])
     print(f"median wall: CVODES check {np.median(walls['cvodes']):.2f} s, Radau check "
@@ -88,7 +91,7 @@ def main() -> None:
     ap.add_argument("--vm", action="store_true", help="with --default-call: NLP stage functions in the VM")
     args = ap.parse_args()
     if args.vm:                           # as if the stage functions were not in the disk cache
-        ocp.problem.compiled_stage_functions = lambda stage, compile="auto": (stage, None)
+        ocp.collocation.compiled_stage_functions = lambda stage, compile="auto": (stage, None)
     p = dataclasses.replace(fm.ManipulatorParams.paper(payload=True), gravity=0.0)
     model = fm.FlexibleManipulator(p)
     model.compiled                        # compile (or load) both integrators' C before any timing
@@ -98,23 +101,25 @@ def main() -> None:
         return
     start, goal, T = (0.0, 0.0), (math.pi / 2, math.pi / 4), 1.0
     moves = []
-    original = ocp.problem.RestToRest._check
+    original = ocp.problem.RestToRest.check
 
     def keep(self, sol):                  # every move the default call checks
         moves.append(sol.profile)
         return original(self, sol)
 
-    ocp.problem.RestToRest._check = keep
+    ocp.problem.RestToRest.check = keep
     try:
         sol = ocp.RestToRest(model, start, goal, T, torque_limit=[20, 10]).solve()
     finally:
-        ocp.problem.RestToRest._check = original
+        ocp.problem.RestToRest.check = original
     print(f"default call: {sol.corrections} corrections, residual per solve "
           f"{np.array2string(np.array(sol.residual_history), precision=3)} m")
     measure = RestMeasure(model, goal)
     x0 = fm.static_equilibrium(model, start).x
     chosen = {"last": moves[-1], "first": moves[0]}
-    ref = {k: check_move(model, measure, x0, prof, T, integrator="cvodes", rtol=1e-10, atol=1e-12).residual
+    # with the solution's nodes as further output times, as RestToRest.check simulates
+    ref = {k: check_move(model, measure, x0, prof, T, integrator="cvodes", rtol=1e-10, atol=1e-12,
+                         nodes=prof.times).residual
            for k, prof in chosen.items()}
     print(f"reference (CVODES rtol 1e-10): last move {ref['last']:.5e} m, first move {ref['first']:.5e} m")
     configs = [("cvodes", 1e-7), ("cvodes", 1e-8), ("cvodes", 1e-9), ("radau", 1e-8), ("radau", 1e-9),
@@ -124,7 +129,8 @@ def main() -> None:
     for _ in range(3):
         for c in configs:
             for k, prof in chosen.items():
-                r = check_move(model, measure, x0, prof, T, integrator=c[0], rtol=c[1], atol=c[1] / 100)
+                r = check_move(model, measure, x0, prof, T, integrator=c[0], rtol=c[1], atol=c[1] / 100,
+                               nodes=prof.times)
                 if k == "last":
                     times[c].append(r.wall_time)
                     steps[c] = r.simulation.stats["nsteps"]
@@ -137,7 +143,7 @@ def main() -> None:
         print(f"{c[0]:7s} {c[1]:.0e}      {min(times[c]):.2f}-{max(times[c]):.2f} {steps[c]:6d} "
               f"{errors[(c, 'last')]:11.1e} ({errors[(c, 'first')]:.1e}) {np.median(times[c]) / base:14.2f}")
     print(f"load average during the repeats: {', '.join(f'{v:.2f}' for v in loads)}")
-    default = check_move(model, measure, x0, chosen["last"], T)
+    default = check_move(model, measure, x0, chosen["last"], T, nodes=chosen["last"].times)
     print(f"check_move default: {default.simulation.metadata['integrator']}, "
           f"error {abs(default.residual - ref['last']):.1e} m (must be <= 1e-10)")
 

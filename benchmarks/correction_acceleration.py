@@ -7,9 +7,9 @@ mapped into the optimiser model's coordinates,
 ``target_{k+1} = target_k - F_k`` with ``F_k = project(x_full(T)) - x_goal``.
 Each round is a warm NLP re-solve and a check.
 
-This script runs that loop outside ``ocp/problem.py`` (through the problem's
-``_solve_nlp``, ``_check`` and ``_good``; the loop is being moved to its own
-module) with the target update as a pluggable function
+This script runs that loop (``ocp.collocation.CollocationNLP.solve``) outside
+the package, through the transcription's ``solve_nlp``, the problem's ``check``
+and ``ocp.correction.at_rest``, with the target update as a pluggable function
 ``next_target(history) -> target`` over the history of ``(target, F)`` pairs, on
 several problems, and prints the residual after each round and the rounds
 needed to reach the default ``rest_tolerance`` (1e-7 m), at most
@@ -80,8 +80,11 @@ import numpy as np
 
 import flexmanip as fm
 import ocp
+from ocp.correction import at_rest
+from ocp.solvers import as_solver
 
 History = list  # [(target (nx_opt,), F (nx_opt,)), ...], the first with target = x_goal
+SOLVER = as_solver("ipopt")
 
 
 # ----------------------------------------------------------------------------- target updates
@@ -173,36 +176,38 @@ def anderson(history: History, W: "np.ndarray | None" = None, memory: int = 2) -
 
 
 # ----------------------------------------------------------------------------- the loop
-def correction_loop(prob: ocp.RestToRest, sol0: ocp.OCPSolution, check0, next_target: Callable[[History], np.ndarray],
-                    tol: float = 1e-7, max_corrections: int = 5) -> dict:
-    """The correction loop of :meth:`ocp.RestToRest.solve` from its first solve, with ``next_target``.
+def correction_loop(prob: ocp.RestToRest, nlp: "ocp.collocation.CollocationNLP", sol0: ocp.OCPSolution, check0,
+                    next_target: Callable[[History], np.ndarray], tol: float = 1e-7,
+                    max_corrections: int = 5) -> dict:
+    """The correction loop of :meth:`ocp.collocation.CollocationNLP.solve` from its first solve, with ``next_target``.
 
     Returns the residual after each solve and the number of corrections after
     which the full model was at rest within ``tol`` (None if not).
     """
-    mapping = prob._to_optimizer_coordinates
-    x_goal = prob._ends[0][2]
-    prob._goal_target, prob._tip_scale = None, np.ones(prob.model.nu)
+    mapping = nlp._to_optimizer_coordinates
+    x_goal = nlp._ends[0][2]
+    nlp._goal_target, nlp._tip_scale = None, np.ones(prob.model.nu)
     history: History = [(x_goal.copy(), mapping(check0.x_end) - x_goal)]
     residuals, sol, check, iterations = [check0.residual], sol0, check0, []
     rounds = 0
-    while rounds < max_corrections and not prob._good(check, tol):
-        prob._goal_target = next_target(history)
+    while rounds < max_corrections and not at_rest(prob, check, tol):
+        nlp._goal_target = next_target(history)
         if prob.tip_deflection_limit is not None:
             over = check.peak_tip_deflection / prob.tip_deflection_limit
-            prob._tip_scale = prob._tip_scale / np.maximum(over, 1.0)
-        new = prob._solve_nlp(warm_start=sol)
+            nlp._tip_scale = nlp._tip_scale / np.maximum(over, 1.0)
+        new = nlp.solve_nlp(SOLVER, warm_start=sol)
         rounds += 1
         iterations.append(new.iterations)
         if not new.optimizer_success:
             break
-        new_check = prob._check(new)
-        history.append((prob._goal_target.copy(), mapping(new_check.x_end) - x_goal))
+        new_check = prob.check(new)
+        history.append((nlp._goal_target.copy(), mapping(new_check.x_end) - x_goal))
         residuals.append(new_check.residual)
-        if new_check.residual >= check.residual:
+        if new_check.residual >= check.residual and at_rest(prob, check, math.inf):
             break                                  # no progress: the loop keeps the better move
         sol, check = new, new_check
-    return {"residuals": residuals, "rounds": rounds if prob._good(check, tol) else None, "iterations": iterations}
+    return {"residuals": residuals, "rounds": rounds if at_rest(prob, check, tol) else None,
+            "iterations": iterations}
 
 
 # ----------------------------------------------------------------------------- problems
@@ -245,25 +250,27 @@ def main() -> None:
         if only and name not in only:
             continue
         prob = make()
+        nlp = prob.transcription
         warm = None
         if prob.free_time:
-            # as RestToRest.solve: a rigid-arm minimum-time move, then the problem on the grid for its time
-            warm = prob._rigid_minimum_time(solver="ipopt", max_iter=300, tol=1e-6, verbose=False, options=None,
-                                            compile="auto")
+            # as CollocationNLP.solve: a rigid-arm minimum-time move, then the problem on the grid for its time
+            warm = nlp._rigid_minimum_time(SOLVER, "auto")
             T = float(np.clip(warm.duration, prob.min_duration, prob.max_duration))
-            prob = ocp.RestToRest(**dict(prob._spec, duration=T, min_duration=prob.min_duration,
-                                         max_duration=prob.max_duration))
-        prob._goal_target, prob._tip_scale = None, np.ones(prob.model.nu)
-        sol0 = prob._solve_nlp(warm_start=warm)
-        check0 = prob._check(sol0)
-        W = measure_metric(prob._measure, prob.models[0])
+            if nlp._grid_from_duration and abs(T - prob.duration) > 0.05 * prob.duration:
+                method = dataclasses.replace(nlp.method, intervals=None)
+                prob = prob.replace(duration=T, min_duration=prob.min_duration, max_duration=prob.max_duration)
+                nlp = prob.transcribe(method)
+        nlp._goal_target, nlp._tip_scale = None, np.ones(prob.model.nu)
+        sol0 = nlp.solve_nlp(SOLVER, warm_start=warm)
+        check0 = prob.check(sol0)
+        W = measure_metric(prob._measure, nlp.models[0])
         schemes = {"fixed": fixed_point, "anderson2": lambda h: anderson(h),
                    "anderson2-W": lambda h, W=W: anderson(h, W)}
-        print(f"== {name}: {prob.intervals} intervals, optimiser nq {prob.models[0].nq}, first residual "
+        print(f"== {name}: {nlp.intervals} intervals, optimiser nq {nlp.models[0].nq}, first residual "
               f"{check0.residual:.3e} m (load {os.getloadavg()[0]:.2f})", flush=True)
         row = [name]
         for s, f in schemes.items():
-            r = correction_loop(prob, sol0, check0, f)
+            r = correction_loop(prob, nlp, sol0, check0, f)
             row.append(r["rounds"])
             print(f"  {s:12s} corrections to 1e-7 m: {r['rounds']}; residual per solve "
                   f"{np.array2string(np.array(r['residuals']), precision=2)} m; re-solve iterations "

@@ -24,29 +24,30 @@ The simulation: Radau IIA(5) compiled to C (``integrator="radau"``,
 cannot run.  Measured on the reference problem's default move (its last
 correction, residual 5.1776e-8 m by CVODES at rtol 1e-10; in brackets the
 first, uncorrected move, 1.9294e-4 m), ``atol = rtol / 100``, 401 output
-points, one run of three interleaved repeats at load 3.6-3.8 on 2 cores
+points and the solution's nodes (as :meth:`ocp.RestToRest.check`), one run of
+three interleaved repeats at load 1.95 on 2 cores
 (``benchmarks/check_integrators.py``; in an earlier run at load 0.4 the
-times were about a third: CVODES 1e-8 0.38 s, Radau 1e-10 0.12 s):
+times were about a third less: CVODES 1e-8 0.38 s, Radau 1e-10 0.12 s):
 
 ================  =========  =====  ===================  ===============
 integrator, rtol  time [s]   steps  residual error [m]   time / CVODES
 ================  =========  =====  ===================  ===============
-CVODES 1e-7       0.20-0.47  15207  2.1e-10 (2.5e-8)     0.65
-CVODES 1e-8       0.29-0.70  21522  1.4e-10 (2.4e-9)     1
-CVODES 1e-9       0.48-1.05  38708  1.4e-11 (1.8e-10)    1.85
-Radau 1e-8        0.03-0.04  1387   1.9e-9 (1.8e-9)      0.08
-Radau 1e-9        0.05-0.07  3722   7.2e-10 (1.6e-10)    0.20
-Radau 1e-10       0.11-0.13  8858   4.3e-11 (2.3e-11)    0.35
+CVODES 1e-7       0.26-0.28  13711  4.1e-10 (8.1e-11)    0.63
+CVODES 1e-8       0.40-0.47  21842  1.3e-10 (8.3e-13)    1
+CVODES 1e-9       0.71-0.77  38582  1.4e-11 (7.0e-13)    1.82
+Radau 1e-8        0.04       1387   1.9e-9 (1.7e-9)      0.10
+Radau 1e-9        0.08       3722   7.2e-10 (1.4e-10)    0.19
+Radau 1e-10       0.15-0.16  8858   4.3e-11 (4.2e-12)    0.37
 ================  =========  =====  ===================  ===============
 
 On 14 moves of seven problems (the reference problem, the same in 0.8 s,
 ``(0, 0) -> (pi/4, -pi/4)``, hanging to horizontal under gravity, a binding
 tip bound, the one-link test arm level and hanging; the first and the
-third-corrected move of each) Radau at 1e-10 was within 5.1e-11 m of CVODES
-at 1e-10 (peak tip deflections within 2.7e-11 m), CVODES at 1e-8 within
-3.0e-9 m (1.4e-9 m off on the one-link arm's corrected move, whose residual
-is 7.6e-10 m).  On the one-link arm's refined smooth move (``SmoothTrajectory``,
-0 -> 1 rad in 0.5 s; residual 1.0808e-8 m, mostly the shaft-drift term)
+third-corrected move of each; with their nodes as output times) Radau at
+1e-10 was within 5.1e-11 m of CVODES at 1e-10 (peak tip deflections within
+2.7e-11 m), CVODES at 1e-8 within 2.9e-10 m (3.0e-9 m without the nodes).
+On the one-link arm's refined smooth move (``SmoothTrajectory``, 0 -> 1 rad
+in 0.5 s; residual 1.0808e-8 m, mostly the shaft-drift term; 401 points only)
 Radau at 1e-10 agrees with CVODES at 1e-12 to 4e-12 m, while CVODES at 1e-10
 is 4.3e-10 m off and at 1e-8 1.0e-8 m.  CVODES's BDF step is bounded by the highest
 (undamped) finite-element mode, Radau's by the accuracy asked for; at 1e-10
@@ -72,8 +73,8 @@ import flexmanip as fm
 __all__ = ["FullModelCheck", "RestMeasure", "check_move"]
 
 #: integrator of the check and its tolerances: Radau IIA(5) in C at rtol 1e-10 reads the paper arm's default
-#: move (residual 5.18e-8 m, CVODES reference at rtol 1e-10) to 4e-11 m in 0.35 of CVODES-1e-8's time
-#: (0.12 s at load 0.4), and the uncorrected move (1.93e-4 m) to 2e-11 m; at 1e-9 it is 7e-10 m off
+#: move (residual 5.18e-8 m, CVODES reference at rtol 1e-10) to 4e-11 m in 0.37 of CVODES-1e-8's time
+#: (0.12 s at load 0.4), and the uncorrected move (1.93e-4 m) to 4e-12 m; at 1e-9 it is 7e-10 m off
 #: (module docstring)
 CHECK_INTEGRATOR = "radau"
 CHECK_RTOL = 1e-10
