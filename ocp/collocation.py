@@ -25,7 +25,7 @@ import numpy as np
 import flexmanip as fm
 
 from .baselines import minimum_jerk, rigid_inverse_dynamics, rigid_model
-from .correction import FullModelCorrection, at_rest, judge, message
+from .correction import FullModelCorrection, anderson_target, at_rest, judge, message, rest_metric
 from .optimizer_model import default_optimizer_model, highest_frequency, resolving_intervals
 from .solution import OCPSolution
 from .solvers import Fatrop, Ipopt, _Solver
@@ -140,8 +140,9 @@ class CollocationNLP:
            at most ``correction.max_rounds`` times) the NLP is solved again,
            warm-started, with its terminal state moved by the full model's
            terminal error mapped into the optimiser model's coordinates
-           (``target -= project(x_full(T)) - x_goal``) and the tip-deflection
-           bound tightened by the full model's overshoot.  This corrects the
+           (first ``target -= project(x_full(T)) - x_goal``, then Anderson
+           mixing of those steps, :func:`ocp.correction.anderson_target`) and
+           the tip-deflection bound tightened by the full model's overshoot.  This corrects the
            optimiser model's mismatch for any problem (tip bounds and free time
            included); what lies outside the optimiser model's modes is left to
            the smoothness of the move.
@@ -170,11 +171,15 @@ class CollocationNLP:
         history = [check.residual]
         mapping = self._to_optimizer_coordinates
         tol = correction.rest_tolerance
+        x_goal = self._ends[0][2]
+        if mapping is not None:
+            # (target, terminal error) of every solve: the next target by Anderson mixing in the rest
+            # measure's metric (ocp.correction.anderson_target)
+            metric = rest_metric(problem.rest_measure, self.models[0])
+            pairs = [(x_goal.copy(), mapping(check.x_end) - x_goal)]
         while (rounds < correction.max_rounds and sol.optimizer_success and mapping is not None
                and math.isfinite(check.residual) and not at_rest(problem, check, tol)):
-            x_goal = self._ends[0][2]
-            target = x_goal if self._goal_target is None else self._goal_target
-            self._goal_target = target - (mapping(check.x_end) - x_goal)
+            self._goal_target = anderson_target(pairs, metric)
             if problem.tip_deflection_limit is not None:
                 over = check.peak_tip_deflection / problem.tip_deflection_limit
                 self._tip_scale = self._tip_scale / np.maximum(over, 1.0)
@@ -186,6 +191,7 @@ class CollocationNLP:
                 break
             new_check = problem.check(new)
             history.append(new_check.residual)
+            pairs.append((self._goal_target.copy(), mapping(new_check.x_end) - x_goal))
             if new_check.residual >= check.residual and at_rest(problem, check, math.inf):
                 break                                  # no progress: keep the better move
             sol, check = new, new_check

@@ -29,7 +29,7 @@ from flexmanip import _validate as _v
 from .solution import OCPSolution
 from .verification import FullModelCheck
 
-__all__ = ["FullModelCorrection", "as_correction", "judge"]
+__all__ = ["FullModelCorrection", "as_correction", "judge", "rest_metric", "anderson_target"]
 
 #: a tip-deflection bound holds on the full model when its peak is within this factor of the bound
 #: (issue 13: "the bound holds there within 5 %")
@@ -75,6 +75,85 @@ def as_correction(correction: Any = None, correct: "bool | None" = None, rest_to
     rounds = 5 if max_corrections is None else _v.integer("max_corrections", max_corrections, low=0)
     return FullModelCorrection(rest_tolerance=1e-7 if rest_tolerance is None else rest_tolerance,
                                max_rounds=rounds if correct in (None, True) else 0)
+
+
+def rest_metric(measure: Any, optimizer_model: Any) -> np.ndarray:
+    """Linear map from an optimiser-model state error to the full model's rest-measure amplitudes [m].
+
+    The linearisation of :class:`ocp.verification.RestMeasure` at the goal: per
+    full-model mode ``k`` its displacement and velocity / ``omega_k``
+    amplitudes times its largest tip / end-effector weight, then the shaft
+    error and one second of shaft drift through ``J_ee``; applied to the
+    reduced optimiser model's basis.  The identity for a model that is not a
+    reduction.  It weighs a target error by what the full model shows of it:
+    a reduced model's raw coordinates are nearly redundant, and its raw error
+    is dominated by velocity combinations the full model hardly shows
+    (8e-5 rad/s at a residual of 1e-7 m on the reference problem).
+
+    Parameters
+    ----------
+    measure : ocp.verification.RestMeasure
+        The full model's rest measure at the goal.
+    optimizer_model : FlexibleManipulator
+        The first optimiser model.
+
+    Returns
+    -------
+    numpy.ndarray (n_features, optimizer_model.nx)
+    """
+    if not getattr(optimizer_model, "is_reduced", False):
+        return np.eye(optimizer_model.nx)
+    P = optimizer_model.basis
+    w = np.maximum(measure.tip_weight.max(axis=0, initial=0.0), measure.ee_weight)
+    A = (w[:, None] * measure.project) @ P
+    B = (w[:, None] * measure.project / np.maximum(measure.omega, 1e-300)[:, None]) @ P
+    R = measure.J_ee_theta @ measure.project_rigid @ P
+    Z = np.zeros_like
+    return np.block([[A, Z(A)], [Z(B), B], [R, Z(R)], [Z(R), R]])
+
+
+def anderson_target(history: list, W: "np.ndarray | None" = None, memory: int = 2) -> np.ndarray:
+    """The next terminal target of the correction: Anderson mixing of the fixed-point update, in the metric ``W``.
+
+    ``history`` holds ``(target, F)`` of every solve so far, ``F`` the full
+    model's terminal error mapped into the optimiser model (``project(x_full(T))
+    - x_goal``).  With one pair it is the fixed-point step ``target - F``.  With
+    more, the last ``memory`` differences ``dT``, ``dF`` give ``gamma = argmin
+    |W (F - dF gamma)|`` and the target ``target - dT gamma - (F - dF gamma)``
+    (a multi-secant estimate of ``dF/dtarget``); a step more than ten times the
+    fixed-point step (in ``W``) falls back to it.
+
+    Measured (``benchmarks/correction_acceleration.py``, corrections to reach 1e-7 m, fixed point /
+    this): reference problem 3 / 3, the same in 0.8 s 3 / 3, (0,0) -> (pi/4, -pi/4) 1 / 1, a binding tip
+    bound 3 / 3, the paper arm under gravity from hanging to horizontal not reached (8.3e-6 m after 5) / 4.
+    Without the metric, Anderson mixing was worse on two of these problems.
+
+    Parameters
+    ----------
+    history : list of (numpy.ndarray, numpy.ndarray)
+        ``(target, F)`` of every solve so far (at least one).
+    W : numpy.ndarray, optional
+        Metric (:func:`rest_metric`); default the identity.
+    memory : int
+        Number of past differences used (>= 1).
+
+    Returns
+    -------
+    numpy.ndarray
+        The next terminal target.
+    """
+    target, F = history[-1]
+    if len(history) < 2:
+        return target - F
+    W = np.eye(F.size) if W is None else W
+    past = history[-(memory + 1):]
+    dT = np.column_stack([b[0] - a[0] for a, b in zip(past[:-1], past[1:])])
+    dF = np.column_stack([b[1] - a[1] for a, b in zip(past[:-1], past[1:])])
+    gamma, *_ = np.linalg.lstsq(W @ dF, W @ F, rcond=1e-10)
+    step = dT @ gamma + (F - dF @ gamma)
+    if np.linalg.norm(W @ step) > 10.0 * np.linalg.norm(W @ F):
+        return target - F
+    return target - step
 
 
 def at_rest(problem: Any, check: FullModelCheck, tol: float) -> bool:

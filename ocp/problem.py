@@ -311,6 +311,13 @@ class RestToRest:
         """
         return self.transcription.initial_guess(duration)
 
+    @property
+    def rest_measure(self) -> RestMeasure:
+        """The full model's rest measure at the goal (:class:`ocp.verification.RestMeasure`; built once)."""
+        if self._measure is None:
+            self._measure = RestMeasure(self.model, self.goal)
+        return self._measure
+
     def check(self, solution: OCPSolution) -> FullModelCheck:
         """Simulate a solution's move on the full model and measure its rest at the goal.
 
@@ -326,9 +333,7 @@ class RestToRest:
             (``x_nodes``).
         """
         _v.instance("solution", solution, OCPSolution, what="an OCPSolution")
-        if self._measure is None:
-            self._measure = RestMeasure(self.model, self.goal)
-        return check_move(self.model, self._measure, self._full_ends[0], solution.profile, solution.duration,
+        return check_move(self.model, self.rest_measure, self._full_ends[0], solution.profile, solution.duration,
                           nodes=solution.t)
 
     # ------------------------------------------------------------------

@@ -165,3 +165,23 @@ def test_objective_terms_table(one_link_arm):
     assert sol.objective == pytest.approx(2.0 * mean_sq, rel=1e-9)
     with pytest.raises(ValueError, match="vibration"):
         ocp.RestToRest(one_link_arm, START, GOAL, T, vibration=-1.0)
+
+
+def test_anderson_target_solves_an_affine_correction_exactly():
+    """On an affine error map F(target) = A (target - t*) (the correction loop, linearised), Anderson mixing
+    with memory n is GMRES in disguise: the n+1-th update lands on t* (the fixed point only contracts)."""
+    from ocp.correction import anderson_target
+
+    rng = np.random.default_rng(3)
+    A = np.array([[0.3, 0.2], [-0.1, 0.6]])                  # a contraction, slow in one direction
+    t_star = rng.standard_normal(2)
+    F = lambda t: A @ (t - t_star)                           # noqa: E731
+    history = [(np.zeros(2), F(np.zeros(2)))]
+    for _ in range(3):
+        t = anderson_target(history, memory=2)
+        history.append((t, F(t)))
+    np.testing.assert_allclose(history[-1][0], t_star, atol=1e-12)
+    plain = np.zeros(2)
+    for _ in range(3):
+        plain = plain - F(plain)
+    assert np.linalg.norm(plain - t_star) > 1e-3            # three fixed-point steps are still far off

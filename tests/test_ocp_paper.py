@@ -91,3 +91,14 @@ def test_reference_problem_through_the_other_methods_and_solvers(arm, default, m
     assert r.peak_tip_deflection[1] <= 0.1 * zvd.peak_tip_deflection[1]
     assert np.all(r.peak_tip_deflection <= s.residual * 1.01) and r.end_effector_error <= 1e-6
     assert np.all(np.abs(s.torque) <= np.array(LIMITS) * (1 + 1e-6))
+
+
+def test_default_call_under_gravity_hanging_to_horizontal():
+    """Under gravity the fixed-point correction contracted by only ~0.7 per round (8.3e-6 m after 5); with
+    Anderson mixing the default call ends at rest: checked over the settle window on the full model."""
+    arm = fm.FlexibleManipulator(fm.ManipulatorParams.paper(payload=True))
+    start, goal = (-math.pi / 2, 0.0), (0.0, 0.0)
+    s = ocp.RestToRest(arm, start, goal, T, torque_limit=LIMITS).solve()
+    assert s.success, s.message
+    r = ocp.residual_vibration(arm, s.profile, T, goal=goal, x0=fm.static_equilibrium(arm, start).x)
+    assert np.all(r.peak_tip_deflection <= s.residual * 1.01) and r.end_effector_error <= 1e-6
