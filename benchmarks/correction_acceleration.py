@@ -7,6 +7,7 @@ mapped into the optimiser model's coordinates,
 ``target_{k+1} = target_k - F_k`` with ``F_k = project(x_full(T)) - x_goal``.
 Each round is a warm NLP re-solve and a check.
 
+The package now uses ``anderson2-W`` (:func:`ocp.correction.anderson_target`).
 This script runs that loop (``ocp.collocation.CollocationNLP.solve``) outside
 the package, through the transcription's ``solve_nlp``, the problem's ``check``
 and ``ocp.correction.at_rest``, with the target update as a pluggable function
@@ -17,11 +18,11 @@ needed to reach the default ``rest_tolerance`` (1e-7 m), at most
 
 Schemes:
 
-* ``fixed``: today's fixed-point step.
+* ``fixed``: the fixed-point step (the package's loop before Anderson mixing).
 * ``anderson2``: Anderson mixing (type II, mixing parameter 1) over the last two
   differences, least squares in the optimiser model's raw coordinates.
 * ``anderson2-W``: the same with the least squares in the metric of the full
-  model's rest measure (:func:`measure_metric`): the raw coordinates of the
+  model's rest measure (:func:`ocp.correction.rest_metric`): the raw coordinates of the
   floating-frame optimiser model are nearly redundant (its free-shaft modes
   contain shaft motion), so raw ``F`` is dominated by velocity combinations
   the full model barely shows (reference problem: ``|F|`` 8e-5 rad/s at a
@@ -80,7 +81,7 @@ import numpy as np
 
 import flexmanip as fm
 import ocp
-from ocp.correction import at_rest
+from ocp.correction import anderson_target, at_rest, rest_metric
 from ocp.solvers import as_solver
 
 History = list  # [(target (nx_opt,), F (nx_opt,)), ...], the first with target = x_goal
@@ -105,74 +106,9 @@ def fixed_point(history: History) -> np.ndarray:
     return target - F
 
 
-def measure_metric(measure: "ocp.verification.RestMeasure", optimizer_model: fm.FlexibleManipulator) -> np.ndarray:
-    """Linear map from an optimiser-model state error to the full model's rest-measure amplitudes [m].
-
-    The linearisation of :class:`ocp.verification.RestMeasure` at the goal: per
-    full-model mode ``k`` its displacement and velocity / ``omega_k``
-    amplitudes times its largest tip / end-effector weight, then the shaft
-    error and one second of shaft drift through ``J_ee``; applied to
-    ``expand(dz)`` of the (reduced) optimiser model.  The identity for a model
-    that is not a reduction.
-
-    Parameters
-    ----------
-    measure : ocp.verification.RestMeasure
-        The full model's rest measure at the goal.
-    optimizer_model : FlexibleManipulator
-        The first optimiser model.
-
-    Returns
-    -------
-    numpy.ndarray (n_features, optimizer_model.nx)
-    """
-    if not getattr(optimizer_model, "is_reduced", False):
-        return np.eye(optimizer_model.nx)
-    P = optimizer_model.basis
-    w = np.maximum(measure.tip_weight.max(axis=0, initial=0.0), measure.ee_weight)
-    A = (w[:, None] * measure.project) @ P
-    B = (w[:, None] * measure.project / np.maximum(measure.omega, 1e-300)[:, None]) @ P
-    R = measure.J_ee_theta @ measure.project_rigid @ P
-    Z = np.zeros_like
-    return np.block([[A, Z(A)], [Z(B), B], [R, Z(R)], [Z(R), R]])
-
-
-def anderson(history: History, W: "np.ndarray | None" = None, memory: int = 2) -> np.ndarray:
-    """Anderson mixing (type II, mixing 1) of the target update, least squares in the metric ``W``.
-
-    With one ``(target, F)`` pair it is the fixed-point step.  With more, the
-    last ``memory`` differences ``dT``, ``dF`` give
-    ``gamma = argmin |W (F - dF gamma)|`` and the step
-    ``target - dT gamma - (F - dF gamma)`` (a multi-secant estimate of
-    ``dF/dtarget``).  A step more than ten times the fixed-point step (in ``W``)
-    falls back to the fixed-point step.
-
-    Parameters
-    ----------
-    history : list of (numpy.ndarray, numpy.ndarray)
-        ``(target, F)`` of every solve so far.
-    W : numpy.ndarray, optional
-        Metric (:func:`measure_metric`); default the identity.
-    memory : int
-        Number of past differences used (>= 1).
-
-    Returns
-    -------
-    numpy.ndarray
-        The next terminal target.
-    """
-    target, F = history[-1]
-    if len(history) < 2:
-        return target - F
-    W = np.eye(F.size) if W is None else W
-    past = history[-(memory + 1):]
-    dT = np.column_stack([b[0] - a[0] for a, b in zip(past[:-1], past[1:])])
-    dF = np.column_stack([b[1] - a[1] for a, b in zip(past[:-1], past[1:])])
-    gamma, *_ = np.linalg.lstsq(W @ dF, W @ F, rcond=1e-10)
-    step = dT @ gamma + (F - dF @ gamma)
-    if np.linalg.norm(W @ step) > 10.0 * np.linalg.norm(W @ F):
-        return target - F
-    return target - step
+# the two ported into the package (ocp.correction), used here under their prototype names
+measure_metric = rest_metric
+anderson = anderson_target
 
 
 # ----------------------------------------------------------------------------- the loop
@@ -263,7 +199,7 @@ def main() -> None:
         nlp._goal_target, nlp._tip_scale = None, np.ones(prob.model.nu)
         sol0 = nlp.solve_nlp(SOLVER, warm_start=warm)
         check0 = prob.check(sol0)
-        W = measure_metric(prob._measure, nlp.models[0])
+        W = measure_metric(prob.rest_measure, nlp.models[0])
         schemes = {"fixed": fixed_point, "anderson2": lambda h: anderson(h),
                    "anderson2-W": lambda h, W=W: anderson(h, W)}
         print(f"== {name}: {nlp.intervals} intervals, optimiser nq {nlp.models[0].nq}, first residual "
