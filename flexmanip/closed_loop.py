@@ -18,7 +18,10 @@ Why it is built this way
   CasADi expression of the state, so the feedback is continuous in time and
   one C call integrates the whole grid.  CVODES's Newton Jacobian is the
   chain rule through the law (the law's gains enter it exactly; the arm's
-  part is the simulator's frozen-stiffness approximation).
+  part is the simulator's frozen-stiffness approximation).  A law with its
+  own states ``z`` (``(y, t, z) -> (u, z_dot)``: an integrator, a filter,
+  a reference clock) appends them to the arm's state in the same CVODES
+  problem.
 * A Python callable cannot be put in the compiled integrator, so it runs at a
   controller rate (``rate`` in Hz) with a zero-order hold: one integrator over
   one interval is built, with the interval's time origin, its length and the
@@ -50,6 +53,7 @@ import numpy as np
 
 from .model import FlexibleManipulator
 from .profiles import Motion, as_profile
+from . import _validate as _v
 from .results import SimulationResult
 from .simulate import (_bound_checker, _capture_stderr, _check_grid, _check_model, _check_numbers, _check_x0,
                        _decode_error)
@@ -215,29 +219,40 @@ def _noise_std(noise: Any, names: tuple[str, ...], sizes: list[int]) -> np.ndarr
     return arr
 
 
-def _check_controller(controller: Any, ny: int, nu: int) -> str:
-    """``"none"``, ``"casadi"`` or ``"python"``."""
+def _check_controller(controller: Any, ny: int, nu: int) -> tuple[str, int]:
+    """``("none" | "casadi" | "python", number of controller states)``."""
     if controller is None:
-        return "none"
+        return "none", 0
     if isinstance(controller, ca.Function):
-        if controller.n_in() not in (1, 2) or controller.n_out() < 1:
-            raise ValueError(f"controller: a casadi.Function must map (y) or (y, t) to u, got "
-                             f"{controller.n_in()} inputs and {controller.n_out()} outputs")
+        n_in = controller.n_in()
+        if n_in not in (1, 2, 3) or controller.n_out() < 1:
+            raise ValueError(f"controller: a casadi.Function must map (y) or (y, t) to u, or (y, t, z) to (u, z_dot), "
+                             f"got {n_in} inputs and {controller.n_out()} outputs")
         if controller.numel_in(0) != ny:
             raise ValueError(f"controller: its input y has {controller.numel_in(0)} entries, the outputs "
                              f"give {ny} (N values per output name, nx for 'state')")
-        if controller.n_in() == 2 and controller.numel_in(1) != 1:
+        if n_in >= 2 and controller.numel_in(1) != 1:
             raise ValueError(f"controller: its second input t must be a scalar, got {controller.numel_in(1)} entries")
         if controller.numel_out(0) != nu:
             raise ValueError(f"controller: its output u has {controller.numel_out(0)} entries, the model has nu = {nu}")
-        return "casadi"
+        nz = 0
+        if n_in == 3:
+            nz = controller.numel_in(2)
+            if controller.n_out() < 2 or controller.numel_out(1) != nz:
+                raise ValueError(f"controller: a law with states (inputs (y, t, z), z of {nz} entries) must "
+                                 f"have a second output z_dot of {nz} entries")
+        return "casadi", nz
     if callable(controller):
-        return "python"
-    raise TypeError(f"controller must be None, a casadi.Function k(y, t) -> u or a Python callable "
-                    f"k(y, t) -> (nu,), got {type(controller).__name__}")
+        return "python", 0
+    raise TypeError(f"controller must be None, a casadi.Function k(y, t) -> u (or (y, t, z) -> (u, z_dot)) or "
+                    f"a Python callable k(y, t) -> (nu,), got {type(controller).__name__}")
 
 
-def _law_expr(controller: ca.Function, y: Any, t: Any) -> Any:
+def _law_expr(controller: ca.Function, y: Any, t: Any, z: Any = None) -> Any:
+    """The law's torque (and, for a law with states, ``(u, z_dot)``)."""
+    if controller.n_in() == 3:
+        out = controller(y, t, z)
+        return out[0], out[1]
     return controller(y, t) if controller.n_in() == 2 else controller(y)
 
 
@@ -262,6 +277,7 @@ def simulate_closed_loop(
     max_num_steps: int = 100000,
     max_state: float = 1e6,
     max_deflection: float = 10.0,
+    controller_x0: Any = None,
 ) -> SimulationResult:
     """Simulate the arm under feedback ``u = sat(u_ff(t) + k(y, t))``.
 
@@ -274,9 +290,12 @@ def simulate_closed_loop(
     controller : casadi.Function, callable or None
         The feedback law ``k``.  A :class:`casadi.Function` with inputs
         ``(y)`` or ``(y, t)`` and output ``u`` (``nu``) is integrated inside
-        CVODES, continuously (or sampled at ``rate`` if given).  A Python
-        callable ``k(y, t) -> (nu,)`` needs ``rate``.  None: no feedback
-        (the feed-forward alone).
+        CVODES, continuously (or sampled at ``rate`` if given).  A
+        :class:`casadi.Function` ``(y, t, z) -> (u, z_dot)`` is a law with
+        its own states ``z`` (a dynamic compensator, an integrator, a
+        reference clock), integrated with the arm (continuous only, no
+        ``rate``).  A Python callable ``k(y, t) -> (nu,)`` needs ``rate``.
+        None: no feedback (the feed-forward alone).
     x0 : array_like (nx,), optional
         Initial state; default rest at zero angles.
     feedforward : TorqueProfile, array_like, callable or None
@@ -300,6 +319,9 @@ def simulate_closed_loop(
         (feed-forward plus feedback); ``math.inf`` for none on a joint.
     rtol, atol, max_step, max_num_steps, max_state, max_deflection
         As in :func:`flexmanip.simulate`.
+    controller_x0 : array_like (nz,), optional
+        Initial states of a law with states; default zeros.  Their run is
+        returned in ``res.stats["controller_state"]`` (``(n, nz)``).
 
     Returns
     -------
@@ -325,8 +347,19 @@ def simulate_closed_loop(
     nu, nx = model.nu, model.nx
     sizes = [_output_size(n_, model) for n_ in names]
     ny = sum(sizes)
-    kind = _check_controller(controller, ny, nu)
+    kind, nz = _check_controller(controller, ny, nu)
     rate = _positive_or_none("rate", rate, "[Hz]")
+    if nz and rate is not None:
+        raise ValueError("rate: a law with states (inputs (y, t, z)) is integrated continuously with the arm; "
+                         "give rate=None (a sampled law with states: write it as a Python callable that keeps them)")
+    if nz:
+        z0 = _v.real_array("controller_x0", controller_x0 if controller_x0 is not None else np.zeros(nz), (nz,),
+                            shape_text=f"({nz},) (the law's states z)")
+    elif controller_x0 is not None:
+        raise ValueError("controller_x0: only a law with states (a casadi.Function (y, t, z) -> (u, z_dot)) "
+                         "takes initial states; give None")
+    else:
+        z0 = np.zeros(0)
     if kind == "python" and rate is None:
         raise ValueError("rate: a Python-callable controller runs at a controller rate; give rate= [Hz] "
                          "(or write the law as a casadi.Function k(y, t) to integrate it continuously)")
@@ -367,10 +400,13 @@ def simulate_closed_loop(
     else:
         mode, n_extra = "continuous", 0
 
-    # the applied torque as an MX expression of (x, physical time, extra parameters)
-    X = ca.MX.sym("x", nx)
+    # the applied torque as an MX expression of (x, physical time, extra parameters); the integrated state
+    # XA is the arm's x followed by the law's own states z (if any)
+    XA = ca.MX.sym("x", nx + nz)
+    X, Z = XA[:nx], XA[nx:]
     Tm = ca.MX.sym("t")
     E = ca.MX.sym("e", n_extra)
+    z_dot = ca.MX.zeros(nz)
     if mode == "open_loop":
         u_expr = sat(ff_fun(Tm))
     elif mode == "sample_and_hold":
@@ -379,14 +415,22 @@ def simulate_closed_loop(
         y = meas(X, ca.MX.zeros(nu))
         if mode == "continuous_held_noise":
             y = y + E
-        u_expr = sat(ff_fun(Tm) + _law_expr(controller, y, Tm))
-    u_fun = ca.Function("u_applied", [X, Tm, E], [u_expr])
+        if nz:
+            k_expr, z_dot = _law_expr(controller, y, Tm, Z)
+        else:
+            k_expr = _law_expr(controller, y, Tm)
+        u_expr = sat(ff_fun(Tm) + k_expr)
+    u_fun = ca.Function("u_applied", [XA, Tm, E], [u_expr])
 
     # DAE in scaled time s in [0, 1]: physical time t0 + h s; p = (t0, h, extra)
     S = ca.MX.sym("s")
     P = ca.MX.sym("p", 2 + n_extra)
     ode_sim = simulation_ode(model)
-    dae = {"x": X, "t": S, "p": P, "ode": P[1] * ode_sim(X, u_fun(X, P[0] + P[1] * S, P[2:]))}
+    tp = P[0] + P[1] * S
+    rhs = ode_sim(X, u_fun(XA, tp, P[2:]))
+    if nz:
+        rhs = ca.vertcat(rhs, ca.Function("z_dot", [XA, Tm, E], [z_dot])(XA, tp, P[2:]))
+    dae = {"x": XA, "t": S, "p": P, "ode": P[1] * rhs}
     opts: dict[str, Any] = {"abstol": float(atol), "reltol": float(rtol), "max_num_steps": int(max_num_steps)}
     if max_step is not None:
         opts["max_step_size"] = float(max_step)
@@ -394,7 +438,10 @@ def simulate_closed_loop(
     def build(grid: np.ndarray) -> ca.Function:
         return ca.integrator("flexmanip_closed_loop", "cvodes", dae, 0.0, [float(v) for v in grid], opts)
 
-    bound = _bound_checker(model, max_state, max_deflection)
+    bound_x = _bound_checker(model, max_state, max_deflection)
+
+    def bound(xs: np.ndarray) -> Any:
+        return bound_x(xs[:, :nx])
     stats: dict[str, Any] = {"nsteps": 0, "nfevals": 0, "n_calls": 0, "n_samples": 0}
 
     def accumulate(F: ca.Function) -> None:
@@ -405,8 +452,8 @@ def simulate_closed_loop(
 
     one = build(np.array([1.0]))
     n = tt.size
-    Xout = np.full((n, nx), np.nan)
-    Xout[0] = x0
+    Xout = np.full((n, nx + nz), np.nan)
+    Xout[0] = np.concatenate([x0, z0])
     extra_at = np.zeros((n, n_extra))          # the parameters in force from each output time on
     status, message, reached = "success", "", n - 1
 
@@ -430,7 +477,7 @@ def simulate_closed_loop(
         try:
             with _capture_stderr():
                 F = build(tt - tt[0])
-                out = F(x0=x0, p=[tt[0], 1.0])
+                out = F(x0=np.concatenate([x0, z0]), p=[tt[0], 1.0])
             accumulate(F)
             Xc = np.asarray(out["xf"]).T
             Xout[:] = Xc
@@ -469,8 +516,8 @@ def simulate_closed_loop(
                 times.append(float(v))
                 flags.append([bool(o), not o])
         extra = np.zeros(n_extra)
-        u_prev = np.asarray(u_fun(x0, tt[0], extra)).ravel() if mode == "sample_and_hold" else np.zeros(nu)
-        x = x0.copy()
+        x = np.concatenate([x0, z0])
+        u_prev = np.asarray(u_fun(x, tt[0], extra)).ravel() if mode == "sample_and_hold" else np.zeros(nu)
         k_out = 0
         for j, (tj, (o, smp)) in enumerate(zip(times, flags)):
             if tj > tt[-1] + tol:
@@ -480,7 +527,7 @@ def simulate_closed_loop(
                 if mode == "continuous_held_noise":
                     extra = rng.normal(0.0, std) if std is not None else np.zeros(ny)
                 elif mode == "sample_and_hold":
-                    yk = np.asarray(meas(x, u_prev)).ravel()
+                    yk = np.asarray(meas(x[:nx], u_prev)).ravel()
                     if std is not None:
                         yk = yk + rng.normal(0.0, std)
                     uk = _evaluate_law(controller, kind, yk, tj, nu)
@@ -507,10 +554,13 @@ def simulate_closed_loop(
             if mode == "sample_and_hold":
                 u_prev = np.asarray(u_fun(x, tb, extra)).ravel()
 
-    Xr, tr = Xout[: reached + 1], tt[: reached + 1]
-    U = (np.asarray(u_fun.map(tr.size)(Xr.T, tr.reshape(1, -1), extra_at[: reached + 1].T)).T
+    XAr, tr = Xout[: reached + 1], tt[: reached + 1]
+    Xr = XAr[:, :nx]
+    U = (np.asarray(u_fun.map(tr.size)(XAr.T, tr.reshape(1, -1), extra_at[: reached + 1].T)).T
          if tr.size else np.zeros((0, nu)))
     stats["wall_time"] = time.perf_counter() - start
+    if nz:
+        stats["controller_state"] = XAr[:, nx:].copy()
     if limit is not None and tr.size:
         stats["saturated"] = [float(np.mean(np.abs(U[:, i]) >= limit[i] * (1 - 1e-12))) for i in range(nu)]
     if status == "success":

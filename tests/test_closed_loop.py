@@ -16,6 +16,7 @@ import math
 import casadi as ca
 import numpy as np
 import pytest
+import scipy.linalg
 
 import flexmanip as fm
 import ocp
@@ -227,6 +228,42 @@ def test_unknown_keyword_is_refused(rigid_arm):
 def test_python_law_with_wrong_size(rigid_arm):
     with pytest.raises(ValueError, match="1 torques"):
         fm.simulate_closed_loop(rigid_arm, np.linspace(0, 1, 11), lambda y, t: [0.0, 0.0], rate=10.0)
+
+
+def test_a_law_with_states_gives_the_pi_loop(rigid_arm, inertia):
+    """A law with its own state (PI: ``z' = R - theta``) integrated with the arm: the linear ODE's exact solution."""
+    KI = 15.0
+    y, t, z = ca.SX.sym("y", 2), ca.SX.sym("t"), ca.SX.sym("z")
+    law = ca.Function("pi", [y, t, z], [KP * (R - y[0]) - KD * y[1] + KI * z, R - y[0]])
+    tt = np.linspace(0.0, 2.0, 101)
+    res = fm.simulate_closed_loop(rigid_arm, tt, law, controller_x0=[0.01], rtol=1e-10, atol=1e-12)
+    assert res.success, res.message
+    # [theta, theta_dot, z]' = A [theta, theta_dot, z] + b
+    A = np.array([[0.0, 1.0, 0.0], [-KP / inertia, -KD / inertia, KI / inertia], [-1.0, 0.0, 0.0]])
+    b = np.array([0.0, KP * R / inertia, R])
+    xs = np.linalg.solve(A, -b)                               # the equilibrium: theta = R
+    ref = np.array([xs + scipy.linalg.expm(A * tk) @ (np.array([0.0, 0.0, 0.01]) - xs) for tk in tt])
+    assert np.abs(res["theta1"] - ref[:, 0]).max() < 1e-7
+    zs = res.stats["controller_state"]
+    assert zs.shape == (tt.size, 1) and np.abs(zs[:, 0] - ref[:, 2]).max() < 1e-7
+    np.testing.assert_allclose(res.u[:, 0], KP * (R - res["theta1"]) - KD * res["theta1_dot"] + KI * zs[:, 0],
+                               atol=1e-12)
+
+
+def test_a_law_with_states_bad_input(rigid_arm):
+    y, t, z = ca.SX.sym("y", 2), ca.SX.sym("t"), ca.SX.sym("z", 2)
+    law = ca.Function("k", [y, t, z], [-y[0], z])
+    grid = np.linspace(0.0, 0.1, 3)
+    with pytest.raises(ValueError, match="rate"):
+        fm.simulate_closed_loop(rigid_arm, grid, law, rate=100.0)
+    with pytest.raises(ValueError, match="controller_x0"):
+        fm.simulate_closed_loop(rigid_arm, grid, law, controller_x0=[0.0])
+    with pytest.raises(ValueError, match="controller_x0"):
+        fm.simulate_closed_loop(rigid_arm, grid, pd_law(), controller_x0=[0.0])
+    with pytest.raises(ValueError, match="z_dot"):
+        fm.simulate_closed_loop(rigid_arm, grid, ca.Function("k", [y, t, z], [-y[0]]))
+    with pytest.raises(ValueError, match="z_dot"):
+        fm.simulate_closed_loop(rigid_arm, grid, ca.Function("k", [y, t, z], [-y[0], z[0]]))
 
 
 # --------------------------------------------------------------------------
