@@ -24,6 +24,7 @@ string of ``EstimatorSettings`` keywords).  A radius above 1 grows.
 Run:  python benchmarks/mpc_estimator.py [--payloads 0.8 1.0 1.2] [--tip-links 2]
       (~30 s per closed-loop run on 2 shared cores; 9 runs by default)
       python benchmarks/mpc_estimator.py --radius "" "model='optimizer'"   (~1-2 min)
+      add --integral-time 0.2 (or --no-integral) for the MPC with (without) integral action
 """
 
 from __future__ import annotations
@@ -48,15 +49,18 @@ TORQUE_LIMIT = [20.0, 10.0]
 def spectral_radii(model, mpc, payloads, settings) -> dict:
     """Spectral radius of the loop linearised at the goal, per payload: state feedback, then each filter."""
     om, p = mpc.optimizer_model, model.params
-    # the MPC's unconstrained first step is the regulator of z = [dx, u_prev] (ocp.MPC.augmented):
-    # c = -Kz dx - Ku u_prev, u = u_prev + c
-    Aa, Ba, Qa, Ra, Na = mpc.augmented(mpc.A_goal, mpc.B_goal, mpc.Q, mpc.R, mpc.R_rate)
+    # the MPC's unconstrained first step is the regulator of z = [dx, u_prev(, xi)] (ocp.MPC.augmented):
+    # c = -Kz dx - Ku u_prev (- Ki xi), u = u_prev + c; with integral action xi+ = xi + h C_int dx
+    Aa, Ba, Qa, Ra, Na = mpc.augmented(mpc.A_goal, mpc.B_goal, mpc.Q, mpc.R, mpc.R_rate, mpc.C_int, mpc.Q_int,
+                                       mpc.h)
     P = scipy.linalg.solve_discrete_are(Aa, Ba, Qa, Ra, s=Na)
     Ka = np.linalg.solve(Ra + Ba.T @ P @ Ba, Ba.T @ P @ Aa + Na.T)
     nxr = mpc.A_goal.shape[0]
-    K, Ku = Ka[:, :nxr], Ka[:, nxr:]
-    nu = Ku.shape[0]
+    nu = mpc.B_goal.shape[1]
+    ni = mpc.C_int.shape[0]
+    K, Ku, Ki = Ka[:, :nxr], Ka[:, nxr:nxr + nu], Ka[:, nxr + nu:]
     I_u = np.eye(nu)
+    hC = mpc.h * mpc.C_int
     M = np.asarray(model.mass_matrix(fm.static_equilibrium(model, GOAL).x[:model.nq]))
     Pb = om.basis
     proj = np.linalg.solve(Pb.T @ M @ Pb, Pb.T @ M)
@@ -69,8 +73,9 @@ def spectral_radii(model, mpc, payloads, settings) -> dict:
         xp = fm.static_equilibrium(plant, GOAL).x
         lm = fm.linearize(plant, xp, np.zeros(plant.nu))
         Ap, Bp = mpc._discretise(np.asarray(lm.A), np.asarray(lm.B))
-        # state feedback: plant x, previous correction u_prev
-        loop = np.block([[Ap - Bp @ K @ Pi, Bp @ (I_u - Ku)], [-K @ Pi, I_u - Ku]])
+        # state feedback: plant x, previous correction u_prev, integral xi
+        loop = np.block([[Ap - Bp @ K @ Pi, Bp @ (I_u - Ku), -Bp @ Ki], [-K @ Pi, I_u - Ku, -Ki],
+                         [hC @ Pi, np.zeros((ni, nu)), np.eye(ni)]])
         row = [max(abs(np.linalg.eigvals(loop)))]
         for kf in filters:
             Af, Bf, C, Q, R = kf.A[-1], kf.B[-1], kf.C[-1], kf.Qw[-1], kf.R
@@ -81,11 +86,13 @@ def spectral_radii(model, mpc, payloads, settings) -> dict:
             Cp = np.asarray(ca.Function("Cp", [xs], [ca.jacobian(h(xs, np.zeros(plant.nu)), xs)])(xp))[kf.rows]
             Pk = Pi if kf.filter_model.nx == model.nx else np.eye(om.nx)
             IL = np.eye(Af.shape[0]) - L @ C
-            # plant x, prior xm, previous correction up:  xhat = IL xm + L Cp x,  u = (I - Ku) up - K Pk xhat
-            Fx, Fm, Fu = -K @ Pk @ L @ Cp, -K @ Pk @ IL, I_u - Ku
-            loop = np.block([[Ap + Bp @ Fx, Bp @ Fm, Bp @ Fu],
-                             [Af @ L @ Cp + Bf @ Fx, Af @ IL + Bf @ Fm, Bf @ Fu],
-                             [Fx, Fm, Fu]])
+            # plant x, prior xm, previous correction up, integral xi:  xhat = IL xm + L Cp x,
+            # u = (I - Ku) up - K Pk xhat - Ki xi,  xi+ = xi + h C Pk xhat
+            Fx, Fm, Fu, Fi = -K @ Pk @ L @ Cp, -K @ Pk @ IL, I_u - Ku, -Ki
+            loop = np.block([[Ap + Bp @ Fx, Bp @ Fm, Bp @ Fu, Bp @ Fi],
+                             [Af @ L @ Cp + Bf @ Fx, Af @ IL + Bf @ Fm, Bf @ Fu, Bf @ Fi],
+                             [Fx, Fm, Fu, Fi],
+                             [hC @ Pk @ L @ Cp, hC @ Pk @ IL, np.zeros((ni, nu)), np.eye(ni)]])
             row.append(max(abs(np.linalg.eigvals(loop))))
         out[f] = row
     return out
@@ -97,18 +104,23 @@ def main() -> None:
     ap.add_argument("--tip-links", type=int, nargs="+", default=None,
                     help="links whose tip gauge the filter uses (default all)")
     ap.add_argument("--loops", nargs="+", default=["state", "KF", "KF+noise"], help="which feedbacks to run")
+    ap.add_argument("--integral-time", type=float, default=ocp.MPCSettings().integral_time,
+                    help="MPCSettings.integral_time [s] (integral action)")
+    ap.add_argument("--no-integral", action="store_true", help="MPCSettings(integral_time=None)")
     ap.add_argument("--radius", nargs="*", default=None,
                     help="print the linearised loop's spectral radius at the goal for these filter settings")
     args = ap.parse_args()
 
     print(f"load average: {os.getloadavg()}")
+    mset = ocp.MPCSettings(integral_time=None if args.no_integral else args.integral_time)
+    print(f"MPC integral action: integral_time = {mset.integral_time}")
     p = dataclasses.replace(fm.ManipulatorParams.paper(payload=True), gravity=0.0)
     model = fm.FlexibleManipulator(p)
     ts = time.perf_counter()
     sol = ocp.RestToRest(model, START, GOAL, DURATION, torque_limit=TORQUE_LIMIT).solve()
     print(f"optimised move solved in {time.perf_counter() - ts:.1f} s: success={sol.success}")
     if args.radius is not None:
-        mpc = ocp.MPC(model, sol, start=START, goal=GOAL, torque_limit=TORQUE_LIMIT)
+        mpc = ocp.MPC(model, sol, start=START, goal=GOAL, torque_limit=TORQUE_LIMIT, settings=mset)
         specs = args.radius or [""]
         settings = [ocp.EstimatorSettings(**eval(f"dict({spec})")) for spec in specs]
         radii = spectral_radii(model, mpc, args.payloads, settings)
@@ -119,8 +131,9 @@ def main() -> None:
         return
     est = ocp.EstimatorSettings(tip_links=args.tip_links)
     ts = time.perf_counter()
-    mpcs = {"state": ocp.MPC(model, sol, start=START, goal=GOAL, torque_limit=TORQUE_LIMIT)}
-    mpcs["KF"] = ocp.MPC(model, sol, start=START, goal=GOAL, torque_limit=TORQUE_LIMIT, estimator=est)
+    mpcs = {"state": ocp.MPC(model, sol, start=START, goal=GOAL, torque_limit=TORQUE_LIMIT, settings=mset)}
+    mpcs["KF"] = ocp.MPC(model, sol, start=START, goal=GOAL, torque_limit=TORQUE_LIMIT, estimator=est,
+                         settings=mset)
     print(f"two MPCs built in {time.perf_counter() - ts:.1f} s; {mpcs['KF'].estimator!r}")
     noise = est.simulation_noise()
     head = (f"{'payload':>7s} {'feedback':9s} {'tip-2 peak [m]':>15s} {'EE error [m]':>13s} {'peak |tau| [N m]':>17s} "

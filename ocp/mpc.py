@@ -72,11 +72,27 @@ Known limits (measured)
   too, makes only the nominal loop neutral.  With the estimator the radius
   is 1.0019 / 1.0000 / 1.0099: that loop still grows off-nominal
   (:mod:`ocp.estimator`).
-* **No integral action.**  After the move the QP is linearised about the
-  goal's holding torque, while the feed-forward holds the move's last torque.
-  Under gravity, for a move whose last torque is not exactly the holding
-  torque of the full model (e.g. the unshaped move's rigid-arm torque), the
-  difference stays as a small offset (one-link arm, g = 9.81: 2.4e-5 m).
+* **Integral action is off by default.**  After the move the QP is
+  linearised about the goal's holding torque, while the feed-forward holds
+  the move's last torque.  Under gravity, for a move whose last torque is
+  not exactly the plant's holding torque (the unshaped move's rigid-arm
+  torque; any move on an arm with a payload error), the difference stays as
+  an offset.  ``MPCSettings(integral_time=...)`` removes it the standard
+  way: the QP's state carries the integral ``xi`` of the shaft-angle error
+  (``xi_{j+1} = xi_j + h dtheta_j``, cost ``h angle_weight / integral_time^2
+  |xi|^2``, in the Riccati terminal cost too); the controller keeps ``xi``
+  from sample to sample and freezes it while the drive saturates
+  (conditional integration, no wind-up).  Measured on the one-link test arm
+  at g = 9.81, unshaped move, 2 s after it (one-off runs; ``tests/test_mpc.py``
+  checks it 1.5 s after): nominal
+  payload 7.4e-5 rad / 4.1e-5 m off without it, 2e-7 rad / 2.6e-8 m with
+  0.2 s; 1.3x payload 5.0e-3 rad / 2.8e-3 m, and 1.7e-7 rad / 3.3e-8 m.
+  It is not on by default because it degrades the filtered loop at rest on
+  the paper arm (``benchmarks/mpc_estimator.py --radius "" --integral-time
+  T``, spectral radius at 0.8x / 1x / 1.2x: without 1.0019 / 1.0000 /
+  1.0099; 0.2 s 1.0021 / 1.0000 / 1.0108; 0.5 s 1.0020 / 1.0000 /
+  1.0103); with state feedback the radius is unchanged (1.0002 / 1.0000 /
+  1.0000).
 
 The solve time of every step (the QP alone, and the whole controller call:
 projection, data, solve) is recorded in :class:`MPCRun`.  By default the
@@ -141,6 +157,10 @@ class MPCSettings:
         modes the optimiser model leaves out (module docstring: with 0 the
         loop at rest grows by up to 1.2 % per sample off-nominal, with 0.1 by
         0.015 %).
+    integral_time : float or None
+        Integral action (offset-free tracking): the QP carries the integral
+        of the shaft-angle error, weighted ``angle_weight / integral_time^2``
+        [s] (> 0, needs ``angle_weight`` > 0); None: no integral action.
     solver : {"fatrop", "ipopt"}
         Solver of the QP (both through CasADi's ``nlpsol``).
     max_iter : int
@@ -155,6 +175,7 @@ class MPCSettings:
     angle_weight: float = 3e4
     torque_weight: float = 1e-4
     rate_weight: float = 0.1
+    integral_time: float | None = None
     solver: str = "fatrop"
     max_iter: int = 50
     tol: float = 1e-8
@@ -166,6 +187,8 @@ class MPCSettings:
                  "angle_weight": _v.real("angle_weight", self.angle_weight, low=0.0),
                  "torque_weight": _v.positive("torque_weight", self.torque_weight),
                  "rate_weight": _v.real("rate_weight", self.rate_weight, low=0.0),
+                 "integral_time": (None if self.integral_time is None
+                                   else _v.positive("integral_time", self.integral_time)),
                  "solver": _v.choice("solver", self.solver, _QP_SOLVERS),
                  "max_iter": _v.integer("max_iter", self.max_iter, low=1),
                  "tol": _v.positive("tol", self.tol)}
@@ -175,6 +198,9 @@ class MPCSettings:
         if samples < 1.0 - 1e-9 or samples > 1000:
             raise ValueError(f"horizon must hold 1 to 1000 samples of 1/rate = {1 / self.rate:g} s, "
                              f"got {self.horizon!r} s ({samples:.4g} samples)")
+        if self.integral_time is not None and self.angle_weight == 0:
+            raise ValueError("integral_time: the integral's weight is angle_weight / integral_time^2, and "
+                             "angle_weight is 0; give angle_weight > 0 or integral_time=None")
         if self.energy_weight == 0 and self.angle_weight == 0:
             raise ValueError("energy_weight and angle_weight are both 0: the controller would not act; "
                              "give at least one > 0")
@@ -414,9 +440,16 @@ class MPC:
         Q = scipy.linalg.block_diag(Kp, M) * self.h
         R = s.torque_weight * np.eye(om.nu)
         R_rate = s.rate_weight * np.eye(om.nu)
-        # the QP's state is z = [dx, u_prev] and its control the change of the correction, so the terminal
-        # cost solves the Riccati equation of that system (stage cost dx'Q dx + u'R u + du'R_rate du)
-        Aa, Ba, Qa, Ra, Na = self.augmented(self.A_goal, self.B_goal, Q, R, R_rate)
+        # integral action: xi_{j+1} = xi_j + h C dx_j, the shaft-angle errors' integral, cost xi' Q_int xi
+        th = list(om.theta_indices)
+        ni = len(th) if s.integral_time is not None else 0
+        self.C_int = np.zeros((ni, om.nx))
+        self.C_int[np.arange(ni), th[:ni]] = 1.0
+        self.Q_int = (self.h * s.angle_weight / s.integral_time**2 * np.eye(ni) if ni else np.zeros((0, 0)))
+        # the QP's state is z = [dx, u_prev(, xi)] and its control the change of the correction, so the
+        # terminal cost solves the Riccati equation of that system (stage cost dx'Q dx + u'R u + du'R_rate du
+        # (+ xi'Q_int xi))
+        Aa, Ba, Qa, Ra, Na = self.augmented(self.A_goal, self.B_goal, Q, R, R_rate, self.C_int, self.Q_int, self.h)
         try:
             P = scipy.linalg.solve_discrete_are(Aa, Ba, Qa, Ra, s=Na)
             self.terminal_cost = "riccati"
@@ -426,21 +459,32 @@ class MPC:
         self.Q, self.R, self.R_rate, self.P = Q, R, R_rate, 0.5 * (P + P.T)
 
     @staticmethod
-    def augmented(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray,
-                  R_rate: np.ndarray) -> tuple[np.ndarray, ...]:
+    def augmented(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, R_rate: np.ndarray,
+                  C_int: np.ndarray | None = None, Q_int: np.ndarray | None = None,
+                  h: float | None = None) -> tuple[np.ndarray, ...]:
         """The QP's system in ``z = [dx, u_prev]`` with the change ``c`` of the correction as control.
 
         ``u = u_prev + c``; stage cost ``dx'Q dx + u'R u + c'R_rate c = z'Qa z + c'Ra c + 2 z'Na c``.
+        With integral action (``C_int`` with at least one row, ``Q_int``, ``h``) the state is
+        ``z = [dx, u_prev, xi]`` with ``xi_{j+1} = xi_j + h C_int dx_j`` and the cost has ``xi'Q_int xi``.
 
         Returns
         -------
         Aa, Ba, Qa, Ra, Na : numpy.ndarray
         """
         nx, nu = B.shape
+        ni = 0 if C_int is None else C_int.shape[0]
+        if ni and (Q_int is None or h is None):
+            raise ValueError("augmented: integral action needs Q_int and h with C_int")
         Aa = np.block([[A, B], [np.zeros((nu, nx)), np.eye(nu)]])
         Ba = np.vstack([B, np.eye(nu)])
         Qa = scipy.linalg.block_diag(Q, R)
         Na = np.vstack([np.zeros((nx, nu)), R])
+        if ni:
+            Aa = np.block([[Aa, np.zeros((nx + nu, ni))], [h * C_int, np.zeros((ni, nu)), np.eye(ni)]])
+            Ba = np.vstack([Ba, np.zeros((ni, nu))])
+            Qa = scipy.linalg.block_diag(Qa, Q_int)
+            Na = np.vstack([Na, np.zeros((ni, nu))])
         return Aa, Ba, Qa, R + R_rate, Na
 
     def _build_qp(self) -> None:
@@ -453,24 +497,31 @@ class MPC:
         """
         om, H = self.optimizer_model, self.n_horizon
         nx, nu = om.nx, om.nu
-        nz = nx + nu
+        ni = self.C_int.shape[0]
+        nz = nx + nu + ni
         z = [ca.SX.sym(f"z{j}", nz) for j in range(H + 1)]
         c = [ca.SX.sym(f"c{j}", nu) for j in range(H)]
-        dx0, u_prev = ca.SX.sym("dx0", nx), ca.SX.sym("u_prev", nu)
+        dx0, u_prev, xi0 = ca.SX.sym("dx0", nx), ca.SX.sym("u_prev", nu), ca.SX.sym("xi0", ni)
+        Cint, Qint = ca.DM(self.C_int), ca.DM(self.Q_int)
         Ap = [ca.SX.sym(f"A{j}", nx, nx) for j in range(H)]
         Bp = [ca.SX.sym(f"B{j}", nx, nu) for j in range(H)]
         Q, R, Rr, P = ca.DM(self.Q), ca.DM(self.R), ca.DM(self.R_rate), ca.DM(self.P)
         w, g, J = [], [], 0
         for j in range(H):
             w += [z[j], c[j]]
-            d, u = z[j][:nx], z[j][nx:] + c[j]
-            g.append(z[j + 1] - ca.vertcat(ca.mtimes(Ap[j], d) + ca.mtimes(Bp[j], u), u))
+            d, u, xi = z[j][:nx], z[j][nx:nx + nu] + c[j], z[j][nx + nu:]
+            nxt = [ca.mtimes(Ap[j], d) + ca.mtimes(Bp[j], u), u]
+            if ni:
+                nxt.append(xi + self.h * ca.mtimes(Cint, d))
+            g.append(z[j + 1] - ca.vertcat(*nxt))
             if j == 0:
-                g.append(z[0] - ca.vertcat(dx0, u_prev))     # stage 0's path rows after its gap rows
+                g.append(z[0] - ca.vertcat(dx0, u_prev, xi0))     # stage 0's path rows after its gap rows
             J += ca.bilin(Q, d, d) + ca.bilin(R, u, u) + ca.bilin(Rr, c[j], c[j])
+            if ni:
+                J += ca.bilin(Qint, xi, xi)
         w.append(z[H])
         J += ca.bilin(P, z[H], z[H])
-        p = ca.vertcat(dx0, u_prev, *[ca.vec(a) for a in Ap], *[ca.vec(b) for b in Bp])
+        p = ca.vertcat(dx0, u_prev, xi0, *[ca.vec(a) for a in Ap], *[ca.vec(b) for b in Bp])
         nlp = {"x": ca.vertcat(*w), "p": p, "f": J, "g": ca.vertcat(*g)}
         s = self.settings
         if s.solver == "fatrop":
@@ -494,6 +545,7 @@ class MPC:
         self._log: dict[str, list] = {"t": [], "solve": [], "step": [], "iter": [], "fallback": [], "msg": [],
                                       "dx": []}
         self._du_applied: np.ndarray | None = None
+        self._xi = np.zeros(self.C_int.shape[0])        # integral of the shaft-angle error (integral action)
         if getattr(self, "estimator", None) is not None:
             self.estimator.k = None
 
@@ -587,7 +639,8 @@ class MPC:
         om, nu = self.optimizer_model, self.optimizer_model.nu
         As, Bs = self._window(k)
         u_prev = np.zeros(nu) if self._du_applied is None else self._du_applied
-        p = np.concatenate([dx0, u_prev] + [a.ravel(order="F") for a in As] + [b.ravel(order="F") for b in Bs])
+        p = np.concatenate([dx0, u_prev, self._xi] + [a.ravel(order="F") for a in As]
+                           + [b.ravel(order="F") for b in Bs])
         lbw, ubw = np.full(self._nw, -np.inf), np.full(self._nw, np.inf)
         for j, o in enumerate(self._u_offsets):
             uf = self._sample_feedforward(k + j)
@@ -625,6 +678,10 @@ class MPC:
         du = np.asarray(du, float)
         uf = self._sample_feedforward(k)
         self._du_applied = np.clip(uf + du, -self.torque_limit, self.torque_limit) - uf
+        if self._xi.size and np.allclose(self._du_applied, du, rtol=0.0, atol=1e-9 * (1.0 + np.abs(du).max())):
+            # the integral of the error over this sample, as the QP predicts it; frozen while the drive
+            # saturates (conditional integration: no wind-up)
+            self._xi = self._xi + self.h * (self.C_int @ dx0)
         self._log["t"].append(float(t))
         self._log["solve"].append(solve)
         self._log["iter"].append(iters)

@@ -13,6 +13,7 @@ References that are not the controller itself:
 
 from __future__ import annotations
 
+import dataclasses
 
 import numpy as np
 import pytest
@@ -140,6 +141,9 @@ def test_state_output_and_its_noise(one_link_arm):
     ({"angle_weight": -1.0}, ValueError, "angle_weight"),
     ({"max_iter": 0}, ValueError, "max_iter"),
     ({"tol": True}, TypeError, "tol"),
+    ({"integral_time": 0.0}, ValueError, "integral_time"),
+    ({"integral_time": "slow"}, TypeError, "integral_time"),
+    ({"integral_time": 0.2, "angle_weight": 0.0}, ValueError, "integral_time"),
 ])
 def test_settings_bad_input(kwargs, exc, words):
     with pytest.raises(exc, match=words):
@@ -232,3 +236,104 @@ def test_an_active_torque_limit_holds(one_link_arm, move, solver):
     m0 = ocp.MPC(one_link_arm, move, start=START, goal=GOAL, torque_limit=LIMIT,
                  settings=ocp.MPCSettings(solver=solver, rate_weight=0.0))
     np.testing.assert_allclose(uf + m0.correction(x, t), [LIMIT], rtol=1e-6)
+
+
+# ---------------------------------------------------------------------------- a reference blended into the goal
+def test_a_move_that_does_not_end_at_rest_is_blended_into_the_goal(one_link_arm):
+    """The unshaped move is a rigid-arm design: the flexible arm ends it off the goal and still turning.
+
+    The MPC's reference adds to the nominal response's shaft angle a correction that must be (as the servo's) a
+    quintic in ``tau = t / T`` that starts with zero value, slope and curvature and ends with the end error ``delta``,
+    the rate ``-v_end`` and zero curvature, so the reference ends at the goal at rest; its rate is the correction's
+    derivative.  The closed loop on the nominal arm then ends far closer to the goal than the open-loop move.
+    """
+    move = ocp.unshaped_move(one_link_arm, START, GOAL, T)
+    m = ocp.MPC(one_link_arm, move, start=START, goal=GOAL, torque_limit=LIMIT)
+    om, th = m.optimizer_model, one_link_arm.theta_indices[0]
+    tho, thdo = om.theta_indices[0], om.nq + om.theta_indices[0]
+    end = m.x_nominal[-1]
+    assert abs(end[th] - GOAL[0]) > 1e-4 and abs(end[one_link_arm.nq + th]) > 1e-2       # not at rest on the goal
+    k_end = int(round(T / m.h))
+    assert m.x_nominal.shape[0] == k_end + 1
+    proj = np.array([om.project(x) for x in m.x_nominal])
+    np.testing.assert_allclose(m.x_ref[k_end], m.x_goal, atol=1e-12)                      # the goal at rest at T
+    delta, v_end = GOAL[0] - proj[-1, tho], proj[-1, thdo]
+    tau = np.arange(k_end + 1) * m.h / T
+    corr = m.x_ref[:k_end + 1, tho] - proj[:, tho]
+    corr_rate = m.x_ref[:k_end + 1, thdo] - proj[:, thdo]
+    c = np.polynomial.Polynomial.fit(tau, corr, 5, domain=[0, 1], window=[0, 1])
+    assert np.abs(c(tau) - corr).max() < 1e-9 * abs(delta)                                  # a quintic
+    d1, d2 = c.deriv(1), c.deriv(2)
+    scale = abs(delta) + abs(v_end) * T
+    for value, want in [(c(0), 0), (d1(0), 0), (d2(0), 0), (c(1), delta), (d1(1) / T, -v_end), (d2(1), 0)]:
+        assert abs(value - want) < 1e-7 * scale
+    np.testing.assert_allclose(corr_rate[:-1], d1(tau[:-1]) / T, atol=1e-8 * scale / T)
+    assert abs(corr_rate[-1] + v_end) < 1e-12                                              # at rest at T
+    r = m.residual(one_link_arm, settle=0.5, rtol=1e-8, atol=1e-10, samples_per_second=500)
+    open_ = ocp.residual_vibration(one_link_arm, move, T, settle=0.5, goal=GOAL, rtol=1e-8, atol=1e-10)
+    assert r.success and r.run.fallback_steps == []
+    assert r.end_effector_error < 1e-5 and r.end_effector_error < 0.1 * open_.end_effector_error
+    assert np.all(r.peak_torque <= LIMIT + 1e-9)
+
+
+# ---------------------------------------------------------------------------- gravity and integral action
+@pytest.fixture(scope="module")
+def gravity_arms(one_link_arm):
+    """The small arm in a vertical plane (g = 9.81), nominal and with a 1.3x payload."""
+    p = dataclasses.replace(one_link_arm.params, gravity=9.81)
+    heavy = dataclasses.replace(p, payload=dataclasses.replace(p.payload, mass=1.3 * p.payload.mass))
+    return fm.FlexibleManipulator(p), fm.FlexibleManipulator(heavy)
+
+
+@pytest.mark.parametrize("plant_index", [0, 1], ids=["nominal", "1.3x payload"])
+def test_under_gravity_integral_action_ends_on_the_goal(gravity_arms, plant_index):
+    """Under gravity the arm must hold the goal with its own holding torque (``fm.static_equilibrium``).
+
+    The unshaped move's last torque is the rigid arm's holding torque with the nominal payload, which is neither the
+    flexible arm's nor (1.3x payload) the plant's: without integral action the loop settles off the goal (measured
+    7e-5 rad nominal, 5e-3 rad at 1.3x); with it, the shaft ends on the goal and the torque is the plant's holding
+    torque.
+    """
+    arm, _ = gravity_arms
+    plant = gravity_arms[plant_index]
+    move = ocp.unshaped_move(arm, START, GOAL, T)
+    hold = fm.static_equilibrium(plant, GOAL)
+    ends = {}
+    for it in (None, 0.2):
+        m = ocp.MPC(arm, move, start=START, goal=GOAL, torque_limit=LIMIT,
+                    settings=ocp.MPCSettings(integral_time=it))
+        r = m.residual(plant, settle=1.5, rtol=1e-8, atol=1e-10, samples_per_second=200)
+        assert r.success and r.run.fallback_steps == []
+        assert np.all(r.peak_torque <= LIMIT + 1e-9)
+        ends[it] = (r.simulation["theta1"][-1] - GOAL[0], r.end_effector_error, r.simulation.u[-1, 0])
+    assert abs(ends[None][0]) > 3e-5                                    # the offset without integral action
+    theta_err, ee, u_end = ends[0.2]
+    assert abs(theta_err) < 1e-5 and ee < 1e-5, ends                 # measured 2e-6 rad at 1.3x (still settling)
+    assert u_end == pytest.approx(float(hold.u[0]), abs=1e-3), (u_end, hold.u)
+
+
+def test_unconstrained_step_with_integral_action_is_the_lqr_gain(one_link_arm, move):
+    """With the integral of the shaft-angle error in the QP's state, the unconstrained step is the regulator of
+    ``[dx, u_prev, xi]`` from ``scipy.linalg.solve_discrete_are``, and the integral advances by ``h dtheta``."""
+    m = ocp.MPC(one_link_arm, move, start=START, goal=GOAL, torque_limit=1e6,
+                settings=ocp.MPCSettings(horizon=0.04, integral_time=0.3))
+    x, dx = _perturbed_goal_state(m, one_link_arm)
+    A, B, Q, R, Rr = m.A_goal, m.B_goal, m.Q, m.R, m.R_rate
+    nx, nu = B.shape
+    C = np.zeros((nu, nx))
+    C[0, m.optimizer_model.theta_indices[0]] = 1.0
+    Qi = m.h * m.settings.angle_weight / 0.3**2 * np.eye(nu)
+    Aa = np.block([[A, B, np.zeros((nx, nu))], [np.zeros((nu, nx)), np.eye(nu), np.zeros((nu, nu))],
+                   [m.h * C, np.zeros((nu, nu)), np.eye(nu)]])
+    Ba = np.vstack([B, np.eye(nu), np.zeros((nu, nu))])
+    Qa = scipy.linalg.block_diag(Q, R, Qi)
+    Na = np.vstack([np.zeros((nx, nu)), R, np.zeros((nu, nu))])
+    Ra = R + Rr
+    P = scipy.linalg.solve_discrete_are(Aa, Ba, Qa, Ra, s=Na)
+    K = np.linalg.solve(Ra + Ba.T @ P @ Ba, Ba.T @ P @ Aa + Na.T)
+    du = m.correction(x, 10 * T)
+    z = np.concatenate([dx, np.zeros(nu), np.zeros(nu)])
+    np.testing.assert_allclose(du, -K @ z, rtol=1e-5, atol=1e-9 * np.abs(K @ z).max())
+    du2 = m.correction(x, 10 * T + m.h)                       # the integral now holds h * dtheta of the first step
+    z2 = np.concatenate([dx, du, m.h * (C @ dx)])
+    np.testing.assert_allclose(du2, du - K @ z2, rtol=1e-5, atol=1e-9 * np.abs(K @ z2).max())
