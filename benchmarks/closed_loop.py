@@ -19,9 +19,16 @@ limits; nominal MPC below ZVD open loop and within 0.1 mm) and the
 distribution of the MPC's QP solve times over every step of every run.
 
 The servo's torque saturates at the drive limits (20, 10) N m (``torque_limit``
-of ``fm.simulate_closed_loop``; ``--no-saturation`` to lift it).
+of ``fm.simulate_closed_loop``; ``--no-saturation`` to lift it), and the
+servo is told them (``ocp.servo(..., torque_limit=)``), so it retimes its
+reference while a drive saturates (``retime``, 20 ms; ``--retime`` to
+change, ``--no-retime`` for the plain PD).  Measured with
+``--no-mpc --full`` (72 runs, load 2-3 on 2 cores): every move ends within
+0.1 mm of the goal at every payload; the smooth move, the only one that
+saturates, ends 7.8e-5 m off at worst (1.2x; 1.25e-4 m with the plain PD).
 
 Run:  python benchmarks/closed_loop.py [--full] [--kp 300] [--kd 20] [--no-optimised] [--no-saturation] [--no-mpc]
+                                       [--retime 0.02 | --no-retime] [--payloads 1.2 ...] [--moves smooth ...]
       (default: payloads 0.8, 1.0, 1.2, ~10 min on 2 shared cores; --full: the 9-point grid, ~30 min)
 """
 
@@ -37,6 +44,7 @@ import numpy as np
 
 import flexmanip as fm
 import ocp
+from ocp.servo import RETIME as SERVO_RETIME
 
 START, GOAL, DURATION, SETTLE = [0.0, 0.0], [math.pi / 2, math.pi / 4], 1.0, 1.0
 TORQUE_LIMIT = [20.0, 10.0]
@@ -60,11 +68,20 @@ def main() -> None:
     ap.add_argument("--kd", type=float, nargs="+", default=[20.0], help="servo D gain(s) [N m s/rad]")
     ap.add_argument("--no-optimised", action="store_true", help="skip the RestToRest move (~15 s solve)")
     ap.add_argument("--no-mpc", action="store_true", help="skip the MPC runs")
+    ap.add_argument("--retime", type=float, default=SERVO_RETIME,
+                    help="time constant [s] of the servo's reference clock (ocp.servo's retime)")
+    ap.add_argument("--no-retime", action="store_true", help="the servo's reference runs on t (retime=None)")
+    ap.add_argument("--payloads", type=float, nargs="+", help="payload factors to run (overrides --full)")
+    ap.add_argument("--moves", nargs="+", choices=["unshaped", "ZVD", "smooth", "optimised"],
+                    help="moves to run (default: all)")
     args = ap.parse_args()
 
     p = dataclasses.replace(fm.ManipulatorParams.paper(payload=True), gravity=0.0)
     model = fm.FlexibleManipulator(p)
     factors = list(np.linspace(0.8, 1.2, 9)) if args.full else [0.8, 1.0, 1.2]
+    if args.payloads:
+        factors = list(args.payloads)
+    retime = None if args.no_retime else args.retime
     limit = None if args.no_saturation else TORQUE_LIMIT
     kp, kd = np.array(args.kp), np.array(args.kd)
 
@@ -80,16 +97,19 @@ def main() -> None:
         print(f"optimised move solved in {time.perf_counter() - ts:.1f} s: success={sol.success}, "
               f"residual {sol.residual:.2e} m")
         moves["optimised"] = sol
+    if args.moves:
+        moves = {k: v for k, v in moves.items() if k in args.moves}
     servos, mpcs = {}, {}
     for name, mv in moves.items():
-        servos[name] = ocp.servo(model, mv, kp, kd, start=START, goal=GOAL)
+        servos[name] = ocp.servo(model, mv, kp, kd, start=START, goal=GOAL, torque_limit=limit, retime=retime)
         if not args.no_mpc:
             mpcs[name] = ocp.MPC(model, mv, start=START, goal=GOAL, torque_limit=TORQUE_LIMIT)
     print(f"moves and servo references built in {time.perf_counter() - t0:.1f} s")
     bw = math.sqrt(kp[0] / np.diag(np.asarray(ocp.baselines.rigid_model(model).mass_matrix(GOAL)))[0]) / (2 * math.pi)
     print(f"servo gains kp = {kp.tolist()} N m/rad, kd = {kd.tolist()} N m s/rad "
           f"(joint 1 bandwidth {bw:.2f} Hz on the rigid arm at the goal); servo torque saturated at "
-          f"{limit if limit else 'no limit'}\n")
+          f"{limit if limit else 'no limit'}; reference clock time constant (retime) "
+          f"{'off' if retime is None else f'{retime:g} s'}\n")
 
     head = f"{'move':10s} {'loop':6s} {'payload':>8s} {'tip-2 peak [m]':>15s} {'EE error [m]':>13s} {'peak |tau| [N m]':>17s}"
     print(head)
@@ -136,7 +156,7 @@ def main() -> None:
                  for (name, loop), w in worst.items() if loop == "servo")
     print(f"\ntarget (servo: every move ends within 0.1 mm of the goal at every payload): "
           f"{'met' if ok else 'NOT met'}; servo torques within |tau| <= {TORQUE_LIMIT}: {'yes' if within else 'no'}")
-    if mpcs:
+    if mpcs and ("ZVD", "servo") in worst:
         zvd_servo = worst[("ZVD", "servo")][0]
         # the MPC's own plan is the optimised move; the rigid-arm designs are tracked about a reference
         # blended into the goal (ocp.mpc), whose corrections cost vibration: printed, not the target
@@ -159,6 +179,9 @@ def main() -> None:
                 print(f"{label} (nominal payload, {name} under MPC: tip-2 residual < ZVD open loop {zvd_open:.3e} m, "
                       f"ends within 0.1 mm): {tip2:.3e} m, {ee:.3e} m -> "
                       f"{'met' if tip2 < zvd_open and ee <= 1e-4 else 'NOT met'}")
+    elif mpcs:
+        print("(the MPC targets compare with ZVD, which was not run)")
+    if mpcs:
         st = np.concatenate(solve_times) * 1e3
         print(f"\nMPC QP solve time per step ({mpcs[next(iter(mpcs))].settings.solver}, "
               f"{mpcs[next(iter(mpcs))].settings.rate:g} Hz, {st.size} steps, {fallbacks} fall-backs): "

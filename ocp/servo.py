@@ -27,6 +27,43 @@ profile):
   on the shaft encoders, as a :class:`casadi.Function` for
   :func:`flexmanip.simulate_closed_loop`.
 
+**Retiming under saturation** (``torque_limit=`` and ``retime=``, on by
+default when the drive limits are given).  A PD loop whose drive saturates
+keeps chasing a reference the arm cannot follow: on the reference problem
+the smooth move already uses joint 1's full 20 N m, so at 1.2x payload the
+arm falls 24 mrad behind while accelerating, the servo pushes on after the
+reference starts braking, the arm overtakes it by 64 mrad and, with the
+drive saturated again, cannot brake; it passes the goal by 12 mrad at the
+end of the move and swings 15 mrad back, and the servo's shaft loop on this
+arm (period 0.5 s, amplitude ratio 0.3 per half period) has not settled 1 s
+later (0.125 mm off the goal, 8.3e-4 m of tip-2 vibration).
+The cure the field uses for torque-limited path tracking is to retime the
+reference online (path-velocity control, Dahl & Nielsen 1990): the
+reference and the feed-forward run on a clock ``s`` (a state of the law,
+integrated with the arm by :func:`flexmanip.simulate_closed_loop`), and
+while the demand ``u_ff(s) + kp e + kd e_dot`` exceeds a drive limit,
+
+    ``ds/dt = clip(1 - lag / retime, 0, 2)``,  ``lag = e . theta_dot_ref(s) / max_t |theta_dot_ref|^2``
+
+with ``e = theta_ref(s) - theta``: ``lag`` is the least-squares time by
+which the arm trails the reference along its path (regularised by the
+path's peak speed, so it fades at the ends of the move), and the reference
+waits for a lagging arm (or catches up with a leading one) with the time
+constant ``retime`` (default 20 ms).  Otherwise ``ds/dt = 1``: a move that
+never saturates is tracked exactly as by the plain PD.  The reference
+reaches the goal when the clock reaches ``T`` (within a few ms of ``t = T``
+at 1.2x: the clock slows while accelerating and catches up while braking).
+Measured
+(``benchmarks/closed_loop.py --no-mpc --moves smooth --full``, 300/20,
+limits (20, 10) N m, load 3-5 on 2 cores): the smooth move at 1.2x ends
+7.8e-5 m from the goal (1.25e-4 before) with 5.3e-4 m of tip-2 residual
+(8.3e-4), at 1.15x 6.7e-5 m (9.9e-5); the moves that do not saturate
+(unshaped, ZVD, optimised) are unchanged.  An always-on clock (no
+saturation gate; a prototype with per-joint normalisation) was tried: the
+smooth move ended 4e-6 m off at 1.2x, but ZVD and unshaped at 1.2x
+vibrated 3-4x more (2.1e-4, 3.5e-4 m against 6.0e-5, 8.2e-5) and ended
+4e-5 m off.
+
 Gains (:func:`servo_gains`): ``kp = J w^2``, ``kd = 2 zeta J w`` per joint,
 with ``J`` the diagonal of the rigid arm's mass matrix at the goal and ``w = 2
 pi bandwidth``.  The trade-off (issue 14, paper arm): a stiff servo (300 N
@@ -36,7 +73,8 @@ ZVD's open-loop residual); a soft one (30, 4) leaves as much vibration and
 ends 8-21 mm off.  The servo cannot see the modes; the benchmark
 ``benchmarks/closed_loop.py`` measures both effects for every move.
 
-Sampled (``rate=`` in :meth:`Servo.simulate`) the D gain needs a fast loop: at
+Sampled (``rate=`` in :meth:`Servo.simulate`; the retimed servo is continuous
+only, so build a sampled one with ``retime=None``) the D gain needs a fast loop: at
 high frequency it acts on the motor shaft alone (through the flexible joint),
 so the digital loop is stable only while roughly ``kd T / J_shaft < 1``.
 Measured (one-off runs): 300/20 on the paper arm is unstable at 1 kHz and at
@@ -58,6 +96,9 @@ import flexmanip as fm
 from .baselines import _angles, rigid_model
 
 __all__ = ["Servo", "ServoResidual", "servo", "servo_gains"]
+
+#: default time constant [s] of the servo's reference clock (:func:`servo`'s ``retime``)
+RETIME = 0.02
 
 
 def _gain(name: str, value: Any, n: int) -> np.ndarray:
@@ -174,6 +215,16 @@ class Servo:
         The open-loop run of the model the reference came from.
     end_correction : numpy.ndarray (N,)
         ``goal - theta_nom(T)`` blended into the reference [rad].
+    retime : float or None
+        Time constant of the reference clock [s] (None: the reference runs
+        on ``t``; always None without ``torque_limit``).  With it,
+        ``controller`` is a law with one state, the clock ``s``: ``(y, t,
+        s) -> (u_fb, ds/dt)`` (start it at ``s = t0``), and ``u_fb``
+        includes ``u_ff(s) - u_ff(t)`` so that ``feedforward`` plus
+        ``controller`` is the servo's torque.
+    torque_limit : numpy.ndarray (N,) or None
+        The drive limits the servo knows [N m]; :meth:`simulate` saturates
+        at them unless given ``torque_limit=`` itself.
     """
 
     controller: ca.Function
@@ -186,6 +237,8 @@ class Servo:
     kd: np.ndarray
     nominal: Any = field(repr=False)
     end_correction: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    retime: float | None = None
+    torque_limit: np.ndarray | None = None
 
     def simulate(self, plant: fm.FlexibleManipulator, t: Any = None, *, settle: float = 1.0, x0: Any = None,
                  **kwargs: Any) -> fm.SimulationResult:
@@ -221,6 +274,16 @@ class Servo:
             t = np.linspace(0.0, end, max(int(round(end * 1000)), 2) + 1)
         if x0 is None:
             x0 = fm.static_equilibrium(plant, self.start).x
+        if self.torque_limit is not None and "torque_limit" not in kwargs:
+            kwargs["torque_limit"] = self.torque_limit
+        if self.retime is not None:
+            if kwargs.get("rate") is not None:
+                raise ValueError("rate: this servo's reference clock (retime=) is integrated continuously with "
+                                 "the arm; build it with ocp.servo(..., retime=None) to run it sampled")
+            if "controller_x0" in kwargs:
+                raise TypeError("controller_x0 is the servo's own (its clock starts at t[0]); "
+                                "unexpected keyword 'controller_x0'")
+            kwargs["controller_x0"] = [float(np.asarray(t, dtype=float).ravel()[0])]
         return fm.simulate_closed_loop(plant, t, self.controller, x0, feedforward=self.feedforward,
                                        outputs=("theta", "theta_dot"), **kwargs)
 
@@ -321,8 +384,8 @@ def _move_profile(move: Any, duration: Any) -> tuple[Any, float]:
 
 
 def servo(model: fm.FlexibleManipulator, move: Any, kp: Any, kd: Any, *, start: Any, goal: Any,
-          duration: float | None = None, samples_per_second: int = 1000, rtol: float = 1e-9,
-          atol: float = 1e-11) -> Servo:
+          duration: float | None = None, torque_limit: Any = None, retime: float | None = RETIME,
+          samples_per_second: int = 1000, rtol: float = 1e-9, atol: float = 1e-11) -> Servo:
     """Joint PD servo about ``move``'s reference, with its torque as feed-forward.
 
     Parameters
@@ -341,6 +404,18 @@ def servo(model: fm.FlexibleManipulator, move: Any, kp: Any, kd: Any, *, start: 
     duration : float, optional
         Move time [s]; default the solution's ``duration`` or the profile's
         last knot.
+    torque_limit : float or array_like (N,), optional
+        The drive limits ``|u_i| <= torque_limit_i`` [N m] (> 0).  The
+        servo retimes its reference while a drive saturates (``retime``),
+        and :meth:`Servo.simulate` saturates at them unless told otherwise.
+        None: no limits known, no retiming (a plain PD).
+    retime : float or None
+        Time constant [s] (> 0) of the reference clock: while the servo's
+        demand exceeds ``torque_limit`` on a joint, the reference and the
+        feed-forward run on a clock ``s`` with ``ds/dt = clip(1 - lag /
+        retime, 0, 2)``, ``lag`` the arm's lag behind the reference along
+        its path [s] (module docstring); otherwise ``ds/dt = 1``.  None:
+        they run on the time ``t`` (a plain PD about the reference).
     samples_per_second : int
         Samples of the nominal run the reference splines are fitted to (>= 50).
     rtol, atol : float
@@ -362,6 +437,13 @@ def servo(model: fm.FlexibleManipulator, move: Any, kp: Any, kd: Any, *, start: 
     profile, T = _move_profile(move, duration)
     kp, kd = _gain("kp", kp, n), _gain("kd", kd, n)
     start, goal = _angles("start", start, n), _angles("goal", goal, n)
+    if retime is not None:
+        retime = _number("retime", retime, 0.0)
+    limit = None
+    if torque_limit is not None:
+        limit = _gain("torque_limit", torque_limit, n)
+        if not np.all(limit > 0):
+            raise ValueError(f"torque_limit must be > 0, a number or {n} numbers (one per joint), got {torque_limit!r}")
     if isinstance(samples_per_second, bool) or not isinstance(samples_per_second, (int, np.integer)) \
             or samples_per_second < 50:
         raise ValueError(f"samples_per_second must be an integer >= 50, got {samples_per_second!r}")
@@ -395,7 +477,26 @@ def servo(model: fm.FlexibleManipulator, move: Any, kp: Any, kd: Any, *, start: 
     r_th, r_thd = ca.vertcat(*ref_th), ca.vertcat(*ref_thd)
     reference = ca.Function("servo_reference", [t], [r_th, r_thd], ["t"], ["theta_ref", "theta_dot_ref"])
     y = ca.MX.sym("y", 2 * n)
-    rt, rtd = reference(t)
-    u = ca.DM(kp) * (rt - y[:n]) + ca.DM(kd) * (rtd - y[n:])
-    controller = ca.Function("servo_pd", [y, t], [u], ["y", "t"], ["u"])
-    return Servo(controller, reference, profile, start, goal, T, kp, kd, nom, delta)
+    if retime is None or limit is None:
+        rt, rtd = reference(t)
+        u = ca.DM(kp) * (rt - y[:n]) + ca.DM(kd) * (rtd - y[n:])
+        controller = ca.Function("servo_pd", [y, t], [u], ["y", "t"], ["u"])
+    else:
+        # the clock s: the reference and the feed-forward at s; while the demand (clock running) exceeds a
+        # drive limit, the clock runs at 1 - lag / retime, lag = e.theta_dot_ref / max |theta_dot_ref|^2 the
+        # least-squares path-time lag (regularised by the path speed's peak: it fades at the move's ends)
+        clock = ca.MX.sym("s")
+        rt, rtd = reference(clock)
+        v2 = float(np.max(np.sum(thd**2, axis=1)))
+        v2 = v2 if v2 > 0 else 1.0
+        lag = ca.dot(rt - y[:n], rtd) / v2
+        ts = ca.SX.sym("t")
+        ff = ca.Function("servo_ff", [ts], [profile.casadi_expr(ts)])
+        ff_s, p_term = ff(clock), ca.DM(kp) * (rt - y[:n])
+        demand = ff_s + p_term + ca.DM(kd) * (rtd - y[n:])
+        saturated = ca.mmax(ca.fabs(demand) / ca.DM(limit)) > 1.0
+        rate = ca.if_else(saturated, ca.fmin(ca.fmax(1.0 - lag / retime, 0.0), 2.0), 1.0)
+        u = ff_s - ff(t) + p_term + ca.DM(kd) * (rate * rtd - y[n:])
+        controller = ca.Function("servo_pd_retimed", [y, t, clock], [u, rate], ["y", "t", "s"], ["u", "s_dot"])
+    return Servo(controller, reference, profile, start, goal, T, kp, kd, nom, delta,
+                 retime if limit is not None else None, limit)

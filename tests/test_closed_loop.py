@@ -382,3 +382,50 @@ def test_closed_loop_result_saves_and_loads(rigid_arm, tmp_path):
     np.testing.assert_array_equal(back.u, res.u)
     assert back.metadata["rate"] == 100.0 and back.metadata["seed"] == 5
     assert back.metadata["torque_limit"] == [3.0] and back.metadata["mode"] == "sample_and_hold"
+
+
+def test_servo_retimes_its_reference_while_the_drive_saturates(one_link_arm):
+    """A 1.5x payload with the drive limited to the move's own peak torque: the plain PD chases a reference the arm
+    cannot follow, overshoots and is still 3 mm off 0.3 s after the move (measured 3.3e-3 m); the retimed servo,
+    whose reference waits while the drive saturates, ends 3x closer (1.0e-3 m), saturating less.  Without
+    saturation the clock runs at 1 and the two servos are the same."""
+    move = ocp.unshaped_move(one_link_arm, START, GOAL, DURATION)
+    peak = max(abs(float(np.asarray(move(tk)).ravel()[0])) for tk in np.linspace(0.0, DURATION, 501))
+    p = one_link_arm.params
+    plant = fm.FlexibleManipulator(dataclasses.replace(p, payload=dataclasses.replace(p.payload,
+                                                                                       mass=1.5 * p.payload.mass)))
+    kp, kd = ocp.servo_gains(one_link_arm, 4.0, 0.8, at=GOAL)
+    runs = {}
+    for limit in (peak, 1e3):
+        for retime in (None, 0.02):
+            sv = ocp.servo(one_link_arm, move, kp, kd, start=START, goal=GOAL, torque_limit=limit, retime=retime)
+            r = sv.residual(plant, settle=0.3, rtol=1e-8, atol=1e-10, samples_per_second=500)
+            assert r.success, r.simulation.message
+            assert np.all(r.peak_torque <= limit + 1e-9)
+            runs[limit, retime] = r
+    plain, timed = runs[peak, None], runs[peak, 0.02]
+    assert timed.end_effector_error < 0.5 * plain.end_effector_error
+    assert timed.simulation.stats["saturated"][0] < plain.simulation.stats["saturated"][0]
+    clock = timed.simulation.stats["controller_state"][:, 0]
+    assert np.all(np.diff(clock) >= 0)                                      # the clock never runs backwards
+    assert -0.1 < clock[-1] - timed.simulation.t[-1] < -1e-3                # it waited while the drive saturated
+    free, free_timed = runs[1e3, None], runs[1e3, 0.02]
+    # the same loop; two integrations at rtol 1e-8 (one carries the clock) differ by their error
+    assert np.abs(free_timed.simulation.x - free.simulation.x).max() < 1e-6
+    np.testing.assert_allclose(free_timed.simulation.stats["controller_state"][:, 0], free.simulation.t, atol=1e-9)
+
+
+def test_servo_retime_bad_input(one_link_arm, unshaped_servo):
+    move, _ = unshaped_servo
+    args = {"start": START, "goal": GOAL}
+    with pytest.raises(ValueError, match="retime"):
+        ocp.servo(one_link_arm, move, 1.0, 0.1, torque_limit=20.0, retime=0.0, **args)
+    with pytest.raises(ValueError, match="torque_limit"):
+        ocp.servo(one_link_arm, move, 1.0, 0.1, torque_limit=0.0, **args)
+    sv = ocp.servo(one_link_arm, move, 1.0, 0.1, torque_limit=20.0, **args)
+    assert sv.retime == 0.02                                     # on by default when the limits are known
+    assert ocp.servo(one_link_arm, move, 1.0, 0.1, **args).retime is None     # unknown limits: a plain PD
+    with pytest.raises(ValueError, match="rate"):
+        sv.simulate(one_link_arm, rate=1000.0)
+    with pytest.raises(TypeError, match="controller_x0"):
+        sv.simulate(one_link_arm, controller_x0=[0.0])
