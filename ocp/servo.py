@@ -43,11 +43,12 @@ reference and the feed-forward run on a clock ``s`` (a state of the law,
 integrated with the arm by :func:`flexmanip.simulate_closed_loop`), and
 while the demand ``u_ff(s) + kp e + kd e_dot`` exceeds a drive limit,
 
-    ``ds/dt = clip(1 - lag / retime, 0, 2)``,  ``lag = e . theta_dot_ref(s) / max_t |theta_dot_ref|^2``
+    ``ds/dt = clip(1 - lag / retime, 0, 2)``,  ``lag = e . theta_dot_ref(s) / v_peak^2``
 
-with ``e = theta_ref(s) - theta``: ``lag`` is the least-squares time by
-which the arm trails the reference along its path (regularised by the
-path's peak speed, so it fades at the ends of the move), and the reference
+with ``e = theta_ref(s) - theta`` and ``v_peak`` the peak of the nominal
+run's ``|theta_dot|``: ``lag`` is the least-squares time by which the arm
+trails the reference along its path (regularised by the path's peak speed,
+so it fades at the ends of the move), and the reference
 waits for a lagging arm (or catches up with a leading one) with the time
 constant ``retime`` (default 20 ms).  Otherwise ``ds/dt = 1``: a move that
 never saturates is tracked exactly as by the plain PD.  The reference
@@ -483,8 +484,8 @@ def servo(model: fm.FlexibleManipulator, move: Any, kp: Any, kd: Any, *, start: 
         controller = ca.Function("servo_pd", [y, t], [u], ["y", "t"], ["u"])
     else:
         # the clock s: the reference and the feed-forward at s; while the demand (clock running) exceeds a
-        # drive limit, the clock runs at 1 - lag / retime, lag = e.theta_dot_ref / max |theta_dot_ref|^2 the
-        # least-squares path-time lag (regularised by the path speed's peak: it fades at the move's ends)
+        # drive limit, the clock runs at 1 - lag / retime, lag = e.theta_dot_ref / v_peak^2 the least-squares
+        # path-time lag (regularised by the nominal run's peak shaft speed: it fades at the move's ends)
         clock = ca.MX.sym("s")
         rt, rtd = reference(clock)
         v2 = float(np.max(np.sum(thd**2, axis=1)))
