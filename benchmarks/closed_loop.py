@@ -29,7 +29,8 @@ saturates, ends 7.8e-5 m off at worst (1.2x; 1.25e-4 m with the plain PD).
 
 Run:  python benchmarks/closed_loop.py [--full] [--kp 300] [--kd 20] [--no-optimised] [--no-saturation] [--no-mpc]
                                        [--retime 0.02 | --no-retime] [--payloads 1.2 ...] [--moves smooth ...]
-      (default: payloads 0.8, 1.0, 1.2, ~10 min on 2 shared cores; --full: the 9-point grid, ~30 min)
+      (default: payloads 0.8, 1.0, 1.2, ~10 min on 2 shared cores; --full: the 9-point grid, 20 min at
+      load 1.1-2.5, 33 min at load ~2 before; --full --no-mpc: 8.4 min)
 """
 
 from __future__ import annotations
