@@ -92,7 +92,13 @@ Known limits (measured)
   T``, spectral radius at 0.8x / 1x / 1.2x: without 1.0019 / 1.0000 /
   1.0099; 0.2 s 1.0021 / 1.0000 / 1.0108; 0.5 s 1.0020 / 1.0000 /
   1.0103); with state feedback the radius is unchanged (1.0002 / 1.0000 /
-  1.0000).
+  1.0000), but on the horizontal reference problem, which has no offset to
+  remove, the integral only costs: optimised move, state feedback, 0.2 s
+  (``benchmarks/mpc_estimator.py --loops state --payloads 0.8 1.2
+  --integral-time 0.2``, load 0.9-1.0), peak tip-2 residual / end-effector
+  error at 0.8x 7.2e-6 / 5.5e-5 m and at 1.2x 1.0e-5 / 4.3e-5 m, against
+  2.9e-6 / 1.8e-5 and 3.9e-6 / 1.4e-5 m without (a one-off variant that
+  integrated only after the move: 4.4e-6 / 2.7e-5 and 5.8e-6 / 2.1e-5 m).
 
 The solve time of every step (the QP alone, and the whole controller call:
 projection, data, solve) is recorded in :class:`MPCRun`.  By default the
