@@ -16,6 +16,7 @@ import math
 import casadi as ca
 import numpy as np
 import pytest
+import scipy.linalg
 
 import flexmanip as fm
 import ocp
@@ -229,6 +230,42 @@ def test_python_law_with_wrong_size(rigid_arm):
         fm.simulate_closed_loop(rigid_arm, np.linspace(0, 1, 11), lambda y, t: [0.0, 0.0], rate=10.0)
 
 
+def test_a_law_with_states_gives_the_pi_loop(rigid_arm, inertia):
+    """A law with its own state (PI: ``z' = R - theta``) integrated with the arm: the linear ODE's exact solution."""
+    KI = 15.0
+    y, t, z = ca.SX.sym("y", 2), ca.SX.sym("t"), ca.SX.sym("z")
+    law = ca.Function("pi", [y, t, z], [KP * (R - y[0]) - KD * y[1] + KI * z, R - y[0]])
+    tt = np.linspace(0.0, 2.0, 101)
+    res = fm.simulate_closed_loop(rigid_arm, tt, law, controller_x0=[0.01], rtol=1e-10, atol=1e-12)
+    assert res.success, res.message
+    # [theta, theta_dot, z]' = A [theta, theta_dot, z] + b
+    A = np.array([[0.0, 1.0, 0.0], [-KP / inertia, -KD / inertia, KI / inertia], [-1.0, 0.0, 0.0]])
+    b = np.array([0.0, KP * R / inertia, R])
+    xs = np.linalg.solve(A, -b)                               # the equilibrium: theta = R
+    ref = np.array([xs + scipy.linalg.expm(A * tk) @ (np.array([0.0, 0.0, 0.01]) - xs) for tk in tt])
+    assert np.abs(res["theta1"] - ref[:, 0]).max() < 1e-7
+    zs = res.stats["controller_state"]
+    assert zs.shape == (tt.size, 1) and np.abs(zs[:, 0] - ref[:, 2]).max() < 1e-7
+    np.testing.assert_allclose(res.u[:, 0], KP * (R - res["theta1"]) - KD * res["theta1_dot"] + KI * zs[:, 0],
+                               atol=1e-12)
+
+
+def test_a_law_with_states_bad_input(rigid_arm):
+    y, t, z = ca.SX.sym("y", 2), ca.SX.sym("t"), ca.SX.sym("z", 2)
+    law = ca.Function("k", [y, t, z], [-y[0], z])
+    grid = np.linspace(0.0, 0.1, 3)
+    with pytest.raises(ValueError, match="rate"):
+        fm.simulate_closed_loop(rigid_arm, grid, law, rate=100.0)
+    with pytest.raises(ValueError, match="controller_x0"):
+        fm.simulate_closed_loop(rigid_arm, grid, law, controller_x0=[0.0])
+    with pytest.raises(ValueError, match="controller_x0"):
+        fm.simulate_closed_loop(rigid_arm, grid, pd_law(), controller_x0=[0.0])
+    with pytest.raises(ValueError, match="z_dot"):
+        fm.simulate_closed_loop(rigid_arm, grid, ca.Function("k", [y, t, z], [-y[0]]))
+    with pytest.raises(ValueError, match="z_dot"):
+        fm.simulate_closed_loop(rigid_arm, grid, ca.Function("k", [y, t, z], [-y[0], z[0]]))
+
+
 # --------------------------------------------------------------------------
 # the servo
 # --------------------------------------------------------------------------
@@ -345,3 +382,50 @@ def test_closed_loop_result_saves_and_loads(rigid_arm, tmp_path):
     np.testing.assert_array_equal(back.u, res.u)
     assert back.metadata["rate"] == 100.0 and back.metadata["seed"] == 5
     assert back.metadata["torque_limit"] == [3.0] and back.metadata["mode"] == "sample_and_hold"
+
+
+def test_servo_retimes_its_reference_while_the_drive_saturates(one_link_arm):
+    """A 1.5x payload with the drive limited to the move's own peak torque: the plain PD chases a reference the arm
+    cannot follow, overshoots and is still 3 mm off 0.3 s after the move (measured 3.3e-3 m); the retimed servo,
+    whose reference waits while the drive saturates, ends 3x closer (1.0e-3 m), saturating less.  Without
+    saturation the clock runs at 1 and the two servos are the same."""
+    move = ocp.unshaped_move(one_link_arm, START, GOAL, DURATION)
+    peak = max(abs(float(np.asarray(move(tk)).ravel()[0])) for tk in np.linspace(0.0, DURATION, 501))
+    p = one_link_arm.params
+    plant = fm.FlexibleManipulator(dataclasses.replace(p, payload=dataclasses.replace(p.payload,
+                                                                                       mass=1.5 * p.payload.mass)))
+    kp, kd = ocp.servo_gains(one_link_arm, 4.0, 0.8, at=GOAL)
+    runs = {}
+    for limit in (peak, 1e3):
+        for retime in (None, 0.02):
+            sv = ocp.servo(one_link_arm, move, kp, kd, start=START, goal=GOAL, torque_limit=limit, retime=retime)
+            r = sv.residual(plant, settle=0.3, rtol=1e-8, atol=1e-10, samples_per_second=500)
+            assert r.success, r.simulation.message
+            assert np.all(r.peak_torque <= limit + 1e-9)
+            runs[limit, retime] = r
+    plain, timed = runs[peak, None], runs[peak, 0.02]
+    assert timed.end_effector_error < 0.5 * plain.end_effector_error
+    assert timed.simulation.stats["saturated"][0] < plain.simulation.stats["saturated"][0]
+    clock = timed.simulation.stats["controller_state"][:, 0]
+    assert np.all(np.diff(clock) >= 0)                                      # the clock never runs backwards
+    assert -0.1 < clock[-1] - timed.simulation.t[-1] < -1e-3                # it waited while the drive saturated
+    free, free_timed = runs[1e3, None], runs[1e3, 0.02]
+    # the same loop; two integrations at rtol 1e-8 (one carries the clock) differ by their error
+    assert np.abs(free_timed.simulation.x - free.simulation.x).max() < 1e-6
+    np.testing.assert_allclose(free_timed.simulation.stats["controller_state"][:, 0], free.simulation.t, atol=1e-9)
+
+
+def test_servo_retime_bad_input(one_link_arm, unshaped_servo):
+    move, _ = unshaped_servo
+    args = {"start": START, "goal": GOAL}
+    with pytest.raises(ValueError, match="retime"):
+        ocp.servo(one_link_arm, move, 1.0, 0.1, torque_limit=20.0, retime=0.0, **args)
+    with pytest.raises(ValueError, match="torque_limit"):
+        ocp.servo(one_link_arm, move, 1.0, 0.1, torque_limit=0.0, **args)
+    sv = ocp.servo(one_link_arm, move, 1.0, 0.1, torque_limit=20.0, **args)
+    assert sv.retime == 0.02                                     # on by default when the limits are known
+    assert ocp.servo(one_link_arm, move, 1.0, 0.1, **args).retime is None     # unknown limits: a plain PD
+    with pytest.raises(ValueError, match="rate"):
+        sv.simulate(one_link_arm, rate=1000.0)
+    with pytest.raises(TypeError, match="controller_x0"):
+        sv.simulate(one_link_arm, controller_x0=[0.0])
