@@ -121,7 +121,7 @@ class SmoothTrajectory(Method):
     ----------
     order : int
         Derivatives of the joint trajectory that vanish at both ends (2..8;
-        2 is minimum jerk).  See :class:`ocp.SmoothRestToRest`.
+        2 is minimum jerk).  See :mod:`ocp.smooth`.
     n_basis : int
         Shape functions per joint (0..40).
     samples : int
