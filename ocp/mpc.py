@@ -642,7 +642,7 @@ class MPC:
 
         ``t0`` is the ``time.perf_counter()`` at the start of the controller call.
         """
-        om, nu = self.optimizer_model, self.optimizer_model.nu
+        nu = self.optimizer_model.nu
         As, Bs = self._window(k)
         u_prev = np.zeros(nu) if self._du_applied is None else self._du_applied
         p = np.concatenate([dx0, u_prev, self._xi] + [a.ravel(order="F") for a in As]
