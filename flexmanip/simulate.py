@@ -699,15 +699,25 @@ def _bound_checker(model: FlexibleManipulator, max_state: float, max_deflection:
 # --------------------------------------------------------------------------
 # the structural integrator (Radau IIA(5) in C, flexmanip.structural)
 # --------------------------------------------------------------------------
+def _radau_blocker(model: FlexibleManipulator) -> "str | None":
+    """Why ``integrator="radau"`` cannot run on ``model`` (it needs a C compiler), or None if it can."""
+    from .codegen import find_compiler
+    if find_compiler() is None:
+        return "no C compiler was found"
+    if not getattr(model, "_compile_enabled", True):
+        return "compilation is switched off"
+    return None
+
+
 def _radau_available(model: FlexibleManipulator, options: dict) -> bool:
     """Whether ``integrator="radau"`` can run (it needs a C compiler); else warn (CVODES is used)."""
     import warnings
 
-    from .codegen import CompilationWarning, find_compiler
+    from .codegen import CompilationWarning
     if options:
         raise ValueError(f"options: integrator='radau' takes no SUNDIALS plugin options, got {sorted(options)}")
-    if not getattr(model, "_compile_enabled", True) or find_compiler() is None:
-        why = "compilation is switched off" if find_compiler() else "no C compiler was found"
+    why = _radau_blocker(model)
+    if why is not None:
         warnings.warn(f"flexmanip: integrator='radau' runs compiled code but {why}; using cvodes instead",
                       CompilationWarning, stacklevel=3)
         return False

@@ -193,9 +193,10 @@ def _radau_usable(model: fm.FlexibleManipulator) -> bool:
     The library is compiled once (kept in ``model.cache`` by :func:`flexmanip.structural.library`); a
     failed compilation is remembered, so that it is not retried at every check.
     """
-    from flexmanip import codegen, structural
+    from flexmanip import structural
+    from flexmanip.simulate import _radau_blocker
 
-    if not getattr(model, "_compile_enabled", True) or codegen.find_compiler() is None:
+    if _radau_blocker(model) is not None:
         return False
     if "verification.radau_failed" in model.cache:
         return False
