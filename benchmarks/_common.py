@@ -86,3 +86,46 @@ def machine() -> str:
     load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
     return (f"[{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, load average "
             f"{load[0]:.2f} {load[1]:.2f} {load[2]:.2f}, casadi {ca.__version__}]")
+
+
+def machine() -> str:
+    """One line naming the machine a benchmark ran on (cores, CPU model, load), for its CSV header."""
+    import os
+    import platform
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as fh:
+            names = [ln.split(":", 1)[1].strip() for ln in fh if ln.startswith("model name")]
+        cpu = names[0] if names else cpu
+    except OSError:
+        pass
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    return f"{os.cpu_count()} cores, {cpu}, Python {platform.python_version()}, load {load:.1f}"
+
+
+def write_results(name: str, rows: "list[dict]", *, note: str = "") -> "str":
+    """Write a benchmark's table to ``docs/benchmarks/<name>.csv``, the data of the docs' Benchmarks page.
+
+    The first lines are ``#`` comments: the machine (:func:`machine`), the date and ``note`` (what was
+    measured, how to rerun it); then a header row of the union of the rows' keys, then one row per dict.
+    Returns the path written.
+    """
+    import csv
+    import datetime
+    import pathlib
+
+    out = pathlib.Path(__file__).resolve().parent.parent / "docs" / "benchmarks" / f"{name}.csv"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    keys: list[str] = []
+    for row in rows:
+        keys += [k for k in row if k not in keys]
+    with open(out, "w", newline="", encoding="utf-8") as fh:
+        fh.write(f"# machine: {machine()}\n# date: {datetime.date.today().isoformat()}\n")
+        for line in note.strip().splitlines():
+            fh.write(f"# {line}\n")
+        writer = csv.DictWriter(fh, fieldnames=keys)
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: (f"{v:.4g}" if isinstance(v, float) else v) for k, v in row.items()})
+    return str(out)
