@@ -55,8 +55,10 @@ from .model import FlexibleManipulator
 from .profiles import Motion, as_profile
 from . import _validate as _v
 from .results import SimulationResult
-from .simulate import (_bound_checker, _capture_stderr, _check_grid, _check_model, _check_numbers, _check_x0,
-                       _decode_error)
+from .integrators import selection
+from .integrators._common import bound_checker
+from .integrators.sundials import _decode_error, capture_stderr
+from .simulate import _check_grid, _check_model, _check_numbers, _check_x0
 
 __all__ = ["OUTPUTS", "measurement", "simulate_closed_loop"]
 
@@ -271,13 +273,14 @@ def simulate_closed_loop(
     noise: Any = None,
     seed: int | None = None,
     torque_limit: Any = None,
-    rtol: float = 1e-6,
-    atol: float = 1e-8,
+    rtol: float | None = None,
+    atol: float | None = None,
     max_step: float | None = None,
     max_num_steps: int = 100000,
     max_state: float = 1e6,
     max_deflection: float = 10.0,
     controller_x0: Any = None,
+    accuracy: float | None = None,
 ) -> SimulationResult:
     """Simulate the arm under feedback ``u = sat(u_ff(t) + k(y, t))``.
 
@@ -317,7 +320,14 @@ def simulate_closed_loop(
     torque_limit : float or array_like (nu,), optional
         Saturation ``|u_i| <= torque_limit_i`` [N m] of the applied torque
         (feed-forward plus feedback); ``math.inf`` for none on a joint.
-    rtol, atol, max_step, max_num_steps, max_state, max_deflection
+    accuracy : float, optional
+        Wanted relative tip-deflection error, as in :func:`flexmanip.simulate`
+        (default :data:`flexmanip.integrators.DEFAULT_ACCURACY`); the loop runs
+        on CVODES (the feedback law is part of its right-hand side), with the
+        tolerances :func:`flexmanip.integrators.tolerances` gives for it.
+    rtol, atol : float, optional
+        Expert CVODES tolerances instead of ``accuracy``.
+    max_step, max_num_steps, max_state, max_deflection
         As in :func:`flexmanip.simulate`.
     controller_x0 : array_like (nz,), optional
         Initial states of a law with states; default zeros.  Their run is
@@ -342,6 +352,8 @@ def simulate_closed_loop(
     _check_model(model)
     tt = _check_grid(t)
     _check_numbers(rtol, atol, max_step, max_num_steps, max_state, max_deflection)
+    choice = selection.choose(model, "cvodes", accuracy, rtol, atol)
+    rtol, atol = choice.rtol, choice.atol
     x0 = model.rest_state() if x0 is None else _check_x0(x0, model.nx)
     names = _check_outputs(outputs)
     nu, nx = model.nu, model.nx
@@ -438,7 +450,7 @@ def simulate_closed_loop(
     def build(grid: np.ndarray) -> ca.Function:
         return ca.integrator("flexmanip_closed_loop", "cvodes", dae, 0.0, [float(v) for v in grid], opts)
 
-    bound_x = _bound_checker(model, max_state, max_deflection)
+    bound_x = bound_checker(model, max_state, max_deflection)
 
     def bound(xs: np.ndarray) -> Any:
         return bound_x(xs[:, :nx])
@@ -460,7 +472,7 @@ def simulate_closed_loop(
     def step(xa: np.ndarray, ta: float, tb: float, extra: np.ndarray) -> tuple[np.ndarray | None, str, str]:
         """Integrate one interval; (x_b, "", "") or (None, status, message)."""
         try:
-            with _capture_stderr():
+            with capture_stderr():
                 out = one(x0=xa, p=np.concatenate([[ta, tb - ta], extra]))
             accumulate(one)
         except RuntimeError as exc:
@@ -475,7 +487,7 @@ def simulate_closed_loop(
     if mode in ("continuous", "open_loop"):
         # one call over the whole grid (time origin t[0], unit scale); on failure redo interval by interval
         try:
-            with _capture_stderr():
+            with capture_stderr():
                 F = build(tt - tt[0])
                 out = F(x0=np.concatenate([x0, z0]), p=[tt[0], 1.0])
             accumulate(F)
@@ -567,7 +579,7 @@ def simulate_closed_loop(
         message = (f"closed loop ({mode}) integrated t = {tt[0]:g}..{tt[-1]:g} s with cvodes "
                    f"({stats['nsteps']} steps, {stats['n_samples']} controller samples)")
     metadata = {"function": "simulate_closed_loop", "integrator": "cvodes", "rtol": float(rtol),
-                "atol": float(atol), "max_step": max_step, "max_num_steps": int(max_num_steps),
+                "atol": float(atol), "accuracy": choice.accuracy, "max_step": max_step, "max_num_steps": int(max_num_steps),
                 "controller": kind, "mode": mode, "outputs": list(names), "rate": rate,
                 "noise": None if std is None else [float(v) for v in std], "seed": seed,
                 "torque_limit": None if limit is None else [float(v) for v in limit],

@@ -12,7 +12,8 @@ Ipopt, Fatrop         the solver choice and its settings (``solve("ipopt")`` is 
 FullModelCorrection   the full-model stage every solve ends with: ``rest_tolerance``, ``max_rounds``
 OCPSolution           the one result type (``success`` on the full model, ``residual``, ``optimizer_success``,
                       ``t``, ``torque``, ``torque_rate``, ``profile``, ``x`` full-model states, ``x_models``)
-residual_vibration    evaluate a torque profile on the full model after the move
+residual_vibration    evaluate a torque profile on the full model after the move (open loop, fast accurate integrator)
+settle_measure        the one judge of a move: the settle window of any full-model simulation
 unshaped_move         minimum-jerk move by rigid-model inverse dynamics
 shaped_move           the same move input-shaped (ZV, ZVD, EI) for the first flexible mode
 shaper                the Singer & Seering impulse sequences
@@ -38,10 +39,10 @@ from .solution import OCPSolution
 
 from .servo import Servo, ServoResidual, servo, servo_gains  # closed loop (issue 14)
 
-from .evaluation import ResidualVibration, residual_vibration
+from .evaluation import ResidualVibration, residual_vibration, settle_measure
 from .robust import robust_rest_to_rest
 
-__all__ = ["RestToRest", "Collocation", "SmoothTrajectory", "OCPSolution", "residual_vibration", "ResidualVibration", "unshaped_move",
+__all__ = ["RestToRest", "Collocation", "SmoothTrajectory", "OCPSolution", "residual_vibration", "ResidualVibration", "settle_measure", "unshaped_move",
            "shaped_move", "shaper", "Shaper", "minimum_jerk", "rigid_inverse_dynamics", "robust_rest_to_rest", "refine",
            "SmoothRestToRest", "Method", "Ipopt", "Fatrop", "FullModelCorrection"]
 __all__ += ["servo", "servo_gains", "Servo", "ServoResidual"]  # closed loop (issue 14)

@@ -95,6 +95,7 @@ import numpy as np
 import flexmanip as fm
 
 from .baselines import _angles, rigid_model
+from .evaluation import settle_measure
 
 __all__ = ["Servo", "ServoResidual", "servo", "servo_gains"]
 
@@ -321,17 +322,13 @@ class Servo:
 
 def _settle_measure(plant: fm.FlexibleManipulator, sim: fm.SimulationResult, goal: np.ndarray, duration: float,
                     end: float) -> ServoResidual:
-    eq = fm.static_equilibrium(plant, goal).x
-    win = sim.t >= duration - 1e-12
-    if not np.any(win):
-        nan = np.full(plant.nu, np.nan)
-        return ServoResidual(nan, math.nan, np.abs(sim.u).max(axis=0) if sim.t.size else nan, sim, False)
-    Xw = sim.x[win]
-    tips = np.asarray(plant.tip_deflection(Xw.T)).T - np.asarray(plant.tip_deflection(eq)).ravel()
-    ee_err = float(np.linalg.norm(np.asarray(plant.end_effector(Xw[-1])).ravel()
-                                  - np.asarray(plant.end_effector(eq)).ravel()))
-    return ServoResidual(np.abs(tips).max(axis=0), ee_err, np.abs(sim.u).max(axis=0), sim,
-                         bool(sim.success) and sim.t[-1] >= end - 1e-9)
+    """The settle window ``[duration, end]`` of a closed-loop run, by the one judge (:func:`ocp.settle_measure`).
+
+    ``end_effector_error`` is the judge's ``final_end_effector_error`` (at the end of the window, as
+    :class:`ServoResidual` documents it).
+    """
+    r = settle_measure(plant, sim, goal, duration, end - duration)
+    return ServoResidual(r.peak_tip_deflection, r.final_end_effector_error, r.peak_torque, sim, r.success)
 
 
 def _end_blend(tau: Any, T: float) -> tuple[Any, Any, Any, Any]:

@@ -1,4 +1,4 @@
-"""integrator="radau" (flexmanip.structural): agreement with CVODES, order, energy, dissipation, failures.
+"""integrator="radau" (flexmanip.integrators.radau): agreement with CVODES, order, energy, dissipation, failures.
 
 Small models and short horizons; no timing assertions (benchmarks/work_precision.py times it).
 """
@@ -14,7 +14,7 @@ import pytest
 import scipy.linalg
 
 import flexmanip as fm
-from flexmanip import structural
+from flexmanip.integrators import radau
 
 
 def _arm(gravity=9.81, n_elements=2, joint_stiffness=math.inf):
@@ -83,11 +83,11 @@ def test_convergence_order_five_on_a_rigid_double_pendulum():
     x0[arm.nq:] = [3.0, -4.0]
     torque = fm.Sine([0.5, 0.2], 1.0)
     t = np.array([0.0, 0.4])
-    tab = structural.input_table(torque, 0.0, 0.4, arm.nu)
+    tab = radau.input_table(torque, 0.0, 0.4, arm.nu)
     ref = fm.simulate(arm, t, torque, x0=x0, rtol=1e-13, atol=1e-15).x[-1]
     errs = []
     for h in (0.04, 0.02, 0.01):
-        out = structural.integrate(arm, t, x0, *tab[:3], table_d=tab[3], rtol=1e-12, atol=1e-14, max_step=None,
+        out = radau.integrate(arm, t, x0, *tab[:3], table_d=tab[3], rtol=1e-12, atol=1e-14, max_step=None,
                                    max_num_steps=10**5, max_state=1e6, fixed_step=h)
         assert out["code"] == 0 and out["stats"]["naccepted"] == round(0.4 / h)
         errs.append(np.max(np.abs(out["x"][-1] - ref)))
@@ -96,7 +96,7 @@ def test_convergence_order_five_on_a_rigid_double_pendulum():
 
 
 def _modes(model):
-    K, _ = structural._frozen_matrices(model)
+    K, _ = radau._frozen_matrices(model)
     M = np.asarray(model.mass_matrix(np.zeros(model.nq)))
     w2, phi = scipy.linalg.eigh(K, M)
     return np.sqrt(np.clip(w2, 0.0, None)), phi, M, K
@@ -113,19 +113,19 @@ def test_free_mode_decays_by_the_stability_function(omega_h):
     n = 6
     x0 = np.concatenate([1e-7 * phi[:, k], np.zeros(arm.nq)])
     t = np.array([0.0, n * h])
-    tab = structural.input_table(fm.Constant([0.0]), 0.0, n * h, arm.nu)
-    out = structural.integrate(arm, t, x0, *tab[:3], table_d=tab[3], rtol=1e-10, atol=1e-18, max_step=None,
+    tab = radau.input_table(fm.Constant([0.0]), 0.0, n * h, arm.nu)
+    out = radau.integrate(arm, t, x0, *tab[:3], table_d=tab[3], rtol=1e-10, atol=1e-18, max_step=None,
                                max_num_steps=100, max_state=1e6, fixed_step=h)
     assert out["code"] == 0
     q, v = out["x"][-1][: arm.nq], out["x"][-1][arm.nq:]
     eta, eta_d = phi[:, k] @ M @ q, phi[:, k] @ M @ v           # modal coordinate (phi is M-orthonormal)
     amp = math.sqrt(eta**2 + (eta_d / omega[k]) ** 2) / 1e-7
-    expected = float(structural.amplification(omega_h)) ** n
+    expected = float(radau.amplification(omega_h)) ** n
     assert amp == pytest.approx(expected, rel=1e-3, abs=1e-9)
 
 
 def test_amplification_is_l_stable():
-    r = structural.amplification([0.0, 0.3, 1.0, 10.0, 1e3])
+    r = radau.amplification([0.0, 0.3, 1.0, 10.0, 1e3])
     assert r[0] == 1.0 and 1 - 1e-6 < r[1] < 1.0 and np.all(np.diff(r) < 0)
     assert r[2] == pytest.approx(1 - 1.3e-4, abs=1e-5)
     assert r[-1] == pytest.approx(3e-3, rel=1e-2)                  # ~3 / (omega h): L-stable
@@ -211,37 +211,29 @@ def test_options_are_refused_and_no_compiler_falls_back_to_cvodes(model, x0, mon
 def test_the_library_is_built_once_per_model(model, x0):
     t = np.linspace(0.0, 0.05, 11)
     fm.simulate(model, t, TORQUE, x0=x0, integrator="radau")
-    lib = model.cache["structural.radau_library"]
+    lib = model.cache["integrators.radau_library"]
     fm.simulate(model, t, TORQUE, x0=x0, integrator="radau")
-    assert model.cache["structural.radau_library"] is lib
+    assert model.cache["integrators.radau_library"] is lib
     twin = _arm(joint_stiffness=2000.0)                          # same model: loaded from the disk cache
-    assert structural.library(twin).from_cache
+    assert radau.library(twin).from_cache
 
 
 def test_cvodes_integrators_are_reused_across_calls(model, x0):
     t = np.linspace(0.0, 0.05, 11)
-    a = fm.simulate(model, t, np.full((11, 1), 0.1))
+    a = fm.simulate(model, t, np.full((11, 1), 0.1), integrator="cvodes")
     n = len(model.cache["simulate.integrators"])
-    b = fm.simulate(model, t, np.full((11, 1), -0.2))            # same grid shape, other torque values
+    b = fm.simulate(model, t, np.full((11, 1), -0.2), integrator="cvodes")   # same grid shape, other values
     assert len(model.cache["simulate.integrators"]) == n and a.success and b.success
     assert not np.allclose(a.x[-1], b.x[-1])                     # and they did use the new values
     fm.simulate(model, t, TORQUE, x0=x0, rtol=1e-7)              # other tolerance: one more
     assert len(model.cache["simulate.integrators"]) == n + 1
 
 
-def test_tolerances_per_accuracy_level():
-    assert structural.tolerances(1e-3) == pytest.approx({"rtol": 3e-6, "atol": 3e-8})
-    assert structural.tolerances(5e-3)["rtol"] == 3e-6                # rounded down to the 1e-3 level
-    for bad in (0.1, 1e-7, "1e-3", True):
-        with pytest.raises(ValueError, match="accuracy"):
-            structural.tolerances(bad)
-
-
 def test_piecewise_cubic_torque_is_exact(model, x0):
     """The optimiser's C1 torque (ocp.RestToRest) is the input table's own form."""
     knots = np.linspace(0.0, 0.2, 9)
     prof = fm.PiecewiseCubic(knots, 0.3 * np.sin(20 * knots), 6.0 * np.cos(20 * knots))
-    tab = structural.input_table(prof, 0.0, 0.25, 1)
+    tab = radau.input_table(prof, 0.0, 0.25, 1)
     assert np.array_equal(tab[0], knots) and np.array_equal(tab[2], knots)
     t = np.linspace(0.0, 0.25, 51)
     ref = fm.simulate(model, t, prof, x0=x0, rtol=1e-10, atol=1e-12)

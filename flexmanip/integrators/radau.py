@@ -1,79 +1,23 @@
-"""Radau IIA (order 5) with step control for the undamped structural dynamics of the arm.
+"""Radau IIA (order 5, L-stable) with step control, its step loop in C (``radau5.c``).
 
-``fm.simulate(model, t, torque, integrator="radau")`` and
-``fm.simulate_motion(..., integrator="radau")`` use this module.
+Why: the arm's finite-element modes are undamped and reach ~1e4 rad/s (2
+elements per link) to ~2e5 rad/s (8); CVODES's BDF is not stable near the
+imaginary axis, so its step follows the highest mode whatever the tolerance.
+Radau IIA is fifth order and L-stable: its step follows the accuracy in the
+modes that carry the motion, and modes far above ``1/h`` are damped
+(:func:`amplification`).  Generalized-alpha (second order) was measured and
+dropped (``benchmarks/work_precision.py`` measures all of them).
 
-Why Radau IIA and not BDF or generalized-α
--------------------------------------------
-The arm's finite-element modes are undamped and reach 9.7e3 rad/s (paper arm)
-and 1.8e5 rad/s (8 elements per link).  CVODES's BDF of order 3-5 is not
-stable near the imaginary axis, so its step follows the highest mode, not the
-accuracy wanted (issue 12: loosening rtol does not reduce the ~2e4 steps per
-second).  Two unconditionally stable candidates were measured with fixed steps
-on the paper arm (payload, hanging, tau = (2, 1) sin 4 pi t, 1 s; error = max
-|tip - tip_ref| / max |tip_ref| on a 1 kHz grid, reference CVODES rtol 1e-11):
-
-=========================  ========  ==========  ==============
-method                     step [s]  tip error   M, f evaluations
-=========================  ========  ==========  ==============
-generalized-α, ρ∞ = 0.8    2.5e-4    7.8e-3      15 k
-generalized-α, ρ∞ = 0.8    6.25e-5   6.7e-4      51 k
-Radau IIA (5)              1e-3      1.2e-4      9 k
-Radau IIA (5)              5e-4      1.1e-4      24 k (tight Newton)
-=========================  ========  ==========  ==============
-
-Generalized-α is second order: 1e-3 needs ~1.6e4 steps per simulated second,
-more work than CVODES.  Radau IIA is fifth order and L-stable: at 1e-3 steps of
-1-2 ms suffice, ~1/20 of CVODES's steps; the unresolved modes (ω h >> 1) are
-damped, the ones carrying the motion (ω h < 1) are not (see "Dissipation").
-
-How
----
-The step loop runs in C (``radau5.c``), compiled once per model with the
-CasADi-generated C of the residual ``M(q) a - f(x, u)`` and of ``M(q)`` and cached like
-:mod:`flexmanip.codegen` (a Python loop over steps costs ~30 µs per CasADi
-call, as much as the whole step).  The unknowns are the three stage
-accelerations; simplified Newton uses ``M`` at the step start and the spring
-stiffness ``K`` and damping ``C`` frozen at the origin (exact for the linear
-springs; replaced by a difference Jacobian of the residual when Newton
-contracts slowly, e.g. large rigid-body motion with long steps), decoupled by
-the eigenvectors of the Butcher matrix into one real and one complex
-``nq x nq`` LU (as in Hairer & Wanner's RADAU5).  The local error estimate is
-RADAU5's (embedded order 3, filtered so that it stays bounded on the stiff
-modes), with the error test on the positions only (what users read: angles,
-deflections, end effector; velocity errors show up in the positions of the
-following steps).  Measured on the paper arm: with the velocities in the test
-too, the step count jumps erratically with the tolerance (rtol 1e-3: 667
-steps, 9.8e-4 tip error; 1e-4: 5644 steps, 4.7e-5), as the estimate of the
-barely resolved modes' velocities takes over; positions only: 619 steps for
-4.4e-4 (rtol 3e-6), 808 for 2.0e-4 (1e-6), 3279 for 9.8e-5 (1e-7).
-``structural.integrate(..., velocity_atol=...)`` puts them back.
-The torque enters as a table: exact for
-:class:`~flexmanip.profiles.PiecewiseConstant` / ``PiecewiseLinear`` /
-``PiecewiseCubic`` (steps end on their knots), other profiles sampled every :data:`SAMPLE_STEP` s with their
-AD time derivative and interpolated by cubic Hermite polynomials (error ≤
-``SAMPLE_STEP**4 max|d4 tau/dt4| / 384``, ~1e-10 of the amplitude for the 2 Hz
-sine of the benchmarks).  Prescribed motions are tabulated the same way (angle,
-rate, acceleration and their derivatives).
-
-Dissipation
------------
-On an undamped mode ``y'' = -ω² y`` one step multiplies the mode's amplitude by
-the spectral radius of Radau IIA's stability function
-``R(z) = (1 + 2z/5 + z²/20) / (1 - 3z/5 + 3z²/20 - z³/60)`` at ``z = i ω h``
-(:func:`amplification`): ``|R| ≈ 1 - 1.3e-4 (ωh)^6`` for the resolved modes (1 - 1.3e-4 per step at
-ωh = 1, 1 - 1.5e-6 at the ωh ≈ 0.5 the 50 Hz modes see at 1e-3 accuracy) and
-``|R| ≈ 3/(ωh) -> 0`` for the unresolved ones (L-stability: 0.32 per step at
-ωh = 10, 0.003 at ωh = 1000).  Energy in the
-modes above ~1/h is removed, which is the point; the tests check ``|R|``
-against a single undamped mode and the energy of the free arm.
-
-Accuracy settings (``benchmarks/work_precision.py``; the table in the README)
-----------------------------------------------------------------------------
-The tolerances are the local-error tolerances of the state; the tip-deflection
-error they give was measured on the benchmark problems and is listed in the
-README ("Speed").  :data:`ACCURACY` maps a target relative tip error to
-tolerances that met it on all three meshes.
+How: simplified Newton on the three stage accelerations of ``M(q) a = f``
+with ``M`` at the step start and the spring stiffness/damping frozen at the
+origin, decoupled into one real and one complex LU (Hairer & Wanner's
+RADAU5), RADAU5's filtered error estimate on the positions.  The torsion
+coordinates ``psi`` are tested with an absolute tolerance of at most
+:data:`TORSION_ATOL`: they are ~1e-4 of the other coordinates, and a test
+that does not see them damps the joint-torsion vibration (hundreds of Hz) away.
+Torques enter as a table (exact for piecewise profiles, cubic Hermite samples
+every :data:`SAMPLE_STEP` s otherwise).  The C is compiled once per model with
+the CasADi-generated residual and mass matrix, cached on disk.
 """
 
 from __future__ import annotations
@@ -88,18 +32,24 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import casadi as ca
 import numpy as np
 
-__all__ = ["amplification", "butcher", "library", "integrate", "tolerances", "ACCURACY", "SAMPLE_STEP"]
+from ..model import FlexibleManipulator
+from ..profiles import TorqueProfile
+from ..results import SimulationResult
+from ._common import bound_checker
+
+__all__ = ["amplification", "butcher", "library", "integrate", "run", "simulate_torque", "motion_free", "SAMPLE_STEP", "TORSION_ATOL"]
 
 #: sampling step [s] of smooth torque profiles / motions for the (cubic Hermite) input table
 SAMPLE_STEP = 1e-3
-#: relative tip-deflection error -> rtol (atol = rtol / 100) that reached it on every mesh of
-#: benchmarks/work_precision.py (2, 4, 8 el/link; largest error measured: 1.5e-3 ... see README "Speed")
-ACCURACY = {1e-2: 1e-5, 1e-3: 3e-6, 1e-4: 1e-7, 1e-5: 1e-8}
+#: largest absolute tolerance of the torsion coordinates [rad] (module docstring): the joint vibration
+#: is ~1e-3 of the torsion and ~1e-7 rad on the paper arm; with 1e-10 rad at rtol 1e-6 it lost 11 % of
+#: its amplitude in 1 s, with 1e-12 rad 1.2 % (benchmarks/sim_paper.py)
+TORSION_ATOL = 1e-12
 
 _STATUS = {
     1: ("step_failure", "too many steps in one output interval (max_num_steps = {mns})"),
@@ -112,41 +62,6 @@ _STATUS = {
 _FLAGS = ("-O1",)
 _LOCK = threading.Lock()
 _LIBS: dict[str, ctypes.CDLL] = {}
-
-
-def tolerances(accuracy: float) -> dict[str, float]:
-    """``rtol``/``atol`` for ``integrator="radau"`` that met a relative tip-deflection error.
-
-    ``fm.simulate(model, t, torque, integrator="radau", **tolerances(1e-3))``.  The
-    levels were measured on the benchmark problem (paper arm, 2/4/8 elements
-    per link, forced sine response over 1 s; :data:`ACCURACY`); the error is
-    the largest tip-deflection error over the run relative to the largest tip
-    deflection.  Motions that excite the high modes strongly (torque steps)
-    or long horizons (phase error grows with time) need a check against a
-    tighter run.
-
-    Parameters
-    ----------
-    accuracy : float
-        Wanted relative tip-deflection error, in [1e-5, 1e-2]; rounded down to
-        the next tabulated level (1e-2, 1e-3, 1e-4, 1e-5).
-
-    Returns
-    -------
-    dict
-        ``{"rtol": ..., "atol": ...}``.
-
-    Raises
-    ------
-    ValueError
-        If ``accuracy`` is not a number in [1e-5, 1e-2].
-    """
-    if isinstance(accuracy, bool) or not isinstance(accuracy, (int, float, np.floating)) \
-            or not 1e-5 <= float(accuracy) <= 1e-2:
-        raise ValueError(f"accuracy must be a relative error in [1e-5, 1e-2], got {accuracy!r}")
-    level = max(k for k in ACCURACY if k <= float(accuracy) * (1 + 1e-12))
-    rtol = ACCURACY[level]
-    return {"rtol": rtol, "atol": rtol * 1e-2}
 
 
 def butcher() -> dict[str, np.ndarray]:
@@ -242,12 +157,12 @@ def library(model: Any, *, directory: "str | os.PathLike | None" = None) -> Rada
     RuntimeError
         If no C compiler is found or compilation fails.
     """
-    return model.cache.get("structural.radau_library", lambda: _build_library(model, directory))
+    return model.cache.get("integrators.radau_library", lambda: _build_library(model, directory))
 
 
 def _build_library(model: Any, directory: "str | os.PathLike | None") -> RadauLibrary:
     """Compile (or load from the disk cache) the Radau integrator of ``model``."""
-    from .codegen import _SUFFIX, cache_dir, find_compiler
+    from ..codegen import _SUFFIX, cache_dir, find_compiler
     start = time.perf_counter()
     compiler = find_compiler()
     if compiler is None:
@@ -292,7 +207,7 @@ def _frozen_matrices(model: Any) -> tuple[np.ndarray, np.ndarray]:
         Kq, Cq = (np.asarray(v, dtype=float) for v in jf(np.zeros(model.nx), np.zeros(model.nu)))
         return -Kq, -Cq
 
-    return model.cache.get("structural.frozen_matrices", build)
+    return model.cache.get("integrators.frozen_matrices", build)
 
 
 def _ptr(a: np.ndarray) -> int:
@@ -377,6 +292,8 @@ def integrate(model: Any, tout: np.ndarray, x0: np.ndarray, table_t: np.ndarray,
     # the error test is on the positions (what users read); see the module docstring for why
     vat = np.inf if velocity_atol is None else float(velocity_atol)
     at = np.concatenate([np.full(nf, float(atol)), np.full(nf, vat)])
+    psi = set(getattr(model, "psi_indices", []))
+    at[[k for k, i in enumerate(free) if i in psi]] = min(float(atol), TORSION_ATOL)
     xout = np.full((tout.size, 2 * nf), np.nan)
     info = np.zeros(11)
     code = lib.cdll.fm_radau(_ptr(iopt), _ptr(dopt), _ptr(bvec), _ptr(fi), _ptr(pi), _ptr(Kff), _ptr(Cff),
@@ -410,7 +327,7 @@ def input_table(profile: Any, t0: float, t1: float, nu: int
     derivative (AD of ``casadi_expr``) for cubic Hermite interpolation (error
     ``SAMPLE_STEP**4 max|d4 tau/dt4| / 384``).
     """
-    from .profiles import PiecewiseConstant, PiecewiseCubic, PiecewiseLinear
+    from ..profiles import PiecewiseConstant, PiecewiseCubic, PiecewiseLinear
     if isinstance(profile, PiecewiseCubic):           # the table's own form: exact, steps end on the knots
         vals, slopes = (np.asarray(v, dtype=float) for v in (profile.values, profile.slopes))
         if vals.shape[1] != nu:
@@ -447,3 +364,90 @@ def smooth_table(expr: Any, t0: float, t1: float, ncol: int
     d_left = np.asarray(fun.map(n)((ts - eps).reshape(1, -1))[1], dtype=float).T.reshape(n, ncol)
     der = np.stack([d_right, d_left])
     return ts, vals, np.zeros(0), der
+
+
+# --------------------------------------------------------------------------
+# drivers of fm.simulate / fm.simulate_motion
+# --------------------------------------------------------------------------
+def _chunks(n: int, chunks: "int | None", progress: Any) -> list[tuple[int, int]]:
+    k = int(chunks) if chunks is not None else (8 if progress is not None else 1)
+    k = max(1, min(k, n - 1))
+    size = -(-(n - 1) // k)
+    return [(i, min(i + size, n - 1)) for i in range(0, n - 1, size)]
+
+
+def run(model: FlexibleManipulator, tt: np.ndarray, x0: np.ndarray, tab: tuple, *, rtol: float,
+               atol: float, max_step: Any, max_num_steps: int, max_state: float, bound: Callable,
+               chunks: Any, progress: Any, free: Any = None, prescribed: Any = None
+               ) -> tuple[np.ndarray, np.ndarray, str, str, dict]:
+    """Run :func:`integrate` chunk by chunk; keep the prefix on failure."""
+    tab_t, tab_u, bp, tab_d = tab
+    X = np.full((tt.size, x0.size), np.nan)
+    X[0] = x0
+    stats: dict[str, Any] = {"nsteps": 0, "naccepted": 0, "nrejected": 0, "nfevals": 0, "nlinsetups": 0,
+                             "nniters": 0, "n_chunks": 0}
+    status, message, reached, h = "success", "", tt.size - 1, None
+    for i0, i1 in _chunks(tt.size, chunks, progress):
+        out = integrate(model, tt[i0: i1 + 1], X[i0], tab_t, tab_u, bp, rtol=rtol, atol=atol,
+                                   max_step=max_step, max_num_steps=max_num_steps, max_state=max_state,
+                                   free=free, prescribed=prescribed, first_step=h, table_d=tab_d)
+        st = out["stats"]
+        for key in ("nsteps", "naccepted", "nrejected", "nfevals", "nlinsetups", "nniters"):
+            stats[key] += st[key]
+        stats["n_chunks"] += 1
+        h = st["h_last"]
+        m = out["x"].shape[0]                      # rows of this chunk reached (the first is X[i0])
+        X[i0: i0 + m] = out["x"]
+        bad = bound(out["x"])
+        if bad is not None:
+            k, why = bad
+            reached = i0 + k - 1 if k > 0 else i0
+            status, message = "blow_up", f"stopped at t = {tt[i0 + k]:.6g} s: {why}"
+            break
+        if out["code"] != 0:
+            reached = i0 + m - 1
+            status, message = failure_message(out["code"], out["t_reached"], float(tt[reached]),
+                                                         int(max_num_steps), max_state)
+            break
+        if progress is not None:
+            progress(float(tt[i1]), float(tt[-1]))
+    return X[: reached + 1], tt[: reached + 1], status, message, stats
+
+
+def simulate_torque(model: FlexibleManipulator, tt: np.ndarray, profile: TorqueProfile, u_samples: np.ndarray,
+                    x0: np.ndarray, nan_msg: str, metadata: dict, start: float, *, rtol: float, atol: float,
+                    max_step: Any, max_num_steps: int, max_state: float, max_deflection: float, chunks: Any,
+                    progress: Any) -> SimulationResult:
+    """``fm.simulate`` with Radau (arguments already checked)."""
+    tab = input_table(profile, float(tt[0]), float(tt[-1]), model.nu)
+    metadata["torque_input"] = "table"
+    metadata["restart_each_interval"] = False
+    X, t_done, status, message, stats = run(
+        model, tt, x0, tab, rtol=rtol, atol=atol, max_step=max_step, max_num_steps=max_num_steps,
+        max_state=max_state, bound=bound_checker(model, max_state, max_deflection), chunks=chunks,
+        progress=progress)
+    if status == "success" and nan_msg:
+        status, message = "nan_input", f"stopped at t = {t_done[-1]:.6g} s: {nan_msg}"
+    stats["wall_time"] = time.perf_counter() - start
+    if status == "success":
+        message = f"integrated t = {tt[0]:g}..{tt[-1]:g} s with radau ({stats['nsteps']} steps)"
+    return SimulationResult(t_done, X, u_samples[: t_done.size], model.state_names, model.params,
+                            status == "success", status, message, stats, metadata, model=model)
+
+
+def motion_free(model: FlexibleManipulator, tt: np.ndarray, motion_fun: ca.Function, r0: np.ndarray,
+                  free: list[int], th_idx: list[int], **kw: Any
+                  ) -> tuple[np.ndarray, np.ndarray, str, str, dict]:
+    """The free coordinates under a prescribed motion with Radau (the motion tabulated, cubic Hermite)."""
+    nu = model.nu
+    tab = smooth_table(lambda t: ca.vertcat(ca.DM.zeros(nu), *motion_fun(t)), float(tt[0]),
+                                  float(tt[-1]), nu + 3 * len(th_idx))
+    w_index, lengths = [], []
+    for link, idx in zip(model.params.links, model.elastic_indices):
+        for j in idx[0::2]:
+            w_index.append(free.index(j))
+            lengths.append(link.length)
+    max_state, max_deflection = kw.pop("max_state"), kw.pop("max_deflection")
+    return run(model, tt, r0, tab, max_state=max_state,
+                      bound=bound_checker(model, max_state, max_deflection, w_index, lengths),
+                      free=free, prescribed=th_idx, **kw)

@@ -1,0 +1,216 @@
+"""Accuracy, not tolerance: which integrator runs, and with which tolerances.
+
+A user asks for a relative tip-deflection error (``accuracy``: the largest
+tip-deflection error over the run divided by the largest tip deflection); the
+tolerances that deliver it differ per integrator (CVODES's step is held by
+stability, Radau's by the error test).  :data:`DELIVERED` holds, per
+integrator, the error each ``rtol`` delivered on the benchmark problems (the
+worst over the meshes, ``benchmarks/work_precision.py``, which re-measures
+it); :func:`tolerances` inverts it so that the delivered error lands in
+``[accuracy / 3, accuracy]`` where the integrator can get there.
+``"auto"`` is Radau IIA in C wherever a C compiler works (fastest at every
+accuracy measured), else CVODES, with one warning per model.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .. import _validate as _v
+from ..model import FlexibleManipulator
+
+__all__ = ["INTEGRATORS", "DEFAULT_ACCURACY", "ACCURACY_RANGE", "DELIVERED", "Choice", "choose", "tolerances",
+           "radau_blocker"]
+
+#: the integrators ``fm.simulate`` knows; ``"auto"`` picks one of the others
+INTEGRATORS = ("auto", "cvodes", "idas", "radau")
+
+#: the accuracy of a simulation nobody asked a figure of: tip deflections to 3e-5 of their peak and the
+#: paper study's 460 Hz joint vibration kept to within 5 % of its amplitude (benchmarks/sim_paper.py)
+DEFAULT_ACCURACY = 3e-5
+
+#: accuracies ``tolerances`` accepts (the measured span of :data:`DELIVERED`)
+ACCURACY_RANGE = (1e-10, 1e-2)
+
+#: ``atol = ATOL_RATIO * rtol`` for every integrator (the states are O(1e-3..1) in SI units)
+ATOL_RATIO = 1e-2
+
+#: integrator -> ((rtol, delivered relative tip error), ...), rtol decreasing: the worst over the paper
+#: arm's 2 and 4 elements per link (hanging, payload, tau = (2, 1) sin 4 pi t, 1 s, against CVODES rtol
+#: 1e-11; benchmarks/work_precision.py).  CVODES and IDAS deliver no error above ~3e-5 at any rtol: their
+#: loosest entry is the cheapest setting that was measured
+DELIVERED: dict[str, tuple[tuple[float, float], ...]] = {
+    "radau": ((1e-5, 1.3e-4), (5e-6, 6.2e-5), (3e-6, 4.3e-5), (2e-6, 3.2e-5), (1e-6, 1.7e-5), (3e-7, 5.7e-6),
+              (1e-7, 2.6e-6), (3e-8, 1.3e-6), (1e-8, 5.1e-7), (1e-9, 1.6e-7), (1e-10, 1.2e-8)),
+    "cvodes": ((1e-5, 3.8e-5), (1e-6, 1.2e-5), (1e-7, 5.0e-7), (1e-8, 8.9e-8), (1e-9, 1.0e-8),
+               (1e-10, 1.0e-9), (1e-11, 1.0e-10)),
+    "idas": ((1e-4, 2.0e-3), (1e-5, 2.6e-5), (1e-7, 1.1e-6), (1e-8, 1.9e-7), (1e-9, 2.0e-8),
+             (1e-10, 2.0e-9)),
+}
+
+#: aim at the geometric middle of [accuracy / 3, accuracy]
+_AIM = 1.0 / math.sqrt(3.0)
+
+
+@dataclass(frozen=True)
+class Choice:
+    """The integrator that runs and its settings.
+
+    Attributes
+    ----------
+    integrator : str
+        ``"radau"``, ``"cvodes"`` or ``"idas"``.
+    rtol, atol : float
+        Its tolerances.
+    accuracy : float or None
+        The relative tip-deflection error asked for (None: expert tolerances).
+    fallback : str or None
+        Why another integrator than the one asked for runs (None if it is the one).
+    """
+
+    integrator: str
+    rtol: float
+    atol: float
+    accuracy: "float | None"
+    fallback: "str | None" = None
+
+
+def tolerances(integrator: str, accuracy: float) -> dict[str, float]:
+    """``rtol``/``atol`` with which ``integrator`` delivers a relative tip-deflection error of ``accuracy``.
+
+    Parameters
+    ----------
+    integrator : {"radau", "cvodes", "idas"}
+        The integrator.
+    accuracy : float
+        Wanted relative tip-deflection error, in :data:`ACCURACY_RANGE`.
+
+    Returns
+    -------
+    dict
+        ``{"rtol": ..., "atol": ...}``: log-log interpolation in :data:`DELIVERED`
+        aiming at ``accuracy / sqrt(3)``; the loosest measured ``rtol`` where the
+        integrator is more accurate than asked at any setting.
+    """
+    kind = _v.choice("integrator", integrator, INTEGRATORS[1:])
+    a = _v.positive("accuracy", accuracy)
+    lo, hi = ACCURACY_RANGE
+    if not lo <= a <= hi:
+        raise ValueError(f"accuracy must be a relative tip-deflection error in [{lo:g}, {hi:g}], got {accuracy!r}")
+    table = np.array(DELIVERED[kind])
+    log_r, log_e = np.log(table[:, 0]), np.log(table[:, 1])      # both decreasing
+    aim = math.log(a * _AIM)
+    if aim >= log_e[0]:
+        rtol = float(table[0, 0])
+    else:
+        rtol = float(np.exp(np.interp(aim, log_e[::-1], log_r[::-1])))
+    return {"rtol": rtol, "atol": rtol * ATOL_RATIO}
+
+
+def accuracy_of(integrator: str, rtol: float) -> float:
+    """The relative tip-deflection error ``rtol`` delivered with ``integrator`` (:data:`DELIVERED`)."""
+    table = np.array(DELIVERED[integrator])
+    log_r, log_e = np.log(table[:, 0]), np.log(table[:, 1])
+    return float(np.exp(np.interp(math.log(rtol), log_r[::-1], log_e[::-1])))
+
+
+def radau_blocker(model: FlexibleManipulator) -> "str | None":
+    """Why Radau cannot run on ``model`` (it needs a working C compiler), or None if it can.
+
+    A failed compilation is remembered on the model, so that it is tried once.
+    """
+    from ..codegen import find_compiler
+    from . import radau
+
+    if find_compiler() is None:
+        return "no C compiler was found"
+    if not getattr(model, "_compile_enabled", True):
+        return "compilation is switched off"
+    failed = model.cache.get("integrators.radau_failed", lambda: _try_compile(model, radau))
+    return failed or None
+
+
+def _try_compile(model: FlexibleManipulator, radau: Any) -> str:
+    try:
+        radau.library(model)
+    except RuntimeError as exc:
+        return f"its compilation failed ({str(exc).splitlines()[0]})"
+    return ""
+
+
+def _warn_once(model: FlexibleManipulator, asked: str, why: str, used: str) -> None:
+    """One :class:`~flexmanip.codegen.CompilationWarning` per model and reason."""
+    from ..codegen import CompilationWarning
+
+    seen = model.cache.get("integrators.warned", set)
+    if why in seen:
+        return
+    seen.add(why)
+    warnings.warn(f"flexmanip: integrator={asked!r} would run Radau IIA compiled to C, but {why}; "
+                  f"using {used} for this model (same accuracy, slower)", CompilationWarning, stacklevel=4)
+
+
+def choose(model: FlexibleManipulator, integrator: Any = "auto", accuracy: Any = None, rtol: Any = None,
+           atol: Any = None, *, radau_ok: bool = True) -> Choice:
+    """The integrator and tolerances of a run (the one place ``simulate*`` decide them).
+
+    Parameters
+    ----------
+    model : FlexibleManipulator
+        The arm.
+    integrator : {"auto", "radau", "cvodes", "idas"}
+        ``"auto"``: Radau where it compiles, else CVODES.
+    accuracy : float, optional
+        Wanted relative tip-deflection error (default :data:`DEFAULT_ACCURACY`).
+    rtol, atol : float, optional
+        Expert tolerances of a named integrator (not with ``accuracy``).  Given
+        with ``integrator="auto"`` they are CVODES's (what they always meant).
+    radau_ok : bool
+        False where the run cannot use Radau (a feedback law in the loop).
+
+    Returns
+    -------
+    Choice
+    """
+    kind = _v.choice("integrator", integrator, INTEGRATORS)
+    expert = rtol is not None or atol is not None
+    if expert and accuracy is not None:
+        raise ValueError("accuracy: give accuracy= (the package picks the tolerances) or rtol=/atol= "
+                         "(expert tolerances of a named integrator), not both")
+    if expert:
+        r = _v.positive("rtol", 1e-6 if rtol is None else rtol)
+        a = _v.positive("atol", r * ATOL_RATIO if atol is None else atol)
+        if kind == "auto":
+            kind = "cvodes"
+        if kind == "radau" and not radau_ok:
+            return Choice("cvodes", r, a, None, "the run has a feedback law (CVODES integrates it)")
+        if kind == "radau":
+            why = radau_blocker(model)
+            if why is not None:
+                _warn_once(model, integrator, why, "cvodes")
+                # what this rtol means for Radau, delivered by CVODES
+                acc = min(max(accuracy_of("radau", r), ACCURACY_RANGE[0]), ACCURACY_RANGE[1])
+                tol = tolerances("cvodes", acc)
+                return Choice("cvodes", tol["rtol"], tol["atol"], None, why)
+        return Choice(kind, r, a, None)
+    acc = DEFAULT_ACCURACY if accuracy is None else accuracy
+    tolerances("radau", acc)                       # validates accuracy (same range for all)
+    acc = float(acc)
+    fallback = None
+    if kind in ("auto", "radau"):
+        if not radau_ok:
+            kind, fallback = "cvodes", None if integrator == "auto" else "the run has a feedback law"
+        else:
+            why = radau_blocker(model)
+            if why is None:
+                kind = "radau"
+            else:
+                _warn_once(model, integrator, why, "cvodes")
+                kind, fallback = "cvodes", why
+    tol = tolerances(kind, acc)
+    return Choice(kind, tol["rtol"], tol["atol"], acc, fallback)
