@@ -1,25 +1,30 @@
-"""Benchmark: 1 s simulation of the paper arm (issue 6).
+"""Benchmark: the default ``fm.simulate`` on the paper case, against a tight reference and the baselines.
 
-Paper arm (2 elements per link) with payload and gravity, at rest hanging
-straight down (static equilibrium at theta = (-pi/2, 0)), tau1 = 2 sin(4 pi t),
-tau2 = sin(4 pi t) N m, 1 s, rtol = 1e-6, atol = 1e-8.  Prints wall time,
-real-time factor, steps and RHS evaluations for
+Paper arm with payload and gravity, at rest hanging straight down (static equilibrium at theta =
+(-pi/2, 0)), tau = (2, 1) sin(4 pi t) N m, 1 s, output every 0.1 ms; 2 elements per link (the paper) and
+``--mesh`` more.  In one run, per mesh:
 
-* CasADi CVODES on the VM right-hand side (``model.ode``: the uncompiled baseline),
-* CasADi CVODES on the compiled right-hand side (``flexmanip.codegen``),
-* ``flexmanip.simulate`` (whatever it uses by default),
-* ``scipy.integrate.solve_ivp`` BDF and LSODA given the same compiled
-  right-hand side and the same Jacobian,
+* ``fm.simulate(model, t, torque, x0=x0)``: the default (``integrator="auto"``, ``DEFAULT_ACCURACY``);
+* ``fm.simulate(..., accuracy=1e-5)``;
+* the former default, CVODES at rtol 1e-6 (``integrator="cvodes", rtol=1e-6``);
+* scipy's ``solve_ivp`` Radau and BDF with the compiled right-hand side and Jacobian
+  (``_common.scipy_functions``), at the loosest of rtol 1e-4, 1e-5, 1e-6 that reaches the default's error.
 
-with every final state compared to a tight reference (CVODES, rtol 1e-10,
-atol 1e-12) in the weighted norm max |x - x_ref| / (atol + rtol |x_ref|).
+Each against CVODES at rtol 1e-11 (cached on disk): the relative tip-deflection error (max over the
+grid and links of |tip - tip_ref| / max |tip_ref|) and, for the joint-torsion vibration the paper study
+reads, the amplitude of the ~460 Hz peak of theta1_dot relative to the reference's.  Times are medians
+of ``--repeat`` runs (scipy: one); the first call's compilation of the Radau library is measured
+separately (into an empty directory) and is not in the times.  Writes docs/benchmarks/sim_paper.csv.
 
-Run:  python benchmarks/sim_paper.py [--no-scipy] [--repeat 3]
+Run:  python benchmarks/sim_paper.py [--mesh 2 4 8] [--no-scipy] [--repeat 3]
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
+import os
+import tempfile
 import time
 
 import numpy as np
@@ -27,100 +32,104 @@ from scipy.integrate import solve_ivp
 
 import flexmanip as fm
 from flexmanip import codegen
+from flexmanip.integrators import DEFAULT_ACCURACY, radau
+from flexmanip.paper import dominant_frequency, joint_mode_bracket
 
-from _common import machine, ATOL, RTOL, T_END, cvodes, paper_problem, scipy_functions, timed, weighted_error
+from _common import paper_problem, scipy_functions, timed, write_results
+
+T_END = 1.0
+TORQUE = fm.Sine([2.0, 1.0], 2.0)
+TT = np.linspace(0.0, T_END, 10001)
+
+
+def reference(model, x0, n_el: int) -> np.ndarray:
+    """CVODES at rtol 1e-11 on TT (cached on disk)."""
+    key = hashlib.sha256(model.force.serialize().encode() + x0.tobytes() + TT.tobytes()).hexdigest()[:16]
+    path = codegen.cache_dir() / f"sim_paper_ref_{n_el}_{key}.npy"
+    if path.is_file():
+        return np.load(path)
+    t0 = time.perf_counter()
+    res = fm.simulate(model, TT, TORQUE, x0=x0, integrator="cvodes", rtol=1e-11, atol=1e-13, max_num_steps=10**7)
+    assert res.success, res.message
+    print(f"  reference ({n_el} el/link, CVODES rtol 1e-11): {time.perf_counter() - t0:.1f} s", flush=True)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.save(path, res.x)
+    return res.x
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--no-scipy", action="store_true", help="skip the (slow) scipy baselines")
-    ap.add_argument("--repeat", type=int, default=3, help="CasADi runs per variant (median)")
+    ap.add_argument("--mesh", type=int, nargs="+", default=[2, 4], help="elements per link")
+    ap.add_argument("--no-scipy", action="store_true", help="skip the scipy baselines")
+    ap.add_argument("--repeat", type=int, default=3, help="runs per flexmanip variant (median)")
     args = ap.parse_args()
-
-    model, x0 = paper_problem()
-    comp = model.compiled
-    print(f"paper arm, payload, gravity, nq = {model.nq}, 1 s, rtol {RTOL:g}, atol {ATOL:g}")
-    print(machine())
-    print(f"compiled: {comp is not None}" + (f" ({'cache' if comp.from_cache else 'compiled'} in "
-                                             f"{comp.seconds:.2f} s)" if comp else ""))
     rows = []
+    print(f"default fm.simulate, paper case, 1 s; DEFAULT_ACCURACY = {DEFAULT_ACCURACY:g}; "
+          f"load {os.getloadavg()[0]:.2f} at the start")
+    for n_el in args.mesh:
+        model, x0 = paper_problem(n_el, compile=True)
+        with tempfile.TemporaryDirectory() as tmp:          # the first call's compilation, cache cold
+            t0 = time.perf_counter()
+            radau._build_library(model, tmp)
+            cold = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        fm.simulate(model, TT[:3], TORQUE, x0=x0)           # loads it from the disk cache (or compiles once)
+        warm = time.perf_counter() - t0
+        print(f"\n{n_el} elements per link (nq = {model.nq}): Radau library compile {cold:.2f} s (first call "
+              f"ever), first call with the disk cache {warm:.2f} s", flush=True)
+        xref = reference(model, x0, n_el)
+        tipf = model.tip_deflection.map(TT.size)
+        tip_ref = np.asarray(tipf(xref.T)).T
+        scale = np.max(np.abs(tip_ref))
+        i1 = model.state_names.index("theta1_dot")
+        band = joint_mode_bracket(model.params)
+        f_ref, a_ref = dominant_frequency(TT, xref[:, i1], band)
 
-    def cas(name, ode):
-        F = cvodes(ode, model.nx)
-        rep = 1 if name.startswith("CVODES, VM (") else args.repeat     # the slow baseline: once
-        wall, r, t_last = timed(lambda: F(x0=x0), rep, last=True)
-        st = F.stats()
-        xf = np.asarray(r["xf"]).ravel()
-        rows.append((name, wall, st["nsteps"], st["nfevals"], xf))
-        print(f"  [{name}] rhs {st['t_wall_daeF']:.3f} s ({st['nfevals']} calls), jacobian "
-              f"{st['t_wall_jacF']:.3f} s ({st['nlinsetups']} calls), rest (CVODES, linear algebra) "
-              f"{t_last - st['t_wall_daeF'] - st['t_wall_jacF']:.3f} s  (last of {rep} runs: {t_last:.3f} s)")
+        def judge(X: np.ndarray) -> tuple[float, float]:
+            if X.shape[0] != TT.size or not np.all(np.isfinite(X)):
+                return float("nan"), float("nan")
+            err = float(np.max(np.abs(np.asarray(tipf(X.T)).T - tip_ref)) / scale)
+            return err, dominant_frequency(TT, X[:, i1], band)[1] / a_ref
 
-    cas("CVODES, VM (model.ode)", model.ode)          # CVODES differentiates model.ode exactly (before issue 6)
-    vm_model, _ = paper_problem(compile=False)
-    cas("CVODES, VM + Newton jac", codegen.simulation_ode(vm_model))
-    if comp is not None:
-        cas("CVODES, compiled", comp.ode)
-
-    # flexmanip.simulate, if present
-    if hasattr(fm, "simulate"):
-        tt = np.linspace(0.0, T_END, 101)
-        prof = None
-        try:
-            from flexmanip.profiles import Sine
-            prof = Sine(amplitude=[2.0, 1.0], frequency=2.0)
-        except Exception as exc:  # profile API differs: sample the callable instead
-            print(f"  (Sine profile unavailable: {exc}; skipping fm.simulate)")
-        if prof is not None:
-            for name, mdl in (("fm.simulate", model), ("fm.simulate compile=False", vm_model)):
-                wall, res = timed(lambda: fm.simulate(mdl, tt, prof, x0=x0, rtol=RTOL, atol=ATOL),
-                                  args.repeat if mdl is model else 1)
-                rows.append((name, wall, res.stats.get("nsteps", -1), res.stats.get("nfevals", -1),
-                             np.asarray(res.x)[-1]))
-
-    if not args.no_scipy:
-        if comp is None:
-            print("  scipy baselines need the compiled RHS; skipped")
-        else:
+        variants = {"fm.simulate default": {}, "fm.simulate accuracy=1e-5": {"accuracy": 1e-5},
+                    "former default (CVODES rtol 1e-6)": {"integrator": "cvodes", "rtol": 1e-6}}
+        base = None
+        for name, kw in variants.items():
+            wall, res = timed(lambda: fm.simulate(model, TT, TORQUE, x0=x0, max_num_steps=10**7, **kw),
+                              args.repeat)
+            err, amp = judge(res.x)
+            base = base or wall
+            rows.append({"n_elements": n_el, "variant": name, "integrator": res.metadata["integrator"],
+                         "rtol": res.metadata["rtol"], "wall_s": wall, "x_real_time": T_END / wall,
+                         "time_vs_default": wall / base, "tip_error": err, "joint_460Hz_amplitude_ratio": amp,
+                         "steps": res.stats.get("nsteps", -1)})
+            print(f"  {name:36s} {res.metadata['integrator']:6s} rtol {res.metadata['rtol']:.2e} "
+                  f"{wall:7.3f} s {T_END / wall:6.1f}x real time  tip error {err:.2e}  460 Hz amplitude "
+                  f"{amp:.4f}  steps {res.stats.get('nsteps', -1)}", flush=True)
+        default_err = rows[-3]["tip_error"]
+        if not args.no_scipy:
             rhs, jacobian = scipy_functions(model)
-
-            for method in ("BDF", "LSODA"):
-                t0 = time.perf_counter()
-                # first_step: from rest at equilibrium f(x0, u(0)) = 0 and scipy's initial-step heuristic
-                # picks h = 1 s (BDF then "succeeds" in one step); CVODES chooses ~3e-7 s itself
-                sol = solve_ivp(rhs, (0.0, T_END), x0, method=method, jac=jacobian, rtol=RTOL, atol=ATOL,
-                                first_step=1e-6)
-                wall = time.perf_counter() - t0
-                steps = sol.t.size - 1
-                rows.append((f"scipy {method}", wall, steps, sol.nfev, sol.y[:, -1]))
-                if not sol.success:
-                    print(f"  scipy {method} failed: {sol.message}")
-
-    ref_ode = comp.ode if comp is not None else model.ode
-    t0 = time.perf_counter()
-    xref = np.asarray(cvodes(ref_ode, model.nx, rtol=1e-10, atol=1e-12)(x0=x0)["xf"]).ravel()
-    print(f"  reference (CVODES rtol 1e-10, atol 1e-12): {time.perf_counter() - t0:.2f} s")
-
-    nq = model.nq
-    tip = model.tip_deflection
-    print(f"\n{'variant':24s} {'wall [s]':>9s} {'x real time':>11s} {'steps':>7s} {'rhs evals':>9s} "
-          f"{'|dtheta| rad':>12s} {'|dw_tip| m':>10s} {'err q':>7s} {'err x':>8s}")
-    for name, wall, steps, nfev, xf in rows:
-        dth = np.max(np.abs(xf[model.theta_indices] - xref[model.theta_indices]))
-        dw = np.max(np.abs(np.asarray(tip(xf)).ravel() - np.asarray(tip(xref)).ravel()))
-        print(f"{name:24s} {wall:9.3f} {T_END / wall:11.2f} {steps:7d} {nfev:9d} {dth:12.2e} {dw:10.2e} "
-              f"{weighted_error(xf[:nq], xref[:nq]):7.1f} {weighted_error(xf, xref):8.0f}")
-    print("(differences at t = 1 s from the reference; err = max_i |x_i - x_ref,i| / (atol + rtol |x_ref,i|)"
-          " over q, and over x = [q, qdot]: the global error of any rtol-1e-6 solver after ~2000 periods"
-          " of the fastest mode is far above the local tolerance)")
-    by = {r[0]: r[1] for r in rows}
-    fast = min((w for n, w in by.items() if n.startswith("CVODES, compiled") or n == "fm.simulate"), default=None)
-    if fast is not None:
-        print(f"\nfastest flexmanip run: {fast:.3f} s = {T_END / fast:.1f}x real time (target >= 20x)")
-        print(f"speed-up over the VM baseline: {by['CVODES, VM (model.ode)'] / fast:.1f}x")
-        sc = [w for n, w in by.items() if n.startswith("scipy")]
-        if sc:
-            print(f"speed-up over the faster scipy baseline ({min(sc):.2f} s): {min(sc) / fast:.1f}x (target >= 20x)")
+            for method in ("Radau", "BDF"):
+                for rtol in (1e-4, 1e-5, 1e-6):
+                    t0 = time.perf_counter()
+                    sol = solve_ivp(rhs, (0.0, T_END), x0, method=method, jac=jacobian, rtol=rtol, atol=rtol * 1e-2,
+                                    t_eval=TT, first_step=1e-6)
+                    wall = time.perf_counter() - t0
+                    err, amp = judge(sol.y.T if sol.success else np.zeros((0, model.nx)))
+                    print(f"  scipy {method:5s} rtol {rtol:.0e}  {wall:7.3f} s  tip error {err:.2e}  460 Hz "
+                          f"amplitude {amp:.4f}", flush=True)
+                    if np.isfinite(err) and err <= default_err:
+                        rows.append({"n_elements": n_el, "variant": f"scipy {method} (equal accuracy)",
+                                     "integrator": f"scipy {method}", "rtol": rtol, "wall_s": wall,
+                                     "x_real_time": T_END / wall, "time_vs_default": wall / base,
+                                     "tip_error": err, "joint_460Hz_amplitude_ratio": amp, "steps": sol.nfev})
+                        print(f"    -> at the default's accuracy: {wall / base:.1f}x the default's time")
+                        break
+        rows.append({"n_elements": n_el, "variant": "Radau library compile (first call ever)", "wall_s": cold})
+    print(f"\nload average at the end: {os.getloadavg()[0]:.2f}")
+    print(write_results("sim_paper", rows, note=("default fm.simulate on the paper case vs CVODES rtol 1e-11; "
+                                                 "python benchmarks/sim_paper.py --mesh " +
+                                                 " ".join(map(str, args.mesh)))))
 
 
 if __name__ == "__main__":

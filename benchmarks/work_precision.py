@@ -1,4 +1,4 @@
-"""Work-precision benchmark (issue 12): wall time against tip-deflection error.
+"""Work-precision benchmark: what ``accuracy=`` delivers per integrator, and at what cost.
 
 Problem: the paper arm with payload and gravity, hanging at rest (static
 equilibrium at theta = (-pi/2, 0)), tau = (2, 1) sin(4 pi t) N m, 1 s, with 2
@@ -6,22 +6,24 @@ equilibrium at theta = (-pi/2, 0)), tau = (2, 1) sin(4 pi t) N m, 1 s, with 2
 links of |tip - tip_ref|, divided by max |tip_ref|, against CVODES at rtol
 1e-11 (1e-10 for 8 elements; cached in the flexmanip cache directory).
 
-Every integrator of ``fm.simulate`` ("radau", "cvodes", and "idas" on the paper
-case: it runs in CasADi's VM, 43 s for 4 el/link) at several tolerances, and scipy's BDF, LSODA and Radau (``solve_ivp``) on the same
-compiled right-hand side and Newton Jacobian (``flexmanip.codegen``), are timed
+Every integrator of ``fm.simulate`` ("radau", "cvodes", and "idas" on the
+paper case: it runs in CasADi's VM) at several ``accuracy=`` levels, reporting
+the tolerances it chose, the delivered error and its ratio to the asked one
+(the target: within a factor 3, at most the asked), and scipy's BDF and Radau
+(``solve_ivp``) on the same compiled right-hand side and Newton Jacobian, timed
 in the same run (median of ``--repeat`` runs for runs under 1 s); compiling is
-done before and not timed.  Prints the table and the summary (speed at <= 1e-3
-error, ratios), and writes ``docs/work_precision.csv`` and ``.png``.
+done before and not timed.  ``--rtol`` instead sweeps the tolerances (the
+measurement behind ``flexmanip.integrators.DELIVERED``).  Writes
+docs/benchmarks/work_precision.csv and docs/work_precision.png.
 
-Run:  python benchmarks/work_precision.py                 # 2 and 4 elements (~3 min)
-      python benchmarks/work_precision.py --mesh 2 4 8    # + 8 elements (~10 min, first time + 4 min reference)
-      python benchmarks/work_precision.py --quick         # paper case, fewer tolerances (~1 min)
+Run:  python benchmarks/work_precision.py                 # 2 and 4 elements
+      python benchmarks/work_precision.py --mesh 2 4 8    # + 8 elements (reference: minutes, once)
+      python benchmarks/work_precision.py --quick         # paper case, fewer levels
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
 import hashlib
 import statistics
 import time
@@ -33,7 +35,7 @@ from scipy.integrate import solve_ivp
 import flexmanip as fm
 from flexmanip import codegen
 
-from _common import machine, paper_problem, scipy_functions
+from _common import machine, paper_problem, scipy_functions, write_results
 
 DOCS = Path(__file__).resolve().parent.parent / "docs"
 T_END = 1.0
@@ -71,21 +73,22 @@ def timed(fn, repeat: int):
     return statistics.median(times), out
 
 
-def plan(n_el: int, quick: bool) -> list[tuple[str, float]]:
-    radau = [1e-4, 1e-5, 3e-6, 1e-6, 1e-7, 1e-8]
+LEVELS = (1e-2, 1e-3, 1e-4, 3e-5, 1e-5, 1e-6, 1e-7, 1e-8)
+RTOLS = (1e-5, 3e-6, 1e-6, 3e-7, 1e-7, 1e-8, 1e-9, 1e-10)
+
+
+def plan(n_el: int, quick: bool, by_rtol: bool) -> list[tuple[str, str, float]]:
+    """(integrator, "accuracy" or "rtol", value) to run."""
+    key, values = ("rtol", RTOLS) if by_rtol else ("accuracy", LEVELS)
     if quick:
-        return ([("radau", r) for r in (1e-5, 3e-6, 1e-6)] + [("cvodes", r) for r in (1e-5, 1e-6)]
-                + [("scipy Radau", 1e-3)])
-    if n_el <= 2:
-        return ([("radau", r) for r in radau] + [("cvodes", r) for r in (1e-3, 1e-4, 1e-5, 1e-6, 1e-8)]
-                + [("idas", r) for r in (1e-5, 1e-6)]
-                + [(m, r) for m in ("scipy BDF", "scipy LSODA") for r in (1e-3, 1e-5)]
-                + [("scipy Radau", r) for r in (1e-2, 1e-3, 1e-4)])
-    if n_el <= 4:
-        return ([("radau", r) for r in radau] + [("cvodes", r) for r in (1e-4, 1e-5, 1e-6)]
-                + [(m, 1e-3) for m in ("scipy BDF", "scipy LSODA")]
-                + [("scipy Radau", r) for r in (1e-3, 1e-4)])
-    return [("radau", r) for r in radau] + [("cvodes", 1e-5)] + [("scipy Radau", 1e-3)]
+        values = values[1:6:2]
+    kinds = ["radau", "cvodes"] + (["idas"] if n_el <= 2 and not quick else [])
+    if n_el >= 8:
+        kinds = ["radau"]                           # CVODES takes minutes per run on 8 elements
+    # IDAS runs in CasADi's VM (seconds per run): its tight levels are left to --rtol
+    runs = [(k, key, v) for k in kinds for v in values if k != "idas" or v >= 1e-6]
+    scipy = [("scipy Radau", "rtol", r) for r in (1e-3, 1e-4, 1e-5)] + [("scipy BDF", "rtol", 1e-5)]
+    return runs + (scipy[:2] if quick or n_el >= 8 else scipy)
 
 
 def run_case(n_el: int, args) -> list[dict]:
@@ -106,30 +109,35 @@ def run_case(n_el: int, args) -> list[dict]:
     rhs, jacobian = scipy_functions(model)
 
     rows = []
-    for name, rtol in plan(n_el, args.quick):
-        atol = rtol * 1e-2
+    for name, key, value in plan(n_el, args.quick, args.rtol):
         if name.startswith("scipy"):
-            method = name.split()[1]
+            method, rtol = name.split()[1], value
+            atol = rtol * 1e-2
 
             def go():
                 return solve_ivp(rhs, (0.0, T_END), x0, method=method, jac=jacobian, rtol=rtol, atol=atol,
                                  t_eval=tt, first_step=1e-6)
             wall, sol = timed(go, args.repeat)
             X = sol.y.T if sol.success else np.zeros((0, model.nx))
-            steps = sol.t.size and int(sol.nfev)
             steps_label = f"{sol.nfev} f"
+            asked = None
         else:
-            wall, res = timed(lambda: fm.simulate(model, tt, TORQUE, x0=x0, integrator=name, rtol=rtol,
-                                                  atol=atol, max_num_steps=10**7), args.repeat)
+            kw = {"accuracy": value} if key == "accuracy" else {"rtol": value, "atol": value * 1e-2}
+            wall, res = timed(lambda: fm.simulate(model, tt, TORQUE, x0=x0, integrator=name,
+                                                  max_num_steps=10**7, **kw), args.repeat)
             X = res.x if res.success else np.zeros((0, model.nx))
-            steps = int(res.stats.get("nsteps", -1))
-            steps_label = f"{steps}"
+            rtol, atol = res.metadata["rtol"], res.metadata["atol"]
+            steps_label = f"{int(res.stats.get('nsteps', -1))}"
+            asked = value if key == "accuracy" else None
         err = error(X)
-        row = {"n_elements": n_el, "nq": model.nq, "integrator": name, "rtol": rtol, "atol": atol,
-               "wall_s": wall, "x_real_time": T_END / wall, "steps_or_fevals": steps_label, "tip_error": err}
+        row = {"n_elements": n_el, "nq": model.nq, "integrator": name, "accuracy": asked, "rtol": rtol,
+               "atol": atol, "wall_s": wall, "x_real_time": T_END / wall, "steps_or_fevals": steps_label,
+               "tip_error": err, "delivered_over_asked": err / asked if asked else None}
         rows.append(row)
-        print(f"  {name:12s} rtol {rtol:7.0e}  {wall:8.4f} s  {T_END / wall:8.1f}x real time  "
-              f"{steps_label:>10s} steps  tip error {err:9.2e}", flush=True)
+        ask = f"accuracy {asked:7.0e} " if asked else " " * 17
+        ratio = f"  delivered/asked {err / asked:6.2f}" if asked else ""
+        print(f"  {name:12s} {ask}rtol {rtol:8.2e}  {wall:8.4f} s  {T_END / wall:8.1f}x real time  "
+              f"{steps_label:>10s} steps  tip error {err:9.2e}{ratio}", flush=True)
     return rows
 
 
@@ -139,6 +147,16 @@ def best(rows: list[dict], pred) -> "dict | None":
 
 
 def summary(rows: list[dict]) -> None:
+    asked = [r for r in rows if r.get("accuracy")]
+    if asked:
+        print("\naccuracy= delivered (target: asked / 3 <= delivered <= asked):")
+        for kind in sorted({r["integrator"] for r in asked}):
+            rr = [r for r in asked if r["integrator"] == kind]
+            inside = [r for r in rr if r["accuracy"] / 3 <= r["tip_error"] <= r["accuracy"]]
+            over = [r for r in rr if r["tip_error"] > r["accuracy"]]
+            print(f"  {kind:7s}: {len(inside)}/{len(rr)} runs within the factor 3, {len(over)} above the asked "
+                  f"error; delivered/asked {min(r['delivered_over_asked'] for r in rr):.2g}.."
+                  f"{max(r['delivered_over_asked'] for r in rr):.2g}")
     print(f"\nAt <= {TARGET:g} relative tip-deflection error (fastest run of each kind):")
     cost = []
     for n_el in sorted({r["n_elements"] for r in rows}):
@@ -195,7 +213,8 @@ def main() -> None:
     ap.add_argument("--mesh", type=int, nargs="+", default=None, help="elements per link (default 2 4)")
     ap.add_argument("--quick", action="store_true", help="paper case only, few tolerances")
     ap.add_argument("--repeat", type=int, default=3, help="runs per fast variant (median)")
-    ap.add_argument("--out", type=Path, default=DOCS / "work_precision", help="CSV/PNG path stem")
+    ap.add_argument("--rtol", action="store_true", help="sweep rtol instead of accuracy (the DELIVERED table)")
+    ap.add_argument("--out", type=Path, default=DOCS / "work_precision", help="PNG path stem")
     args = ap.parse_args()
     mesh = args.mesh or ([2] if args.quick else [2, 4])
     print(machine())
@@ -203,14 +222,12 @@ def main() -> None:
     for n_el in mesh:
         rows += run_case(n_el, args)
     summary(rows)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    with open(args.out.with_suffix(".csv"), "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: (f"{v:.4g}" if isinstance(v, float) else v) for k, v in r.items()})
+    print(write_results("work_precision", rows, note=("relative tip-deflection error vs CVODES rtol 1e-11, "
+                                                      "paper arm hanging, tau = (2, 1) sin 4 pi t, 1 s; "
+                                                      "python benchmarks/work_precision.py" +
+                                                      (" --rtol" if args.rtol else ""))))
     plot(rows, args.out.with_suffix(".png"))
-    print(f"wrote {args.out.with_suffix('.csv')} and {args.out.with_suffix('.png')}")
+    print(f"wrote {args.out.with_suffix('.png')}")
 
 
 if __name__ == "__main__":

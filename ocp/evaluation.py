@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable
 
 import casadi as ca
 import numpy as np
@@ -24,12 +24,16 @@ import flexmanip as fm
 from flexmanip import _validate as _v
 from flexmanip.plot_axes import panels, returned
 
-__all__ = ["ResidualVibration", "residual_vibration", "settle_measure", "simulate_move", "JUDGE_ACCURACY"]
+__all__ = ["ResidualVibration", "residual_vibration", "settle_measure", "simulate_move", "JUDGE_ACCURACY",
+           "FIRST_PASS_ACCURACY"]
 
-#: relative tip-deflection error of the judge's simulation (``fm.simulate(accuracy=...)``): a residual
-#: is a small remainder of the move's deflection, so the move must be simulated far tighter than a plot
-#: needs (``benchmarks/check_integrators.py``)
-JUDGE_ACCURACY = 1e-8
+#: wanted relative error of the judge's figures (of the largest peak residual tip deflection): on the
+#: reference problem's default move it delivers 3e-4 (benchmarks/check_integrators.py)
+JUDGE_ACCURACY = 1e-4
+
+#: accuracy (``fm.simulate(accuracy=...)``, relative to the move's own tip deflection) of the judge's
+#: first simulation; a residual far smaller than the move's deflection is then simulated again, tighter
+FIRST_PASS_ACCURACY = 1e-5
 
 
 @dataclass
@@ -66,6 +70,9 @@ class ResidualVibration:
         end of the window [m] (what a servo leaves once settled).
     peak_torque : numpy.ndarray (N,)
         ``max |u_i|`` over the whole simulation, move included [N m].
+    window : dict
+        The window's samples behind the figures: ``t``, ``tip`` (n, N),
+        ``end_effector`` (n,), ``energy`` (n,) (what :meth:`to_pandas` tabulates).
     """
 
     peak_tip_deflection: np.ndarray
@@ -204,27 +211,70 @@ def settle_measure(plant: fm.FlexibleManipulator, sim: fm.SimulationResult, goal
         window={"t": tt[win], "tip": tips, "end_effector": ee, "energy": E})
 
 
-def simulate_move(model: fm.FlexibleManipulator, t: np.ndarray, profile: Any, x0: np.ndarray, *,
-                  accuracy: "float | None" = None, integrator: str = "auto", rtol: "float | None" = None,
-                  atol: "float | None" = None) -> fm.SimulationResult:
-    """The judge's simulation of a move on the full model (open loop).
+def simulate_move(model: fm.FlexibleManipulator, t: np.ndarray, profile: Any, x0: np.ndarray,
+                  residual_of: Callable[[fm.SimulationResult], float], *, accuracy: "float | None" = None,
+                  integrator: str = "auto", rtol: "float | None" = None, atol: "float | None" = None
+                  ) -> fm.SimulationResult:
+    """The judge's simulation of a move on the full model (open loop), accurate in the residual it reads.
 
-    ``fm.simulate`` at ``accuracy`` (default :data:`JUDGE_ACCURACY`) on the
-    integrator the package picks; ``integrator``/``rtol``/``atol`` are for
-    experts (as in ``fm.simulate``).  A failed run of the automatically
-    chosen integrator is repeated with CVODES, so that an integrator failure
-    does not judge the move.
+    A residual is a small remainder of the move's deflection, so the simulation
+    error the judge can afford is ``accuracy * residual / peak``, ``peak`` the
+    largest tip deflection of the run.  The move is simulated at
+    :data:`FIRST_PASS_ACCURACY` (``fm.simulate(accuracy=...)``, relative to
+    ``peak``); if that is too loose for the residual it found, it is simulated
+    again at the accuracy the residual needs (at most 1e-9).  A failed run of
+    the automatically chosen integrator is repeated with CVODES, so that an
+    integrator failure does not judge the move.
+
+    Parameters
+    ----------
+    model : FlexibleManipulator
+        The full model.
+    t : numpy.ndarray
+        Output times [s].
+    profile : TorqueProfile
+        The torque.
+    x0 : numpy.ndarray (nx,)
+        Initial state.
+    residual_of : callable
+        ``residual_of(sim) -> float``: the residual figure [m] the accuracy refers to.
+    accuracy : float, optional
+        Wanted relative error of that figure; default :data:`JUDGE_ACCURACY`.
+    integrator : str
+        ``"auto"`` or a named integrator.
+    rtol, atol : float, optional
+        Expert tolerances of a named integrator instead of ``accuracy`` (one run).
+
+    Returns
+    -------
+    flexmanip.SimulationResult
+        With ``metadata["judge_passes"]``.
     """
-    kw: dict[str, Any] = {"max_num_steps": 1_000_000}
+    from flexmanip.integrators import ACCURACY_RANGE
+
+    def run(**kw: Any) -> fm.SimulationResult:
+        sim = fm.simulate(model, t, profile, x0=x0, integrator=integrator, max_num_steps=1_000_000, **kw)
+        if not sim.success and integrator == "auto" and sim.metadata.get("integrator") != "cvodes":
+            retry = fm.simulate(model, t, profile, x0=x0, integrator="cvodes", max_num_steps=1_000_000, **kw)
+            if retry.success or retry.t.size > sim.t.size:
+                sim = retry
+        return sim
+
     if rtol is not None or atol is not None:
-        kw.update(rtol=rtol, atol=atol)
-    else:
-        kw["accuracy"] = JUDGE_ACCURACY if accuracy is None else accuracy
-    sim = fm.simulate(model, t, profile, x0=x0, integrator=integrator, **kw)
-    if not sim.success and integrator == "auto" and sim.metadata.get("integrator") != "cvodes":
-        retry = fm.simulate(model, t, profile, x0=x0, integrator="cvodes", **kw)
-        if retry.success or retry.t.size > sim.t.size:
-            sim = retry
+        sim = run(rtol=rtol, atol=atol)
+        sim.metadata["judge_passes"] = 1
+        return sim
+    wanted = JUDGE_ACCURACY if accuracy is None else _v.positive("accuracy", accuracy)
+    sim = run(accuracy=FIRST_PASS_ACCURACY)
+    passes = 1
+    if sim.success:
+        peak = float(np.max(np.abs(sim.tip_deflection), initial=0.0))
+        residual = float(residual_of(sim))
+        need = wanted * residual / peak if peak > 0 else FIRST_PASS_ACCURACY
+        if np.isfinite(need) and need < FIRST_PASS_ACCURACY:
+            sim = run(accuracy=max(need, ACCURACY_RANGE[0]))
+            passes = 2
+    sim.metadata["judge_passes"] = passes
     return sim
 
 
@@ -251,8 +301,9 @@ def residual_vibration(model: fm.FlexibleManipulator, profile: Any, duration: fl
     x0 : array_like (nx,), optional
         Initial state; default the static equilibrium at zero shaft angles.
     accuracy : float, optional
-        Wanted relative tip-deflection error of the simulation
-        (``fm.simulate(accuracy=...)``); default :data:`JUDGE_ACCURACY`.
+        Wanted relative error of the largest peak residual tip deflection
+        (default :data:`JUDGE_ACCURACY`); the package picks the simulation's
+        accuracy from it (:func:`simulate_move`).
     integrator : str
         ``"auto"`` (the package's choice) or one of ``fm.INTEGRATORS``.
     rtol, atol : float, optional
@@ -282,7 +333,9 @@ def residual_vibration(model: fm.FlexibleManipulator, profile: Any, duration: fl
     n_settle = max(int(settle * samples_per_second), 20)
     t = np.concatenate([np.linspace(0.0, duration, n_move + 1)[:-1],
                         np.linspace(duration, duration + settle, n_settle + 1)])
-    sim = simulate_move(model, t, held, x0, accuracy=accuracy, integrator=integrator, rtol=rtol, atol=atol)
+    sim = simulate_move(model, t, held, x0, lambda s: float(np.max(settle_measure(
+        model, s, goal, duration, settle).peak_tip_deflection)), accuracy=accuracy, integrator=integrator,
+        rtol=rtol, atol=atol)
     return settle_measure(model, sim, goal, duration, settle)
 
 

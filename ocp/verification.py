@@ -3,8 +3,8 @@
 A move is judged on the full model (design notes §6).  :func:`check_move`
 simulates the full model under the move's torque, from rest at the start, to
 the end of the move, with the judge's simulation
-(:func:`ocp.evaluation.simulate_move`: the fast accurate integrator at
-:data:`ocp.evaluation.JUDGE_ACCURACY`), and measures its terminal state at the
+(:func:`ocp.evaluation.simulate_move`: the fast accurate integrator, as accurate
+as the residual it finds needs), and measures its terminal state at the
 goal in the full model's own free-shaft modes there: each flexible mode ``k``
 vibrates on with amplitude ``a_k = sqrt(xi_k^2 + (xi_dot_k / omega_k)^2)``
 (``xi = Phi^T M dq``, mass-normalised modes), so the tip deflection of link
@@ -149,8 +149,8 @@ def check_move(model: fm.FlexibleManipulator, measure: RestMeasure, x0: np.ndarr
     duration : float
         Length of the move [s].
     accuracy : float, optional
-        Relative tip-deflection error of the simulation; default
-        :data:`ocp.evaluation.JUDGE_ACCURACY`.
+        Wanted relative error of ``residual``; default
+        :data:`ocp.evaluation.JUDGE_ACCURACY` (:func:`ocp.evaluation.simulate_move`).
     integrator : str
         ``"auto"`` (the package's choice; a failed run is repeated with CVODES)
         or a named one (``fm.INTEGRATORS``).
@@ -168,7 +168,13 @@ def check_move(model: fm.FlexibleManipulator, measure: RestMeasure, x0: np.ndarr
         tt, where = np.unique(np.concatenate([tt, np.clip(np.asarray(nodes, float), 0.0, float(duration))]),
                               return_inverse=True)
         where = where[int(samples):]
-    sim = simulate_move(model, tt, profile, x0, accuracy=accuracy, integrator=integrator, rtol=rtol, atol=atol)
+    u_end = np.asarray(profile(float(duration)), float).reshape(-1)
+
+    def residual_of(sim: Any) -> float:
+        return measure(np.asarray(sim.x)[-1], u_end)["residual"]
+
+    sim = simulate_move(model, tt, profile, x0, residual_of, accuracy=accuracy, integrator=integrator,
+                        rtol=rtol, atol=atol)
     X = np.asarray(sim.x)
     x_nodes = X[where].copy() if nodes is not None and X.shape[0] == tt.size else None
     peak = (np.abs(np.asarray(model.tip_deflection(X.T))).max(axis=1) if X.shape[0]
@@ -177,6 +183,6 @@ def check_move(model: fm.FlexibleManipulator, measure: RestMeasure, x0: np.ndarr
         nan = np.full(model.nu, np.inf)
         return FullModelCheck(float("inf"), nan, float("inf"), peak, np.full(model.nx, np.nan), sim,
                               time.perf_counter() - start, {"message": sim.message}, x_nodes)
-    m = measure(X[-1], np.asarray(profile(float(duration)), float).reshape(-1))
+    m = measure(X[-1], u_end)
     return FullModelCheck(m["residual"], m["tip"], m["end_effector"], peak, X[-1].copy(), sim,
                           time.perf_counter() - start, m, x_nodes)

@@ -164,7 +164,7 @@ def test_nan_from_a_callable_returns_the_prefix(model):
 def test_too_many_steps_returns_the_prefix_with_the_time():
     model = _model(gravity=0.0)
     t = np.linspace(0.0, 0.2, 101)
-    r = fm.simulate(model, t, fm.Step(0.2, 0.1), max_num_steps=20)   # quiet until the step at 0.1 s
+    r = fm.simulate(model, t, fm.Step(0.2, 0.1), integrator="cvodes", max_num_steps=20)   # quiet until 0.1 s
     assert not r.success and r.status == "step_failure"
     assert "max_num_steps = 20" in r.message
     assert r.t[-1] == pytest.approx(0.1)
@@ -314,7 +314,7 @@ def test_nan_knot_of_a_linear_torque_keeps_the_prefix(model):
 def test_failure_on_a_non_uniform_grid_keeps_the_prefix():
     model = _model(gravity=0.0)
     t = np.unique(np.concatenate([np.linspace(0.0, 0.1, 11), np.geomspace(0.1001, 0.2, 17)]))
-    r = fm.simulate(model, t, fm.Step(0.2, 0.1), max_num_steps=20)
+    r = fm.simulate(model, t, fm.Step(0.2, 0.1), integrator="cvodes", max_num_steps=20)
     assert r.status == "step_failure" and "max_num_steps = 20" in r.message
     # the failing interval is found by bisection (restarts near the step may also run out of steps)
     assert 0.05 < r.t[-1] <= 0.1 + 1e-12 and np.allclose(r.x, 0.0, atol=1e-12)
@@ -380,7 +380,7 @@ def test_step_size_collapse_returns_the_prefix():
     """With a minimum step the error test cannot follow the torque jump at 0.1 s: CV_ERR_FAILURE."""
     model = _model(gravity=0.0)
     t = np.linspace(0.0, 0.2, 101)
-    r = fm.simulate(model, t, fm.Step(0.5, 0.1), min_step_size=1e-3)
+    r = fm.simulate(model, t, fm.Step(0.5, 0.1), integrator="cvodes", min_step_size=1e-3)
     assert r.status == "step_failure" and not r.success
     assert "step-size collapse" in r.message and "t = 0.1" in r.message
     assert r.t[-1] == pytest.approx(0.1) and np.allclose(r.x, 0.0, atol=1e-12)

@@ -28,7 +28,7 @@ def _job(model, step_time):
     t = np.linspace(0.0, 0.2, 101)
     if step_time is None:
         return None, fm.simulate(model, t, fm.Sine(0.3, 3.0))
-    return step_time, fm.simulate(model, t, fm.Step(0.2, step_time), max_num_steps=20)
+    return step_time, fm.simulate(model, t, fm.Step(0.2, step_time), integrator="cvodes", max_num_steps=20)
 
 
 def _job_from_params(params, step_time):
@@ -69,12 +69,12 @@ def test_capture_is_per_thread():
     import importlib
     import threading
 
-    sim = importlib.import_module("flexmanip.simulate")
+    sim = importlib.import_module("flexmanip.integrators.sundials")
     entered, done = threading.Event(), threading.Event()
     boxes = {}
 
     def worker():
-        with sim._capture_stderr() as box:
+        with sim.capture_stderr() as box:
             print("from the worker", file=sys.stderr)
             entered.set()
             done.wait(5)
@@ -85,7 +85,7 @@ def test_capture_is_per_thread():
     th.start()
     entered.wait(5)
     assert sys.stderr is not real and sys.stderr.encoding == real.encoding   # the router delegates
-    with sim._capture_stderr() as mine:
+    with sim.capture_stderr() as mine:
         print("from the main thread", file=sys.stderr)
     done.set()
     th.join(5)

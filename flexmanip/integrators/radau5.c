@@ -1,6 +1,6 @@
 /* Radau IIA (order 5, 3 stages) for M(q) qdd = f(q, qd, u(t)) with step-size control.
  *
- * Compiled by flexmanip/structural.py together with the CasADi-generated C of
+ * Compiled by flexmanip/integrators/radau.py together with the CasADi-generated C of
  * fm_resid(x, u, a) -> M(q) a - f(x, u) (M a as a directional derivative, not the
  * dense M) and fm_mass(q) -> M (dense, once per step for the iteration matrix),
  * and called through ctypes.

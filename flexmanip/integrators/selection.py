@@ -6,8 +6,9 @@ tolerances that deliver it differ per integrator (CVODES's step is held by
 stability, Radau's by the error test).  :data:`DELIVERED` holds, per
 integrator, the error each ``rtol`` delivered on the benchmark problems (the
 worst over the meshes, ``benchmarks/work_precision.py``, which re-measures
-it); :func:`tolerances` inverts it so that the delivered error lands in
-``[accuracy / 3, accuracy]`` where the integrator can get there.
+it); :func:`tolerances` inverts it, aiming at the middle of
+``[accuracy / 3, accuracy]`` (CVODES and IDAS are more accurate than that at
+loose accuracies: their step is held by stability).
 ``"auto"`` is Radau IIA in C wherever a C compiler works (fastest at every
 accuracy measured), else CVODES, with one warning per model.
 """
@@ -34,24 +35,42 @@ INTEGRATORS = ("auto", "cvodes", "idas", "radau")
 #: paper study's 460 Hz joint vibration kept to within 5 % of its amplitude (benchmarks/sim_paper.py)
 DEFAULT_ACCURACY = 3e-5
 
-#: accuracies ``tolerances`` accepts (the measured span of :data:`DELIVERED`)
-ACCURACY_RANGE = (1e-10, 1e-2)
+#: accuracies ``tolerances`` accepts (below the measured span of :data:`DELIVERED` extrapolated, to
+#: at most :data:`MIN_RTOL`)
+ACCURACY_RANGE = (1e-9, 1e-2)
+
+#: tightest tolerance handed to an integrator (double precision)
+MIN_RTOL = 1e-13
 
 #: ``atol = ATOL_RATIO * rtol`` for every integrator (the states are O(1e-3..1) in SI units)
 ATOL_RATIO = 1e-2
 
-#: integrator -> ((rtol, delivered relative tip error), ...), rtol decreasing: the worst over the paper
-#: arm's 2 and 4 elements per link (hanging, payload, tau = (2, 1) sin 4 pi t, 1 s, against CVODES rtol
-#: 1e-11; benchmarks/work_precision.py).  CVODES and IDAS deliver no error above ~3e-5 at any rtol: their
-#: loosest entry is the cheapest setting that was measured
-DELIVERED: dict[str, tuple[tuple[float, float], ...]] = {
-    "radau": ((1e-5, 1.3e-4), (5e-6, 6.2e-5), (3e-6, 4.3e-5), (2e-6, 3.2e-5), (1e-6, 1.7e-5), (3e-7, 5.7e-6),
-              (1e-7, 2.6e-6), (3e-8, 1.3e-6), (1e-8, 5.1e-7), (1e-9, 1.6e-7), (1e-10, 1.2e-8)),
-    "cvodes": ((1e-5, 3.8e-5), (1e-6, 1.2e-5), (1e-7, 5.0e-7), (1e-8, 8.9e-8), (1e-9, 1.0e-8),
-               (1e-10, 1.0e-9), (1e-11, 1.0e-10)),
-    "idas": ((1e-4, 2.0e-3), (1e-5, 2.6e-5), (1e-7, 1.1e-6), (1e-8, 1.9e-7), (1e-9, 2.0e-8),
-             (1e-10, 2.0e-9)),
+#: integrator -> {elements per link: ((rtol, delivered relative tip error), ...)}, rtol decreasing, on
+#: the paper arm (hanging, payload, tau = (2, 1) sin 4 pi t, 1 s, against CVODES at rtol 1e-11;
+#: benchmarks/work_precision.py --rtol).  A model uses the row of the largest measured mesh not finer
+#: than its own (finer meshes have higher modes that Radau resolves only at tighter tolerances).
+#: CVODES and IDAS were measured on 2 elements: their step is held by the highest mode, not by the
+#: tolerance, so they deliver no error above ~3e-5 at any rtol (their loosest entry is the cheapest
+#: setting measured)
+DELIVERED: dict[str, dict[int, tuple[tuple[float, float], ...]]] = {
+    "radau": {
+        2: ((1e-5, 1.1e-4), (5e-6, 6.1e-5), (3e-6, 4.1e-5), (2e-6, 2.5e-5), (1e-6, 1.0e-5), (3e-7, 2.4e-6),
+            (1e-7, 6.6e-7), (3e-8, 2.5e-7), (1e-8, 1.5e-7), (1e-9, 3.4e-8), (1e-10, 2.2e-9)),
+        4: ((1e-5, 1.1e-4), (5e-6, 5.9e-5), (3e-6, 4.2e-5), (2e-6, 3.1e-5), (1e-6, 1.7e-5), (3e-7, 6.1e-6),
+            (1e-7, 3.0e-6), (3e-8, 2.1e-6), (1e-8, 1.6e-6), (1e-9, 2.8e-7), (1e-10, 2.7e-8), (1e-11, 1.5e-9),
+            (1e-12, 1.9e-10)),
+    },
+    "cvodes": {2: ((1e-5, 3.8e-5), (1e-6, 1.2e-5), (1e-7, 5.0e-7), (1e-8, 8.9e-8), (1e-9, 1.3e-8),
+                   (1e-10, 1.7e-9))},
+    "idas": {2: ((1e-4, 2.0e-3), (1e-6, 2.6e-5), (1e-7, 1.1e-6), (1e-8, 1.9e-7))},   # rtol 1e-5: 2.2e-5
 }
+
+
+def _row(integrator: str, n_elements: "int | None") -> np.ndarray:
+    rows = DELIVERED[integrator]
+    n = min(rows) if n_elements is None else max([k for k in rows if k <= n_elements] or [min(rows)])
+    return np.array(rows[n])
+
 
 #: aim at the geometric middle of [accuracy / 3, accuracy]
 _AIM = 1.0 / math.sqrt(3.0)
@@ -80,7 +99,7 @@ class Choice:
     fallback: "str | None" = None
 
 
-def tolerances(integrator: str, accuracy: float) -> dict[str, float]:
+def tolerances(integrator: str, accuracy: float, n_elements: "int | None" = None) -> dict[str, float]:
     """``rtol``/``atol`` with which ``integrator`` delivers a relative tip-deflection error of ``accuracy``.
 
     Parameters
@@ -89,6 +108,9 @@ def tolerances(integrator: str, accuracy: float) -> dict[str, float]:
         The integrator.
     accuracy : float
         Wanted relative tip-deflection error, in :data:`ACCURACY_RANGE`.
+    n_elements : int, optional
+        Largest number of elements per link of the model (selects the
+        :data:`DELIVERED` row; default the coarsest measured mesh).
 
     Returns
     -------
@@ -102,19 +124,22 @@ def tolerances(integrator: str, accuracy: float) -> dict[str, float]:
     lo, hi = ACCURACY_RANGE
     if not lo <= a <= hi:
         raise ValueError(f"accuracy must be a relative tip-deflection error in [{lo:g}, {hi:g}], got {accuracy!r}")
-    table = np.array(DELIVERED[kind])
+    table = _row(kind, n_elements)
     log_r, log_e = np.log(table[:, 0]), np.log(table[:, 1])      # both decreasing
     aim = math.log(a * _AIM)
     if aim >= log_e[0]:
         rtol = float(table[0, 0])
+    elif aim < log_e[-1]:               # beyond the measured span: the slope of its tightest decade
+        slope = (log_r[-1] - log_r[-2]) / (log_e[-1] - log_e[-2])
+        rtol = max(float(np.exp(log_r[-1] + slope * (aim - log_e[-1]))), MIN_RTOL)
     else:
         rtol = float(np.exp(np.interp(aim, log_e[::-1], log_r[::-1])))
     return {"rtol": rtol, "atol": rtol * ATOL_RATIO}
 
 
-def accuracy_of(integrator: str, rtol: float) -> float:
+def accuracy_of(integrator: str, rtol: float, n_elements: "int | None" = None) -> float:
     """The relative tip-deflection error ``rtol`` delivered with ``integrator`` (:data:`DELIVERED`)."""
-    table = np.array(DELIVERED[integrator])
+    table = _row(integrator, n_elements)
     log_r, log_e = np.log(table[:, 0]), np.log(table[:, 1])
     return float(np.exp(np.interp(math.log(rtol), log_r[::-1], log_e[::-1])))
 
@@ -178,6 +203,7 @@ def choose(model: FlexibleManipulator, integrator: Any = "auto", accuracy: Any =
     Choice
     """
     kind = _v.choice("integrator", integrator, INTEGRATORS)
+    n_el = max((link.n_elements for link in model.params.links), default=0)
     expert = rtol is not None or atol is not None
     if expert and accuracy is not None:
         raise ValueError("accuracy: give accuracy= (the package picks the tolerances) or rtol=/atol= "
@@ -194,8 +220,8 @@ def choose(model: FlexibleManipulator, integrator: Any = "auto", accuracy: Any =
             if why is not None:
                 _warn_once(model, integrator, why, "cvodes")
                 # what this rtol means for Radau, delivered by CVODES
-                acc = min(max(accuracy_of("radau", r), ACCURACY_RANGE[0]), ACCURACY_RANGE[1])
-                tol = tolerances("cvodes", acc)
+                acc = min(max(accuracy_of("radau", r, n_el), ACCURACY_RANGE[0]), ACCURACY_RANGE[1])
+                tol = tolerances("cvodes", acc, n_el)
                 return Choice("cvodes", tol["rtol"], tol["atol"], None, why)
         return Choice(kind, r, a, None)
     acc = DEFAULT_ACCURACY if accuracy is None else accuracy
@@ -212,5 +238,5 @@ def choose(model: FlexibleManipulator, integrator: Any = "auto", accuracy: Any =
             else:
                 _warn_once(model, integrator, why, "cvodes")
                 kind, fallback = "cvodes", why
-    tol = tolerances(kind, acc)
+    tol = tolerances(kind, acc, n_el)
     return Choice(kind, tol["rtol"], tol["atol"], acc, fallback)

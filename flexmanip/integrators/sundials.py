@@ -65,6 +65,7 @@ INTEGRATOR_OPTIONS = {
                                  "min_step_size", "nonlinear_solver_iteration"),
     "idas": _COMMON_OPTIONS + ("abstolv", "cj_scaling", "constraints"),
     "radau": (),            # flexmanip's own integrator: no SUNDIALS plugin options
+    "auto": (),             # the package's choice: plugin options need a named SUNDIALS integrator
 }
 _RESERVED_OPTIONS = {
     "abstol": "atol", "reltol": "rtol", "max_num_steps": "max_num_steps", "max_step_size": "max_step",
