@@ -305,7 +305,7 @@ def residual_vibration(model: fm.FlexibleManipulator, profile: Any, duration: fl
         (default :data:`JUDGE_ACCURACY`); the package picks the simulation's
         accuracy from it (:func:`simulate_move`).
     integrator : str
-        ``"auto"`` (the package's choice) or one of ``fm.INTEGRATORS``.
+        ``"auto"`` (the package's choice) or one of ``flexmanip.integrators.INTEGRATORS``.
     rtol, atol : float, optional
         Expert tolerances of a named integrator (instead of ``accuracy``).
     samples_per_second : int

@@ -153,7 +153,7 @@ def check_move(model: fm.FlexibleManipulator, measure: RestMeasure, x0: np.ndarr
         :data:`ocp.evaluation.JUDGE_ACCURACY` (:func:`ocp.evaluation.simulate_move`).
     integrator : str
         ``"auto"`` (the package's choice; a failed run is repeated with CVODES)
-        or a named one (``fm.INTEGRATORS``).
+        or a named one (``flexmanip.integrators.INTEGRATORS``).
     rtol, atol : float, optional
         Expert tolerances of a named integrator instead of ``accuracy``.
     samples : int
