@@ -52,12 +52,14 @@ def default_move(model: fm.FlexibleManipulator):
 
 
 def timed(fn, repeat: int):
+    """Median wall time, the result, and the mean CPU time (a loaded machine's wall time includes waiting)."""
     times, out = [], None
+    c0 = time.process_time()
     for _ in range(repeat):
         t0 = time.perf_counter()
         out = fn()
         times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
+    return statistics.median(times), out, (time.process_time() - c0) / repeat
 
 
 def main() -> None:
@@ -72,7 +74,7 @@ def main() -> None:
     residual_vibration(model, moves["unshaped"], T, SETTLE, goal=GOAL)       # compile Radau before timing
     rows = []
     print(f"move judge, settle window {SETTLE} s, load {os.getloadavg()[0]:.2f} at the start")
-    print(f"{'move':20s} {'judge':24s} {'time [s]':>9s} {'steps':>7s} {'peak tip [m]':>12s} "
+    print(f"{'move':20s} {'judge':24s} {'time [s]':>9s} {'CPU [s]':>8s} {'steps':>7s} {'peak tip [m]':>12s} "
           f"{'vs CVODES 1e-10':>16s} {'vs Radau 1e-12':>15s}")
     for name, prof in moves.items():
         duration = max(T, float(np.asarray(getattr(prof, "times", [T]))[-1]))   # a shaped move lasts longer
@@ -84,19 +86,19 @@ def main() -> None:
         out = {}
         for label, kw in runs.items():
             rep = 1 if label.startswith(("CVODES", "Radau rtol")) else args.repeat
-            wall, r = timed(lambda: residual_vibration(model, prof, duration, SETTLE, goal=GOAL, **kw), rep)
-            out[label] = (wall, r)
+            wall, r, cpu = timed(lambda: residual_vibration(model, prof, duration, SETTLE, goal=GOAL, **kw), rep)
+            out[label] = (wall, r, cpu)
         ref, tight = out["CVODES rtol 1e-10"][1], out["Radau rtol 1e-12"][1]
         base = out["CVODES rtol 1e-10"][0]
-        for label, (wall, r) in out.items():
+        for label, (wall, r, cpu) in out.items():
             peak = float(r.peak_tip_deflection.max())
             d_ref = float(np.max(np.abs(r.peak_tip_deflection - ref.peak_tip_deflection)
                                  / ref.peak_tip_deflection))
             d_tight = float(np.max(np.abs(r.peak_tip_deflection - tight.peak_tip_deflection)
                                    / tight.peak_tip_deflection))
-            print(f"{name:20s} {label:24s} {wall:9.3f} {r.simulation.stats['nsteps']:7d} {peak:12.4e} "
+            print(f"{name:20s} {label:24s} {wall:9.3f} {cpu:8.3f} {r.simulation.stats['nsteps']:7d} {peak:12.4e} "
                   f"{d_ref:16.2e} {d_tight:15.2e}")
-            rows.append({"move": name, "judge": label, "time_s": wall, "time_vs_cvodes_1e-10": wall / base,
+            rows.append({"move": name, "judge": label, "time_s": wall, "cpu_s": cpu, "time_vs_cvodes_1e-10": wall / base,
                          "steps": r.simulation.stats["nsteps"], "peak_tip_m": peak,
                          "peak_rel_diff_vs_cvodes_1e-10": d_ref, "peak_rel_diff_vs_radau_1e-12": d_tight,
                          "end_effector_error_m": r.end_effector_error, "residual_energy_J": r.residual_energy})
@@ -105,11 +107,11 @@ def main() -> None:
     x0 = fm.static_equilibrium(model, START).x
     prof = moves["default RestToRest"]
     ref_c = check_move(model, measure, x0, prof, T, integrator="cvodes", rtol=1e-10, atol=1e-12, nodes=prof.times)
-    wall, c = timed(lambda: check_move(model, measure, x0, prof, T, nodes=prof.times), args.repeat)
+    wall, c, cpu = timed(lambda: check_move(model, measure, x0, prof, T, nodes=prof.times), args.repeat)
     print(f"full-model check (move only): default {wall:.3f} s ({c.simulation.metadata['integrator']}), "
           f"CVODES 1e-10 {ref_c.wall_time:.3f} s; residual {c.residual:.5e} m vs {ref_c.residual:.5e} m "
           f"(diff {abs(c.residual - ref_c.residual):.1e} m)")
-    rows.append({"move": "default RestToRest", "judge": "full-model check default", "time_s": wall,
+    rows.append({"move": "default RestToRest", "judge": "full-model check default", "time_s": wall, "cpu_s": cpu,
                  "time_vs_cvodes_1e-10": wall / ref_c.wall_time, "steps": c.simulation.stats["nsteps"],
                  "residual_m": c.residual, "residual_cvodes_1e-10_m": ref_c.residual})
     print(f"load average at the end: {os.getloadavg()[0]:.2f}")

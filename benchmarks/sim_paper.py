@@ -13,7 +13,8 @@ Paper arm with payload and gravity, at rest hanging straight down (static equili
 Each against CVODES at rtol 1e-11 (cached on disk): the relative tip-deflection error (max over the
 grid and links of |tip - tip_ref| / max |tip_ref|) and, for the joint-torsion vibration the paper study
 reads, the amplitude of the ~460 Hz peak of theta1_dot relative to the reference's.  Times are medians
-of ``--repeat`` runs (scipy: one); the first call's compilation of the Radau library is measured
+of ``--repeat`` runs (scipy: one), with the mean CPU time of the process (on a loaded shared machine
+the wall time includes waiting for a core); the first call's compilation of the Radau library is measured
 separately (into an empty directory) and is not in the times.  Writes docs/benchmarks/sim_paper.csv.
 
 Run:  python benchmarks/sim_paper.py [--mesh 2 4 8] [--no-scipy] [--repeat 3]
@@ -95,16 +96,19 @@ def main() -> None:
                     "former default (CVODES rtol 1e-6)": {"integrator": "cvodes", "rtol": 1e-6}}
         base = None
         for name, kw in variants.items():
+            c0 = time.process_time()
             wall, res = timed(lambda: fm.simulate(model, TT, TORQUE, x0=x0, max_num_steps=10**7, **kw),
                               args.repeat)
+            cpu = (time.process_time() - c0) / args.repeat
             err, amp = judge(res.x)
             base = base or wall
             rows.append({"n_elements": n_el, "variant": name, "integrator": res.metadata["integrator"],
-                         "rtol": res.metadata["rtol"], "wall_s": wall, "x_real_time": T_END / wall,
+                         "rtol": res.metadata["rtol"], "wall_s": wall, "cpu_s": cpu, "x_real_time": T_END / wall,
+                         "x_real_time_cpu": T_END / cpu,
                          "time_vs_default": wall / base, "tip_error": err, "joint_460Hz_amplitude_ratio": amp,
                          "steps": res.stats.get("nsteps", -1)})
             print(f"  {name:36s} {res.metadata['integrator']:6s} rtol {res.metadata['rtol']:.2e} "
-                  f"{wall:7.3f} s {T_END / wall:6.1f}x real time  tip error {err:.2e}  460 Hz amplitude "
+                  f"{wall:7.3f} s (CPU {cpu:.3f} s) {T_END / wall:6.1f}x real time  tip error {err:.2e}  460 Hz amplitude "
                   f"{amp:.4f}  steps {res.stats.get('nsteps', -1)}", flush=True)
         default_err = rows[-3]["tip_error"]
         if not args.no_scipy:

@@ -175,3 +175,15 @@ def test_closed_loop_and_motion_take_accuracy(one_link_arm):
     cl_ref = fm.simulate_closed_loop(arm, t, law, rtol=1e-11, atol=1e-13)
     assert cl.metadata["accuracy"] == 1e-5 and cl.metadata["rtol"] == tolerances("cvodes", 1e-5, 2)["rtol"]
     assert _tip_error(cl, cl_ref) <= 1e-5
+
+
+def test_compile_switched_off_runs_cvodes_quietly_unless_radau_is_named():
+    p = _fresh_arm(2100.0).params
+    arm = fm.FlexibleManipulator(p, compile=False)
+    t = np.linspace(0.0, 0.05, 11)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")                       # the user chose it: no warning
+        r = fm.simulate(arm, t, fm.Sine([0.5], 3.0))
+    assert r.success and r.metadata["integrator"] == "cvodes" and "switched off" in r.metadata["fallback"]
+    with pytest.warns(codegen.CompilationWarning, match="switched off"):
+        fm.simulate(arm, t, fm.Sine([0.5], 3.0), integrator="radau")

@@ -10,7 +10,8 @@ it); :func:`tolerances` inverts it, aiming at the middle of
 ``[accuracy / 3, accuracy]`` (CVODES and IDAS are more accurate than that at
 loose accuracies: their step is held by stability).
 ``"auto"`` is Radau IIA in C wherever a C compiler works (fastest at every
-accuracy measured), else CVODES, with one warning per model.
+accuracy measured), else CVODES, with one warning per model (none where the
+user switched compilation off).
 """
 
 from __future__ import annotations
@@ -71,6 +72,10 @@ def _row(integrator: str, n_elements: "int | None") -> np.ndarray:
     n = min(rows) if n_elements is None else max([k for k in rows if k <= n_elements] or [min(rows)])
     return np.array(rows[n])
 
+
+#: why Radau does not run on a model built with ``compile=False`` (or ``FLEXMANIP_NO_COMPILE=1``):
+#: ``"auto"`` then uses CVODES without a warning
+SWITCHED_OFF = "compilation is switched off"
 
 #: aim at the geometric middle of [accuracy / 3, accuracy]
 _AIM = 1.0 / math.sqrt(3.0)
@@ -155,7 +160,7 @@ def radau_blocker(model: FlexibleManipulator) -> "str | None":
     if find_compiler() is None:
         return "no C compiler was found"
     if not getattr(model, "_compile_enabled", True):
-        return "compilation is switched off"
+        return SWITCHED_OFF
     failed = model.cache.get("integrators.radau_failed", lambda: _try_compile(model, radau))
     return failed or None
 
@@ -236,7 +241,8 @@ def choose(model: FlexibleManipulator, integrator: Any = "auto", accuracy: Any =
             if why is None:
                 kind = "radau"
             else:
-                _warn_once(model, integrator, why, "cvodes")
+                if integrator == "radau" or why != SWITCHED_OFF:      # a user who switched it off knows
+                    _warn_once(model, integrator, why, "cvodes")
                 kind, fallback = "cvodes", why
     tol = tolerances(kind, acc, n_el)
     return Choice(kind, tol["rtol"], tol["atol"], acc, fallback)
