@@ -7,7 +7,7 @@ Paper arm with payload and gravity, at rest hanging straight down (static equili
 * ``fm.simulate(model, t, torque, x0=x0)``: the default (``integrator="auto"``, ``DEFAULT_ACCURACY``);
 * ``fm.simulate(..., accuracy=1e-5)``;
 * the former default, CVODES at rtol 1e-6 (``integrator="cvodes", rtol=1e-6``);
-* scipy's ``solve_ivp`` Radau and BDF with the compiled right-hand side and Jacobian
+* scipy's ``solve_ivp`` Radau (BDF is stability-bound like CVODES: minutes) with the compiled right-hand side and Jacobian
   (``_common.scipy_functions``), at the loosest of rtol 1e-4, 1e-5, 1e-6 that reaches the default's error.
 
 Each against CVODES at rtol 1e-11 (cached on disk): the relative tip-deflection error (max over the
@@ -17,7 +17,7 @@ of ``--repeat`` runs (scipy: one), with the mean CPU time of the process (on a l
 the wall time includes waiting for a core); the first call's compilation of the Radau library is measured
 separately (into an empty directory) and is not in the times.  Writes docs/benchmarks/sim_paper.csv.
 
-Run:  python benchmarks/sim_paper.py [--mesh 2 4 8] [--no-scipy] [--repeat 3]
+Run:  python benchmarks/sim_paper.py [--mesh 2 4 8] [--no-scipy | --scipy-mesh 2 4] [--repeat 3]
 """
 
 from __future__ import annotations
@@ -62,6 +62,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--mesh", type=int, nargs="+", default=[2, 4], help="elements per link")
     ap.add_argument("--no-scipy", action="store_true", help="skip the scipy baselines")
+    ap.add_argument("--scipy-mesh", type=int, nargs="+", default=[2],
+                    help="meshes with the scipy baselines (minutes per run on a loaded machine)")
     ap.add_argument("--repeat", type=int, default=3, help="runs per flexmanip variant (median)")
     args = ap.parse_args()
     rows = []
@@ -69,10 +71,12 @@ def main() -> None:
           f"load {os.getloadavg()[0]:.2f} at the start")
     for n_el in args.mesh:
         model, x0 = paper_problem(n_el, compile=True)
-        with tempfile.TemporaryDirectory() as tmp:          # the first call's compilation, cache cold
-            t0 = time.perf_counter()
-            radau._build_library(model, tmp)
-            cold = time.perf_counter() - t0
+        cold = float("nan")
+        if n_el == args.mesh[0]:
+            with tempfile.TemporaryDirectory() as tmp:      # the first call's compilation, cache cold
+                t0 = time.perf_counter()
+                radau._build_library(model, tmp)
+                cold = time.perf_counter() - t0
         t0 = time.perf_counter()
         fm.simulate(model, TT[:3], TORQUE, x0=x0)           # loads it from the disk cache (or compiles once)
         warm = time.perf_counter() - t0
@@ -111,10 +115,10 @@ def main() -> None:
                   f"{wall:7.3f} s (CPU {cpu:.3f} s) {T_END / wall:6.1f}x real time  tip error {err:.2e}  460 Hz amplitude "
                   f"{amp:.4f}  steps {res.stats.get('nsteps', -1)}", flush=True)
         default_err = rows[-3]["tip_error"]
-        if not args.no_scipy:
+        if not args.no_scipy and n_el in args.scipy_mesh:
             rhs, jacobian = scipy_functions(model)
-            for method in ("Radau", "BDF"):
-                for rtol in (1e-4, 1e-5, 1e-6):
+            for method, rtols in (("Radau", (1e-4, 1e-5)),):     # BDF: stability-bound like CVODES, minutes
+                for rtol in rtols:
                     t0 = time.perf_counter()
                     sol = solve_ivp(rhs, (0.0, T_END), x0, method=method, jac=jacobian, rtol=rtol, atol=rtol * 1e-2,
                                     t_eval=TT, first_step=1e-6)
@@ -129,7 +133,8 @@ def main() -> None:
                                      "tip_error": err, "joint_460Hz_amplitude_ratio": amp, "steps": sol.nfev})
                         print(f"    -> at the default's accuracy: {wall / base:.1f}x the default's time")
                         break
-        rows.append({"n_elements": n_el, "variant": "Radau library compile (first call ever)", "wall_s": cold})
+        if np.isfinite(cold):
+            rows.append({"n_elements": n_el, "variant": "Radau library compile (first call ever)", "wall_s": cold})
     print(f"\nload average at the end: {os.getloadavg()[0]:.2f}")
     print(write_results("sim_paper", rows, note=("default fm.simulate on the paper case vs CVODES rtol 1e-11; "
                                                  "python benchmarks/sim_paper.py --mesh " +

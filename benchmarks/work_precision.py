@@ -3,14 +3,15 @@
 Problem: the paper arm with payload and gravity, hanging at rest (static
 equilibrium at theta = (-pi/2, 0)), tau = (2, 1) sin(4 pi t) N m, 1 s, with 2
 (the paper), 4 and 8 elements per link.  Error: max over a 1 kHz grid and both
-links of |tip - tip_ref|, divided by max |tip_ref|, against CVODES at rtol
-1e-11 (1e-10 for 8 elements; cached in the flexmanip cache directory).
+links of |tip - tip_ref|, divided by max |tip_ref|, on a 10 kHz grid, against
+CVODES at rtol 1e-11 (``sim_paper.reference``, cached in the flexmanip cache
+directory).
 
 Every integrator of ``fm.simulate`` ("radau", "cvodes", and "idas" on the
 paper case: it runs in CasADi's VM) at several ``accuracy=`` levels, reporting
 the tolerances it chose, the delivered error and its ratio to the asked one
-(the target: within a factor 3, at most the asked), and scipy's BDF and Radau
-(``solve_ivp``) on the same compiled right-hand side and Newton Jacobian, timed
+(the target: within a factor 3, at most the asked), and scipy's Radau
+(``solve_ivp``, paper case) on the same compiled right-hand side and Newton Jacobian, timed
 in the same run (median of ``--repeat`` runs for runs under 1 s); compiling is
 done before and not timed.  ``--rtol`` instead sweeps the tolerances (the
 measurement behind ``flexmanip.integrators.DELIVERED``).  Writes
@@ -24,7 +25,6 @@ Run:  python benchmarks/work_precision.py                 # 2 and 4 elements
 from __future__ import annotations
 
 import argparse
-import hashlib
 import statistics
 import time
 from pathlib import Path
@@ -33,31 +33,14 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 import flexmanip as fm
-from flexmanip import codegen
 
 from _common import machine, paper_problem, scipy_functions, write_results
+from sim_paper import TT, reference      # the same grid and tight reference (cached on disk)
 
 DOCS = Path(__file__).resolve().parent.parent / "docs"
 T_END = 1.0
 TARGET = 1e-3
 TORQUE = fm.Sine([2.0, 1.0], 2.0)
-
-
-def reference(model, x0, tt, n_el: int) -> np.ndarray:
-    """Tight CVODES solution on ``tt`` (cached on disk: the 8-element one takes minutes)."""
-    rtol = 1e-11 if n_el <= 4 else 1e-10
-    key = hashlib.sha256(model.force.serialize().encode() + x0.tobytes() + tt.tobytes()
-                         + f"{rtol}".encode()).hexdigest()[:16]
-    path = codegen.cache_dir() / f"work_precision_ref_{n_el}_{key}.npy"
-    if path.is_file():
-        return np.load(path)
-    t0 = time.perf_counter()
-    res = fm.simulate(model, tt, TORQUE, x0=x0, rtol=rtol, atol=rtol * 1e-2, max_num_steps=10**7)
-    assert res.success, res.message
-    print(f"  reference ({n_el} el/link, CVODES rtol {rtol:g}): {time.perf_counter() - t0:.1f} s")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    np.save(path, res.x)
-    return res.x
 
 
 def timed(fn, repeat: int):
@@ -85,18 +68,21 @@ def plan(n_el: int, quick: bool, by_rtol: bool) -> list[tuple[str, str, float]]:
     kinds = ["radau", "cvodes"] + (["idas"] if n_el <= 2 and not quick else [])
     if n_el >= 8:
         kinds = ["radau"]                           # CVODES takes minutes per run on 8 elements
-    # IDAS runs in CasADi's VM (seconds per run): its tight levels are left to --rtol
-    runs = [(k, key, v) for k in kinds for v in values if k != "idas" or v >= 1e-6]
-    scipy = [("scipy Radau", "rtol", r) for r in (1e-3, 1e-4, 1e-5)] + [("scipy BDF", "rtol", 1e-5)]
-    return runs + (scipy[:2] if quick or n_el >= 8 else scipy)
+    # IDAS and CVODES on 4 elements: their tight levels take minutes; --rtol measures them
+    runs = [(k, key, v) for k in kinds for v in values
+            if k == "radau" or v >= 1e-6 or (k == "cvodes" and n_el <= 2)]
+    # scipy's Radau (its BDF is stability-bound like CVODES: minutes per run); sim_paper.py times it at equal
+    # accuracy
+    scipy = [("scipy Radau", "rtol", r) for r in (1e-3, 1e-4)]
+    return runs + (scipy if n_el <= 2 else [])
 
 
 def run_case(n_el: int, args) -> list[dict]:
     model, x0 = paper_problem(n_el, compile=True)
-    tt = np.linspace(0.0, T_END, 1001)
+    tt = TT
     print(f"\n{n_el} elements per link: nq = {model.nq}")
     fm.simulate(model, tt[:3], TORQUE, x0=x0, integrator="radau")       # compile the Radau library
-    xref = reference(model, x0, tt, n_el)
+    xref = reference(model, x0, n_el)
     tipf = model.tip_deflection.map(tt.size)
     tip_ref = np.asarray(tipf(xref.T)).T
     scale = np.max(np.abs(tip_ref))

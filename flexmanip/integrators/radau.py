@@ -42,7 +42,8 @@ from ..profiles import TorqueProfile
 from ..results import SimulationResult
 from ._common import bound_checker
 
-__all__ = ["amplification", "butcher", "library", "integrate", "run", "simulate_torque", "motion_free", "SAMPLE_STEP", "TORSION_ATOL"]
+__all__ = ["amplification", "butcher", "library", "integrate", "run", "simulate_torque", "motion_free", "SAMPLE_STEP",
+           "TORSION_ATOL"]
 
 #: sampling step [s] of smooth torque profiles / motions for the (cubic Hermite) input table
 SAMPLE_STEP = 1e-3
