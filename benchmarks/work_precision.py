@@ -15,7 +15,7 @@ the tolerances it chose, the delivered error and its ratio to the asked one
 in the same run (median of ``--repeat`` runs for runs under 1 s); compiling is
 done before and not timed.  ``--rtol`` instead sweeps the tolerances (the
 measurement behind ``flexmanip.integrators.DELIVERED``).  Writes
-docs/benchmarks/work_precision.csv and docs/work_precision.png.
+docs/benchmarks/work_precision_<meshes>el.csv and docs/work_precision.png.
 
 Run:  python benchmarks/work_precision.py                 # 2 and 4 elements
       python benchmarks/work_precision.py --mesh 2 4 8    # + 8 elements (reference: minutes, once)
@@ -208,7 +208,8 @@ def main() -> None:
     for n_el in mesh:
         rows += run_case(n_el, args)
     summary(rows)
-    print(write_results("work_precision", rows, note=("relative tip-deflection error vs CVODES rtol 1e-11, "
+    name = "work_precision_" + "_".join(map(str, mesh)) + "el"
+    print(write_results(name, rows, note=("relative tip-deflection error vs CVODES rtol 1e-11, "
                                                       "paper arm hanging, tau = (2, 1) sin 4 pi t, 1 s; "
                                                       "python benchmarks/work_precision.py" +
                                                       (" --rtol" if args.rtol else ""))))
