@@ -73,15 +73,13 @@ import time
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Sequence
+from typing import Sequence
 
 import casadi as ca
 import numpy as np
 
 from ._symbolic import ldl_apply, ldl_factor
-
-if TYPE_CHECKING:  # pragma: no cover
-    from .model import FlexibleManipulator
+from .interface import ManipulatorModel
 
 __all__ = [
     "CompiledModel",
@@ -159,7 +157,7 @@ def _mx_dae(ode: ca.Function, dae: dict, u: "ca.SX") -> dict:
     return out
 
 
-def simulation_ode(model: "FlexibleManipulator") -> ca.Function:
+def simulation_ode(model: ManipulatorModel) -> ca.Function:
     """The right-hand side the simulator integrates with CVODES.
 
     The compiled ``ode_sim`` when the model has one (:attr:`FlexibleManipulator.compiled`),
@@ -175,7 +173,7 @@ def simulation_ode(model: "FlexibleManipulator") -> ca.Function:
     return model.cache.get("codegen.ode_sim_vm", lambda: _vm_simulation_ode(model))
 
 
-def _vm_simulation_ode(model: "FlexibleManipulator") -> ca.Function:
+def _vm_simulation_ode(model: ManipulatorModel) -> ca.Function:
     """``ode_sim`` in CasADi's VM with the Newton Jacobian as its custom Jacobian."""
     ode, jac = simulation_functions(model)
     X, U = ca.MX.sym("x", model.nx), ca.MX.sym("u", model.nu)
@@ -184,7 +182,7 @@ def _vm_simulation_ode(model: "FlexibleManipulator") -> ca.Function:
                        {"custom_jacobian": jac, "jac_penalty": 0})
 
 
-def simulation_dae(model: "FlexibleManipulator", dae: dict, u: "ca.SX") -> dict:
+def simulation_dae(model: ManipulatorModel, dae: dict, u: "ca.SX") -> dict:
     """Rewrite an SX CVODES problem ``{"x", "t", ["p"], ["u"], "ode": model.ode(x, u)}`` to MX on
     :func:`simulation_ode` (same inputs; ``u`` is the torque expression used in it)."""
     return _mx_dae(simulation_ode(model), dae, u)
@@ -258,7 +256,7 @@ def compile_enabled(switch: "bool | str" = "auto") -> bool:
 # ----------------------------------------------------------------------------
 # the functions that are compiled
 # ----------------------------------------------------------------------------
-def simulation_functions(model: "FlexibleManipulator") -> tuple[ca.Function, ca.Function]:
+def simulation_functions(model: ManipulatorModel) -> tuple[ca.Function, ca.Function]:
     """Functions ``ode_sim`` and its Newton Jacobian ``jac_ode_sim``.
 
     See the module docstring for what they compute.  Both are MX Functions
@@ -301,7 +299,7 @@ def simulation_functions(model: "FlexibleManipulator") -> tuple[ca.Function, ca.
     return ode, jac
 
 
-def model_key(model: "FlexibleManipulator", compiler: str, flags: Sequence[str]) -> str:
+def model_key(model: ManipulatorModel, compiler: str, flags: Sequence[str]) -> str:
     """Cache key: SHA-256 of the model expressions, CasADi version, compiler and flags."""
     h = hashlib.sha256()
     for part in (FORMAT_VERSION, ca.__version__, compiler, " ".join(flags)):
@@ -323,7 +321,7 @@ def _toolchain(directory: "str | os.PathLike | None", flags: Sequence[str] | Non
 
 
 def compile_model(
-    model: "FlexibleManipulator",
+    model: ManipulatorModel,
     *,
     directory: "str | os.PathLike | None" = None,
     flags: Sequence[str] | None = None,
@@ -514,7 +512,7 @@ def try_compile_functions(
         return None
 
 
-def highest_frequency_estimate(model: "FlexibleManipulator") -> float:
+def highest_frequency_estimate(model: ManipulatorModel) -> float:
     """Rough highest beam frequency [rad/s]: ``45 sqrt(EI / rho) (n / L)^2`` over the links.
 
     The highest mode of a Hermite-cubic element of length ``l`` is near
@@ -528,7 +526,7 @@ def highest_frequency_estimate(model: "FlexibleManipulator") -> float:
     return w
 
 
-def compile_pays(model: "FlexibleManipulator", duration: float) -> bool:
+def compile_pays(model: ManipulatorModel, duration: float) -> bool:
     """Whether compiling beats CasADi's VM for a CVODES run of ``duration`` simulated seconds.
 
     True when ``duration * omega_max > COMPILE_BREAK_EVEN`` (see :data:`COMPILE_BREAK_EVEN`).
@@ -536,7 +534,7 @@ def compile_pays(model: "FlexibleManipulator", duration: float) -> bool:
     return float(duration) * highest_frequency_estimate(model) > COMPILE_BREAK_EVEN
 
 
-def compile_for_run(model: "FlexibleManipulator", duration: float) -> None:
+def compile_for_run(model: ManipulatorModel, duration: float) -> None:
     """Compile an uncompiled ``compile="auto"`` model if this run pays for it (:func:`compile_pays`).
 
     Called by :func:`flexmanip.simulate` before a CVODES run; small models are
@@ -556,7 +554,7 @@ def compile_for_run(model: "FlexibleManipulator", duration: float) -> None:
 _COMPILE_KEYWORDS = ("directory", "flags", "force")
 
 
-def try_compile(model: "FlexibleManipulator", auto: bool = False, **kwargs) -> CompiledModel | None:
+def try_compile(model: ManipulatorModel, auto: bool = False, **kwargs) -> CompiledModel | None:
     """:func:`compile_model`, or None with a :class:`CompilationWarning` if that fails.
 
     With ``auto=True`` a model whose right-hand side has more than

@@ -14,7 +14,7 @@ import numpy as np
 
 from . import _validate as _v
 from ._newton import NewtonResult, newton
-from .linearize import _functions
+from .derivatives import model_derivatives
 from .model import FlexibleManipulator
 
 __all__ = ["static_equilibrium", "EquilibriumResult"]
@@ -130,7 +130,7 @@ def _solve_free(
     ValueError
         If the equations are not finite (forces overflow).
     """
-    d = _functions(model)
+    d = model_derivatives(model)
     nq = model.nq
     Bu = model.input_matrix @ u
     static = not np.any(x[nq:])

@@ -54,9 +54,8 @@ import numpy as np
 
 from . import fem
 from .model import _rotate
-from .reduction import ReducedManipulator
 
-__all__ = ["FloatingFrameManipulator", "link_inertia_integrals"]
+__all__ = ["energies", "link_inertia_integrals"]
 
 
 def link_inertia_integrals(link: Any, stiffening: bool) -> dict[str, Any]:
@@ -116,116 +115,94 @@ def _clean(A: np.ndarray, rtol: float = 1e-13) -> np.ndarray:
     return np.where(np.abs(A) > rtol * np.abs(A).max(initial=0.0), A, 0.0)
 
 
-class FloatingFrameManipulator(ReducedManipulator):
-    """Shaft angles plus modal coordinates, with floating-frame energies (cheap to evaluate).
+def energies(model: Any, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX, dict]:
+    """Floating-frame ``T``, ``V``, damping force and outputs of a reduced model at ``(q, qd)``.
 
-    Build it with ``flexmanip.reduce_model(model, ..., formulation="floating_frame")``.
-    Same coordinates, basis, ``expand`` and ``project`` as
-    :class:`~flexmanip.ReducedManipulator`; the energies are second order in
-    the modal coordinates (see :mod:`flexmanip.floating_frame` for the
-    derivation and what is neglected), written with precomputed inertia
-    integrals instead of through the full model's Gauss points.
-
-    Parameters
-    ----------
-    full : FlexibleManipulator
-        The model that is reduced.
-    basis : numpy.ndarray
-        ``P`` (full ``nq`` x reduced ``nq``), as for :class:`~flexmanip.ReducedManipulator`.
-    compile : {"auto", True, False}
-        As for :class:`~flexmanip.FlexibleManipulator`.
-    frequencies : array_like, optional
-        Natural frequencies of the modal coordinates [rad/s] (set by
-        :func:`~flexmanip.reduce_model`).
-    reduction : ReductionRecipe, optional
-        The :func:`~flexmanip.reduce_model` arguments that made ``basis``
-        (set by :func:`~flexmanip.reduce_model`).
+    ``model`` is a reduced model (:class:`~flexmanip.ReducedManipulator`: its
+    ``full_model``, ``basis`` ``P`` and ``nq``); the energies are those derived in
+    the module docstring, exact to second order in the modal coordinates.
     """
+    full, P = model.full_model, model.basis
+    p = full.params
+    T, V = ca.SX(0.0), ca.SX(0.0)
+    x_full = ca.vertcat(ca.mtimes(ca.DM(P), q), ca.mtimes(ca.DM(P), qd))
+    qf, qdf = x_full[: full.nq], x_full[full.nq:]
+    origin, v_origin = ca.SX.zeros(2), ca.SX.zeros(2)
+    phi, phi_dot, beta_prev = ca.SX(0.0), ca.SX(0.0), ca.SX(0.0)
+    tips = []
+    s_tip_dot = ca.SX(0.0)
+    M_el = np.zeros((model.nq, model.nq))       # sum over links of Phi_i^T M_i Phi_i
+    K_el = np.zeros((model.nq, model.nq))       # bending and joint springs, in q_r
+    beta_dot = ca.SX(0.0)
+    for i, (link, joint, lay) in enumerate(zip(p.links, p.joints, full._layout)):
+        # joint: shaft, hub, spring (as in FlexibleManipulator._build)
+        psi = qf[lay.psi] if lay.psi is not None else 0.0
+        psi_dot = qdf[lay.psi] if lay.psi is not None else 0.0
+        alpha, alpha_dot = phi + qf[lay.theta], phi_dot + qdf[lay.theta]
+        beta, beta_dot = alpha + psi, alpha_dot + psi_dot
+        v_origin = _rotate(v_origin, -(beta - beta_prev))
+        T += 0.5 * joint.shaft_inertia * alpha_dot**2 + 0.5 * link.hub_inertia * beta_dot**2
+        if i > 0:
+            m_joint = joint.motor_mass + link.hub_mass
+            T += 0.5 * m_joint * ca.sumsqr(v_origin)
+            V += p.gravity * m_joint * origin[1]
+        if lay.psi is not None:
+            K_el += joint.stiffness * np.outer(P[lay.psi], P[lay.psi])
 
-    formulation = "floating_frame"
+        # link: precomputed integrals in the modal coordinates (module docstring)
+        I = link_inertia_integrals(link, p.stiffening)
+        v0, v1 = v_origin[0], v_origin[1]
+        T += 0.5 * I["m"] * ca.sumsqr(v_origin) + v1 * beta_dot * I["S0"] + 0.5 * beta_dot**2 * I["J0"]
+        V += p.gravity * (I["m"] * origin[1] + ca.sin(beta) * I["S0"])
+        a_tip = link.hub_radius + link.length
+        w_tip = s_tip = w_tip_dot = s_tip_dot = ca.SX(0.0)
+        delta_tip = delta_tip_dot = ca.SX(0.0)
+        if link.n_elements:
+            Phi = P[list(lay.elastic), :]                      # d = Phi q_r (shaft columns are zero)
+            d, dd = ca.mtimes(ca.DM(Phi), q), ca.mtimes(ca.DM(Phi), qd)
+            eta_idx = [k for k in range(model.nq) if np.any(Phi[:, k])]
+            e, ed = q[eta_idx], qd[eta_idx]
+            Ph = Phi[:, eta_idx]
 
-    def _energies(self, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX, dict]:
-        full, P = self.full_model, self.basis
-        p = full.params
-        T, V = ca.SX(0.0), ca.SX(0.0)
-        x_full = ca.vertcat(ca.mtimes(ca.DM(P), q), ca.mtimes(ca.DM(P), qd))
-        qf, qdf = x_full[: full.nq], x_full[full.nq:]
-        origin, v_origin = ca.SX.zeros(2), ca.SX.zeros(2)
-        phi, phi_dot, beta_prev = ca.SX(0.0), ca.SX(0.0), ca.SX(0.0)
-        tips = []
-        s_tip_dot = ca.SX(0.0)
-        M_el = np.zeros((self.nq, self.nq))       # sum over links of Phi_i^T M_i Phi_i
-        K_el = np.zeros((self.nq, self.nq))       # bending and joint springs, in q_r
-        beta_dot = ca.SX(0.0)
-        for i, (link, joint, lay) in enumerate(zip(p.links, p.joints, full._layout)):
-            # joint: shaft, hub, spring (as in FlexibleManipulator._build)
-            psi = qf[lay.psi] if lay.psi is not None else 0.0
-            psi_dot = qdf[lay.psi] if lay.psi is not None else 0.0
-            alpha, alpha_dot = phi + qf[lay.theta], phi_dot + qdf[lay.theta]
-            beta, beta_dot = alpha + psi, alpha_dot + psi_dot
-            v_origin = _rotate(v_origin, -(beta - beta_prev))
-            T += 0.5 * joint.shaft_inertia * alpha_dot**2 + 0.5 * link.hub_inertia * beta_dot**2
-            if i > 0:
-                m_joint = joint.motor_mass + link.hub_mass
-                T += 0.5 * m_joint * ca.sumsqr(v_origin)
-                V += p.gravity * m_joint * origin[1]
-            if lay.psi is not None:
-                K_el += joint.stiffness * np.outer(P[lay.psi], P[lay.psi])
+            def proj(A: np.ndarray) -> ca.DM:
+                return ca.DM(Ph.T @ A @ Ph)
 
-            # link: precomputed integrals in the modal coordinates (module docstring)
-            I = link_inertia_integrals(link, p.stiffening)
-            v0, v1 = v_origin[0], v_origin[1]
-            T += 0.5 * I["m"] * ca.sumsqr(v_origin) + v1 * beta_dot * I["S0"] + 0.5 * beta_dot**2 * I["J0"]
-            V += p.gravity * (I["m"] * origin[1] + ca.sin(beta) * I["S0"])
-            a_tip = link.hub_radius + link.length
-            w_tip = s_tip = w_tip_dot = s_tip_dot = ca.SX(0.0)
-            delta_tip = delta_tip_dot = ca.SX(0.0)
-            if link.n_elements:
-                Phi = P[list(lay.elastic), :]                      # d = Phi q_r (shaft columns are zero)
-                d, dd = ca.mtimes(ca.DM(Phi), q), ca.mtimes(ca.DM(Phi), qd)
-                eta_idx = [k for k in range(self.nq) if np.any(Phi[:, k])]
-                e, ed = q[eta_idx], qd[eta_idx]
-                Ph = Phi[:, eta_idx]
+            s_w, c_w = ca.DM(Ph.T @ I["s"]), ca.DM(Ph.T @ I["c"])
+            sw, swd = ca.dot(s_w, e), ca.dot(s_w, ed)
+            Ge = ca.mtimes(proj(I["Gbar"]), e)                   # Gbar e, used three times
+            T += v0 * (-ca.dot(ed, Ge) - beta_dot * sw) + v1 * (swd - 0.5 * beta_dot * ca.dot(e, Ge))
+            T += 0.5 * beta_dot**2 * ca.bilin(proj(I["M"] - I["G1"]), e, e) + beta_dot * ca.dot(c_w, ed)
+            # the bending energy and the beams' own 1/2 d_dot^T M d_dot are summed over the links below
+            M_el += Phi.T @ I["M"] @ Phi
+            K_el += Phi.T @ I["K"] @ Phi
+            V += p.gravity * (-0.5 * ca.sin(beta) * ca.dot(e, Ge) + ca.cos(beta) * sw)
+            w_tip, s_tip, w_tip_dot, s_tip_dot = d[-2], d[-1], dd[-2], dd[-1]
+            if p.stiffening:
+                GLe = ca.mtimes(proj(I["GL"]), e)
+                delta_tip, delta_tip_dot = 0.5 * ca.dot(e, GLe), ca.dot(ed, GLe)
+        a_tip = a_tip - delta_tip
+        ex = ca.vertcat(ca.cos(beta), ca.sin(beta))
+        ey = ca.vertcat(-ca.sin(beta), ca.cos(beta))
+        origin = origin + a_tip * ex + w_tip * ey
+        v_origin = v_origin + ca.vertcat(-delta_tip_dot - w_tip * beta_dot, w_tip_dot + a_tip * beta_dot)
+        tips.append(w_tip)
+        beta_prev = beta
+        if p.tip_slope_coupling:
+            phi, phi_dot = beta + s_tip, beta_dot + s_tip_dot
+        else:
+            phi, phi_dot = beta, beta_dot
+    T += 0.5 * p.payload.mass * ca.sumsqr(v_origin) + 0.5 * p.payload.inertia * (beta_dot + s_tip_dot) ** 2
+    # one quadratic form each for the beams' elastic kinetic energy and the elastic potential
+    # (in mass-normalised free-shaft modes K_el is nearly diagonal: cheap)
+    T += 0.5 * ca.bilin(ca.DM(_clean(M_el)), qd, qd)
+    V += 0.5 * ca.bilin(ca.DM(_clean(K_el)), q, q)
+    V += p.gravity * p.payload.mass * origin[1]
 
-                def proj(A: np.ndarray) -> ca.DM:
-                    return ca.DM(Ph.T @ A @ Ph)
-
-                s_w, c_w = ca.DM(Ph.T @ I["s"]), ca.DM(Ph.T @ I["c"])
-                sw, swd = ca.dot(s_w, e), ca.dot(s_w, ed)
-                Ge = ca.mtimes(proj(I["Gbar"]), e)                   # Gbar e, used three times
-                T += v0 * (-ca.dot(ed, Ge) - beta_dot * sw) + v1 * (swd - 0.5 * beta_dot * ca.dot(e, Ge))
-                T += 0.5 * beta_dot**2 * ca.bilin(proj(I["M"] - I["G1"]), e, e) + beta_dot * ca.dot(c_w, ed)
-                # the bending energy and the beams' own 1/2 d_dot^T M d_dot are summed over the links below
-                M_el += Phi.T @ I["M"] @ Phi
-                K_el += Phi.T @ I["K"] @ Phi
-                V += p.gravity * (-0.5 * ca.sin(beta) * ca.dot(e, Ge) + ca.cos(beta) * sw)
-                w_tip, s_tip, w_tip_dot, s_tip_dot = d[-2], d[-1], dd[-2], dd[-1]
-                if p.stiffening:
-                    GLe = ca.mtimes(proj(I["GL"]), e)
-                    delta_tip, delta_tip_dot = 0.5 * ca.dot(e, GLe), ca.dot(ed, GLe)
-            a_tip = a_tip - delta_tip
-            ex = ca.vertcat(ca.cos(beta), ca.sin(beta))
-            ey = ca.vertcat(-ca.sin(beta), ca.cos(beta))
-            origin = origin + a_tip * ex + w_tip * ey
-            v_origin = v_origin + ca.vertcat(-delta_tip_dot - w_tip * beta_dot, w_tip_dot + a_tip * beta_dot)
-            tips.append(w_tip)
-            beta_prev = beta
-            if p.tip_slope_coupling:
-                phi, phi_dot = beta + s_tip, beta_dot + s_tip_dot
-            else:
-                phi, phi_dot = beta, beta_dot
-        T += 0.5 * p.payload.mass * ca.sumsqr(v_origin) + 0.5 * p.payload.inertia * (beta_dot + s_tip_dot) ** 2
-        # one quadratic form each for the beams' elastic kinetic energy and the elastic potential
-        # (in mass-normalised free-shaft modes K_el is nearly diagonal: cheap)
-        T += 0.5 * ca.bilin(ca.DM(_clean(M_el)), qd, qd)
-        V += 0.5 * ca.bilin(ca.DM(_clean(K_el)), q, q)
-        V += p.gravity * p.payload.mass * origin[1]
-
-        # damping is linear in the rates: project the full model's damping matrix exactly
-        s = full.symbols()
-        C = -np.asarray(ca.Function("C", [s["x"]], [ca.jacobian(s["Q_damp"], s["qd"])])(np.zeros(full.nx)))
-        Q_damp = -ca.mtimes(ca.DM(P.T @ C @ P), qd)
-        outputs = {"tip_deflection": ca.vertcat(*tips), "end_effector": origin}
-        for name in ("joint_positions", "hub_angles", "centerline"):
-            outputs[name] = getattr(full, name)(x_full)
-        return T, V, Q_damp, outputs
+    # damping is linear in the rates: project the full model's damping matrix exactly
+    s = full.symbols()
+    C = -np.asarray(ca.Function("C", [s["x"]], [ca.jacobian(s["Q_damp"], s["qd"])])(np.zeros(full.nx)))
+    Q_damp = -ca.mtimes(ca.DM(P.T @ C @ P), qd)
+    outputs = {"tip_deflection": ca.vertcat(*tips), "end_effector": origin}
+    for name in ("joint_positions", "hub_angles", "centerline"):
+        outputs[name] = getattr(full, name)(x_full)
+    return T, V, Q_damp, outputs

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from . import fem
+from . import codegen, fem
 from ._symbolic import spd_solve
 from .interface import DerivedCache
 from .params import ManipulatorParams
@@ -134,7 +134,6 @@ class FlexibleManipulator:
     def __init__(self, params: ManipulatorParams, compile: "bool | str" = "auto") -> None:
         if not isinstance(params, ManipulatorParams):
             raise TypeError(f"params must be a ManipulatorParams, got {type(params).__name__}")
-        from . import codegen
         compile_enabled = codegen.compile_enabled(compile)   # validates the switch before the build
         start = time.perf_counter()
         self.params = params
@@ -164,7 +163,6 @@ class FlexibleManipulator:
     def _compile_on_first_use(self) -> "object | None":
         if not self._compile_enabled:
             return None
-        from . import codegen
         return codegen.try_compile(self, auto=self._compile_auto)
 
     # ------------------------------------------------------------------

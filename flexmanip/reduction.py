@@ -37,9 +37,12 @@ import numpy as np
 import scipy.linalg
 
 from . import _validate as _v
+from . import floating_frame
+from .equilibrium import static_equilibrium
+from .modal import modal_analysis
 from .model import FlexibleManipulator
 
-__all__ = ["ReducedManipulator", "ReductionRecipe", "reduce_model"]
+__all__ = ["ReducedManipulator", "FloatingFrameManipulator", "ReductionRecipe", "reduce_model"]
 
 _SHAFTS = ("free", "locked")
 _FORMULATIONS = ("galerkin", "floating_frame")
@@ -332,6 +335,38 @@ class ReducedManipulator(FlexibleManipulator):
         return f"ReducedManipulator(n_links={self.nu}, nq={self.nq}, full nq={self.full_model.nq})"
 
 
+class FloatingFrameManipulator(ReducedManipulator):
+    """Shaft angles plus modal coordinates, with floating-frame energies (cheap to evaluate).
+
+    Build it with ``flexmanip.reduce_model(model, ..., formulation="floating_frame")``.
+    Same coordinates, basis, ``expand`` and ``project`` as
+    :class:`~flexmanip.ReducedManipulator`; the energies are second order in
+    the modal coordinates (see :mod:`flexmanip.floating_frame` for the
+    derivation and what is neglected), written with precomputed inertia
+    integrals instead of through the full model's Gauss points.
+
+    Parameters
+    ----------
+    full : FlexibleManipulator
+        The model that is reduced.
+    basis : numpy.ndarray
+        ``P`` (full ``nq`` x reduced ``nq``), as for :class:`~flexmanip.ReducedManipulator`.
+    compile : {"auto", True, False}
+        As for :class:`~flexmanip.FlexibleManipulator`.
+    frequencies : array_like, optional
+        Natural frequencies of the modal coordinates [rad/s] (set by
+        :func:`~flexmanip.reduce_model`).
+    reduction : ReductionRecipe, optional
+        The :func:`~flexmanip.reduce_model` arguments that made ``basis``
+        (set by :func:`~flexmanip.reduce_model`).
+    """
+
+    formulation = "floating_frame"
+
+    def _energies(self, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX, dict]:
+        return floating_frame.energies(self, q, qd)
+
+
 def _check_configurations(at: Any, nu: int) -> list[np.ndarray]:
     if at is None:
         return [np.zeros(nu)]
@@ -406,9 +441,6 @@ def reduce_model(
     >>> small.nq                                  # 2 shaft angles + 4 modal coordinates
     6
     """
-    from .equilibrium import static_equilibrium
-    from .modal import modal_analysis
-
     if not isinstance(model, FlexibleManipulator) or model.is_reduced:
         raise TypeError(f"model must be a (full) FlexibleManipulator, got {type(model).__name__}")
     n_free = model.nq - model.nu
@@ -459,8 +491,6 @@ def reduce_model(
     P = np.zeros((model.nq, model.nu + Phi.shape[1]))
     P[thetas, range(model.nu)] = 1.0
     P[np.ix_(free, range(model.nu, P.shape[1]))] = Phi
-    cls = ReducedManipulator
-    if formulation == "floating_frame":
-        from .floating_frame import FloatingFrameManipulator as cls   # noqa: N813 - the class to build
+    cls = FloatingFrameManipulator if formulation == "floating_frame" else ReducedManipulator
     recipe = ReductionRecipe(int(n_modes), np.asarray(configs), shafts, float(rank_tol), formulation)
     return cls(model, P, compile=compile, frequencies=np.sqrt(np.maximum(lam, 0.0)), reduction=recipe)
