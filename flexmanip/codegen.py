@@ -1,64 +1,20 @@
-"""Compiled model functions: C code generation, system compiler, on-disk cache.
+"""Compiled model functions: C code generation, the system compiler, an on-disk cache.
 
-CasADi evaluates an SX Function in its virtual machine (VM), one instruction at
-a time.  For the simulator's right-hand side this is the bottleneck, so the
-equations of motion are written to C with :class:`casadi.CodeGenerator`,
-compiled with the system C compiler into a shared library and loaded back with
-:func:`casadi.external`.
+CasADi's virtual machine evaluates an SX function one instruction at a time;
+for the simulator's right-hand side that is the bottleneck.  This module
+writes the equations of motion to C (:class:`casadi.CodeGenerator`), compiles
+them with the system C compiler and loads them back (:func:`casadi.external`).
 
-What is compiled (:func:`simulation_functions`)
------------------------------------------------
-``ode_sim(x, u) -> xdot``
-    The same equations as :attr:`FlexibleManipulator.ode` (``M(q) qdd = f``
-    solved by an unpivoted LDL^T factorisation, common subexpressions
-    eliminated); values agree with the VM to rounding.
-``jac_ode_sim(x, u, out_xdot) -> (d xdot/dx, d xdot/du)``
-    CasADi looks this symbol up as the Jacobian of ``ode_sim``.  It is the
-    **Newton-iteration Jacobian** used by implicit integrators: the exact
-    ``M(q)``, but the stiffness ``K = -df/dq`` and damping ``C = -df/dqd`` are
-    frozen at ``x = 0, u = 0``::
-
-        J = [[0, I], [-M(q)^-1 K, -M(q)^-1 C]],   d xdot/du = [[0], [M(q)^-1 B]].
-
-    The elastic and joint springs, which make the problem stiff, are linear,
-    so ``K`` holds them exactly; what is left out (configuration-dependent
-    gravity, centrifugal and Coriolis terms) is small against ``1/h`` for
-    the step sizes ``h`` of a stiff arm.  A BDF integrator only needs the
-    Jacobian to converge its Newton iterations; accuracy is set by the error
-    test on the exact right-hand side.  Differentiating the exact expression
-    instead gives ~100k instructions that take minutes to compile.
-    **Consequence: do not take sensitivities through ``ode_sim``** (optimal
-    control, linearisation); use the exact SX functions of the model for
-    that.
-
-Cache
------
-Libraries live in :func:`cache_dir` (``$FLEXMANIP_CACHE_DIR``, else
-``$XDG_CACHE_HOME/flexmanip``, else ``~/.cache/flexmanip``), named by a
-SHA-256 of the serialised model expressions (``M(q)`` and ``f(x, u)``), the
-CasADi version, the compiler and its flags, and this module's format
-version.  A second process with the same model loads the library without
-compiling.  Writing is atomic (compile to a temporary name, then rename), so
-concurrent processes may race harmlessly.
-
-Other functions
----------------
-:func:`compile_functions` compiles any set of CasADi Functions (e.g. the
-optimiser's stage functions in :mod:`ocp.transcription`) the same way, one C
-file per function compiled in parallel and linked into one library, cached
-under a SHA-256 of their serialised expressions, the CasADi version, the
-compiler and its flags.
-
-Switches
---------
-``FlexibleManipulator(params, compile=...)``: ``"auto"`` (default: on first use
-by the simulator, load from the cache, or compile when a C compiler is found
-and the model has at most :data:`AUTO_MAX_INSTRUCTIONS` instructions, or when
-the simulation asked for is long enough that compiling pays
-(:func:`compile_pays`); without a compiler warn and use the VM), ``True`` (compile now; warn and fall back if impossible),
-``False`` (never).  The environment variable ``FLEXMANIP_NO_COMPILE=1``
-turns compilation off everywhere.  The compiler is ``$CC`` if set, else the
-first of ``gcc``, ``cc``, ``clang`` on ``PATH``.
+:func:`simulation_functions` builds ``ode_sim(x, u)`` (``M(q) qdd = f`` by an
+unpivoted LDL^T solve) and its Newton-iteration Jacobian for implicit
+integrators, with the stiffness and damping frozen at rest: exact enough for
+Newton to converge, and compiled in seconds instead of minutes.  Do not take
+sensitivities through ``ode_sim``; the model's SX functions are exact.
+:func:`compile_functions` compiles any set of CasADi functions the same way
+(the optimiser's stage functions).  Libraries are cached in :func:`cache_dir`
+under a SHA-256 of the expressions, CasADi version, compiler and flags;
+writes are atomic, so processes may share the cache.  The docs' simulation
+guide describes the switches (``compile=``, ``FLEXMANIP_NO_COMPILE``, ``CC``).
 """
 
 from __future__ import annotations
@@ -109,8 +65,7 @@ AUTO_MAX_INSTRUCTIONS = 15000
 #: a bigger model is compiled anyway by a simulation whose ``duration * omega_max`` exceeds this
 #: (:func:`compile_pays`): CVODES's step follows the highest mode (~2.5 omega_max steps per second,
 #: ~4e-9 s per instruction and step in the VM), compiling costs ~1.7e-4 s per instruction, so the
-#: instruction count cancels and compiling pays after 1.7e4 / omega_max seconds simulated (measured,
-#: issue 12: 4 el/link 0.4 s, 8 el/link 0.09 s; VM 9.6 / 157 s per second simulated, compile 4.3 / 12.6 s)
+#: instruction count cancels and compiling pays after 1.7e4 / omega_max seconds simulated
 COMPILE_BREAK_EVEN = 1.7e4
 _SUFFIX = ".dll" if sys.platform == "win32" else ".so"
 

@@ -1,48 +1,20 @@
-"""A cheap reduced model: floating-frame energies with precomputed inertia integrals.
+"""Floating-frame energies of a reduced model, with precomputed inertia integrals.
 
-:class:`~flexmanip.ReducedManipulator` (``formulation="galerkin"``) evaluates
-the full model's energies at ``q = P q_r``: every Gauss point of every element
-stays in its expression graph, so it is no cheaper to evaluate than the full
-model (paper arm: 9.6k instructions for 6 coordinates against 8.8k for 12).
-:class:`FloatingFrameManipulator` (``formulation="floating_frame"``) has the
-same coordinates and basis, but writes each link's kinetic energy the way
-floating-frame-of-reference multibody codes do, with the integrals over the
-link precomputed as constant matrices in the modal coordinates.
-
-Derivation.  In the frame of hub ``i`` a point of link ``i`` at distance ``x``
-from the hub rim is at ``(a, w)`` with ``a = a0(x) - delta(x)``,
-``a0 = r_h + x``, ``w = N(x) d``, ``delta = d^T G(x) d / 2`` (the model's
-foreshortening, paper eq. 13) and ``d = Phi_i eta`` the link's nodal
-coordinates (``Phi_i``: the rows of the reduction basis for link ``i``).  With
-the joint axis moving at ``v = (v0, v1)`` (hub frame) and the hub turning at
-``b = beta_dot``, the link's kinetic energy ``1/2 int rho |v + (a_dot - w b,
-w_dot + a b)|^2 dx`` expands into::
-
-    1/2 m |v|^2 + v0 (-d_dot^T Gbar d - b s^T d) + v1 (s^T d_dot + b (S0 - 1/2 d^T Gbar d))
-    + 1/2 b^2 (J0 - d^T G1 d + d^T M d) + b c^T d_dot + 1/2 d_dot^T M d_dot
-
-with ``m = rho L``, ``S0 = int rho a0``, ``J0 = int rho a0^2``,
-``s = int rho N``, ``c = int rho a0 N``, ``M = int rho N^T N`` (the consistent
-mass matrix), ``Gbar = int rho G(x)``, ``G1 = int rho a0 G(x)``, all
-projected on ``Phi_i`` once.  Every term up to second order in the elastic
-coordinates and their rates is kept exactly; what is dropped is third and
-fourth order: ``int rho a_dot^2``, ``int rho a_dot w``, ``int rho delta w_dot``
-and ``int rho delta^2``.  Relative to the kept terms these are of the order of
-``(w/L)^2`` (paper arm: tip deflections below 1 % of the link, so ~1e-4).
-The joint chain is exact: joint-axis positions and velocities (tip
-foreshortening ``d^T G(L) d / 2`` included), the rotations by shaft, torsion
-and tip slope, the lumped masses, the payload, the springs, the beam bending
-energy ``d^T K d / 2`` and gravity (``int rho a`` is exactly quadratic in
-``d``).  Damping is linear and is projected exactly.
-
-Consequences: the geometric stiffening (centrifugal and gravitational axial
-loads of each link and of everything distal to it) is kept, because it is
-second order; the mass matrix and stiffness at rest and zero deflection are
-exactly the Galerkin model's, so the natural frequencies about an undeformed
-configuration are identical, and under gravity they differ by terms of the
-order of the squared sag.  Energy ``T + V`` is conserved exactly by this model's
-own dynamics (it is a Lagrangian system); against the full model its
-trajectories differ by the truncation above.
+A Galerkin reduction (:class:`~flexmanip.ReducedManipulator`) evaluates the
+full model's energies at ``q = P q_r``: every Gauss point stays in its
+expression graph, so it is no cheaper to evaluate than the full model.
+:func:`energies` writes each link's kinetic energy the way
+floating-frame-of-reference multibody codes do: the integrals over the link
+(:func:`link_inertia_integrals`: mass, first and second moments, the
+consistent mass matrix, the foreshortening integrals of paper eq. 13) are
+projected on the modal basis once, and the energy is exact to second order in
+the modal coordinates and their rates.  Kept exactly: the joint chain, the
+geometric stiffening (second order), gravity, springs and damping; dropped:
+third- and fourth-order terms, of relative size ``(w/L)^2``.  The mass and
+stiffness at rest equal the Galerkin model's, so the natural frequencies about
+an undeformed configuration are identical.  The derivation is in the docs'
+modal-analysis guide; ``reduce_model(..., formulation="floating_frame")``
+builds the model (:class:`flexmanip.reduction.FloatingFrameManipulator`).
 """
 
 from __future__ import annotations

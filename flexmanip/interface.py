@@ -1,35 +1,20 @@
 """The model interface: what every arm model offers, and its cache of derived functions.
 
-Two kinds of model run through the same simulator, modal analysis,
-equilibrium solver, linearisation, plots and optimiser: the full
-finite-element arm (:class:`~flexmanip.FlexibleManipulator`) and its modal
-reductions (:class:`~flexmanip.ReducedManipulator` and its floating-frame
-variant, built by :func:`~flexmanip.reduce_model`).  :class:`ManipulatorModel`
-writes down what those callers use, so that a new kind of model knows what to
-provide and a caller knows what it may rely on.  It is a
-:class:`typing.Protocol` (structural, ``runtime_checkable``) rather than an
-abstract base class: the reduced models *are* full-featured
-``FlexibleManipulator`` subclasses built through its constructor, and the
-protocol documents the shared surface without forcing a third class into the
-hierarchy.
+The full finite-element arm (:class:`~flexmanip.FlexibleManipulator`) and its
+modal reductions (:func:`~flexmanip.reduce_model`) run through the same
+simulator, modal analysis, linearisation, plots and optimiser.
+:class:`ManipulatorModel` writes down what those callers use, so that a new
+kind of model knows what to provide and a caller knows what it may rely on.
+It is a :class:`typing.Protocol`, not a base class: the reductions are
+``FlexibleManipulator`` subclasses already.  Asking what a model is goes
+through it (``is_reduced``, ``full_model``: what a move is judged on,
+``reduction``: the recipe that rebuilds a reduction), never through
+``getattr``/``hasattr`` sniffing.
 
-Asking what a model is goes through the protocol, never through
-``getattr``/``hasattr`` sniffing:
-
-* ``model.is_reduced`` -- False for the finite-element arm, True for a reduction;
-* ``model.full_model`` -- the arm the model stands for (the model itself when
-  it is not reduced): what a move is judged on (design notes §6);
-* ``model.reduction`` -- the :class:`~flexmanip.ReductionRecipe` that rebuilds a
-  reduced model from its full model (None for a full model, and for a reduced
-  model made from a hand-written basis).
-
-:class:`DerivedCache` is the one place where functions derived from a model
-are kept (``model.cache``): CasADi Jacobians for linearisation and modal
-analysis, built integrators, the compiled right-hand side, the Radau library.
-Each is built on first use and reused for the life of the model; the entries
-are named ``"<module>.<what>"`` by the module that builds them, so modules do
-not collide.  The cache belongs to the model, so it goes away with it (the
-module-level weak dictionaries it replaces did the same, in four places).
+:class:`DerivedCache` (``model.cache``) is the one place where functions
+derived from a model are kept: Jacobians, integrators, compiled libraries.
+Each is built on first use and lives as long as the model; entries are named
+``"<module>.<what>"`` by the module that builds them.
 """
 
 from __future__ import annotations

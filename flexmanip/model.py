@@ -1,29 +1,23 @@
 """The flexible manipulator as a CasADi Lagrangian.
 
 :class:`FlexibleManipulator` writes the kinetic energy ``T(q, qdot)`` and the
-potential energy ``V(q)`` of the arm as CasADi SX expressions and lets CasADi's
+potential energy ``V(q)`` as CasADi SX expressions and lets CasADi's
 algorithmic differentiation form Lagrange's equations (paper eq. 17)::
 
     M(q) qddot = f(q, qdot, u),   M = d2T/dqdot2,
     f = Q(u) + dL/dq - (d2L/dqdot dq) qdot + Q_damping,   L = T - V.
 
-Kinematics (design notes §2, paper eqs. 1-5, 18-19).  For link ``i`` the frame
-of joint ``i`` has absolute angle ``phi_i`` (``phi_1 = 0``); the motor shaft is
-at ``alpha_i = phi_i + theta_i``; the hub at ``beta_i = alpha_i + psi_i``.  A
-point of the beam at distance ``x`` from the hub rim is at::
-
-    P(x) = O_i + (r_h + x - delta(x)) e_x(beta_i) + w(x) e_y(beta_i),
-    delta(x) = 1/2 int_0^x w'(xi)^2 dxi          (paper eq. 13)
-
-``delta`` is the axial shortening of the inextensible beam.  Putting it in the
-kinematics (instead of the paper's velocity-dependent axial-force potential,
-eqs. 11-12 and 22) makes T and V produce the geometric stiffening by
+A point of link ``i`` at distance ``x`` from the hub rim is at
+``O_i + (r_h + x - delta(x)) e_x(beta_i) + w(x) e_y(beta_i)`` with the hub angle
+``beta_i``, the Hermite-cubic deflection ``w`` and the axial shortening
+``delta(x) = 1/2 int_0^x w'^2`` (paper eq. 13).  Putting ``delta`` in the
+kinematics, instead of the paper's velocity-dependent axial-force potential
+(eqs. 11-12, 22), makes T and V produce the geometric stiffening by
 themselves, with the centrifugal and gravitational axial loads of everything
-distal to each link included, and keeps the energy ``T + V`` a true
-conserved quantity.  ``stiffening=False`` sets ``delta = 0``.
-
-The next joint sits at the tip, ``O_{i+1} = P(L)``, and its frame turns with
-the tip slope when ``tip_slope_coupling`` is on: ``phi_{i+1} = beta_i + s_tip``.
+distal to each link, and keeps ``T + V`` conserved.  The next joint sits at
+the tip and turns with its slope when ``tip_slope_coupling`` is on.  The docs'
+conventions page gives the coordinates and where the code departs from the
+paper's printed equations.
 """
 
 from __future__ import annotations

@@ -1,30 +1,21 @@
-"""Modal reduction of the arm: shaft angles plus a few fixed-interface modes.
+"""Modal reduction of the arm: shaft angles plus a few modal coordinates.
 
-:func:`reduce_model` keeps every shaft angle ``theta_i`` as a coordinate and
-replaces the torsional and elastic coordinates (``psi``, ``w``, ``s``) by a
-few modal coordinates ``eta``::
+:func:`reduce_model` keeps every shaft angle ``theta_i`` and replaces the
+torsional and elastic coordinates by a few modal coordinates ``eta``:
+``q = P [theta; eta]`` with ``P = [[I, 0], [0, Phi]]``.  ``Phi`` holds the
+lowest modes of the arm with its shafts free (default: the modes that ring
+after a move) or locked (fixed-interface modes, as in Craig-Bampton), taken
+at one or several configurations (a move's start and goal) and
+M-orthonormalised together; under gravity the static sags there are added,
+so the reduced equilibria are the full model's.
 
-    q = P [theta; eta],   P = [[I, 0], [0, Phi]]   (theta rows, free rows)
-
-``Phi`` holds the torsional and elastic parts of the arm's lowest modes: by
-default of the torque-driven arm with its shafts free (the modes that ring
-after a move; with the shaft angles kept as coordinates these modes are then
-exactly in the span), or of the arm with its shafts locked (fixed-interface
-modes, as in Craig–Bampton reduction).  Turning a shaft moves the distal arm
-rigidly, so the shaft angles need no static correction modes.
-The reduced model is the Galerkin projection of the full one: its kinetic and
-potential energies are the full model's ``T(P q_r, P qdot_r)`` and
-``V(P q_r)``, so every nonlinear coupling (large rotations, centrifugal and
-Coriolis terms, geometric stiffening, gravity) is kept, and its mass matrix is
-``P^T M(P q_r) P``.  What is dropped is the motion outside the span of
-``Phi``: the joint modes and the high beam modes, which a smooth torque
-barely excites and which make the full model stiff.
-
-The modes are taken at one or several shaft configurations (for a move, its
-start and goal) and M-orthonormalised together; the reduced coordinates are
-then the modes of the projected arm at the first configuration, lowest first.
-Under gravity the static deflections at those configurations are added to the
-basis, so the reduced model's static equilibria there are the full model's.
+:class:`ReducedManipulator` is the Galerkin projection: its energies are the
+full model's at ``q = P q_r``, so every nonlinear coupling is kept and only
+the motion outside the span of ``Phi`` (joint modes, high beam modes, which
+make the full model stiff and a smooth torque barely excites) is dropped.
+:class:`FloatingFrameManipulator` has the same coordinates with the cheaper
+energies of :mod:`flexmanip.floating_frame`.  A :class:`ReductionRecipe`
+records the arguments, so a saved result rebuilds its reduced model.
 """
 
 from __future__ import annotations

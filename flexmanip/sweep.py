@@ -1,36 +1,19 @@
 """Parameter sweeps: many simulations over a grid or a sample of parameters.
 
->>> import flexmanip as fm
+:func:`sweep` builds one arm per parameter set (a key is a dotted path into
+:class:`ManipulatorParams`: ``"payload.mass"``, ``"links.EI"`` for every link,
+``"joints[1].damping"`` for one; any other key is a free variable handed to
+``torque`` / ``evaluate``), simulates each, and collects one row per case in a
+:class:`SweepTable` (``to_pandas``, ``to_csv``).  The cases run in this
+process, on a local process pool, or on a Dask cluster (``client=``); what is
+handed to workers must be picklable.  A case that raises is recorded with its
+message and the sweep goes on.  Compilation is off by default, since every
+parameter set is a new model that would be compiled anew.
+
+>>> import numpy as np, flexmanip as fm
 >>> base = fm.ManipulatorParams.paper(payload=True)
->>> table = fm.sweep(base, grid={"payload.mass": [0.0, 0.25, 0.5],
-...                              "joints.stiffness": [1e4, 3.3e4]},
-...                  torque=fm.Sine([2.0, 1.0], 2.0), t=np.linspace(0, 0.5, 101))
->>> table.to_csv("study.csv"); table["max_tip_deflection_2"]
-
-Parameter names
----------------
-A key names a field of :class:`ManipulatorParams` by a dotted path:
-``"gravity"``, ``"payload.mass"``, ``"links.EI"`` / ``"joints.stiffness"``
-(every link / joint), ``"links[0].EI"`` / ``"joints[1].damping"`` (one, by
-index from 0).  Any other key (``"amplitude"``) is a free variable: it does
-not change the arm and is passed to ``torque`` / ``evaluate`` through the
-:class:`Case`.
-
-Execution
----------
-``n_workers=1`` runs in this process; otherwise a local process pool
-(:class:`concurrent.futures.ProcessPoolExecutor`, ``n_workers`` defaults to
-the number of CPUs); or a Dask ``distributed`` cluster when ``client`` (a
-``distributed.Client``) is given (optional extra ``flexmanip[dask]``).
-Functions handed to workers (``evaluate``, a callable ``torque``) must be
-picklable: defined at module top level (with spawn-based pools, in an
-importable module rather than ``__main__`` / a notebook).  A case that
-raises is recorded with ``status="error"`` and its message; the sweep goes on.
-
-Compiled functions are off by default in sweeps: every parameter set is a
-different model whose constants are baked into its C code, so each would be
-compiled anew (~3 s for the paper arm, about the cost of simulating 1 s on
-the VM).  Pass ``compile=True`` for long simulations.
+>>> table = fm.sweep(base, grid={"payload.mass": [0.0, 0.5]}, torque=fm.Sine([2.0, 1.0], 2.0),
+...                  t=np.linspace(0, 0.5, 101), n_workers=1)   # doctest: +SKIP
 """
 
 from __future__ import annotations

@@ -1,7 +1,9 @@
 """Conventions of a published package: license, citation, change log, one version, CLI units."""
 
+import ast
 import math
 import pathlib
+import re
 import subprocess
 import sys
 
@@ -112,3 +114,46 @@ def test_modes_theta_is_radians(capsys):
     zero = capsys.readouterr().out
     assert rad == deg
     assert rad != zero      # a right-angled elbow has other frequencies than a straight arm
+
+
+# -- the code reads as what it does, not as its history ---------------------------------------------
+MAX_MODULE_DOCSTRING_LINES = 25
+ISSUE_NUMBER = re.compile(r"\bissues?\s*#?\s*\d+", re.IGNORECASE)
+
+
+def _sources(*folders: str) -> list[pathlib.Path]:
+    return sorted(p for folder in folders for p in (ROOT / folder).rglob("*.py"))
+
+
+def test_module_docstrings_say_what_and_why_briefly():
+    """A module docstring says what the module does and why, in a screen; its history is in the CHANGELOG."""
+    long = {}
+    for path in _sources("flexmanip", "ocp"):
+        doc = ast.get_docstring(ast.parse(path.read_text()), clean=False)
+        n = len(doc.splitlines()) if doc else 0
+        if n > MAX_MODULE_DOCSTRING_LINES:
+            long[str(path.relative_to(ROOT))] = n
+    assert not long, f"module docstrings over {MAX_MODULE_DOCSTRING_LINES} lines: {long}"
+
+
+def test_every_module_has_a_docstring():
+    missing = [str(p.relative_to(ROOT)) for p in _sources("flexmanip", "ocp")
+               if p.read_text().strip() and not ast.get_docstring(ast.parse(p.read_text()))]
+    assert not missing, f"modules without a docstring: {missing}"
+
+
+def test_no_issue_numbers_in_code():
+    """Issue numbers belong to the tracker, not to the code, tests and benchmarks that outlive it."""
+    hits = []
+    for path in _sources("flexmanip", "ocp", "tests", "benchmarks"):
+        if path == pathlib.Path(__file__).resolve():
+            continue
+        for k, line in enumerate(path.read_text().splitlines(), start=1):
+            if ISSUE_NUMBER.search(line):
+                hits.append(f"{path.relative_to(ROOT)}:{k}: {line.strip()}")
+    assert not hits, "issue numbers in code:\n" + "\n".join(hits)
+
+
+def test_issue_pattern_matches_what_it_should():
+    assert ISSUE_NUMBER.search("closed loop (issue 14)") and ISSUE_NUMBER.search("see Issue #3")
+    assert not ISSUE_NUMBER.search("an issue with 2 elements") and not ISSUE_NUMBER.search("tissue 4")

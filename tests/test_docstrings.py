@@ -40,8 +40,8 @@ def test_public_callable_has_docstring(qualname, obj):
     assert inspect.getdoc(obj), f"{qualname} has no docstring"
 
 
-# Public callables in modules whose owners are rewriting them in parallel (issue 15 left them alone);
-# the test still runs and must fail there until they are documented (strict xfail).
+# Public callables whose documentation is known to be missing (strict xfail: the test still runs
+# and must fail there until they are documented).
 KNOWN_GAPS: dict[str, str] = {}
 
 
