@@ -4,11 +4,13 @@ Build (from the repository root)::
 
     python -m pip install -e ".[docs]" && sphinx-build -W -b html docs docs/_build/html
 
-The gallery executes the three notebooks of ``notebooks/`` (copied into
-``docs/gallery/`` at build time; the copies are not committed).  Set
+The gallery executes the notebooks of ``notebooks/`` (copied into
+``docs/gallery/`` at build time; the copies are not committed) and shows one
+of each notebook's figures as its thumbnail.  Set
 ``FLEXMANIP_DOCS_EXECUTE=off`` to build without executing them (the gallery
 then shows the stored notebooks, without figures), or ``force`` to re-run
-them even when the execution cache is valid.
+them even when the execution cache is valid.  The Benchmarks page renders the
+benchmark scripts' CSV output, ``docs/benchmarks/*.csv`` (``docs/_ext``).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(ROOT))          # import the checkout, also without an editable install
+sys.path.insert(0, str(HERE / "_ext"))  # this site's own extensions
 # ... and so do the kernels that execute the gallery's notebooks
 os.environ["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + [p for p in [os.environ.get("PYTHONPATH")] if p])
 
@@ -41,9 +44,12 @@ extensions = [
     "sphinx.ext.mathjax",
     "sphinx.ext.viewcode",
     "numpydoc",
+    "benchmark_tables",        # docs/_ext: the benchmark CSVs as tables
+    "gallery_thumbnails",      # docs/_ext: a figure of each executed notebook on the gallery page
+    "viewcode_anchors",        # docs/_ext: the source view's [docs] links land on their object
 ]
 source_suffix = {".rst": "restructuredtext", ".md": "myst-nb", ".ipynb": "myst-nb"}
-exclude_patterns = ["_build", "jupyter_execute", "**.ipynb_checkpoints", "Thumbs.db", ".DS_Store"]
+exclude_patterns = ["_build", "_ext", "benchmarks", "jupyter_execute", "**.ipynb_checkpoints", "Thumbs.db", ".DS_Store"]
 root_doc = "index"
 
 myst_enable_extensions = ["dollarmath", "amsmath", "colon_fence", "deflist", "substitution"]
@@ -88,6 +94,14 @@ def _copy_notebooks() -> None:
 
 
 _copy_notebooks()
+
+# which figure of a notebook is its gallery thumbnail (0-based among its images; default 0)
+gallery_thumbnails = {
+    "01_paper_reproduction": 0,
+    "02_payload_and_joint_flexibility": 0,
+    "03_vibration_suppression": 0,
+    "04_closed_loop": 0,
+}
 
 # -- HTML --------------------------------------------------------------------
 html_theme = "furo"

@@ -1,9 +1,11 @@
 """flexmanip: flexible-link, flexible-joint robot manipulators built on CasADi.
 
-The model of Nahvi & Ahmadi (planar arm, Euler–Bernoulli finite-element links,
+The model of Nahvi & Ahmadi (planar arm, Euler-Bernoulli finite-element links,
 torsionally flexible joints, hubs and a payload with rotary inertia),
 generalised to N links.  One CasADi Lagrangian drives simulation, modal
-analysis and trajectory optimisation (the companion ``ocp`` package).
+analysis, linearisation and model reduction.  The companion package ``ocp``
+(trajectory optimisation and control) is built on this one and is never
+imported by it; only the command line (:mod:`flexmanip.cli`) stands on both.
 """
 
 from .errors import FileFormatError, ParamsFileError, ResultFileError

@@ -76,9 +76,16 @@ def test_every_public_name_is_in_the_built_site():
 
 
 def test_every_notebook_is_in_the_gallery():
+    """The gallery's toctree names every notebook, or a glob (``:glob:``) that matches it."""
+    import fnmatch
+
     index = (DOCS / "gallery" / "index.md").read_text()
+    toctree = re.search(r"^```\{toctree\}\n(.*?)^```", index, re.M | re.S).group(1)
+    entries = [line.strip() for line in toctree.splitlines() if line.strip() and not line.startswith(":")]
+    globbing = re.search(r"^:glob:", toctree, re.M) is not None
     for nb in sorted((ROOT / "notebooks").glob("*.ipynb")):
-        assert re.search(rf"^{re.escape(nb.stem)}$", index, re.M), f"{nb.name} is not in the gallery's toctree"
+        listed = nb.stem in entries or (globbing and any(fnmatch.fnmatchcase(nb.stem, e) for e in entries))
+        assert listed, f"{nb.name} is not in the gallery's toctree"
 
 
 def test_every_guide_page_is_in_the_toctree():
@@ -95,3 +102,93 @@ def test_readme_and_ci_build_the_site_with_warnings_as_errors():
     assert command in readme
     ci = (ROOT / ".ci" / "run").read_text()
     assert "sphinx-build -W" in ci and ci.index("python -m pytest") < ci.index("sphinx-build -W")
+
+
+# -- the site's own extensions (docs/_ext) -------------------------------------------------------------
+def _ext(name: str):
+    import importlib
+    import sys
+
+    sys.path.insert(0, str(DOCS / "_ext"))
+    try:
+        return importlib.import_module(name)
+    finally:
+        sys.path.remove(str(DOCS / "_ext"))
+
+
+def test_benchmark_csv_is_read_with_its_machine(tmp_path):
+    bt = _ext("benchmark_tables")
+    (tmp_path / "b.csv").write_text("# machine: 2 cores, Linux\n# date: 2026-01-01\n# paper arm, 1 s\n"
+                                    "case,wall_s\nradau,0.25\ncvodes,1.5\n")
+    (tmp_path / "a.csv").write_text("x,y\n1,2\n")
+    first, second = bt.tables(directory=tmp_path)
+    assert (first.name, first.machine, first.columns, first.rows) == ("a", "", ["x", "y"], [["1", "2"]])
+    assert (second.machine, second.date, second.notes) == ("2 cores, Linux", "2026-01-01", ["paper arm, 1 s"])
+    assert second.rows == [["radau", "0.25"], ["cvodes", "1.5"]]
+    assert [t.name for t in bt.tables(["b"], directory=tmp_path)] == ["b"]
+    with pytest.raises(ValueError, match="no c"):
+        bt.tables(["c"], directory=tmp_path)
+    (tmp_path / "bad.csv").write_text("x,y\n1,2,3\n")
+    with pytest.raises(ValueError, match="rows"):
+        bt.read_table(tmp_path / "bad.csv")
+
+
+def test_benchmark_write_results_round_trips_through_the_docs_reader(tmp_path, monkeypatch):
+    """What benchmarks/_common.py writes is what the Benchmarks page reads (machine stated once)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench_common", ROOT / "benchmarks" / "_common.py")
+    common = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(common)
+    rows = [{"integrator": "radau", "wall_s": 0.123456, "tip_error": 1e-5}, {"integrator": "cvodes", "wall_s": 2.0}]
+    path = Path(common.write_results("_roundtrip_test", rows, note="what: a test\nrerun: nothing"))
+    try:
+        table = _ext("benchmark_tables").read_table(path)
+    finally:
+        path.unlink()
+    assert table.machine == common.machine() and table.date
+    assert table.notes == ["what: a test", "rerun: nothing"]
+    assert table.columns == ["integrator", "wall_s", "tip_error"]
+    assert table.rows == [["radau", "0.1235", "1e-05"], ["cvodes", "2", ""]]
+
+
+def test_every_benchmark_csv_in_the_docs_reads():
+    bt = _ext("benchmark_tables")
+    for table in bt.tables():
+        assert table.columns and table.rows, f"docs/benchmarks/{table.name}.csv has no rows"
+        assert table.machine, f"docs/benchmarks/{table.name}.csv does not say the machine it was measured on"
+
+
+def test_the_benchmarks_page_renders_every_csv():
+    page = (DOCS / "benchmarks.md").read_text()
+    assert re.search(r"^```\{benchmark-tables\}\s*\n```", page, re.M), "docs/benchmarks.md lost its directive"
+    assert "benchmarks" in (DOCS / "index.md").read_text()
+
+
+SITE = DOCS / "_build" / "html"
+
+
+@pytest.mark.skipif(not (SITE / "_modules").exists(), reason="the site is not built")
+def test_source_view_links_land_on_their_object():
+    broken = []
+    ids: dict[Path, set] = {}
+    for page in sorted((SITE / "_modules").rglob("*.html")):
+        for href in re.findall(r'<a class="viewcode-back" href="([^"]+)"', page.read_text(errors="ignore")):
+            path, _, anchor = href.partition("#")
+            target = (page.parent / path).resolve()
+            if target not in ids:
+                ids[target] = set(re.findall(r'id="([^"]+)"', target.read_text(errors="ignore"))) \
+                    if target.exists() else set()
+            if anchor not in ids[target]:
+                broken.append(f"{page.relative_to(SITE)} -> {href}")
+    assert not broken, f"{len(broken)} broken [docs] links: {broken[:10]}"
+
+
+@pytest.mark.skipif(not (SITE / "gallery" / "index.html").exists(), reason="the site is not built")
+def test_the_gallery_shows_every_notebook():
+    index = (SITE / "gallery" / "index.html").read_text()
+    for nb in sorted((ROOT / "notebooks").glob("*.ipynb")):
+        assert f'href="{nb.stem}.html"' in index, f"{nb.name} has no card in the built gallery"
+    if (SITE / "gallery" / f"{sorted((ROOT / 'notebooks').glob('*.ipynb'))[0].stem}.html").read_text().count("<img"):
+        # built with the notebooks executed: every card shows one of its notebook's figures
+        assert index.count('class="gallery-thumbnail') == len(list((ROOT / "notebooks").glob("*.ipynb")))
