@@ -1,30 +1,21 @@
-"""Modal reduction of the arm: shaft angles plus a few fixed-interface modes.
+"""Modal reduction of the arm: shaft angles plus a few modal coordinates.
 
-:func:`reduce_model` keeps every shaft angle ``theta_i`` as a coordinate and
-replaces the torsional and elastic coordinates (``psi``, ``w``, ``s``) by a
-few modal coordinates ``eta``::
+:func:`reduce_model` keeps every shaft angle ``theta_i`` and replaces the
+torsional and elastic coordinates by a few modal coordinates ``eta``:
+``q = P [theta; eta]`` with ``P = [[I, 0], [0, Phi]]``.  ``Phi`` holds the
+lowest modes of the arm with its shafts free (default: the modes that ring
+after a move) or locked (fixed-interface modes, as in Craig-Bampton), taken
+at one or several configurations (a move's start and goal) and
+M-orthonormalised together; under gravity the static sags there are added,
+so the reduced equilibria are the full model's.
 
-    q = P [theta; eta],   P = [[I, 0], [0, Phi]]   (theta rows, free rows)
-
-``Phi`` holds the torsional and elastic parts of the arm's lowest modes: by
-default of the torque-driven arm with its shafts free (the modes that ring
-after a move; with the shaft angles kept as coordinates these modes are then
-exactly in the span), or of the arm with its shafts locked (fixed-interface
-modes, as in Craig–Bampton reduction).  Turning a shaft moves the distal arm
-rigidly, so the shaft angles need no static correction modes.
-The reduced model is the Galerkin projection of the full one: its kinetic and
-potential energies are the full model's ``T(P q_r, P qdot_r)`` and
-``V(P q_r)``, so every nonlinear coupling (large rotations, centrifugal and
-Coriolis terms, geometric stiffening, gravity) is kept, and its mass matrix is
-``P^T M(P q_r) P``.  What is dropped is the motion outside the span of
-``Phi``: the joint modes and the high beam modes, which a smooth torque
-barely excites and which make the full model stiff.
-
-The modes are taken at one or several shaft configurations (for a move, its
-start and goal) and M-orthonormalised together; the reduced coordinates are
-then the modes of the projected arm at the first configuration, lowest first.
-Under gravity the static deflections at those configurations are added to the
-basis, so the reduced model's static equilibria there are the full model's.
+:class:`ReducedManipulator` is the Galerkin projection: its energies are the
+full model's at ``q = P q_r``, so every nonlinear coupling is kept and only
+the motion outside the span of ``Phi`` (joint modes, high beam modes, which
+make the full model stiff and a smooth torque barely excites) is dropped.
+:class:`FloatingFrameManipulator` has the same coordinates with the cheaper
+energies of :mod:`flexmanip.floating_frame`.  A :class:`ReductionRecipe`
+records the arguments, so a saved result rebuilds its reduced model.
 """
 
 from __future__ import annotations
@@ -37,9 +28,12 @@ import numpy as np
 import scipy.linalg
 
 from . import _validate as _v
+from . import floating_frame
+from .equilibrium import static_equilibrium
+from .modal import modal_analysis
 from .model import FlexibleManipulator
 
-__all__ = ["ReducedManipulator", "ReductionRecipe", "reduce_model"]
+__all__ = ["ReducedManipulator", "FloatingFrameManipulator", "ReductionRecipe", "reduce_model"]
 
 _SHAFTS = ("free", "locked")
 _FORMULATIONS = ("galerkin", "floating_frame")
@@ -332,6 +326,38 @@ class ReducedManipulator(FlexibleManipulator):
         return f"ReducedManipulator(n_links={self.nu}, nq={self.nq}, full nq={self.full_model.nq})"
 
 
+class FloatingFrameManipulator(ReducedManipulator):
+    """Shaft angles plus modal coordinates, with floating-frame energies (cheap to evaluate).
+
+    Build it with ``flexmanip.reduce_model(model, ..., formulation="floating_frame")``.
+    Same coordinates, basis, ``expand`` and ``project`` as
+    :class:`~flexmanip.ReducedManipulator`; the energies are second order in
+    the modal coordinates (see :mod:`flexmanip.floating_frame` for the
+    derivation and what is neglected), written with precomputed inertia
+    integrals instead of through the full model's Gauss points.
+
+    Parameters
+    ----------
+    full : FlexibleManipulator
+        The model that is reduced.
+    basis : numpy.ndarray
+        ``P`` (full ``nq`` x reduced ``nq``), as for :class:`~flexmanip.ReducedManipulator`.
+    compile : {"auto", True, False}
+        As for :class:`~flexmanip.FlexibleManipulator`.
+    frequencies : array_like, optional
+        Natural frequencies of the modal coordinates [rad/s] (set by
+        :func:`~flexmanip.reduce_model`).
+    reduction : ReductionRecipe, optional
+        The :func:`~flexmanip.reduce_model` arguments that made ``basis``
+        (set by :func:`~flexmanip.reduce_model`).
+    """
+
+    formulation = "floating_frame"
+
+    def _energies(self, q: ca.SX, qd: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX, dict]:
+        return floating_frame.energies(self, q, qd)
+
+
 def _check_configurations(at: Any, nu: int) -> list[np.ndarray]:
     if at is None:
         return [np.zeros(nu)]
@@ -406,9 +432,6 @@ def reduce_model(
     >>> small.nq                                  # 2 shaft angles + 4 modal coordinates
     6
     """
-    from .equilibrium import static_equilibrium
-    from .modal import modal_analysis
-
     if not isinstance(model, FlexibleManipulator) or model.is_reduced:
         raise TypeError(f"model must be a (full) FlexibleManipulator, got {type(model).__name__}")
     n_free = model.nq - model.nu
@@ -459,8 +482,6 @@ def reduce_model(
     P = np.zeros((model.nq, model.nu + Phi.shape[1]))
     P[thetas, range(model.nu)] = 1.0
     P[np.ix_(free, range(model.nu, P.shape[1]))] = Phi
-    cls = ReducedManipulator
-    if formulation == "floating_frame":
-        from .floating_frame import FloatingFrameManipulator as cls   # noqa: N813 - the class to build
+    cls = FloatingFrameManipulator if formulation == "floating_frame" else ReducedManipulator
     recipe = ReductionRecipe(int(n_modes), np.asarray(configs), shafts, float(rank_tol), formulation)
     return cls(model, P, compile=compile, frequencies=np.sqrt(np.maximum(lam, 0.0)), reduction=recipe)
