@@ -12,7 +12,7 @@ same kind of error everywhere:
 The message always names the argument, says what is allowed and shows what
 was received, e.g. ``rtol must be a real number > 0, got True (bool)``.
 
-Rules, chosen after a hostile-input run (issue 15) found silent coercion:
+Rules:
 
 * Real numbers are Python ``int``/``float`` and numpy integer/floating
   scalars (``np.int64``, ``np.float32``, 0-d arrays of those).  ``bool`` and
@@ -21,6 +21,14 @@ Rules, chosen after a hostile-input run (issue 15) found silent coercion:
 * Arrays must already have one of the documented shapes: nothing is
   flattened, squeezed or transposed.  A scalar is broadcast only where the
   caller asks for it (``broadcast_scalar=True``).
+* Counts, durations and rates have upper bounds (:data:`MAX_COUNT`,
+  :data:`MAX_TIME`, :data:`MAX_SAMPLES`), so that an absurd value is an error
+  naming the argument, never an ``OverflowError`` or ``MemoryError`` later.
+* Objects handed in (CasADi functions, moves, methods, models) are checked by
+  what the receiver needs: shapes of a function's inputs and outputs, a
+  move's finite positive duration, an instance rather than its class, the
+  same arm (:func:`casadi_function`, :func:`move_like`,
+  :func:`instance_not_class`, :func:`same_arm`).
 * Options passed through to CasADi are checked against an allow-list, and
   the ones that would override flexmanip's own arguments are refused with the
   name of the argument to use instead (:func:`check_options`).
@@ -31,6 +39,7 @@ fresh ``float64`` array), so callers use the result and never the raw input.
 
 from __future__ import annotations
 
+import math
 import numbers
 import os
 from collections.abc import Mapping
@@ -51,7 +60,26 @@ __all__ = [
     "path_like",
     "check_options",
     "describe",
+    "per_joint",
+    "sample_count",
+    "casadi_function",
+    "instance_not_class",
+    "move_like",
+    "same_arm",
+    "angles",
+    "duration",
+    "provides",
+    "MAX_COUNT",
+    "MAX_TIME",
+    "MAX_SAMPLES",
 ]
+
+#: default upper bound of an integer count (steps, samples, elements, iterations)
+MAX_COUNT = 10**9
+#: latest time [s] of a time grid (about 30 years): beyond it, float spacing and step counts break down
+MAX_TIME = 1e9
+#: most samples a time grid derived from a rate or a duration may hold (8 bytes each, per channel)
+MAX_SAMPLES = 10**7
 
 Shape = Sequence["int | None"]
 
@@ -180,7 +208,7 @@ def positive(name: str, value: Any, *, allow_inf: bool = False) -> float:
     return real(name, value, low=0.0, low_inclusive=False, allow_inf=allow_inf)
 
 
-def integer(name: str, value: Any, *, low: int | None = None, high: int | None = None) -> int:
+def integer(name: str, value: Any, *, low: int | None = None, high: int | None = MAX_COUNT) -> int:
     """Check an integer and return it as a Python ``int``.
 
     Parameters
@@ -191,7 +219,8 @@ def integer(name: str, value: Any, *, low: int | None = None, high: int | None =
         ``int`` or a numpy integer scalar (a 0-d integer array too).  Floats,
         even integral ones like ``3.0``, and bools are refused.
     low, high : int, optional
-        Inclusive bounds.
+        Inclusive bounds; ``high`` is :data:`MAX_COUNT` unless given
+        (``None``: unbounded, e.g. for a random seed).
 
     Returns
     -------
@@ -329,16 +358,27 @@ def instance(name: str, value: Any, types: type | tuple[type, ...], *, what: str
     TypeError
         If ``value`` is not an instance.
     """
-    if isinstance(value, (bool, np.bool_)) and bool not in (types if isinstance(types, tuple) else (types,)):
+    tt = types if isinstance(types, tuple) else (types,)
+    if what is None:
+        what = "a " + " or ".join(t.__name__ for t in tt)
+    if isinstance(value, type) and not any(issubclass(t, type) for t in tt):
+        # a class passes isinstance() against a runtime-checkable Protocol it implements
+        hint = f"; create one: {value.__name__}(...)" if any(_subclass(value, t) for t in tt) else ""
+        raise TypeError(f"{name} must be {what} (an instance), got the class {value.__name__} itself{hint}")
+    if isinstance(value, (bool, np.bool_)) and bool not in tt:
         ok = False
     else:
         ok = isinstance(value, types)
     if not ok:
-        if what is None:
-            tt = types if isinstance(types, tuple) else (types,)
-            what = "a " + " or ".join(t.__name__ for t in tt)
         raise TypeError(f"{name} must be {what}, got {describe(value)}")
     return value
+
+
+def _subclass(cls: type, base: type) -> bool:
+    try:
+        return issubclass(cls, base)
+    except TypeError:                               # a Protocol with non-method members
+        return False
 
 
 def path_like(name: str, value: Any) -> str | os.PathLike:
@@ -489,7 +529,8 @@ def _first_bad(arr: np.ndarray, mask: np.ndarray) -> str:
     return f"{float(arr[idx])!r} at index {where}" if arr.ndim else repr(float(arr))
 
 
-def times(name: str, value: Any, *, min_size: int = 2, low: float | None = None) -> np.ndarray:
+def times(name: str, value: Any, *, min_size: int = 2, low: float | None = None,
+          high: float | None = MAX_TIME) -> np.ndarray:
     """Check a 1-D, finite, strictly increasing array of times [s].
 
     Parameters
@@ -502,6 +543,8 @@ def times(name: str, value: Any, *, min_size: int = 2, low: float | None = None)
         Fewest times accepted.
     low : float, optional
         Earliest time allowed (e.g. ``0``).
+    high : float, optional
+        Latest time allowed (:data:`MAX_TIME` unless given).
 
     Returns
     -------
@@ -514,7 +557,7 @@ def times(name: str, value: Any, *, min_size: int = 2, low: float | None = None)
     ValueError
         For a wrong shape, too few, non-finite, or not strictly increasing times.
     """
-    tt = real_array(name, value, (None,), low=low, shape_text="(n,) (1-D times [s])")
+    tt = real_array(name, value, (None,), low=low, high=high, shape_text="(n,) (1-D times [s])")
     if tt.size < min_size:
         raise ValueError(f"{name} must hold at least {min_size} times, got {tt.size}")
     d = np.diff(tt)
@@ -522,6 +565,12 @@ def times(name: str, value: Any, *, min_size: int = 2, low: float | None = None)
         k = int(np.argmin(d > 0))
         raise ValueError(f"{name} must be strictly increasing, got {name}[{k}] = {float(tt[k])!r} "
                          f"and {name}[{k + 1}] = {float(tt[k + 1])!r}")
+    if tt.size > 1:
+        span = float(tt[-1] - tt[0])
+        if not np.all(d > 1e-12 * max(span, abs(float(tt[-1])))):
+            k = int(np.argmin(d))
+            raise ValueError(f"{name}: the step {name}[{k + 1}] - {name}[{k}] = {float(d[k])!r} s is below "
+                             f"the resolution of the grid's span ({span:g} s)")
     return tt
 
 
@@ -573,3 +622,343 @@ def check_options(name: str, options: Any, allowed: Iterable[str],
             raise ValueError(f"{name}: unknown option {key!r}; allowed: {', '.join(allowed)}")
         out[key] = val
     return out
+
+
+# --------------------------------------------------------------------------
+# per-joint values, sizes of derived arrays
+# --------------------------------------------------------------------------
+def per_joint(name: str, value: Any, n: int, *, low: float | None = 0.0, high: float | None = None,
+              low_inclusive: bool = True, allow_inf: bool = False, what: str = "one per joint") -> np.ndarray:
+    """Check a real number or ``n`` of them (one per joint) and return an ``(n,)`` array.
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in the error message.
+    value : object
+        A real scalar (broadcast to every joint) or an array of shape ``(n,)``;
+        a 2-D array such as ``[[50, 20]]`` is refused, never flattened.
+    n : int
+        Number of values expected.
+    low, high : float, optional
+        Element-wise bounds (``low`` is 0 unless given).
+    low_inclusive : bool, optional
+        Whether ``low`` itself is allowed.
+    allow_inf : bool, optional
+        Whether ``inf`` is allowed (e.g. "no limit").
+    what : str, optional
+        What the ``n`` values are, for the message.
+
+    Returns
+    -------
+    numpy.ndarray (n,)
+
+    Raises
+    ------
+    TypeError
+        For bools, strings, complex numbers or non-arrays.
+    ValueError
+        For a wrong shape, NaN, infinities (unless allowed) or values out of range.
+    """
+    return real_array(name, value, (n,), finite=not allow_inf, low=low, high=high,
+                      low_inclusive=low_inclusive, broadcast_scalar=True,
+                      shape_text=f"({n},) ({what})")
+
+
+def sample_count(name: str, count: float, *, limit: int = MAX_SAMPLES, hint: str = "") -> int:
+    """Check the number of samples an argument implies (e.g. ``rate * duration``) before allocating them.
+
+    Parameters
+    ----------
+    name : str
+        The argument that sets the count (named in the message).
+    count : float
+        The implied number of samples.
+    limit : int, optional
+        Most samples allowed (:data:`MAX_SAMPLES`).
+    hint : str, optional
+        How the count arises, for the message (e.g. ``"rate * duration"``).
+
+    Returns
+    -------
+    int
+        ``ceil(count)``.
+
+    Raises
+    ------
+    ValueError
+        If the count is not finite or exceeds ``limit``.
+    """
+    c = float(count)
+    if not math.isfinite(c) or c > limit:
+        how = f" ({hint})" if hint else ""
+        raise ValueError(f"{name} implies {c:.3g} samples{how}, more than the {limit:.0e} allowed; "
+                         f"choose a smaller {name}")
+    return int(math.ceil(c))
+
+
+# --------------------------------------------------------------------------
+# objects handed in
+# --------------------------------------------------------------------------
+def _sparsity_text(rows: int, cols: int) -> str:
+    return f"{rows}x{cols}"
+
+
+def casadi_function(name: str, value: Any, *, inputs: Sequence[Sequence[int | tuple]] | None = None,
+                    outputs: Sequence[int | None] | None = None, labels_in: Sequence[str] = (),
+                    labels_out: Sequence[str] = ()) -> Any:
+    """Check a :class:`casadi.Function` by the shapes of its inputs and outputs.
+
+    Every vector input/output must be a column ``(n, 1)`` (a scalar is ``1x1``);
+    a row ``1 x n`` or a matrix is refused, since CasADi would fail later
+    with a dimension mismatch that does not name the argument.
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in the error message.
+    value : object
+        The function to check.
+    inputs : sequence, optional
+        The accepted signatures: each a sequence of input lengths (``None``
+        for any length), e.g. ``[(ny,), (ny, 1), (ny, 1, None)]`` for
+        ``(y)``, ``(y, t)`` or ``(y, t, z)``.
+    outputs : sequence of (int or None), optional
+        Lengths of the first outputs (``None``: any length); further outputs
+        are not checked.
+    labels_in, labels_out : sequence of str, optional
+        Names of the inputs/outputs, for the message (``y``, ``t``, ...).
+
+    Returns
+    -------
+    casadi.Function
+
+    Raises
+    ------
+    TypeError
+        If ``value`` is not a casadi.Function.
+    ValueError
+        For a wrong number of inputs/outputs or a wrong shape.
+    """
+    import casadi as ca
+
+    if not isinstance(value, ca.Function):
+        raise TypeError(f"{name} must be a casadi.Function, got {describe(value)}")
+
+    def lab(labels: Sequence[str], i: int, kind: str) -> str:
+        return labels[i] if i < len(labels) else f"{kind} {i}"
+
+    def check(kind: str, i: int, rows: int, cols: int, want: Any, label: str) -> None:
+        if cols != 1 or (want is not None and rows != want):
+            shape = f"{want}x1" if want is not None else "n x 1 (a column)"
+            raise ValueError(f"{name}: its {kind} {label} must be {shape}, got {_sparsity_text(rows, cols)}")
+
+    if inputs is not None:
+        sigs = [tuple(s) for s in inputs]
+        n_in = value.n_in()
+        match = [s for s in sigs if len(s) == n_in]
+        if not match:
+            counts = sorted({len(s) for s in sigs})
+            raise ValueError(f"{name}: a casadi.Function with {' or '.join(map(str, counts))} inputs is "
+                             f"needed, got {n_in}")
+        for i, want in enumerate(match[0]):
+            check("input", i, value.size1_in(i), value.size2_in(i), want, lab(labels_in, i, "input"))
+    if outputs is not None:
+        if value.n_out() < len(outputs):
+            raise ValueError(f"{name}: a casadi.Function with at least {len(outputs)} outputs is needed, "
+                             f"got {value.n_out()}")
+        for i, want in enumerate(outputs):
+            check("output", i, value.size1_out(i), value.size2_out(i), want, lab(labels_out, i, "output"))
+    return value
+
+
+def instance_not_class(name: str, value: Any, base: type, *, what: str | None = None) -> Any:
+    """Check that ``value`` is an instance of ``base``, saying so when the class itself was passed.
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in the error message.
+    value : object
+        The value to check.
+    base : type
+        The accepted base class.
+    what : str, optional
+        Description for the message (default ``base``'s name).
+
+    Returns
+    -------
+    object
+
+    Raises
+    ------
+    TypeError
+        For the class instead of an instance (``ocp.Collocation`` for
+        ``ocp.Collocation()``) or any other non-instance.
+    """
+    what = what or f"a {base.__name__} instance"
+    if isinstance(value, type):
+        if issubclass(value, base):
+            raise TypeError(f"{name} must be {what}, got the class {value.__name__} itself; "
+                            f"create one: {value.__name__}()")
+        raise TypeError(f"{name} must be {what}, got the class {value.__name__}")
+    if not isinstance(value, base):
+        raise TypeError(f"{name} must be {what}, got {describe(value)}")
+    return value
+
+
+def move_like(name: str, value: Any, *, need_duration: bool = True) -> Any:
+    """Check a move or solution handed in: a ``profile`` (callable torque) and a finite ``duration`` > 0.
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in the error message.
+    value : object
+        An object with ``.profile`` (a torque profile: callable ``t -> (nu,)``)
+        and ``.duration`` [s] (an ``OCPSolution``-like object).
+    need_duration : bool, optional
+        Whether ``.duration`` must be present.
+
+    Returns
+    -------
+    float
+        The duration [s] (``nan`` when absent and not needed).
+
+    Raises
+    ------
+    TypeError
+        If the object lacks a callable ``profile`` or its duration is not a real number.
+    ValueError
+        If its duration is NaN, infinite or <= 0.
+    """
+    profile = getattr(value, "profile", None)
+    if profile is None or not callable(profile):
+        raise TypeError(f"{name} must have a .profile (a torque profile t -> (nu,)), got {describe(value)}")
+    if not hasattr(value, "duration"):
+        if need_duration:
+            raise TypeError(f"{name} must have a .duration [s], got {describe(value)}")
+        return math.nan
+    d = value.duration
+    if not _is_real_scalar(d):
+        raise TypeError(f"{name}.duration must be a real number > 0 [s], got {describe(d)}")
+    d = float(d)
+    if not (math.isfinite(d) and 0.0 < d <= MAX_TIME):
+        raise ValueError(f"{name}.duration must be a finite number > 0 and <= {MAX_TIME:g} [s], got {d!r}")
+    return d
+
+
+def same_arm(name: str, value: Any, reference: Any) -> Any:
+    """Check that a model handed in describes the same arm as ``reference`` (same coordinates and inputs).
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in the error message.
+    value : object
+        The model to check (anything with ``nx``, ``nu`` and ``state_names``).
+    reference : object
+        The model it must match.
+
+    Returns
+    -------
+    object
+
+    Raises
+    ------
+    TypeError
+        If ``value`` has no ``nx``/``nu``.
+    ValueError
+        If its number of inputs, of states, its state names or its parameters differ.
+    """
+    for attr in ("nx", "nu"):
+        if not isinstance(getattr(value, attr, None), (int, np.integer)):
+            raise TypeError(f"{name} must be a model of the arm (with nx, nu), got {describe(value)}")
+    if value.nu != reference.nu:
+        raise ValueError(f"{name} has nu = {value.nu} torques, the arm has nu = {reference.nu}")
+    if value.nx != reference.nx:
+        raise ValueError(f"{name} has nx = {value.nx} states, the arm has nx = {reference.nx}")
+    a, b = getattr(value, "state_names", None), getattr(reference, "state_names", None)
+    if a is not None and b is not None and list(a) != list(b):
+        raise ValueError(f"{name} has states {list(a)[:4]}..., the arm has {list(b)[:4]}...: another arm")
+    pa, pb = getattr(value, "params", None), getattr(reference, "params", None)
+    if pa is not None and pb is not None and pa != pb:
+        raise ValueError(f"{name} is a model of another arm (its parameters differ from the arm's, "
+                         f"though nx = {value.nx} is the same)")
+    return value
+
+
+#: largest joint angle [rad] accepted (about 160 turns): beyond it sin/cos lose their digits
+MAX_ANGLE = 1e3
+
+
+def angles(name: str, value: Any, n: int) -> np.ndarray:
+    """Check ``n`` finite joint angles [rad] (one per joint, ``|angle| <=`` :data:`MAX_ANGLE`).
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in the error message.
+    value : array_like (n,)
+        The angles (nothing is broadcast or flattened).
+    n : int
+        Number of joints.
+
+    Returns
+    -------
+    numpy.ndarray (n,)
+    """
+    return real_array(name, value, (n,), low=-MAX_ANGLE, high=MAX_ANGLE,
+                      shape_text=f"({n},) (joint angles [rad], one per joint)")
+
+
+def duration(name: str, value: Any, *, allow_none: bool = False) -> float | None:
+    """Check a duration [s]: a real number > 0 and <= :data:`MAX_TIME`.
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in the error message.
+    value : object
+        The duration.
+    allow_none : bool, optional
+        Whether ``None`` is accepted (and returned).
+
+    Returns
+    -------
+    float or None
+    """
+    if value is None and allow_none:
+        return None
+    return real(name, value, low=0.0, low_inclusive=False, high=MAX_TIME)
+
+
+def provides(name: str, value: Any, attributes: Iterable[str], *, what: str) -> Any:
+    """Check that an object handed in has the attributes the receiver reads (duck typing, said clearly).
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in the error message.
+    value : object
+        The object.
+    attributes : iterable of str
+        The attributes it must have.
+    what : str
+        What it must be, for the message (e.g. ``"an ocp.MPC"``).
+
+    Returns
+    -------
+    object
+
+    Raises
+    ------
+    TypeError
+        If an attribute is missing (or ``value`` is a class).
+    """
+    if isinstance(value, type):
+        raise TypeError(f"{name} must be {what} (an instance), got the class {value.__name__} itself")
+    missing = [a for a in attributes if not hasattr(value, a)]
+    if missing:
+        raise TypeError(f"{name} must be {what}, got {describe(value)} (it has no {', '.join(missing)})")
+    return value

@@ -155,41 +155,24 @@ def measurement(model: FlexibleManipulator, outputs: Sequence[str] = ("theta", "
 # --------------------------------------------------------------------------
 # validation
 # --------------------------------------------------------------------------
+#: highest controller rate [Hz] accepted (a sample per microsecond)
+MAX_RATE = 1e6
+
+
 def _positive_or_none(name: str, value: Any, what: str) -> float | None:
+    """None, or a finite real number > 0 (the rate in Hz, bounded by :data:`MAX_RATE`)."""
     if value is None:
         return None
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise TypeError(f"{name} must be None or a number > 0 {what}, got {value!r}")
-    if not (math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be None or a finite number > 0 {what}, got {value!r}")
-    return float(value)
-
-
-def _refuse_bool(name: str, value: Any) -> None:
-    """``np.array(True, float)`` is 1.0: refuse booleans before converting."""
-    try:
-        flat = np.asarray(value, dtype=object).ravel()
-    except (TypeError, ValueError):
-        return
-    if any(isinstance(v, (bool, np.bool_)) for v in flat):
-        raise TypeError(f"{name} must be real numbers, not booleans, got {value!r}")
+    return _v.real(f"{name} {what}", value, low=0.0, low_inclusive=False, high=MAX_RATE)
 
 
 def _per_joint(name: str, value: Any, n: int, *, allow_zero: bool, allow_inf: bool) -> np.ndarray:
-    _refuse_bool(name, value)
-    try:
-        arr = np.array(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a number or {n} numbers, got {value!r}") from None
-    if arr.size == 1:
-        arr = np.repeat(arr, n)
-    if arr.shape != (n,):
-        raise ValueError(f"{name} must be a number or {n} numbers, got {arr.size}")
-    ok = (arr >= 0 if allow_zero else arr > 0) & (np.isfinite(arr) | (allow_inf & (arr == np.inf)))
-    if not np.all(ok):
-        rng = ">= 0" if allow_zero else "> 0"
-        raise ValueError(f"{name} must be {rng}{' (math.inf: none)' if allow_inf else ' and finite'}, got {value!r}")
-    return arr
+    return _v.per_joint(name, value, n, low_inclusive=allow_zero, allow_inf=allow_inf,
+                        what=f"one per value; {'math.inf: none' if allow_inf else 'finite'}")
+
+
+#: largest measurement-noise standard deviation accepted (in the output's unit)
+MAX_NOISE = 1e6
 
 
 def _noise_std(noise: Any, names: tuple[str, ...], sizes: list[int]) -> np.ndarray | None:
@@ -203,20 +186,12 @@ def _noise_std(noise: Any, names: tuple[str, ...], sizes: list[int]) -> np.ndarr
             if key not in names:
                 raise ValueError(f"noise: {key!r} is not a measured output; outputs = {names!r}")
             i = names.index(key)
-            std[offsets[i]:offsets[i + 1]] = _per_joint(f"noise[{key!r}]", v, sizes[i], allow_zero=True,
-                                                        allow_inf=False)
+            std[offsets[i]:offsets[i + 1]] = _v.per_joint(f"noise[{key!r}]", v, sizes[i], high=MAX_NOISE,
+                                                          what="standard deviations >= 0, one per value")
         return std
-    _refuse_bool("noise", noise)
-    try:
-        arr = np.array(noise, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise TypeError(f"noise must be None, a standard deviation, {ny} of them (one per output value), "
-                        f"or a dict {{output name: std}}, got {noise!r}") from None
-    if arr.size == 1:
-        arr = np.repeat(arr, ny)
-    if arr.shape != (ny,) or not np.all(np.isfinite(arr) & (arr >= 0)):
-        raise ValueError(f"noise must be finite standard deviations >= 0, one or {ny} (= len(y)), got {noise!r}")
-    return arr
+    return _v.per_joint("noise", noise, ny, high=MAX_NOISE,
+                        what=f"standard deviations >= 0, one per output value (len(y) = {ny}), "
+                             f"or a dict {{output name: std}}")
 
 
 def _check_controller(controller: Any, ny: int, nu: int) -> tuple[str, int]:
@@ -224,23 +199,15 @@ def _check_controller(controller: Any, ny: int, nu: int) -> tuple[str, int]:
     if controller is None:
         return "none", 0
     if isinstance(controller, ca.Function):
-        n_in = controller.n_in()
-        if n_in not in (1, 2, 3) or controller.n_out() < 1:
-            raise ValueError(f"controller: a casadi.Function must map (y) or (y, t) to u, or (y, t, z) to (u, z_dot), "
-                             f"got {n_in} inputs and {controller.n_out()} outputs")
-        if controller.numel_in(0) != ny:
-            raise ValueError(f"controller: its input y has {controller.numel_in(0)} entries, the outputs "
-                             f"give {ny} (N values per output name, nx for 'state')")
-        if n_in >= 2 and controller.numel_in(1) != 1:
-            raise ValueError(f"controller: its second input t must be a scalar, got {controller.numel_in(1)} entries")
-        if controller.numel_out(0) != nu:
-            raise ValueError(f"controller: its output u has {controller.numel_out(0)} entries, the model has nu = {nu}")
+        _v.casadi_function("controller", controller, inputs=[(ny,), (ny, 1), (ny, 1, None)],
+                           outputs=[nu], labels_in=("y", "t", "z"), labels_out=("u", "z_dot"))
         nz = 0
-        if n_in == 3:
+        if controller.n_in() == 3:
             nz = controller.numel_in(2)
-            if controller.n_out() < 2 or controller.numel_out(1) != nz:
+            if controller.n_out() < 2:
                 raise ValueError(f"controller: a law with states (inputs (y, t, z), z of {nz} entries) must "
                                  f"have a second output z_dot of {nz} entries")
+            _v.casadi_function("controller", controller, outputs=[nu, nz], labels_out=("u", "z_dot"))
         return "casadi", nz
     if callable(controller):
         return "python", 0
@@ -349,6 +316,8 @@ def simulate_closed_loop(
     ny = sum(sizes)
     kind, nz = _check_controller(controller, ny, nu)
     rate = _positive_or_none("rate", rate, "[Hz]")
+    if rate is not None:
+        _v.sample_count("rate", rate * (tt[-1] - tt[0]), hint="controller samples over t")
     if nz and rate is not None:
         raise ValueError("rate: a law with states (inputs (y, t, z)) is integrated continuously with the arm; "
                          "give rate=None (a sampled law with states: write it as a Python callable that keeps them)")
@@ -367,8 +336,8 @@ def simulate_closed_loop(
         raise ValueError("outputs: 'tip_acceleration' depends on the applied torque; it needs rate= [Hz] "
                          "(it is then measured with the torque held over the period before each sample)")
     std = _noise_std(noise, names, sizes)
-    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))):
-        raise TypeError(f"seed must be None or an integer, got {seed!r}")
+    if seed is not None:
+        _v.integer("seed", seed, low=0, high=None)
     limit = None if torque_limit is None else _per_joint("torque_limit", torque_limit, nu,
                                                          allow_zero=False, allow_inf=True)
     if isinstance(feedforward, Motion):
@@ -581,14 +550,10 @@ def _evaluate_law(controller: Any, kind: str, y: np.ndarray, t: float, nu: int) 
     if kind == "casadi":
         out = np.asarray(_law_expr(controller, y, t), dtype=float).ravel()
     else:
-        try:
-            out = np.asarray(controller(y.copy(), float(t)), dtype=float).reshape(-1)
-        except (TypeError, ValueError) as exc:
-            raise TypeError(f"controller(y, t) must return {nu} torques; it failed at t = {t:.6g} s: {exc}") from None
-        if out.size == 1 and nu > 1:
-            raise ValueError(f"controller(y, t) must return {nu} torques, got 1")
-        if out.shape != (nu,):
-            raise ValueError(f"controller(y, t) must return {nu} torques, got shape {out.shape}")
+        raw = controller(y.copy(), float(t))
+        shapes = [(nu,), ()] if nu == 1 else [(nu,)]
+        out = _v.real_array(f"controller(y, t) at t = {t:.6g} s", raw, shapes, finite=False,
+                            allow_nan=True, shape_text=f"({nu},) (one torque per joint)").reshape(nu)
     if not np.all(np.isfinite(out)):
         return f"controller output is not finite ({out}) at t = {t:.6g} s"
     return out

@@ -5,7 +5,9 @@ model can never be built from an inconsistent description.  Change a field with
 :func:`dataclasses.replace`; read and write them as TOML with
 :meth:`ManipulatorParams.from_toml` and :meth:`ManipulatorParams.to_toml`.
 
-SI units throughout.
+SI units throughout.  Every physical field has a plausible range
+(:data:`RANGES`, also in each class's docstring); a value outside it is
+refused with the field's name, before it can overflow the model's matrices.
 """
 
 from __future__ import annotations
@@ -31,31 +33,49 @@ __all__ = ["LinkParams", "JointParams", "Payload", "ManipulatorParams"]
 # --------------------------------------------------------------------------
 # validation helpers
 # --------------------------------------------------------------------------
-def _as_float(owner: str, name: str, value: Any) -> float:
-    # Python and numpy reals (np.float32, np.int64, ...); never bool, str or complex; NaN refused
-    return _v.real(f"{owner}.{name}", value, allow_inf=True)
+#: Plausible range of every physical field, ``(low, high, unit)``: a value outside it is almost surely a
+#: unit mistake (mm for m, g for kg) and would make the model's matrices overflow or lose all digits, so it
+#: is refused with the field's name.  ``low`` is exclusive for the fields that must be > 0 (see
+#: :data:`_POSITIVE`), inclusive otherwise; ``JointParams.stiffness`` also takes ``math.inf`` (rigid).
+RANGES: dict[str, tuple[float, float, str]] = {
+    "LinkParams.length": (1e-4, 1e3, "m"),
+    "LinkParams.mass_per_length": (0.0, 1e5, "kg/m"),
+    "LinkParams.EI": (0.0, 1e20, "N m^2"),
+    "LinkParams.n_elements": (0, 200, ""),
+    "LinkParams.hub_radius": (0.0, 10.0, "m"),
+    "LinkParams.hub_inertia": (0.0, 1e6, "kg m^2"),
+    "LinkParams.hub_mass": (0.0, 1e6, "kg"),
+    "LinkParams.rayleigh_mass": (0.0, 1e4, "1/s"),
+    "LinkParams.rayleigh_stiffness": (0.0, 1.0, "s"),
+    "JointParams.stiffness": (0.0, 1e20, "N m/rad"),
+    "JointParams.shaft_inertia": (0.0, 1e6, "kg m^2"),
+    "JointParams.damping": (0.0, 1e9, "N m s/rad"),
+    "JointParams.motor_mass": (0.0, 1e6, "kg"),
+    "Payload.mass": (0.0, 1e6, "kg"),
+    "Payload.inertia": (0.0, 1e6, "kg m^2"),
+    "ManipulatorParams.gravity": (-1e3, 1e3, "m/s^2"),
+    "ManipulatorParams.n_links": (1, 100, ""),
+}
+_POSITIVE = {"LinkParams.mass_per_length", "LinkParams.EI", "JointParams.stiffness"}
 
 
-def _positive(owner: str, name: str, value: Any) -> float:
-    value = _as_float(owner, name, value)
-    if not (0.0 < value < math.inf):
-        raise ValueError(f"{owner}.{name} must be finite and > 0, got {value!r}")
-    return value
+def _field(owner: str, name: str, value: Any, *, allow_inf: bool = False) -> float:
+    """A physical field checked against :data:`RANGES` (Python and numpy reals; never bool, str, complex, NaN)."""
+    key = f"{owner}.{name}"
+    low, high, unit = RANGES[key]
+    v = _v.real(key, value, allow_inf=allow_inf)
+    if allow_inf and v == math.inf:
+        return v
+    if not _in_range(v, low, high, key not in _POSITIVE):
+        lo = (">" if key in _POSITIVE else ">=") + f" {low:g}"
+        inf = " (or math.inf for a rigid joint)" if allow_inf else ""
+        raise ValueError(f"{key} must be {lo} and <= {high:g}{' ' + unit if unit else ''}{inf}, the plausible "
+                         f"range (flexmanip.params.RANGES), got {v!r}")
+    return v
 
 
-def _non_negative(owner: str, name: str, value: Any, allow_inf: bool = False) -> float:
-    value = _as_float(owner, name, value)
-    upper = "<= inf" if allow_inf else "finite"
-    if value < 0.0 or (value == math.inf and not allow_inf):
-        raise ValueError(f"{owner}.{name} must be >= 0 and {upper}, got {value!r}")
-    return value
-
-
-def _finite(owner: str, name: str, value: Any) -> float:
-    value = _as_float(owner, name, value)
-    if not math.isfinite(value):
-        raise ValueError(f"{owner}.{name} must be finite, got {value!r}")
-    return value
+def _in_range(v: float, low: float, high: float, low_inclusive: bool) -> bool:
+    return (v >= low if low_inclusive else v > low) and v <= high
 
 
 def _set(obj: Any, name: str, value: Any) -> None:
@@ -76,24 +96,24 @@ class LinkParams:
     Parameters
     ----------
     length : float
-        Beam length L [m], from the hub rim to the tip; > 0.
+        Beam length L [m], from the hub rim to the tip; 1e-4 to 1e3.
     mass_per_length : float
-        Mass per unit length rho [kg/m]; > 0.
+        Mass per unit length rho [kg/m]; > 0 and <= 1e5.
     EI : float
-        Flexural rigidity [N m^2]; > 0.
+        Flexural rigidity [N m^2]; > 0 and <= 1e20.
     n_elements : int
-        Number of finite elements; 0 means a rigid link. Default 2.
+        Number of finite elements, 0 to 200; 0 means a rigid link. Default 2.
     hub_radius : float
-        Radius r_h of the hub the beam is clamped to [m]; >= 0. Default 0.
+        Radius r_h of the hub the beam is clamped to [m]; 0 to 10. Default 0.
     hub_inertia : float
-        Rotary inertia J_h of the hub about its axis [kg m^2]; >= 0. Default 0.
+        Rotary inertia J_h of the hub about its axis [kg m^2]; 0 to 1e6. Default 0.
     hub_mass : float
-        Mass of the hub [kg]; >= 0.  Matters only for links after the first,
+        Mass of the hub [kg]; 0 to 1e6.  Matters only for links after the first,
         whose hubs translate.  The paper gives none.  Default 0.
     rayleigh_mass : float
-        Mass-proportional structural damping coefficient alpha [1/s]; >= 0.
+        Mass-proportional structural damping coefficient alpha [1/s]; 0 to 1e4.
     rayleigh_stiffness : float
-        Stiffness-proportional structural damping coefficient beta [s]; >= 0.
+        Stiffness-proportional structural damping coefficient beta [s]; 0 to 1.
         The structural damping force on the link's nodal coordinates is
         ``-(alpha M_beam + beta K_beam) qdot``.
     """
@@ -110,12 +130,11 @@ class LinkParams:
 
     def __post_init__(self) -> None:
         o = "LinkParams"
-        _set(self, "length", _positive(o, "length", self.length))
-        _set(self, "mass_per_length", _positive(o, "mass_per_length", self.mass_per_length))
-        _set(self, "EI", _positive(o, "EI", self.EI))
-        _set(self, "n_elements", _v.integer(f"{o}.n_elements", self.n_elements, low=0))
-        for name in ("hub_radius", "hub_inertia", "hub_mass", "rayleigh_mass", "rayleigh_stiffness"):
-            _set(self, name, _non_negative(o, name, getattr(self, name)))
+        for name in ("length", "mass_per_length", "EI", "hub_radius", "hub_inertia", "hub_mass",
+                     "rayleigh_mass", "rayleigh_stiffness"):
+            _set(self, name, _field(o, name, getattr(self, name)))
+        low, high, _ = RANGES["LinkParams.n_elements"]
+        _set(self, "n_elements", _v.integer(f"{o}.n_elements", self.n_elements, low=int(low), high=int(high)))
 
     @property
     def rigid(self) -> bool:
@@ -131,15 +150,15 @@ class JointParams:
     ----------
     stiffness : float
         Torsional stiffness k_t between the motor shaft and the hub
-        [N m/rad]; > 0, or ``math.inf`` for a rigid joint (no torsional
+        [N m/rad]; > 0 and <= 1e20, or ``math.inf`` for a rigid joint (no torsional
         coordinate). Default ``inf``.
     shaft_inertia : float
-        Rotary inertia J_s of the motor shaft (rotor) [kg m^2]; >= 0.
+        Rotary inertia J_s of the motor shaft (rotor) [kg m^2]; 0 to 1e6.
     damping : float
-        Viscous damping of the torsional spring [N m s/rad]; >= 0. Ignored
+        Viscous damping of the torsional spring [N m s/rad]; 0 to 1e9. Ignored
         for a rigid joint.
     motor_mass : float
-        Lumped mass of this joint's motor [kg], placed at the joint; >= 0.
+        Lumped mass of this joint's motor [kg], placed at the joint; 0 to 1e6.
         For joints after the first it sits at the previous link's tip. The
         first joint is fixed to the ground, so its motor mass has no effect.
     """
@@ -151,12 +170,9 @@ class JointParams:
 
     def __post_init__(self) -> None:
         o = "JointParams"
-        k = _as_float(o, "stiffness", self.stiffness)
-        if not k > 0.0:
-            raise ValueError(f"{o}.stiffness must be > 0 (math.inf for a rigid joint), got {k!r}")
-        _set(self, "stiffness", k)
+        _set(self, "stiffness", _field(o, "stiffness", self.stiffness, allow_inf=True))
         for name in ("shaft_inertia", "damping", "motor_mass"):
-            _set(self, name, _non_negative(o, name, getattr(self, name)))
+            _set(self, name, _field(o, name, getattr(self, name)))
 
     @property
     def rigid(self) -> bool:
@@ -173,9 +189,9 @@ class Payload:
     Parameters
     ----------
     mass : float
-        Payload mass m_L [kg]; >= 0. Default 0.
+        Payload mass m_L [kg]; 0 to 1e6. Default 0.
     inertia : float
-        Rotary inertia J_L about its centroid [kg m^2]; >= 0. Default 0.
+        Rotary inertia J_L about its centroid [kg m^2]; 0 to 1e6. Default 0.
     """
 
     mass: float = 0.0
@@ -183,7 +199,7 @@ class Payload:
 
     def __post_init__(self) -> None:
         for name in ("mass", "inertia"):
-            _set(self, name, _non_negative("Payload", name, getattr(self, name)))
+            _set(self, name, _field("Payload", name, getattr(self, name)))
 
 
 @dataclass(frozen=True)
@@ -193,13 +209,13 @@ class ManipulatorParams:
     Parameters
     ----------
     links : sequence of LinkParams
-        The links, base first; at least one.
+        The links, base first; 1 to 100.
     joints : sequence of JointParams
         One joint per link, ``joints[i]`` drives ``links[i]``.
     payload : Payload
         Payload at the last tip. Default: none.
     gravity : float
-        Gravitational acceleration along -Y [m/s^2]; finite. 0 means the arm
+        Gravitational acceleration along -Y [m/s^2]; -1e3 to 1e3. 0 means the arm
         moves in a horizontal plane. Default 9.81.
     stiffening : bool
         Include the axial-shortening (geometric) stiffening. Default True.
@@ -246,7 +262,10 @@ class ManipulatorParams:
             _set(self, name, _v.boolean(f"{o}.{name}", getattr(self, name)))
         _set(self, "links", links)
         _set(self, "joints", joints)
-        _set(self, "gravity", _finite(o, "gravity", self.gravity))
+        low, high, _ = RANGES["ManipulatorParams.n_links"]
+        if len(links) > high:
+            raise ValueError(f"{o}.links: at most {high:g} links (the plausible range), got {len(links)}")
+        _set(self, "gravity", _field(o, "gravity", self.gravity))
 
     # ------------------------------------------------------------------
     @property

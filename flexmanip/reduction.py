@@ -335,16 +335,11 @@ class ReducedManipulator(FlexibleManipulator):
 def _check_configurations(at: Any, nu: int) -> list[np.ndarray]:
     if at is None:
         return [np.zeros(nu)]
-    try:
-        arr = np.array(at, dtype=float)
-    except (TypeError, ValueError):
-        raise TypeError(f"at must be shaft angles (N,) or a list of them, got {at!r}") from None
-    if arr.ndim == 1:
-        arr = arr[None, :]
-    if arr.ndim != 2 or arr.shape[1] != nu or arr.shape[0] < 1:
-        raise ValueError(f"at must be {nu} shaft angles or a list of such vectors, got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"at must be finite angles [rad], got {at!r}")
+    arr = _v.real_array("at", at, [(nu,), (None, nu)], low=-_v.MAX_ANGLE, high=_v.MAX_ANGLE,
+                        shape_text=f"({nu},) or (k, {nu}) (shaft angles [rad], one or k configurations)")
+    arr = arr.reshape(-1, nu)
+    if arr.shape[0] < 1:
+        raise ValueError(f"at must hold at least one configuration of {nu} shaft angles, got none")
     return list(arr)
 
 
@@ -409,19 +404,16 @@ def reduce_model(
     from .equilibrium import static_equilibrium
     from .modal import modal_analysis
 
-    if not isinstance(model, FlexibleManipulator) or model.is_reduced:
-        raise TypeError(f"model must be a (full) FlexibleManipulator, got {type(model).__name__}")
+    _v.instance("model", model, FlexibleManipulator, what="a (full) FlexibleManipulator")
+    if model.is_reduced:
+        raise TypeError("model must be a full FlexibleManipulator, got a reduced one (reduce its full_model)")
     n_free = model.nq - model.nu
     if n_free == 0:
         raise ValueError("model has no torsional or elastic coordinates to reduce (rigid arm)")
-    if isinstance(n_modes, bool) or not isinstance(n_modes, (int, np.integer)) or not 1 <= n_modes <= n_free:
-        raise ValueError(f"n_modes must be an integer in 1..{n_free}, got {n_modes!r}")
-    if isinstance(rank_tol, bool) or not isinstance(rank_tol, (int, float)) or not 0 < rank_tol < 1:
-        raise ValueError(f"rank_tol must be a number in (0, 1), got {rank_tol!r}")
-    if shafts not in _SHAFTS:
-        raise ValueError(f"shafts must be 'free' or 'locked', got {shafts!r}")
-    if formulation not in _FORMULATIONS:
-        raise ValueError(f"formulation must be 'galerkin' or 'floating_frame', got {formulation!r}")
+    n_modes = _v.integer("n_modes", n_modes, low=1, high=n_free)
+    rank_tol = _v.real("rank_tol", rank_tol, low=0.0, high=1.0, low_inclusive=False, high_inclusive=False)
+    shafts = _v.choice("shafts", shafts, _SHAFTS)
+    formulation = _v.choice("formulation", formulation, _FORMULATIONS)
     configs = _check_configurations(at, model.nu)
     thetas = model.theta_indices
     free = [i for i in range(model.nq) if i not in thetas]

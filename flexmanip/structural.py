@@ -93,6 +93,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from . import _validate as _v
+
 __all__ = ["amplification", "butcher", "library", "integrate", "tolerances", "ACCURACY", "SAMPLE_STEP"]
 
 #: sampling step [s] of smooth torque profiles / motions for the (cubic Hermite) input table
@@ -141,10 +143,8 @@ def tolerances(accuracy: float) -> dict[str, float]:
     ValueError
         If ``accuracy`` is not a number in [1e-5, 1e-2].
     """
-    if isinstance(accuracy, bool) or not isinstance(accuracy, (int, float, np.floating)) \
-            or not 1e-5 <= float(accuracy) <= 1e-2:
-        raise ValueError(f"accuracy must be a relative error in [1e-5, 1e-2], got {accuracy!r}")
-    level = max(k for k in ACCURACY if k <= float(accuracy) * (1 + 1e-12))
+    accuracy = _v.real("accuracy", accuracy, low=1e-5, high=1e-2)
+    level = max(k for k in ACCURACY if k <= accuracy * (1 + 1e-12))
     rtol = ACCURACY[level]
     return {"rtol": rtol, "atol": rtol * 1e-2}
 

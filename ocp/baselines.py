@@ -66,15 +66,6 @@ __all__ = ["minimum_jerk", "rigid_model", "rigid_inverse_dynamics", "unshaped_mo
            "shaped_move", "first_flexible_mode", "SHAPERS"]
 
 
-def _angles(name: str, value: Any, n: int) -> np.ndarray:
-    """``value`` as ``n`` finite joint angles, else a TypeError/ValueError naming ``name``."""
-    return _v.real_array(name, value, (n,), shape_text=f"({n},) (joint angles [rad], one per joint)")
-
-
-def _positive(name: str, value: Any) -> float:
-    return _v.positive(name, value)
-
-
 def minimum_jerk(start: Any, goal: Any, duration: float, t: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Minimum-jerk (quintic) joint trajectory and its derivatives.
 
@@ -92,8 +83,8 @@ def minimum_jerk(start: Any, goal: Any, duration: float, t: Any) -> tuple[np.nda
     theta, theta_dot, theta_ddot : numpy.ndarray, each (n, N)
     """
     start = _v.real_array("start", start, (None,), shape_text="(N,) (joint angles [rad])")
-    goal = _angles("goal", goal, start.size)
-    duration = _positive("duration", duration)
+    goal = _v.angles("goal", goal, start.size)
+    duration = _v.duration("duration", duration)
     t = np.atleast_1d(_v.real_array("t", t, [(), (None,)], shape_text="() or (n,) (times [s])"))
     tt = np.clip(t, 0.0, duration) / duration
     s = 10 * tt**3 - 15 * tt**4 + 6 * tt**5
@@ -177,8 +168,8 @@ def unshaped_move(model: fm.FlexibleManipulator, start: Any, goal: Any, duration
         Torque profile; it holds the final (static) torque after ``duration``.
     """
     _check_model(model)
-    start, goal = _angles("start", start, model.nu), _angles("goal", goal, model.nu)
-    duration = _positive("duration", duration)
+    start, goal = _v.angles("start", start, model.nu), _v.angles("goal", goal, model.nu)
+    duration = _v.duration("duration", duration)
     samples = _v.integer("samples", samples, low=2)
     t = np.linspace(0.0, duration, samples)
     th, thd, thdd = minimum_jerk(start, goal, duration, t)
@@ -325,7 +316,7 @@ def shaper(kind: str, omega: float, zeta: float = 0.0, tolerance: float = 0.05) 
     ValueError
         For an EI shaper that does not exist at this ``zeta`` and ``tolerance``.
     """
-    omega = _positive("omega", omega)
+    omega = _v.positive("omega", omega)
     zeta = _v.real("zeta", zeta, low=0.0, high=1.0, high_inclusive=False)
     tolerance = _v.real("tolerance", tolerance, low=0.0, high=1.0, low_inclusive=False, high_inclusive=False)
     if isinstance(kind, str):
@@ -379,7 +370,7 @@ def first_flexible_mode(model: fm.FlexibleManipulator, theta: Any = None) -> flo
     _check_model(model)
     x = None
     if theta is not None:
-        x = fm.static_equilibrium(model, _angles("theta", theta, model.nu)).x
+        x = fm.static_equilibrium(model, _v.angles("theta", theta, model.nu)).x
     return float(np.asarray(fm.natural_frequencies(model, x=x))[0])
 
 
@@ -415,11 +406,11 @@ def shaped_move(model: fm.FlexibleManipulator, start: Any, goal: Any, duration: 
     flexmanip.PiecewiseLinear
     """
     _check_model(model)
-    start, goal = _angles("start", start, model.nu), _angles("goal", goal, model.nu)
-    duration = _positive("duration", duration)
+    start, goal = _v.angles("start", start, model.nu), _v.angles("goal", goal, model.nu)
+    duration = _v.duration("duration", duration)
     kind = _choice_shaper("shaper", shaper.lower() if isinstance(shaper, str) else shaper)
     if omega is not None:
-        omega = _positive("omega", omega)
+        omega = _v.positive("omega", omega)
     zeta = _v.real("zeta", zeta, low=0.0, high=1.0, high_inclusive=False)
     samples = _v.integer("samples", samples, low=2)
     if omega is None:

@@ -23,6 +23,7 @@ import casadi as ca
 import numpy as np
 
 import flexmanip as fm
+from flexmanip import _validate as _v
 
 from .baselines import minimum_jerk, rigid_inverse_dynamics, rigid_model
 from .correction import FullModelCorrection, anderson_target, at_rest, judge, message, rest_metric
@@ -436,7 +437,7 @@ class CollocationNLP:
             The raw (scaled) NLP variables.
         """
         self.build()
-        T = self.problem.duration if duration is None else float(duration)
+        T = self.problem.duration if duration is None else _v.duration("duration", duration)
         xs_n, xs_c, tau_n = self._guess_on_grid(T)
         return self._pack(xs_n, tau_n, xs_c, T)
 

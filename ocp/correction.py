@@ -70,8 +70,11 @@ def as_correction(correction: Any = None, correct: "bool | None" = None, rest_to
         if short:
             raise ValueError(f"give {', '.join(short)} either in correction= or as solve() keywords, not both")
         return correction
-    if correct is not None:
-        _v.boolean("correct", correct)
+    if correct is not None and not _v.boolean("correct", correct):
+        others = [k for k in ("rest_tolerance", "max_corrections") if k in short]
+        if others:
+            raise ValueError(f"correct=False runs no correction; {' and '.join(others)} would be ignored: "
+                             f"give correct=True or leave {' and '.join(others)} out")
     rounds = 5 if max_corrections is None else _v.integer("max_corrections", max_corrections, low=0)
     return FullModelCorrection(rest_tolerance=1e-7 if rest_tolerance is None else rest_tolerance,
                                max_rounds=rounds if correct in (None, True) else 0)

@@ -169,6 +169,10 @@ DEFAULT_NOISE: dict[str, float] = {
 _TIP_OUTPUTS = ("tip_deflection", "tip_rate")
 
 
+#: largest noise standard deviation accepted (in the output's unit, or N m for torque_noise)
+MAX_NOISE = 1e6
+
+
 @dataclass(frozen=True)
 class EstimatorSettings:
     """Settings of the MPC's state estimator (:class:`PlanKalmanFilter`).
@@ -219,7 +223,8 @@ class EstimatorSettings:
             raise TypeError(f"noise must be None or a dict {{output name: std}}, got {type(noise).__name__}")
         std = {}
         for n in outs:
-            std[n] = _v.positive(f"noise[{n!r}]", noise.get(n, DEFAULT_NOISE[n]))
+            std[n] = _v.real(f"noise[{n!r}]", noise.get(n, DEFAULT_NOISE[n]), low=0.0, low_inclusive=False,
+                             high=MAX_NOISE)
         for key in noise:
             if key not in outs:
                 raise ValueError(f"noise: {key!r} is not one of the outputs {outs!r}")
@@ -232,8 +237,8 @@ class EstimatorSettings:
             if not links:
                 raise ValueError("tip_links must name at least one link (or be None: all links)")
             object.__setattr__(self, "tip_links", links)
-        _v.real("payload_uncertainty", self.payload_uncertainty, low=0.0)
-        _v.positive("torque_noise", self.torque_noise)
+        _v.real("payload_uncertainty", self.payload_uncertainty, low=0.0, high=100.0)
+        _v.real("torque_noise", self.torque_noise, low=0.0, low_inclusive=False, high=MAX_NOISE)
         _v.choice("model", self.model, ("full", "optimizer"))
 
     def std(self, name: str) -> float:
@@ -312,6 +317,7 @@ class PlanKalmanFilter:
     """
 
     def __init__(self, mpc: Any, settings: EstimatorSettings | None = None) -> None:
+        _v.provides("mpc", mpc, ("model", "x_ref", "A", "B", "optimizer_model"), what="an ocp.MPC")
         self.settings = settings if settings is not None else EstimatorSettings()
         if not isinstance(self.settings, EstimatorSettings):
             raise TypeError(f"estimator must be None or an ocp.EstimatorSettings, got "

@@ -125,7 +125,7 @@ import flexmanip as fm
 from flexmanip import _validate as _v
 from flexmanip.linearize import _functions as _model_derivatives
 
-from .baselines import _angles
+from flexmanip._validate import angles as _angles
 from .estimator import EstimatorSettings, PlanKalmanFilter
 from .optimizer_model import default_optimizer_model
 from .servo import ServoResidual, _move_profile, _settle_measure, _end_blend
@@ -361,6 +361,7 @@ class MPC:
                 or optimizer_model.full_model.nx != model.nx):
             raise TypeError("optimizer_model must be a reduced model of model (flexmanip.reduce_model), got "
                             f"{type(optimizer_model).__name__}")
+        _v.same_arm("optimizer_model.full_model", optimizer_model.full_model, model)
         u0 = np.asarray(self.profile(0.0), dtype=float).reshape(-1)
         if u0.shape != (n,):
             raise ValueError(f"move gives {u0.size} torques, the model has nu = {n}")

@@ -29,7 +29,7 @@ import numpy as np
 import flexmanip as fm
 from flexmanip import _validate as _v
 
-from .baselines import _angles
+from flexmanip._validate import angles as _angles
 from .collocation import CollocationNLP
 from .correction import as_correction
 from .objectives import TERMS, default_weights
@@ -309,6 +309,7 @@ class RestToRest:
         numpy.ndarray
             The raw (scaled) NLP variables.
         """
+        duration = _v.duration("duration", duration, allow_none=True)
         return self.transcription.initial_guess(duration)
 
     @property
@@ -333,6 +334,7 @@ class RestToRest:
             (``x_nodes``).
         """
         _v.instance("solution", solution, OCPSolution, what="an OCPSolution")
+        _v.move_like("solution", solution)
         return check_move(self.model, self.rest_measure, self._full_ends[0], solution.profile, solution.duration,
                           nodes=solution.t)
 

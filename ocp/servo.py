@@ -93,8 +93,9 @@ import casadi as ca
 import numpy as np
 
 import flexmanip as fm
+from flexmanip import _validate as _v
 
-from .baselines import _angles, rigid_model
+from .baselines import rigid_model
 
 __all__ = ["Servo", "ServoResidual", "servo", "servo_gains"]
 
@@ -102,26 +103,10 @@ __all__ = ["Servo", "ServoResidual", "servo", "servo_gains"]
 RETIME = 0.02
 
 
-def _gain(name: str, value: Any, n: int) -> np.ndarray:
-    try:
-        arr = np.array(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a number or {n} numbers (one per joint), got {value!r}") from None
-    if arr.size == 1:
-        arr = np.repeat(arr, n)
-    if arr.shape != (n,) or not np.all(np.isfinite(arr) & (arr >= 0)):
-        raise ValueError(f"{name} must be finite and >= 0, a number or {n} numbers (one per joint), got {value!r}")
-    return arr
-
-
-def _number(name: str, value: Any, lo: float, hi: float = math.inf, lo_open: bool = True) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise TypeError(f"{name} must be a number, got {value!r}")
-    v = float(value)
-    ok = (v > lo if lo_open else v >= lo) and v < hi and math.isfinite(v)
-    if not ok:
-        raise ValueError(f"{name} must be in {'(' if lo_open else '['}{lo:g}, {hi:g}), got {value!r}")
-    return v
+#: largest servo bandwidth [Hz] accepted: kp = J (2 pi f)^2 stays far from overflow
+MAX_BANDWIDTH_HZ = 1e6
+#: largest PD gain accepted [N m/rad or N m s/rad]
+MAX_GAIN = 1e12
 
 
 def servo_gains(model: fm.FlexibleManipulator, bandwidth_hz: float, damping: float = 0.7, *,
@@ -152,11 +137,10 @@ def servo_gains(model: fm.FlexibleManipulator, bandwidth_hz: float, damping: flo
     kp, kd : numpy.ndarray (N,)
         [N m/rad], [N m s/rad].
     """
-    if not isinstance(model, fm.FlexibleManipulator):
-        raise TypeError(f"model must be a flexmanip.FlexibleManipulator, got {type(model).__name__}")
-    bw = _number("bandwidth_hz", bandwidth_hz, 0.0)
-    zeta = _number("damping", damping, 0.0, 10.0)
-    theta = np.zeros(model.nu) if at is None else _angles("at", at, model.nu)
+    _v.instance("model", model, fm.FlexibleManipulator, what="a flexmanip.FlexibleManipulator")
+    bw = _v.real("bandwidth_hz", bandwidth_hz, low=0.0, low_inclusive=False, high=MAX_BANDWIDTH_HZ)
+    zeta = _v.real("damping", damping, low=0.0, low_inclusive=False, high=10.0, high_inclusive=False)
+    theta = np.zeros(model.nu) if at is None else _v.angles("at", at, model.nu)
     rigid = rigid_model(model)
     J = np.diag(np.asarray(rigid.mass_matrix(theta), dtype=float)).copy()
     w = 2 * math.pi * bw
@@ -269,9 +253,10 @@ class Servo:
             raise ValueError(f"plant has nu = {plant.nu} joints, the servo drives {self.start.size}")
         if "outputs" in kwargs:
             raise TypeError("outputs is fixed for the servo (shaft angles and rates); unexpected keyword 'outputs'")
-        settle = _number("settle", settle, 0.0, lo_open=False)
+        settle = _v.real("settle", settle, low=0.0, high=_v.MAX_TIME)
         if t is None:
             end = self.duration + settle
+            _v.sample_count("settle", end * 1000, hint="(duration + settle) at 1 kHz")
             t = np.linspace(0.0, end, max(int(round(end * 1000)), 2) + 1)
         if x0 is None:
             x0 = fm.static_equilibrium(plant, self.start).x
@@ -309,7 +294,7 @@ class Servo:
         -------
         ServoResidual
         """
-        settle = _number("settle", settle, 0.0)
+        settle = _v.duration("settle", settle)
         if isinstance(samples_per_second, bool) or not isinstance(samples_per_second, (int, np.integer)) \
                 or samples_per_second < 10:
             raise ValueError(f"samples_per_second must be an integer >= 10, got {samples_per_second!r}")
@@ -364,12 +349,13 @@ def _end_blend(tau: Any, T: float) -> tuple[Any, Any, Any, Any]:
 def _move_profile(move: Any, duration: Any) -> tuple[Any, float]:
     """(torque profile, duration) of a move: an OCPSolution-like object or a torque profile."""
     if hasattr(move, "profile") and hasattr(move, "duration") and not isinstance(move, fm.profiles.TorqueProfile):
+        T_move = _v.move_like("move", move)
         profile = move.profile
-        T = float(move.duration) if duration is None else _number("duration", duration, 0.0)
+        T = T_move if duration is None else _v.duration("duration", duration)
     elif isinstance(move, fm.profiles.TorqueProfile):
         profile = move
         if duration is not None:
-            T = _number("duration", duration, 0.0)
+            T = _v.duration("duration", duration)
         elif hasattr(move, "times"):
             T = float(np.asarray(move.times)[-1])
             if T <= 0:
@@ -432,22 +418,21 @@ def servo(model: fm.FlexibleManipulator, move: Any, kp: Any, kd: Any, *, start: 
         Bad input (naming the argument); RuntimeError if the nominal open-loop
         run fails.
     """
-    if not isinstance(model, fm.FlexibleManipulator):
-        raise TypeError(f"model must be a flexmanip.FlexibleManipulator, got {type(model).__name__}")
+    _v.instance("model", model, fm.FlexibleManipulator, what="a flexmanip.FlexibleManipulator")
     n = model.nu
     profile, T = _move_profile(move, duration)
-    kp, kd = _gain("kp", kp, n), _gain("kd", kd, n)
-    start, goal = _angles("start", start, n), _angles("goal", goal, n)
+    kp = _v.per_joint("kp", kp, n, high=MAX_GAIN)
+    kd = _v.per_joint("kd", kd, n, high=MAX_GAIN)
+    start, goal = _v.angles("start", start, n), _v.angles("goal", goal, n)
     if retime is not None:
-        retime = _number("retime", retime, 0.0)
+        retime = _v.duration("retime", retime)
     limit = None
     if torque_limit is not None:
-        limit = _gain("torque_limit", torque_limit, n)
-        if not np.all(limit > 0):
-            raise ValueError(f"torque_limit must be > 0, a number or {n} numbers (one per joint), got {torque_limit!r}")
-    if isinstance(samples_per_second, bool) or not isinstance(samples_per_second, (int, np.integer)) \
-            or samples_per_second < 50:
-        raise ValueError(f"samples_per_second must be an integer >= 50, got {samples_per_second!r}")
+        limit = _v.per_joint("torque_limit", torque_limit, n, low_inclusive=False, what="one per joint [N m]")
+    samples_per_second = _v.integer("samples_per_second", samples_per_second, low=50, high=10**6)
+    _v.sample_count("samples_per_second", T * samples_per_second, hint="duration * samples_per_second")
+    _v.positive("rtol", rtol)
+    _v.positive("atol", atol)
     u0 = np.asarray(profile(0.0), dtype=float).reshape(-1)
     if u0.shape != (n,):
         raise ValueError(f"move gives {u0.size} torques, the model has nu = {n}")

@@ -66,7 +66,8 @@ import numpy as np
 
 import flexmanip as fm
 
-from .baselines import _angles, _positive, rigid_model
+from flexmanip._validate import angles as _angles, positive as _positive
+from .baselines import rigid_model
 from .problem import _vec
 from .correction import FullModelCorrection, at_rest, judge
 from .solution import OCPSolution

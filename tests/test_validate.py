@@ -45,8 +45,12 @@ def test_integer_and_boolean():
     for bad in (True, 3.0, "3", None, np.float64(3)):
         with pytest.raises(TypeError, match="n must be an integer"):
             v.integer("n", bad)
-    with pytest.raises(ValueError, match="n must be an integer >= 1, got 0"):
+    with pytest.raises(ValueError, match="n must be an integer >= 1 and <= 1e\\+09, got 0"):
         v.integer("n", 0, low=1)
+    # every count has an upper bound unless the caller says otherwise: no OverflowError in C later
+    with pytest.raises(ValueError, match="max_num_steps must be an integer >= 1 and <= 1e\\+09"):
+        v.integer("max_num_steps", 2**70, low=1)
+    assert v.integer("seed", 2**70, low=0, high=None) == 2**70
     assert v.boolean("b", np.bool_(True)) is True
     for bad in (1, 0, "True", None):
         with pytest.raises(TypeError, match="b must be True or False"):
