@@ -68,7 +68,8 @@ def read_npz(path: Path) -> dict[str, Any]:
     ------
     ResultFileError
         Not a zip archive, truncated, an ``.npy`` array, entries missing, a
-        header or parameters that do not parse.
+        header or parameters that do not parse, arrays whose shapes do not
+        fit, or non-finite values in a run saved as successful.
     FileNotFoundError
         No such file.
     """
@@ -94,7 +95,19 @@ def read_npz(path: Path) -> dict[str, Any]:
     for key in ("t", "x", "u"):
         if raw[key].dtype.kind not in "iuf":
             raise ResultFileError(path, f"entry {key!r} must hold real numbers, got dtype {raw[key].dtype}")
-    return dict(t=raw["t"], x=raw["x"], u=raw["u"], params=params, **header)
+    t, x, u = raw["t"], raw["x"], raw["u"]
+    n, ns = (t.shape[0] if t.ndim == 1 else -1), len(header["state_names"])
+    if t.ndim != 1 or x.shape != (n, ns) or u.ndim != 2 or u.shape[0] != n or u.shape[1] < 1 or ns < 2:
+        raise ResultFileError(path, f"entries t {t.shape}, x {x.shape}, u {u.shape} do not fit together: a "
+                                    f"result has t (n,), x (n, {ns}) (the state names), u (n, nu >= 1)")
+    if not np.isfinite(t).all() or (n > 1 and not (np.diff(t) > 0).all()):
+        raise ResultFileError(path, "entry 't' must hold finite, strictly increasing times")
+    if header["success"]:
+        for key, arr in (("x", x), ("u", u)):
+            if not np.isfinite(arr).all():
+                raise ResultFileError(path, f"saved as a successful run but entry {key!r} holds non-finite "
+                                            f"values")
+    return dict(t=t, x=x, u=u, params=params, **header)
 
 
 def _model_record(path: Path, record: Any) -> dict[str, Any]:
@@ -166,6 +179,10 @@ def _params(path: Path, arr: np.ndarray) -> ManipulatorParams | None:
 _COMMENT = re.compile(r"^# flexmanip simulation, status=([a-z_]+): ?(.*)$")
 
 
+def _first_bad_row(column: np.ndarray) -> int:
+    return int(np.argwhere(~np.isfinite(column))[0, 0])
+
+
 def read_csv(path: Path) -> dict[str, Any]:
     """Fields of a result saved as ``.csv`` by :meth:`SimulationResult.save`.
 
@@ -174,8 +191,8 @@ def read_csv(path: Path) -> dict[str, Any]:
     sample, each with exactly as many fields as the header.  The states must
     be positions then ``_dot`` velocities (an even number of columns).  A
     file saved from a failed run loads with ``success=False``; a hand-made
-    file without the comment loads as ``status="loaded"``, successful if its
-    values are finite.  A second comment line ``# flexmanip model: {...}``
+    file without the comment loads as ``status="loaded"``, and must hold
+    finite numbers, at least one state pair and one torque column.  A second comment line ``# flexmanip model: {...}``
     records the kind of model (JSON, as the ``.npz`` header's ``"model"``);
     without it the file loads as a result of the full model.
 
@@ -193,7 +210,9 @@ def read_csv(path: Path) -> dict[str, Any]:
     ------
     ResultFileError
         Not text, no header, rows of the wrong length or not numbers, a
-        header without ``t`` first, repeated or empty column names.
+        header without ``t`` first, repeated or empty column names, no state
+        or torque columns, times not finite and increasing, NaN/inf in a file
+        saved as successful or without a status line (naming the column).
     FileNotFoundError
         No such file.
     """
@@ -250,14 +269,31 @@ def read_csv(path: Path) -> dict[str, Any]:
                                     "(an even number)")
     if any(n.startswith("tau") and n[3:].isdigit() for n in states):
         raise ResultFileError(path, "torque columns tau<k> must come after the states")
+    if not states or n_tau == 0:
+        raise ResultFileError(path, f"a result has state columns and torque columns tau1..tauN after 't', "
+                                    f"got only {names}; {layout}")
+    t = data[:, 0]
+    if not np.isfinite(t).all():
+        raise ResultFileError(path, f"column 't' holds a non-finite time in data row {_first_bad_row(t) + 1}")
+    if t.size > 1 and not (np.diff(t) > 0).all():
+        raise ResultFileError(path, f"column 't' must be strictly increasing; data row "
+                                    f"{int(np.argmin(np.diff(t) > 0)) + 2} is not")
     finite = bool(np.isfinite(data).all())
+    if saved_status is None and not finite:
+        # a hand-made file: a NaN or inf is not a measurement (a failed run is saved with its status)
+        col = int(np.argwhere(~np.isfinite(data).all(axis=0))[0, 0])
+        raise ResultFileError(path, f"column {names[col]!r} holds a non-finite value (NaN or inf) in data row "
+                                    f"{_first_bad_row(data[:, col]) + 1}; a result file without the "
+                                    f"'# flexmanip simulation, status=...' line must hold finite numbers")
     if saved_status is None:
-        success, status = finite, "loaded"
-        message = f"loaded from {path}" + ("" if finite else " (it holds non-finite values)")
+        success, status = True, "loaded"
+        message = f"loaded from {path}"
     else:
         ok = saved_status in ("success", "loaded")      # "loaded": a successful result saved again
         if ok and not finite:
-            raise ResultFileError(path, "saved as a successful run but it holds non-finite values")
+            col = int(np.argwhere(~np.isfinite(data).all(axis=0))[0, 0])
+            raise ResultFileError(path, f"saved as a successful run but column {names[col]!r} holds a "
+                                        f"non-finite value in data row {_first_bad_row(data[:, col]) + 1}")
         success = ok
         status = "loaded" if success else saved_status
         message = f"loaded from {path}" + ("" if success else f" (saved with status={saved_status}: "

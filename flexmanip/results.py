@@ -24,6 +24,7 @@ from . import _validate as _v
 from .params import ManipulatorParams
 from .reduction import ReductionRecipe
 from .result_files import FORMAT, MODEL_COMMENT, MODEL_KINDS
+from .validity import assess as assess_validity
 
 __all__ = ["SimulationResult"]
 
@@ -67,6 +68,11 @@ class SimulationResult:
         For a result of a reduced model, how :func:`flexmanip.reduce_model`
         rebuilds it from the full arm of ``params`` (saved; default: that of
         ``model``).
+    validity : flexmanip.validity.Validity or None
+        Whether the run stays in the model's validity range
+        (``validity.within_validity``, ``validity.max_tip_slope``); a run that
+        leaves it warns with :class:`flexmanip.validity.ValidityWarning`.
+        None without ``params``.
     """
 
     t: np.ndarray
@@ -82,6 +88,7 @@ class SimulationResult:
     model: Any = field(default=None, repr=False, compare=False)
     model_kind: "str | None" = None
     reduction: "ReductionRecipe | None" = None
+    validity: Any = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         # the checks of every constructed (and every loaded) result: shapes, strictly increasing finite
@@ -110,6 +117,7 @@ class SimulationResult:
         if self.success and not (np.isfinite(self.x).all() and np.isfinite(self.u).all()):
             raise ValueError("success=True but x or u holds non-finite values; a run that produced NaN/Inf "
                              "is not a success (pass success=False and a status)")
+        self.validity = assess_validity(self)
 
     def _check_model_kind(self) -> None:
         """Fill ``model_kind``/``reduction`` from ``model`` and check that they agree."""

@@ -207,6 +207,10 @@ class SweepTable:
             raise TypeError(f"rows must be a list of dicts, each with a 'case' entry, got {_v.describe(rows)}")
         if not isinstance(keys, (list, tuple)) or not all(isinstance(k, str) for k in keys):
             raise TypeError(f"keys must be a sequence of str, got {_v.describe(keys)}")
+        reserved = [k for k in keys if k == "case" or k in _TABLE_COLUMNS]
+        if reserved or len(set(keys)) != len(keys):
+            raise ValueError(f"keys must be distinct and other than the table's own columns (case, "
+                             f"{', '.join(_TABLE_COLUMNS)}), got {list(keys)}")
         self.rows = sorted(rows, key=lambda r: r["case"])
         cols = ["case", *keys, "status", "message", "wall_time"]
         for r in self.rows:
@@ -307,6 +311,14 @@ def default_metrics(case: Case, t: np.ndarray, torque: Any, x0: Any, simulate_kw
     return out
 
 
+#: the columns every table has besides ``case`` and the swept keys
+_TABLE_COLUMNS = ("status", "message", "wall_time", "traceback")
+
+
+class _MetricNameError(ValueError):
+    """A metric named like a column of the table: the user's evaluate is wrong for every case."""
+
+
 def _run_case(index: int, values: dict, base: ManipulatorParams, evaluate: Callable | None,
               torque: Any, t: np.ndarray, x0: Any, simulate_kwargs: dict, compile: "bool | str") -> dict:
     row: dict[str, Any] = {"case": index, **values}
@@ -320,8 +332,15 @@ def _run_case(index: int, values: dict, base: ManipulatorParams, evaluate: Calla
         else:
             tq = torque(case) if callable(torque) and not hasattr(torque, "casadi_expr") else torque
             metrics = default_metrics(case, t, tq, x0, simulate_kwargs)
+        clash = sorted(str(k) for k in metrics if k in row or k in _TABLE_COLUMNS or not isinstance(k, str))
+        if clash:
+            raise _MetricNameError(f"evaluate: metric names must be strings other than the table's columns "
+                                   f"(case, the swept keys {list(values)}, {', '.join(_TABLE_COLUMNS)}), "
+                                   f"got {clash}")
         row.update(status="ok", message="")
         row.update({k: (v.item() if isinstance(v, np.generic) else v) for k, v in metrics.items()})
+    except _MetricNameError:
+        raise
     except Exception as exc:  # noqa: BLE001 - a failing case is recorded, the sweep goes on
         row.update(status="error", message=f"{type(exc).__name__}: {exc}")
         row["traceback"] = traceback.format_exc(limit=5)

@@ -568,15 +568,11 @@ def _tmp_png():
 # --------------------------------------------------------------------------
 # success is never reported on nonsense
 # --------------------------------------------------------------------------
-@pytest.mark.parametrize("gravity", [1e300, 1e150])
+@pytest.mark.parametrize("gravity", [1e300, 1e150, -1e4])
 def test_absurd_gravity_is_an_error_not_a_success(gravity):
-    m = fm.FlexibleManipulator(dataclasses.replace(PARAMS, gravity=gravity), compile=False)
-    with pytest.raises(ValueError, match="gravity"):
-        fm.simulate(m, T)
-    with pytest.raises(ValueError, match="gravity"):
-        fm.static_equilibrium(m)
-    with pytest.raises(ValueError, match="not finite"):
-        fm.natural_frequencies(m)
+    # refused where it is given, with the field's name and its plausible range, before any run
+    with pytest.raises(ValueError, match=r"ManipulatorParams\.gravity must be >= -1000 and <= 1000"):
+        dataclasses.replace(PARAMS, gravity=gravity)
 
 
 def test_absurd_torque_is_an_error():
