@@ -101,7 +101,7 @@ class PaperCase:
     name : str
         Short identifier (also the output sub-directory).
     title : str
-        Human-readable description (figure titles).
+        Human-readable description for figure titles (matplotlib mathtext).
     amplitude : tuple of float
         Torque amplitudes ``A_i`` [N m], one per joint.
     frequency : float
@@ -131,6 +131,13 @@ class PaperCase:
         arm = ("with payload" if self.payload else "no payload") + (", rigid joints" if self.rigid_joints else "")
         return ", ".join(parts) + f" ({arm})"
 
+    def label(self) -> str:
+        """The torques and the arm variant in mathtext, for figure titles."""
+        f = r"\," if self.frequency == 1 else rf"\cdot{self.frequency:g}\,"     # t in s, f in Hz
+        parts = [rf"$\tau_{i + 1} = {a:g}\,\sin(2\pi{f}t)$ N m" for i, a in enumerate(self.amplitude)]
+        arm = ("with payload" if self.payload else "no payload") + (", rigid joints" if self.rigid_joints else "")
+        return ", ".join(parts) + f" ({arm})"
+
 
 def paper_cases(amplitude: float = 0.5, payload_factor: float = 2.0,
                 frequency: float = TORQUE_FREQUENCY) -> dict[str, PaperCase]:
@@ -149,11 +156,11 @@ def paper_cases(amplitude: float = 0.5, payload_factor: float = 2.0,
     k = _v.positive("payload_factor", payload_factor)
     frequency = _v.positive("frequency", frequency)
     cases = [
-        PaperCase("equal", "equal amplitudes, tau1 = tau2", (a, a), frequency),
-        PaperCase("ratio2", "tau1 = 2 tau2", (2 * a, a), frequency),
-        PaperCase("payload", f"tau1 = 2 tau2, with payload, amplitudes x{k:g}", (2 * a * k, a * k), frequency,
-                  payload=True),
-        PaperCase("ratio2_rigid_joints", "tau1 = 2 tau2, rigid joints (reference)", (2 * a, a), frequency,
+        PaperCase("equal", r"equal amplitudes, $\tau_1 = \tau_2$", (a, a), frequency),
+        PaperCase("ratio2", r"$\tau_1 = 2\,\tau_2$", (2 * a, a), frequency),
+        PaperCase("payload", rf"$\tau_1 = 2\,\tau_2$, with payload, amplitudes $\times{k:g}$", (2 * a * k, a * k),
+                  frequency, payload=True),
+        PaperCase("ratio2_rigid_joints", r"$\tau_1 = 2\,\tau_2$, rigid joints (reference)", (2 * a, a), frequency,
                   rigid_joints=True),
     ]
     return {c.name: c for c in cases}
@@ -509,7 +516,8 @@ def check_findings(results: Mapping[str, Any], cases: Mapping[str, PaperCase] | 
             "payload_frequency_modes",
             "the payload decreases the natural frequencies of the arm (added inertia)",
             bool(k > 0 and np.all(nat[1][:k] < nat[0][:k])),
-            "lowest elastic natural frequencies at the release state without -> with payload: "
+            "lowest elastic natural frequencies at the release state (motor shafts free, holding torques "
+            "constant) without -> with payload: "
             + ", ".join(f"{a:.1f} -> {b:.1f}" for a, b in zip(nat[0][:k], nat[1][:k])) + " Hz.",
             {**{f"f{j + 1}_hz": float(nat[0][j]) for j in range(k)},
              **{f"f{j + 1}_hz_payload": float(nat[1][j]) for j in range(k)}},
@@ -661,17 +669,18 @@ def write_case_outputs(out: Path, case: PaperCase, model: FlexibleManipulator, r
                             f"flexmanip paper study, case {case.name}: {case.describe()}; configuration "
                             f"{configuration}; {_units_comment()}"))
     files.append(res.save(d / "result.npz"))
-    files.append(pl.save_figure(pl.plot_torques(res, title=f"Applied torques - {head}"), d / "torques.png"))
-    files.append(pl.save_figure(pl.plot_angles(res, title=f"Angular positions - {head}"), d / "angles.png"))
-    files.append(pl.save_figure(pl.plot_velocities(res, title=f"Angular velocities - {head}"), d / "velocities.png"))
-    files.append(pl.save_figure(pl.plot_tip_deflections(res, title=f"Tip deflections - {head}"),
+    files.append(pl.save_figure(pl.plot_torques(res, title=f"Applied torques, {head}"), d / "torques.png"))
+    files.append(pl.save_figure(pl.plot_angles(res, title=f"Angular positions, {head}"), d / "angles.png"))
+    files.append(pl.save_figure(pl.plot_velocities(res, title=f"Angular velocities, {head}"), d / "velocities.png"))
+    files.append(pl.save_figure(pl.plot_tip_deflections(res, title=f"Tip deflections, {head}"),
                                 d / "tip_deflections.png"))
     if "psi1" in res.state_names:
-        files.append(pl.save_figure(pl.plot_torsion(res, 1, title=f"Torsional deflection of joint 1 - {head}"),
-                                    d / "torsion.png"))
-    files.append(pl.save_figure(pl.plot_configuration(model, res, 6, title=f"Deformed configuration - {head}"),
+        axes = pl.plot_torsion(res, 1)
+        axes[0].figure.suptitle(f"Torsion of joint 1, {head}", fontsize="medium")
+        files.append(pl.save_figure(axes, d / "torsion.png"))
+    files.append(pl.save_figure(pl.plot_configuration(model, res, 6, title=f"Deformed configuration, {head}"),
                                 d / "configuration.png"))
-    files.append(pl.save_figure(pl.plot_overview(model, res, title=f"Nahvi & Ahmadi study: {case.describe()} "
+    files.append(pl.save_figure(pl.plot_overview(res, model, title=f"Nahvi & Ahmadi study: {case.label()} "
                                                  f"[{configuration}]"), d / "overview.png"))
     return files
 
@@ -720,7 +729,11 @@ def plot_joint_flexibility(flexible: Any, rigid: Any, fig: Any = None) -> Any:
 
 
 def plot_payload_effect(without: Any, with_payload: Any, fig: Any = None) -> Any:
-    """Tip deflections of every link without and with the payload.
+    """Tip deflections of every link per unit torque, without and with the payload.
+
+    The study drives the payload case with larger torques, so each run's tip
+    deflection is divided by its own torque amplitude ``max |tau_1|`` (as
+    ``findings.md`` does): the curves compare the arms, not the torques.
 
     Parameters
     ----------
@@ -739,15 +752,16 @@ def plot_payload_effect(without: Any, with_payload: Any, fig: Any = None) -> Any
     fig = _figure(fig)
     n_links = without.tip_deflection.shape[1]
     axs = np.atleast_1d(fig.subplots(n_links, 1, sharex=True))
-    scale = float(np.max(np.abs(with_payload.u)) / max(np.max(np.abs(without.u)), 1e-300))
+    amp = [max(float(np.max(np.abs(r.u[:, 0]))), 1e-300) for r in (without, with_payload)]
     for i, ax in enumerate(axs):
-        ax.plot(without.t, 1e3 * without.tip_deflection[:, i], lw=0.8, label="no payload")
-        ax.plot(with_payload.t, 1e3 * with_payload.tip_deflection[:, i], lw=0.8,
-                label=f"with payload (torques x{scale:.3g})")
-        ax.set_ylabel(f"tip deflection link {i + 1} [mm]")
+        for res, a, lab in ((without, amp[0], "no payload"), (with_payload, amp[1], "with payload")):
+            ax.plot(res.t, 1e3 * res.tip_deflection[:, i] / a, lw=0.8,
+                    label=f"{lab} ($\\max|\\tau_1|$ = {a:.3g} N m)")
+        ax.set_ylabel(f"link {i + 1}: $w_{{tip}}/\\max|\\tau_1|$ [mm/(N m)]")
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize="small")
-    axs[0].set_title("Effect of the payload on the tip deflections")
+        ax.legend(fontsize="small", loc="upper right")
+        ax.tick_params(labelbottom=True)
+    axs[0].set_title("Effect of the payload: tip deflections per unit torque amplitude")
     axs[-1].set_xlabel("time t [s]")
     return fig
 
@@ -801,10 +815,49 @@ def write_findings_figures(out: Path, study_results: Mapping[str, Any]) -> list[
     return files
 
 
+def _case_job(case: PaperCase, duration: float, configuration: str, out: Path, figures: bool,
+              progress: Callable[[float, float], None] | None = None) -> tuple[Any, list[Path], float]:
+    """One case: build its model, simulate it and write its files; returns (result, files, wall time [s])."""
+    t0 = time.perf_counter()
+    model = FlexibleManipulator(case_params(case, configuration))
+    res = run_case(case, duration, configuration, model=model, progress=progress)
+    if figures:
+        files = write_case_outputs(out, case, model, res, configuration)
+    else:
+        d = out / case.name
+        d.mkdir(parents=True, exist_ok=True)
+        names, data = _figure_data(model, res)
+        files = [_write_csv(d / "figures.csv", names, data, f"case {case.name}; {_units_comment()}")]
+    return res, files, time.perf_counter() - t0
+
+
+def _worker_job(case: PaperCase, duration: float, configuration: str, out: Path,
+                figures: bool) -> tuple[Any, list[Path], float]:
+    """:func:`_case_job` in a worker process: the result travels back without its model (rebuilt on demand)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)     # a worker only writes files
+    res, files, wall = _case_job(case, duration, configuration, out, figures)
+    return dataclasses.replace(res, model=None), files, wall
+
+
+def _pool(workers: int) -> Any:
+    """A process pool of ``workers``, forked where the platform allows it (no re-import in the workers)."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    method = "fork" if "fork" in mp.get_all_start_methods() else None
+    return ProcessPoolExecutor(workers, mp_context=mp.get_context(method))
+
+
 def run_paper(out: str | Path, duration: float = DURATION, configuration: str = "hanging",
               cases: Mapping[str, PaperCase] | None = None, *, figures: bool = True, animate: bool = False,
-              log: Callable[[str], None] | None = print) -> PaperStudy:
+              workers: int | None = None, log: Callable[[str], None] | None = print) -> PaperStudy:
     """Run the whole study and write its figures (PNG), data (CSV) and findings.
+
+    The cases are independent: they run in ``workers`` processes at once,
+    each simulating its case and drawing its figures (drawing takes most of
+    the time).
 
     Parameters
     ----------
@@ -823,6 +876,10 @@ def run_paper(out: str | Path, duration: float = DURATION, configuration: str = 
         Write the PNG figures (False: data and findings only).
     animate : bool
         Also write ``ratio2/animation.gif``.
+    workers : int, optional
+        Processes that run the cases (>= 1); default one per CPU core, at
+        most one per case.  1 runs everything in this process (and reports
+        the progress of each simulation).
     log : callable or None
         Progress messages (default ``print``).
 
@@ -830,10 +887,14 @@ def run_paper(out: str | Path, duration: float = DURATION, configuration: str = 
     -------
     PaperStudy
     """
+    import os
+
     duration = _v.real("duration (>= 0.01 s: the spectra need samples)", duration, low=0.01)
     figures = _v.boolean("figures", figures)
     animate = _v.boolean("animate", animate)
     _v.callable_("log", log, signature="log(message)", allow_none=True)
+    if workers is not None:
+        workers = _v.integer("workers", workers, low=1)
     if cases is not None:
         if not isinstance(cases, Mapping) or not all(isinstance(c, PaperCase) for c in cases.values()):
             raise TypeError(f"cases must be a dict of name -> PaperCase, got {_v.describe(cases)}")
@@ -843,33 +904,40 @@ def run_paper(out: str | Path, duration: float = DURATION, configuration: str = 
     _configuration(configuration)
     out = Path(_v.path_like("out", out))
     out.mkdir(parents=True, exist_ok=True)
+    n_workers = min(workers or os.cpu_count() or 1, len(cases))
     results: dict[str, Any] = {}
-    models: dict[str, FlexibleManipulator] = {}
     files: list[Path] = []
-    for n_case, (name, case) in enumerate(cases.items(), start=1):
-        t0 = time.perf_counter()
-        model = FlexibleManipulator(case_params(case, configuration))
-        tag = f"[{n_case}/{len(cases)}] {name}"
-        say(f"{tag}: {case.describe()}, {duration:g} s simulated ...")
-        last = [0.0]
+    tags = {name: f"[{k}/{len(cases)}] {name}" for k, name in enumerate(cases, start=1)}
+    for name, case in cases.items():
+        say(f"{tags[name]}: {case.describe()}, {duration:g} s simulated ...")
 
-        def _progress(t_now: float, t_end: float, tag: str = tag) -> None:
-            if t_now - last[0] >= 0.25 * t_end - 1e-12 or t_now >= t_end:
-                last[0] = t_now
-                say(f"    {tag}: t = {t_now:.2f} / {t_end:.2f} s ({time.perf_counter() - t0:.1f} s)")
-
-        res = run_case(case, duration, configuration, model=model, progress=_progress if log else None)
+    def _done(name: str, res: Any, written: list[Path], wall: float) -> None:
         if not res.success:
-            say(f"    {tag}: integration failed: {res.message}")
-        results[name], models[name] = res, model
-        if figures:
-            files += write_case_outputs(out, case, model, res, configuration)
-        else:
-            d = out / name
-            d.mkdir(parents=True, exist_ok=True)
-            names, data = _figure_data(model, res)
-            files.append(_write_csv(d / "figures.csv", names, data, f"case {name}; {_units_comment()}"))
-        say(f"    {tag}: done in {time.perf_counter() - t0:.1f} s")
+            say(f"    {tags[name]}: integration failed: {res.message}")
+        results[name] = res
+        files.extend(written)
+        say(f"    {tags[name]}: done in {wall:.1f} s (simulation {res.metadata['simulate_wall_time']:.1f} s)")
+
+    if n_workers == 1:
+        for name, case in cases.items():
+            t0, last = time.perf_counter(), [0.0]
+
+            def _progress(t_now: float, t_end: float, tag: str = tags[name]) -> None:
+                if t_now - last[0] >= 0.25 * t_end - 1e-12 or t_now >= t_end:
+                    last[0] = t_now
+                    say(f"    {tag}: t = {t_now:.2f} / {t_end:.2f} s ({time.perf_counter() - t0:.1f} s)")
+
+            _done(name, *_case_job(case, duration, configuration, out, figures, _progress if log else None))
+    else:
+        from concurrent.futures import as_completed
+
+        with _pool(n_workers) as pool:
+            jobs = {pool.submit(_worker_job, case, duration, configuration, out, figures): name
+                    for name, case in cases.items()}
+            for job in as_completed(jobs):
+                _done(jobs[job], *job.result())
+    results = {name: results[name] for name in cases}           # in the order of the cases
+    models = {name: res.get_model() for name, res in results.items()}
     findings = check_findings(results, cases)
     if figures:
         files += write_findings_figures(out, results)

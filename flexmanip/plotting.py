@@ -31,6 +31,7 @@ __all__ = [
     "plot_velocities",
     "plot_tip_deflections",
     "plot_torsion",
+    "plot_band",
     "plot_configuration",
     "plot_overview",
     "save_figure",
@@ -282,9 +283,99 @@ def plot_tip_deflections(res: Any, ax: Any = None, title: str | None = "Tip defl
     return _finish(ax, title, "tip deflection [mm]")
 
 
+def _fast_part(y: np.ndarray) -> tuple[int, np.ndarray, np.ndarray, np.ndarray] | None:
+    """``(half_period, low, high, mean)`` of a fast oscillation in ``y``, or None if a line of ``y`` reads well.
+
+    Fast means more than 150 periods across the trace, with an envelope (the
+    running minimum and maximum over four periods) wider on average than a
+    tenth of the trace's range: such a line prints as a solid band.
+    """
+    from scipy.ndimage import maximum_filter1d, minimum_filter1d, uniform_filter1d
+
+    d = np.diff(y)
+    k = np.flatnonzero(np.signbit(d[1:]) != np.signbit(d[:-1]))     # local extrema
+    if k.size < 300:
+        return None
+    half = max(int(np.median(np.diff(k))), 1)                         # samples per half period
+    n_win = 8 * half
+    lo = uniform_filter1d(minimum_filter1d(y, n_win, mode="nearest"), n_win, mode="nearest")
+    hi = uniform_filter1d(maximum_filter1d(y, n_win, mode="nearest"), n_win, mode="nearest")
+    span = float(np.ptp(y))
+    if span <= 0 or float(np.mean(hi - lo)) < 0.1 * span:
+        return None
+    return half, lo, hi, uniform_filter1d(y, n_win, mode="nearest")
+
+
+def _peak_frequency(t: np.ndarray, y: np.ndarray) -> float:
+    """Frequency [Hz] of the largest spectral peak of ``y`` (Hann window, mean removed)."""
+    w = np.hanning(y.size)
+    amp = np.abs(np.fft.rfft((y - y.mean()) * w))
+    f = np.fft.rfftfreq(y.size, float(np.median(np.diff(t))))
+    return float(f[1 + int(np.argmax(amp[1:]))])
+
+
+def plot_band(ax: Any, t: np.ndarray, y: np.ndarray, color: Any = None, label: str | None = None,
+              periods: int = 12) -> Any:
+    """Draw ``y(t)``; a fast oscillation as its envelope with a zoomed inset of the raw trace.
+
+    A trace that oscillates hundreds of times across the axes prints as a
+    solid band that hides its frequency and its mean.  Such a trace is drawn
+    as its envelope (running minimum and maximum over four periods, shaded)
+    and its running mean, with an inset in the upper part of the axes that
+    shows the raw samples over ``periods`` periods where the oscillation is
+    strongest (the grey span).  A slower trace is drawn as a plain line.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    t, y : numpy.ndarray
+        Samples (same length).
+    color : matplotlib colour, optional
+    label : str, optional
+        Legend label of the trace.
+    periods : int
+        Periods of the fast oscillation shown in the inset.
+
+    Returns
+    -------
+    matplotlib.axes.Axes or None
+        The inset, or None when the trace was drawn as a line.
+    """
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    fast = _fast_part(y) if y.size >= 16 else None
+    if fast is None:
+        ax.plot(t, y, lw=0.8, color=color, label=label)
+        return None
+    half, lo, hi, mean = fast
+    band = ax.fill_between(t, lo, hi, color=color, alpha=0.3, lw=0, label=label)
+    colour = band.get_facecolor()[0][:3] if color is None else color
+    ax.plot(t, mean, lw=0.8, color=colour)
+    y0, y1 = float(np.min(lo)), float(np.max(hi))    # headroom: the data keep the lower half of the axes
+    span = max(y1 - y0, 1e-300)
+    ax.set_ylim(y0 - 0.04 * span, y0 + span / 0.5)
+    freq = _peak_frequency(t, y - mean)
+    dt = float(np.median(np.diff(t)))
+    n_zoom = max(int(round(periods / (freq * dt))) if freq > 0 else 2 * periods * half, 8)
+    k = int(np.argmax(hi - lo))
+    a = min(max(k - n_zoom // 2, 0), max(t.size - n_zoom, 0))
+    b = min(a + n_zoom, t.size)
+    ax.axvspan(t[a], t[b - 1], color="k", alpha=0.15, lw=0)
+    inset = ax.inset_axes([0.07, 0.6, 0.91, 0.3])
+    inset.plot(1e3 * (t[a:b] - t[a]), y[a:b], ".-", lw=0.7, ms=2.5, color=colour)
+    inset.tick_params(labelsize="x-small", pad=1)
+    inset.grid(True, alpha=0.3)
+    inset.set_title(f"grey span, raw samples: {freq:.0f} Hz (time axis: t $-$ {t[a]:.3f} s [ms])",
+                    fontsize="x-small", pad=2)
+    return inset
+
+
 def plot_torsion(res: Any, joint: int = 1, axes: Sequence[Any] | None = None,
                  title: str | None = None) -> Sequence[Any]:
-    """Torsional deflection ``psi_j`` [mrad] and velocity ``psi_j_dot`` [rad/s] of a joint.
+    """Torsional deflection ``psi_j`` [mrad] and velocity ``psi_j_dot`` [mrad/s] of a joint.
+
+    A fast joint vibration (hundreds of periods in the run) is drawn as its
+    envelope with a zoomed inset of the raw trace (:func:`plot_band`).
 
     Parameters
     ----------
@@ -310,12 +401,15 @@ def plot_torsion(res: Any, joint: int = 1, axes: Sequence[Any] | None = None,
                          f"states: {', '.join(res.state_names)}")
     if axes is None:
         plt = _pyplot()
-        _, axes = plt.subplots(2, 1, figsize=(6.4, 5.0), sharex=True, layout="constrained")
+        _, axes = plt.subplots(2, 1, figsize=(6.4, 5.6), sharex=True, layout="constrained")
     a0, a1 = axes
-    a0.plot(res.t, 1e3 * res[name], lw=0.8, color="C2")
-    _finish(a0, title or f"Torsional deflection of joint {joint}", f"$\\psi_{joint}$ [mrad]")
-    a1.plot(res.t, res[name + "_dot"], lw=0.6, color="C3")
-    _finish(a1, f"Torsional velocity of joint {joint}", f"$\\dot\\psi_{joint}$ [rad/s]")
+    note = " (shaded: envelope; line: running mean)"
+    inset = plot_band(a0, res.t, 1e3 * res[name], color="C2")
+    _finish(a0, (title or f"Torsional deflection of joint {joint}") + (note if inset else ""),
+            f"$\\psi_{joint}$ [mrad]")
+    inset = plot_band(a1, res.t, 1e3 * res[name + "_dot"], color="C3")
+    _finish(a1, f"Torsional velocity of joint {joint}" + (note if inset else ""), f"$\\dot\\psi_{joint}$ [mrad/s]")
+    a0.tick_params(labelbottom=True)      # shared time axis: both panels keep their tick labels
     return axes
 
 
@@ -390,56 +484,70 @@ def plot_configuration(model: Any, res: Any, times: Sequence[float] | int = 6, e
     return ax
 
 
-def plot_overview(model: Any, res: Any, title: str | None = None, exaggeration: float | None = None,
+def plot_overview(res: Any, model: Any = None, title: str | None = None, exaggeration: float | None = None,
                   fig: Any = None) -> Any:
     """The paper's figure set in one figure.
 
-    Torques, angles, velocities, tip deflections, torsion of joint 1 and the
-    deformed configuration, plus the end-effector path, on a 4 x 2 grid.
+    Torques, angles, velocities, tip deflections, torsion of joint 1 (when
+    it is flexible) and the deformed configuration, plus the end-effector
+    path, on a grid of two columns.
 
     Parameters
     ----------
-    model : FlexibleManipulator
-        The model of ``res``.
     res : SimulationResult
+    model : FlexibleManipulator, optional
+        The model of ``res``; default ``res.get_model()``.  The older call
+        ``plot_overview(model, res)`` still works, with a ``FutureWarning``.
     title : str, optional
         Figure title.
     exaggeration : float, optional
         Factor on the deflections of the configuration panel.
     fig : matplotlib.figure.Figure or SubFigure, optional
-        Draw into this (empty) figure; default a new 12 x 13 in figure with
-        constrained layout.
+        Draw into this (empty) figure; default a new figure with constrained
+        layout (12 in wide, 3.2 in per row).
 
     Returns
     -------
     matplotlib.figure.Figure
     """
+    from .model import FlexibleManipulator
+    from .results import SimulationResult
+
+    if isinstance(res, FlexibleManipulator) and isinstance(model, SimulationResult):
+        import warnings
+
+        warnings.warn("plot_overview(model, res) is deprecated: call plot_overview(res) (the model is "
+                      "res.get_model()) or plot_overview(res, model=model)", FutureWarning, stacklevel=2)
+        res, model = model, res
+    _check_result(res)
+    if model is None:
+        model = res.get_model()
     _check_model_result(model, res)
     _check_title(title)
     if exaggeration is not None:
         exaggeration = _v.positive("exaggeration", exaggeration)
     _check_figure("fig", fig)
+    torsion = "psi1" in res.state_names
+    rows = 4 if torsion else 3
     if fig is None:
-        fig = _pyplot().figure(figsize=(12, 13), layout="constrained")
-    axs = fig.subplots(4, 2)
+        fig = _pyplot().figure(figsize=(12, 1.0 + 3.2 * rows), layout="constrained")
+    axs = fig.subplots(rows, 2)
     plot_torques(res, axs[0, 0])
     plot_angles(res, axs[0, 1])
     plot_velocities(res, axs[1, 0])
     plot_tip_deflections(res, axs[1, 1])
-    if "psi1" in res.state_names:
+    if torsion:           # a rigid joint 1 has no torsion: no panels for it
         plot_torsion(res, 1, (axs[2, 0], axs[2, 1]))
-    else:
-        for a in (axs[2, 0], axs[2, 1]):
-            a.text(0.5, 0.5, "joint 1 is rigid", ha="center", transform=a.transAxes)
-    plot_configuration(model, res, 6, exaggeration, ax=axs[3, 0])
+    plot_configuration(model, res, 6, exaggeration, ax=axs[-1, 0])
     xy = np.asarray(res.end_effector)
-    axs[3, 1].plot(1e3 * (xy[:, 0] - xy[0, 0]), 1e3 * (xy[:, 1] - xy[0, 1]), lw=0.8)
-    axs[3, 1].plot([0.0], [0.0], "ko", ms=4)
-    axs[3, 1].set_aspect("equal", adjustable="datalim")
-    axs[3, 1].set_xlabel("X - X(0) [mm]")
-    axs[3, 1].set_ylabel("Y - Y(0) [mm]")
-    axs[3, 1].set_title("Path of the end effector (true scale)", fontsize=10)
-    axs[3, 1].grid(True, alpha=0.3)
+    ax = axs[-1, 1]
+    ax.plot(1e3 * (xy[:, 0] - xy[0, 0]), 1e3 * (xy[:, 1] - xy[0, 1]), lw=0.8)
+    ax.plot([0.0], [0.0], "ko", ms=4)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("X - X(0) [mm]")
+    ax.set_ylabel("Y - Y(0) [mm]")
+    ax.set_title("Path of the end effector (true scale)", fontsize=10)
+    ax.grid(True, alpha=0.3)
     if title:
         fig.suptitle(title)
     return fig
