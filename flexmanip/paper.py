@@ -612,6 +612,9 @@ class PaperStudy:
     configuration : str
     wall_time : float
         Seconds for the whole study.
+    timings : dict case name -> dict
+        Wall time [s] of each case's stages: ``build`` (the model),
+        ``simulate`` and ``write`` (figures and data files).
     """
 
     results: dict[str, Any]
@@ -621,6 +624,7 @@ class PaperStudy:
     files: list[Path]
     configuration: str
     wall_time: float
+    timings: dict[str, dict[str, float]] = field(default_factory=dict)
 
 
 def _figure_data(model: FlexibleManipulator, res: Any) -> tuple[list[str], np.ndarray]:
@@ -657,31 +661,32 @@ def _units_comment() -> str:
 
 def write_case_outputs(out: Path, case: PaperCase, model: FlexibleManipulator, res: Any,
                        configuration: str) -> list[Path]:
-    """Figures (PNG) and data (CSV) of one case into ``out / case.name``."""
+    """Figures (PNG) and data (CSV) of one case into ``out / case.name``.
+
+    ``overview.png`` holds the paper's figure set; ``torques.png``,
+    ``angles.png``, ``velocities.png``, ``tip_deflections.png``,
+    ``torsion.png`` (flexible joint 1) and ``configuration.png`` are its
+    panels, cut out of the one drawing (:func:`flexmanip.plotting.save_panels`).
+    """
     from . import plotting as pl
 
     d = Path(out) / case.name
     d.mkdir(parents=True, exist_ok=True)
-    head = f"{case.title} [{configuration}]"
     files: list[Path] = []
     names, data = _figure_data(model, res)
     files.append(_write_csv(d / "figures.csv", names, data,
                             f"flexmanip paper study, case {case.name}: {case.describe()}; configuration "
                             f"{configuration}; {_units_comment()}"))
     files.append(res.save(d / "result.npz"))
-    files.append(pl.save_figure(pl.plot_torques(res, title=f"Applied torques, {head}"), d / "torques.png"))
-    files.append(pl.save_figure(pl.plot_angles(res, title=f"Angular positions, {head}"), d / "angles.png"))
-    files.append(pl.save_figure(pl.plot_velocities(res, title=f"Angular velocities, {head}"), d / "velocities.png"))
-    files.append(pl.save_figure(pl.plot_tip_deflections(res, title=f"Tip deflections, {head}"),
-                                d / "tip_deflections.png"))
+    # the overview holds every figure of the case as a panel: drawn once, its panels are cut out of it
+    fig = pl.plot_overview(res, model, title=f"Nahvi & Ahmadi study, {case.label()} [{configuration}]")
+    grid = [a for a in fig.axes if a.get_subplotspec() is not None]     # the insets are not panels
+    panels = {d / "torques.png": grid[:1], d / "angles.png": grid[1:2], d / "velocities.png": grid[2:3],
+              d / "tip_deflections.png": grid[3:4]}
     if "psi1" in res.state_names:
-        axes = pl.plot_torsion(res, 1)
-        axes[0].figure.suptitle(f"Torsion of joint 1, {head}", fontsize="medium")
-        files.append(pl.save_figure(axes, d / "torsion.png"))
-    files.append(pl.save_figure(pl.plot_configuration(model, res, 6, title=f"Deformed configuration, {head}"),
-                                d / "configuration.png"))
-    files.append(pl.save_figure(pl.plot_overview(res, model, title=f"Nahvi & Ahmadi study: {case.label()} "
-                                                 f"[{configuration}]"), d / "overview.png"))
+        panels[d / "torsion.png"] = grid[4:6]
+    panels[d / "configuration.png"] = [grid[-2]]
+    files += pl.save_panels(fig, d / "overview.png", panels)
     return files
 
 
@@ -716,14 +721,14 @@ def plot_joint_flexibility(flexible: Any, rigid: Any, fig: Any = None) -> Any:
     a0.axvspan(f_lo, f_hi, color="C2", alpha=0.15, label="analytic joint-mode bracket")
     a0.set_xlabel("frequency [Hz]")
     a0.set_ylabel(r"amplitude of $\dot\theta_1$ [rad/s]")
-    a0.set_title(r"Spectrum of $\dot\theta_1$, $\tau_1 = 2\tau_2$: joint flexibility adds a high-frequency mode")
+    a0.set_title(r"Spectrum of $\dot\theta_1$, $\tau_1 = 2\tau_2$: joint flexibility adds a high-frequency mode", y=1.0)
     a0.grid(True, alpha=0.3)
     a0.legend(fontsize="small")
     n = min(len(flexible.t), len(rigid.t))
     a1.plot(flexible.t[:n], flexible["theta1_dot"][:n] - rigid["theta1_dot"][:n], lw=0.6)
     a1.set_xlabel("time t [s]")
     a1.set_ylabel(r"$\Delta\dot\theta_1$ [rad/s]")
-    a1.set_title(r"$\dot\theta_1$(flexible joints) $-$ $\dot\theta_1$(rigid joints)")
+    a1.set_title(r"$\dot\theta_1$(flexible joints) $-$ $\dot\theta_1$(rigid joints)", y=1.0)
     a1.grid(True, alpha=0.3)
     return fig
 
@@ -761,7 +766,7 @@ def plot_payload_effect(without: Any, with_payload: Any, fig: Any = None) -> Any
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize="small", loc="upper right")
         ax.tick_params(labelbottom=True)
-    axs[0].set_title("Effect of the payload: tip deflections per unit torque amplitude")
+    axs[0].set_title("Effect of the payload: tip deflections per unit torque amplitude", y=1.0)
     axs[-1].set_xlabel("time t [s]")
     return fig
 
@@ -816,11 +821,13 @@ def write_findings_figures(out: Path, study_results: Mapping[str, Any]) -> list[
 
 
 def _case_job(case: PaperCase, duration: float, configuration: str, out: Path, figures: bool,
-              progress: Callable[[float, float], None] | None = None) -> tuple[Any, list[Path], float]:
-    """One case: build its model, simulate it and write its files; returns (result, files, wall time [s])."""
+              progress: Callable[[float, float], None] | None = None) -> tuple[Any, list[Path], dict[str, float]]:
+    """One case: build its model, simulate it and write its files; returns (result, files, stage timings [s])."""
     t0 = time.perf_counter()
     model = FlexibleManipulator(case_params(case, configuration))
+    t1 = time.perf_counter()
     res = run_case(case, duration, configuration, model=model, progress=progress)
+    t2 = time.perf_counter()
     if figures:
         files = write_case_outputs(out, case, model, res, configuration)
     else:
@@ -828,17 +835,17 @@ def _case_job(case: PaperCase, duration: float, configuration: str, out: Path, f
         d.mkdir(parents=True, exist_ok=True)
         names, data = _figure_data(model, res)
         files = [_write_csv(d / "figures.csv", names, data, f"case {case.name}; {_units_comment()}")]
-    return res, files, time.perf_counter() - t0
+    return res, files, {"build": t1 - t0, "simulate": t2 - t1, "write": time.perf_counter() - t2}
 
 
 def _worker_job(case: PaperCase, duration: float, configuration: str, out: Path,
-                figures: bool) -> tuple[Any, list[Path], float]:
+                figures: bool) -> tuple[Any, list[Path], dict[str, float]]:
     """:func:`_case_job` in a worker process: the result travels back without its model (rebuilt on demand)."""
     import matplotlib
 
     matplotlib.use("Agg", force=True)     # a worker only writes files
-    res, files, wall = _case_job(case, duration, configuration, out, figures)
-    return dataclasses.replace(res, model=None), files, wall
+    res, files, timing = _case_job(case, duration, configuration, out, figures)
+    return dataclasses.replace(res, model=None), files, timing
 
 
 def _pool(workers: int) -> Any:
@@ -906,17 +913,19 @@ def run_paper(out: str | Path, duration: float = DURATION, configuration: str = 
     out.mkdir(parents=True, exist_ok=True)
     n_workers = min(workers or os.cpu_count() or 1, len(cases))
     results: dict[str, Any] = {}
+    timings: dict[str, dict[str, float]] = {}
     files: list[Path] = []
     tags = {name: f"[{k}/{len(cases)}] {name}" for k, name in enumerate(cases, start=1)}
     for name, case in cases.items():
         say(f"{tags[name]}: {case.describe()}, {duration:g} s simulated ...")
 
-    def _done(name: str, res: Any, written: list[Path], wall: float) -> None:
+    def _done(name: str, res: Any, written: list[Path], timing: dict[str, float]) -> None:
         if not res.success:
             say(f"    {tags[name]}: integration failed: {res.message}")
-        results[name] = res
+        results[name], timings[name] = res, timing
         files.extend(written)
-        say(f"    {tags[name]}: done in {wall:.1f} s (simulation {res.metadata['simulate_wall_time']:.1f} s)")
+        say(f"    {tags[name]}: done in {sum(timing.values()):.1f} s (model {timing['build']:.1f} s, simulation "
+            f"{timing['simulate']:.1f} s, files {timing['write']:.1f} s)")
 
     if n_workers == 1:
         for name, case in cases.items():
@@ -950,7 +959,7 @@ def run_paper(out: str | Path, duration: float = DURATION, configuration: str = 
     wall = time.perf_counter() - start
     say(f"findings: {sum(f.holds for f in findings)} of {len(findings)} hold (see {out / 'findings.md'})")
     say(f"wrote {len(files)} files to {out} in {wall:.1f} s")
-    return PaperStudy(results, models, cases, findings, files, configuration, wall)
+    return PaperStudy(results, models, cases, findings, files, configuration, wall, timings)
 
 
 def _write_findings(out: Path, findings: list[Finding], cases: Mapping[str, PaperCase], configuration: str,

@@ -35,6 +35,7 @@ __all__ = [
     "plot_configuration",
     "plot_overview",
     "save_figure",
+    "save_panels",
 ]
 
 
@@ -60,7 +61,7 @@ def _finish(ax: Any, title: str | None, ylabel: str) -> Any:
     ax.set_xlabel("time t [s]")
     ax.set_ylabel(ylabel)
     if title:
-        ax.set_title(title, fontsize=10)
+        ax.set_title(title, fontsize=10, y=1.0)   # a fixed y: tick labels are below, no search needed
     ax.grid(True, alpha=0.3)
     if ax.get_legend_handles_labels()[0]:
         ax.legend(loc="best", fontsize="small")
@@ -366,7 +367,7 @@ def plot_band(ax: Any, t: np.ndarray, y: np.ndarray, color: Any = None, label: s
     inset.tick_params(labelsize="x-small", pad=1)
     inset.grid(True, alpha=0.3)
     inset.set_title(f"grey span, raw samples: {freq:.0f} Hz (time axis: t $-$ {t[a]:.3f} s [ms])",
-                    fontsize="x-small", pad=2)
+                    fontsize="x-small", pad=2, y=1.0)
     return inset
 
 
@@ -475,7 +476,7 @@ def plot_configuration(model: Any, res: Any, times: Sequence[float] | int = 6, e
     ax.set_xlabel("X [m]")
     ax.set_ylabel("Y [m] (gravity along -Y)" if model.params.gravity else "Y [m] (horizontal plane)")
     if title:
-        ax.set_title(f"{title} (deflections x {exaggeration:g})", fontsize=10)
+        ax.set_title(f"{title} (deflections x {exaggeration:g})", fontsize=10, y=1.0)
     ax.grid(True, alpha=0.3)
     if outside:
         ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize="x-small")
@@ -546,7 +547,7 @@ def plot_overview(res: Any, model: Any = None, title: str | None = None, exagger
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("X - X(0) [mm]")
     ax.set_ylabel("Y - Y(0) [mm]")
-    ax.set_title("Path of the end effector (true scale)", fontsize=10)
+    ax.set_title("Path of the end effector (true scale)", fontsize=10, y=1.0)
     ax.grid(True, alpha=0.3)
     if title:
         fig.suptitle(title)
@@ -581,3 +582,67 @@ def save_figure(fig_or_ax: Any, path: str | Path, dpi: int = 110) -> Path:
     fig.savefig(path, dpi=dpi)
     _pyplot().close(fig)
     return path
+
+
+def save_panels(fig: Any, path: str | Path, panels: dict[str | Path, Sequence[Any]] | None = None,
+                dpi: int = 110, pad: int = 6) -> list[Path]:
+    """Draw a figure once and write it, and crops of some of its panels, as PNG files; close it.
+
+    ``savefig`` of a figure with a layout engine draws it twice (once to lay
+    it out, once to render); this draws once and cuts each listed panel,
+    with its labels, title and legend, out of the same image.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        A figure of the Agg family (the default for files).
+    path : str or Path
+        The whole figure's file.
+    panels : dict of path -> sequence of Axes, optional
+        Files of single panels: each is the bounding box of the given Axes
+        (their tick labels, titles and legends included).
+    dpi : int
+        Resolution.
+    pad : int
+        Margin [px] around each crop.
+
+    Returns
+    -------
+    list of Path
+        ``path`` first, then the panel files.
+    """
+    from matplotlib.axes import Axes
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.image import imsave
+    from matplotlib.transforms import Bbox
+
+    _v.instance("fig", fig, Figure, what="a matplotlib Figure")
+    path = Path(_v.path_like("path", path))
+    dpi = _v.positive("dpi", dpi)
+    pad = _v.integer("pad", pad, low=0)
+    panels = dict(panels or {})
+    for name, axes in panels.items():
+        _v.path_like("panels (a file name)", name)
+        if isinstance(axes, Axes) or not all(isinstance(a, Axes) and a.figure is fig for a in axes) or not axes:
+            raise TypeError(f"panels[{str(name)!r}] must be a non-empty sequence of Axes of fig, "
+                            f"got {_v.describe(axes)}")
+    canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
+    fig.set_dpi(dpi)
+    canvas.draw()                     # lays the figure out (its layout engine) and renders it, once
+    image = np.asarray(canvas.buffer_rgba())
+    height = image.shape[0]
+    renderer = canvas.get_renderer()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    imsave(path, image, dpi=dpi)
+    out = [path]
+    for name, axes in panels.items():
+        box = Bbox.union([a.get_tightbbox(renderer) for a in axes])
+        x0, x1 = max(int(box.x0) - pad, 0), min(int(np.ceil(box.x1)) + pad, image.shape[1])
+        y0, y1 = max(height - int(np.ceil(box.y1)) - pad, 0), min(height - int(box.y0) + pad, height)
+        target = Path(name)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        imsave(target, np.ascontiguousarray(image[y0:y1, x0:x1]), dpi=dpi)
+        out.append(target)
+    _pyplot().close(fig)
+    return out
