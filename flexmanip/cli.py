@@ -333,7 +333,7 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
         import matplotlib.pyplot as plt
 
         from ocp.plotting import compare_moves
-        fig = compare_moves(results, goal=args.goal, reference="unshaped")
+        fig = compare_moves(results, goal=args.goal, reference="unshaped", torque_limit=limits)
         fig.savefig(os.path.join(args.out, "optimize.png"), dpi=120)
         plt.close(fig)
     except ImportError:  # pragma: no cover

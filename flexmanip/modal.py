@@ -81,6 +81,7 @@ from .equilibrium import _solve_free
 from . import _validate as _v
 from .linearize import _check_point, _functions, _require_finite
 from .model import FlexibleManipulator, _assemble
+from .plotting_modes import _draw as _draw_modes
 
 __all__ = ["ModalResult", "modal_analysis", "natural_frequencies", "PARTS"]
 
@@ -173,25 +174,58 @@ class ModalResult:
             lines.append(f"{k + 1:>4}  {self.frequencies_hz[k]:11.3f}  {shares}")
         return "\n".join(lines)
 
-    def plot(self, modes: Iterable[int] | int = 4, **kwargs: Any) -> Any:
-        """Figure of the deformed arm per mode; see :func:`flexmanip.plotting_modes.plot_mode_shapes`.
+    def plot(self, modes: Iterable[int] | int = 4, *, ax: Any = None, fig: Any = None, scale: float = 0.15,
+             ncols: int | None = None, show_shares: bool = True) -> Any:
+        """The deformed arm per mode, one panel each (:func:`flexmanip.plot_mode_shapes`).
 
         Parameters
         ----------
         modes : int or iterable of int
             Number of lowest modes, or the 0-based mode numbers to draw.
-        **kwargs
-            ``scale``, ``ncols``, ``axes``, ``show_shares`` of
-            :func:`~flexmanip.plotting_modes.plot_mode_shapes`; anything else
-            is a ``TypeError``.
+        ax : sequence of matplotlib Axes, optional
+            Draw into these, one per mode (:mod:`flexmanip.plot_axes`).
+        fig : matplotlib.figure.Figure, optional
+            Add the panels to this figure.
+        scale : float
+            Largest displacement drawn, as a fraction of the arm's reach.
+        ncols : int, optional
+            Panels per row of a new grid (default: up to 4).
+        show_shares : bool
+            Kinetic-energy shares in the panel titles (explained in the caption).
 
         Returns
         -------
-        matplotlib.figure.Figure
+        matplotlib.axes.Axes or numpy.ndarray of Axes
+            The Axes drawn on (one Axes for one mode).
         """
-        from .plotting_modes import plot_mode_shapes
+        from .plot_axes import returned
 
-        return plot_mode_shapes(self, modes=modes, **kwargs)
+        return returned(_draw_modes(self, modes, scale=scale, ncols=ncols, ax=ax, fig=fig,
+                                    show_shares=show_shares)[1])
+
+    def to_pandas(self) -> Any:
+        """The modes as a pandas DataFrame, one row per mode.
+
+        Columns: ``frequency_hz``, ``frequency_rad_s``, the kinetic-energy
+        shares (0..1) ``share_motor``, ``share_hub``, ``share_link``,
+        ``share_payload`` and ``strain_share``; index ``mode`` (1 = lowest).
+        ``attrs`` records the boundary condition (``lock_motors``,
+        ``spin_rate``).  Needs pandas.
+
+        Returns
+        -------
+        pandas.DataFrame
+        """
+        from ._optional import require_pandas
+
+        pd = require_pandas("ModalResult.to_pandas()")
+        data = {"frequency_hz": self.frequencies_hz, "frequency_rad_s": self.frequencies}
+        data.update({f"share_{p}": np.asarray(self.energy_shares[p]) for p in PARTS})
+        data["strain_share"] = np.asarray(self.strain_shares)
+        df = pd.DataFrame(data, index=pd.Index(np.arange(1, self.n_modes + 1), name="mode"))
+        df.attrs.update(lock_motors=bool(self.lock_motors), spin_rate=self.spin_rate,
+                        boundary_condition="motors locked" if self.lock_motors else "motor shafts free")
+        return df
 
 
 # ----------------------------------------------------------------------
