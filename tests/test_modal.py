@@ -372,3 +372,68 @@ def test_plot_mode_shapes_figure():
         from flexmanip.plotting_modes import mode_displacement
 
         mode_displacement(res, 5)
+
+
+# --------------------------------------------------------------------------
+# the result's table and figure
+# --------------------------------------------------------------------------
+def test_to_pandas_lists_each_mode_with_its_shares():
+    pytest.importorskip("pandas")
+    res = modal_analysis(single_link(4, K_T, M_L, J_L), lock_motors=True)
+    df = res.to_pandas()
+    assert list(df.index) == list(range(1, res.n_modes + 1)) and df.index.name == "mode"
+    np.testing.assert_allclose(df["frequency_hz"], res.frequencies / (2 * math.pi))
+    np.testing.assert_allclose(df[[f"share_{p}" for p in PARTS]].sum(axis=1), 1.0, atol=1e-9)
+    assert df["share_payload"].iloc[0] > 0.3         # the tip mass carries much of the first mode's energy
+    assert df.attrs["boundary_condition"] == "motors locked" and df.attrs["lock_motors"] is True
+    assert modal_analysis(single_link(4, K_T), lock_motors=False).to_pandas().attrs["boundary_condition"] \
+        == "motor shafts free"
+
+
+def test_plot_follows_the_ax_fig_convention_and_explains_the_shares():
+    matplotlib = pytest.importorskip("matplotlib")
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from flexmanip.plotting_modes import SHARE_LETTERS
+
+    res = modal_analysis(single_link(4, K_T, M_L, J_L), lock_motors=True)
+    axs = res.plot(3)
+    assert len(axs) == 3 and all(a.lines for a in axs)
+    fig = axs[0].figure
+    caption = fig._supxlabel.get_text()
+    assert "motors locked" in caption
+    for letter, part in SHARE_LETTERS.items():                 # every letter of the titles is explained
+        assert f"{letter} {part}" in caption
+        assert letter in axs[0].get_title().splitlines()[1]
+    free = modal_analysis(single_link(4, K_T), lock_motors=False).plot(1)
+    assert "motor shafts free" in free.figure._supxlabel.get_text()
+    fig2, given = plt.subplots(1, 2)
+    assert list(res.plot(2, ax=given)) == list(given)
+    fig3 = plt.figure()
+    assert res.plot(2, fig=fig3)[0].figure is fig3
+    with pytest.raises(ValueError, match="ax"):
+        res.plot(3, ax=given)                                  # two Axes for three modes
+    # every link inside its axes (drawn with a margin)
+    fig.canvas.draw()
+    for a in axs:
+        x0, x1 = a.get_xlim()
+        y0, y1 = a.get_ylim()
+        for line in a.lines:
+            x, y = np.asarray(line.get_xdata()), np.asarray(line.get_ydata())
+            assert x.min() >= x0 and x.max() <= x1 and y.min() >= y0 and y.max() <= y1
+    plt.close("all")
+
+
+def test_plotting_modes_does_not_import_modal():
+    """modal draws with plotting_modes, which reads a result's attributes: no import circle."""
+    import ast
+    import pathlib
+
+    src = pathlib.Path(fm.__file__).parent / "plotting_modes.py"
+    imported = set()
+    for node in ast.walk(ast.parse(src.read_text())):
+        if isinstance(node, ast.ImportFrom):
+            imported.add((node.module or "") + ":" + ",".join(a.name for a in node.names))
+        elif isinstance(node, ast.Import):
+            imported.update(a.name for a in node.names)
+    assert not any("modal" in name for name in imported), imported
