@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
@@ -26,6 +26,8 @@ from .reduction import ReductionRecipe
 from .result_files import FORMAT, MODEL_COMMENT, MODEL_KINDS
 
 __all__ = ["SimulationResult"]
+
+_PANELS = ("torque", "angle", "tip_deflection")
 
 @dataclass(eq=False)
 class SimulationResult:
@@ -295,6 +297,57 @@ class SimulationResult:
             data["end_effector_x"], data["end_effector_y"] = ee[:, 0], ee[:, 1]
             data["energy"] = self.energy
         return pd.DataFrame(data, index=pd.Index(self.t, name="t"))
+
+    # ------------------------------------------------------------------
+    # figure
+    # ------------------------------------------------------------------
+    def plot(self, quantities: "Sequence[str]" = ("torque", "angle", "tip_deflection"), *, ax: Any = None,
+             fig: Any = None) -> Any:
+        """Time series of the run, one panel per quantity, sharing the time axis.
+
+        Parameters
+        ----------
+        quantities : sequence of {"torque", "angle", "tip_deflection"}
+            The panels, top to bottom: the torques ``tau_i`` [N m], the
+            shaft angles ``theta_i`` [deg] and the tip deflections [mm]
+            (these need the model, or ``params`` to rebuild it).
+        ax : matplotlib Axes or sequence of Axes, optional
+            One Axes per panel to draw into.
+        fig : matplotlib Figure, optional
+            A figure to add the panels to (default: a new figure).
+
+        Returns
+        -------
+        matplotlib.axes.Axes or numpy.ndarray of Axes
+            The Axes drawn on, in panel order (one Axes for one panel).
+        """
+        from .plot_axes import panels, returned
+
+        if isinstance(quantities, str):
+            quantities = (quantities,)
+        _v.instance("quantities", quantities, (list, tuple), what="a sequence of panel names")
+        quantities = [_v.choice("quantities", q, _PANELS) for q in quantities]
+        if not quantities:
+            raise ValueError(f"quantities must name at least one of {', '.join(_PANELS)}")
+        _, axes = panels(len(quantities), ax=ax, fig=fig)
+        for a, q in zip(axes, quantities):
+            if q == "torque":
+                series, label, ylabel = self.u, r"$\tau_{%d}$", "torque [N m]"
+            elif q == "angle":
+                n = self.u.shape[1]
+                series = np.degrees(np.column_stack([self[f"theta{j + 1}"] for j in range(n)])
+                                    if n else np.zeros((self.t.size, 0)))
+                label, ylabel = r"$\theta_{%d}$", "shaft angle [deg]"
+            else:
+                series, label, ylabel = 1e3 * self.tip_deflection, "link %d", "tip deflection [mm]"
+            for j in range(series.shape[1]):
+                a.plot(self.t, series[:, j], label=label % (j + 1))
+            a.set_ylabel(ylabel)
+            if series.shape[1]:
+                a.legend(loc="best", fontsize="small")
+            a.grid(True, alpha=0.3)
+        axes[-1].set_xlabel("t [s]")
+        return returned(axes)
 
     # ------------------------------------------------------------------
     # files

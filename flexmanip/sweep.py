@@ -208,6 +208,7 @@ class SweepTable:
         if not isinstance(keys, (list, tuple)) or not all(isinstance(k, str) for k in keys):
             raise TypeError(f"keys must be a sequence of str, got {_v.describe(keys)}")
         self.rows = sorted(rows, key=lambda r: r["case"])
+        self.keys = list(keys)
         cols = ["case", *keys, "status", "message", "wall_time"]
         for r in self.rows:
             cols += [c for c in r if c not in cols]
@@ -270,6 +271,68 @@ class SweepTable:
         pd = require_pandas("SweepTable.to_pandas()")
         df = pd.DataFrame(self.rows, columns=self.columns)
         return df.set_index("case")
+
+    def plot(self, y: "str | Sequence[str] | None" = None, x: str | None = None, *, ax: Any = None,
+             fig: Any = None) -> Any:
+        """Metrics against a swept parameter, one panel per metric.
+
+        With two or more swept keys, the cases are grouped by the values of
+        the other keys: one line per group, labelled with those values.
+        Cases without a value (failed ones) are left out.
+
+        Parameters
+        ----------
+        y : str or sequence of str, optional
+            Numeric metric column(s) (default: every ``max_tip_deflection_*``
+            column, else the first numeric metric).
+        x : str, optional
+            The swept key on the horizontal axis (default: the first one).
+        ax : matplotlib Axes or sequence of Axes, optional
+            One Axes per metric to draw into.
+        fig : matplotlib Figure, optional
+            A figure to add the panels to (default: a new figure).
+
+        Returns
+        -------
+        matplotlib.axes.Axes or numpy.ndarray of Axes
+            The Axes drawn on, one per metric.
+        """
+        from .plot_axes import panels, returned
+
+        if not self.keys:
+            raise ValueError("this table has no swept keys to plot against")
+        x = self.keys[0] if x is None else _v.choice("x", x, self.keys)
+        metrics = [c for c in self.columns if c not in ("case", "status", "message", "wall_time", *self.keys)
+                   and self[c].dtype != object]
+        if y is None:
+            y = [c for c in metrics if c.startswith("max_tip_deflection")] or metrics[:1]
+            if not y:
+                raise ValueError("this table has no numeric metric to plot")
+        elif isinstance(y, str):
+            y = [y]
+        _v.instance("y", y, (list, tuple), what="a metric name or a sequence of them")
+        y = [_v.choice("y", c, metrics) for c in y]
+        xs = self[x]
+        if xs.dtype == object:
+            raise ValueError(f"x={x!r} is not numeric; choose a numeric swept key of {self.keys}")
+        others = [k for k in self.keys if k != x]
+        groups: dict[tuple, list[int]] = {}
+        for i, r in enumerate(self.rows):
+            groups.setdefault(tuple(r.get(k) for k in others), []).append(i)
+        _, axes = panels(len(y), ax=ax, fig=fig)
+        for a, col in zip(axes, y):
+            vals = self[col]
+            for key, idx in groups.items():
+                idx = [i for i in sorted(idx, key=lambda i: xs[i]) if np.isfinite(vals[i])]
+                label = ", ".join(f"{k} = {v:g}" if isinstance(v, (int, float)) else f"{k} = {v}"
+                                  for k, v in zip(others, key)) or None
+                a.plot(xs[idx], vals[idx], "o-", label=label)
+            a.set_ylabel(col)
+            a.grid(True, alpha=0.3)
+            if others:
+                a.legend(loc="best", fontsize="small")
+        axes[-1].set_xlabel(x)
+        return returned(axes)
 
     def __repr__(self) -> str:
         return f"SweepTable({len(self)} cases, {len(self.failed)} failed, columns={self.columns})"

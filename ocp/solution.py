@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
 import flexmanip as fm
+from flexmanip import _validate as _v
 
 __all__ = ["OCPSolution"]
+
+_PANELS = ("torque", "angle", "tip_deflection")
 
 
 @dataclass
@@ -169,6 +172,132 @@ class OCPSolution:
             head += "," + ",".join(f"dtau{i + 1}" for i in range(n))
             cols.append(self.torque_rate)
         np.savetxt(path, np.column_stack(cols), delimiter=",", header=head, comments="")
+
+    # ------------------------------------------------------------------
+    # table and figure
+    # ------------------------------------------------------------------
+    def _full_model(self, model: Any) -> Any:
+        """The full model of ``x``: ``model`` if given, else that of the full-model check (or None)."""
+        if model is not None:
+            return _v.instance("model", model, fm.FlexibleManipulator, what="the full flexmanip model")
+        sim = getattr(self.check, "simulation", None)
+        return sim.get_model() if sim is not None else None
+
+    def to_pandas(self, model: Any = None) -> "Any":
+        """The solution at its nodes as a pandas DataFrame, time ``t`` [s] as the index.
+
+        Columns: the torques ``tau1..tauN`` [N m], their rates
+        ``dtau1..dtauN`` [N m/s] for a C1 torque, and, when the move was
+        simulated on the full model (``x``) and that model is known, every
+        full-model state (``state_names``) and the tip deflections
+        ``tip_deflection_1..N`` [m].  Needs pandas.
+
+        Parameters
+        ----------
+        model : flexmanip.FlexibleManipulator, optional
+            The full model of ``x`` (default: the full-model check's; give it
+            for a solution of :func:`ocp.refine`, which has no check).
+
+        Returns
+        -------
+        pandas.DataFrame
+            One row per node.
+        """
+        from flexmanip._optional import require_pandas
+
+        pd = require_pandas("OCPSolution.to_pandas()")
+        model = self._full_model(model)
+        n = self.torque.shape[1]
+        data: dict[str, np.ndarray] = {f"tau{i + 1}": self.torque[:, i] for i in range(n)}
+        if self.torque_rate is not None:
+            data.update({f"dtau{i + 1}": self.torque_rate[:, i] for i in range(n)})
+        if self.x is not None and model is not None:
+            x = np.asarray(self.x, dtype=float)
+            data.update({name: x[:, k] for k, name in enumerate(model.state_names)})
+            tips = self._tips(model)
+            data.update({f"tip_deflection_{i + 1}": tips[:, i] for i in range(tips.shape[1])})
+        return pd.DataFrame(data, index=pd.Index(np.asarray(self.t, dtype=float), name="t"))
+
+    def _tips(self, model: Any) -> np.ndarray:
+        """Tip deflections of the full model at the nodes [m], shape (len(t), N)."""
+        x = np.asarray(self.x, dtype=float)
+        return np.asarray(model.tip_deflection.map(x.shape[0])(x.T)).T
+
+    def plot(self, quantities: "Sequence[str]" = ("torque", "angle", "tip_deflection"), *,
+             torque_limit: Any = None, model: Any = None, ax: Any = None, fig: Any = None) -> Any:
+        """The move, one panel per quantity, sharing the time axis.
+
+        The torque is drawn as the profile the arm receives (the cubic
+        Hermite interpolant for a C1 torque) with the nodes marked, and the
+        limits ``+-torque_limit`` dashed; angles and tip deflections are
+        the **full model's** at the nodes (they need ``x``: a solution whose
+        move was checked on the full model).
+
+        Parameters
+        ----------
+        quantities : sequence of {"torque", "angle", "tip_deflection"}
+            The panels, top to bottom: torques [N m], shaft angles ``theta_i``
+            [deg], tip deflections [mm].
+        torque_limit : float or array_like (N,), optional
+            The problem's ``|tau_i|`` limits [N m], drawn dashed (``inf``: none).
+        model : flexmanip.FlexibleManipulator, optional
+            The full model of ``x`` (default: the full-model check's).
+        ax : matplotlib Axes or sequence of Axes, optional
+            One Axes per panel to draw into.
+        fig : matplotlib Figure, optional
+            A figure to add the panels to (default: a new figure).
+
+        Returns
+        -------
+        matplotlib.axes.Axes or numpy.ndarray of Axes
+            The Axes drawn on, in panel order (one Axes for one panel).
+        """
+        from flexmanip.plot_axes import panels, returned
+
+        n = self.torque.shape[1]
+        if isinstance(quantities, str):
+            quantities = (quantities,)
+        _v.instance("quantities", quantities, (list, tuple), what="a sequence of panel names")
+        quantities = [_v.choice("quantities", q, _PANELS) for q in quantities]
+        if not quantities:
+            raise ValueError(f"quantities must name at least one of {', '.join(_PANELS)}")
+        limits = None
+        if torque_limit is not None:
+            limits = _v.real_array("torque_limit", torque_limit, (n,), finite=False, low=0.0, low_inclusive=False,
+                                   broadcast_scalar=True, shape_text=f"a number or ({n},)")
+        model = self._full_model(model)
+        if any(q != "torque" for q in quantities) and (self.x is None or model is None):
+            raise ValueError("the angle and tip_deflection panels need the full model's states: this solution "
+                             "has no x, or no full-model check to take the model from (pass model=)")
+        _, axes = panels(len(quantities), ax=ax, fig=fig)
+        colors = [f"C{i}" for i in range(n)]
+        for a, q in zip(axes, quantities):
+            if q == "torque":
+                tt = np.linspace(self.t[0], self.t[-1], max(10 * self.t.size, 200))
+                tau = np.asarray(self.profile.sample(tt))
+                for i in range(n):
+                    a.plot(tt, tau[:, i], color=colors[i], label=f"$\\tau_{{{i + 1}}}$")
+                    a.plot(self.t, self.torque[:, i], ".", color=colors[i], ms=3)
+                    if limits is not None and np.isfinite(limits[i]):
+                        for sign in (1, -1):
+                            a.axhline(sign * limits[i], color=colors[i], ls="--", lw=0.8,
+                                      label=f"$|\\tau_{{{i + 1}}}|$ limit" if sign > 0 else None)
+                a.set_ylabel("torque [N m]")
+            elif q == "angle":
+                idx = [list(model.state_names).index(f"theta{i + 1}") for i in range(n)]
+                for i, k in enumerate(idx):
+                    a.plot(self.t, np.degrees(np.asarray(self.x)[:, k]), ".-", color=colors[i],
+                           label=f"$\\theta_{{{i + 1}}}$")
+                a.set_ylabel("shaft angle [deg]")
+            else:
+                tips = 1e3 * self._tips(model)
+                for i in range(tips.shape[1]):
+                    a.plot(self.t, tips[:, i], ".-", color=colors[i], label=f"link {i + 1}")
+                a.set_ylabel("tip deflection [mm]")
+            a.grid(True, alpha=0.3)
+            a.legend(loc="best", fontsize="small")
+        axes[-1].set_xlabel("t [s]")
+        return returned(axes)
 
     def __repr__(self) -> str:
         return (f"OCPSolution(success={self.success}, residual={self.residual:.3g} m, status={self.status!r}, "
