@@ -411,11 +411,11 @@ def test_cli_optimize_writes_csv_plot_and_report(small_model, tmp_path):
     rc, out = _optimize(small_model, tmp_path)
     assert rc == 0
     data = np.loadtxt(out / "torque.csv", delimiter=",", skiprows=1)
-    assert data.shape[1] == 3 and data.shape[0] > 20             # t, tau1, dtau1 (the C1 torque)
-    assert (out / "torque.csv").read_text().splitlines()[0] == "t,tau1,dtau1"
+    assert data.shape[1] == 2 and data.shape[0] > 500            # t, tau1: the C1 torque sampled at 1 kHz
+    assert (out / "torque.csv").read_text().splitlines()[0] == "t [s],tau1 [N m]"
     assert (out / "optimize.png").exists()
     text = (out / "report.txt").read_text()
-    assert "Solve_Succeeded" in text and "at rest at the goal" in text and "ocp" in text and "unshaped" in text
+    assert "Solve_Succeeded" in text and "at rest at the goal" in text and "optimised" in text and "unshaped" in text
     rc, out = _optimize(small_model, tmp_path, "--intervals", "20", "--full-optimizer-model", "--rest-tol", "1e-14")
     assert rc == 1 and "NOT at rest" in (out / "report.txt").read_text()
 

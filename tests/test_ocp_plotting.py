@@ -114,7 +114,7 @@ def test_envelope_bounds_the_raw_deflection(evaluations):
 
 
 def test_cli_optimize_draws_the_comparison(one_link_arm, tmp_path, monkeypatch):
-    """``flexmanip optimize`` writes optimize.png with compare_moves: ocp, unshaped and zvd, labelled."""
+    """``flexmanip optimize`` writes optimize.png with compare_moves: optimised, unshaped and zvd, labelled."""
     import ocp.plotting as op
     from flexmanip.cli import main
 
@@ -135,8 +135,8 @@ def test_cli_optimize_draws_the_comparison(one_link_arm, tmp_path, monkeypatch):
     assert rc in (0, 1)            # without refine the smooth move need not meet the tolerance
     assert (out / "optimize.png").stat().st_size > 0
     (names, kwargs, fig), = drawn
-    assert names == ["ocp", "unshaped", "zvd"]
+    assert names == ["optimised", "unshaped", "zvd"]
     assert kwargs["goal"] == pytest.approx([1.0], rel=1e-6)       # the deg suffix reached the optimiser
     labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
-    assert labels == ["ocp, $\\tau_1$", "unshaped, $\\tau_1$", "zvd, $\\tau_1$"]
+    assert labels == ["optimised, $\\tau_1$", "unshaped, $\\tau_1$", "zvd, $\\tau_1$"]
     assert fig.axes[2].get_yscale() == "log"
