@@ -240,5 +240,6 @@ def torque_formula(formulas: "list[str] | tuple[str, ...]", nu: int) -> TorqueFo
     """
     formulas = tuple(formulas)
     if len(formulas) not in (1, nu):
-        raise ValueError(f"torque needs 1 or {nu} formulas (one per joint), got {len(formulas)}")
+        want = "1 formula" if nu == 1 else f"1 or {nu} formulas (one per joint)"
+        raise ValueError(f"torque needs {want}, got {len(formulas)}")
     return TorqueFormula(formulas).broadcast(nu)

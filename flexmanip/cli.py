@@ -30,6 +30,11 @@ from .params import ManipulatorParams
 
 __all__ = ["main", "build_parser", "angle"]
 
+#: samples per second of ``torque.csv`` (``optimize --samples-per-second``): read linearly, the table is
+#: the move to within the rest tolerance on the reference problem (the error falls as the square of the
+#: sample interval; ``tests/test_cli.py`` checks the table on the full model)
+TORQUE_CSV_RATE = 20000
+
 
 # ----------------------------------------------------------------------------
 # argparse helpers: help with defaults, deprecated spellings, angles
@@ -159,7 +164,8 @@ def _add_model_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--preset", default=None, choices=("paper",),
                    help="parameter preset (default: paper, the Table 1 arm of Nahvi & Ahmadi)")
     p.add_argument("--params", metavar="FILE", action=_Store,
-                   help="read the arm from a TOML file (ManipulatorParams.to_toml) instead of the preset")
+                   help="read the arm from a TOML file (ManipulatorParams.to_toml) instead of the preset "
+                        "(default: the preset)")
     p.add_argument("--toml", dest="params", metavar="FILE", action=_Deprecated, use="--params")
     p.add_argument("--payload", action="store_true", help="with the preset's payload (default: none)")
 
@@ -185,7 +191,8 @@ def _angles(values: "list[float] | None", n: int, option: str, command: str) -> 
     if values is None:
         return [0.0] * n
     if len(values) != n:
-        raise SystemExit(f"flexmanip {command}: {option} needs {n} angles (one per joint), got {len(values)}")
+        raise SystemExit(f"flexmanip {command}: {option} needs {n} angle{'s' if n != 1 else ''} (one per joint), "
+                         f"got {len(values)}")
     return list(values)
 
 
@@ -452,9 +459,12 @@ def _write_torque_csv(path: str, sol: Any, rates: bool, samples_per_second: int)
         data = np.column_stack([sol.t, sol.torque, sol.torque_rate])
     else:
         k = max(int(math.ceil(sol.duration * samples_per_second)), 1)
-        t = np.union1d(np.linspace(sol.t[0], sol.t[-1], k + 1), sol.t)
+        grid, nodes = np.linspace(sol.t[0], sol.t[-1], k + 1), np.asarray(sol.t, dtype=float)
+        i = np.clip(np.searchsorted(nodes, grid), 1, nodes.size - 1)
+        near = np.minimum(np.abs(grid - nodes[i - 1]), np.abs(grid - nodes[i])) < 1e-9 * max(sol.duration, 1.0)
+        t = np.union1d(grid[~near], nodes)              # every node a row, no two rows closer than 1e-9 s
         data = np.column_stack([t, np.asarray(sol.profile.sample(t))])
-    np.savetxt(path, data + 0.0, delimiter=",", header=",".join(head), comments="", fmt="%.10g")
+    np.savetxt(path, data + 0.0, delimiter=",", header=",".join(head), comments="", fmt="%.12g")
 
 
 def _cmd_optimize(args: argparse.Namespace) -> int:
@@ -704,8 +714,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--torque-rates", action="store_true",
                    help="torque.csv holds the nodes with their rates dtau [N m/s] (the exact cubic Hermite "
                         "profile) instead of the torque sampled at --samples-per-second")
-    p.add_argument("--samples-per-second", type=_positive_int, default=1000, metavar="N",
-                   help="torque.csv samples per second of the move (linear between them is the same move)")
+    p.add_argument("--samples-per-second", type=_positive_int, default=TORQUE_CSV_RATE, metavar="N",
+                   help="torque.csv samples per second of a C1 torque (read linearly, the default rate keeps "
+                        "the reference move at rest within the default --rest-tolerance)")
     p.add_argument("--out", default="optimize_results", metavar="DIR", help="output directory")
     p.set_defaults(func=_cmd_optimize)
 

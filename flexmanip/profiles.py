@@ -470,6 +470,27 @@ class PiecewiseCubic(TorqueProfile):
         c = self._coefficients()
         return c[0][k] + s_ * (c[1][k] + s_ * (c[2][k] + s_ * c[3][k]))
 
+    def sample(self, t: Any) -> np.ndarray:
+        """Values on the times ``t``, shape ``(len(t), nu)`` (vectorised: tables of many samples).
+
+        Parameters
+        ----------
+        t : array_like (n,)
+            Times [s].
+
+        Returns
+        -------
+        numpy.ndarray (n, nu)
+        """
+        tt = _v.real_array("t", t, (None,), shape_text="(n,) (times [s])")
+        tv = self.times
+        if tv.size == 1:
+            return np.repeat(self.values[:1], tt.size, axis=0)
+        k = np.clip(np.searchsorted(tv, tt, side="right") - 1, 0, tv.size - 2)
+        s_ = (np.clip(tt, tv[0], tv[-1]) - tv[k])[:, None]
+        c = self._coefficients()
+        return c[0][k] + s_ * (c[1][k] + s_ * (c[2][k] + s_ * c[3][k]))
+
     def casadi_expr(self, t: ca.SX) -> ca.SX:
         """The torque as a CasADi expression of the time symbol ``t`` (SX, nu x 1).
 

@@ -204,3 +204,28 @@ def test_profiles_compare_and_hash_by_value():
     assert fm.PiecewiseConstant([0, 1], [1, 2]) == fm.PiecewiseConstant([0.0, 1.0], [[1.0], [2.0]])
     assert fm.PiecewiseConstant([0, 1], [1, 2]) != fm.PiecewiseLinear([0, 1], [1, 2])
     assert fm.Step(1.0, 0.5) != fm.Step(1.0, 0.6)
+
+
+def test_plot_panels_labels_and_units(small_result):
+    plt = pytest.importorskip("matplotlib.pyplot")
+    r = small_result
+    try:
+        axes = r.plot()
+        assert [a.get_ylabel() for a in axes] == ["torque [N m]", "shaft angle [deg]", "tip deflection [mm]"]
+        assert axes[-1].get_xlabel() == "t [s]"
+        torque, angle, tip = (a.lines[0] for a in axes)
+        np.testing.assert_array_equal(torque.get_ydata(), r.u[:, 0])
+        np.testing.assert_allclose(angle.get_ydata(), np.degrees(r["theta1"]))      # the unit on the label
+        np.testing.assert_allclose(tip.get_ydata(), 1e3 * r.tip_deflection[:, 0])
+        ax = r.plot("angle", ax=plt.figure().subplots())
+        assert ax.get_ylabel() == "shaft angle [deg]"
+        with pytest.raises(ValueError, match="quantities"):
+            r.plot(["torque", "speed"])
+        with pytest.raises(TypeError, match="quantities"):
+            r.plot(3)
+        bare = fm.SimulationResult(r.t, r.x, r.u, r.state_names)          # no model: no tip deflections
+        assert bare.plot(["torque", "angle"]).size == 2
+        with pytest.raises(ValueError, match="model"):
+            bare.plot()
+    finally:
+        plt.close("all")

@@ -119,3 +119,31 @@ def test_sweep_on_a_local_dask_cluster():
                                   dashboard_address=None) as cluster, distributed.Client(cluster) as client:
         table = fm.sweep(base, GRID, evaluate=static_sag, client=client, progress=False)
     _check_sag_table(table, base)
+
+
+def test_plot_draws_each_metric_against_the_swept_key():
+    plt = pytest.importorskip("matplotlib.pyplot")
+    base = _one_link()
+    table = fm.sweep(base, GRID, evaluate=static_sag, n_workers=1, progress=False)
+    try:
+        ax = table.plot("sag", x="links.EI")
+        assert ax.get_xlabel() == "links.EI" and ax.get_ylabel() == "sag"
+        # one line per value of the other key; the failed cases (negative mass) are left out
+        lines = {ln.get_label(): ln for ln in ax.lines}
+        assert set(lines) == {"payload.mass = 0", "payload.mass = 0.3", "payload.mass = -1"}
+        assert lines["payload.mass = -1"].get_xdata().size == 0
+        line = lines["payload.mass = 0.3"]
+        np.testing.assert_array_equal(line.get_xdata(), [500.0, 2000.0])
+        for EI, sag in zip(line.get_xdata(), line.get_ydata()):    # the plotted values are beam theory's
+            p = apply_changes(base, {"payload.mass": 0.3, "links.EI": EI})
+            assert sag == pytest.approx(_sag_theory(p), rel=1e-9)
+        fig, axes = plt.subplots(2)
+        drawn = table.plot(["sag", "iterations"], ax=axes)
+        assert list(drawn) == list(axes) and axes[1].get_ylabel() == "iterations"
+        assert table.plot(fig=plt.figure()).get_ylabel() == "sag"   # default: the first numeric metric
+        with pytest.raises(ValueError, match="y"):
+            table.plot("message")
+        with pytest.raises(ValueError, match="x"):
+            table.plot("sag", x="gravity")
+    finally:
+        plt.close("all")
