@@ -253,7 +253,7 @@ def test_plots_and_animation(study, tmp_path):
     _, results = study
     res = results["payload"]
     model = res.get_model()
-    path = pl.save_figure(pl.plot_overview(model, res, title="test"), tmp_path / "overview.png")
+    path = pl.save_figure(pl.plot_overview(res, title="test"), tmp_path / "overview.png")
     assert path.stat().st_size > 10_000
     with pytest.raises(ValueError, match="torsional"):
         pl.plot_torsion(results["ratio2_rigid_joints"], 1)
@@ -276,3 +276,43 @@ def test_cli_paper_writes_figures_and_data(tmp_path):
     assert (out / "findings_joint_flexibility.png").exists() and (out / "findings_payload.png").exists()
     text = (out / "findings.md").read_text()
     assert "sin(2 pi 1 t)" in text and "| finding (paper) | holds |" in text
+
+
+def test_payload_figure_compares_the_arms_per_unit_torque(study):
+    """findings_payload.png divides each run's tip deflection by its own torque amplitude (as findings.md)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    _, results = study
+    r0, r1 = results["ratio2"], results["payload"]
+    fig = paper.plot_payload_effect(r0, r1)
+    for i, ax in enumerate(fig.axes):
+        assert "/(N m)" in ax.get_ylabel()
+        for line, r in zip(ax.lines, (r0, r1)):
+            expected = 1e3 * r.tip_deflection[:, i] / np.max(np.abs(r.u[:, 0]))
+            np.testing.assert_allclose(line.get_ydata(), expected)
+    plt.close(fig)
+
+
+def test_titles_are_mathtext():
+    for case in paper.paper_cases().values():
+        assert "tau_1 = 2 tau2" not in case.title and "$" in case.title
+        label = case.label()
+        assert r"\tau_1" in label and r"\sin(2\pi" in label and "N m" in label
+        assert "sin(2 pi" in case.describe()           # findings.md and the CSV keep the plain text
+
+
+def test_worker_processes_reproduce_the_single_process_study(tmp_path):
+    """The cases run in worker processes give the same results and findings as in one process."""
+    cases = {k: v for k, v in paper.paper_cases().items() if k in ("ratio2", "ratio2_rigid_joints")}
+    one = paper.run_paper(tmp_path / "one", 0.05, cases=cases, figures=False, workers=1, log=None)
+    two = paper.run_paper(tmp_path / "two", 0.05, cases=cases, figures=False, workers=2, log=None)
+    assert list(two.results) == list(cases)
+    for name in cases:
+        np.testing.assert_array_equal(one.results[name].x, two.results[name].x)
+        assert set(two.timings[name]) == {"build", "simulate", "write"}
+    assert [(f.key, f.holds, f.values) for f in one.findings] == [(f.key, f.holds, f.values) for f in two.findings]
+    with pytest.raises(ValueError, match="workers"):
+        paper.run_paper(tmp_path / "bad", 0.05, cases=cases, workers=0, log=None)
