@@ -988,7 +988,8 @@ def _write_findings(out: Path, findings: list[Finding], cases: Mapping[str, Pape
         "turns both links counter-clockwise when gravity dominates (quasi-static K^-1 tau). Hanging, both hold "
         "only for torque frequencies between the two pendulum modes (about 0.75-1 Hz); in a horizontal plane "
         "tau1 = 2 tau2 turns link 1 clockwise (2 < M12/M22 = 2.25). See notebooks/01_paper_reproduction.ipynb.",
-        "* The payload lowers every elastic natural frequency; the strongest tip vibration of the hanging arm "
+        "* The payload lowers every elastic natural frequency (motor shafts free, at the release state); the "
+        "strongest tip vibration of the hanging arm "
         "stays at ~55 Hz (mode 1 without payload, mode 2 with it), so the dominant frequency does not drop.",
         "",
     ]

@@ -293,17 +293,18 @@ def compare_moves(results: Mapping[str, ResidualVibration], *, goal: Any = None,
         ax.set_xlabel("time t [s] (vertical line: end of the move)")
         ax.legend(**outside)
     ax_tau.set_ylabel("torque [N m]")
-    ax_tau.set_title("joint torques (one colour per move, line style per joint"
-                     + ("; black: the torque limits)" if torque_limit is not None else ")"))
+    ax_tau.set_title("joint torques (colour: move, line style: joint"
+                     + ("; black: the limits)" if torque_limit is not None else ")"), fontsize="medium")
     ax_tip.set_ylabel("tip deflection [mm]")
-    ax_tip.set_title("tip deflection during the move and after it (line style per link)")
+    ax_tip.set_title("tip deflection during the move and after it (line style: link)", fontsize="medium")
     for j, ax_log in enumerate(ax_logs):
         lines = [ln for ln in ax_log.lines if not ln.get_label().startswith("_")]
         lowest = min((float(np.min(ln.get_ydata())) for ln in lines), default=np.inf)
         ax_log.set_xlabel("time after the move [s]")
         ax_log.set_ylabel(f"|tip deflection $-$ static|,\nlink {j + 1} [mm]")
-        ax_log.set_title(f"settle window of link {j + 1}, log scale: envelope"
-                         + (f" (running max over {1e3 * width:.3g} ms)" if width > 0 else "") + "; dashed: peak")
+        ax_log.set_title(f"settle window, link {j + 1}: "
+                         + (f"envelope (max over {1e3 * width:.3g} ms)" if width > 0 else "raw") + ", dashed: peak",
+                         fontsize="medium")
         ax_log.grid(True, alpha=0.3)
         if np.isfinite(lowest):         # the envelopes, not the faint dips of the raw values, set the range
             ax_log.set_ylim(bottom=max(lowest / 10, 1e3 * floor))

@@ -83,6 +83,12 @@ def test_units_limits_and_the_optimised_label(evaluations):
     legend = [t.get_text() for t in ax_tau.get_legend().get_texts()]
     assert any("limit" in t and "40" in t for t in legend) and any("limit" in t and "20" in t for t in legend)
     assert any(t.startswith("optimised (OCP)") for t in legend) and not any(t.startswith("ocp") for t in legend)
+    # every title inside the figure (the legends sit beside the axes)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    for text in [ax.title for ax in fig.axes] + [fig._suptitle]:
+        e = text.get_window_extent(renderer)
+        assert fig.bbox.x0 - 1 <= e.x0 and e.x1 <= fig.bbox.x1 + 1 and e.y1 <= fig.bbox.y1 + 1, text.get_text()
     # no limit, no line
     none = compare_moves(ev, goal=GOAL, torque_limit=float("inf")).axes[0]
     assert not any("limit" in t.get_text() for t in none.get_legend().get_texts())
