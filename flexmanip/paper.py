@@ -764,8 +764,8 @@ def plot_payload_effect(without: Any, with_payload: Any, fig: Any = None) -> Any
                     label=f"{lab} ($\\max|\\tau_1|$ = {a:.3g} N m)")
         ax.set_ylabel(f"link {i + 1}: $w_{{tip}}/\\max|\\tau_1|$ [mm/(N m)]")
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize="small", loc="upper right")
         ax.tick_params(labelbottom=True)
+    axs[0].legend(fontsize="small", loc="best")           # the same two runs in every panel: one legend
     axs[0].set_title("Effect of the payload: tip deflections per unit torque amplitude", y=1.0)
     axs[-1].set_xlabel("time t [s]")
     return fig
