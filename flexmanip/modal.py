@@ -159,6 +159,9 @@ class ModalResult:
     def table(self, n_modes: int | None = 10) -> str:
         """Text table: mode, frequency [Hz] and kinetic-energy shares [%].
 
+        The header names the boundary condition (motors locked or motor
+        shafts free) the frequencies belong to.
+
         Parameters
         ----------
         n_modes : int or None
@@ -168,7 +171,8 @@ class ModalResult:
             n_modes = _v.integer("n_modes", n_modes, low=1)
         n = self.n_modes if n_modes is None else min(int(n_modes), self.n_modes)
         head = f"{'mode':>4}  {'f [Hz]':>11}  " + "  ".join(f"{p:>8}" for p in PARTS)
-        lines = [head, "-" * len(head)]
+        bc = "motors locked" if self.lock_motors else "motor shafts free"
+        lines = [head + f"   ({bc}; shares of kinetic energy)", "-" * len(head)]
         for k in range(n):
             shares = "  ".join(f"{100 * self.energy_shares[p][k]:7.1f}%" for p in PARTS)
             lines.append(f"{k + 1:>4}  {self.frequencies_hz[k]:11.3f}  {shares}")

@@ -437,3 +437,10 @@ def test_plotting_modes_does_not_import_modal():
         elif isinstance(node, ast.Import):
             imported.update(a.name for a in node.names)
     assert not any("modal" in name for name in imported), imported
+
+
+def test_table_names_the_boundary_condition():
+    locked = modal_analysis(single_link(4, K_T), lock_motors=True, n_modes=2).table()
+    free = modal_analysis(single_link(4, K_T), lock_motors=False, n_modes=2).table()
+    assert "motors locked" in locked.splitlines()[0] and "motor shafts free" in free.splitlines()[0]
+    assert len(locked.splitlines()) == 2 + 2
