@@ -764,8 +764,8 @@ def plot_payload_effect(without: Any, with_payload: Any, fig: Any = None) -> Any
                     label=f"{lab} ($\\max|\\tau_1|$ = {a:.3g} N m)")
         ax.set_ylabel(f"link {i + 1}: $w_{{tip}}/\\max|\\tau_1|$ [mm/(N m)]")
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize="small", loc="upper right")
         ax.tick_params(labelbottom=True)
+    axs[0].legend(fontsize="small", loc="best")           # the same two runs in every panel: one legend
     axs[0].set_title("Effect of the payload: tip deflections per unit torque amplitude", y=1.0)
     axs[-1].set_xlabel("time t [s]")
     return fig
@@ -988,7 +988,8 @@ def _write_findings(out: Path, findings: list[Finding], cases: Mapping[str, Pape
         "turns both links counter-clockwise when gravity dominates (quasi-static K^-1 tau). Hanging, both hold "
         "only for torque frequencies between the two pendulum modes (about 0.75-1 Hz); in a horizontal plane "
         "tau1 = 2 tau2 turns link 1 clockwise (2 < M12/M22 = 2.25). See notebooks/01_paper_reproduction.ipynb.",
-        "* The payload lowers every elastic natural frequency; the strongest tip vibration of the hanging arm "
+        "* The payload lowers every elastic natural frequency (motor shafts free, at the release state); the "
+        "strongest tip vibration of the hanging arm "
         "stays at ~55 Hz (mode 1 without payload, mode 2 with it), so the dominant frequency does not drop.",
         "",
     ]
