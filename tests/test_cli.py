@@ -22,6 +22,7 @@ import pytest
 import flexmanip as fm
 import ocp
 from flexmanip import cli
+from ocp.verification import check_move
 from flexmanip._cli_values import TorqueFormula, parse_angle, torque_formula
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -272,8 +273,9 @@ def test_torque_csv_is_the_move_when_read_linearly(one_link_arm, one_link_move, 
     assert np.abs(linear - exact).max() < 1e-4 * np.abs(sol.torque).max()
     # on the full model, the table read linearly is a rest-to-rest move too (the problem's own judge)
     prob = ocp.RestToRest(one_link_arm, [0.0], [1.0], sol.duration, torque_limit=20.0)
-    table = dataclasses.replace(sol, t=data[:, 0], torque=data[:, 1:], torque_rate=None)
-    assert prob.check(table).residual <= 1e-7
+    table = fm.PiecewiseLinear(data[:, 0], data[:, 1:])
+    start = fm.static_equilibrium(one_link_arm, [0.0]).x
+    assert check_move(one_link_arm, prob.rest_measure, start, table, sol.duration).residual <= 1e-7
 
     cli._write_torque_csv(str(path), sol, rates=True, samples_per_second=cli.TORQUE_CSV_RATE)
     assert path.read_text().splitlines()[0] == "t [s],tau1 [N m],dtau1 [N m/s]"
