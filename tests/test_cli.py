@@ -305,3 +305,9 @@ def test_optimize_reports_each_stage(one_link_arm, tmp_path, capsys):
         assert (out / name).stat().st_size > 0
     report = (out / "report.txt").read_text()
     assert "at rest at the goal" in report and "unshaped" in report
+
+
+def test_info_says_which_boundary_condition_its_frequencies_have(tiny_toml, capsys):
+    assert cli.main(["info", "--params", tiny_toml]) == 0
+    out = capsys.readouterr().out
+    assert "lowest natural frequencies, motor shafts free [Hz]" in out and "--lock-motors" in out
