@@ -7,7 +7,7 @@ the rows of ``theta``, which give the holding torques.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -34,12 +34,70 @@ class EquilibriumResult:
         Newton iterations used.
     residual : float
         Infinity norm of the free coordinates' force residual [N or N m].
+    model : FlexibleManipulator or None
+        The arm (for :meth:`to_pandas` and :meth:`plot`; not compared).
     """
 
     x: np.ndarray
     u: np.ndarray
     iterations: int
     residual: float
+    model: Any = field(default=None, repr=False, compare=False)
+
+    def _model(self) -> FlexibleManipulator:
+        if self.model is None:
+            raise ValueError("this EquilibriumResult has no model (made by hand): its table and figure need one")
+        return self.model
+
+    def to_pandas(self) -> Any:
+        """The equilibrium as a one-row pandas DataFrame.
+
+        Columns: the coordinates (``model.coordinate_names``; the velocities
+        are zero), the holding torques ``tau1..tauN`` [N m] and the tip
+        deflections ``tip_deflection_1..N`` [m].  Needs pandas.
+
+        Returns
+        -------
+        pandas.DataFrame
+        """
+        from ._optional import require_pandas
+
+        pd = require_pandas("EquilibriumResult.to_pandas()")
+        model = self._model()
+        row = dict(zip(model.coordinate_names, self.x[: model.nq]))
+        row.update({f"tau{j + 1}": u for j, u in enumerate(self.u)})
+        tips = np.asarray(model.tip_deflection(self.x)).ravel()
+        row.update({f"tip_deflection_{j + 1}": w for j, w in enumerate(tips)})
+        return pd.DataFrame([row])
+
+    def plot(self, *, ax: Any = None, fig: Any = None) -> Any:
+        """The deformed arm at the equilibrium in the XY plane [m] (true scale).
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            The Axes to draw into.
+        fig : matplotlib.figure.Figure, optional
+            A figure to add the Axes to (default: a new figure).
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+        """
+        from .plot_axes import panels, returned
+
+        model = self._model()
+        _, axes = panels(1, ax=ax, fig=fig, figsize=(5.0, 5.0))
+        xy = np.asarray(model.centerline(self.x))
+        axes[0].plot(xy[0], xy[1], "-", lw=2, label="arm")
+        tip = np.asarray(model.end_effector(self.x)).ravel()
+        axes[0].plot([tip[0]], [tip[1]], "o", label="end effector")
+        axes[0].set_xlabel("X [m]")
+        axes[0].set_ylabel("Y [m]")
+        axes[0].set_aspect("equal", adjustable="datalim")
+        axes[0].grid(True, alpha=0.3)
+        axes[0].legend(loc="best", fontsize="small")
+        return returned(axes)
 
 
 def static_equilibrium(
@@ -89,7 +147,7 @@ def static_equilibrium(
     if not (np.all(np.isfinite(xe)) and np.all(np.isfinite(u))):
         raise ValueError(f"static_equilibrium: the equilibrium is not finite (deflections or holding torques "
                          f"overflow: gravity = {model.params.gravity!r} is out of any physical range?)")
-    return EquilibriumResult(xe, u, info.iterations, float(info.residual))
+    return EquilibriumResult(xe, u, info.iterations, float(info.residual), model=model)
 
 
 def _solve_free(
