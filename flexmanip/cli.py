@@ -321,12 +321,13 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             matplotlib.use("Agg")
             import matplotlib.pyplot as plt
 
-            axes = res.plot()
-            axes[0].figure.suptitle(f"{_describe_arm(args, params)}\ntorques [N m]: " + ", ".join(
-                f"tau{j + 1} = {f}" for j, f in enumerate(torque.formulas)), fontsize="medium")
+            from .plotting import plot_overview
+
+            fig = plot_overview(res, title=f"{_describe_arm(args, params)}; torques [N m]: " + ", ".join(
+                f"tau{j + 1} = {f}" for j, f in enumerate(torque.formulas)))
             png = os.path.join(args.out, "overview.png")
-            axes[0].figure.savefig(png, dpi=110)
-            plt.close(axes[0].figure)
+            fig.savefig(png, dpi=110)
+            plt.close(fig)
             files.append(png)
     except OSError as exc:
         raise SystemExit(f"flexmanip simulate: cannot write to --out {args.out}: {exc}") from None
