@@ -325,13 +325,17 @@ def callable_(name: str, value: Any, *, signature: str = "", allow_none: bool = 
     Raises
     ------
     TypeError
-        If ``value`` is not callable.
+        If ``value`` is not callable, or is a class (``MyLaw`` for ``MyLaw()``).
     """
     if value is None and allow_none:
         return None
+    want = ("None or " if allow_none else "") + "a callable" + (f" {signature}" if signature else "")
     if not callable(value):
-        want = ("None or " if allow_none else "") + "a callable" + (f" {signature}" if signature else "")
         raise TypeError(f"{name} must be {want}, got {describe(value)}")
+    if isinstance(value, type):
+        # a class is callable, but calling it builds an object: the user meant an instance or a function
+        raise TypeError(f"{name} must be {want}, got the class {value.__name__} itself (an instance of it, "
+                        f"or a function, is what is called)")
     return value
 
 
@@ -565,12 +569,6 @@ def times(name: str, value: Any, *, min_size: int = 2, low: float | None = None,
         k = int(np.argmin(d > 0))
         raise ValueError(f"{name} must be strictly increasing, got {name}[{k}] = {float(tt[k])!r} "
                          f"and {name}[{k + 1}] = {float(tt[k + 1])!r}")
-    if tt.size > 1:
-        span = float(tt[-1] - tt[0])
-        if not np.all(d > 1e-12 * max(span, abs(float(tt[-1])))):
-            k = int(np.argmin(d))
-            raise ValueError(f"{name}: the step {name}[{k + 1}] - {name}[{k}] = {float(d[k])!r} s is below "
-                             f"the resolution of the grid's span ({span:g} s)")
     return tt
 
 

@@ -210,6 +210,7 @@ def _check_controller(controller: Any, ny: int, nu: int) -> tuple[str, int]:
             _v.casadi_function("controller", controller, outputs=[nu, nz], labels_out=("u", "z_dot"))
         return "casadi", nz
     if callable(controller):
+        _v.callable_("controller", controller, signature="k(y, t) -> (nu,)")
         return "python", 0
     raise TypeError(f"controller must be None, a casadi.Function k(y, t) -> u (or (y, t, z) -> (u, z_dot)) or "
                     f"a Python callable k(y, t) -> (nu,), got {type(controller).__name__}")

@@ -900,10 +900,8 @@ def simulate(
     _check_numbers(rtol, atol, max_step, max_num_steps, max_state, max_deflection)
     _check_progress(progress)
     x0 = model.rest_state() if x0 is None else _check_x0(x0, model.nx)
-    if hold not in ("constant", "linear"):
-        raise ValueError(f"hold must be 'constant' or 'linear', got {hold!r}")
-    if chunks is not None and (isinstance(chunks, bool) or not isinstance(chunks, (int, np.integer)) or chunks < 1):
-        raise ValueError(f"chunks must be None or an integer >= 1, got {chunks!r}")
+    hold = _v.choice("hold", hold, ("constant", "linear"))
+    _check_chunks(chunks)
     if isinstance(torque, Motion):
         raise TypeError(f"torque is a prescribed motion ({type(torque).__name__}); "
                         "use flexmanip.simulate_motion(model, t, motion) for prescribed shaft angles")

@@ -320,8 +320,8 @@ class PlanKalmanFilter:
         _v.provides("mpc", mpc, ("model", "x_ref", "A", "B", "optimizer_model"), what="an ocp.MPC")
         self.settings = settings if settings is not None else EstimatorSettings()
         if not isinstance(self.settings, EstimatorSettings):
-            raise TypeError(f"estimator must be None or an ocp.EstimatorSettings, got "
-                            f"{type(self.settings).__name__}")
+            raise TypeError(f"settings (the MPC's estimator=) must be None or an ocp.EstimatorSettings, got "
+                            f"{_v.describe(self.settings)}")
         s, n = self.settings, mpc.model.nu
         if s.tip_links is not None and max(s.tip_links) > n:
             raise ValueError(f"tip_links must be link numbers 1..{n}, got {s.tip_links!r}")

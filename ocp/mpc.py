@@ -774,8 +774,10 @@ class MPC:
         -------
         MPCResidual
         """
-        settle = _v.positive("settle", settle)
-        sps = _v.integer("samples_per_second", samples_per_second, low=10)
+        settle = _v.duration("settle", settle)
+        sps = _v.integer("samples_per_second", samples_per_second, low=10, high=10**6)
+        _v.sample_count("samples_per_second", (self.duration + settle) * sps,
+                        hint="(duration + settle) * samples_per_second")
         end = self.duration + settle
         t = np.linspace(0.0, end, int(math.ceil(end * sps)) + 1)
         run = self.simulate(plant, t, rtol=rtol, atol=atol, max_num_steps=1_000_000, **kwargs)

@@ -295,10 +295,9 @@ class Servo:
         ServoResidual
         """
         settle = _v.duration("settle", settle)
-        if isinstance(samples_per_second, bool) or not isinstance(samples_per_second, (int, np.integer)) \
-                or samples_per_second < 10:
-            raise ValueError(f"samples_per_second must be an integer >= 10, got {samples_per_second!r}")
+        samples_per_second = _v.integer("samples_per_second", samples_per_second, low=10, high=10**6)
         end = self.duration + settle
+        _v.sample_count("samples_per_second", end * samples_per_second, hint="(duration + settle) * samples_per_second")
         t = np.linspace(0.0, end, int(math.ceil(end * samples_per_second)) + 1)
         sim = self.simulate(plant, t, rtol=rtol, atol=atol, max_num_steps=1_000_000, **kwargs)
         return _settle_measure(plant, sim, self.goal, self.duration, end)
