@@ -558,6 +558,8 @@ def sweep(
                 for fut in as_completed(futures):
                     try:
                         row = fut.result()
+                    except _MetricNameError:
+                        raise
                     except Exception as exc:  # noqa: BLE001 - e.g. a worker died or pickling failed
                         i = futures[fut]
                         row = {"case": i, **cases[i], "status": "error",

@@ -182,15 +182,15 @@ class RestToRest:
         nu = model.nu
         self.start = _angles("start", start, nu)
         self.goal = _angles("goal", goal, nu)
-        self.duration = _v.positive("duration", duration)
+        self.duration = _v.duration("duration", duration)
         self.torque_limit = _vec("torque_limit", torque_limit, nu, positive=True)
         self.torque_rate_limit = (None if torque_rate_limit is None
                                   else _vec("torque_rate_limit", torque_rate_limit, nu, positive=True))
         self.tip_deflection_limit = (None if tip_deflection_limit is None
                                      else _vec("tip_deflection_limit", tip_deflection_limit, nu, positive=True))
         self.free_time = _v.boolean("free_time", free_time)
-        self.min_duration = self.duration / 10 if min_duration is None else _v.positive("min_duration", min_duration)
-        self.max_duration = 3 * self.duration if max_duration is None else _v.positive("max_duration", max_duration)
+        self.min_duration = self.duration / 10 if min_duration is None else _v.duration("min_duration", min_duration)
+        self.max_duration = 3 * self.duration if max_duration is None else _v.duration("max_duration", max_duration)
         if self.free_time and not (0 < self.min_duration <= self.duration <= self.max_duration):
             raise ValueError(f"need 0 < min_duration <= duration <= max_duration, got {self.min_duration}, "
                              f"{self.duration}, {self.max_duration}")

@@ -66,7 +66,8 @@ import numpy as np
 
 import flexmanip as fm
 
-from flexmanip._validate import angles as _angles, positive as _positive
+from flexmanip import _validate as _v
+from flexmanip._validate import angles as _angles
 from .baselines import rigid_model
 from .problem import _vec
 from .correction import FullModelCorrection, at_rest, judge
@@ -98,9 +99,7 @@ def smoothstep(order: int) -> np.polynomial.Polynomial:
         ``S^(r)(0) = S^(r)(1) = 0`` for ``r = 1..k`` (``k = 2``: the minimum-jerk
         ``10 s^3 - 15 s^4 + 6 s^5``).
     """
-    if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 0:
-        raise ValueError(f"order must be an integer >= 0, got {order!r}")
-    k = int(order)
+    k = _v.integer("order", order, low=0, high=1000)
     c = np.zeros(2 * k + 2)
     for j in range(k + 1):
         c[k + 1 + j] = comb(k + j, j) * comb(2 * k + 1, k - j) * (-1) ** j
@@ -196,19 +195,17 @@ class SmoothDesign:
     def __init__(self, model: fm.FlexibleManipulator, start: Any, goal: Any, duration: float, *,
                  torque_limit: Any = math.inf, torque_rate_limit: Any = None, order: int = 6,
                  n_basis: int = 6, samples: int = 401) -> None:
-        if not isinstance(model, fm.FlexibleManipulator):
-            raise TypeError(f"model must be a flexmanip.FlexibleManipulator, got {type(model).__name__}")
+        _v.instance("model", model, fm.FlexibleManipulator, what="a flexmanip.FlexibleManipulator")
         nu = model.nu
         self.model = model
         self.start = _angles("start", start, nu)
         self.goal = _angles("goal", goal, nu)
-        self.duration = _positive("duration", duration)
+        self.duration = _v.duration("duration", duration)
         self.torque_limit = _vec("torque_limit", torque_limit, nu, positive=True)
         self.torque_rate_limit = (None if torque_rate_limit is None
                                   else _vec("torque_rate_limit", torque_rate_limit, nu, positive=True))
         for name, v, lo, hi in (("order", order, 2, 8), ("n_basis", n_basis, 0, 40), ("samples", samples, 10, 100_000)):
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not lo <= v <= hi:
-                raise ValueError(f"{name} must be an integer in {lo}..{hi}, got {v!r}")
+            _v.integer(name, v, low=lo, high=hi)
         self.order, self.n_basis, self.samples = int(order), int(n_basis), int(samples)
         self.rigid = rigid_model(model)
         self.u_start = self._holding_torque(self.start)
@@ -310,10 +307,8 @@ class SmoothDesign:
             iterate with its status; after an evaluation error inside IPOPT
             (status ``"Error"``) the plain smoothstep move.
         """
-        if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
-            raise ValueError(f"max_iter must be an integer >= 1, got {max_iter!r}")
-        if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not (tol > 0 and math.isfinite(tol)):
-            raise ValueError(f"tol must be a finite number > 0, got {tol!r}")
+        _v.integer("max_iter", max_iter, low=1)
+        _v.positive("tol", tol)
         b = self._build()
         n_par = self.n_basis * self.model.nu
         opts = {"print_time": False, "ipopt.max_iter": int(max_iter), "ipopt.tol": float(tol),

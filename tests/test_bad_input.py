@@ -215,3 +215,192 @@ def test_state_helpers_and_paper_cases_check_their_arguments():
 def test_sweep_keys_must_be_strings(params):
     with pytest.raises(TypeError, match="keys must be strings"):
         fm.sweep(params, grid={3: [1.0]}, n_workers=1, progress=False)
+
+
+# --------------------------------------------------------------------------
+# the kinds of bad input of the newer entry points (closed loop, servo, MPC, estimator, tables, files)
+# --------------------------------------------------------------------------
+import dataclasses  # noqa: E402
+import types  # noqa: E402
+
+import casadi as ca  # noqa: E402
+
+import ocp  # noqa: E402
+from flexmanip.structural import tolerances  # noqa: E402
+
+T = np.linspace(0.0, 0.004, 3)
+
+
+@pytest.fixture(scope="module")
+def two(params):
+    return fm.FlexibleManipulator(fm.ManipulatorParams.uniform(2, params.links[0], fm.JointParams(), fm.Payload()),
+                                  compile=False)
+
+
+@pytest.fixture(scope="module")
+def move(model):
+    return ocp.unshaped_move(model, [0.0], [0.1], 0.05)
+
+
+def test_numpy_scalars_and_0d_arrays_are_numbers(model, move):
+    assert tolerances(np.array(1e-3)) == tolerances(1e-3)
+    kp, kd = ocp.servo_gains(model, np.array(2.0), np.float32(0.7))
+    assert np.all(kp > 0) and np.all(kd > 0)
+    red = fm.reduce_model(model, 1, rank_tol=np.float32(1e-6))
+    assert red.is_reduced and red.reduction.rank_tol == pytest.approx(1e-6)
+    res = fm.simulate_closed_loop(model, T, lambda y, t: [0.0], rate=np.array(1000.0))
+    assert res.success
+
+
+@pytest.mark.parametrize("value", [True, "50", 1 + 2j, [[50.0]], np.ones((1, 1)), math.nan, -1.0])
+@pytest.mark.parametrize("arg", ["kp", "kd", "torque_limit"])
+def test_servo_gains_and_limits_refuse_impostors(model, move, arg, value):
+    kw = {"kp": 1.0, "kd": 0.1, arg: value}
+    with pytest.raises((TypeError, ValueError), match=arg):
+        ocp.servo(model, move, start=[0.0], goal=[0.1], **kw)
+
+
+@pytest.mark.parametrize("kwargs, word", [
+    ({"bandwidth_hz": 1e160}, "bandwidth_hz"), ({"bandwidth_hz": True}, "bandwidth_hz"),
+    ({"damping": 1j}, "damping"), ({"at": [[0.0]]}, "at"),
+])
+def test_servo_gains_bounds(model, kwargs, word):
+    with pytest.raises((TypeError, ValueError), match=word):
+        ocp.servo_gains(model, **{"bandwidth_hz": 2.0, **kwargs})
+
+
+@pytest.mark.parametrize("kwargs, word", [
+    ({"rate": 1e15}, "rate"), ({"rate": True}, "rate"), ({"rate": 1e6, "t": [0.0, 1e3]}, "rate"),
+    ({"noise": np.full((2, 2), 1e-3)}, "noise"), ({"noise": 1e300}, "noise"), ({"seed": 1.5}, "seed"),
+    ({"torque_limit": [[1.0]]}, "torque_limit"),
+])
+def test_closed_loop_numbers_and_shapes(two, kwargs, word):
+    kw = {"t": T, "controller": lambda y, t: [0.0, 0.0], "rate": 1000.0, **kwargs}
+    with pytest.raises((TypeError, ValueError), match=word):
+        fm.simulate_closed_loop(two, **kw)
+
+
+@pytest.mark.parametrize("returned", [["1", "2"], [1j, 2j], [True, False], [[1.0, 2.0]], [1.0]])
+def test_a_python_law_returning_impostors_is_refused(two, returned):
+    with pytest.raises((TypeError, ValueError), match="controller"):
+        fm.simulate_closed_loop(two, T, lambda y, t: returned, rate=1000.0)
+
+
+def test_casadi_laws_are_checked_by_shape(two):
+    y, t = ca.MX.sym("y", 4), ca.MX.sym("t")
+    row = ca.Function("k", [y, t], [ca.horzcat(y[0], y[1])])
+    with pytest.raises(ValueError, match=r"controller: its output u must be 2x1, got 1x2"):
+        fm.simulate_closed_loop(two, T, row)
+    y22 = ca.MX.sym("y", 2, 2)
+    square = ca.Function("k", [y22, t], [y22[:, 0]])
+    with pytest.raises(ValueError, match=r"controller: its input y must be 4x1, got 2x2"):
+        fm.simulate_closed_loop(two, T, square)
+    with pytest.raises(TypeError, match="controller.*class"):
+        fm.simulate_closed_loop(two, T, ocp.Collocation, rate=1000.0)
+
+
+@pytest.mark.parametrize("duration", [math.nan, -1.0, 0.0, math.inf, "1"])
+def test_moves_handed_in_are_checked(model, move, duration):
+    bad = types.SimpleNamespace(profile=move, duration=duration)
+    with pytest.raises((TypeError, ValueError), match=r"move\.duration"):
+        ocp.servo(model, bad, 1.0, 0.1, start=[0.0], goal=[0.1])
+    with pytest.raises((TypeError, ValueError), match=r"move\.duration"):
+        ocp.MPC(model, bad, start=[0.0], goal=[0.1], torque_limit=100.0)
+    prob = ocp.RestToRest(model, [0.0], [0.1], 0.05, intervals=4, degree=2)
+    broken = type("BrokenSolution", (ocp.OCPSolution,), {"profile": move, "duration": duration, "t": T})
+    sol = broken.__new__(broken)
+    with pytest.raises((TypeError, ValueError), match=r"solution\.duration"):
+        prob.check(sol)
+
+
+def test_objects_of_the_wrong_kind(model, move):
+    prob = ocp.RestToRest(model, [0.0], [0.1], 0.05, intervals=4, degree=2)
+    with pytest.raises(TypeError, match=r"method .*the class Collocation itself; create one"):
+        prob.solve(method=ocp.Collocation)
+    with pytest.raises(TypeError, match="mpc must be an ocp.MPC"):
+        ocp.PlanKalmanFilter("not an MPC")
+    with pytest.raises(TypeError, match="duration"):
+        prob.initial_guess(duration=True)
+
+
+def test_optimizer_model_of_another_arm(model, move, params):
+    other = fm.FlexibleManipulator(params.with_links(EI=100.0), compile=False)
+    red = fm.reduce_model(other, 1)
+    assert red.full_model.nx == model.nx
+    with pytest.raises(ValueError, match="optimizer_model.*another arm"):
+        ocp.MPC(model, move, start=[0.0], goal=[0.1], torque_limit=100.0, optimizer_model=red)
+
+
+def test_contradictory_correction_keywords(model):
+    prob = ocp.RestToRest(model, [0.0], [0.1], 0.05, intervals=4, degree=2)
+    for kw in ({"max_corrections": 3}, {"rest_tolerance": 1e-6}):
+        with pytest.raises(ValueError, match="correct=False"):
+            prob.solve(correct=False, **kw)
+
+
+@pytest.mark.parametrize("kwargs, word", [
+    ({"max_num_steps": 2**70, "integrator": "radau"}, "max_num_steps"),
+    ({"t": [0.0, 1e300], "integrator": "radau"}, "t"),
+    ({"chunks": 2**70}, "chunks"),
+])
+def test_overflow_never_surfaces(model, kwargs, word):
+    with pytest.raises(ValueError, match=word):
+        fm.simulate(model, **{"t": T, **kwargs})
+
+
+def test_estimator_bounds():
+    for kw, word in (({"torque_noise": 1e300}, "torque_noise"), ({"noise": {"theta": 1e300}}, "noise"),
+                     ({"payload_uncertainty": 1e300}, "payload_uncertainty")):
+        with pytest.raises(ValueError, match=word):
+            ocp.EstimatorSettings(**kw)
+
+
+@pytest.mark.parametrize("field, value", [("length", 1e300), ("EI", 1e300), ("mass_per_length", 1e300),
+                                          ("hub_radius", 1e300), ("n_elements", 10**6)])
+def test_huge_link_parameters_name_the_field(field, value):
+    base = {"length": 0.5, "mass_per_length": 1.4, "EI": 270.0}
+    with pytest.raises(ValueError, match=rf"LinkParams\.{field} must be .* <= "):
+        fm.LinkParams(**{**base, field: value})
+
+
+@pytest.mark.parametrize("cls, field", [(fm.JointParams, "stiffness"), (fm.JointParams, "shaft_inertia"),
+                                        (fm.Payload, "mass"), (fm.Payload, "inertia")])
+def test_huge_joint_and_payload_parameters_name_the_field(cls, field):
+    with pytest.raises(ValueError, match=rf"{cls.__name__}\.{field} must be"):
+        cls(**{field: 1e300})
+
+
+def test_every_physical_field_has_a_documented_range():
+    from flexmanip.params import RANGES
+    for cls in (fm.LinkParams, fm.JointParams, fm.Payload):
+        for f in dataclasses.fields(cls):
+            assert f"{cls.__name__}.{f.name}" in RANGES
+            low, high, _ = RANGES[f"{cls.__name__}.{f.name}"]
+            spelled = {f"{high:g}", f"{high:.0e}".replace("e+0", "e").replace("e+", "e")}
+            assert any(s in cls.__doc__ for s in spelled), (cls.__name__, f.name, high)
+    assert "ManipulatorParams.gravity" in RANGES
+
+
+def test_sweep_tables_refuse_clashing_columns(params):
+    with pytest.raises(ValueError, match="keys must be distinct"):
+        fm.SweepTable([], keys=["case"])
+    with pytest.raises(ValueError, match="keys must be distinct"):
+        fm.SweepTable([], keys=["gravity", "gravity"])
+    for name in ("gravity", "case", "status"):
+        with pytest.raises(ValueError, match="metric names"):
+            fm.sweep(params, grid={"gravity": [0.0, 1.0]}, evaluate=lambda c, n=name: {n: 1.0}, n_workers=1)
+
+
+@pytest.mark.parametrize("text, word", [
+    ("t,theta1,theta1_dot,tau1\n0,0,0,0\n0.1,nan,0,0\n", "'theta1'"),
+    ("t,theta1,theta1_dot,tau1\n0,0,0,0\n0.1,0,inf,0\n", "'theta1_dot'"),
+    ("t\n0\n0.1\n", "only"),
+    ("t,tau1\n0,0\n0.1,0\n", "only"),
+    ("t,theta1,theta1_dot,tau1\n0,0,0,0\nnan,0,0,0\n", "'t'"),
+    ("t,theta1,theta1_dot,tau1\n0.1,0,0,0\n0,0,0,0\n", "'t'"),
+])
+def test_csv_results_that_are_not_results(tmp_path, text, word):
+    path = tmp_path / "r.csv"
+    path.write_text(text)
+    with pytest.raises(fm.ResultFileError, match=word):
+        fm.SimulationResult.load(path)
