@@ -142,3 +142,98 @@ def test_check_options():
         v.check_options("options", [("a", 1)], ["a"])
     with pytest.raises(TypeError, match="option names must be strings"):
         v.check_options("options", {1: 2}, ["a"])
+
+
+# --------------------------------------------------------------------------
+# per-joint values, bounds, objects handed in
+# --------------------------------------------------------------------------
+def test_per_joint_broadcasts_scalars_and_never_flattens():
+    assert v.per_joint("kp", np.float32(2.0), 2).tolist() == [2.0, 2.0]
+    assert v.per_joint("kp", np.array(3.0), 2).tolist() == [3.0, 3.0]
+    for bad, exc in (([[50, 20]], ValueError), (np.ones((2, 1)), ValueError), (True, TypeError),
+                     ("50", TypeError), (1 + 2j, TypeError), ([1.0, "2"], TypeError), (-1.0, ValueError),
+                     (math.inf, ValueError), (math.nan, ValueError)):
+        with pytest.raises(exc, match="^kp must"):
+            v.per_joint("kp", bad, 2)
+    assert v.per_joint("limit", math.inf, 1, low_inclusive=False, allow_inf=True)[0] == math.inf
+    with pytest.raises(ValueError, match="kp must be .*<= 10"):
+        v.per_joint("kp", 11.0, 2, high=10.0)
+
+
+def test_times_and_durations_have_upper_bounds():
+    with pytest.raises(ValueError, match=r"t must be <= 1e\+09"):
+        v.times("t", [0.0, 1e300])
+    assert v.duration("T", np.array(2.0)) == 2.0
+    assert v.duration("T", None, allow_none=True) is None
+    for bad in (1e300, 0.0, -1.0, math.nan):
+        with pytest.raises(ValueError, match="^T must be"):
+            v.duration("T", bad)
+    with pytest.raises(ValueError, match="rate implies 1e\\+15 samples"):
+        v.sample_count("rate", 1e15)
+    assert v.sample_count("rate", 10.2) == 11
+
+
+def test_angles():
+    assert v.angles("goal", [0.1, np.float32(0.2)], 2).shape == (2,)
+    for bad in ([0.1], [[0.1, 0.2]], [1e300, 0.0], [math.nan, 0.0], "ab"):
+        with pytest.raises((TypeError, ValueError), match="^goal must"):
+            v.angles("goal", bad, 2)
+
+
+def test_casadi_function_shapes():
+    import casadi as ca
+    y, t = ca.MX.sym("y", 4), ca.MX.sym("t")
+    good = ca.Function("k", [y, t], [y[:2]])
+    assert v.casadi_function("law", good, inputs=[(4,), (4, 1)], outputs=[2]) is good
+    with pytest.raises(ValueError, match="law: its output u must be 3x1, got 2x1"):
+        v.casadi_function("law", good, inputs=[(4, 1)], outputs=[3], labels_out=("u",))
+    row = ca.Function("k", [y, t], [ca.horzcat(y[0], y[1])])
+    with pytest.raises(ValueError, match="output 0 must be 2x1, got 1x2"):
+        v.casadi_function("law", row, outputs=[2])
+    with pytest.raises(ValueError, match="with 1 or 3 inputs is needed, got 2"):
+        v.casadi_function("law", good, inputs=[(4,), (4, 1, None)])
+    with pytest.raises(TypeError, match="law must be a casadi.Function"):
+        v.casadi_function("law", lambda y: y)
+
+
+def test_instances_not_classes_and_callables():
+    class Base:
+        pass
+
+    class Child(Base):
+        pass
+
+    assert v.instance_not_class("method", Child(), Base)
+    with pytest.raises(TypeError, match=r"the class Child itself; create one: Child\(\)"):
+        v.instance_not_class("method", Child, Base)
+    with pytest.raises(TypeError, match="the class Child itself"):
+        v.instance("method", Child, Base)
+    with pytest.raises(TypeError, match="controller must be a callable.*the class Child itself"):
+        v.callable_("controller", Child)
+    assert v.callable_("f", len) is len
+
+
+def test_move_like_and_provides():
+    import types
+    good = types.SimpleNamespace(profile=lambda t: [0.0], duration=np.float64(1.5))
+    assert v.move_like("move", good) == 1.5
+    for d, exc in ((math.nan, ValueError), (-1.0, ValueError), (math.inf, ValueError), ("1", TypeError),
+                   (True, TypeError)):
+        with pytest.raises(exc, match=r"move\.duration must be"):
+            v.move_like("move", types.SimpleNamespace(profile=good.profile, duration=d))
+    with pytest.raises(TypeError, match=r"move must have a \.profile"):
+        v.move_like("move", types.SimpleNamespace(duration=1.0))
+    with pytest.raises(TypeError, match="mpc must be an MPC.*it has no x_ref"):
+        v.provides("mpc", "not an MPC", ("x_ref",), what="an MPC")
+
+
+def test_same_arm():
+    import types
+    arm = types.SimpleNamespace(nx=4, nu=1, state_names=["a", "b", "a_dot", "b_dot"], params=1)
+    assert v.same_arm("m", types.SimpleNamespace(**vars(arm)), arm)
+    for change, word in (({"nu": 2}, "nu = 2"), ({"nx": 6}, "nx = 6"), ({"params": 2}, "another arm"),
+                         ({"state_names": ["a", "c", "a_dot", "c_dot"]}, "another arm")):
+        with pytest.raises(ValueError, match=word):
+            v.same_arm("m", types.SimpleNamespace(**{**vars(arm), **change}), arm)
+    with pytest.raises(TypeError, match="m must be a model"):
+        v.same_arm("m", "arm", arm)
