@@ -360,3 +360,68 @@ def test_hostile_value_gives_a_clear_error(qualname, arg, data):
             assert _named(str(exc), arg), f"{qualname}({arg}={value!r}): the message does not name {arg}: {exc}"
             return
     assert getattr(out, "success", True) is False, f"{qualname}({arg}={value!r}) was accepted silently: {out!r}"
+
+
+# --------------------------------------------------------------------------
+# a new public function of these modules must join ENTRY_POINTS (or say here why not)
+# --------------------------------------------------------------------------
+WALKED_MODULES = ("flexmanip.closed_loop", "flexmanip.validity", "flexmanip.structural", "ocp.servo",
+                  "ocp.estimator", "ocp.mpc", "ocp.baselines")
+
+#: public callables of WALKED_MODULES that are not entry points here, with the reason (the list shrinks)
+NOT_WALKED = {
+    "flexmanip.closed_loop.measurement": "outputs: tests/test_closed_loop.py; model: tests/test_hostile_input.py",
+    "flexmanip.validity.assess": "takes a SimulationResult built by the package (tests/test_validity.py)",
+    "flexmanip.validity.Validity": "a result record built by assess",
+    "flexmanip.structural.amplification": "internal-facing analysis of the Radau stage (tests/test_structural_integrator.py)",
+    "flexmanip.structural.library": "compiled-library cache, no user numbers",
+    "flexmanip.structural.integrate": "the integrator's core, called by simulate (whose arguments are walked)",
+    "ocp.servo.Servo": "built by ocp.servo (walked), not by users",
+    "ocp.servo.ServoResidual": "a result record",
+    "ocp.mpc.MPCRun": "a result record", "ocp.mpc.MPCResidual": "a result record",
+    "ocp.mpc.MPC.augmented": "a static helper of the MPC's QP, matrices from the MPC itself",
+    "ocp.mpc.MPC.correction": "called by the MPC's own loop; not yet walked",
+    "ocp.mpc.MPC.output_feedback": "called by the MPC's own loop; not yet walked",
+    "ocp.mpc.MPC.simulate": "not yet walked (tests/test_mpc.py, tests/test_kwargs.py)",
+    "ocp.mpc.MPC.residual": "not yet walked (tests/test_mpc.py, tests/test_kwargs.py)",
+    "ocp.estimator.EstimatorSettings.std": "name: a choice among the outputs, tests/test_estimator.py",
+    "ocp.estimator.PlanKalmanFilter.initial_covariance": "not yet walked (tests/test_estimator.py)",
+    "ocp.estimator.PlanKalmanFilter.reset": "not yet walked (tests/test_estimator.py)",
+    "ocp.estimator.PlanKalmanFilter.predict": "not yet walked (tests/test_estimator.py)",
+    "ocp.estimator.PlanKalmanFilter.update": "not yet walked (tests/test_estimator.py)",
+    "ocp.baselines.minimum_jerk": "tests/test_hostile_input.py", "ocp.baselines.rigid_model": "tests/test_hostile_input.py",
+    "ocp.baselines.rigid_inverse_dynamics": "tests/test_hostile_input.py",
+    "ocp.baselines.Shaper": "tests/test_hostile_input.py", "ocp.baselines.Shaper.residual_vibration": "tests/test_shapers.py",
+    "ocp.baselines.shaped_move": "tests/test_hostile_input.py",
+    "ocp.baselines.first_flexible_mode": "tests/test_hostile_input.py",
+}
+
+
+def _public_callables_with_arguments() -> set[str]:
+    import importlib
+    found = set()
+    for mn in WALKED_MODULES:
+        mod = importlib.import_module(mn)
+        for name in getattr(mod, "__all__", []):
+            obj = getattr(mod, name)
+            if getattr(obj, "__module__", None) != mn:
+                continue
+            members = [(name, obj)]
+            if inspect.isclass(obj):
+                members += [(f"{name}.{k}", getattr(f, "__func__", f)) for k, f in vars(obj).items()
+                            if not k.startswith("_") and inspect.isfunction(getattr(f, "__func__", f))]
+            for qual, f in members:
+                try:
+                    if _arguments(f):
+                        found.add(f"{mn}.{qual}")
+                except (TypeError, ValueError):
+                    continue
+    return found
+
+
+def test_every_public_function_is_walked_or_excused():
+    found = _public_callables_with_arguments()
+    missing = sorted(found - set(FUNCTIONS) - set(NOT_WALKED))
+    assert not missing, f"public functions with arguments and no hostile-input walk: {missing}"
+    stale = sorted(set(NOT_WALKED) - found)
+    assert not stale, f"NOT_WALKED names functions that no longer exist: {stale}"
