@@ -199,15 +199,18 @@ def _check_controller(controller: Any, ny: int, nu: int) -> tuple[str, int]:
     if controller is None:
         return "none", 0
     if isinstance(controller, ca.Function):
+        y_text = f"y ({ny} measured values: N per output name, nx for 'state')"
         _v.casadi_function("controller", controller, inputs=[(ny,), (ny, 1), (ny, 1, None)],
-                           outputs=[nu], labels_in=("y", "t", "z"), labels_out=("u", "z_dot"))
+                           outputs=[nu], labels_in=(y_text, "t", "z"),
+                           labels_out=(f"u (the model has nu = {nu})", "z_dot"))
         nz = 0
         if controller.n_in() == 3:
             nz = controller.numel_in(2)
             if controller.n_out() < 2:
                 raise ValueError(f"controller: a law with states (inputs (y, t, z), z of {nz} entries) must "
                                  f"have a second output z_dot of {nz} entries")
-            _v.casadi_function("controller", controller, outputs=[nu, nz], labels_out=("u", "z_dot"))
+            _v.casadi_function("controller", controller, outputs=[nu, nz],
+                               labels_out=(f"u (the model has nu = {nu})", f"z_dot (as z, {nz} entries)"))
         return "casadi", nz
     if callable(controller):
         _v.callable_("controller", controller, signature="k(y, t) -> (nu,)")
@@ -554,7 +557,7 @@ def _evaluate_law(controller: Any, kind: str, y: np.ndarray, t: float, nu: int) 
         raw = controller(y.copy(), float(t))
         shapes = [(nu,), ()] if nu == 1 else [(nu,)]
         out = _v.real_array(f"controller(y, t) at t = {t:.6g} s", raw, shapes, finite=False,
-                            allow_nan=True, shape_text=f"({nu},) (one torque per joint)").reshape(nu)
+                            allow_nan=True, shape_text=f"({nu},) ({nu} torques, one per joint)").reshape(nu)
     if not np.all(np.isfinite(out)):
         return f"controller output is not finite ({out}) at t = {t:.6g} s"
     return out

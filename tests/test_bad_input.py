@@ -289,11 +289,11 @@ def test_a_python_law_returning_impostors_is_refused(two, returned):
 def test_casadi_laws_are_checked_by_shape(two):
     y, t = ca.MX.sym("y", 4), ca.MX.sym("t")
     row = ca.Function("k", [y, t], [ca.horzcat(y[0], y[1])])
-    with pytest.raises(ValueError, match=r"controller: its output u must be 2x1, got 1x2"):
+    with pytest.raises(ValueError, match=r"controller: its output u .*must be 2x1, got 1x2"):
         fm.simulate_closed_loop(two, T, row)
     y22 = ca.MX.sym("y", 2, 2)
     square = ca.Function("k", [y22, t], [y22[:, 0]])
-    with pytest.raises(ValueError, match=r"controller: its input y must be 4x1, got 2x2"):
+    with pytest.raises(ValueError, match=r"controller: its input y .*must be 4x1, got 2x2"):
         fm.simulate_closed_loop(two, T, square)
     with pytest.raises(TypeError, match="controller.*class"):
         fm.simulate_closed_loop(two, T, ocp.Collocation, rate=1000.0)
