@@ -142,7 +142,7 @@ def _check_x0(x0: Any, n: int, name: str = "x0") -> np.ndarray:
 
 def _check_numbers(rtol: Any, atol: Any, max_step: Any, max_num_steps: Any,
                    max_state: Any, max_deflection: Any) -> None:
-    _v.positive("rtol", rtol)
+    _v.real("rtol", rtol, low=0.0, low_inclusive=False, high=1.0)      # a relative error above 1 is none
     _v.positive("atol", atol)
     if max_step is not None:
         _v.positive("max_step", max_step, allow_inf=True)

@@ -320,8 +320,8 @@ def test_gravity_holding_torques(arm):
 def test_bad_input(arm, limited_problem):
     with pytest.raises(TypeError, match="model"):
         SmoothDesign("arm", START, GOAL, T)
-    for order in (1, 9, True, 2.0):
-        with pytest.raises(ValueError, match="order"):
+    for order, exc in ((1, ValueError), (9, ValueError), (True, TypeError), (2.0, TypeError)):
+        with pytest.raises(exc, match="order"):
             SmoothDesign(arm, START, GOAL, T, order=order)
     with pytest.raises(ValueError, match="n_basis"):
         SmoothDesign(arm, START, GOAL, T, n_basis=-1)
