@@ -1,4 +1,9 @@
-"""Make the analytic references in tests/references.py importable; shared fixtures."""
+"""Make the analytic references in tests/references.py importable; shared fixtures; slow notebooks.
+
+The notebooks run as tests too (nbmake, pyproject.toml).  Those that are long studies are marked
+slow here (a notebook cannot carry a pytest mark); ``python -m pytest -m slow`` runs them, and the
+docs build executes every notebook anyway.
+"""
 
 import dataclasses
 import math
@@ -8,6 +13,15 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
+
+#: notebooks (by file name) that run as slow tests: closed-loop studies with many MPC runs
+SLOW_NOTEBOOKS = {"04_closed_loop.ipynb"}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if Path(str(item.fspath)).name in SLOW_NOTEBOOKS:
+            item.add_marker(pytest.mark.slow)
 
 
 @pytest.fixture(scope="session")

@@ -285,6 +285,7 @@ def gravity_arms(one_link_arm):
     return fm.FlexibleManipulator(p), fm.FlexibleManipulator(heavy)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("plant_index", [0, 1], ids=["nominal", "1.3x payload"])
 def test_under_gravity_integral_action_ends_on_the_goal(gravity_arms, plant_index):
     """Under gravity the arm must hold the goal with its own holding torque (``fm.static_equilibrium``).

@@ -420,6 +420,7 @@ def test_cli_optimize_writes_csv_plot_and_report(small_model, tmp_path):
     assert rc == 1 and "NOT at rest" in (out / "report.txt").read_text()
 
 
+@pytest.mark.slow
 def test_cli_optimize_smooth_method(small_model, tmp_path):
     rc, out = _optimize(small_model, tmp_path, "--method", "smooth", "--smooth-order", "4", "--refine-tol", "1e-8")
     assert rc == 0
@@ -431,6 +432,7 @@ def test_cli_optimize_smooth_method(small_model, tmp_path):
     with pytest.raises(SystemExit):                    # argparse: not a positive number
         _optimize(small_model, tmp_path, "--method", "smooth", "--refine-tol", "0")
 
+@pytest.mark.slow
 def test_robust_profile_beats_nominal_off_nominal(small_model, small_solution):
     """One torque for payloads 0.4/0.5/0.6 kg: off nominal it leaves less vibration than the nominal OCP."""
     rob = ocp.robust_rest_to_rest(small_model, START, GOAL, T, intervals=40, torque_limit=20.0, degree=6,

@@ -86,6 +86,7 @@ def test_refine_bad_input(arm, problem, solved):
         ocp.refine(free, solved)
 
 
+@pytest.mark.slow
 def test_refine_with_a_second_payload(arm, problem, solved):
     """``also``: one torque, two payloads; both arms' terminal vibration is removed."""
     heavy = fm.FlexibleManipulator(dataclasses.replace(

@@ -245,6 +245,7 @@ def test_residual_vibration_falls_with_order(residual):
     assert residual[6].residual_energy < 1e-4 * residual[2].residual_energy   # measured 7.4e-8
 
 
+@pytest.mark.slow
 def test_payload_robustness_against_zvd(arm, plain, residual):
     """One torque, payloads 0.8-1.2x: the order-6 move's worst residual is below a fifth of ZVD's.
 
@@ -270,7 +271,7 @@ def test_payload_robustness_against_zvd(arm, plain, residual):
 
 # ----------------------------------------------------------------------------------------------
 # 8. refine on the full model
-@pytest.mark.parametrize("samples", [101, 401])
+@pytest.mark.parametrize("samples", [101, pytest.param(401, marks=pytest.mark.slow)])
 def test_refine_a_smooth_move(arm, samples):
     """ocp.refine removes the rigid/flexible mismatch (shaft drift) and the vibration left.
 
