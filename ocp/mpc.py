@@ -1,119 +1,29 @@
 """Model-predictive control about a planned move, on the flexible optimiser model.
 
-:class:`MPC` runs a planned move (any move the package makes, by default the
-optimised ``RestToRest`` move) in closed loop on the full model.  At every
-controller sample ``t_k`` it measures the plant's state, maps it to the
-optimiser model's coordinates, and solves a tracking problem over a receding
-horizon of ``H`` samples::
-
-    min  sum_j (dx_j' Q dx_j + du_j' R du_j) + dx_H' P dx_H
-    s.t. dx_{j+1} = A_{k+j} dx_j + B_{k+j} du_j,   dx_0 = project(x(t_k)) - x_ref(t_k),
-         |u_ff(t_{k+j}) + du_j| <= torque_limit,
-
-then applies ``u_ff(t) + du_0`` until the next sample (zero-order hold of the
-correction; the feed-forward stays continuous).  ``x_ref`` is the nominal
-full model's own response to the move, projected on the optimiser model
-(:meth:`flexmanip.ReducedManipulator.project`), and the goal at rest after the
-move; ``A_k, B_k`` are the optimiser model's dynamics linearised about the
-reference and discretised exactly for the hold (matrix exponential), all
-computed once when the controller is built.  So on the nominal arm the
-controller sees no error and leaves the planned move alone, and on an
-off-nominal arm it corrects the drift *and* the vibration it can see.
-
-Why it is built this way
-------------------------
-* **Linear time-varying tracking, not a nonlinear re-plan.**  The move is
-  already optimal on the nominal arm; what is left is a perturbation, and the
-  linearisation about the plan is exact to first order in it.  The QP per
-  step is then small (optimiser model: 8 states and 2 torques on the paper
-  arm) and has the stage-wise structure of an optimal-control problem, which
-  is what fatrop's Riccati recursion is for.  acados' real-time iteration
-  makes the same trade (one QP per sample about a trajectory).
-* **Energy weights.**  ``Q = h diag(e K + k_theta, e M)`` at the goal
-  (stiffness and mass matrices of the optimiser model; ``e`` =
-  ``energy_weight``, ``k_theta`` = ``angle_weight`` on the shaft angles, which
-  have no stiffness): ``dx' Q dx`` is twice the mechanical energy of the
-  deviation plus a virtual servo spring, a scale-free measure of the
-  vibration.  ``P`` solves the discrete Riccati equation at the goal, so the
-  tail beyond the horizon is costed as by the infinite-horizon regulator.
-  Only the ratio of the two weights to ``torque_weight`` matters much; the
-  defaults trade vibration against the end-effector error (measured, paper
-  arm, optimised move, 1.2x payload, peak tip-2 residual / end-effector
-  error after the 1 s window: angle weight 3e4 with energy weight 1e2: 6.7e-6 /
-  6e-9 m; 1e3 (default): 2.7e-6 / 8.8e-6 m; 1e4: 1.5e-6 / 2.7e-4 m).
-* **Controller rate.**  The first flexible modes of the paper arm are near 50
-  Hz.  A zero-order hold samples a mode of frequency ``f`` at ``rate`` as the
-  rotation ``2 pi f / rate`` per sample: at 100 Hz the 50 Hz pair rotates by
-  almost ``pi`` per sample and is nearly uncontrollable (an undamped pair
-  sampled at exactly ``pi`` has the transition matrix ``-I`` and one input
-  direction), so the default rate is 250 Hz (1.26 rad per sample).
-* **Fall-back.**  A step whose QP fails (not converged, or an error) applies
-  the next correction of the last good plan (zero once that plan is used up),
-  and it is recorded in :attr:`MPCRun.fallback_steps`.
-
-Known limits (measured)
------------------------
-* **Spillover at rest.**  The paper arm's model is undamped.  Without the
-  rate penalty (``rate_weight=0``) the loop linearised at rest at the goal
-  grows: spectral radius per sample (250 Hz, state feedback) 1.0005 on the
-  nominal arm, 1.012 at 0.8x and 1.0015 at 1.2x payload
-  (``benchmarks/mpc_estimator.py --radius``).  The growing eigenvector is the
-  full model's 163 Hz mode, which the optimiser model leaves out, folded to
-  86 Hz by the sampling: the projection of the measured state sees it
-  (observation spillover) and the corrections excite it (control
-  spillover); at 0.8x it e-folds in 0.35 s.  Penalising the change of the
-  correction from sample to sample keeps the corrections out of that band:
-  with the default ``rate_weight`` 0.1 the radius is 1.0002 / 1.0000 /
-  1.0000 (0.8x / 1x / 1.2x; the largest, 1.00015, e-folds in 27 s, which any
-  structural damping of the real arm outweighs), at the cost of a little
-  vibration in the settle window (optimised move, peak tip-2 residual at
-  0.8x / 1.2x: 2.9e-6 / 3.9e-6 m, against 2.1e-6 / 2.7e-6 m with 0).
-  Projecting out the full model's unmodelled modes at the goal, tried
-  too, makes only the nominal loop neutral.  With the estimator the radius
-  is 1.0019 / 1.0000 / 1.0099: that loop still grows off-nominal
-  (:mod:`ocp.estimator`).
-* **Integral action is off by default.**  After the move the QP is
-  linearised about the goal's holding torque, while the feed-forward holds
-  the move's last torque.  Under gravity, for a move whose last torque is
-  not exactly the plant's holding torque (the unshaped move's rigid-arm
-  torque; any move on an arm with a payload error), the difference stays as
-  an offset.  ``MPCSettings(integral_time=...)`` removes it the standard
-  way: the QP's state carries the integral ``xi`` of the shaft-angle error
-  (``xi_{j+1} = xi_j + h dtheta_j``, cost ``h angle_weight / integral_time^2
-  |xi|^2``, in the Riccati terminal cost too); the controller keeps ``xi``
-  from sample to sample and freezes it while the drive saturates
-  (conditional integration, no wind-up).  Measured on the one-link test arm
-  at g = 9.81, unshaped move, 2 s after it (one-off runs; ``tests/test_mpc.py``
-  checks it 1.5 s after): nominal
-  payload 7.4e-5 rad / 4.1e-5 m off without it, 2e-7 rad / 2.6e-8 m with
-  0.2 s; 1.3x payload 5.0e-3 rad / 2.8e-3 m, and 1.7e-7 rad / 3.3e-8 m.
-  It is not on by default because it degrades the filtered loop at rest on
-  the paper arm (``benchmarks/mpc_estimator.py --radius "" --integral-time
-  T``, spectral radius at 0.8x / 1x / 1.2x: without 1.0019 / 1.0000 /
-  1.0099; 0.2 s 1.0021 / 1.0000 / 1.0108; 0.5 s 1.0020 / 1.0000 /
-  1.0103); with state feedback the radius is unchanged (1.0002 / 1.0000 /
-  1.0000), but on the horizontal reference problem, which has no offset to
-  remove, the integral only costs: optimised move, state feedback, 0.2 s
-  (``benchmarks/mpc_estimator.py --loops state --payloads 0.8 1.2
-  --integral-time 0.2``, load 0.9-1.0), peak tip-2 residual / end-effector
-  error at 0.8x 7.2e-6 / 5.5e-5 m and at 1.2x 1.0e-5 / 4.3e-5 m, against
-  2.9e-6 / 1.8e-5 and 3.9e-6 / 1.4e-5 m without (a one-off variant that
-  integrated only after the move: 4.4e-6 / 2.7e-5 and 5.8e-6 / 2.1e-5 m).
-
-The solve time of every step (the QP alone, and the whole controller call:
-projection, data, solve) is recorded in :class:`MPCRun`.  By default the
-state is fed back (``outputs=("state",)`` of
-:func:`flexmanip.simulate_closed_loop`), optionally with measurement noise.
-With ``estimator=ocp.EstimatorSettings()`` the shaft encoders and tip gauges
-are measured instead and a Kalman filter about the plan
-(:class:`ocp.PlanKalmanFilter`, :mod:`ocp.estimator`) gives the QP its
-starting deviation (:meth:`MPC.output_feedback`).
+:class:`MPC` runs a planned move (by default the optimised ``RestToRest`` move)
+in closed loop on the full model.  At each controller sample it measures the
+plant (or filters its outputs, :mod:`ocp.estimator`), maps the state to the
+optimiser model and solves a tracking QP over a receding horizon about the
+plan: linear time-varying (``kind="ltv"``, the default) or re-linearised about
+the shifted previous solution by one Gauss-Newton step (real-time iteration,
+``kind="rti"``, :mod:`ocp.rti`).  The correction is added to the feed-forward
+and held until the next sample; with ``delay=d`` it is applied ``d`` samples
+after the sample it was computed from, and the prediction propagates the
+corrections already committed.  The weights are energy weights (twice the
+deviation's mechanical energy plus a virtual servo spring on the shaft angles);
+the terminal cost solves the discrete Riccati equation at the goal, so the
+tail is costed as by the infinite-horizon regulator; a rate penalty keeps the
+corrections out of the band of the modes the optimiser model leaves out.  The
+LTV QP is condensed with its data precomputed (:mod:`ocp.mpc_qp`), so a step
+is one dense active-set QP; ``benchmarks/mpc_realtime.py`` measures the step
+times against the sample period and the solvers against each other.
 """
 
 from __future__ import annotations
 
 import math
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -124,15 +34,19 @@ import scipy.linalg
 import flexmanip as fm
 from flexmanip import _validate as _v
 from flexmanip.linearize import _functions as _model_derivatives
+from flexmanip.plot_axes import panels, returned
 
 from .baselines import _angles
+from .controller import ClosedLoopResidual, Controller, check_plant, end_blend, move_profile, run_times, \
+    step_time_summary
 from .estimator import EstimatorSettings, PlanKalmanFilter
+from .mpc_qp import QP_SOLVERS, CondensedQP
 from .optimizer_model import default_optimizer_model
-from .servo import ServoResidual, _move_profile, _settle_measure, _end_blend
+from .servo import _settle_measure
 
 __all__ = ["MPC", "MPCResidual", "MPCRun", "MPCSettings"]
 
-_QP_SOLVERS = ("fatrop", "ipopt")
+_KINDS = ("ltv",)
 
 
 @dataclass(frozen=True)
@@ -143,11 +57,25 @@ class MPCSettings:
     ----------
     rate : float
         Controller rate [Hz] (50 to 1e5).  The correction is held between samples;
-        keep ``2 * f_mode / rate`` away from 1 for the modes to be steered
-        (module docstring).  Default 250 Hz.
+        keep ``2 * f_mode / rate`` away from 1 for the modes to be steered (a mode
+        sampled at half a turn per sample is nearly uncontrollable).  Default 250 Hz.
     horizon : float
         Prediction horizon [s] (> 0, 1 to 1000 samples).  Default 0.1 s,
         five periods of the paper arm's first modes.
+    delay : int
+        Computational delay in samples (>= 0): the correction computed from
+        sample ``j`` is applied at sample ``j + delay`` (held over that
+        sample), and the prediction starts from the state at ``j`` propagated
+        through the corrections already committed.  Default 0.
+    control_points : int
+        Number of decision blocks over the horizon (>= 1): the corrections are
+        held over ``ceil(horizon samples / control_points)`` samples each (move
+        blocking), so a fast rate keeps a small QP.  Default 25 (one sample per
+        block at the default rate and horizon).
+    kind : {"ltv", "rti"}
+        ``"ltv"``: linear time-varying about the plan (precomputed, condensed QP).
+        ``"rti"``: real-time iteration, one Gauss-Newton step per sample on the
+        optimiser model, re-linearised about the shifted previous solution.
     energy_weight : float
         Weight of the deviation's mechanical energy in ``Q`` (dimensionless,
         >= 0): ``dx' Q dx = h (energy_weight dx' diag(K, M) dx + angle_weight
@@ -159,43 +87,56 @@ class MPCSettings:
         Weight ``R`` of the torque correction [J/(N m)^2] per sample (> 0).
     rate_weight : float
         Weight of the change of the correction from one sample to the next
-        [J/(N m)^2] (>= 0).  It keeps the corrections from exciting the
-        modes the optimiser model leaves out (module docstring: with 0 the
-        loop at rest grows by up to 1.2 % per sample off-nominal, with 0.1 by
-        0.015 %).
+        [J/(N m)^2] (>= 0); it keeps the corrections from exciting the modes
+        the optimiser model leaves out.
     integral_time : float or None
         Integral action (offset-free tracking): the QP carries the integral
         of the shaft-angle error, weighted ``angle_weight / integral_time^2``
         [s] (> 0, needs ``angle_weight`` > 0); None: no integral action.
-    solver : {"fatrop", "ipopt"}
-        Solver of the QP (both through CasADi's ``nlpsol``).
+    qp_solver : {"daqp", "qpoases", "qrqp"}
+        Dense QP solver (through ``casadi.conic``).  Default DAQP, the fastest
+        measured (``benchmarks/mpc_realtime.py``).
     max_iter : int
         Iteration limit of the QP solver (>= 1).
     tol : float
         Tolerance of the QP solver (> 0).
+    solver : str, optional
+        Deprecated: the old NLP solver of the QP ("fatrop", "ipopt"); use ``qp_solver``.
     """
 
     rate: float = 250.0
     horizon: float = 0.1
+    delay: int = 0
+    control_points: int = 25
+    kind: str = "ltv"
     energy_weight: float = 1e3
     angle_weight: float = 3e4
     torque_weight: float = 1e-4
     rate_weight: float = 0.1
     integral_time: float | None = None
-    solver: str = "fatrop"
-    max_iter: int = 50
-    tol: float = 1e-8
+    qp_solver: str = "daqp"
+    max_iter: int = 1000
+    tol: float = 1e-10
+    solver: str | None = None
 
     def __post_init__(self) -> None:
+        if self.solver is not None:
+            _v.choice("solver", self.solver, ("fatrop", "ipopt"))
+            warnings.warn("MPCSettings(solver=...) is deprecated: the QP is now solved by a dense QP solver; "
+                          "use MPCSettings(qp_solver='daqp' | 'qpoases' | 'qrqp')", DeprecationWarning,
+                          stacklevel=3)
         clean = {"rate": _v.real("rate", self.rate, low=50.0, high=1e5),
                  "horizon": _v.positive("horizon", self.horizon),
+                 "delay": _v.integer("delay", self.delay, low=0, high=100),
+                 "control_points": _v.integer("control_points", self.control_points, low=1, high=1000),
+                 "kind": _v.choice("kind", self.kind, _KINDS),
                  "energy_weight": _v.real("energy_weight", self.energy_weight, low=0.0),
                  "angle_weight": _v.real("angle_weight", self.angle_weight, low=0.0),
                  "torque_weight": _v.positive("torque_weight", self.torque_weight),
                  "rate_weight": _v.real("rate_weight", self.rate_weight, low=0.0),
                  "integral_time": (None if self.integral_time is None
                                    else _v.positive("integral_time", self.integral_time)),
-                 "solver": _v.choice("solver", self.solver, _QP_SOLVERS),
+                 "qp_solver": _v.choice("qp_solver", self.qp_solver, QP_SOLVERS),
                  "max_iter": _v.integer("max_iter", self.max_iter, low=1),
                  "tol": _v.positive("tol", self.tol)}
         for name, value in clean.items():               # frozen: store the checked values (no numpy scalars)
@@ -211,6 +152,11 @@ class MPCSettings:
             raise ValueError("energy_weight and angle_weight are both 0: the controller would not act; "
                              "give at least one > 0")
 
+    @property
+    def period(self) -> float:
+        """The sample period ``1 / rate`` [s] (a step's deadline)."""
+        return 1.0 / self.rate
+
 
 @dataclass
 class MPCRun:
@@ -225,7 +171,7 @@ class MPCRun:
     solve_times : numpy.ndarray
         Wall time of each step's QP solve [s].
     step_times : numpy.ndarray
-        Wall time of each whole controller call (projection, data, solve) [s].
+        Wall time of each whole controller call (projection or estimate, QP data, solve) [s].
     iterations : numpy.ndarray
         QP solver iterations per step.
     fallback_steps : list of int
@@ -234,8 +180,11 @@ class MPCRun:
         The solver's status at each fall-back step.
     estimates : numpy.ndarray or None
         With an estimator: the estimated deviation from the reference at each
-        sample (``(n, nx_r)``, optimiser-model coordinates; the estimated
-        state is ``x_ref[k] + estimates[k]``).  None under state feedback.
+        sample (``(n, nx_r)``, optimiser-model coordinates).  None under state feedback.
+    corrections : numpy.ndarray or None
+        The correction applied at each sample ``(n, nu)`` [N m] (computed ``delay`` samples before).
+    period : float
+        The sample period [s], each step's deadline.
     """
 
     simulation: Any = field(repr=False)
@@ -246,46 +195,89 @@ class MPCRun:
     fallback_steps: list = field(default_factory=list)
     messages: list = field(default_factory=list)
     estimates: Any = None
+    corrections: Any = None
+    period: float = math.nan
 
     @property
     def success(self) -> bool:
         """The plant's run reached its end (fall-backs are reported, not failures)."""
         return bool(self.simulation.success)
 
+    @property
+    def deadline_misses(self) -> int:
+        """Number of controller calls that took longer than the sample period."""
+        return int(np.count_nonzero(np.asarray(self.step_times) > self.period))
+
     def timing(self) -> dict:
-        """Median, 99th percentile and maximum of the QP solve time [s]."""
-        s = self.solve_times
-        if s.size == 0:
-            return {"median": math.nan, "p99": math.nan, "max": math.nan, "n": 0}
-        return {"median": float(np.median(s)), "p99": float(np.percentile(s, 99)), "max": float(s.max()),
-                "n": int(s.size)}
+        """The step-time distribution: median, p90, p99, max of the QP solve and of the whole call [s].
+
+        Returns
+        -------
+        dict
+            ``median, p90, p99, max, n`` of the QP solve; the same of the whole
+            controller call under ``"step"``; ``misses``: calls over the period.
+        """
+        out = step_time_summary(self.solve_times, self.period)
+        out.pop("misses")
+        out["step"] = step_time_summary(self.step_times, self.period)
+        out["misses"] = out["step"]["misses"]
+        return out
+
+    def to_pandas(self) -> Any:
+        """One row per controller sample: solve and step times, iterations, fall-back, correction.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Index ``t`` [s]; columns ``solve_time``, ``step_time`` [s], ``iterations``,
+            ``fallback``, ``deadline_miss`` and ``du1..duN`` [N m].
+        """
+        import pandas as pd
+
+        n = self.sample_times.size
+        k = np.rint(self.sample_times / self.period).astype(int) if n else np.zeros(0, int)
+        data = {"solve_time": self.solve_times, "step_time": self.step_times, "iterations": self.iterations,
+                "fallback": np.isin(k, np.asarray(self.fallback_steps, int)),
+                "deadline_miss": np.asarray(self.step_times) > self.period}
+        if self.corrections is not None and len(self.corrections):
+            for i, col in enumerate(np.asarray(self.corrections).T):
+                data[f"du{i + 1}"] = col
+        return pd.DataFrame(data, index=pd.Index(self.sample_times, name="t"))
+
+    def plot(self, ax: Any = None, fig: Any = None) -> Any:
+        """The applied corrections and the step times against the period.
+
+        Parameters
+        ----------
+        ax : sequence of 2 matplotlib Axes, optional
+            Where to draw.
+        fig : matplotlib.figure.Figure, optional
+            A figure to add the two panels to.
+
+        Returns
+        -------
+        numpy.ndarray of Axes
+        """
+        _, axes = panels(2, ax=ax, fig=fig)
+        if self.corrections is not None and len(self.corrections):
+            for i, col in enumerate(np.asarray(self.corrections).T):
+                axes[0].step(self.sample_times, col, where="post", label=f"joint {i + 1}")
+            axes[0].legend(loc="upper right")
+        axes[0].set_ylabel("correction [N m]")
+        axes[1].plot(self.sample_times, 1e3 * np.asarray(self.step_times), ".", ms=2, label="controller call")
+        axes[1].plot(self.sample_times, 1e3 * np.asarray(self.solve_times), ".", ms=2, label="QP")
+        axes[1].axhline(1e3 * self.period, color="k", lw=0.8, ls="--", label="period")
+        axes[1].set_ylabel("time [ms]")
+        axes[1].set_xlabel("t [s]")
+        axes[1].legend(loc="upper right")
+        return returned(axes)
 
 
-@dataclass
-class MPCResidual(ServoResidual):
-    """What an MPC run leaves in the settle window (fields of :class:`ocp.ServoResidual`), plus the run.
-
-    Attributes
-    ----------
-    peak_tip_deflection : numpy.ndarray (N,)
-        ``max |w_tip,i - w_tip,i(static at goal)|`` over the window [m].
-    end_effector_error : float
-        Distance of the end effector from its static goal position at the
-        end of the window [m].
-    peak_torque : numpy.ndarray (N,)
-        ``max |u_i|`` over the whole run [N m].
-    simulation : flexmanip.SimulationResult
-        The closed-loop run.
-    success : bool
-        The run reached the end of the window.
-    run : MPCRun
-        The run with the solve times and fall-backs (``simulation`` is ``run.simulation``).
-    """
-
-    run: Any = field(default=None, repr=False)
+#: what an MPC run leaves in the settle window (the one closed-loop residual type; ``run`` is the MPCRun)
+MPCResidual = ClosedLoopResidual
 
 
-class MPC:
+class MPC(Controller):
     """Model-predictive control about a planned move on the flexible optimiser model.
 
     Parameters
@@ -309,7 +301,7 @@ class MPC:
         maps the measured state).  Default the optimiser model ``RestToRest``
         uses (:func:`ocp.optimizer_model.default_optimizer_model`).
     settings : MPCSettings, optional
-        Rate, horizon, weights and QP solver.
+        Rate, horizon, delay, weights, kind (LTV or RTI) and QP solver.
     estimator : EstimatorSettings, optional
         Feed back an estimate instead of the state: a
         :class:`ocp.PlanKalmanFilter` on the measured ``estimator.outputs``
@@ -335,7 +327,7 @@ class MPC:
     >>> mpc = ocp.MPC(model, ocp.RestToRest(model, start, goal, 1.0, torque_limit=[20, 10]).solve(),
     ...               start=start, goal=goal, torque_limit=[20, 10])        # doctest: +SKIP
     >>> r = mpc.residual(off_nominal_arm)                                   # doctest: +SKIP
-    >>> r.peak_tip_deflection, r.end_effector_error, r.run.timing()         # doctest: +SKIP
+    >>> r.peak_tip_deflection, r.end_effector_error, r.run.timing(), r.run.deadline_misses  # doctest: +SKIP
     """
 
     def __init__(self, model: fm.FlexibleManipulator, move: Any, *, start: Any, goal: Any, torque_limit: Any,
@@ -345,7 +337,7 @@ class MPC:
             raise TypeError(f"model must be a full flexmanip.FlexibleManipulator, got {type(model).__name__}")
         n = model.nu
         self.model = model
-        self.profile, self.duration = _move_profile(move, duration)
+        self.profile, self.duration = move_profile(move, duration)
         self.start, self.goal = _angles("start", start, n), _angles("goal", goal, n)
         self.torque_limit = _v.real_array("torque_limit", torque_limit, (n,), low=0.0, low_inclusive=False,
                                           broadcast_scalar=True,
@@ -365,12 +357,13 @@ class MPC:
         if u0.shape != (n,):
             raise ValueError(f"move gives {u0.size} torques, the model has nu = {n}")
         self.optimizer_model = optimizer_model
-        self.h = 1.0 / self.settings.rate
+        self.h = self.settings.period
         self.n_horizon = max(int(round(self.settings.horizon * self.settings.rate)), 1)
-        self._ff_samples: dict[int, np.ndarray] = {}
+        self.delay = self.settings.delay
         self._reference()
         self._weights()
         self._build_qp()
+        self._project = _projection(optimizer_model)
         self.estimator = PlanKalmanFilter(self, estimator) if estimator is not None else None
         self._reset()
 
@@ -396,7 +389,7 @@ class MPC:
         th = list(om.theta_indices)            # the shaft angles only: the modes' small residual is regulated
         thd = [nq + i for i in th]
         delta, v_end = self.x_goal[th] - ref[-1, th], ref[-1, thd].copy()
-        S, Sd, G, Gd = _end_blend(grid / T, T)
+        S, Sd, G, Gd = end_blend(grid / T, T)
         ref[:, th] += np.outer(S, delta) - np.outer(G, v_end) * T
         ref[:, thd] += np.outer(Sd, delta) - np.outer(Gd, v_end)
         self.x_ref = np.vstack([ref[:-1], np.tile(self.x_goal, (n_move + 1 - int(during.sum()), 1))])
@@ -494,82 +487,20 @@ class MPC:
         return Aa, Ba, Qa, R + R_rate, Na
 
     def _build_qp(self) -> None:
-        """The horizon's QP as a structured NLP (fatrop: stage-wise layout, gap rows x_{j+1} - F first).
-
-        Stage ``j`` has the state ``z_j = [dx_j, u_{j-1}]`` (the deviation and the correction applied
-        before) and the control ``c_j``, the change of the correction: ``u_j = u_{j-1} + c_j``.  Carrying
-        the previous correction in the state keeps the rate penalty inside a stage, as fatrop's
-        structure needs.  The drive limits bound ``u_j``, i.e. the second part of ``z_{j+1}``.
-        """
-        om, H = self.optimizer_model, self.n_horizon
-        nx, nu = om.nx, om.nu
-        ni = self.C_int.shape[0]
-        nz = nx + nu + ni
-        z = [ca.SX.sym(f"z{j}", nz) for j in range(H + 1)]
-        c = [ca.SX.sym(f"c{j}", nu) for j in range(H)]
-        dx0, u_prev, xi0 = ca.SX.sym("dx0", nx), ca.SX.sym("u_prev", nu), ca.SX.sym("xi0", ni)
-        Cint, Qint = ca.DM(self.C_int), ca.DM(self.Q_int)
-        Ap = [ca.SX.sym(f"A{j}", nx, nx) for j in range(H)]
-        Bp = [ca.SX.sym(f"B{j}", nx, nu) for j in range(H)]
-        Q, R, Rr, P = ca.DM(self.Q), ca.DM(self.R), ca.DM(self.R_rate), ca.DM(self.P)
-        w, g, J = [], [], 0
-        for j in range(H):
-            w += [z[j], c[j]]
-            d, u, xi = z[j][:nx], z[j][nx:nx + nu] + c[j], z[j][nx + nu:]
-            nxt = [ca.mtimes(Ap[j], d) + ca.mtimes(Bp[j], u), u]
-            if ni:
-                nxt.append(xi + self.h * ca.mtimes(Cint, d))
-            g.append(z[j + 1] - ca.vertcat(*nxt))
-            if j == 0:
-                g.append(z[0] - ca.vertcat(dx0, u_prev, xi0))     # stage 0's path rows after its gap rows
-            J += ca.bilin(Q, d, d) + ca.bilin(R, u, u) + ca.bilin(Rr, c[j], c[j])
-            if ni:
-                J += ca.bilin(Qint, xi, xi)
-        w.append(z[H])
-        J += ca.bilin(P, z[H], z[H])
-        p = ca.vertcat(dx0, u_prev, xi0, *[ca.vec(a) for a in Ap], *[ca.vec(b) for b in Bp])
-        nlp = {"x": ca.vertcat(*w), "p": p, "f": J, "g": ca.vertcat(*g)}
+        """The feed-forward on every sample the QPs reach, and the condensed QP of every sample."""
+        n_ff = len(self.A) + self.delay + self.n_horizon
+        self.feedforward = self._sample_profile(np.arange(n_ff) * self.h)
+        block = int(math.ceil(self.n_horizon / min(self.settings.control_points, self.n_horizon)))
         s = self.settings
-        if s.solver == "fatrop":
-            opts = {"structure_detection": "manual", "N": H, "nx": [nz] * (H + 1), "nu": [nu] * H + [0],
-                    "ng": [nz] + [0] * H, "equality": [True] * (nz * (H + 1)), "print_time": False,
-                    "fatrop": {"print_level": 0, "max_iter": int(s.max_iter), "tol": float(s.tol)}}
-        else:
-            opts = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
-                    "ipopt.max_iter": int(s.max_iter), "ipopt.tol": float(s.tol)}
-        self._solver = ca.nlpsol("mpc_qp", s.solver, nlp, opts)
-        self._nw = nlp["x"].shape[0]
-        self._nz = nz
-        # u_j is the second part of z_{j+1}
-        self._u_offsets = [(j + 1) * (nz + nu) + nx for j in range(H)]
+        self.qp = CondensedQP(self.A, self.B, self.Q, self.R, self.R_rate, self.P, self.C_int, self.Q_int, self.h,
+                              self.n_horizon, self.delay, block, self.feedforward, self.torque_limit, s.qp_solver,
+                              s.max_iter, s.tol)
 
-    # ------------------------------------------------------------------ the law
-    def _reset(self) -> None:
-        self._plan: np.ndarray | None = None       # (H, nu) corrections of the last good plan
-        self._plan_step = 0
-        self._w_prev: np.ndarray | None = None
-        self._log: dict[str, list] = {"t": [], "solve": [], "step": [], "iter": [], "fallback": [], "msg": [],
-                                      "dx": []}
-        self._du_applied: np.ndarray | None = None
-        self._xi = np.zeros(self.C_int.shape[0])        # integral of the shaft-angle error (integral action)
-        if getattr(self, "estimator", None) is not None:
-            self.estimator.k = None
-
-    def _window(self, k: int) -> tuple[list[np.ndarray], list[np.ndarray]]:
-        n = len(self.A)
-        idx = [min(k + j, n - 1) for j in range(self.n_horizon)]
-        return [self.A[i] for i in idx], [self.B[i] for i in idx]
-
-    def _ref(self, k: int) -> np.ndarray:
-        return self.x_ref[min(k, len(self.x_ref) - 1)]
-
-    def _sample_feedforward(self, k: int) -> np.ndarray:
-        """The feed-forward torque at sample ``k``, evaluated once per sample (a profile call costs
-        ~30 us, and every step needs the horizon's ``H`` of them: measured 0.86 ms of a 3.2 ms step)."""
-        uf = self._ff_samples.get(k)
-        if uf is None:
-            uf = self._ff_samples[k] = np.asarray(self.profile(k * self.h), float).ravel()
-        return uf
+    def _sample_profile(self, t: np.ndarray) -> np.ndarray:
+        """The feed-forward torque at the times ``t`` (one vectorised CasADi call), ``(len(t), nu)``."""
+        ts = ca.SX.sym("t")
+        f = ca.Function("mpc_ff", [ts], [self.profile.casadi_expr(ts)]).map(int(t.size))
+        return np.asarray(f(t.reshape(1, -1)), float).T.reshape(t.size, self.model.nu)
 
     def correction(self, x: Any, t: float) -> np.ndarray:
         """The torque correction ``du_0`` for the measured full state ``x`` at time ``t`` [N m].
@@ -590,7 +521,7 @@ class MPC:
         t = _v.real("t", t)
         x = _v.real_array("x", x, (self.model.nx,), shape_text=f"({self.model.nx},) (the plant's full state)")
         k = self._sample(t)
-        dx0 = self.optimizer_model.project(x) - self._ref(k)
+        dx0 = np.asarray(self._project(x)).ravel() - self._ref(k)
         return self._solve(dx0, k, float(t), t0)
 
     def output_feedback(self, y: Any, t: float) -> np.ndarray:
@@ -637,62 +568,72 @@ class MPC:
     def _sample(self, t: float) -> int:
         return max(int(round(float(t) / self.h)), 0)
 
-    def _solve(self, dx0: np.ndarray, k: int, t: float, t0: float) -> np.ndarray:
-        """The QP from the deviation ``dx0`` at sample ``k`` (time ``t``): its first correction, logged.
+    def _ref(self, k: int) -> np.ndarray:
+        return self.x_ref[min(k, len(self.x_ref) - 1)]
 
-        ``t0`` is the ``time.perf_counter()`` at the start of the controller call.
-        """
+    def _reset(self) -> None:
         nu = self.optimizer_model.nu
-        As, Bs = self._window(k)
-        u_prev = np.zeros(nu) if self._du_applied is None else self._du_applied
-        p = np.concatenate([dx0, u_prev, self._xi] + [a.ravel(order="F") for a in As]
-                           + [b.ravel(order="F") for b in Bs])
-        lbw, ubw = np.full(self._nw, -np.inf), np.full(self._nw, np.inf)
-        for j, o in enumerate(self._u_offsets):
-            uf = self._sample_feedforward(k + j)
-            lbw[o:o + nu] = -self.torque_limit - uf
-            ubw[o:o + nu] = self.torque_limit - uf
-        w0 = np.zeros(self._nw) if self._w_prev is None else self._w_prev
-        w0 = np.clip(w0, lbw, ubw)
+        self._plan: np.ndarray | None = None       # (H, nu) corrections of the last good plan, from sample k + delay
+        self._plan_step = 0
+        self._warm: tuple | None = None             # the QP's last solution and bound multipliers (warm start)
+        self._pending = np.zeros((self.delay, nu))  # committed corrections for the next `delay` samples
+        self._pending_free = np.ones(self.delay, bool)     # ... and whether they were within the limits as planned
+        self._log: dict[str, list] = {"t": [], "solve": [], "step": [], "iter": [], "fallback": [], "msg": [],
+                                      "dx": [], "du": []}
+        self._du_applied: np.ndarray | None = None
+        self._xi = np.zeros(self.C_int.shape[0])        # integral of the shaft-angle error (integral action)
+        if getattr(self, "qp", None) is not None and hasattr(self.qp, "reset"):
+            self.qp.reset()
+        if getattr(self, "estimator", None) is not None:
+            self.estimator.k = None
+
+    def _solve(self, dx0: np.ndarray, k: int, t: float, t0: float) -> np.ndarray:
+        """The QP from the deviation ``dx0`` at sample ``k`` (time ``t``): the correction to apply now, logged.
+
+        The QP plans the corrections from sample ``k + delay`` on; the correction applied at ``k`` is the one
+        committed ``delay`` samples before (none before the first ``delay`` samples of a run).  ``t0`` is the
+        ``time.perf_counter()`` at the start of the controller call.
+        """
+        nu, d, qp = self.optimizer_model.nu, self.delay, self.qp
+        u_last = np.zeros(nu) if self._du_applied is None else self._du_applied
+        s = np.concatenate([dx0, u_last, self._xi, self._pending.ravel()])
+        x0, lam0 = self._warm if self._warm is not None else (None, None)
         ts = time.perf_counter()
-        ok, msg, iters = False, "", 0
-        try:
-            out = self._solver(x0=w0, p=p, lbx=lbw, ubx=ubw, lbg=0.0, ubg=0.0)
-            st = self._solver.stats()
-            ok, msg, iters = bool(st.get("success", False)), str(st.get("return_status", "")), \
-                int(st.get("iter_count", 0) or 0)
-        except RuntimeError as exc:
-            out, msg = None, str(exc).splitlines()[-1][:200]
+        U, lam, ok, msg, iters = qp.solve(k, s, x0, lam0)
         solve = time.perf_counter() - ts
-        if ok and out is not None:
-            wopt = np.asarray(out["x"]).ravel()
-            if not np.all(np.isfinite(wopt)):
-                ok, msg = False, "non-finite QP solution"
         if ok:
-            plan = np.array([wopt[o:o + nu] for o in self._u_offsets])
+            plan = qp.expand(U)
             self._plan, self._plan_step = plan, k
-            # warm start of the next step: the plan shifted by one sample (last stage: no change)
-            nz = self._nz
-            self._w_prev = np.concatenate([wopt[nz + nu:], np.zeros(nu), wopt[-nz:]])
-            du = plan[0]
+            self._warm = (qp.shift(U), qp.shift(lam))
+            new = plan[0]
         else:
             j = k - self._plan_step
-            du = self._plan[j] if self._plan is not None and 0 <= j < len(self._plan) else np.zeros(nu)
-            self._w_prev = None                       # the last good plan's start is out of date
+            new = self._plan[j] if self._plan is not None and 0 <= j < len(self._plan) else np.zeros(nu)
+            self._warm = None                              # the last good plan's start is out of date
             self._log["fallback"].append(k)
             self._log["msg"].append(msg or "QP failed")
-        du = np.asarray(du, float)
-        uf = self._sample_feedforward(k)
-        self._du_applied = np.clip(uf + du, -self.torque_limit, self.torque_limit) - uf
-        if self._xi.size and np.allclose(self._du_applied, du, rtol=0.0, atol=1e-9 * (1.0 + np.abs(du).max())):
+        # commit the new correction for sample k + d, within the drive limits there
+        uf = self.feedforward[min(k + d, len(self.feedforward) - 1)]
+        committed = np.clip(uf + new, -self.torque_limit, self.torque_limit) - uf
+        free = bool(np.abs(committed - new).max() <= 1e-9 * (1.0 + np.abs(new).max()))
+        if d:
+            applied, applied_free = self._pending[0].copy(), bool(self._pending_free[0])
+            self._pending = np.vstack([self._pending[1:], committed])
+            self._pending_free = np.append(self._pending_free[1:], free)
+        else:
+            applied, applied_free = committed, free
+        if self._xi.size and applied_free:
             # the integral of the error over this sample, as the QP predicts it; frozen while the drive
             # saturates (conditional integration: no wind-up)
             self._xi = self._xi + self.h * (self.C_int @ dx0)
-        self._log["t"].append(float(t))
-        self._log["solve"].append(solve)
-        self._log["iter"].append(iters)
-        self._log["step"].append(time.perf_counter() - t0)
-        return du
+        self._du_applied = applied
+        log = self._log
+        log["t"].append(float(t))
+        log["solve"].append(solve)
+        log["iter"].append(iters)
+        log["du"].append(applied)
+        log["step"].append(time.perf_counter() - t0)
+        return applied
 
     # ------------------------------------------------------------------ runs
     def simulate(self, plant: fm.FlexibleManipulator, t: Any = None, *, settle: float = 1.0, x0: Any = None,
@@ -725,19 +666,13 @@ class MPC:
         -------
         MPCRun
         """
-        if not isinstance(plant, fm.FlexibleManipulator) or plant.is_reduced:
-            raise TypeError(f"plant must be a full flexmanip.FlexibleManipulator, got {type(plant).__name__}")
-        if plant.nx != self.model.nx or plant.nu != self.model.nu:
-            raise ValueError(f"plant has nx = {plant.nx}, nu = {plant.nu}; the controller's model has "
-                             f"nx = {self.model.nx}, nu = {self.model.nu}")
+        check_plant(plant, self.model.nx, self.model.nu)
         for key in ("outputs", "rate", "torque_limit", "feedforward"):
             if key in kwargs:
                 raise TypeError(f"{key} is the controller's own (set it in MPCSettings / MPC); "
                                 f"unexpected keyword {key!r}")
-        settle = _v.real("settle", settle, low=0.0)
         if t is None:
-            end = self.duration + settle
-            t = np.linspace(0.0, end, max(int(round(end * 1000)), 2) + 1)
+            t = run_times(self.duration, settle)
         if x0 is None:
             x0 = fm.static_equilibrium(plant, self.start).x
         self._reset()
@@ -748,12 +683,14 @@ class MPC:
         sim = fm.simulate_closed_loop(plant, t, law, x0, feedforward=self.profile, outputs=outputs,
                                       rate=self.settings.rate, torque_limit=self.torque_limit, **kwargs)
         log = self._log
+        nu = self.model.nu
         return MPCRun(sim, np.array(log["t"]), np.array(log["solve"]), np.array(log["step"]),
                       np.array(log["iter"], dtype=int), list(log["fallback"]), list(log["msg"]),
-                      np.array(log["dx"]) if self.estimator is not None else None)
+                      np.array(log["dx"]) if self.estimator is not None else None,
+                      np.array(log["du"]).reshape(-1, nu), self.h)
 
     def residual(self, plant: fm.FlexibleManipulator, settle: float = 1.0, *, rtol: float = 1e-9,
-                 atol: float = 1e-11, samples_per_second: int = 2000, **kwargs: Any) -> MPCResidual:
+                 atol: float = 1e-11, samples_per_second: int = 2000, **kwargs: Any) -> ClosedLoopResidual:
         """Run on ``plant`` and measure the settle window (as :meth:`ocp.Servo.residual` does).
 
         Parameters
@@ -771,7 +708,8 @@ class MPC:
 
         Returns
         -------
-        MPCResidual
+        ClosedLoopResidual
+            With ``run`` the :class:`MPCRun`.
         """
         settle = _v.positive("settle", settle)
         sps = _v.integer("samples_per_second", samples_per_second, low=10)
@@ -779,11 +717,22 @@ class MPC:
         t = np.linspace(0.0, end, int(math.ceil(end * sps)) + 1)
         run = self.simulate(plant, t, rtol=rtol, atol=atol, max_num_steps=1_000_000, **kwargs)
         r = _settle_measure(plant, run.simulation, self.goal, self.duration, end)
-        return MPCResidual(r.peak_tip_deflection, r.end_effector_error, r.peak_torque, r.simulation, r.success,
-                           run=run)
+        return ClosedLoopResidual(r.peak_tip_deflection, r.end_effector_error, r.peak_torque, r.simulation,
+                                  r.success, run=run)
 
     def __repr__(self) -> str:
         s = self.settings
         fb = "state" if self.estimator is None else "+".join(self.estimator.settings.outputs)
-        return (f"MPC(rate={s.rate:g} Hz, horizon={self.n_horizon} samples, solver={s.solver!r}, "
-                f"optimizer model nx={self.optimizer_model.nx}, feedback={fb})")
+        return (f"MPC(kind={s.kind!r}, rate={s.rate:g} Hz, horizon={self.n_horizon} samples, delay={self.delay}, "
+                f"qp_solver={s.qp_solver!r}, optimizer model nx={self.optimizer_model.nx}, feedback={fb})")
+
+
+def _projection(om: fm.FlexibleManipulator) -> ca.Function:
+    """``x -> x_r``: :meth:`flexmanip.ReducedManipulator.project` as one CasADi function (mass-metric projection)."""
+    full = om.full_model
+    x = ca.SX.sym("x", full.nx)
+    q, qd = x[:full.nq], x[full.nq:]
+    P = ca.DM(om.basis)
+    A = ca.mtimes(P.T, full.mass_matrix(q))
+    G = ca.mtimes(A, P)
+    return ca.Function("mpc_project", [x], [ca.vertcat(ca.solve(G, ca.mtimes(A, q)), ca.solve(G, ca.mtimes(A, qd)))])

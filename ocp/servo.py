@@ -95,6 +95,7 @@ import numpy as np
 import flexmanip as fm
 
 from .baselines import _angles, rigid_model
+from .controller import ClosedLoopResidual, Controller, check_plant, end_blend, move_profile, run_times
 
 __all__ = ["Servo", "ServoResidual", "servo", "servo_gains"]
 
@@ -163,34 +164,12 @@ def servo_gains(model: fm.FlexibleManipulator, bandwidth_hz: float, damping: flo
     return J * w**2, 2 * zeta * J * w
 
 
-@dataclass
-class ServoResidual:
-    """What a servo run leaves in the settle window ``[duration, duration + settle]``.
-
-    Attributes
-    ----------
-    peak_tip_deflection : numpy.ndarray (N,)
-        ``max |w_tip,i - w_tip,i(static at goal)|`` over the window [m].
-    end_effector_error : float
-        Distance of the end effector from its static goal position at the
-        end of the window [m].
-    peak_torque : numpy.ndarray (N,)
-        ``max |u_i|`` over the whole run [N m].
-    simulation : flexmanip.SimulationResult
-        The closed-loop run.
-    success : bool
-        The run reached the end of the window.
-    """
-
-    peak_tip_deflection: np.ndarray
-    end_effector_error: float
-    peak_torque: np.ndarray
-    simulation: Any = field(repr=False)
-    success: bool = True
+#: what a servo run leaves in the settle window (the one closed-loop residual type)
+ServoResidual = ClosedLoopResidual
 
 
 @dataclass
-class Servo:
+class Servo(Controller):
     """A PD servo about a move's reference with the move's torque as feed-forward.
 
     Made by :func:`servo`.  Run it with :meth:`simulate` (any plant: the
@@ -334,56 +313,6 @@ def _settle_measure(plant: fm.FlexibleManipulator, sim: fm.SimulationResult, goa
                          bool(sim.success) and sim.t[-1] >= end - 1e-9)
 
 
-def _end_blend(tau: Any, T: float) -> tuple[Any, Any, Any, Any]:
-    """The polynomials that blend a reference's end error into the goal, and their time derivatives.
-
-    ``S = 10 tau^3 - 15 tau^4 + 6 tau^5`` (``S(0) = 0, S(1) = 1``, first and second derivatives zero at
-    both ends) and ``G = tau^3 (-3 tau^2 + 7 tau - 4)`` (``G = G' = G'' = 0`` at 0; ``G(1) = 0,
-    G'(1) = 1, G''(1) = 0``), with ``tau = t / T``: adding ``delta S - v_end T G`` to a trajectory that
-    ends ``delta`` short of the goal at the rate ``v_end`` makes it end on the goal at rest.
-
-    Parameters
-    ----------
-    tau : float, numpy.ndarray or casadi expression
-        Normalised time ``t / T`` in ``[0, 1]``.
-    T : float
-        Move time [s].
-
-    Returns
-    -------
-    S, dS/dt, G, dG/dt
-        Of the type of ``tau`` (``dG/dt`` is ``dG/dtau``, as the blend multiplies ``G`` by ``T``).
-    """
-    S = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
-    Sd = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / T
-    G = tau**3 * (-3 * tau**2 + 7 * tau - 4)
-    Gd = -15 * tau**4 + 28 * tau**3 - 12 * tau**2
-    return S, Sd, G, Gd
-
-
-def _move_profile(move: Any, duration: Any) -> tuple[Any, float]:
-    """(torque profile, duration) of a move: an OCPSolution-like object or a torque profile."""
-    if hasattr(move, "profile") and hasattr(move, "duration") and not isinstance(move, fm.profiles.TorqueProfile):
-        profile = move.profile
-        T = float(move.duration) if duration is None else _number("duration", duration, 0.0)
-    elif isinstance(move, fm.profiles.TorqueProfile):
-        profile = move
-        if duration is not None:
-            T = _number("duration", duration, 0.0)
-        elif hasattr(move, "times"):
-            T = float(np.asarray(move.times)[-1])
-            if T <= 0:
-                raise ValueError("duration: the move's last knot is at t <= 0; give duration= [s]")
-        else:
-            raise ValueError(f"duration: a {type(move).__name__} profile has no end time; give duration= [s]")
-    else:
-        raise TypeError(f"move must be a torque profile (ocp.unshaped_move, ocp.shaped_move, ...) or a solution "
-                        f"with .profile and .duration (an OCPSolution), got {type(move).__name__}")
-    if not hasattr(profile, "casadi_expr"):
-        raise TypeError("move: its torque profile needs casadi_expr (a flexmanip torque profile)")
-    return profile, T
-
-
 def servo(model: fm.FlexibleManipulator, move: Any, kp: Any, kd: Any, *, start: Any, goal: Any,
           duration: float | None = None, torque_limit: Any = None, retime: float | None = RETIME,
           samples_per_second: int = 1000, rtol: float = 1e-9, atol: float = 1e-11) -> Servo:
@@ -435,7 +364,7 @@ def servo(model: fm.FlexibleManipulator, move: Any, kp: Any, kd: Any, *, start: 
     if not isinstance(model, fm.FlexibleManipulator):
         raise TypeError(f"model must be a flexmanip.FlexibleManipulator, got {type(model).__name__}")
     n = model.nu
-    profile, T = _move_profile(move, duration)
+    profile, T = move_profile(move, duration)
     kp, kd = _gain("kp", kp, n), _gain("kd", kd, n)
     start, goal = _angles("start", start, n), _angles("goal", goal, n)
     if retime is not None:
@@ -466,7 +395,7 @@ def servo(model: fm.FlexibleManipulator, move: Any, kp: Any, kd: Any, *, start: 
 
     t = ca.MX.sym("t")
     tc = ca.fmin(ca.fmax(t, 0.0), T)
-    S, Sd, G, Gd = _end_blend(tc / T, T)
+    S, Sd, G, Gd = end_blend(tc / T, T)
     ref_th, ref_thd = [], []
     for j in range(n):
         f_th = ca.interpolant(f"theta{j + 1}_nom", "bspline", [tg], th[:, j])

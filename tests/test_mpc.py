@@ -15,12 +15,14 @@ from __future__ import annotations
 
 import dataclasses
 
+import casadi as ca
 import numpy as np
 import pytest
 import scipy.linalg
 
 import flexmanip as fm
 import ocp
+from ocp.mpc_qp import QP_SOLVERS
 
 START, GOAL, T, LIMIT = [0.0], [1.0], 0.5, 20.0
 
@@ -48,10 +50,10 @@ def _perturbed_goal_state(mpc, one_link_arm, seed=0):
     return x, mpc.optimizer_model.project(x) - mpc.x_goal
 
 
-@pytest.mark.parametrize("solver", ["fatrop", "ipopt"])
+@pytest.mark.parametrize("solver", QP_SOLVERS)
 def test_unconstrained_step_is_the_lqr_gain(one_link_arm, move, solver):
     m = ocp.MPC(one_link_arm, move, start=START, goal=GOAL, torque_limit=1e6,
-                settings=ocp.MPCSettings(solver=solver, horizon=0.04))
+                settings=ocp.MPCSettings(qp_solver=solver, horizon=0.04))
     x, dx = _perturbed_goal_state(m, one_link_arm)
     A, B, Q, R, Rr = m.A_goal, m.B_goal, m.Q, m.R, m.R_rate
     nx, nu = B.shape
@@ -98,22 +100,22 @@ def test_a_failed_step_falls_back_to_the_last_good_plan(one_link_arm, move):
     x, _ = _perturbed_goal_state(m, one_link_arm, seed=1)
     good = m.correction(x, T)
     plan = m._plan.copy()
-    solver = m._solver
 
-    def failing(**kwargs):
+    def failing(*args, **kwargs):
         raise RuntimeError("solver exploded")
 
-    m._solver = failing
+    m.qp.step = failing
     du = m.correction(x, T + m.h)                     # one sample later: the plan's second correction
     np.testing.assert_allclose(du, plan[1])
     assert m._log["fallback"] == [int(round((T + m.h) / m.h))] and "exploded" in m._log["msg"][0]
-    m._solver = solver
     assert np.all(np.isfinite(good))
 
 
 def test_a_run_with_failing_steps_completes_and_reports_them(one_link_arm, move):
-    m = ocp.MPC(one_link_arm, move, start=START, goal=GOAL, torque_limit=LIMIT,
-                settings=ocp.MPCSettings(max_iter=1))           # no QP converges in one iteration
+    m = ocp.MPC(one_link_arm, move, start=START, goal=GOAL, torque_limit=LIMIT)
+    v = ca.MX.sym("v", m.qp.step.size1_in(0))
+    out = m.qp.step(v)             # a solver that reports success with a solution that is not optimal
+    m.qp.step = ca.Function("lying_step", [v], [ca.vertcat(out[:-3], 1.0, 0.0, 1.0)])
     run = m.simulate(one_link_arm, np.linspace(0, 0.1, 11))
     assert run.success
     assert len(run.fallback_steps) == run.solve_times.size and len(run.messages) == run.solve_times.size
@@ -136,7 +138,12 @@ def test_state_output_and_its_noise(one_link_arm):
     ({"rate": "fast"}, TypeError, "rate"),
     ({"horizon": 1e-4}, ValueError, "horizon"),
     ({"horizon": -1.0}, ValueError, "horizon"),
-    ({"solver": "qpoases"}, ValueError, "solver"),
+    ({"qp_solver": "fatrop"}, ValueError, "qp_solver"),
+    ({"qp_solver": 3}, (TypeError, ValueError), "qp_solver"),
+    ({"delay": -1}, ValueError, "delay"),
+    ({"delay": 1.5}, TypeError, "delay"),
+    ({"kind": "nmpc"}, ValueError, "kind"),
+    ({"control_points": 0}, ValueError, "control_points"),
     ({"torque_weight": 0.0}, ValueError, "torque_weight"),
     ({"angle_weight": -1.0}, ValueError, "angle_weight"),
     ({"max_iter": 0}, ValueError, "max_iter"),
@@ -204,24 +211,25 @@ def test_settings_store_checked_values_and_refuse_extremes():
 
 
 @pytest.mark.parametrize("at", [0.5, 0.8])
-def test_mid_move_step_agrees_between_fatrop_and_ipopt(one_link_arm, move, at):
-    """A time-varying window (the move's own linearisations): fatrop's stage layout against IPOPT."""
+def test_mid_move_step_agrees_between_the_qp_solvers(one_link_arm, move, at):
+    """A time-varying window (the move's own linearisations): DAQP, qpOASES and QRQP on the same data."""
     steps = {}
-    for solver in ("fatrop", "ipopt"):
+    for solver in QP_SOLVERS:
         m = ocp.MPC(one_link_arm, move, start=START, goal=GOAL, torque_limit=LIMIT,
-                    settings=ocp.MPCSettings(solver=solver))
+                    settings=ocp.MPCSettings(qp_solver=solver))
         k = int(round(at * T * m.settings.rate))
         x = m.x_nominal[k].copy()
         x[one_link_arm.theta_indices[0]] += 2e-3                   # off the plan by 2 mrad
         steps[solver] = m.correction(x, k * m.h)
-    assert np.abs(steps["fatrop"]).max() > 1e-3                    # it acts
-    np.testing.assert_allclose(steps["fatrop"], steps["ipopt"], rtol=1e-5, atol=1e-8)
+    assert np.abs(steps["daqp"]).max() > 1e-3                      # it acts
+    for solver in QP_SOLVERS[1:]:
+        np.testing.assert_allclose(steps[solver], steps["daqp"], rtol=0, atol=1e-8)
 
 
-@pytest.mark.parametrize("solver", ["fatrop", "ipopt"])
+@pytest.mark.parametrize("solver", QP_SOLVERS)
 def test_an_active_torque_limit_holds(one_link_arm, move, solver):
     m = ocp.MPC(one_link_arm, move, start=START, goal=GOAL, torque_limit=LIMIT,
-                settings=ocp.MPCSettings(solver=solver))
+                settings=ocp.MPCSettings(qp_solver=solver))
     x = fm.static_equilibrium(one_link_arm, GOAL).x.copy()
     x[one_link_arm.theta_indices[0]] -= 0.5                       # half a radian short of the goal, at rest
     t = 10 * T
@@ -231,10 +239,10 @@ def test_an_active_torque_limit_holds(one_link_arm, move, solver):
     # limit (the rate penalty ramps them up over the first samples) and never pass it
     planned = uf + m._plan[:, 0]
     assert planned.max() == pytest.approx(LIMIT, rel=1e-6)
-    assert np.all(np.abs(planned) <= LIMIT + 1e-6)     # interior-point bound relaxation: 2e-7 N m measured
+    assert np.all(np.abs(planned) <= LIMIT + 1e-9)                # an active-set solver: on the bound
     # without the rate penalty the first step is already at the limit
     m0 = ocp.MPC(one_link_arm, move, start=START, goal=GOAL, torque_limit=LIMIT,
-                 settings=ocp.MPCSettings(solver=solver, rate_weight=0.0))
+                 settings=ocp.MPCSettings(qp_solver=solver, rate_weight=0.0))
     np.testing.assert_allclose(uf + m0.correction(x, t), [LIMIT], rtol=1e-6)
 
 

@@ -1,0 +1,224 @@
+"""The closed-loop controller interface and the pieces its controllers share.
+
+A controller (:class:`ocp.Servo`, :class:`ocp.MPC`) runs a planned move on a
+plant: :meth:`Controller.simulate` gives the closed-loop run and
+:meth:`Controller.residual` measures what the run leaves in the settle window
+(:class:`ClosedLoopResidual`, the one residual type of closed loops).  Both
+controllers follow a move's own reference, so they share how a move is read
+(:func:`move_profile`), how a reference that ends off the goal is blended into
+it (:func:`end_blend`), how a plant is checked (:func:`check_plant`) and the
+default output grid (:func:`run_times`).
+"""
+
+from __future__ import annotations
+
+import abc
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+import flexmanip as fm
+from flexmanip import _validate as _v
+from flexmanip.plot_axes import panels, returned
+
+__all__ = ["Controller", "ClosedLoopResidual", "check_plant", "end_blend", "move_profile", "run_times",
+           "step_time_summary"]
+
+
+def move_profile(move: Any, duration: Any = None) -> tuple[Any, float]:
+    """The torque profile and the duration of a move.
+
+    Parameters
+    ----------
+    move : TorqueProfile or OCPSolution
+        A torque profile with ``casadi_expr`` (``ocp.unshaped_move``, ``ocp.shaped_move``, ...) or a
+        solution with ``.profile`` and ``.duration`` (``RestToRest(...).solve()``).
+    duration : float, optional
+        Move time [s] (> 0); default the solution's ``duration`` or the profile's last knot.
+
+    Returns
+    -------
+    (profile, duration)
+
+    Raises
+    ------
+    TypeError, ValueError
+        A move of another kind, or no duration to be found.
+    """
+    if hasattr(move, "profile") and hasattr(move, "duration") and not isinstance(move, fm.profiles.TorqueProfile):
+        profile = move.profile
+        T = float(move.duration) if duration is None else _v.positive("duration", duration)
+    elif isinstance(move, fm.profiles.TorqueProfile):
+        profile = move
+        if duration is not None:
+            T = _v.positive("duration", duration)
+        elif hasattr(move, "times"):
+            T = float(np.asarray(move.times)[-1])
+            if T <= 0:
+                raise ValueError("duration: the move's last knot is at t <= 0; give duration= [s]")
+        else:
+            raise ValueError(f"duration: a {type(move).__name__} profile has no end time; give duration= [s]")
+    else:
+        raise TypeError(f"move must be a torque profile (ocp.unshaped_move, ocp.shaped_move, ...) or a solution "
+                        f"with .profile and .duration (an OCPSolution), got {type(move).__name__}")
+    if not hasattr(profile, "casadi_expr"):
+        raise TypeError("move: its torque profile needs casadi_expr (a flexmanip torque profile)")
+    return profile, T
+
+
+def end_blend(tau: Any, T: float) -> tuple[Any, Any, Any, Any]:
+    """The polynomials that blend a reference's end error into the goal, and their time derivatives.
+
+    ``S = 10 tau^3 - 15 tau^4 + 6 tau^5`` (``S(0) = 0, S(1) = 1``, first and second derivatives zero at
+    both ends) and ``G = tau^3 (-3 tau^2 + 7 tau - 4)`` (``G = G' = G'' = 0`` at 0; ``G(1) = 0,
+    G'(1) = 1, G''(1) = 0``), with ``tau = t / T``: adding ``delta S - v_end T G`` to a trajectory that
+    ends ``delta`` short of the goal at the rate ``v_end`` makes it end on the goal at rest.
+
+    Parameters
+    ----------
+    tau : float, numpy.ndarray or casadi expression
+        Normalised time ``t / T`` in ``[0, 1]``.
+    T : float
+        Move time [s].
+
+    Returns
+    -------
+    S, dS/dt, G, dG/dtau
+        Of the type of ``tau`` (the blend multiplies ``G`` by ``T``, so its rate is ``dG/dtau``).
+    """
+    S = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+    Sd = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / T
+    G = tau**3 * (-3 * tau**2 + 7 * tau - 4)
+    Gd = -15 * tau**4 + 28 * tau**3 - 12 * tau**2
+    return S, Sd, G, Gd
+
+
+def check_plant(plant: Any, nx: int, nu: int, *, full: bool = True) -> fm.FlexibleManipulator:
+    """``plant`` if it is an arm with ``nx`` states and ``nu`` joints (a full model unless ``full=False``).
+
+    Raises
+    ------
+    TypeError, ValueError
+        Naming ``plant``.
+    """
+    if not isinstance(plant, fm.FlexibleManipulator) or (full and plant.is_reduced):
+        what = "a full flexmanip.FlexibleManipulator" if full else "a flexmanip.FlexibleManipulator"
+        raise TypeError(f"plant must be {what}, got {type(plant).__name__}")
+    if plant.nx != nx or plant.nu != nu:
+        raise ValueError(f"plant has nx = {plant.nx}, nu = {plant.nu}; the controller's model has "
+                         f"nx = {nx}, nu = {nu}")
+    return plant
+
+
+def run_times(duration: float, settle: Any, samples_per_second: float = 1000.0) -> np.ndarray:
+    """The default output grid of a run: ``[0, duration + settle]`` at ``samples_per_second``."""
+    settle = _v.real("settle", settle, low=0.0)
+    end = duration + settle
+    return np.linspace(0.0, end, max(int(math.ceil(end * samples_per_second - 1e-9)), 2) + 1)
+
+
+def step_time_summary(times: Any, period: float) -> dict:
+    """Median, 90th and 99th percentile, maximum and deadline misses of step times [s].
+
+    Parameters
+    ----------
+    times : array_like
+        Wall times of the steps [s].
+    period : float
+        The deadline of a step (the sample period) [s].
+
+    Returns
+    -------
+    dict
+        ``median, p90, p99, max`` [s], ``n`` steps and ``misses`` (steps longer than ``period``).
+    """
+    s = np.asarray(times, float).ravel()
+    if s.size == 0:
+        return {"median": math.nan, "p90": math.nan, "p99": math.nan, "max": math.nan, "n": 0, "misses": 0}
+    return {"median": float(np.median(s)), "p90": float(np.percentile(s, 90)), "p99": float(np.percentile(s, 99)),
+            "max": float(s.max()), "n": int(s.size), "misses": int(np.count_nonzero(s > period))}
+
+
+@dataclass
+class ClosedLoopResidual:
+    """What a closed-loop run leaves in the settle window ``[duration, duration + settle]``.
+
+    Attributes
+    ----------
+    peak_tip_deflection : numpy.ndarray (N,)
+        ``max |w_tip,i - w_tip,i(static at goal)|`` over the window [m].
+    end_effector_error : float
+        Distance of the end effector from its static goal position at the
+        end of the window [m].
+    peak_torque : numpy.ndarray (N,)
+        ``max |u_i|`` over the whole run [N m].
+    simulation : flexmanip.SimulationResult
+        The closed-loop run.
+    success : bool
+        The run reached the end of the window.
+    run : MPCRun or None
+        The controller's own record of the run (the MPC's solve and step
+        times, fall-backs); None for the servo.
+    """
+
+    peak_tip_deflection: np.ndarray
+    end_effector_error: float
+    peak_torque: np.ndarray
+    simulation: Any = field(repr=False)
+    success: bool = True
+    run: Any = field(default=None, repr=False)
+
+    def to_pandas(self) -> Any:
+        """The closed-loop run as a pandas DataFrame (:meth:`flexmanip.SimulationResult.to_pandas`).
+
+        Returns
+        -------
+        pandas.DataFrame
+            Index ``t`` [s]; states, torques and tip deflections.
+        """
+        return self.simulation.to_pandas()
+
+    def plot(self, ax: Any = None, fig: Any = None) -> Any:
+        """Tip deflection of each link [mm] and the applied torques [N m] over the run.
+
+        Parameters
+        ----------
+        ax : sequence of 2 matplotlib Axes, optional
+            Where to draw.
+        fig : matplotlib.figure.Figure, optional
+            A figure to add the two panels to.
+
+        Returns
+        -------
+        numpy.ndarray of Axes
+        """
+        _, axes = panels(2, ax=ax, fig=fig)
+        sim = self.simulation
+        tips = np.atleast_2d(np.asarray(sim.tip_deflection))
+        tips = tips.reshape(sim.t.size, -1)
+        for i in range(tips.shape[1]):
+            axes[0].plot(sim.t, 1e3 * tips[:, i], label=f"link {i + 1}")
+        axes[0].set_ylabel("tip deflection [mm]")
+        axes[0].legend(loc="upper right")
+        u = np.asarray(sim.u).reshape(sim.t.size, -1)
+        for i in range(u.shape[1]):
+            axes[1].plot(sim.t, u[:, i], label=f"joint {i + 1}")
+        axes[1].set_ylabel("torque [N m]")
+        axes[1].set_xlabel("t [s]")
+        axes[1].legend(loc="upper right")
+        return returned(axes)
+
+
+class Controller(abc.ABC):
+    """A closed-loop controller of a planned move: what :class:`ocp.Servo` and :class:`ocp.MPC` implement."""
+
+    @abc.abstractmethod
+    def simulate(self, plant: fm.FlexibleManipulator, t: Any = None, *, settle: float = 1.0, x0: Any = None,
+                 **kwargs: Any) -> Any:
+        """Run the controller on ``plant`` from rest at the move's start (or ``x0``) over ``t``."""
+
+    @abc.abstractmethod
+    def residual(self, plant: fm.FlexibleManipulator, settle: float = 1.0, **kwargs: Any) -> ClosedLoopResidual:
+        """Run on ``plant`` and measure the settle window after the move."""
