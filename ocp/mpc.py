@@ -185,6 +185,10 @@ class MPCRun:
         The correction applied at each sample ``(n, nu)`` [N m] (computed ``delay`` samples before).
     period : float
         The sample period [s], each step's deadline.
+    qp_inputs : numpy.ndarray or None
+        The known data ``s`` of each sample's QP (``(n, n_s)``: deviation,
+        last correction, integral, pending corrections; :class:`ocp.mpc_qp.CondensedQP`),
+        to replay the run's QPs.
     """
 
     simulation: Any = field(repr=False)
@@ -197,6 +201,7 @@ class MPCRun:
     estimates: Any = None
     corrections: Any = None
     period: float = math.nan
+    qp_inputs: Any = None
 
     @property
     def success(self) -> bool:
@@ -579,7 +584,7 @@ class MPC(Controller):
         self._pending = np.zeros((self.delay, nu))  # committed corrections for the next `delay` samples
         self._pending_free = np.ones(self.delay, bool)     # ... and whether they were within the limits as planned
         self._log: dict[str, list] = {"t": [], "solve": [], "step": [], "iter": [], "fallback": [], "msg": [],
-                                      "dx": [], "du": []}
+                                      "dx": [], "du": [], "s": []}
         self._du_applied: np.ndarray | None = None
         self._xi = np.zeros(self.C_int.shape[0])        # integral of the shaft-angle error (integral action)
         if getattr(self, "qp", None) is not None and hasattr(self.qp, "reset"):
@@ -632,6 +637,7 @@ class MPC(Controller):
         log["solve"].append(solve)
         log["iter"].append(iters)
         log["du"].append(applied)
+        log["s"].append(s)
         log["step"].append(time.perf_counter() - t0)
         return applied
 
@@ -687,7 +693,7 @@ class MPC(Controller):
         return MPCRun(sim, np.array(log["t"]), np.array(log["solve"]), np.array(log["step"]),
                       np.array(log["iter"], dtype=int), list(log["fallback"]), list(log["msg"]),
                       np.array(log["dx"]) if self.estimator is not None else None,
-                      np.array(log["du"]).reshape(-1, nu), self.h)
+                      np.array(log["du"]).reshape(-1, nu), self.h, np.array(log["s"]))
 
     def residual(self, plant: fm.FlexibleManipulator, settle: float = 1.0, *, rtol: float = 1e-9,
                  atol: float = 1e-11, samples_per_second: int = 2000, **kwargs: Any) -> ClosedLoopResidual:

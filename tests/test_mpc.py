@@ -345,3 +345,72 @@ def test_unconstrained_step_with_integral_action_is_the_lqr_gain(one_link_arm, m
     du2 = m.correction(x, 10 * T + m.h)                       # the integral now holds h * dtheta of the first step
     z2 = np.concatenate([dx, du, m.h * (C @ dx)])
     np.testing.assert_allclose(du2, du - K @ z2, rtol=1e-5, atol=1e-9 * np.abs(K @ z2).max())
+
+
+# ---------------------------------------------------------------------------- computational delay
+def _dare_gain(m):
+    """The regulator of ``z = [dx, u_prev]`` with control ``c = u - u_prev`` at the goal (scipy's DARE)."""
+    A, B, Q, R, Rr = m.A_goal, m.B_goal, m.Q, m.R, m.R_rate
+    nx, nu = B.shape
+    Aa = np.block([[A, B], [np.zeros((nu, nx)), np.eye(nu)]])
+    Ba = np.vstack([B, np.eye(nu)])
+    Qa, Na, Ra = scipy.linalg.block_diag(Q, R), np.vstack([np.zeros((nx, nu)), R]), R + Rr
+    P = scipy.linalg.solve_discrete_are(Aa, Ba, Qa, Ra, s=Na)
+    return np.linalg.solve(Ra + Ba.T @ P @ Ba, Ba.T @ P @ Aa + Na.T)
+
+
+@pytest.mark.parametrize("delay", [1, 2])
+def test_a_delayed_correction_is_the_regulator_of_the_predicted_state(one_link_arm, move, delay):
+    """At rest on the goal with the limits inactive, against the exact discrete-time recursion.
+
+    The arm is the optimiser model's own discrete dynamics ``dx_{j+1} = A dx_j + B u_j``.  The correction
+    computed at sample ``j`` must be applied at ``j + d`` (zero over the first ``d`` samples of a run), and it
+    must be the infinite-horizon regulator's (DARE) for the state predicted ``d`` samples ahead through the
+    corrections already committed: ``u = u_{j+d-1} - K [dx_{j+d|j}, u_{j+d-1}]``.
+    """
+    m = ocp.MPC(one_link_arm, move, start=START, goal=GOAL, torque_limit=1e6,
+                settings=ocp.MPCSettings(horizon=0.04, delay=delay))
+    K = _dare_gain(m)
+    A, B = m.A_goal, m.B_goal
+    om = m.optimizer_model
+    rng = np.random.default_rng(3)
+    dx = 1e-4 * rng.standard_normal(om.nx)
+    u_prev = np.zeros(om.nu)
+    pending = [np.zeros(om.nu) for _ in range(delay)]       # the recursion's own book of committed corrections
+    k0 = int(round(10 * T / m.h))
+    m._reset()
+    for j in range(12):
+        z = np.concatenate([dx, u_prev])
+        for p in pending:                                   # predict d samples ahead with what is committed
+            z = np.concatenate([A @ z[:om.nx] + B @ p, p])
+        new = z[om.nx:] - K @ z
+        want, pending = pending[0], pending[1:] + [new]
+        x_full = om.expand(m.x_goal + dx)
+        got = m.correction(x_full, (k0 + j) * m.h)
+        np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-10 * (1.0 + np.abs(new).max()))
+        if j < delay:
+            assert np.all(got == 0.0)
+        dx, u_prev = A @ dx + B @ got, got
+
+
+def test_with_delay_the_nominal_run_is_the_open_loop_move_and_reports_its_timing(one_link_arm, move):
+    m = ocp.MPC(one_link_arm, move, start=START, goal=GOAL, torque_limit=LIMIT, settings=ocp.MPCSettings(delay=1))
+    run = m.simulate(one_link_arm, np.linspace(0, T + 0.1, 151), rtol=1e-10, atol=1e-12)
+    assert run.success and run.fallback_steps == []
+    ff = np.array([move.profile(tk) for tk in run.simulation.t])
+    assert np.abs(run.simulation.u - ff).max() < 1e-3 * np.abs(ff).max()
+    assert np.all(run.corrections[0] == 0.0)                       # nothing computed before the first sample
+    tm = run.timing()
+    assert run.period == pytest.approx(1 / 250) and tm["misses"] == run.deadline_misses
+    assert run.deadline_misses == int(np.sum(run.step_times > run.period))
+    assert tm["step"]["median"] <= tm["step"]["p90"] <= tm["step"]["p99"] <= tm["step"]["max"]
+    df = run.to_pandas()
+    assert len(df) == run.sample_times.size and {"step_time", "solve_time", "deadline_miss", "du1"} <= set(df.columns)
+    axes = run.plot()
+    assert len(axes) == 2 and axes[1].get_ylabel() == "time [ms]"
+
+
+def test_the_deprecated_solver_setting_warns_and_names_its_replacement():
+    with pytest.warns(DeprecationWarning, match="qp_solver"):
+        s = ocp.MPCSettings(solver="fatrop")
+    assert s.qp_solver == "daqp"
