@@ -42,11 +42,12 @@ from .controller import ClosedLoopResidual, Controller, check_plant, end_blend, 
 from .estimator import EstimatorSettings, PlanKalmanFilter
 from .mpc_qp import QP_SOLVERS, CondensedQP
 from .optimizer_model import default_optimizer_model
+from .rti import RealTimeIteration
 from .servo import _settle_measure
 
 __all__ = ["MPC", "MPCResidual", "MPCRun", "MPCSettings"]
 
-_KINDS = ("ltv",)
+_KINDS = ("ltv", "rti")
 
 
 @dataclass(frozen=True)
@@ -492,7 +493,8 @@ class MPC(Controller):
         return Aa, Ba, Qa, R + R_rate, Na
 
     def _build_qp(self) -> None:
-        """The feed-forward on every sample the QPs reach, and the condensed QP of every sample."""
+        """The feed-forward on every sample the QPs reach, and the condensed QP of every sample (LTV), or
+        the real-time iteration built on it (RTI)."""
         n_ff = len(self.A) + self.delay + self.n_horizon
         self.feedforward = self._sample_profile(np.arange(n_ff) * self.h)
         block = int(math.ceil(self.n_horizon / min(self.settings.control_points, self.n_horizon)))
@@ -500,6 +502,8 @@ class MPC(Controller):
         self.qp = CondensedQP(self.A, self.B, self.Q, self.R, self.R_rate, self.P, self.C_int, self.Q_int, self.h,
                               self.n_horizon, self.delay, block, self.feedforward, self.torque_limit, s.qp_solver,
                               s.max_iter, s.tol)
+        if s.kind == "rti":
+            self.qp = RealTimeIteration(self.qp, self.optimizer_model, self.x_ref, self.feedforward)
 
     def _sample_profile(self, t: np.ndarray) -> np.ndarray:
         """The feed-forward torque at the times ``t`` (one vectorised CasADi call), ``(len(t), nu)``."""

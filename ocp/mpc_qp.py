@@ -26,7 +26,7 @@ from typing import Any, Sequence
 import casadi as ca
 import numpy as np
 
-__all__ = ["CondensedQP", "QP_SOLVERS", "packed_step", "qp_solver"]
+__all__ = ["CondensedQP", "QP_SOLVERS", "condense", "packed_step", "qp_solver"]
 
 #: the dense QP solvers of :class:`CondensedQP` (all through ``casadi.conic``)
 QP_SOLVERS = ("daqp", "qpoases", "qrqp")
@@ -137,6 +137,7 @@ class CondensedQP:
         Nz = np.zeros((self.nz, nu))
         Nz[nx:nx + nu] = -R_rate                       # the cross term of (v - u_last)'R_rate(v - u_last)
         Rv = R + R_rate
+        self.Ab, self.Bb, self.Qz, self.Nz, self.Rv, self.P = np.array(Ab), np.array(Bb), Qz, Nz, Rv, P
         ff = np.asarray(feedforward, float)
         n_ff = ff.shape[0]
         self.H = np.empty((self.n_data, self.n_var, self.n_var))
@@ -145,7 +146,8 @@ class CondensedQP:
         self.ub = np.empty((self.n_data, self.n_var))
         for k in range(self.n_data):
             idx = np.minimum(k + np.arange(self.delay + self.horizon), self.n_data - 1)
-            self.H[k], self.F[k] = self._condense([Ab[i] for i in idx], [Bb[i] for i in idx], Qz, Nz, Rv, P)
+            self.H[k], self.F[k], _ = condense([Ab[i] for i in idx], [Bb[i] for i in idx], Qz, Nz, Rv, P,
+                                               self.delay, self.stage_block, self.n_var)
             # the box: each block's correction keeps u_ff + u within the limits on every sample it is applied
             s = np.minimum(k + self.delay + np.arange(self.horizon), n_ff - 1)
             lo, hi = -self.torque_limit - ff[s], self.torque_limit - ff[s]
@@ -160,40 +162,6 @@ class CondensedQP:
         self.data = np.ascontiguousarray(np.hstack([self.H.reshape(self.n_data, -1), self.F.transpose(0, 2, 1).reshape(self.n_data, -1),
                                                     self.lb, self.ub]))
         self.step = packed_step(self.solver, self.n_var, self.F.shape[2])
-
-    def _condense(self, Ab: list, Bb: list, Qz: np.ndarray, Nz: np.ndarray, Rv: np.ndarray,
-                  P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(H, F)`` of one window: ``1/2 U'H U + (F s)'U`` up to a constant."""
-        nz, nu, d, Hn = self.nz, self.nu, self.delay, self.horizon
-        n_s = nz + d * nu
-        N = d + Hn
-        # z_i = Sz_i s + Su_i U: sensitivities to the known data and to the decisions, stage by stage
-        Sz = np.zeros((N + 1, nz, n_s))
-        Su = np.zeros((N + 1, nz, self.n_var))
-        Sz[0, :, :nz] = np.eye(nz)
-        Vs = np.zeros((N, nu, n_s))                   # v_i's dependence on s (the pending corrections)
-        Vu = np.zeros((N, nu, self.n_var))            # ... and on U (the blocks)
-        for i in range(d):
-            Vs[i, :, nz + i * nu:nz + (i + 1) * nu] = np.eye(nu)
-        for j in range(Hn):
-            b = self.stage_block[j]
-            Vu[d + j, :, b * nu:(b + 1) * nu] = np.eye(nu)
-        for i in range(N):
-            Sz[i + 1] = Ab[i] @ Sz[i] + Bb[i] @ Vs[i]
-            Su[i + 1] = Ab[i] @ Su[i] + Bb[i] @ Vu[i]
-        st = slice(d, N)                               # the stages that are costed (the earlier are fixed)
-        QSu = np.einsum("ab,ibc->iac", Qz, Su[st])
-        NVu = np.einsum("ab,ibc->iac", Nz, Vu[st])                      # N v as a function of U
-        RVu = np.einsum("ab,ibc->iac", Rv, Vu[st])
-        # J = sum z'Qz z + v'Rv v + 2 z'Nz v (+ terminal): quadratic and linear parts in U
-        Hq = (np.einsum("iak,ial->kl", Su[st], QSu) + np.einsum("iak,ial->kl", Vu[st], RVu)
-              + np.einsum("iak,ial->kl", Su[st], NVu) + np.einsum("iak,ial->kl", NVu, Su[st]))
-        Hq += Su[N].T @ P @ Su[N]
-        Fq = (np.einsum("iak,ial->kl", QSu, Sz[st]) + np.einsum("iak,ial->kl", RVu, Vs[st])
-              + np.einsum("iak,ial->kl", np.einsum("ab,ibc->iac", Nz.T, Su[st]), Vs[st])
-              + np.einsum("iak,ial->kl", NVu, Sz[st]))
-        Fq += Su[N].T @ P @ Sz[N]
-        return 2.0 * 0.5 * (Hq + Hq.T), 2.0 * Fq
 
     def index(self, k: int) -> int:
         """The data entry of sample ``k`` (after the move every window is the goal's)."""
@@ -244,6 +212,74 @@ class CondensedQP:
         if not ok:
             msg = f"QP not solved ({msg or 'no status'}; stationarity {stat:.2g}, infeasibility {infeas:.2g})"
         return U, lam, ok, msg, int(st.get("iter_count", 0) or 0) if st else 0
+
+
+def condense(Ab: Sequence[np.ndarray], Bb: Sequence[np.ndarray], Qz: np.ndarray, Nz: np.ndarray, Rv: np.ndarray,
+             P: np.ndarray, delay: int, stage_block: np.ndarray, n_var: int,
+             affine: Sequence[np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Condense one window: ``1/2 U'H U + (F s + g_c)'U`` up to a constant (:class:`CondensedQP`).
+
+    Parameters
+    ----------
+    Ab, Bb : sequence of numpy.ndarray
+        The ``d + H`` stages' augmented dynamics ``z_{i+1} = Ab_i z_i + Bb_i v_i (+ c_i)``.
+    Qz, Nz, Rv, P : numpy.ndarray
+        Stage cost ``z'Qz z + v'Rv v + 2 z'Nz v`` and terminal cost ``z'P z``.
+    delay : int
+        The first ``delay`` stages' controls are the known pending corrections (part of ``s``).
+    stage_block : numpy.ndarray (H,)
+        The decision block of each of the last ``H`` stages.
+    n_var : int
+        Number of decisions (blocks times ``nu``).
+    affine : sequence of numpy.ndarray, optional
+        ``c_i`` per stage (a linearisation's residual); None: zero.
+
+    Returns
+    -------
+    (H, F, g_c)
+        Hessian, gradient map of ``s = [z_0, pending]`` and the gradient of the affine terms.
+    """
+    return _condense(Ab, Bb, Qz, Nz, Rv, P, delay, stage_block, n_var, affine)[:3]
+
+
+def _condense(Ab: Sequence[np.ndarray], Bb: Sequence[np.ndarray], Qz: np.ndarray, Nz: np.ndarray, Rv: np.ndarray,
+              P: np.ndarray, delay: int, stage_block: np.ndarray, n_var: int,
+              affine: Sequence[np.ndarray] | None = None) -> tuple[np.ndarray, ...]:
+    """:func:`condense`, plus the state maps ``z_i = Sz_i s + Su_i U + e_i``."""
+    nz, nu = Bb[0].shape
+    d, Hn = int(delay), len(stage_block)
+    n_s = nz + d * nu
+    N = d + Hn
+    # z_i = Sz_i s + Su_i U + e_i: sensitivities to the known data and to the decisions, stage by stage
+    Sz = np.zeros((N + 1, nz, n_s))
+    Su = np.zeros((N + 1, nz, n_var))
+    e = np.zeros((N + 1, nz))
+    Sz[0, :, :nz] = np.eye(nz)
+    Vs = np.zeros((N, nu, n_s))                   # v_i's dependence on s (the pending corrections)
+    Vu = np.zeros((N, nu, n_var))                 # ... and on U (the blocks)
+    for i in range(d):
+        Vs[i, :, nz + i * nu:nz + (i + 1) * nu] = np.eye(nu)
+    for j in range(Hn):
+        b = stage_block[j]
+        Vu[d + j, :, b * nu:(b + 1) * nu] = np.eye(nu)
+    for i in range(N):
+        Sz[i + 1] = Ab[i] @ Sz[i] + Bb[i] @ Vs[i]
+        Su[i + 1] = Ab[i] @ Su[i] + Bb[i] @ Vu[i]
+        e[i + 1] = Ab[i] @ e[i] + (0.0 if affine is None else affine[i])
+    st = slice(d, N)                               # the stages that are costed (the earlier are fixed)
+    QSu = np.einsum("ab,ibc->iac", Qz, Su[st])
+    NVu = np.einsum("ab,ibc->iac", Nz, Vu[st])                      # N v as a function of U
+    RVu = np.einsum("ab,ibc->iac", Rv, Vu[st])
+    NtSu = np.einsum("ab,ibc->iac", Nz.T, Su[st])
+    # J = sum z'Qz z + v'Rv v + 2 z'Nz v (+ terminal): quadratic and linear parts in U
+    Hq = (np.einsum("iak,ial->kl", Su[st], QSu) + np.einsum("iak,ial->kl", Vu[st], RVu)
+          + np.einsum("iak,ial->kl", Su[st], NVu) + np.einsum("iak,ial->kl", NVu, Su[st]))
+    Hq += Su[N].T @ P @ Su[N]
+    Fq = (np.einsum("iak,ial->kl", QSu, Sz[st]) + np.einsum("iak,ial->kl", RVu, Vs[st])
+          + np.einsum("iak,ial->kl", NtSu, Vs[st]) + np.einsum("iak,ial->kl", NVu, Sz[st]))
+    Fq += Su[N].T @ P @ Sz[N]
+    gc = np.einsum("iak,ia->k", QSu, e[st]) + np.einsum("iak,ia->k", NVu, e[st]) + Su[N].T @ P @ e[N]
+    return 2.0 * 0.5 * (Hq + Hq.T), 2.0 * Fq, 2.0 * gc, Sz, Su, e
 
 
 def packed_step(solver: ca.Function, n: int, n_s: int) -> ca.Function:

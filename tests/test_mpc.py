@@ -414,3 +414,53 @@ def test_the_deprecated_solver_setting_warns_and_names_its_replacement():
     with pytest.warns(DeprecationWarning, match="qp_solver"):
         s = ocp.MPCSettings(solver="fatrop")
     assert s.qp_solver == "daqp"
+
+
+# ---------------------------------------------------------------------------- real-time iteration
+@pytest.fixture(scope="module")
+def rti(one_link_arm, move):
+    return ocp.MPC(one_link_arm, move, start=START, goal=GOAL, torque_limit=LIMIT, settings=ocp.MPCSettings(kind="rti"))
+
+
+def test_rti_starts_as_the_ltv_step_and_its_prediction_model_is_the_optimizer_model(one_link_arm, move, mpc, rti):
+    """From the plan (no previous solution) the RTI's linearisation is the LTV's, so its first step is the LTV's;
+    its prediction is the optimiser model's own flow: the nonlinear remainder it adds (the centrifugal stiffening
+    of a faster turn here) must be resolved, the same with twice the RK4 steps."""
+    k = int(round(0.6 * T / mpc.h))
+    x = mpc.x_nominal[k].copy()
+    x[one_link_arm.theta_indices[0]] += 5e-3
+    mpc._reset(), rti._reset()
+    np.testing.assert_allclose(rti.correction(x, k * rti.h), mpc.correction(x, k * mpc.h), rtol=1e-8, atol=1e-12)
+    q = rti.qp
+    om = rti.optimizer_model
+    xr, ur = rti.x_ref[k], rti.feedforward[k]
+    dx = np.zeros(om.nx)
+    dx[om.nq + om.theta_indices[0]] = 2.0            # a faster turn (the shaft angle itself is cyclic here)
+    F = lambda xx: np.asarray(ocp.rti.discrete_flow(om, rti.h, q.substeps)(xx, ur)[0]).ravel()   # noqa: E731
+    # the reference: RK4 with 16x the steps (omega dt ~ 0.1 on the fastest mode), its own Jacobian
+    flow16 = ocp.rti.discrete_flow(om, rti.h, 16 * q.substeps)
+    F16 = lambda xx: np.asarray(flow16(xx, ur)[0]).ravel()                                          # noqa: E731
+    J16 = np.asarray(flow16(xr, ur)[1])
+    rem, rem16 = F(xr + dx) - F(xr) - q.Jx0[k] @ dx, F16(xr + dx) - F16(xr) - J16 @ dx
+    assert np.abs(rem16).max() > 1e-6                                     # there is a nonlinearity to carry
+    # the coarse RK4 (omega dt <= 2.5) carries the remainder to 2 % of its largest entry
+    np.testing.assert_allclose(rem, rem16, rtol=0, atol=0.02 * np.abs(rem16).max())
+
+
+def test_rti_equals_ltv_on_the_nominal_run(one_link_arm, mpc, rti):
+    """While nothing deviates both controllers leave the planned move alone and agree to rounding."""
+    t = np.linspace(0, T + 0.1, 151)
+    a = mpc.simulate(one_link_arm, t, rtol=1e-10, atol=1e-12)
+    b = rti.simulate(one_link_arm, t, rtol=1e-10, atol=1e-12)
+    assert a.success and b.success and a.fallback_steps == [] and b.fallback_steps == []
+    np.testing.assert_allclose(b.simulation.u, a.simulation.u, rtol=0, atol=1e-8 * LIMIT)
+    np.testing.assert_allclose(b.corrections, a.corrections, rtol=0, atol=1e-8)
+
+
+@pytest.mark.slow
+def test_rti_off_the_plan_ends_on_the_goal_within_the_limits(one_link_arm, rti):
+    """A start 0.1 rad off the plan: the RTI must bring the arm to the goal within the drive limits."""
+    x0 = fm.static_equilibrium(one_link_arm, [START[0] + 0.1]).x
+    r = rti.residual(one_link_arm, settle=0.5, rtol=1e-8, atol=1e-10, samples_per_second=500, x0=x0)
+    assert r.success and r.run.fallback_steps == []
+    assert r.end_effector_error < 1e-4 and np.all(r.peak_torque <= LIMIT + 1e-9)
