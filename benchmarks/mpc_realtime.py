@@ -8,6 +8,8 @@ run simulated on the full model at rtol 1e-9.  Printed and written to docs/bench
   the window, end-effector error at its end, peak torques), the step-time distribution of the whole
   controller call and of the QP, and the deadline misses (calls longer than the period); the baselines of
   the same run: ZVD open loop (nominal) and ZVD with the joint servo (300/20, worst over the payloads);
+* ``mpc_rti.csv``: the real-time iteration (``kind="rti"``) against the LTV MPC on a start 0.1 rad off
+  the plan (both joints), payload x0.5 and x1.5, and a 0.1 N s impulse on the tip at 0.5 s;
 * ``mpc_qp_solvers.csv``: the QPs of one recorded run replayed by each dense QP solver (DAQP, qpOASES,
   QRQP) and by the old structured NLP (fatrop through ``nlpsol``, the former default) and HPIPM with the
   stage structure, on the same data: time per solve (median, p99) as a ratio to DAQP in this run, and the
@@ -25,6 +27,7 @@ import dataclasses
 import math
 import os
 import time
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -32,6 +35,7 @@ import numpy as np
 import flexmanip as fm
 import ocp
 from ocp.mpc_qp import QP_SOLVERS
+from ocp.servo import _settle_measure
 
 from _common import write_results
 
@@ -157,6 +161,64 @@ def replay(mpc: ocp.MPC, run: ocp.MPCRun, rows: list, repeats: int = 1) -> None:
                      "max_diff_first_correction": diff, "load": load()})
 
 
+def tip_impulse(plant: fm.FlexibleManipulator, x: np.ndarray, impulse: np.ndarray) -> np.ndarray:
+    """The state just after a linear impulse ``impulse`` [N s] on the end effector: ``dqdot = M^-1 J' p``."""
+    xs = ca.SX.sym("x", plant.nx)
+    J = np.asarray(ca.Function("J", [xs], [ca.jacobian(plant.end_effector(xs), xs)])(x))[:, :plant.nq]
+    M = np.asarray(plant.mass_matrix(x[:plant.nq]))
+    out = np.array(x, float)
+    out[plant.nq:] += np.linalg.solve(M, J.T @ impulse)
+    return out
+
+
+def rti_case(mpc: ocp.MPC, plant: fm.FlexibleManipulator, x0: np.ndarray | None = None,
+             impulse: np.ndarray | None = None, t_hit: float = 0.5) -> dict:
+    """One closed-loop run (optionally with a tip impulse at ``t_hit``): residual, goal error, limits, steps."""
+    end = DURATION + SETTLE
+    if impulse is None:
+        r = mpc.residual(plant, settle=SETTLE, x0=x0)
+        sim, peak, run = r.simulation, r.peak_torque, r.run
+    else:
+        # the run in two pieces with the controller's memory kept, the impulse between them
+        mpc._reset()
+        opts = dict(feedforward=mpc.profile, outputs=("state",), rate=mpc.settings.rate,
+                    torque_limit=mpc.torque_limit, rtol=1e-9, atol=1e-11, max_num_steps=1_000_000)
+        x_start = fm.static_equilibrium(plant, mpc.start).x if x0 is None else x0
+        a = fm.simulate_closed_loop(plant, np.linspace(0.0, t_hit, int(round(t_hit * 2000)) + 1), mpc.correction,
+                                    x_start, **opts)
+        xh = tip_impulse(plant, a.x[-1], impulse)
+        sim = fm.simulate_closed_loop(plant, np.linspace(t_hit, end, int(round((end - t_hit) * 2000)) + 1),
+                                      mpc.correction, xh, **opts)
+        peak = np.maximum(np.abs(a.u).max(axis=0), np.abs(sim.u).max(axis=0))
+        run = None
+    m = _settle_measure(plant, sim, mpc.goal, DURATION, end)
+    steps = np.asarray(mpc._log["step"])
+    return {"tip2_residual_m": float(m.peak_tip_deflection[-1]), "end_effector_error_m": m.end_effector_error,
+            "within_limits": bool(np.all(peak <= mpc.torque_limit + 1e-9)), "success": bool(m.success),
+            "fallbacks": len(mpc._log["fallback"]), "step_median_ms": 1e3 * float(np.median(steps)),
+            "step_p99_ms": 1e3 * float(np.percentile(steps, 99))}
+
+
+def rti_cases(model: fm.FlexibleManipulator, sol: Any, p: Any, rows: list) -> None:
+    """The real-time iteration against the LTV MPC on the three hard cases (250 Hz, delay 0)."""
+    ltv = ocp.MPC(model, sol, start=START, goal=GOAL, torque_limit=TORQUE_LIMIT)
+    rti = ocp.MPC(model, sol, start=START, goal=GOAL, torque_limit=TORQUE_LIMIT, settings=ocp.MPCSettings(kind="rti"))
+    payload = lambda f: fm.FlexibleManipulator(dataclasses.replace(                       # noqa: E731
+        p, payload=dataclasses.replace(p.payload, mass=f * p.payload.mass)))
+    cases = {"start 0.1 rad off": dict(plant=model, x0=fm.static_equilibrium(model, np.add(START, 0.1)).x),
+             "payload x0.5": dict(plant=payload(0.5)), "payload x1.5": dict(plant=payload(1.5)),
+             "tip impulse 0.1 N s at 0.5 s": dict(plant=model, impulse=np.array([0.0, 0.1]))}
+    print(f"\nreal-time iteration against the LTV MPC (250 Hz, delay 0; load {load()}):")
+    print(f"{'case':30s} {'kind':4s} {'tip-2 [m]':>10s} {'EE [m]':>9s} {'limits':>6s} {'step med/p99 [ms]':>18s} {'fallbacks':>9s}")
+    for name, case in cases.items():
+        for kind, mpc in (("ltv", ltv), ("rti", rti)):
+            r = rti_case(mpc, **case)
+            print(f"{name:30s} {kind:4s} {r['tip2_residual_m']:10.3e} {r['end_effector_error_m']:9.2e} "
+                  f"{'yes' if r['within_limits'] else 'NO':>6s} {r['step_median_ms']:8.2f}/{r['step_p99_ms']:<8.2f} "
+                  f"{r['fallbacks']:9d}", flush=True)
+            rows.append({"case": name, "kind": kind, **r, "load": load()})
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--full", action="store_true", help="250 / 500 / 1000 Hz and every dense QP solver in closed loop")
@@ -164,6 +226,8 @@ def main() -> None:
     ap.add_argument("--delays", type=int, nargs="+", default=[0, 1], help="delays [samples]")
     ap.add_argument("--payloads", type=float, nargs="+", default=[0.8, 1.0, 1.2], help="payload factors")
     ap.add_argument("--no-write", action="store_true", help="do not write docs/benchmarks/*.csv")
+    ap.add_argument("--no-rti", action="store_true", help="skip the real-time iteration cases")
+    ap.add_argument("--only-rti", action="store_true", help="only the real-time iteration cases")
     args = ap.parse_args()
     rates = args.rates or ([250.0, 500.0, 1000.0] if args.full else [250.0, 1000.0])
     solvers = QP_SOLVERS if args.full else QP_SOLVERS[:1]
@@ -176,6 +240,14 @@ def main() -> None:
     t0 = time.perf_counter()
     sol = ocp.RestToRest(model, START, GOAL, DURATION, torque_limit=TORQUE_LIMIT).solve()
     print(f"optimised move solved in {time.perf_counter() - t0:.1f} s: success={sol.success}", flush=True)
+    rti_rows: list = []
+    if not args.no_rti:
+        rti_cases(model, sol, p, rti_rows)
+        if not args.no_write:
+            print("wrote", write_results("mpc_rti", rti_rows, note="benchmarks/mpc_realtime.py: real-time iteration "
+                                         "against the LTV MPC, reference problem, 250 Hz, delay 0"))
+    if args.only_rti:
+        return
 
     # the baselines of the same run: ZVD open loop (nominal) and ZVD with the joint servo
     zvd = ocp.shaped_move(model, START, GOAL, DURATION, shaper="zvd")

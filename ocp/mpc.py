@@ -40,6 +40,7 @@ from .baselines import _angles
 from .controller import ClosedLoopResidual, Controller, check_plant, end_blend, move_profile, run_times, \
     step_time_summary
 from .estimator import EstimatorSettings, PlanKalmanFilter
+from .mpc_export import export_c
 from .mpc_qp import QP_SOLVERS, CondensedQP
 from .optimizer_model import default_optimizer_model
 from .rti import RealTimeIteration
@@ -729,6 +730,23 @@ class MPC(Controller):
         r = _settle_measure(plant, run.simulation, self.goal, self.duration, end)
         return ClosedLoopResidual(r.peak_tip_deflection, r.end_effector_error, r.peak_torque, r.simulation,
                                   r.success, run=run)
+
+    def export_c(self, directory: Any, run: MPCRun | None = None) -> Any:
+        """Write this controller's step as C with its data and a C test that replays ``run`` (:mod:`ocp.mpc_export`).
+
+        Parameters
+        ----------
+        directory : path-like
+            Where to write ``mpc_step.c/.h``, ``mpc_data.bin``, ``mpc_dims.h``, ``replay.c`` (and ``replay.bin``).
+        run : MPCRun, optional
+            A recorded run of this controller, replayed by the C test.
+
+        Returns
+        -------
+        ocp.mpc_export.CExport
+            ``build_and_replay()`` compiles the test with gcc and runs it.
+        """
+        return export_c(self, directory, run)
 
     def __repr__(self) -> str:
         s = self.settings

@@ -14,6 +14,7 @@ References that are not the controller itself:
 from __future__ import annotations
 
 import dataclasses
+import shutil
 
 import casadi as ca
 import numpy as np
@@ -464,3 +465,29 @@ def test_rti_off_the_plan_ends_on_the_goal_within_the_limits(one_link_arm, rti):
     r = rti.residual(one_link_arm, settle=0.5, rtol=1e-8, atol=1e-10, samples_per_second=500, x0=x0)
     assert r.success and r.run.fallback_steps == []
     assert r.end_effector_error < 1e-4 and np.all(r.peak_torque <= LIMIT + 1e-9)
+
+
+# ---------------------------------------------------------------------------- C export
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="no C compiler")
+@pytest.mark.parametrize("solver", ["daqp", "qrqp"])
+def test_the_exported_c_step_replays_a_recorded_run(one_link_arm, heavy_arm, move, solver, tmp_path):
+    m = ocp.MPC(one_link_arm, move, start=START, goal=GOAL, torque_limit=LIMIT,
+                settings=ocp.MPCSettings(qp_solver=solver, delay=1))
+    run = m.simulate(heavy_arm, np.linspace(0, T + 0.1, 61))              # off-nominal: the corrections act
+    assert run.success and np.abs(run.corrections).max() > 1e-3
+    ex = m.export_c(tmp_path, run)
+    assert ex.replay_steps == run.sample_times.size
+    ok, out = ex.build_and_replay()
+    assert ok, out
+    assert "max |U_C - U_Python|" in out
+    # the C projection is the Python one
+    assert (tmp_path / "mpc_step.h").read_text().count("mpc_project") >= 1
+
+
+def test_export_refuses_what_cannot_be_generated(one_link_arm, move, rti, tmp_path):
+    m = ocp.MPC(one_link_arm, move, start=START, goal=GOAL, torque_limit=LIMIT,
+                settings=ocp.MPCSettings(qp_solver="qpoases"))
+    with pytest.raises(ValueError, match="qp_solver"):
+        m.export_c(tmp_path)
+    with pytest.raises(ValueError, match="kind"):
+        rti.export_c(tmp_path)
