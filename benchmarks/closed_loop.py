@@ -7,7 +7,7 @@ optimised (``ocp.RestToRest``, its defaults), each designed on the nominal
 arm.  Every move runs open loop, under ``ocp.servo`` (PD on the shaft
 angles about the move's own reference, the move's torque as feed-forward) and
 under ``ocp.MPC`` (its defaults: linear time-varying MPC about the move on the
-flexible optimiser model, 250 Hz, fatrop) on arms whose payload mass is
+flexible optimiser model, 250 Hz, DAQP) on arms whose payload mass is
 0.8-1.2x nominal.  Everything is simulated on the full model at rtol 1e-9.
 
 Printed per move, loop and payload: peak tip-2 deflection over the settle
@@ -185,7 +185,7 @@ def main() -> None:
         print("(the MPC targets compare with ZVD, which was not run)")
     if mpcs:
         st = np.concatenate(solve_times) * 1e3
-        print(f"\nMPC QP solve time per step ({mpcs[next(iter(mpcs))].settings.solver}, "
+        print(f"\nMPC QP solve time per step ({mpcs[next(iter(mpcs))].settings.qp_solver}, "
               f"{mpcs[next(iter(mpcs))].settings.rate:g} Hz, {st.size} steps, {fallbacks} fall-backs): "
               f"median {np.median(st):.2f} ms, p90 {np.percentile(st, 90):.2f} ms, p99 {np.percentile(st, 99):.2f} ms, "
               f"max {st.max():.2f} ms (load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")

@@ -1,145 +1,19 @@
 """A Kalman filter about a planned move: the MPC's state from shaft encoders and tip gauges.
 
-:class:`PlanKalmanFilter` estimates, at the controller samples, the
-deviation of the arm's state from the plan, and hands :class:`ocp.MPC` the
-deviation ``dx_r = x_r - x_ref`` of the optimiser model's state that the
-state-feedback MPC gets from ``project(x)``.  It filters measured outputs of
-:func:`flexmanip.simulate_closed_loop`, by default the shaft encoders and a
-tip strain gauge on every link: ``("theta", "theta_dot", "tip_deflection")``.
-
-* prediction ``dx_{k+1|k} = A_k dx_{k|k} + B_k du_k``: the dynamics
-  linearised about the plan's reference and discretised exactly for the
-  zero-order hold, with the correction ``du_k`` that was applied (the
-  feed-forward is in the reference);
-* measurement ``y_k = y_ref_k + C_k dx_k + v_k``, ``C_k`` the CasADi Jacobian
-  of :func:`flexmanip.measurement` at the reference, ``y_ref_k`` what the
-  nominal full arm measures along the move (on the nominal arm the
-  innovation is zero and the MPC leaves the move alone);
-* the Joseph-form covariance update; the initial covariance is the steady
-  state of the filter (discrete Riccati equation).
-
-**Update, with the MPC's rate penalty** (``MPCSettings.rate_weight`` = 0.1,
-the default since the measurements further down): the loop at rest at the
-goal has spectral radius 1.0019 / 1.0000 / 1.0099 per sample at 0.8x / 1x /
-1.2x payload with this filter (state feedback: 1.0002 / 1.0000 / 1.0000),
-and the filtered MPC keeps the vibration down off-nominal.  Reference
-problem, optimised move (``python benchmarks/mpc_estimator.py --loops KF
-KF+noise``, load 1.8-2.5): noise-free, peak tip-2 residual / end-effector
-error 3.4e-6 / 1.8e-5 m at 0.8x and 5.4e-6 / 1.5e-5 m at 1.2x; with the
-default measurement noise (seed 0) 1.4e-5 / 4.2e-5 m at 0.8x, 1.4e-5 /
-2.4e-5 m at 1x and 1.8e-5 / 8.1e-6 m at 1.2x (the noise sets that floor);
-QP median 2.5-5.6 ms.  The tables below are from before the rate penalty.
-
-Two filter models (``EstimatorSettings.model``):
-
-* ``"optimizer"``: the optimiser model with the MPC's own ``mpc.A``,
-  ``mpc.B`` about ``mpc.x_ref`` (``mpc.A_goal``, ``mpc.B_goal`` after the
-  move), and ``y_ref`` corrected by what the optimiser model misses of the
-  nominal arm's outputs;
-* ``"full"`` (default): the full model linearised about the nominal run
-  (``mpc.x_nominal``, then rest at the goal; ``flexmanip.linearize``), whose
-  estimate is projected on the optimiser model for the QP.
-
-Why it is built this way
-------------------------
-* **The full model in the filter, by default.**  The optimiser-model filter
-  works on the small rigid-joint arm of the tests but not on the paper arm:
-  its encoders and gauges also see the modes the optimiser model leaves out
-  (139, 163, 298 Hz ... on the paper arm at the goal), and the 250 Hz
-  sampling folds them onto the modelled ones (298 Hz onto 48 Hz, next to the
-  50 Hz pair).  The filter reads them as the modelled state, the MPC acts on
-  it: observation spill-over.  Measured at 0.8x payload: its corrections pass
-  1 N m at 0.08 s, both drives then saturate, and it leaves 0.12 m of tip-2
-  vibration (0.65 m end-effector error);
-  the loop's linearisation at the goal has spectral radius 2.34-2.38 per
-  sample at 0.8, 1.0 and 1.2x payload.  The full model knows those modes
-  and their aliases; projecting its estimate does what ``project(x)`` does
-  for state feedback.  A step is a few 24x24 matrix products on the paper
-  arm; building it linearises the full model on the ~250 samples of the move
-  (about 5-15 s on 2 loaded cores).
-* **Linearised about the plan, not re-linearised about the estimate.**  The
-  MPC itself is linear time-varying about the same reference, the
-  deviations are a perturbation (payload ±20 %), the outputs are nearly
-  linear in the state, and nothing is integrated on line.
-* **Process noise for the model mismatch.**  A payload whose mass is off by
-  a fraction ``e`` (``payload_uncertainty``) pushes on the tip with the force
-  ``-e m_L a_tip``: the process noise is a random tip force (std
-  ``e m_L max|a_tip|`` along the reference, 1.7 N on the reference problem,
-  held over a sample, entering through ``[0; M^-1 J_tip^T]`` and discretised
-  like the torque) plus a torque disturbance on the shafts (``torque_noise``,
-  for what else is off: friction, the drives).  Its peak-acceleration size is
-  conservative after the move, which keeps the filter listening to the
-  gauges there.
-* **Measurement noise** is what ``simulate_closed_loop(noise=...)`` draws:
-  defaults 1e-5 rad for an encoder (a 19-bit encoder's step is 1.2e-5
-  rad), 3e-3 rad/s for its rate (the encoder differenced over one 250 Hz
-  sample, ``sqrt(2) 1e-5 * 250``), 1e-6 m for a tip gauge.  Pass the same
-  values to the filter and to the simulation
-  (``noise=settings.simulation_noise()``).
-* **A gauge on every link, not only the last.**  Spectral radius per sample
-  of the closed loop linearised at rest at the goal (full filter, MPC
-  defaults; state feedback for comparison), payload 0.8x / 1.0x / 1.2x
-  (``python benchmarks/mpc_estimator.py --radius "" "tip_links=(2,)" ...``):
-
-  =========================================  ======  ======  ======
-  feedback                                   0.8x    1.0x    1.2x
-  =========================================  ======  ======  ======
-  state (``project(x)``)                     1.0119  1.0005  1.0015
-  encoders + tip gauges on both links        1.0146  1.0005  1.0182
-  encoders + gauge on link 2 only            1.0504  1.0005  1.0506
-  encoders only (``theta``, ``theta_dot``)   1.0661  1.0005  1.0762
-  encoders + gauges + tip rates              1.0494  1.0005  1.0690
-  optimiser-model filter (default outputs)   2.3763  2.3419  2.3136
-  =========================================  ======  ======  ======
-
-  Every loop here, state feedback included, is weakly unstable at the goal
-  off-nominal (the unmodelled 163 Hz mode, aliased to 87 Hz, is the one
-  that grows, by at most 1.2 % per sample with state feedback): the 1 s
-  settle window does not show it, a longer hold would.  That is a property
-  of the MPC at 250 Hz on the optimiser model, measured here, not fixed here.
-  Other filter settings scanned (``payload_uncertainty`` 0, 0.05, 1;
-  ``torque_noise`` 1; all measurement noise x0.1, x10) give a worst
-  off-nominal radius of 1.0202 to 1.088; the defaults' 1.0182 is the
-  smallest of the scan.
-
-Measured on the reference problem (paper arm with payload, horizontal,
-(0, 0) -> (pi/2, pi/4), 1 s, ``|tau| <= (20, 10)``, the optimised move, MPC
-defaults at 250 Hz, 1 s settle window, full model at rtol 1e-9;
-``python benchmarks/mpc_estimator.py``, 2 shared cores): peak tip-2
-residual in the window / end-effector error at its end / peak torque / QP
-median and 99th percentile per step / whole controller call (filter
-included), median.  Noise: encoder 1e-5 rad, rate 3e-3 rad/s, gauge 1e-6 m,
-``seed=0``.  The times depend on the load: state feedback and the first KF
-rows ran at load average 3-7; the KF rows below, rerun after a fix, at
-load 3.4-4.1 beside the test suite (the same runs at the lighter load took
-2.2-6.0 ms median QP, 3.8-8.6 ms per step).
-
-=======  ==========  =======  =======  ============  ==============  =========
-payload  feedback    tip-2    EE       peak torque   QP med/p99      step med
-=======  ==========  =======  =======  ============  ==============  =========
-0.8x     state       2.1e-06  1.1e-05  8.74, 3.65    2.7 / 7.3 ms    5.1 ms
-0.8x     KF          2.0e-04  6.4e-05  8.75, 3.66    10.6 / 16.2 ms  12.9 ms
-0.8x     KF + noise  1.1e-03  5.9e-04  8.90, 4.39    11.2 / 26.8 ms  16.0 ms
-1.0x     state       4.1e-08  4.2e-09  9.51, 4.23    2.4 / 3.1 ms    3.6 ms
-1.0x     KF          4.0e-08  4.2e-09  9.51, 4.23    10.3 / 30.8 ms  12.4 ms
-1.0x     KF + noise  8.4e-05  2.8e-05  9.64, 4.25    6.8 / 14.5 ms   11.9 ms
-1.2x     state       2.7e-06  8.8e-06  10.28, 4.82   2.3 / 6.3 ms    3.7 ms
-1.2x     KF          1.0e-03  1.1e-02  10.31, 8.88   6.2 / 13.6 ms   8.3 ms
-1.2x     KF + noise  7.6e-03  3.5e-02  20.00, 10.00  7.1 / 17.4 ms   10.5 ms
-=======  ==========  =======  =======  ============  ==============  =========
-
-So the filter works (on the nominal arm, noise-free, it is state feedback;
-the estimate converges to the projected state, tests/test_estimator.py) and
-the filtered MPC still removes most of the drift (open loop the arm ends
-0.3 m off), but off-nominal it does **not** keep the vibration down: 2e-4
-to 8e-3 m of tip-2 residual, against 2-3e-6 m under state feedback, 7e-6 m
-open loop and 2e-5 to 8e-5 m with the joint servo.  The loop is weakly
-unstable at the goal (spectral radius 1.015 and 1.018 per sample at 0.8x
-and 1.2x, table above; 47 Hz and the aliased 139/163 Hz modes grow) and
-noise drives it.  Raising the MPC rate to 500 Hz does not help (1.034 /
-1.016); ``MPCSettings(torque_weight=1e-3)`` lowers the 0.8x radius to
-1.008 (1.2x: 1.017).  What is left is on the MPC's side (a prediction
-model with the modes the sensors see, or robust weights), not the filter's.
+:class:`PlanKalmanFilter` estimates, at the controller samples, the deviation
+of the arm's state from the plan and hands :class:`ocp.MPC` the deviation of
+the optimiser model's state that the state-feedback MPC gets from projecting
+the measured state.  It filters measured outputs of
+:func:`flexmanip.simulate_closed_loop` (by default the shaft encoders and a
+tip strain gauge on every link) with the dynamics linearised about the plan
+and discretised exactly for the hold, the measurement Jacobian at the
+reference, and a Joseph-form update started at the filter's steady state.
+By default the filter's model is the full model (``EstimatorSettings.model =
+"full"``), whose estimate is projected on the optimiser model: the encoders
+and gauges also see the modes the optimiser model leaves out, and a filter
+that does not know them reads their aliases as the modelled state
+(observation spill-over).  The docs' closed-loop guide records the
+measurements behind these choices (``benchmarks/mpc_estimator.py``).
 """
 
 from __future__ import annotations

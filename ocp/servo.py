@@ -2,85 +2,17 @@
 
 Real arms run a shaped move as a feed-forward torque *plus* a reference
 trajectory for the joint servos.  :func:`servo` builds that pair for any move
-the package makes (``ocp.unshaped_move``, ``ocp.shaped_move``,
-``RestToRest(...).solve()`` (any method), or any torque
-profile):
-
-* **feed-forward**: the move's torque, held at its final value afterwards;
-* **reference**: the nominal arm's *own* shaft response to that torque.  The
-  full model is simulated open loop from rest at ``start``; its shaft angles
-  and rates are fitted by cubic B-splines (CasADi ``interpolant``, so the law
-  lives inside the compiled integrator).  An open-loop move generally ends a
-  little off the goal and still turning (rigid-arm designs: the unshaped
-  move ends ~8 mm off), so the correction
-
-      ``(goal - theta_nom(T)) S(t/T) - theta_dot_nom(T) T G(t/T)``
-
-  is added, with the quintic smoothstep ``S`` (``S(0) = 0, S(1) = 1``, zero
-  first and second derivatives at both ends) and ``G = tau^3 (-3 tau^2 + 7
-  tau - 4)`` (``G = G' = G'' = 0`` at 0; ``G(1) = 0, G'(1) = 1, G''(1) = 0``):
-  the reference ends exactly at the goal with zero rate, and after ``T``
-  holds the goal.  On the nominal arm the servo's error is then only that
-  correction, so the feedback adds almost nothing to a good move; on an
-  off-nominal arm it removes the drift an open-loop torque leaves.
-* **feedback**: ``u_fb = kp (theta_ref - theta) + kd (theta_dot_ref - theta_dot)``
-  on the shaft encoders, as a :class:`casadi.Function` for
-  :func:`flexmanip.simulate_closed_loop`.
-
-**Retiming under saturation** (``torque_limit=`` and ``retime=``, on by
-default when the drive limits are given).  A PD loop whose drive saturates
-keeps chasing a reference the arm cannot follow: on the reference problem
-the smooth move already uses joint 1's full 20 N m, so at 1.2x payload the
-arm falls 24 mrad behind while accelerating, the servo pushes on after the
-reference starts braking, the arm overtakes it by 64 mrad and, with the
-drive saturated again, cannot brake; it passes the goal by 12 mrad at the
-end of the move and swings 15 mrad back, and the servo's shaft loop on this
-arm (period 0.5 s, amplitude ratio 0.3 per half period) has not settled 1 s
-later (0.125 mm off the goal, 8.3e-4 m of tip-2 vibration).
-The cure the field uses for torque-limited path tracking is to retime the
-reference online (path-velocity control, Dahl & Nielsen 1990): the
-reference and the feed-forward run on a clock ``s`` (a state of the law,
-integrated with the arm by :func:`flexmanip.simulate_closed_loop`), and
-while the demand ``u_ff(s) + kp e + kd e_dot`` exceeds a drive limit,
-
-    ``ds/dt = clip(1 - lag / retime, 0, 2)``,  ``lag = e . theta_dot_ref(s) / v_peak^2``
-
-with ``e = theta_ref(s) - theta`` and ``v_peak`` the peak of the nominal
-run's ``|theta_dot|``: ``lag`` is the least-squares time by which the arm
-trails the reference along its path (regularised by the path's peak speed,
-so it fades at the ends of the move), and the reference
-waits for a lagging arm (or catches up with a leading one) with the time
-constant ``retime`` (default 20 ms).  Otherwise ``ds/dt = 1``: a move that
-never saturates is tracked exactly as by the plain PD.  The reference
-reaches the goal when the clock reaches ``T`` (within a few ms of ``t = T``
-at 1.2x: the clock slows while accelerating and catches up while braking).
-Measured
-(``benchmarks/closed_loop.py --no-mpc --moves smooth --full``, 300/20,
-limits (20, 10) N m, load 3-5 on 2 cores): the smooth move at 1.2x ends
-7.8e-5 m from the goal (1.25e-4 before) with 5.3e-4 m of tip-2 residual
-(8.3e-4), at 1.15x 6.7e-5 m (9.9e-5); the moves that do not saturate
-(unshaped, ZVD, optimised) are unchanged.  An always-on clock (no
-saturation gate; a prototype with per-joint normalisation) was tried: the
-smooth move ended 4e-6 m off at 1.2x, but ZVD and unshaped at 1.2x
-vibrated 3-4x more (2.1e-4, 3.5e-4 m against 6.0e-5, 8.2e-5) and ended
-4e-5 m off.
-
-Gains (:func:`servo_gains`): ``kp = J w^2``, ``kd = 2 zeta J w`` per joint,
-with ``J`` the diagonal of the rigid arm's mass matrix at the goal and ``w = 2
-pi bandwidth``.  The trade-off (issue 14, paper arm): a stiff servo (300 N
-m/rad, 20 N m s/rad) ends within 0.03 mm of the goal at 0.8-1.2x payload, but
-its corrections excite the modes (5e-5 to 1.7e-4 m of tip-2 vibration, 20-60x
-ZVD's open-loop residual); a soft one (30, 4) leaves as much vibration and
-ends 8-21 mm off.  The servo cannot see the modes; the benchmark
-``benchmarks/closed_loop.py`` measures both effects for every move.
-
-Sampled (``rate=`` in :meth:`Servo.simulate`; the retimed servo is continuous
-only, so build a sampled one with ``retime=None``) the D gain needs a fast loop: at
-high frequency it acts on the motor shaft alone (through the flexible joint),
-so the digital loop is stable only while roughly ``kd T / J_shaft < 1``.
-Measured (one-off runs): 300/20 on the paper arm is unstable at 1 kHz and at
-2 kHz; a 4 Hz servo on the one-link rigid-joint arm of the tests is unstable at
-500 Hz and stable at 1 kHz.
+the package makes: the move's torque as feed-forward, and as reference the
+nominal arm's *own* shaft response to it (the full model simulated open loop,
+fitted by CasADi B-splines so the law lives inside the compiled integrator),
+blended into the goal at rest (:func:`ocp.controller.end_blend`) when the move
+ends off it.  On the nominal arm the feedback then adds almost nothing to a
+good move; on an off-nominal arm it removes the drift an open-loop torque
+leaves.  While a drive saturates, the reference is retimed online
+(path-velocity control, Dahl & Nielsen 1990): it waits for a lagging arm
+instead of being chased past the goal.  The servo cannot see the modes; the
+trade-off of its gains (:func:`servo_gains`) is measured by
+``benchmarks/closed_loop.py`` and discussed in the docs' closed-loop guide.
 """
 
 from __future__ import annotations
