@@ -48,12 +48,13 @@ def move_profile(move: Any, duration: Any = None) -> tuple[Any, float]:
         A move of another kind, or no duration to be found.
     """
     if hasattr(move, "profile") and hasattr(move, "duration") and not isinstance(move, fm.profiles.TorqueProfile):
+        T_move = _v.move_like("move", move)
         profile = move.profile
-        T = float(move.duration) if duration is None else _v.positive("duration", duration)
+        T = T_move if duration is None else _v.duration("duration", duration)
     elif isinstance(move, fm.profiles.TorqueProfile):
         profile = move
         if duration is not None:
-            T = _v.positive("duration", duration)
+            T = _v.duration("duration", duration)
         elif hasattr(move, "times"):
             T = float(np.asarray(move.times)[-1])
             if T <= 0:

@@ -36,7 +36,8 @@ from flexmanip import _validate as _v
 from flexmanip.linearize import _functions as _model_derivatives
 from flexmanip.plot_axes import panels, returned
 
-from .baselines import _angles
+from flexmanip._validate import angles as _angles
+
 from .controller import ClosedLoopResidual, Controller, check_plant, end_blend, move_profile, run_times, \
     step_time_summary
 from .estimator import EstimatorSettings, PlanKalmanFilter
@@ -360,6 +361,7 @@ class MPC(Controller):
                 or optimizer_model.full_model.nx != model.nx):
             raise TypeError("optimizer_model must be a reduced model of model (flexmanip.reduce_model), got "
                             f"{type(optimizer_model).__name__}")
+        _v.same_arm("optimizer_model.full_model", optimizer_model.full_model, model)
         u0 = np.asarray(self.profile(0.0), dtype=float).reshape(-1)
         if u0.shape != (n,):
             raise ValueError(f"move gives {u0.size} torques, the model has nu = {n}")
