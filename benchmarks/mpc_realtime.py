@@ -228,6 +228,8 @@ def main() -> None:
     ap.add_argument("--no-write", action="store_true", help="do not write docs/benchmarks/*.csv")
     ap.add_argument("--no-rti", action="store_true", help="skip the real-time iteration cases")
     ap.add_argument("--only-rti", action="store_true", help="only the real-time iteration cases")
+    ap.add_argument("--estimator", action="store_true",
+                    help="also the output-feedback loop (ocp.EstimatorSettings()) at each rate, delay 1, worst payload")
     args = ap.parse_args()
     rates = args.rates or ([250.0, 500.0, 1000.0] if args.full else [250.0, 1000.0])
     solvers = QP_SOLVERS if args.full else QP_SOLVERS[:1]
@@ -292,6 +294,20 @@ def main() -> None:
                     if rate == rates[0] and delay == 0 and solver == solvers[0] and f == max(plants):
                         replay(mpc, r.run, qp_rows)
                 print(f"worst tip-2 / ZVD+servo worst: {worst / zvd_servo:.3f} (target <= 0.2)", flush=True)
+        if args.estimator:
+            mpc = ocp.MPC(model, sol, start=START, goal=GOAL, torque_limit=TORQUE_LIMIT,
+                          settings=ocp.MPCSettings(rate=rate, delay=1), estimator=ocp.EstimatorSettings())
+            f = max(plants)
+            r = mpc.residual(plants[f], settle=SETTLE)
+            tm = r.run.timing()
+            print(f"{mpc!r}, payload {f}: tip-2 {r.peak_tip_deflection[-1]:.3e} m, EE {r.end_effector_error:.2e} m, "
+                  f"step median/p99 {1e3 * tm['step']['median']:.3f}/{1e3 * tm['step']['p99']:.3f} ms, "
+                  f"{tm['misses']} misses (load {load()})", flush=True)
+            rows.append({"rate_hz": rate, "delay": 1, "solver": mpc.settings.qp_solver, "payload": f,
+                         "feedback": "estimator", "tip2_residual_m": float(r.peak_tip_deflection[-1]),
+                         "end_effector_error_m": r.end_effector_error,
+                         "step_median_ms": 1e3 * tm["step"]["median"], "step_p99_ms": 1e3 * tm["step"]["p99"],
+                         "deadline_misses": tm["misses"], "steps": tm["step"]["n"], "load": load()})
     if not args.no_write:
         note = ("benchmarks/mpc_realtime.py: reference problem, optimised move as plan, ocp.MPC closed loop on "
                 "the full model; times are wall times under the load given per row")

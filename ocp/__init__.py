@@ -21,6 +21,9 @@ refine                correct a solution's torque on the full model (terminal Ga
 SmoothRestToRest      deprecated: ``RestToRest(...).solve(method=SmoothTrajectory(...))``
 servo, servo_gains    joint PD servo about a move's reference with its torque as feed-forward (closed loop)
 Servo, ServoResidual  the servo and its measured residual
+MPC, MPCSettings      model-predictive control about a move (LTV or real-time iteration; ``ocp.mpc_qp``, ``ocp.rti``)
+Controller            the closed-loop interface (``simulate``, ``residual``); ``ocp.controller`` has the shared helpers
+ClosedLoopResidual    the one closed-loop residual type (``ServoResidual``, ``MPCResidual``)
 
 Modules: ``ocp.optimizer_model`` (the default optimiser model and grid), ``ocp.verification``
 (the full-model check behind ``success``), ``ocp.correction``, ``ocp.methods``, ``ocp.collocation``,
@@ -53,3 +56,7 @@ __all__ += ["MPC", "MPCSettings", "MPCRun", "MPCResidual"]
 from .estimator import EstimatorSettings, PlanKalmanFilter  # the MPC's state estimator (issue 14)
 
 __all__ += ["EstimatorSettings", "PlanKalmanFilter"]
+
+from .controller import ClosedLoopResidual, Controller  # the closed-loop interface servo and MPC implement
+
+__all__ += ["Controller", "ClosedLoopResidual"]
