@@ -67,7 +67,7 @@ def default_call(model: fm.FlexibleManipulator, repeats: int) -> None:
                 build = sum(t for n, t in log if n == "build")
                 nlp = [t for n, t in log if n == "solve_nlp"]
                 checks = [t for n, t in log if n == "check"]
-                compiled = prob.transcription.build().get("compiled") is not None
+                compiled = prob.method.transcribe(prob).build().get("compiled") is not None
                 print(f"check on {kind:6s}: wall {wall:.2f} s (load {os.getloadavg()[0]:.2f}); set-up {setup:.2f} s, "
                       f"NLP build {build:.2f} s, NLP solves (build included in the first) "
                       f"{' + '.join(f'{t:.2f}' for t in nlp)} = {sum(nlp):.2f} s (IPOPT {sol.optimizer_time:.2f} s), "

@@ -2,7 +2,7 @@
 
 Reference problem: the paper arm with payload, horizontal plane, theta (0, 0)
 -> (pi/2, pi/4) at rest in 1 s, |tau| <= (20, 10) N m, settle window 1 s.
-Moves: unshaped (minimum jerk), ZVD, smooth (``RestToRest(...).solve(method=ocp.SmoothTrajectory(), correct=False)``: the rigid-arm design, not refined) and
+Moves: unshaped (minimum jerk), ZVD, smooth (``RestToRest(...).solve(method=ocp.SmoothTrajectory(), correction=ocp.FullModelCorrection(max_rounds=0))``: the rigid-arm design, not refined) and
 optimised (``ocp.RestToRest``, its defaults), each designed on the nominal
 arm.  Every move runs open loop, under ``ocp.servo`` (PD on the shaft
 angles about the move's own reference, the move's torque as feed-forward) and
@@ -91,7 +91,7 @@ def main() -> None:
              "ZVD": ocp.shaped_move(model, START, GOAL, DURATION, shaper="zvd")}
     ts = time.perf_counter()
     moves["smooth"] = ocp.RestToRest(model, START, GOAL, DURATION, torque_limit=TORQUE_LIMIT).solve(
-        method=ocp.SmoothTrajectory(), correct=False)
+        method=ocp.SmoothTrajectory(), correction=ocp.FullModelCorrection(max_rounds=0))
     print(f"smooth move solved in {time.perf_counter() - ts:.1f} s")
     if not args.no_optimised:
         ts = time.perf_counter()

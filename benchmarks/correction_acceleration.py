@@ -186,7 +186,7 @@ def main() -> None:
         if only and name not in only:
             continue
         prob = make()
-        nlp = prob.transcription
+        nlp = prob.method.transcribe(prob)
         warm = None
         if prob.free_time:
             # as CollocationNLP.solve: a rigid-arm minimum-time move, then the problem on the grid for its time
@@ -195,7 +195,7 @@ def main() -> None:
             if nlp._grid_from_duration and abs(T - prob.duration) > 0.05 * prob.duration:
                 method = dataclasses.replace(nlp.method, intervals=None)
                 prob = prob.replace(duration=T, min_duration=prob.min_duration, max_duration=prob.max_duration)
-                nlp = prob.transcribe(method)
+                nlp = method.transcribe(prob)
         nlp._goal_target, nlp._tip_scale = None, np.ones(prob.model.nu)
         sol0 = nlp.solve_nlp(SOLVER, warm_start=warm)
         check0 = prob.check(sol0)

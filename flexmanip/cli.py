@@ -288,7 +288,7 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
         if args.method == "smooth":
             prob = ocp.RestToRest(model, start, args.goal, args.duration, torque_limit=limits,
                                   torque_rate_limit=rate, method=ocp.SmoothTrajectory(order=args.smooth_order))
-            first = prob.solve(correct=False)        # the design, checked on the full model; refined below
+            first = prob.solve(correction=ocp.FullModelCorrection(max_rounds=0))   # checked; refined below
             kind = f"rigid arm, smooth trajectory of order {args.smooth_order}"
         else:
             kind = "full" if args.full_optimizer_model else args.optimizer_model
@@ -296,7 +296,8 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
                                   torque_limit=limits, torque_rate_limit=rate,
                                   optimizer_model=_optimizer_model(kind, model, params, start, args.goal),
                                   degree=args.degree)
-            first = prob.solve(args.solver, correct=not args.no_correct, rest_tolerance=args.rest_tol)
+            first = prob.solve(args.solver, correction=ocp.FullModelCorrection(
+                rest_tolerance=args.rest_tol, max_rounds=0 if args.no_correct else 5))
     except (TypeError, ValueError) as exc:     # limits, angles, duration, order out of range
         raise SystemExit(f"flexmanip optimize: {exc}") from None
     lines = [f"optimiser model: {kind}; solver: {first.solver}, status: {first.status}, iterations: "

@@ -7,8 +7,9 @@ RestToRest            the rest-to-rest problem (what: start, goal, time, limits,
 Collocation           the default method: multiple shooting with Gauss-Legendre collocation on a flexible
                       optimiser model, corrected on the full model by re-solving
 SmoothTrajectory      the other method: a smooth rigid-arm trajectory, refined on the full model
-Method                the base class of methods (a new method implements ``solve``)
-Ipopt, Fatrop         the solver choice and its settings (``solve("ipopt")`` is ``solve(ocp.Ipopt())``)
+Method                the interface of methods (a new method implements ``solve``)
+Ipopt, Fatrop         the solver choice and its settings (``solve("ipopt")``: the defaults;
+                      ``solve(ocp.Ipopt(max_iter=...))``)
 FullModelCorrection   the full-model stage every solve ends with: ``rest_tolerance``, ``max_rounds``
 OCPSolution           the one result type (``success`` on the full model, ``residual``, ``optimizer_success``,
                       ``t``, ``torque``, ``torque_rate``, ``profile``, ``x`` full-model states, ``x_models``)
@@ -18,38 +19,41 @@ shaped_move           the same move input-shaped (ZV, ZVD, EI) for the first fle
 shaper                the Singer & Seering impulse sequences
 robust_rest_to_rest   one torque profile for several payload masses
 refine                correct a solution's torque on the full model (terminal Gauss-Newton shooting)
-SmoothRestToRest      deprecated: ``RestToRest(...).solve(method=SmoothTrajectory(...))``
 servo, servo_gains    joint PD servo about a move's reference with its torque as feed-forward (closed loop)
 Servo, ServoResidual  the servo and its measured residual
 
 Modules: ``ocp.optimizer_model`` (the default optimiser model and grid), ``ocp.verification``
 (the full-model check behind ``success``), ``ocp.correction``, ``ocp.methods``, ``ocp.collocation``,
-``ocp.solvers``, ``ocp.transcription``, ``ocp.plotting``.
+``ocp.solvers``, ``ocp.transcription``, ``ocp.plotting``.  Layers, bottom up: the problem and
+what it is judged by (``solution``, ``solvers``, ``correction``, ``verification``, ``methods``: the
+method interface), then the methods (``collocation`` over ``transcription``; ``smooth`` over
+``refine``), then what uses problems (``robust``, ``mpc``, ``servo``).
 """
 
 from .baselines import minimum_jerk, rigid_inverse_dynamics, shaped_move, shaper, unshaped_move, Shaper
 from .correction import FullModelCorrection
-from .methods import Collocation, Method, SmoothTrajectory
+from .methods import Method
 from .problem import RestToRest
+from .collocation import Collocation
+from .smooth import SmoothTrajectory
 from .solvers import Fatrop, Ipopt
 from .refine import refine
-from .smooth import SmoothRestToRest
 from .solution import OCPSolution
 
-from .servo import Servo, ServoResidual, servo, servo_gains  # closed loop (issue 14)
+from .servo import Servo, ServoResidual, servo, servo_gains
 
 from .evaluation import ResidualVibration, residual_vibration
 from .robust import robust_rest_to_rest
 
 __all__ = ["RestToRest", "Collocation", "SmoothTrajectory", "OCPSolution", "residual_vibration", "ResidualVibration", "unshaped_move",
            "shaped_move", "shaper", "Shaper", "minimum_jerk", "rigid_inverse_dynamics", "robust_rest_to_rest", "refine",
-           "SmoothRestToRest", "Method", "Ipopt", "Fatrop", "FullModelCorrection"]
-__all__ += ["servo", "servo_gains", "Servo", "ServoResidual"]  # closed loop (issue 14)
+           "Method", "Ipopt", "Fatrop", "FullModelCorrection"]
+__all__ += ["servo", "servo_gains", "Servo", "ServoResidual"]
 
-from .mpc import MPC, MPCResidual, MPCRun, MPCSettings  # closed loop (issue 14)
+from .mpc import MPC, MPCResidual, MPCRun, MPCSettings
 
 __all__ += ["MPC", "MPCSettings", "MPCRun", "MPCResidual"]
 
-from .estimator import EstimatorSettings, PlanKalmanFilter  # the MPC's state estimator (issue 14)
+from .estimator import EstimatorSettings, PlanKalmanFilter
 
 __all__ += ["EstimatorSettings", "PlanKalmanFilter"]

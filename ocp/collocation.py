@@ -17,29 +17,115 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
 
 import casadi as ca
 import numpy as np
 
 import flexmanip as fm
 
+from flexmanip import _validate as _v
+
 from .baselines import minimum_jerk, rigid_inverse_dynamics, rigid_model
 from .correction import FullModelCorrection, anderson_target, at_rest, judge, message, rest_metric
+from .methods import Method, register_default
 from .optimizer_model import default_optimizer_model, highest_frequency, resolving_intervals
 from .solution import OCPSolution
 from .solvers import Fatrop, Ipopt, _Solver
-from .transcription import Collocation as _Points, ModelBlock, NLPFunctions, NLPOracle, build_nlp, \
+from .transcription import CollocationPoints, ModelBlock, NLPFunctions, NLPOracle, build_nlp, \
     compiled_stage_functions
 
-if TYPE_CHECKING:
-    from .methods import Collocation
-    from .problem import RestToRest
-
-__all__ = ["CollocationNLP"]
+__all__ = ["Collocation", "CollocationNLP"]
 
 
-def optimizer_models(problem: "RestToRest", optimizer_model: Any, degree: int) -> list:
+@dataclass(frozen=True)
+class Collocation(Method):
+    """Direct multiple shooting with Gauss–Legendre collocation on an optimiser model (the default method).
+
+    The method owns its transcription: :meth:`transcribe` builds a problem's
+    NLP (:class:`CollocationNLP`) once and keeps it while the problem lives,
+    so the corrections and later solves of the same problem reuse it.
+
+    Parameters
+    ----------
+    optimizer_model : FlexibleManipulator or sequence of them, optional
+        The model(s) the optimiser integrates.  Default: the floating-frame
+        reduction on the lowest free-shaft modes at start and goal
+        (:func:`ocp.optimizer_model.default_optimizer_model`).
+    intervals : int, optional
+        Shooting intervals (>= 2).  Default: the fewest that resolve the
+        optimiser model's highest mode.
+    degree : int
+        Gauss points per interval (1..9; even numbers are better, see
+        :mod:`ocp.transcription`).
+    scheme : {"legendre", "radau"}
+        Collocation points.
+    """
+
+    optimizer_model: Any = None
+    intervals: "int | None" = None
+    degree: int = 6
+    scheme: str = "legendre"
+    _nlps: Any = field(default_factory=dict, init=False, repr=False, compare=False, hash=False)
+
+    #: problems whose NLPs a method object keeps (the latest ones)
+    KEEP: ClassVar[int] = 4
+
+    def __post_init__(self) -> None:
+        if self.intervals is not None:
+            _v.integer("intervals", self.intervals, low=2)
+        _v.integer("degree", self.degree, low=1, high=9)
+        _v.choice("scheme", self.scheme, ("legendre", "radau"))
+        m = self.optimizer_model
+        if m is not None and not isinstance(m, fm.FlexibleManipulator):
+            try:
+                models = list(m)
+            except TypeError:
+                models = []
+            if not models or not all(isinstance(x, fm.FlexibleManipulator) for x in models):
+                raise TypeError("optimizer_model must be a FlexibleManipulator or a non-empty sequence of them, "
+                                f"got {type(m).__name__}")
+
+    def transcribe(self, problem: Any) -> "CollocationNLP":
+        """The problem as this method's NLP, built once per problem.
+
+        Parameters
+        ----------
+        problem : ocp.RestToRest
+
+        Returns
+        -------
+        CollocationNLP
+        """
+        nlp = self._nlps.pop(id(problem), None)
+        if nlp is None or nlp.problem is not problem:
+            nlp = CollocationNLP(problem, self)
+        self._nlps[id(problem)] = nlp                      # the latest last
+        while len(self._nlps) > self.KEEP:
+            del self._nlps[next(iter(self._nlps))]
+        return nlp
+
+    def solve(self, problem: Any, solver: _Solver, correction: FullModelCorrection, *,
+              warm_start: "OCPSolution | None" = None, compile: "bool | str" = "auto") -> OCPSolution:
+        """The NLP on the optimiser model, then the full-model check and correction (:meth:`CollocationNLP.solve`).
+
+        Parameters
+        ----------
+        problem, solver, correction, warm_start, compile
+            As in :meth:`ocp.methods.Method.solve`.
+
+        Returns
+        -------
+        OCPSolution
+        """
+        return self.transcribe(problem).solve(solver, correction, warm_start=warm_start, compile=compile)
+
+
+register_default(Collocation)
+
+
+def optimizer_models(problem: Any, optimizer_model: Any, degree: int) -> list:
     """The optimiser model(s) of ``optimizer_model`` (None: the default one for the problem), checked."""
     model = problem.model
     if optimizer_model is None:
@@ -80,7 +166,7 @@ class CollocationNLP:
         The optimiser model(s).
     intervals : int
         Shooting intervals.
-    collocation : ocp.transcription.Collocation
+    collocation : ocp.transcription.CollocationPoints
         The collocation points and matrices.
     build_time : float
         Seconds spent forming the NLP (once).
@@ -90,11 +176,11 @@ class CollocationNLP:
     #: reference problem: 40 intervals reach 0.601 s in 14 iterations; 100 stop at 0.932 s)
     RIGID_GUESS_INTERVALS = 40
 
-    def __init__(self, problem: "RestToRest", method: "Collocation") -> None:
+    def __init__(self, problem: Any, method: Collocation) -> None:
         self.problem = problem
         models = optimizer_models(problem, method.optimizer_model, method.degree)
         self.models = models
-        self.collocation = _Points.make(int(method.degree), method.scheme)
+        self.collocation = CollocationPoints.make(int(method.degree), method.scheme)
         self._grid_from_duration = method.intervals is None     # the grid is sized for ``duration``
         intervals = method.intervals
         if intervals is None:
@@ -209,8 +295,6 @@ class CollocationNLP:
         unshaped move at ``duration``) IPOPT crawled for 118-194 iterations to a worse local optimum,
         0.610 s.  None if the rigid problem fails.
         """
-        from .methods import Collocation
-
         p = self.problem
         try:
             rigid = p.replace(model=rigid_model(p.model), tip_deflection_limit=None)
@@ -232,7 +316,8 @@ class CollocationNLP:
         T = float(np.clip(guess.duration, p.min_duration, p.max_duration))
         if self._grid_from_duration and abs(T - p.duration) > 0.05 * p.duration:
             method = dataclasses.replace(self.method, intervals=None)
-            nlp = p.replace(duration=T, min_duration=p.min_duration, max_duration=p.max_duration).transcribe(method)
+            nlp = method.transcribe(p.replace(duration=T, min_duration=p.min_duration,
+                                             max_duration=p.max_duration))
         sol = nlp.solve(solver, correction, warm_start=guess, compile=compile)
         sol = dataclasses.replace(sol, iterations=sol.iterations + guess.iterations,
                                   optimizer_time=sol.optimizer_time + guess.optimizer_time,
@@ -353,8 +438,10 @@ class CollocationNLP:
         t0 = time.perf_counter()
         self._rigid = rigid_model(self.problem.model)
         N = self.intervals
-        tgrid = np.linspace(0, self.problem.duration, N + 1)
-        xs, tau = self._rigid_guess(tgrid, self.problem.duration)
+        # the default guess on every node and stage point, one simulation per model: its node states
+        # also give the scaling (initial_guess reuses it)
+        self._default_guess = self._guess_on_grid(self.problem.duration)
+        xs, _, tau = self._default_guess
         self._guess_tau = tau
         blocks = self._blocks(xs)
         u_scale = self._u_scale
@@ -437,7 +524,7 @@ class CollocationNLP:
         """
         self.build()
         T = self.problem.duration if duration is None else float(duration)
-        xs_n, xs_c, tau_n = self._guess_on_grid(T)
+        xs_n, xs_c, tau_n = self._default_guess if T == self.problem.duration else self._guess_on_grid(T)
         return self._pack(xs_n, tau_n, xs_c, T)
 
     def _pack(self, xs_n, tau_n, xs_c, T, rates_n=None) -> np.ndarray:
@@ -480,10 +567,13 @@ class CollocationNLP:
             rates_n = rates_n * sol.duration / T
         xs_n, xs_c = [], []
         # models without states in the solution: their response to its torque (one simulation each)
-        guess_n, guess_c, _ = self._guess_on_grid(T, prof)
+        planned = [i < len(sol.x_models) and sol.x_models[i] is not None and sol.x_models[i].shape[1] == m.nx
+                   for i, m in enumerate(self.models)]
+        if not all(planned):
+            guess_n, guess_c, _ = self._guess_on_grid(T, prof)
         for i, m in enumerate(self.models):
-            src = sol.x_models[i] if i < len(sol.x_models) else None
-            if src is not None and src.shape[1] == m.nx:
+            src = sol.x_models[i] if planned[i] else None
+            if src is not None:
                 xs_n.append(np.column_stack([np.interp(tn, s, src[:, j]) for j in range(m.nx)]))
                 xs_c.append(np.column_stack([np.interp(tc, s, src[:, j]) for j in range(m.nx)]))
             else:
@@ -691,4 +781,4 @@ class CollocationNLP:
             wall_time=wall, build_time=self.build_time, solver=solver,
             objective=float(np.asarray(out["f"]).ravel()[0]), duration=float(T), violated=violated,
             max_violation=maxv, x_models=xm, w=w, lam_g=np.asarray(out["lam_g"]).ravel(),
-            lam_x=np.asarray(out["lam_x"]).ravel(), layout_key=key)
+            lam_x=np.asarray(out["lam_x"]).ravel(), layout_key=key, method=self.method, models=list(self.models))

@@ -12,8 +12,8 @@ error, at most :attr:`FullModelCorrection.max_rounds` times:
 * :class:`ocp.SmoothTrajectory` runs :func:`ocp.refine` (terminal Gauss-Newton
   shooting on the full model).
 
-``solve(correct=False)`` is ``correction=FullModelCorrection(max_rounds=0)``:
-the move is still checked and judged.
+``solve(correction=FullModelCorrection(max_rounds=0))`` checks and judges the
+move without correcting it.
 """
 
 from __future__ import annotations
@@ -29,10 +29,9 @@ from flexmanip import _validate as _v
 from .solution import OCPSolution
 from .verification import FullModelCheck
 
-__all__ = ["FullModelCorrection", "as_correction", "judge", "rest_metric", "anderson_target"]
+__all__ = ["FullModelCorrection", "judge", "rest_metric", "anderson_target"]
 
-#: a tip-deflection bound holds on the full model when its peak is within this factor of the bound
-#: (issue 13: "the bound holds there within 5 %")
+#: a tip-deflection bound holds on the full model when its peak is within this factor of the bound (5 %)
 TIP_BOUND_SLACK = 1.05
 
 
@@ -58,23 +57,6 @@ class FullModelCorrection:
     def __post_init__(self) -> None:
         _v.positive("rest_tolerance", self.rest_tolerance)
         _v.integer("max_rounds", self.max_rounds, low=0)
-
-
-def as_correction(correction: Any = None, correct: "bool | None" = None, rest_tolerance: "float | None" = None,
-                  max_corrections: "int | None" = None) -> FullModelCorrection:
-    """The correction settings from ``correction`` or the short-form keywords of ``solve``."""
-    short = {k: v for k, v in (("correct", correct), ("rest_tolerance", rest_tolerance),
-                               ("max_corrections", max_corrections)) if v is not None}
-    if correction is not None:
-        _v.instance("correction", correction, FullModelCorrection, what="an ocp.FullModelCorrection or None")
-        if short:
-            raise ValueError(f"give {', '.join(short)} either in correction= or as solve() keywords, not both")
-        return correction
-    if correct is not None:
-        _v.boolean("correct", correct)
-    rounds = 5 if max_corrections is None else _v.integer("max_corrections", max_corrections, low=0)
-    return FullModelCorrection(rest_tolerance=1e-7 if rest_tolerance is None else rest_tolerance,
-                               max_rounds=rounds if correct in (None, True) else 0)
 
 
 def rest_metric(measure: Any, optimizer_model: Any) -> np.ndarray:

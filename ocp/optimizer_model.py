@@ -1,31 +1,18 @@
 """The default optimiser model and the shooting grid that resolves it.
 
-The optimiser integrates its model by Gauss–Legendre collocation
-(:mod:`ocp.transcription`), which is A-stable and keeps every undamped mode's
-amplitude, but gets a mode's *phase* right only if the grid resolves it.  A
-mode of frequency ``omega`` on intervals of length ``h`` with ``d`` Gauss
-points drifts in phase by about ``c_d (omega h)^(2d+1)`` per interval, with
-``c_d = (d!)^2 / ((2d)! (2d+1)!)`` (the error of the diagonal Padé
-approximant of ``exp``).  An unresolved mode is worse than a missing one: the
-rest constraints then make the optimiser cancel a vibration the real arm does
-not have.  So the default optimiser model keeps only the modes the grid can
-resolve, and the default grid is the one that resolves them:
+Gauss–Legendre collocation (:mod:`ocp.transcription`) keeps every undamped mode's amplitude but gets its
+*phase* right only where the grid resolves it: a mode ``omega`` drifts by about ``c_d (omega h)^(2d+1)``
+per interval of length ``h`` with ``d`` Gauss points (``c_d = (d!)^2 / ((2d)! (2d+1)!)``, the error of the
+diagonal Padé approximant of ``exp``).  An unresolved mode is worse than a missing one (the rest
+constraints would make the optimiser cancel a vibration the real arm does not have), so:
 
-* the model is ``flexmanip.reduce_model(model, n_modes, at=[start, goal],
-  formulation="floating_frame")``: the shaft angles plus the lowest free-shaft
-  modes at both ends of the move, with floating-frame energies (cheap to
-  evaluate, exact to second order in the deflections);
-* the grid has the fewest intervals for which the model's highest mode drifts
-  by less than ``PHASE_TOLERANCE`` over the move;
-* ``n_modes`` is the largest number of modes per end whose grid keeps the NLP
-  within ``STATE_INTERVAL_BUDGET`` (intervals times optimiser states), at
-  least one.  For the paper arm (1 s move) that is two: the two ~50 Hz bending
-  modes, which carry almost all of an unshaped move's residual (measured on
-  the full model, minimum-jerk move, terminal modal amplitudes at the tip of
-  link 2: 5.4e-5 and 1.2e-5 m for the two, 2.1e-7 and 1.6e-7 m for the next
-  two, below 3.5e-8 m each above), on 87 intervals; a third mode per end
-  (~190 Hz) would need ~300.  For the one-link test arm (0.5 s move) it is
-  two, 50 and 140 Hz: with the first alone the second is left with ~1e-7 m.
+* the model is ``flexmanip.reduce_model(model, n_modes, at=[start, goal], formulation="floating_frame")``:
+  the shaft angles plus the lowest free-shaft modes at both ends of the move;
+* the grid has the fewest intervals for which its highest mode drifts less than ``PHASE_TOLERANCE``;
+* ``n_modes`` is the largest number of modes per end whose grid keeps the NLP within
+  ``STATE_INTERVAL_BUDGET`` (intervals times optimiser states), at least one: the lowest bending modes,
+  which carry almost all of an unshaped move's residual.  What the model leaves out is left to the
+  smoothness of the torque (:mod:`ocp.transcription`).
 """
 
 from __future__ import annotations
@@ -133,14 +120,31 @@ def default_optimizer_model(model: fm.FlexibleManipulator, start: Sequence[float
 
     if n_modes is not None:
         return reduced(min(int(n_modes), n_free))
-    best = reduced(1)
-    for k in range(2, n_free + 1):
+    # a reduction on k modes per end has at least k elastic coordinates, and (Rayleigh-Ritz) its highest
+    # frequency is at least the full model's k-th: the k whose grid cannot fit even so are not built
+    full = _free_frequencies(model, at)
+    k = 1
+    while k < n_free and k < full.size and resolving_intervals(
+            full[k], duration, degree, maximum=10_000) * 2 * (model.nu + k + 1) <= STATE_INTERVAL_BUDGET:
+        k += 1
+    for k in range(k, 1, -1):                 # the most modes whose own grid fits, else one
         candidate = reduced(k)
         n = resolving_intervals(highest_frequency([candidate], at), duration, degree, maximum=10_000)
-        if n * candidate.nx > STATE_INTERVAL_BUDGET:
-            break
-        best = candidate
-    return best
+        if n * candidate.nx <= STATE_INTERVAL_BUDGET:
+            return candidate
+    return reduced(1)
+
+
+def _free_frequencies(model: fm.FlexibleManipulator, configurations: Sequence[np.ndarray]) -> np.ndarray:
+    """The full model's free-shaft natural frequencies [rad/s], lowest over the configurations, ascending."""
+    out = None
+    for theta in configurations:
+        eq = fm.static_equilibrium(model, theta)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            w = np.sort(fm.natural_frequencies(model, eq.x, eq.u))
+        out = w if out is None else np.minimum(out[: w.size], w[: out.size])
+    return np.zeros(0) if out is None else out
 
 
 def highest_frequency(models: Sequence[fm.FlexibleManipulator], configurations: Sequence[np.ndarray]) -> float:

@@ -30,11 +30,10 @@ import flexmanip as fm
 from flexmanip import _validate as _v
 
 from .baselines import _angles
-from .collocation import CollocationNLP
-from .correction import as_correction
+from .correction import FullModelCorrection
+from .methods import Method, default_method
 from .objectives import TERMS, default_weights
 from .solution import OCPSolution
-from . import methods as _methods
 from .solvers import as_solver
 from .verification import FullModelCheck, RestMeasure, check_move
 
@@ -126,12 +125,10 @@ class RestToRest:
     u_start, u_goal : numpy.ndarray (N,)
         The full model's holding torques at the start and the goal.
     method : ocp.Collocation or ocp.SmoothTrajectory
-        The default method of :meth:`solve` (a Collocation with its
-        ``intervals`` filled in).
-    transcription : ocp.collocation.CollocationNLP
-        The problem transcribed by its Collocation method (the default one
-        if ``method`` is another method): ``models`` (the optimiser models),
-        ``intervals`` and ``collocation`` are its.
+        The default method of :meth:`solve`.  The method owns its
+        transcription: the settings it resolved to (a Collocation's
+        ``intervals``) and the models it planned with are a solution's
+        ``method`` and ``models``.
 
     Examples
     --------
@@ -159,7 +156,7 @@ class RestToRest:
         optimizer_model: Any = None,
         degree: int = 6,
         scheme: str = "legendre",
-        method: "_methods.Method | None" = None,
+        method: "Method | None" = None,
         effort: "float | None" = None,
         smoothness: "float | None" = None,
         curvature: "float | None" = None,
@@ -170,7 +167,7 @@ class RestToRest:
         _v.instance("model", model, fm.FlexibleManipulator, what="a flexmanip.FlexibleManipulator")
         collocation_settings = (optimizer_model, intervals, degree, scheme)
         if method is not None:
-            _v.instance("method", method, _methods.Method, what="an ocp.Collocation or ocp.SmoothTrajectory")
+            _v.instance("method", method, Method, what="an ocp.Collocation or ocp.SmoothTrajectory")
             if collocation_settings != (None, None, 6, "legendre"):
                 raise ValueError("give either method= or optimizer_model/intervals/degree/scheme, not both")
         self._spec = dict(model=model, start=start, goal=goal, duration=duration, torque_limit=torque_limit,
@@ -211,18 +208,11 @@ class RestToRest:
             if np.any(np.abs(u) > self.torque_limit):
                 raise ValueError(f"the static holding torque at {name} {u} exceeds torque_limit {self.torque_limit}")
         self._measure: RestMeasure | None = None
-        self._transcriptions: dict = {}
-        if isinstance(method, _methods.Collocation):
-            collocation = method
-        else:
+        if method is None:
             optimizer_model, intervals, degree, scheme = collocation_settings
-            collocation = _methods.Collocation(optimizer_model, intervals, degree, scheme)
-        self._collocation = collocation
-        if method is None or isinstance(method, _methods.Collocation):
-            # transcribed now: a bad optimiser model or grid is an error of the constructor
-            self.method = self.transcribe(collocation).method
-        else:
-            self.method = method
+            method = default_method(optimizer_model=optimizer_model, intervals=intervals, degree=degree,
+                                    scheme=scheme)
+        self.method = method
 
     # ------------------------------------------------------------------
     # what the methods share
@@ -246,70 +236,6 @@ class RestToRest:
             raise TypeError(f"replace() got unknown problem argument(s) {', '.join(unknown)}; allowed: "
                             f"{', '.join(self._spec)}")
         return RestToRest(**{**self._spec, **changes})
-
-    def transcribe(self, method: "_methods.Collocation | None" = None) -> CollocationNLP:
-        """The problem as the NLP of a Collocation method (built once per method settings).
-
-        Parameters
-        ----------
-        method : ocp.Collocation, optional
-            Default: the problem's own Collocation settings.
-
-        Returns
-        -------
-        ocp.collocation.CollocationNLP
-        """
-        method = self._collocation if method is None else method
-        _v.instance("method", method, _methods.Collocation, what="an ocp.Collocation")
-        key = (id(method.optimizer_model), method.intervals, method.degree, method.scheme)
-        nlp = self._transcriptions.get(key)
-        if nlp is None:
-            nlp = CollocationNLP(self, method)
-            self._transcriptions[key] = nlp
-            # the same NLP under the settings it resolved to (intervals filled in)
-            m = nlp.method
-            self._transcriptions.setdefault((id(m.optimizer_model), m.intervals, m.degree, m.scheme), nlp)
-        return nlp
-
-    @property
-    def transcription(self) -> CollocationNLP:
-        """The problem transcribed by its Collocation method (see :meth:`transcribe`)."""
-        return self.transcribe()
-
-    @property
-    def models(self) -> list:
-        """The optimiser model(s) of :attr:`transcription`."""
-        return self.transcription.models
-
-    @property
-    def intervals(self) -> int:
-        """Shooting intervals of :attr:`transcription`."""
-        return self.transcription.intervals
-
-    @property
-    def collocation(self):
-        """Collocation points of :attr:`transcription` (:class:`ocp.transcription.Collocation`)."""
-        return self.transcription.collocation
-
-    @property
-    def build_time(self) -> float:
-        """Seconds spent forming :attr:`transcription`'s NLP (0 before the first solve)."""
-        return self.transcription.build_time
-
-    def initial_guess(self, duration: float | None = None) -> np.ndarray:
-        """The default initial guess of :attr:`transcription`: the unshaped (minimum-jerk) move.
-
-        Parameters
-        ----------
-        duration : float, optional
-            Move time [s]; the problem's ``duration`` by default.
-
-        Returns
-        -------
-        numpy.ndarray
-            The raw (scaled) NLP variables.
-        """
-        return self.transcription.initial_guess(duration)
 
     @property
     def rest_measure(self) -> RestMeasure:
@@ -337,26 +263,25 @@ class RestToRest:
                           nodes=solution.t)
 
     # ------------------------------------------------------------------
-    def solve(self, solver: Any = "ipopt", *, method: "_methods.Method | None" = None, correction: Any = None,
-              warm_start: OCPSolution | None = None, compile: "bool | str" = "auto",
-              max_iter: "int | None" = None, tol: "float | None" = None, verbose: "bool | None" = None,
-              options: "dict | None" = None, correct: "bool | None" = None,
-              rest_tolerance: "float | None" = None, max_corrections: "int | None" = None) -> OCPSolution:
+    def solve(self, solver: Any = "ipopt", *, method: "Method | None" = None,
+              correction: "FullModelCorrection | None" = None, warm_start: OCPSolution | None = None,
+              compile: "bool | str" = "auto", **removed: Any) -> OCPSolution:
         """Solve the problem with a method and a solver, check the move on the full model and correct it there.
 
         The problem hands itself to the method (``method.solve(problem,
         solver, correction)``); every method's move is checked on the full
         model, corrected there (:mod:`ocp.correction`) and judged: a
         solution's ``success`` means the full model ends at rest within
-        ``rest_tolerance`` (and the limits hold); the optimiser's own
-        convergence is in ``optimizer_success`` / ``optimizer_status``.
+        ``correction.rest_tolerance`` (and the limits hold); the optimiser's
+        own convergence is in ``optimizer_success`` / ``optimizer_status``.
 
         Parameters
         ----------
         solver : {"ipopt", "fatrop"} or ocp.Ipopt or ocp.Fatrop
             IPOPT (sparse MUMPS) or fatrop (structure-exploiting Riccati
-            interior point); a name takes the solver's defaults and the
-            ``max_iter``/``tol``/``verbose``/``options`` keywords.
+            interior point); a name takes the solver's default settings, an
+            object its own (``ocp.Ipopt(max_iter=100, tol=1e-8, verbose=True,
+            options={...})``).
         method : ocp.Collocation or ocp.SmoothTrajectory, optional
             How the problem is solved (:mod:`ocp.methods`); default: the
             problem's ``method``.  :class:`~ocp.Collocation`: multiple
@@ -367,42 +292,39 @@ class RestToRest:
             :func:`ocp.refine` (fixed time, no tip bound; IPOPT only).
         correction : ocp.FullModelCorrection, optional
             The full-model stage: ``rest_tolerance`` and ``max_rounds``
-            (default ``FullModelCorrection()``: 1e-7 m, 5 rounds).
+            (default ``FullModelCorrection()``: 1e-7 m, 5 rounds;
+            ``max_rounds=0`` checks and judges the move without correcting it).
         warm_start : OCPSolution, optional
             Start from this solution (Collocation; same problem and method: also
             its multipliers, otherwise interpolated onto the grid).
         compile : {"auto", True, False}
             Collocation: evaluate the NLP's stage functions as compiled C
-            (:func:`ocp.transcription.compiled_stage_functions`; 5-8x faster
-            per call).  True compiles them (about 10-20 s once per problem,
-            cached on disk); "auto" uses them only if they are cached; False
-            never.  Without a C compiler (or with ``FLEXMANIP_NO_COMPILE=1``)
-            CasADi's VM is used; the iterates are the same either way.
-        max_iter : int, optional
-            Short form of the solver's ``max_iter`` (default 300; >= 1).
-        tol : float, optional
-            Short form of the solver's ``tol`` (default 1e-6; > 0).
-        verbose : bool, optional
-            Short form of the solver's ``verbose``: print its iteration log.
-        options : dict, optional
-            Short form of the solver's ``options``: extra solver options
-            (``{"ipopt.xxx": ...}`` / ``{"fatrop": {...}}``).
-        correct : bool, optional
-            Short form: False is ``correction=FullModelCorrection(max_rounds=0)``
-            (the move is still checked and judged).
-        rest_tolerance : float, optional
-            Short form of the correction's ``rest_tolerance`` [m] (default 1e-7).
-        max_corrections : int, optional
-            Short form of the correction's ``max_rounds`` (default 5).
+            (:func:`ocp.transcription.compiled_stage_functions`).  True
+            compiles them once per problem (cached on disk); "auto" uses them
+            only if they are cached; False never.  Without a C compiler (or
+            with ``FLEXMANIP_NO_COMPILE=1``) CasADi's VM is used; the iterates
+            are the same either way.
 
         Returns
         -------
         OCPSolution
             Also when the solver fails: the last iterate, its status and the
             names of the violated constraint groups.
+
+        Raises
+        ------
+        TypeError
+            For a keyword ``solve`` no longer takes (``max_iter``, ``tol``,
+            ``verbose``, ``options``: give them to the solver object;
+            ``correct``, ``rest_tolerance``, ``max_corrections``: to
+            ``correction=``), with the call to use instead.
         """
-        solver = as_solver(solver, max_iter, tol, verbose, options)
-        correction = as_correction(correction, correct, rest_tolerance, max_corrections)
+        if removed:
+            raise TypeError(_removed_keywords(removed))
+        solver = as_solver(solver)
+        if correction is None:
+            correction = FullModelCorrection()
+        _v.instance("correction", correction, FullModelCorrection, what="an ocp.FullModelCorrection or None")
         if warm_start is not None:
             _v.instance("warm_start", warm_start, OCPSolution, what="an OCPSolution or None")
         if compile not in (True, False, "auto") or (isinstance(compile, (int, float)) and not isinstance(compile, bool)):
@@ -410,5 +332,37 @@ class RestToRest:
         if method is None:
             method = self.method
         else:
-            _v.instance("method", method, _methods.Method, what="an ocp.Collocation or ocp.SmoothTrajectory")
+            _v.instance("method", method, Method, what="an ocp.Collocation or ocp.SmoothTrajectory")
         return method.solve(self, solver, correction, warm_start=warm_start, compile=compile)
+
+
+#: keywords ``solve`` no longer takes, and the object that holds each setting now
+_SOLVER_KEYWORDS = ("max_iter", "tol", "verbose", "options")
+_CORRECTION_KEYWORDS = {"correct": None, "rest_tolerance": "rest_tolerance", "max_corrections": "max_rounds"}
+
+
+def _removed_keywords(given: dict) -> str:
+    """The TypeError message for keywords of ``solve`` that were removed or never existed."""
+    names = sorted(given)
+    solver = {k: given[k] for k in names if k in _SOLVER_KEYWORDS}
+    correction = {k: given[k] for k in names if k in _CORRECTION_KEYWORDS}
+    unknown = [k for k in names if k not in solver and k not in correction]
+    parts = []
+    if solver:
+        args = ", ".join(f"{k}={v!r}" for k, v in solver.items())
+        parts.append(f"solve() takes {', '.join(solver)} no longer: give them to the solver, "
+                     f"solve(solver=ocp.Ipopt({args})) or ocp.Fatrop({args})")
+    if correction:
+        args = {_CORRECTION_KEYWORDS[k]: v for k, v in correction.items() if k != "correct"}
+        note = ""
+        if correction.get("correct") is False:
+            if "max_rounds" in args:
+                note = f" (correct=False and max_corrections={args['max_rounds']!r} contradict each other)"
+            args["max_rounds"] = 0
+        text = ", ".join(f"{k}={v!r}" for k, v in args.items())
+        parts.append(f"solve() takes {', '.join(correction)} no longer: give the full-model stage as "
+                     f"solve(correction=ocp.FullModelCorrection({text})){note}")
+    if unknown:
+        parts.append(f"solve() got unexpected keyword argument(s) {', '.join(unknown)}; it takes solver, method, "
+                     f"correction, warm_start and compile")
+    return "; ".join(parts)

@@ -1,39 +1,19 @@
-"""Terminal correction of a rest-to-rest torque on the full model.
+"""Terminal correction of a rest-to-rest torque on the full model (:func:`refine`).
 
-The optimiser integrates a reduced model on a finite collocation grid, so its
-"rest at the goal" holds for that model and that discretisation only.  What
-is left on the full model is small and, to first order, linear in a torque
-correction.  :func:`refine` removes it by Gauss–Newton shooting on the full
-model:
+The optimiser's "rest at the goal" holds for its own model and discretisation; what is left on the full
+model is small and, to first order, linear in a torque correction.  :func:`refine` removes it by
+Gauss–Newton shooting on the full model:
 
-* the correction moves the torque at the last ``n_basis`` interior knots (hat
-  functions), plus optionally ``n_smooth`` sines over the whole move for slow
-  corrections of the rigid motion, so the torque stays piecewise linear on the
-  same grid and still starts and ends at the static torques.  A correction near the end of the
-  move acts on the terminal vibration directly; a slow correction spread over
-  the move (sines were tried first) needs torques whose effect on the rigid
-  motion is ~1e4 times larger than on the vibration and cancels only to first
-  order, so the Gauss–Newton iteration diverged;
-* the conditions are the full model's terminal state measured in its own
-  free-shaft modes at the goal: modal displacement and velocity (over the
-  frequency) of the lowest ``n_modes`` flexible modes, weighted by their
-  largest tip deflection, so every row is a tip amplitude in metres; plus
-  the rigid-body part of the shaft angles and rates, times the arm's reach
-  (end-effector error and drift);
-* each iteration simulates the full model (and every model in ``also``: other
-  payloads, for a robust correction without their shaft-angle rows) once, at a
-  tolerance that tightens as the residual falls (rtol 1e-6 down to ``rtol``;
-  a best point measured looser than a later, failed run is measured again
-  before it is stepped from, since on finely knotted torques the loose runs
-  can err by as much as the residual);
-  the sensitivities come from forward differences of a cheap model over the
-  tail of the move (by default ``reduce_model(model, n_modes, at=[goal])``,
-  whose lowest modes are the full model's at the goal), started from the full
-  model's state, and are formed again at the best point when a step fails;
-  the step is the minimum-norm one that meets the linearised conditions
-  within the torque and torque-rate limits (a small QP, CasADi's qrqp; relaxed
-  by penalised slacks when the limits leave no exact step); a step that still
-  fails is halved.
+* the correction moves the torque at the last ``n_basis`` interior knots (hat functions, acting on the
+  terminal vibration directly), plus optionally ``n_smooth`` sines over the move for slow corrections of
+  the rigid motion; the torque still starts and ends at the static torques;
+* the conditions are the full model's terminal state in its free-shaft modes at the goal (modal
+  displacement and velocity over frequency of the lowest ``n_modes``, weighted by their largest tip
+  deflection, so each row is a tip amplitude in metres) and the rigid-body shaft errors times the reach;
+* each iteration simulates the full model once, at a tolerance that tightens as the residual falls; the
+  sensitivities are forward differences of a cheap reduced model over the tail of the move, started from
+  the full model's state; the step is the minimum-norm one within the torque and rate limits (a small QP,
+  relaxed by penalised slacks when needed), halved when it fails.
 """
 
 from __future__ import annotations
@@ -41,7 +21,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import replace
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -49,9 +29,6 @@ import numpy as np
 import flexmanip as fm
 
 from .solution import OCPSolution
-
-if TYPE_CHECKING:
-    from .problem import RestToRest
 
 __all__ = ["refine"]
 
@@ -246,7 +223,7 @@ def _cheap_model(model: fm.FlexibleManipulator, n_modes: int, goal: np.ndarray) 
 _PROBLEM_ATTRIBUTES = ("model", "start", "goal", "duration", "torque_limit", "torque_rate_limit", "free_time")
 
 
-def refine(problem: "RestToRest", solution: OCPSolution, *, n_modes: int = 4, n_basis: int = 12,
+def refine(problem: Any, solution: OCPSolution, *, n_modes: int = 4, n_basis: int = 12,
            iterations: int = 6, tol: float = 1e-8, jacobian_model: Any = None, rtol: float = 1e-9,
            atol: float = 1e-11, also: Any = None, n_smooth: int = 0) -> OCPSolution:
     """Correct a solution's torque so that the *full* model ends at rest at the goal.

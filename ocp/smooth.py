@@ -1,55 +1,20 @@
-"""Smooth rest-to-rest moves: the torque-limited minimum-derivative joint trajectory.
+"""Smooth rest-to-rest moves: the torque-limited minimum-derivative joint trajectory (:class:`SmoothTrajectory`).
 
-A flexible mode of frequency ``omega`` keeps, after a move of length ``T``,
-the part of its forcing's spectrum at ``omega``.  A joint trajectory that is
-polynomial (smooth) inside the move and whose first ``k`` derivatives vanish
-at both ends has an acceleration spectrum that falls off fast above the
-move's own bandwidth, and it is small at *every* such frequency.  So the
-residual does not depend on knowing the mode exactly, unlike an input shaper,
-which cancels the mode by timing at the frequency it is tuned to.  That makes
-this design far less sensitive to the payload than an input shaper
-(``benchmarks/ocp_rest_to_rest.py --robust``: over +-20 % payload its worst
-residual is 0.047 of ZVD's worst; it still grows 19x from the nominal one).
-Measured on the paper arm in a one-off run, 1 s move, torque-unlimited
-smoothstep moves, residual tip-2 deflection: ``k = 2`` (minimum jerk) 6.4e-5 m,
-``k = 3`` 8.9e-6, ``k = 4`` 1.8e-7, ``k = 5`` 3.7e-8, ``k = 6`` 2.6e-9 m.
-
-:class:`ocp.SmoothTrajectory` (``RestToRest(...).solve(method=ocp.SmoothTrajectory())``)
-finds such a trajectory within the torque limits by differential flatness of
-the *rigid* arm (:class:`SmoothDesign`; :func:`solve_smooth` runs the method:
-the design, the full-model check and :func:`ocp.refine`).  The joint trajectory is the
-decision variable::
+A flexible mode keeps, after a move, the part of its forcing's spectrum at its frequency.  A joint
+trajectory that is polynomial inside the move and whose first ``k`` derivatives vanish at both ends has an
+acceleration spectrum that falls off fast above the move's own bandwidth, small at *every* such frequency:
+unlike an input shaper, it needs no model of the modes, so it is far less sensitive to the payload
+(``benchmarks/ocp_rest_to_rest.py --robust``).  The joint trajectory is the decision variable::
 
     theta(s) = theta_0 + (theta_1 - theta_0) S_k(s) + sum_j c_j b_j(s),   s = t / T,
 
-* ``S_k`` is the degree ``2k + 1`` smoothstep polynomial (``k = 2``: minimum
-  jerk).  It is the unique minimiser of ``int |theta^(k+1)|^2`` with these
-  end conditions.
-* The ``b_j(s) = s^(k+1) (1 - s)^(k+1) P_j(2 s - 1)`` are Legendre-weighted
-  bumps whose first ``k`` derivatives vanish at both ends.
-
-The torque follows exactly, at every sample, from rigid inverse dynamics
-``tau = M(theta) theta_dd - f(theta, theta_d, 0)`` (gravity included).  The
-torque and torque-rate limits therefore become smooth constraints on
-``N * n_basis`` coefficients.  The objective is ``int |theta^(k+1)|^2`` scaled
-per joint by the move, relative to the unconstrained ``S_k`` (it is 1 when no
-limit is active; it is integrated exactly by Gauss–Legendre quadrature).
-IPOPT solves the problem with the exact Hessian: about 0.8 s on the paper
-arm (0.08 s of it the solver's set-up).
-
-The price is torque.  A smoother move needs larger peak torques, so within a
-tight torque limit the order has to come down, and with it the vibration
-suppression.  Measured on a one-link arm over 0.8–1.2x payload: the order-6
-move's worst residual is 0.08 of ZVD's worst with no limit (peak 12.9 N m;
-asserted in ``tests/test_smooth.py``), and, in one-off runs, 0.18 within
-11 N m and 0.63 within 8 N m.  Within about ZVD's own peak torque (6.1 N m)
-IPOPT finds no order-6 move of that length.
-
-The design ignores the flexibility.  It is not tuned to any payload, mode or
-configuration, and on the full model it ends near, not exactly at, the goal:
-the rigid and the flexible arm respond slightly differently to the same
-torque (measured on the paper arm: a shaft-rate drift of ~0.05 rad/s).
-:func:`ocp.refine` removes that error when it matters.
+with ``S_k`` the degree ``2k + 1`` smoothstep (the minimiser of ``int |theta^(k+1)|^2`` with these end
+conditions; ``k = 2`` is minimum jerk) and ``b_j = s^(k+1) (1 - s)^(k+1) P_j(2 s - 1)`` bumps whose first
+``k`` derivatives vanish at both ends.  The torque follows exactly from the *rigid* arm's inverse dynamics
+(differential flatness, gravity included), so the torque and rate limits are smooth constraints on the
+coefficients (:class:`SmoothDesign`, solved by IPOPT).  The price is torque: a smoother move needs larger
+peaks.  The design ignores the flexibility, so on the full model it ends near, not exactly at, the goal;
+:func:`solve_smooth` checks it there and :func:`ocp.refine` removes the error.
 """
 
 from __future__ import annotations
@@ -57,29 +22,33 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-import warnings
 from math import comb
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
 
 import flexmanip as fm
+from flexmanip import _validate as _v
 
 from .baselines import _angles, _positive, rigid_model
-from .problem import _vec
 from .correction import FullModelCorrection, at_rest, judge
+from .methods import Method
+from .refine import refine
 from .solution import OCPSolution
 from .solvers import Ipopt, _Solver
 
-if TYPE_CHECKING:
-    from .methods import SmoothTrajectory
-    from .problem import RestToRest
-
-__all__ = ["SmoothDesign", "SmoothRestToRest", "smoothstep", "solve_smooth"]
+__all__ = ["SmoothDesign", "SmoothTrajectory", "smoothstep", "solve_smooth"]
 
 # relative slack of the limit check on the returned torque (IPOPT meets bounds to ~1e-8 relative)
 _LIMIT_SLACK = 1e-6
+
+
+def _limit(name: str, value: Any, n: int) -> np.ndarray:
+    """A limit > 0: a number or ``n`` numbers (one per joint); ``inf`` means none."""
+    return _v.real_array(name, value, (n,), finite=False, broadcast_scalar=True, low=0.0, low_inclusive=False,
+                         shape_text=f"a number or ({n},) (one per joint; inf for no limit)")
 
 
 def smoothstep(order: int) -> np.polynomial.Polynomial:
@@ -202,9 +171,9 @@ class SmoothDesign:
         self.start = _angles("start", start, nu)
         self.goal = _angles("goal", goal, nu)
         self.duration = _positive("duration", duration)
-        self.torque_limit = _vec("torque_limit", torque_limit, nu, positive=True)
-        self.torque_rate_limit = (None if torque_rate_limit is None
-                                  else _vec("torque_rate_limit", torque_rate_limit, nu, positive=True))
+        self.torque_limit = _limit("torque_limit", torque_limit, nu)
+        self.torque_rate_limit = None if torque_rate_limit is None else _limit("torque_rate_limit",
+                                                                                torque_rate_limit, nu)
         for name, v, lo, hi in (("order", order, 2, 8), ("n_basis", n_basis, 0, 40), ("samples", samples, 10, 100_000)):
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not lo <= v <= hi:
                 raise ValueError(f"{name} must be an integer in {lo}..{hi}, got {v!r}")
@@ -355,35 +324,7 @@ class SmoothDesign:
                            x_models=[x], w=w, layout_key=("smooth", self.order, self.n_basis, self.samples))
 
 
-class SmoothRestToRest(SmoothDesign):
-    """Deprecated: use ``ocp.RestToRest(...).solve(method=ocp.SmoothTrajectory(...))``.
-
-    The smooth design alone (:class:`SmoothDesign`), with its own signature:
-    its ``solve()`` returns the rigid-arm design, not checked on the full
-    model (``success`` is the optimiser's).  The problem-and-method
-    ``RestToRest(model, start, goal, duration, torque_limit=...,
-    torque_rate_limit=...).solve(method=ocp.SmoothTrajectory(order=...,
-    n_basis=..., samples=...))`` gives the same move, checked and corrected on
-    the full model.
-
-    Parameters
-    ----------
-    model, start, goal, duration, torque_limit, torque_rate_limit, order, n_basis, samples
-        As for :class:`SmoothDesign`.
-    """
-
-    def __init__(self, model: fm.FlexibleManipulator, start: Any, goal: Any, duration: float, *,
-                 torque_limit: Any = math.inf, torque_rate_limit: Any = None, order: int = 6,
-                 n_basis: int = 6, samples: int = 401) -> None:
-        warnings.warn("ocp.SmoothRestToRest is deprecated; use ocp.RestToRest(model, start, goal, duration, "
-                      "torque_limit=..., torque_rate_limit=...).solve(method=ocp.SmoothTrajectory(order=..., "
-                      "n_basis=..., samples=...)), which also checks and corrects the move on the full model",
-                      DeprecationWarning, stacklevel=2)
-        super().__init__(model, start, goal, duration, torque_limit=torque_limit,
-                         torque_rate_limit=torque_rate_limit, order=order, n_basis=n_basis, samples=samples)
-
-
-def solve_smooth(problem: "RestToRest", method: "SmoothTrajectory", solver: _Solver,
+def solve_smooth(problem: Any, method: "SmoothTrajectory", solver: _Solver,
                  correction: FullModelCorrection) -> OCPSolution:
     """The :class:`ocp.SmoothTrajectory` method: the smooth rigid-arm move, checked and refined on the full model.
 
@@ -405,8 +346,6 @@ def solve_smooth(problem: "RestToRest", method: "SmoothTrajectory", solver: _Sol
     -------
     OCPSolution
     """
-    from .refine import refine
-
     if problem.free_time or problem.tip_deflection_limit is not None:
         raise ValueError("method: SmoothTrajectory solves fixed-time problems without a tip-deflection "
                          "limit; use ocp.Collocation for free_time or tip_deflection_limit")
@@ -418,6 +357,7 @@ def solve_smooth(problem: "RestToRest", method: "SmoothTrajectory", solver: _Sol
                           torque_limit=problem.torque_limit, torque_rate_limit=problem.torque_rate_limit,
                           order=method.order, n_basis=method.n_basis, samples=method.samples)
     sol = design.solve(max_iter=int(solver.max_iter), verbose=solver.verbose, options=solver.options)
+    sol = dataclasses.replace(sol, method=method, models=[design.rigid])
     nlp_time, rounds = sol.wall_time, 0
     check = problem.check(sol)
     history = [check.residual]
@@ -434,3 +374,52 @@ def solve_smooth(problem: "RestToRest", method: "SmoothTrajectory", solver: _Sol
                                       optimizer_status=sol.optimizer_status)
             check = new_check
     return judge(problem, sol, check, correction, rounds, history, nlp_time, time.perf_counter() - started)
+
+
+@dataclass(frozen=True)
+class SmoothTrajectory(Method):
+    """A smooth rigid-arm trajectory within the limits, corrected on the full model.
+
+    Parameters
+    ----------
+    order : int
+        Derivatives of the joint trajectory that vanish at both ends (2..8;
+        2 is minimum jerk).  See :mod:`ocp.smooth`.
+    n_basis : int
+        Shape functions per joint (0..40).
+    samples : int
+        Torque samples over the move (10..100000).
+    refine_iterations : int
+        Full-model simulations :func:`ocp.refine` may use (>= 1).
+    """
+
+    order: int = 6
+    n_basis: int = 6
+    samples: int = 401
+    refine_iterations: int = 10
+
+    def __post_init__(self) -> None:
+        _v.integer("order", self.order, low=2, high=8)
+        _v.integer("n_basis", self.n_basis, low=0, high=40)
+        _v.integer("samples", self.samples, low=10, high=100_000)
+        _v.integer("refine_iterations", self.refine_iterations, low=1)
+
+    def solve(self, problem: Any, solver: _Solver, correction: FullModelCorrection, *,
+              warm_start: "OCPSolution | None" = None, compile: "bool | str" = "auto") -> OCPSolution:
+        """The smooth rigid-arm move, then the full-model check and :func:`ocp.refine` (:func:`solve_smooth`).
+
+        Parameters
+        ----------
+        problem, solver, correction
+            As in :meth:`ocp.methods.Method.solve` (``solver`` must be an :class:`ocp.Ipopt`).
+        warm_start, compile
+            Not used (the smooth NLP is small and starts from the plain
+            smoothstep move); a ``warm_start`` is an error.
+
+        Returns
+        -------
+        OCPSolution
+        """
+        if warm_start is not None:
+            raise ValueError("warm_start: SmoothTrajectory starts from the smoothstep move; give no warm_start")
+        return solve_smooth(problem, self, solver, correction)

@@ -103,6 +103,13 @@ class OCPSolution:
         from rest at the start (the full-model check's simulation, or
         :func:`ocp.refine`'s); None when the move was not simulated on the
         full model.
+    method : ocp.Collocation or ocp.SmoothTrajectory or None
+        The method that made the solution, with the settings it resolved to
+        (a Collocation's ``intervals`` filled in).
+    models : list of FlexibleManipulator
+        The models the method planned with (``x_models`` are their states):
+        a Collocation's optimiser model(s), the rigid arm of a
+        SmoothTrajectory.
     """
 
     success: bool
@@ -135,6 +142,8 @@ class OCPSolution:
     residual_history: list = field(default_factory=list)
     optimizer_time: float = 0.0
     x: "np.ndarray | None" = None
+    method: Any = field(default=None, repr=False)
+    models: list = field(default_factory=list, repr=False)
 
     @property
     def profile(self) -> "fm.PiecewiseCubic | fm.PiecewiseLinear":

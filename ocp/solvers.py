@@ -90,22 +90,23 @@ class Fatrop(_Solver):
 SOLVER_NAMES = {"ipopt": Ipopt, "fatrop": Fatrop}
 
 
-def as_solver(solver: Any, max_iter: "int | None" = None, tol: "float | None" = None,
-              verbose: "bool | None" = None, options: "dict | None" = None) -> _Solver:
-    """A solver object from ``solver`` (a name or an :class:`Ipopt`/:class:`Fatrop`) and the short-form settings.
+def as_solver(solver: Any) -> _Solver:
+    """A solver object from ``solver``: a name (``"ipopt"``, ``"fatrop"``: the defaults) or an :class:`Ipopt`/:class:`Fatrop`.
 
-    The settings given (not None) replace the solver object's; giving them with a solver object
-    is an error only when they contradict it.
+    Parameters
+    ----------
+    solver : str or ocp.Ipopt or ocp.Fatrop
+
+    Returns
+    -------
+    ocp.Ipopt or ocp.Fatrop
     """
-    given = {k: v for k, v in (("max_iter", max_iter), ("tol", tol), ("verbose", verbose),
-                               ("options", options)) if v is not None}
     if isinstance(solver, _Solver):
-        clash = [k for k, v in given.items() if getattr(solver, k) != v]
-        if clash:
-            raise ValueError(f"give {', '.join(clash)} either in the solver object or as solve() keywords, "
-                             f"not both")
         return solver
     if isinstance(solver, type) and issubclass(solver, _Solver):
-        return solver(**given)
+        return solver()
+    if not isinstance(solver, str):
+        raise TypeError(f"solver must be 'ipopt', 'fatrop', an ocp.Ipopt or an ocp.Fatrop, "
+                        f"got {type(solver).__name__}")
     name = _v.choice("solver", solver, tuple(SOLVER_NAMES))
-    return SOLVER_NAMES[name](**given)
+    return SOLVER_NAMES[name]()

@@ -1,89 +1,22 @@
-"""Direct multiple shooting with Gauss–Legendre collocation on each interval.
+"""Direct multiple shooting with Gauss–Legendre collocation on each interval: the NLP's pieces.
 
-The horizon ``[0, T]`` is split into ``N`` shooting intervals.  The shooting
-node ``k`` carries the (scaled) states of every model, the joint torques
-``tau_k`` and their rates ``rho_k``; on interval ``k`` the torque's second
-derivative ``c_k`` is constant, so the torque is *piecewise quadratic with a
-continuous rate* (C1), and the torque-rate limit is a simple bound on the
-``rho_k`` (the rate is linear in between).  A C1 torque with zero rate at both
-ends hardly excites the modes the optimiser model leaves out: measured on the
-paper arm with a two-mode optimiser model, the piecewise-linear torque of the
-first design left 2.6e-7 m of tip vibration in the full model's third and
-fourth modes, as much as an unshaped move.  Each interval is integrated by one step of ``d``-stage
-collocation written in the implicit, mass-matrix form of the model::
+The horizon ``[0, T]`` is split into ``N`` shooting intervals.  Node ``k`` carries the (scaled) states of
+every model, the torques ``tau_k`` and their rates ``rho_k``; the torque's second derivative is constant on
+an interval, so the torque is piecewise quadratic with a continuous rate (C1): a C1 torque with zero rate
+at both ends hardly excites the modes the optimiser model leaves out, and the rate limit is a bound on the
+``rho_k``.  Each interval is one step of ``d``-stage collocation in the implicit, mass-matrix form
+``qdot_poly(t_j) = v_j, M(q_j) vdot_poly(t_j) = f(q_j, v_j, tau(t_j))``, with the stage states lifted as
+decision variables, so the NLP stays block-banded (IPOPT's sparse solver and fatrop's Riccati recursion
+exploit it) and no ``M^{-1}`` is formed.
 
-    qdot_poly(t_j) = v_j,     M(q_j) vdot_poly(t_j) = f(q_j, v_j, tau(t_j)),
-
-with the stage states as extra (lifted) decision variables of the interval,
-so the NLP stays block-banded (IPOPT's sparse solver and fatrop's Riccati
-recursion exploit it) and no ``M^{-1}`` is ever formed.
-
-Why this integrator (measured, see ``benchmarks/ocp_rest_to_rest.py``):
-
-* The paper arm has its first flexible modes near 50 Hz, a joint mode near
-  270 Hz and 2-element beam modes up to ~2 kHz.  Explicit RK shooting would
-  need ~1e4 steps per second; CVODES with forward sensitivities costs one
-  stiff solve of a 24-state system plus ~100 sensitivity directions per
-  interval and per iteration (a single 1 s CVODES run of this arm takes
-  seconds), far from the 10 s budget.
-* Among implicit schemes, **Radau IIA** (L-stable, the usual choice for stiff
-  problems) damps the 50 Hz mode numerically: its stability function has
-  ``|R(i w h)| = 0.93`` per step for ``w h = 3`` (100 intervals, 3 stages),
-  i.e. the optimiser's model "sees" vibration decay that the real arm does
-  not have, and the move ends at rest only in the discretisation.  **Gauss–
-  Legendre** collocation is A-stable with ``|R(i w h)| = 1`` for every
-  undamped mode (no artificial damping, order ``2 d``).  Free 50 Hz
-  oscillation over 1 s, error relative to its amplitude: Legendre 5 stages /
-  100 intervals 2e-3, Radau 5 / 100 1.6e-2, Legendre 3 / 100 1.7.
-* Use an **even** number of Gauss points: for odd ``d`` the stability
-  function tends to -1 for the unresolved stiff modes and IPOPT stalled in
-  restoration on the one-link test arm (d = 3: "infeasible"; d = 4, 6: 5-6
-  iterations).
-* The unresolved stiff modes keep their amplitude in the discretisation, so
-  the rest constraints make the optimiser cancel them with torque content the
-  real arm responds to differently.  This, not the solver, limits the
-  residual on the full model (measured, one-link arm, 0.5 s move, 6 points:
-  peak residual tip deflection 3.2e-5 m with 20 intervals, 2.0e-6 m with 40,
-  9.5e-8 m with 80, against 1.2e-4 m unshaped and 2.7e-7 m ZVD).  On the
-  paper's two-link arm the resolution this needs is not affordable yet: see
-  the benchmark.
-* Derivatives: the stage residual is an SX function; its sparse Jacobian,
-  the Hessian and gradient of its Lagrangian and the objective's gradient are
-  formed symbolically *once per interval type* and mapped over the intervals,
-  then assembled into the NLP's functions (:class:`NLPFunctions`).  Letting
-  CasADi differentiate the mapped MX graph was measured 6-10x slower per
-  evaluation (paper arm, 50 intervals: Hessian 277 ms vs 24-54 ms, Jacobian
-  165 ms vs 28-38 ms; it seeds every interval's ~100 inputs as separate
-  forward directions).  Every solver gets these through the NLP oracle's
-  ``factory`` (:class:`NLPOracle`): fatrop's CasADi interface takes no user
-  derivative functions, and through CasADi's AD it spent 14.2 s of a 21 s
-  solve in the Hessian (paper arm, 87 x 6, 22 iterations; with the oracle
-  3.2 s, 22 iterations, the same iterates; load 3.5).  IPOPT asks for the
-  objective's gradient twice per iteration: CasADi's reverse AD of the mapped
-  graph cost 0.55 s of a 3.6 s solve, the mapped stage gradient 4 ms.
-* Compiled stage functions (``solve(compile=True)``,
-  :func:`compiled_stage_functions`): the four stage functions written to C
-  and cached on disk (:func:`flexmanip.codegen.compile_functions`).  Paper
-  arm, 87 x 6, per call (benchmark, load 4): Hessian 2.1-2.9 ms (VM 25-39),
-  Jacobian 2.7 ms (25-28), residuals 0.3 ms (5.2); IPOPT's solve 6.6 -> 2.2
-  s, fatrop's 2.0 -> 0.95 s, the same iterates.  Compiling takes 17 s (two
-  files of ~7 s CPU each at -O1, compiled in parallel) once per problem, so
-  the default (``"auto"``) only loads a library already cached: one default
-  solve saves less than that.
-* What is left per iteration: IPOPT's sparse factorisation of the KKT system
-  (MUMPS, with inertia corrections), and fatrop's Riccati recursion, 0.7 of
-  its 0.95 s (44 ms per iteration at load 4): every stage carries its 48
-  lifted collocation states as fatrop "controls" (nu = 50, 48 stage
-  equalities).  Condensing them (an implicit integrator per interval) would
-  leave nu = 2, at the price of a nested Newton solve and second-order
-  sensitivities per interval; not done.
-* fatrop's initial barrier parameter: 1e-2 instead of its 0.1 for fixed
-  time (see ``ocp.collocation.CollocationNLP.solver_options``: 22 -> 16 iterations on the reference
-  problem).
-* ``parallel="thread"`` (``map(N, "thread", 2)``) is not the default:
-  measured with both cores busy (load 4.4), serial / threaded time per call
-  VM 1.06-1.25, compiled 0.59-0.96 (the threads compete with the other
-  jobs; not measured on an idle machine).
+Why Gauss–Legendre: the arm's flexible modes are lightly damped, and Radau IIA (L-stable) damps them
+numerically, so the optimiser would see decay the real arm lacks; Gauss–Legendre is A-stable with
+``|R(i w h)| = 1`` for every undamped mode (order ``2d``).  Use an even ``d``: for odd ``d`` the stability
+function tends to -1 on unresolved stiff modes and the solvers stall.  Derivatives are formed
+symbolically once per interval type and mapped over the intervals (:class:`NLPFunctions`), handed to
+every solver through the oracle's ``factory`` (:class:`NLPOracle`): CasADi's AD of the mapped graph costs
+several times more per evaluation.  The stage functions can run as compiled C, cached on disk
+(:func:`compiled_stage_functions`).  ``benchmarks/ocp_rest_to_rest.py`` measures these choices.
 """
 
 from __future__ import annotations
@@ -96,11 +29,11 @@ import numpy as np
 
 from .objectives import TERMS, NodeQuantities
 
-__all__ = ["Collocation", "ModelBlock", "NLPFunctions", "NLPOracle", "StageLayout", "build_nlp"]
+__all__ = ["CollocationPoints", "ModelBlock", "NLPFunctions", "NLPOracle", "StageLayout", "build_nlp"]
 
 
 @dataclass(frozen=True)
-class Collocation:
+class CollocationPoints:
     """Collocation points and polynomial coefficients on the unit interval.
 
     Attributes
@@ -124,7 +57,7 @@ class Collocation:
     D: np.ndarray = None  # type: ignore[assignment]
 
     @classmethod
-    def make(cls, degree: int, scheme: str) -> "Collocation":
+    def make(cls, degree: int, scheme: str) -> "CollocationPoints":
         tau = [0.0] + list(ca.collocation_points(degree, scheme))
         n = degree + 1
         C = np.zeros((n, n))
@@ -222,7 +155,7 @@ def acceleration_scale(r_scale: np.ndarray, duration: float) -> np.ndarray:
     return 4.0 * np.asarray(r_scale) / duration
 
 
-def _stage_functions(blocks: Sequence[ModelBlock], lay: StageLayout, coll: Collocation, n_intervals: int,
+def _stage_functions(blocks: Sequence[ModelBlock], lay: StageLayout, coll: CollocationPoints, n_intervals: int,
                      duration: float, u_scale: np.ndarray, r_scale: np.ndarray, t_scale: float,
                      objective: dict, tip_bound: np.ndarray | None) -> dict:
     """SX functions of one interval: rows, end state, objective and derivatives."""
@@ -483,7 +416,7 @@ class NLPOracle(ca.Callback):
         return fn
 
 
-def build_nlp(blocks: Sequence[ModelBlock], nu: int, n_intervals: int, coll: Collocation, duration: float,
+def build_nlp(blocks: Sequence[ModelBlock], nu: int, n_intervals: int, coll: CollocationPoints, duration: float,
               free_time: bool, u_scale: np.ndarray, r_scale: np.ndarray, objective: dict,
               tip_bound: np.ndarray | None, parallel: str = "serial") -> dict:
     """The NLP in the variables ``w = [v_0, ..., v_{N-1}, s_N]`` (scaled).

@@ -145,8 +145,9 @@ def test_shaped_move_ends_at_duration(small_model):
 # ----------------------------------------------------------------------------
 def test_api_round_trip(small_solution, small_problem, small_model):
     s = small_solution
-    n = small_problem.intervals + 1
-    opt = small_problem.models[0]
+    n = s.method.intervals + 1
+    opt = s.models[0]
+    assert s.method == small_problem.method.transcribe(small_problem).method
     assert isinstance(opt, fm.ReducedManipulator) and opt.formulation == "floating_frame"
     assert s.success, s.message
     assert s.optimizer_success and s.status == s.optimizer_status == "Solve_Succeeded"
@@ -181,18 +182,18 @@ def test_default_move_ends_at_rest_on_the_full_model(small_solution, small_model
 
 def test_correction_needs_a_resolved_optimiser_model(small_model):
     """Without correction the optimiser model's mismatch is left; the check reports it, success says so."""
-    s = ocp.RestToRest(small_model, START, GOAL, T, torque_limit=20.0).solve(correct=False)
+    s = ocp.RestToRest(small_model, START, GOAL, T, torque_limit=20.0).solve(correction=ocp.FullModelCorrection(max_rounds=0))
     assert s.optimizer_success and s.corrections == 0
     assert s.residual == s.residual_history[0]
     assert s.success == (s.residual <= 1e-7)
-    tight = ocp.RestToRest(small_model, START, GOAL, T, torque_limit=20.0).solve(rest_tolerance=1e-12,
-                                                                                 max_corrections=1)
+    tight = ocp.RestToRest(small_model, START, GOAL, T, torque_limit=20.0).solve(
+        correction=ocp.FullModelCorrection(rest_tolerance=1e-12, max_rounds=1))
     assert not tight.success and "NOT at rest" in tight.message and tight.corrections == 1
 
 
 def test_warm_start_converges_at_once(small_problem, small_solution):
-    cold = small_problem.solve(correct=False)
-    again = small_problem.solve(warm_start=cold, correct=False)
+    cold = small_problem.solve(correction=ocp.FullModelCorrection(max_rounds=0))
+    again = small_problem.solve(warm_start=cold, correction=ocp.FullModelCorrection(max_rounds=0))
     assert again.optimizer_success
     assert again.iterations < cold.iterations
     np.testing.assert_allclose(again.torque, cold.torque, atol=1e-5)
@@ -211,12 +212,12 @@ def test_oracle_derivatives_equal_casadi_ad(small_model, solver, extra):
     import casadi as ca
 
     prob = ocp.RestToRest(small_model, START, GOAL, T, torque_limit=20.0, intervals=6, degree=4, **extra)
-    nlp = prob.transcription
+    nlp = prob.method.transcribe(prob)
     nlp.build()
     fns = nlp.oracle(solver, False).functions
     ref = ca.Function("ref", [fns.nlp["x"], fns.nlp["p"]], [fns.nlp["f"], fns.nlp["g"]], ["x", "p"], ["f", "g"])
     rng = np.random.default_rng(1)
-    w = prob.initial_guess() + 1e-2 * rng.standard_normal(fns.n_x)
+    w = nlp.initial_guess() + 1e-2 * rng.standard_normal(fns.n_x)
     lam_g = rng.standard_normal(fns.n_g)
     for name, s_in, s_out in [("nlp_grad_f", ["x", "p"], ["f", "grad:f:x"]),
                               ("nlp_jac_g", ["x", "p"], ["g", "jac:g:x"]),
@@ -249,14 +250,14 @@ def test_no_compiler_falls_back_to_the_vm(small_model, monkeypatch, tmp_path):
     monkeypatch.setattr(codegen, "find_compiler", lambda: None)
     prob = ocp.RestToRest(small_model, START, GOAL, T, torque_limit=20.0, intervals=20, degree=4)
     with pytest.warns(codegen.CompilationWarning, match="no C compiler"):
-        s = prob.solve("fatrop", correct=False, compile=True)
+        s = prob.solve("fatrop", correction=ocp.FullModelCorrection(max_rounds=0), compile=True)
     assert s.optimizer_success, s.message
-    assert prob.transcription.build()["compiled"] is None and not list(tmp_path.iterdir())
+    assert prob.method.transcribe(prob).build()["compiled"] is None and not list(tmp_path.iterdir())
     import warnings
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         a = ocp.RestToRest(small_model, START, GOAL, T, torque_limit=20.0, intervals=20, degree=4).solve(
-            "fatrop", correct=False)
+            "fatrop", correction=ocp.FullModelCorrection(max_rounds=0))
     assert a.iterations == s.iterations
     np.testing.assert_allclose(a.w, s.w, rtol=0, atol=1e-12)
 
@@ -267,16 +268,16 @@ def test_compiled_stage_functions_give_the_same_iterates(small_model, monkeypatc
     monkeypatch.setenv("FLEXMANIP_CACHE_DIR", str(tmp_path))
     monkeypatch.delenv("FLEXMANIP_NO_COMPILE", raising=False)
     make = lambda: ocp.RestToRest(small_model, START, GOAL, T, torque_limit=20.0, intervals=20, degree=4)  # noqa: E731
-    vm = make().solve("ipopt", correct=False, compile=False)
+    vm = make().solve("ipopt", correction=ocp.FullModelCorrection(max_rounds=0), compile=False)
     prob = make()
-    c = prob.solve("ipopt", correct=False, compile=True)
-    lib = prob.transcription.build()["compiled"]
+    c = prob.solve("ipopt", correction=ocp.FullModelCorrection(max_rounds=0), compile=True)
+    lib = prob.method.transcribe(prob).build()["compiled"]
     assert lib is not None and not lib.from_cache and lib.library.parent == tmp_path
     assert c.iterations == vm.iterations
     np.testing.assert_allclose(c.w, vm.w, rtol=0, atol=1e-9)
     again = make()
-    f = again.solve("fatrop", correct=False)           # "auto": the cached library, nothing compiled
-    assert again.transcription.build()["compiled"].from_cache and f.optimizer_success, f.message
+    f = again.solve("fatrop", correction=ocp.FullModelCorrection(max_rounds=0))           # "auto": the cached library, nothing compiled
+    assert again.method.transcribe(again).build()["compiled"].from_cache and f.optimizer_success, f.message
     np.testing.assert_allclose(f.torque, vm.torque, atol=1e-4 * 20)
 
 
@@ -302,7 +303,7 @@ def test_compile_functions_cache(tmp_path):
 def test_infeasible_torque_limit_is_reported(small_model):
     # 1 rad in 0.5 s needs a peak torque of about 5 N m; 0.3 N m cannot do it
     prob = ocp.RestToRest(small_model, START, GOAL, T, intervals=10, torque_limit=0.3, degree=4)
-    s = prob.solve(max_iter=100)
+    s = prob.solve(ocp.Ipopt(max_iter=100))
     assert not s.success
     assert s.status != "Solve_Succeeded"
     assert s.violated, "the violated constraint groups must be named"
@@ -312,11 +313,11 @@ def test_infeasible_torque_limit_is_reported(small_model):
 
 
 def test_non_convergence_returns_last_iterate(small_problem):
-    s = small_problem.solve(max_iter=2)
+    s = small_problem.solve(ocp.Ipopt(max_iter=2))
     assert not s.success and not s.optimizer_success
     assert s.status == "Maximum_Iterations_Exceeded"
     assert s.iterations == 2 and s.corrections == 0
-    assert s.torque.shape == (small_problem.intervals + 1, 1) and np.all(np.isfinite(s.torque))
+    assert s.torque.shape == (s.method.intervals + 1, 1) and np.all(np.isfinite(s.torque))
     assert s.w is not None and "dynamics" in s.max_violation
     assert np.isfinite(s.residual)                     # checked on the full model all the same
 
@@ -377,17 +378,38 @@ def test_bad_input(small_model, kwargs, exc, match):
 def test_bad_solver_and_model(small_problem):
     with pytest.raises(ValueError, match="solver"):
         small_problem.solve("snopt")
-    with pytest.raises(ValueError, match="max_iter"):
-        small_problem.solve(max_iter=0)
-    for kwargs, exc, name in ((dict(rest_tolerance=0.0), ValueError, "rest_tolerance"),
-                              (dict(rest_tolerance=True), TypeError, "rest_tolerance"),
-                              (dict(max_corrections=-1), ValueError, "max_corrections"),
-                              (dict(correct="yes"), TypeError, "correct"),
-                              (dict(tol=complex(1e-6)), TypeError, "tol"),
-                              (dict(options=[("a", 1)]), TypeError, "options"),
-                              (dict(warm_start="previous"), TypeError, "warm_start")):
+    with pytest.raises(TypeError, match="solver"):
+        small_problem.solve(3)
+    for make, exc, name in ((lambda: ocp.Ipopt(max_iter=0), ValueError, "max_iter"),
+                            (lambda: ocp.FullModelCorrection(rest_tolerance=0.0), ValueError, "rest_tolerance"),
+                            (lambda: ocp.FullModelCorrection(rest_tolerance=True), TypeError, "rest_tolerance"),
+                            (lambda: ocp.FullModelCorrection(max_rounds=-1), ValueError, "max_rounds"),
+                            (lambda: ocp.Ipopt(tol=complex(1e-6)), TypeError, "tol"),
+                            (lambda: ocp.Fatrop(options=[("a", 1)]), TypeError, "options"),
+                            (lambda: small_problem.solve(correction=0.5), TypeError, "correction"),
+                            (lambda: small_problem.solve(warm_start="previous"), TypeError, "warm_start")):
         with pytest.raises(exc, match=name):
-            small_problem.solve(**kwargs)
+            make()
+
+
+@pytest.mark.parametrize("removed, use", [
+    (dict(max_iter=50), r"solver=ocp\.Ipopt\(max_iter=50\)"),
+    (dict(tol=1e-8, verbose=True), r"ocp\.Ipopt\(tol=1e-08, verbose=True\)"),
+    (dict(options={"ipopt.print_level": 0}), r"ocp\.Fatrop\(options="),
+    (dict(correct=False), r"correction=ocp\.FullModelCorrection\(max_rounds=0\)"),
+    (dict(rest_tolerance=1e-6), r"ocp\.FullModelCorrection\(rest_tolerance=1e-06\)"),
+    (dict(max_corrections=3), r"ocp\.FullModelCorrection\(max_rounds=3\)"),
+    (dict(correct=False, max_corrections=3), r"FullModelCorrection\(max_rounds=0\).*contradict"),
+    (dict(iterations=3), "unexpected keyword.*iterations"),
+])
+def test_removed_solve_keywords_name_their_replacement(small_problem, removed, use):
+    """One way to say each setting: the short forms of solve() are gone, with a TypeError saying what to use."""
+    with pytest.raises(TypeError, match=use):
+        small_problem.solve(**removed)
+    with pytest.raises(TypeError, match=use):
+        small_problem.solve("fatrop", method=ocp.Collocation(), **removed)
+
+
     with pytest.raises(TypeError, match="model"):
         ocp.RestToRest("arm", START, GOAL, T, intervals=10)
     with pytest.raises(TypeError, match="profile"):
@@ -435,7 +457,7 @@ def test_robust_profile_beats_nominal_off_nominal(small_model, small_solution):
     """One torque for payloads 0.4/0.5/0.6 kg: off nominal it leaves less vibration than the nominal OCP."""
     rob = ocp.robust_rest_to_rest(small_model, START, GOAL, T, intervals=40, torque_limit=20.0, degree=6,
                                   payload_masses=[0.4, 0.5, 0.6])
-    assert len(rob.models) == 3
+    assert len(rob.method.optimizer_model) == 3
     s = rob.solve()
     # the full models as optimiser models, on 40 intervals: their stiff modes are not resolved, so the
     # nominal arm ends near rest (measured 1.6e-7 m), not within the default 1e-7 m
@@ -477,7 +499,7 @@ def test_one_problem_every_method_and_solver(small_problem, small_model, method,
 def test_method_object_equals_the_constructor_settings(small_model):
     a = ocp.RestToRest(small_model, START, GOAL, T, torque_limit=20.0, intervals=30, degree=4)
     b = ocp.RestToRest(small_model, START, GOAL, T, torque_limit=20.0, method=ocp.Collocation(intervals=30, degree=4))
-    assert a.method == b.method and a.intervals == b.intervals == 30
+    assert a.method == b.method == ocp.Collocation(intervals=30, degree=4)
     with pytest.raises(ValueError, match="method"):
         ocp.RestToRest(small_model, START, GOAL, T, torque_limit=20.0, intervals=30, method=ocp.Collocation())
     with pytest.raises(TypeError, match="method"):

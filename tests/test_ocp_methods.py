@@ -56,10 +56,10 @@ def test_every_method_and_solver(problem, one_link_arm, unshaped_residual, metho
     assert r.end_effector_error <= 1e-6
 
 
-def test_solver_objects_are_the_short_form(problem):
-    """solve("ipopt", max_iter=...) and solve(ocp.Ipopt(max_iter=...)) run the same solver."""
-    a = problem.solve("fatrop", max_iter=200, correct=False)
-    b = problem.solve(ocp.Fatrop(max_iter=200), correction=ocp.FullModelCorrection(max_rounds=0))
+def test_a_solver_name_is_its_default_object(problem):
+    """solve("fatrop") and solve(ocp.Fatrop()) run the same solver with the same settings."""
+    a = problem.solve("fatrop", correction=ocp.FullModelCorrection(max_rounds=0))
+    b = problem.solve(ocp.Fatrop(), correction=ocp.FullModelCorrection(max_rounds=0))
     assert a.iterations == b.iterations and a.solver == b.solver == "fatrop"
     np.testing.assert_allclose(a.torque, b.torque, rtol=0, atol=1e-12)
     assert a.corrections == b.corrections == 0 and len(a.residual_history) == 1
@@ -97,11 +97,11 @@ def test_a_new_method_is_one_class(problem, one_link_arm):
 def test_replace_and_check(problem, one_link_arm):
     """replace() changes problem data only; check() judges any move of the problem on the full model."""
     slower = problem.replace(duration=0.6)
-    assert slower.duration == 0.6 and slower.intervals >= 2
+    assert slower.duration == 0.6 and slower.method == problem.method
     np.testing.assert_array_equal(slower.torque_limit, problem.torque_limit)
     with pytest.raises(TypeError, match="unknown problem argument.*degree"):
         problem.replace(degree=4)
-    sol = problem.solve(correct=False)
+    sol = problem.solve(correction=ocp.FullModelCorrection(max_rounds=0))
     chk = problem.check(sol)
     assert chk.residual == pytest.approx(sol.residual, rel=1e-9, abs=1e-14)
     with pytest.raises(TypeError, match="solution"):
@@ -110,17 +110,18 @@ def test_replace_and_check(problem, one_link_arm):
 
 @pytest.mark.parametrize("call, match", [
     (lambda p: p.solve("snopt"), "solver"),
-    (lambda p: p.solve(ocp.Ipopt(), max_iter=3), "max_iter.*not both"),
-    (lambda p: p.solve(correction=ocp.FullModelCorrection(), rest_tolerance=1e-6), "rest_tolerance.*not both"),
+    (lambda p: p.solve(ocp.Ipopt(), max_iter=3), r"ocp\.Ipopt\(max_iter=3\)"),
+    (lambda p: p.solve(correction=ocp.FullModelCorrection(), rest_tolerance=1e-6),
+     r"ocp\.FullModelCorrection\(rest_tolerance=1e-06\)"),
     (lambda p: p.solve(correction=1e-7), "correction"),
     (lambda p: p.solve(method="collocation"), "method"),
-    (lambda p: p.solve(method=ocp.SmoothTrajectory(), warm_start=p.solve(correct=False)), "warm_start"),
+    (lambda p: p.solve(method=ocp.SmoothTrajectory(), warm_start=p.solve(correction=ocp.FullModelCorrection(max_rounds=0))), "warm_start"),
     (lambda p: ocp.FullModelCorrection(rest_tolerance=0.0), "rest_tolerance"),
     (lambda p: ocp.FullModelCorrection(max_rounds=-1), "max_rounds"),
     (lambda p: ocp.Ipopt(max_iter=0), "max_iter"),
     (lambda p: ocp.Fatrop(tol=-1.0), "tol"),
     (lambda p: ocp.Ipopt(options=[1]), "options"),
-    (lambda p: ocp.refine(object(), p.solve(correct=False)), "problem"),
+    (lambda p: ocp.refine(object(), p.solve(correction=ocp.FullModelCorrection(max_rounds=0))), "problem"),
 ])
 def test_bad_input_names_the_argument(problem, call, match):
     with pytest.raises((TypeError, ValueError), match=match):
@@ -137,7 +138,7 @@ def test_smooth_method_refuses_what_it_cannot_do(one_link_arm):
 def test_the_problem_default_method_can_be_smooth(one_link_arm):
     """method= in the constructor is the default of solve(); the smooth plan is the rigid arm's states."""
     prob = ocp.RestToRest(one_link_arm, START, GOAL, T, torque_limit=LIMIT, method=ocp.SmoothTrajectory(order=4))
-    sol = prob.solve(correct=False)
+    sol = prob.solve(correction=ocp.FullModelCorrection(max_rounds=0))
     assert sol.torque_rate is None and sol.x_models[0].shape == (401, 2 * one_link_arm.nu)
     np.testing.assert_allclose(sol.x_models[0][-1], [GOAL[0], 0.0], atol=1e-6)   # the rigid plan ends at the goal
     assert sol.x.shape == (401, one_link_arm.nx)                                 # the full model near it
@@ -159,7 +160,7 @@ def test_objective_terms_table(one_link_arm):
     prob = ocp.RestToRest(one_link_arm, START, GOAL, T, torque_limit=LIMIT, smoothness=0.0, curvature=0.0,
                           vibration=0.0, effort=2.0, intervals=20, degree=4)
     assert prob.weights["effort"] == 2.0 and prob.weights["time"] == 1.0
-    sol = prob.solve(correct=False)
+    sol = prob.solve(correction=ocp.FullModelCorrection(max_rounds=0))
     assert sol.optimizer_success, sol.message
     mean_sq = np.mean((sol.torque[:-1] / LIMIT) ** 2)          # the nodes k = 0..N-1, each weighted h / T
     assert sol.objective == pytest.approx(2.0 * mean_sq, rel=1e-9)

@@ -46,7 +46,7 @@ def test_default_call_beats_zvd_tenfold_on_the_full_model(arm, default):
 
 
 def test_uncorrected_optimiser_model_already_beats_zvd(arm, default):
-    raw = ocp.RestToRest(arm, START, GOAL, T, torque_limit=LIMITS).solve(correct=False)
+    raw = ocp.RestToRest(arm, START, GOAL, T, torque_limit=LIMITS).solve(correction=ocp.FullModelCorrection(max_rounds=0))
     assert raw.optimizer_success
     r = ocp.residual_vibration(arm, raw.profile, T, goal=GOAL)
     zvd = ocp.residual_vibration(arm, ocp.shaped_move(arm, START, GOAL, T, shaper="zvd"), T, goal=GOAL)
@@ -72,7 +72,7 @@ def test_minimum_time_move_is_at_rest_on_the_full_model(arm):
     s = ocp.RestToRest(arm, START, GOAL, T, torque_limit=LIMITS, free_time=True).solve()
     assert s.optimizer_success and s.residual <= 1e-6, s.message
     rigid = ocp.RestToRest(ocp.baselines.rigid_model(arm), START, GOAL, T, torque_limit=LIMITS, free_time=True,
-                           intervals=40).solve(correct=False)
+                           intervals=40).solve(correction=ocp.FullModelCorrection(max_rounds=0))
     assert s.duration <= 1.05 * rigid.duration
     rv = ocp.residual_vibration(arm, s.profile, s.duration, goal=GOAL, rtol=1e-9, atol=1e-11)
     assert np.all(rv.peak_tip_deflection <= 1e-6) and rv.end_effector_error <= 1e-6

@@ -35,7 +35,7 @@ def problem(arm):
 def solved(problem):
     # refine corrects piecewise-linear torques: the collocation's C1 torque read as linear between its
     # knots (which leaves ~3e-5 m of tip vibration on the arm; the C1 torque itself leaves 3.4e-7 m)
-    return dataclasses.replace(problem.solve(correct=False), torque_rate=None)
+    return dataclasses.replace(problem.solve(correction=ocp.FullModelCorrection(max_rounds=0)), torque_rate=None)
 
 
 @pytest.fixture(scope="module")

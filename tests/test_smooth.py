@@ -355,11 +355,6 @@ def test_many_bumps_keep_the_end_conditions(arm, n_basis):
     np.testing.assert_allclose(sol.torque[-1], [0.0], atol=1e-6)
 
 
-def test_smooth_rest_to_rest_is_deprecated_and_gives_the_design(arm):
-    """The old problem-and-method class warns, names its replacement and still returns the same design."""
-    with pytest.warns(DeprecationWarning, match="SmoothTrajectory"):
-        old = ocp.SmoothRestToRest(arm, START, GOAL, T, torque_limit=LIMIT, order=6)
-    new = SmoothDesign(arm, START, GOAL, T, torque_limit=LIMIT, order=6)
-    a, b = old.solve(), new.solve()
-    np.testing.assert_array_equal(a.torque, b.torque)
-    assert a.x is None and a.x_models[0].shape == (401, 2 * arm.nu)     # rigid-arm states; not checked
+def test_smooth_rest_to_rest_is_removed():
+    """One way to say it: the smooth design is a method of RestToRest (ocp.SmoothTrajectory)."""
+    assert not hasattr(ocp, "SmoothRestToRest")
