@@ -8,9 +8,12 @@ settle window 1 s.  Printed:
   models, and the optimiser models' lowest frequencies against the full
   model's at start and goal;
 * the baselines: unshaped (minimum jerk + rigid inverse dynamics) and ZVD;
-* the default call ``ocp.RestToRest(model, start, goal, 1.0, torque_limit=...).solve()``:
-  total wall time (problem set-up, NLP build, solves, full-model checks and
-  corrections) and its residual vibration on the full model;
+* the default call ``ocp.RestToRest(model, start, goal, 1.0, torque_limit=...).solve()``
+  as the first call of a fresh process (on-disk caches warm), with its time
+  split (models, reduction, guess, NLP build, solver set-up, solves, checks),
+  against the alternatives (IPOPT / fatrop, stage functions in CasADi's VM or
+  compiled) each in its own fresh process; and its residual vibration on the
+  full model against unshaped and ZVD (written to docs/benchmarks/ocp_rest_to_rest.csv);
 * every method x solver, checked and corrected on the full model
   (``solve(solver, method=...)``: Collocation with IPOPT and fatrop,
   SmoothTrajectory with IPOPT; SmoothTrajectory has no stages for fatrop);
@@ -25,14 +28,19 @@ settle window 1 s.  Printed:
   is off by up to +-20 % (9-point grid).
 
 Run:  python benchmarks/ocp_rest_to_rest.py [--robust] [--no-fatrop] [--quick]
+      python benchmarks/ocp_rest_to_rest.py --first-call [SOLVER COMPILE]   (one fresh-process call)
 """
 
 from __future__ import annotations
 
 import argparse
-import os
+import collections
 import dataclasses
+import json
 import math
+import os
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -40,6 +48,84 @@ import numpy as np
 import flexmanip as fm
 import ocp
 from ocp.verification import RestMeasure, check_move
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _common import write_results  # noqa: E402
+
+#: the first-call configurations measured, each in a fresh process: (label, solver, compile)
+FIRST_CALLS = (("default", None, None), ("ipopt, VM", "ipopt", False), ("ipopt, C", "ipopt", True),
+               ("fatrop, VM", "fatrop", False), ("fatrop, C", "fatrop", True))
+
+
+def first_call(solver: "str | None", compile: "bool | str | None") -> dict:
+    """The reference problem's call as the first of this process, timed piece by piece.
+
+    The pieces are measured by wrapping the functions that do them (each piece's time includes what it
+    calls): the full model, the problem's set-up (static equilibria), the optimiser model's reduction,
+    the guess's simulations, the NLP build (guess included), loading compiled stage functions, the
+    solver objects' set-up, the NLP solves (set-up included) and the full-model checks.
+    """
+    import casadi as ca
+    import ocp.collocation as oc
+    import ocp.problem as op
+
+    log: dict = collections.defaultdict(float)
+
+    def wrap(owner, name, key):
+        f = getattr(owner, name)
+
+        def timed(*a, **k):
+            t = time.perf_counter()
+            try:
+                return f(*a, **k)
+            finally:
+                log[key] += time.perf_counter() - t
+        setattr(owner, name, timed)
+
+    wrap(oc, "default_optimizer_model", "reduction")
+    wrap(oc.CollocationNLP, "_rigid_guess", "guess simulations")
+    wrap(oc.CollocationNLP, "build", "NLP build")
+    wrap(oc, "compiled_stage_functions", "compiled load")
+    wrap(oc.ca, "nlpsol", "solver set-up")
+    wrap(oc.CollocationNLP, "solve_nlp", "NLP solves")
+    wrap(op.RestToRest, "check", "full-model checks")
+    p = dataclasses.replace(fm.ManipulatorParams.paper(payload=True), gravity=0.0)
+    t0 = time.perf_counter()
+    model = fm.FlexibleManipulator(p)
+    t1 = time.perf_counter()
+    prob = ocp.RestToRest(model, (0.0, 0.0), (math.pi / 2, math.pi / 4), 1.0, torque_limit=[20.0, 10.0])
+    t2 = time.perf_counter()
+    kw = {} if compile is None else {"compile": compile}
+    sol = prob.solve(*(() if solver is None else (solver,)), **kw)
+    t3 = time.perf_counter()
+    return {"wall [s]": round(t3 - t0, 3), "model [s]": round(t1 - t0, 3), "problem set-up [s]": round(t2 - t1, 3),
+            **{f"{k} [s]": round(v, 3) for k, v in log.items()}, "optimizer [s]": round(sol.optimizer_time, 3),
+            "solver": sol.solver, "iterations": sol.iterations, "corrections": sol.corrections,
+            "success": sol.success, "residual [m]": float(f"{sol.residual:.3e}"), "load": round(os.getloadavg()[0], 2)}
+
+
+def first_calls(no_fatrop: bool) -> list:
+    """Every configuration of :data:`FIRST_CALLS` in its own fresh process, in one run: each twice, the first
+    to fill the on-disk caches (a compilation), the second measured."""
+    rows = []
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                                                        os.environ.get("PYTHONPATH", "")]))
+    for label, solver, compile in FIRST_CALLS:
+        if no_fatrop and solver == "fatrop":
+            continue
+        cmd = [sys.executable, os.path.abspath(__file__), "--first-call", str(solver), str(compile)]
+        for _ in range(2):
+            out = subprocess.run(cmd, capture_output=True, text=True, env=env, check=False)
+        if out.returncode != 0:
+            print(f"  {label}: failed: {out.stderr.strip().splitlines()[-1:]}")
+            continue
+        row = {"call": label, **json.loads(out.stdout.strip().splitlines()[-1])}
+        rows.append(row)
+        split = ", ".join(f"{k[:-4]} {v:.2f}" for k, v in row.items() if k.endswith("[s]") and k != "wall [s]")
+        print(f"  {label:11s} wall {row['wall [s]']:.2f} s ({row['solver']}, {row['iterations']} iterations, "
+              f"{row['corrections']} corrections, success {row['success']}, residual {row['residual [m]']:.2e} m, "
+              f"load {row['load']:.2f}): {split}", flush=True)
+    return rows
 
 
 def line(name: str, r: "ocp.ResidualVibration", extra: str = "") -> str:
@@ -58,7 +144,14 @@ def main() -> None:
     ap.add_argument("--robust", action="store_true", help="also the +-20 %% payload study")
     ap.add_argument("--no-fatrop", action="store_true", help="skip fatrop")
     ap.add_argument("--quick", action="store_true", help="skip the tip-bound and minimum-time problems")
+    ap.add_argument("--first-call", nargs="*", metavar="ARG",
+                    help="run only the reference problem's call in this process: [SOLVER COMPILE], print JSON")
     args = ap.parse_args()
+    if args.first_call is not None:
+        solver, compile = (list(args.first_call) + ["None", "None"])[:2]
+        parse = {"None": None, "True": True, "False": False, "auto": "auto"}
+        print(json.dumps(first_call(None if solver == "None" else solver, parse[compile])))
+        return
 
     p = dataclasses.replace(fm.ManipulatorParams.paper(payload=True), gravity=0.0)
     model = fm.FlexibleManipulator(p)
@@ -92,6 +185,9 @@ def main() -> None:
     u2, z2 = r_uns.peak_tip_deflection[1], r_zvd.peak_tip_deflection[1]
 
     # ------------------------------------------------------------ default call
+    print("== the default call as the first call of a fresh process (caches warm), and its alternatives")
+    calls = first_calls(args.no_fatrop)
+    default = next((r for r in calls if r["call"] == "default"), None)
     t0 = time.perf_counter()
     prob = ocp.RestToRest(model, start, goal, T, torque_limit=limits)
     sol = prob.solve()
@@ -100,16 +196,25 @@ def main() -> None:
     print(line("default call", r, f"success={sol.success}"))
     o2 = r.peak_tip_deflection[1]
     print(f"default call: {sol.message}")
-    print(f"  {prob.intervals} intervals x {prob.collocation.degree} Gauss points, optimiser model nq = "
-          f"{prob.models[0].nq}; residual bound per solve {np.array2string(np.array(sol.residual_history), precision=2)} m")
-    # sol.wall_time - sol.optimizer_time is not the checks alone: it holds the NLP build, the solver objects'
-    # set-up and the guess too (the split per phase: benchmarks/check_integrators.py --default-call)
-    print(f"  wall time {wall:.2f} s (load {_load()}; problem set-up {wall - sol.wall_time:.2f} s, NLP solves "
-          f"{sol.optimizer_time:.2f} s, NLP build + solver set-up + {sol.corrections + 1} full-model checks "
-          f"{sol.wall_time - sol.optimizer_time:.2f} s, the last check {sol.check.wall_time:.2f} s)")
+    print(f"  {sol.method.intervals} intervals x {sol.method.degree} Gauss points, optimiser model nq = "
+          f"{sol.models[0].nq}; residual bound per solve {np.array2string(np.array(sol.residual_history), precision=2)} m")
+    first_wall = default["wall [s]"] if default else float("nan")
     print(f"  TARGET tip-2 residual <= 1 % of unshaped: {o2 / u2:.4f} {'MET' if o2 <= 0.01 * u2 else 'NOT MET'}; "
           f"<= 10 % of ZVD: {o2 / z2:.3f} {'MET' if o2 <= 0.1 * z2 else 'NOT MET'}; "
-          f"wall <= 5 s: {wall:.2f} s {'MET' if wall <= 5 else 'NOT MET'}")
+          f"first call <= 5 s: {first_wall:.2f} s at load {default['load'] if default else float('nan'):.2f} "
+          f"{'MET' if first_wall <= 5 else 'NOT MET'}; a second call in this process {wall:.2f} s")
+    rows = [{"call": f"residual: {name}", "tip1 [m]": float(f"{rr.peak_tip_deflection[0]:.3e}"),
+             "tip2 [m]": float(f"{rr.peak_tip_deflection[1]:.3e}"),
+             "end-effector error [m]": float(f"{rr.end_effector_error:.3e}"),
+             "tip2 / unshaped": float(f"{rr.peak_tip_deflection[1] / u2:.4g}"),
+             "tip2 / ZVD": float(f"{rr.peak_tip_deflection[1] / z2:.4g}")}
+            for name, rr in (("unshaped", r_uns), ("ZVD", r_zvd), ("default call", r))]
+    path = write_results("ocp_rest_to_rest", calls + rows,
+                         note="reference problem (design notes 6); first calls each in a fresh process with the "
+                              "on-disk caches warm, pieces timed by wrapping the functions that do them; "
+                              "residuals on the full model over a 1 s settle window. "
+                              "Rerun: python benchmarks/ocp_rest_to_rest.py --quick")
+    print(f"  written: {path}")
 
     # ------------------------------------------------ every method x solver, corrected
     for name, method, solver in (("Collocation", ocp.Collocation(), "ipopt"),
@@ -130,7 +235,7 @@ def main() -> None:
     # every solver on the same problem object: the NLP is built once; first with the stage functions in
     # CasADi's VM, then compiled to C (compile time printed separately: once per problem, cached on disk)
     solvers = ("ipopt",) + (() if args.no_fatrop else ("fatrop",))
-    nlp = prob.transcription                # the default Collocation's NLP (built by the default call)
+    nlp = prob.method.transcribe(prob)      # the default Collocation's NLP (built by the default call)
     lib = nlp.build().get("compiled")
     print(f"  default call's stage functions: {'compiled C (cached)' if lib is not None else 'CasADi VM'}")
     results = {}
@@ -148,7 +253,7 @@ def main() -> None:
             print(f"stage functions to C: {'loaded from the cache' if lib.from_cache else 'compiled'} in {first:.2f} s, "
                   f"a cached load {time.perf_counter() - t0:.2f} s (load {_load()})")
         for solver in solvers:
-            raw = prob.solve(solver, correct=False, compile=compiled)
+            raw = prob.solve(solver, correction=ocp.FullModelCorrection(max_rounds=0), compile=compiled)
             st = nlp.last_solver.stats()
             evals = {k[7:]: (st[k], st.get("n_call_" + k[7:], 0)) for k in st if k.startswith("t_wall_nlp")}
             ev = ", ".join(f"{k} {1e3 * t / n:.1f} ms x {n}" for k, (t, n) in evals.items() if n)
@@ -204,7 +309,7 @@ def main() -> None:
         # the rigid OCP on its own (a correction would re-solve it); on 100 intervals IPOPT stops at a local
         # optimum of 0.932 s (measured), on 40 at 0.601 s
         rigid_fast = ocp.RestToRest(rigid, start, goal, T, torque_limit=limits, free_time=True,
-                                    intervals=40).solve(correct=False)
+                                    intervals=40).solve(correction=ocp.FullModelCorrection(max_rounds=0))
         rf = ocp.residual_vibration(model, fast.profile, fast.duration, goal=goal)
         print(line("minimum time", rf, f"T = {fast.duration:.4f} s"))
         print(f"minimum time: T = {fast.duration:.4f} s (rigid-model OCP's minimum: {rigid_fast.duration:.4f} s, "
@@ -213,8 +318,8 @@ def main() -> None:
               f"{'MET' if fast.optimizer_success and fast.residual <= 1e-6 and wall_fast <= 10 else 'NOT MET'}")
 
     if args.robust:
-        smooth = ocp.RestToRest(model, start, goal, T, torque_limit=limits).solve(method=ocp.SmoothTrajectory(),
-                                                                                   correct=False)
+        smooth = ocp.RestToRest(model, start, goal, T, torque_limit=limits).solve(
+            method=ocp.SmoothTrajectory(), correction=ocp.FullModelCorrection(max_rounds=0))
         moves = {"smooth": smooth.profile, "default call": sol.profile,
                  "zvd": ocp.shaped_move(model, start, goal, T, shaper="zvd")}
         worst = dict.fromkeys(moves, 0.0)

@@ -106,6 +106,10 @@ class Collocation(Method):
             del self._nlps[next(iter(self._nlps))]
         return nlp
 
+    def default_solver(self, problem: Any, compile: "bool | str" = "auto") -> _Solver:
+        """The solver ``problem.solve()`` uses when given none (:meth:`CollocationNLP.default_solver`)."""
+        return self.transcribe(problem).default_solver(compile)
+
     def solve(self, problem: Any, solver: _Solver, correction: FullModelCorrection, *,
               warm_start: "OCPSolution | None" = None, compile: "bool | str" = "auto") -> OCPSolution:
         """The NLP on the optimiser model, then the full-model check and correction (:meth:`CollocationNLP.solve`).
@@ -171,6 +175,10 @@ class CollocationNLP:
     build_time : float
         Seconds spent forming the NLP (once).
     """
+
+    #: NLP variables from which compile="auto" compiles the stage functions (the paper arm's reference
+    #: problem has ~5400; the one-link test arm's ~2000 stay on CasADi's VM)
+    COMPILE_FROM = 4000
 
     #: intervals of the rigid-arm free-time problem that gives a free-time problem its guess (measured on the
     #: reference problem: 40 intervals reach 0.601 s in 14 iterations; 100 stop at 0.932 s)
@@ -707,6 +715,34 @@ class CollocationNLP:
             out = dict(out, lam_g=ca.DM(back))
         return self._solution(out, stats, name, wall, key, lbw, ubw, lbg, ubg)
 
+    def compiled(self, compile: "bool | str" = "auto") -> bool:
+        """Whether the stage functions run as compiled C under the ``compile`` switch (loaded once).
+
+        True compiles them (or loads them from the on-disk cache); "auto" loads them from the cache,
+        and compiles them when the NLP has at least :attr:`COMPILE_FROM` variables (then a compiled
+        library pays for itself in the calls that find it cached); False never.
+        """
+        b = self.build()
+        if compile == "auto" and b["functions"].n_x >= self.COMPILE_FROM:
+            compile = True
+        tried = b.setdefault("compile_tried", set())
+        if compile is not False and b.get("compiled") is None and compile not in tried:
+            tried.add(compile)                  # one attempt per switch value (a failure warns once)
+            b["compiled_stage"], b["compiled"] = compiled_stage_functions(b["stage_functions"], compile)
+        return compile is not False and b.get("compiled") is not None
+
+    def default_solver(self, compile: "bool | str" = "auto") -> _Solver:
+        """The solver of ``solve()`` without one: fatrop where it is fast, else IPOPT.
+
+        fatrop for fixed-time problems whose stage functions run compiled (its Riccati recursion then
+        beats IPOPT's sparse factorisation; on CasADi's VM its evaluations cost more than IPOPT's);
+        IPOPT otherwise, and for free time (fatrop needs many more iterations there).  Measured by
+        ``benchmarks/ocp_rest_to_rest.py``.
+        """
+        if self.problem.free_time or not self.compiled(compile):
+            return Ipopt()
+        return Fatrop()
+
     def oracle(self, solver: str, compile: "bool | str" = "auto") -> "NLPOracle":
         """The NLP oracle for ``solver`` on compiled or SX stage functions; each built once.
 
@@ -715,11 +751,7 @@ class CollocationNLP:
         means the SX functions.
         """
         b = self._built
-        tried = b.setdefault("compile_tried", set())
-        if compile is not False and b.get("compiled") is None and compile not in tried:
-            tried.add(compile)                  # one attempt per switch value (a failure warns once)
-            b["compiled_stage"], b["compiled"] = compiled_stage_functions(b["stage_functions"], compile)
-        use_c = compile is not False and b.get("compiled") is not None
+        use_c = self.compiled(compile)
         name = (solver, use_c)
         oracles = b.setdefault("oracles", {})
         if name == ("ipopt", False) and name not in oracles:

@@ -21,6 +21,7 @@ and every combination returns one :class:`ocp.OCPSolution`.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -34,7 +35,7 @@ from .correction import FullModelCorrection
 from .methods import Method, default_method
 from .objectives import TERMS, default_weights
 from .solution import OCPSolution
-from .solvers import as_solver
+from .solvers import Ipopt, as_solver
 from .verification import FullModelCheck, RestMeasure, check_move
 
 __all__ = ["RestToRest"]
@@ -263,7 +264,7 @@ class RestToRest:
                           nodes=solution.t)
 
     # ------------------------------------------------------------------
-    def solve(self, solver: Any = "ipopt", *, method: "Method | None" = None,
+    def solve(self, solver: Any = None, *, method: "Method | None" = None,
               correction: "FullModelCorrection | None" = None, warm_start: OCPSolution | None = None,
               compile: "bool | str" = "auto", **removed: Any) -> OCPSolution:
         """Solve the problem with a method and a solver, check the move on the full model and correct it there.
@@ -277,11 +278,14 @@ class RestToRest:
 
         Parameters
         ----------
-        solver : {"ipopt", "fatrop"} or ocp.Ipopt or ocp.Fatrop
+        solver : {"ipopt", "fatrop"} or ocp.Ipopt or ocp.Fatrop, optional
             IPOPT (sparse MUMPS) or fatrop (structure-exploiting Riccati
             interior point); a name takes the solver's default settings, an
             object its own (``ocp.Ipopt(max_iter=100, tol=1e-8, verbose=True,
-            options={...})``).
+            options={...})``).  Default: the method's choice
+            (``method.default_solver(problem)``; :class:`~ocp.Collocation`:
+            fatrop on fixed-time problems whose stage functions run compiled,
+            else IPOPT), and IPOPT again if that solver does not converge.
         method : ocp.Collocation or ocp.SmoothTrajectory, optional
             How the problem is solved (:mod:`ocp.methods`); default: the
             problem's ``method``.  :class:`~ocp.Collocation`: multiple
@@ -321,7 +325,9 @@ class RestToRest:
         """
         if removed:
             raise TypeError(_removed_keywords(removed))
-        solver = as_solver(solver)
+        chosen = solver is None
+        if not chosen:
+            solver = as_solver(solver)
         if correction is None:
             correction = FullModelCorrection()
         _v.instance("correction", correction, FullModelCorrection, what="an ocp.FullModelCorrection or None")
@@ -333,7 +339,16 @@ class RestToRest:
             method = self.method
         else:
             _v.instance("method", method, Method, what="an ocp.Collocation or ocp.SmoothTrajectory")
-        return method.solve(self, solver, correction, warm_start=warm_start, compile=compile)
+        if chosen:
+            pick = getattr(method, "default_solver", None)
+            solver = as_solver(pick(self, compile=compile)) if callable(pick) else Ipopt()
+        sol = method.solve(self, solver, correction, warm_start=warm_start, compile=compile)
+        if chosen and not sol.optimizer_success and not isinstance(solver, Ipopt):
+            # the method's first choice did not converge: IPOPT, the general solver, from the same start
+            again = method.solve(self, Ipopt(), correction, warm_start=warm_start, compile=compile)
+            sol = dataclasses.replace(again, message=f"{again.message} (after {solver.name}: {sol.optimizer_status})",
+                                      wall_time=again.wall_time + sol.wall_time)
+        return sol
 
 
 #: keywords ``solve`` no longer takes, and the object that holds each setting now

@@ -404,6 +404,10 @@ class SmoothTrajectory(Method):
         _v.integer("samples", self.samples, low=10, high=100_000)
         _v.integer("refine_iterations", self.refine_iterations, low=1)
 
+    def default_solver(self, problem: Any, compile: "bool | str" = "auto") -> _Solver:
+        """IPOPT: the smooth design's NLP has no shooting stages for fatrop."""
+        return Ipopt()
+
     def solve(self, problem: Any, solver: _Solver, correction: FullModelCorrection, *,
               warm_start: "OCPSolution | None" = None, compile: "bool | str" = "auto") -> OCPSolution:
         """The smooth rigid-arm move, then the full-model check and :func:`ocp.refine` (:func:`solve_smooth`).

@@ -79,11 +79,12 @@ def test_minimum_time_move_is_at_rest_on_the_full_model(arm):
     assert np.allclose(rv.final_theta, GOAL, atol=1e-5)
     assert np.all(np.abs(rv.simulation.u).max(axis=0) <= np.asarray(LIMITS) * (1 + 1e-9))
 
-@pytest.mark.parametrize("method, solver", [(ocp.Collocation(), "fatrop"), (ocp.SmoothTrajectory(), "ipopt")],
-                         ids=["collocation-fatrop", "smooth-ipopt"])
+@pytest.mark.parametrize("method, solver", [(ocp.Collocation(), "ipopt"), (ocp.Collocation(), "fatrop"),
+                                            (ocp.SmoothTrajectory(), "ipopt")],
+                         ids=["collocation-ipopt", "collocation-fatrop", "smooth-ipopt"])
 def test_reference_problem_through_the_other_methods_and_solvers(arm, default, method, solver):
-    """The same problem, another method or solver (the default call is Collocation x IPOPT): at rest on the
-    full model, measured independently over the settle window, and ten times better than ZVD."""
+    """The same problem through each method and solver named (the default call picks its own): at rest on
+    the full model, measured independently over the settle window, and ten times better than ZVD."""
     s = ocp.RestToRest(arm, START, GOAL, T, torque_limit=LIMITS).solve(solver, method=method)
     assert s.success, s.message
     r = ocp.residual_vibration(arm, s.profile, T, goal=GOAL)
