@@ -27,7 +27,7 @@ settle window 1 s.  Printed:
 * ``--robust``: the smooth move, the default move and ZVD on arms whose payload
   is off by up to +-20 % (9-point grid).
 
-Run:  python benchmarks/ocp_rest_to_rest.py [--robust] [--no-fatrop] [--quick]
+Run:  python benchmarks/ocp_rest_to_rest.py [--robust] [--no-fatrop] [--quick] [--default-call]
       python benchmarks/ocp_rest_to_rest.py --first-call [SOLVER COMPILE]   (one fresh-process call)
 """
 
@@ -144,6 +144,8 @@ def main() -> None:
     ap.add_argument("--robust", action="store_true", help="also the +-20 %% payload study")
     ap.add_argument("--no-fatrop", action="store_true", help="skip fatrop")
     ap.add_argument("--quick", action="store_true", help="skip the tip-bound and minimum-time problems")
+    ap.add_argument("--default-call", action="store_true",
+                    help="stop after the default call's section (first-call timings, residuals, CSV)")
     ap.add_argument("--first-call", nargs="*", metavar="ARG",
                     help="run only the reference problem's call in this process: [SOLVER COMPILE], print JSON")
     args = ap.parse_args()
@@ -213,8 +215,10 @@ def main() -> None:
                          note="reference problem (design notes 6); first calls each in a fresh process with the "
                               "on-disk caches warm, pieces timed by wrapping the functions that do them; "
                               "residuals on the full model over a 1 s settle window. "
-                              "Rerun: python benchmarks/ocp_rest_to_rest.py --quick")
+                              "Rerun: python benchmarks/ocp_rest_to_rest.py --default-call")
     print(f"  written: {path}")
+    if args.default_call:
+        return
 
     # ------------------------------------------------ every method x solver, corrected
     for name, method, solver in (("Collocation", ocp.Collocation(), "ipopt"),

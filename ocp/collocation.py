@@ -176,9 +176,10 @@ class CollocationNLP:
         Seconds spent forming the NLP (once).
     """
 
-    #: NLP variables from which compile="auto" compiles the stage functions (the paper arm's reference
-    #: problem has ~5400; the one-link test arm's ~2000 stay on CasADi's VM)
-    COMPILE_FROM = 4000
+    #: work of one Hessian evaluation (stage Hessian instructions times intervals) from which
+    #: compile="auto" compiles the stage functions: the paper arm's reference problem has 4.5e6, the
+    #: one-link test arm's 1.1e6 (its VM solves take about a second: it stays on the VM)
+    COMPILE_FROM = 2_500_000
 
     #: intervals of the rigid-arm free-time problem that gives a free-time problem its guess (measured on the
     #: reference problem: 40 intervals reach 0.601 s in 14 iterations; 100 stop at 0.932 s)
@@ -719,11 +720,11 @@ class CollocationNLP:
         """Whether the stage functions run as compiled C under the ``compile`` switch (loaded once).
 
         True compiles them (or loads them from the on-disk cache); "auto" loads them from the cache,
-        and compiles them when the NLP has at least :attr:`COMPILE_FROM` variables (then a compiled
-        library pays for itself in the calls that find it cached); False never.
+        and compiles them when an evaluation is large (:attr:`COMPILE_FROM`: then a compiled library
+        pays for itself in the calls that find it cached); False never.
         """
         b = self.build()
-        if compile == "auto" and b["functions"].n_x >= self.COMPILE_FROM:
+        if compile == "auto" and self.large:
             compile = True
         tried = b.setdefault("compile_tried", set())
         if compile is not False and b.get("compiled") is None and compile not in tried:
@@ -731,15 +732,22 @@ class CollocationNLP:
             b["compiled_stage"], b["compiled"] = compiled_stage_functions(b["stage_functions"], compile)
         return compile is not False and b.get("compiled") is not None
 
+    @property
+    def large(self) -> bool:
+        """Whether an evaluation of the NLP's Hessian is large enough for compiled C (:attr:`COMPILE_FROM`)."""
+        b = self.build()
+        return b["stage_functions"]["HESS"].n_instructions() * self.intervals >= self.COMPILE_FROM
+
     def default_solver(self, compile: "bool | str" = "auto") -> _Solver:
         """The solver of ``solve()`` without one: fatrop where it is fast, else IPOPT.
 
-        fatrop for fixed-time problems whose stage functions run compiled (its Riccati recursion then
-        beats IPOPT's sparse factorisation; on CasADi's VM its evaluations cost more than IPOPT's);
-        IPOPT otherwise, and for free time (fatrop needs many more iterations there).  Measured by
+        fatrop for large (:attr:`large`) fixed-time problems whose stage functions run compiled (its
+        Riccati recursion then beats IPOPT's sparse factorisation; on CasADi's VM its evaluations cost
+        more than IPOPT's); IPOPT otherwise, and for free time (fatrop needs many more iterations
+        there).  The choice does not depend on what the on-disk cache holds.  Measured by
         ``benchmarks/ocp_rest_to_rest.py``.
         """
-        if self.problem.free_time or not self.compiled(compile):
+        if self.problem.free_time or not self.large or not self.compiled(compile):
             return Ipopt()
         return Fatrop()
 

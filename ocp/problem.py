@@ -284,8 +284,9 @@ class RestToRest:
             object its own (``ocp.Ipopt(max_iter=100, tol=1e-8, verbose=True,
             options={...})``).  Default: the method's choice
             (``method.default_solver(problem)``; :class:`~ocp.Collocation`:
-            fatrop on fixed-time problems whose stage functions run compiled,
-            else IPOPT), and IPOPT again if that solver does not converge.
+            fatrop on large fixed-time problems whose stage functions run
+            compiled, else IPOPT), and IPOPT again if that one does not
+            converge.
         method : ocp.Collocation or ocp.SmoothTrajectory, optional
             How the problem is solved (:mod:`ocp.methods`); default: the
             problem's ``method``.  :class:`~ocp.Collocation`: multiple
@@ -305,7 +306,8 @@ class RestToRest:
             Collocation: evaluate the NLP's stage functions as compiled C
             (:func:`ocp.transcription.compiled_stage_functions`).  True
             compiles them once per problem (cached on disk); "auto" uses them
-            only if they are cached; False never.  Without a C compiler (or
+            if they are cached, and compiles them for large NLPs
+            (:attr:`ocp.collocation.CollocationNLP.COMPILE_FROM`); False never.  Without a C compiler (or
             with ``FLEXMANIP_NO_COMPILE=1``) CasADi's VM is used; the iterates
             are the same either way.
 
