@@ -26,7 +26,11 @@ __all__ = ["Method", "default_method", "register_default"]
 
 @runtime_checkable
 class Method(Protocol):
-    """A way to solve a :class:`ocp.RestToRest` problem: anything with this :meth:`solve`."""
+    """A way to solve a :class:`ocp.RestToRest` problem: anything with this :meth:`solve`.
+
+    A method may also have ``default_solver(problem, compile="auto")``: the solver
+    ``problem.solve()`` uses when given none (IPOPT for a method without it).
+    """
 
     def solve(self, problem: Any, solver: Any, correction: Any, *, warm_start: Any = None,
               compile: "bool | str" = "auto") -> Any:
