@@ -180,6 +180,10 @@ class CollocationNLP:
     #: compile="auto" compiles the stage functions: the paper arm's reference problem has 4.5e6, the
     #: one-link test arm's 1.1e6 (its VM solves take about a second: it stays on the VM)
     COMPILE_FROM = 2_500_000
+    #: ... and up to which stage Hessian (instructions) it does: compiling takes time in proportion to it
+    #: (the reference problem's 5.2e4 compile in about 17 s of CPU; the robust one-link test problem's
+    #: 5.4e5, three full models, would take minutes)
+    COMPILE_UP_TO = 150_000
 
     #: intervals of the rigid-arm free-time problem that gives a free-time problem its guess (measured on the
     #: reference problem: 40 intervals reach 0.601 s in 14 iterations; 100 stop at 0.932 s)
@@ -734,9 +738,13 @@ class CollocationNLP:
 
     @property
     def large(self) -> bool:
-        """Whether an evaluation of the NLP's Hessian is large enough for compiled C (:attr:`COMPILE_FROM`)."""
-        b = self.build()
-        return b["stage_functions"]["HESS"].n_instructions() * self.intervals >= self.COMPILE_FROM
+        """Whether the NLP is worth compiling by default.
+
+        An evaluation of its Hessian is large (:attr:`COMPILE_FROM`) and its stage Hessian compiles
+        quickly (:attr:`COMPILE_UP_TO`).
+        """
+        n = self.build()["stage_functions"]["HESS"].n_instructions()
+        return n <= self.COMPILE_UP_TO and n * self.intervals >= self.COMPILE_FROM
 
     def default_solver(self, compile: "bool | str" = "auto") -> _Solver:
         """The solver of ``solve()`` without one: fatrop where it is fast, else IPOPT.
