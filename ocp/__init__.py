@@ -1,33 +1,23 @@
 """ocp: rest-to-rest torque shaping for flexible arms (companion of ``flexmanip``).
 
-Public names
-------------
-RestToRest            the rest-to-rest problem (what: start, goal, time, limits, objective);
-                      ``.solve(solver, method=..., correction=...)`` hands it to a method
-Collocation           the default method: multiple shooting with Gauss-Legendre collocation on a flexible
-                      optimiser model, corrected on the full model by re-solving
-SmoothTrajectory      the other method: a smooth rigid-arm trajectory, refined on the full model
-Method                the interface of methods (a new method implements ``solve``)
-Ipopt, Fatrop         the solver choice and its settings (``solve("ipopt")``: the defaults;
-                      ``solve(ocp.Ipopt(max_iter=...))``)
-FullModelCorrection   the full-model stage every solve ends with: ``rest_tolerance``, ``max_rounds``
-OCPSolution           the one result type (``success`` on the full model, ``residual``, ``optimizer_success``,
-                      ``t``, ``torque``, ``torque_rate``, ``profile``, ``x`` full-model states, ``x_models``)
-residual_vibration    evaluate a torque profile on the full model after the move
-unshaped_move         minimum-jerk move by rigid-model inverse dynamics
-shaped_move           the same move input-shaped (ZV, ZVD, EI) for the first flexible mode
-shaper                the Singer & Seering impulse sequences
-robust_rest_to_rest   one torque profile for several payload masses
-refine                correct a solution's torque on the full model (terminal Gauss-Newton shooting)
-servo, servo_gains    joint PD servo about a move's reference with its torque as feed-forward (closed loop)
-Servo, ServoResidual  the servo and its measured residual
+RestToRest              the problem (what: start, goal, time, limits, objective); ``.solve(solver, method=...,
+                        correction=...)`` hands it to a method and judges the move on the full model
+Collocation, SmoothTrajectory, Method
+                        the methods (multiple shooting on an optimiser model, the default; a smooth rigid-arm
+                        move refined on the full model) and their interface
+Ipopt, Fatrop           the solver and its settings; FullModelCorrection: ``rest_tolerance``, ``max_rounds``
+OCPSolution             the one result (``success`` on the full model, ``residual``, ``t``, ``torque``,
+                        ``profile``, ``x`` full-model states, ``method``, ``models``)
+residual_vibration      a torque profile judged on the full model after the move
+unshaped_move, shaped_move, shaper
+                        the baselines (minimum jerk; ZV/ZVD/EI input shaping)
+robust_rest_to_rest, refine
+                        one torque for several payloads; terminal correction on the full model
+servo, MPC              closed loop (joint PD servo about a move; model-predictive control)
 
-Modules: ``ocp.optimizer_model`` (the default optimiser model and grid), ``ocp.verification``
-(the full-model check behind ``success``), ``ocp.correction``, ``ocp.methods``, ``ocp.collocation``,
-``ocp.solvers``, ``ocp.transcription``, ``ocp.plotting``.  Layers, bottom up: the problem and
-what it is judged by (``solution``, ``solvers``, ``correction``, ``verification``, ``methods``: the
-method interface), then the methods (``collocation`` over ``transcription``; ``smooth`` over
-``refine``), then what uses problems (``robust``, ``mpc``, ``servo``).
+Layers, bottom up: the problem and what judges it (``solution``, ``solvers``, ``correction``,
+``verification``, ``methods``: the method interface); the methods (``collocation`` over
+``transcription``, ``smooth`` over ``refine``); what uses problems (``robust``, ``servo``, ``mpc``).
 """
 
 from .baselines import minimum_jerk, rigid_inverse_dynamics, shaped_move, shaper, unshaped_move, Shaper

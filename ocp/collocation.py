@@ -1,7 +1,8 @@
 """The :class:`ocp.Collocation` method: a rest-to-rest problem as a multiple-shooting NLP, solved and corrected.
 
-:class:`CollocationNLP` is one problem transcribed by one
-:class:`ocp.Collocation`: its optimiser model(s), shooting grid and
+:class:`Collocation` (the default method) holds the settings and owns its
+transcriptions; :class:`CollocationNLP` is one problem transcribed by one
+:class:`Collocation`: its optimiser model(s), shooting grid and
 collocation points, the NLP's variables, bounds, initial guess and the
 extraction of a solution (the discretisation itself, and why it was chosen, is
 in :mod:`ocp.transcription`).  :meth:`CollocationNLP.solve` runs the method:

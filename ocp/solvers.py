@@ -2,8 +2,8 @@
 
 A problem (:class:`ocp.RestToRest`) says *what*, a method (:mod:`ocp.methods`)
 says *how* it becomes an NLP, and a solver says what solves that NLP.  Either
-solver takes any method's NLP; ``solve(solver="ipopt")`` is the short form of
-``solve(solver=ocp.Ipopt())``.
+solver takes any method's NLP; ``solve(solver="ipopt")`` names the solver with
+its default settings, ``solve(solver=ocp.Ipopt(max_iter=...))`` sets them.
 
 * :class:`Ipopt`: IPOPT with MUMPS, CasADi's general interior-point solver.
 * :class:`Fatrop`: fatrop, a structure-exploiting interior-point solver (Riccati

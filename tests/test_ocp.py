@@ -169,6 +169,13 @@ def test_api_round_trip(small_solution, small_problem, small_model):
     assert res.success
 
 
+def test_small_problem_stays_on_ipopt_and_the_vm(small_problem, small_solution):
+    """A small NLP is not worth compiling: the default call solves it with IPOPT on CasADi's VM."""
+    nlp = small_problem.method.transcribe(small_problem)
+    assert not nlp.large and nlp.default_solver() == ocp.Ipopt()
+    assert small_solution.solver == "ipopt"
+
+
 def test_default_move_ends_at_rest_on_the_full_model(small_solution, small_model):
     """The full model (CVODES, tight tolerance, over a settle window) confirms the check's bound."""
     r_ocp = ocp.residual_vibration(small_model, small_solution.profile, T, settle=0.3, goal=GOAL)

@@ -45,6 +45,17 @@ def test_default_call_beats_zvd_tenfold_on_the_full_model(arm, default):
     assert np.all(np.abs(default.torque) <= np.array(LIMITS) * (1 + 1e-6))
 
 
+def test_default_call_takes_the_fast_path(arm, default):
+    """The reference problem is large: its stage functions are compiled by default and fatrop solves it
+    (IPOPT without a C compiler)."""
+    from flexmanip import codegen
+
+    nlp = default.method.transcribe(ocp.RestToRest(arm, START, GOAL, T, torque_limit=LIMITS))
+    assert nlp.large and default.method.intervals == nlp.intervals
+    compiled = codegen.find_compiler() is not None and codegen.compile_enabled("auto")
+    assert default.solver == ("fatrop" if compiled else "ipopt"), default.message
+
+
 def test_uncorrected_optimiser_model_already_beats_zvd(arm, default):
     raw = ocp.RestToRest(arm, START, GOAL, T, torque_limit=LIMITS).solve(correction=ocp.FullModelCorrection(max_rounds=0))
     assert raw.optimizer_success
