@@ -62,6 +62,19 @@ def test_metadata_has_classifiers_and_keywords():
     assert any(r.startswith("sphinx") for r in extras["docs"])
 
 
+def test_the_readme_test_command_runs_in_parallel_with_what_it_needs():
+    """``python -m pytest`` (the README's command) runs on every core, with the test extra's plugins."""
+    extras = _pyproject()["project"]["optional-dependencies"]["test"]
+    for plugin in ("pytest-xdist", "hypothesis", "nbmake"):
+        assert any(r.startswith(plugin) for r in extras), f"{plugin} is not in the test extra"
+    options = _pyproject()["tool"]["pytest"]["ini_options"]
+    addopts = options["addopts"].split()
+    assert "-n" in addopts and "-m" in addopts, addopts
+    assert "python -m pytest" in (ROOT / "README.md").read_text()
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert 'python -m pip install -e ".[test]"' in ci and "python -m pytest -m slow" in ci
+
+
 def test_version_flag(capsys):
     with pytest.raises(SystemExit) as info:
         main(["--version"])

@@ -192,3 +192,17 @@ def test_the_gallery_shows_every_notebook():
     if (SITE / "gallery" / f"{sorted((ROOT / 'notebooks').glob('*.ipynb'))[0].stem}.html").read_text().count("<img"):
         # built with the notebooks executed: every card shows one of its notebook's figures
         assert index.count('class="gallery-thumbnail') == len(list((ROOT / "notebooks").glob("*.ipynb")))
+
+
+def test_readme_introduces_and_measures_nothing():
+    """The README fits on a few screens; numbers that depend on a machine live on the Benchmarks page."""
+    readme = (ROOT / "README.md").read_text()
+    assert len(readme.splitlines()) <= 150
+    lines = readme.splitlines()
+    quick = lines.index("## Quick start")
+    assert quick < 20, "the quick start is not at the top"
+    block = "\n".join(lines[quick:quick + 8])
+    for command in ('python -m pip install -e ".[test]"', "flexmanip paper", "python -m pytest"):
+        assert command in block, f"the quick start lost {command!r}"
+    assert not re.search(r"\bload\b|\bissues?\s*#?\d+|measured|real time", readme, re.I)
+    assert not re.search(r"integrator=|rtol=|atol=", readme), "the README's examples use the defaults"
