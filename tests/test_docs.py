@@ -204,5 +204,7 @@ def test_readme_introduces_and_measures_nothing():
     block = "\n".join(lines[quick:quick + 8])
     for command in ('python -m pip install -e ".[test]"', "flexmanip paper", "python -m pytest"):
         assert command in block, f"the quick start lost {command!r}"
-    assert not re.search(r"\bload\b|\bissues?\s*#?\d+|measured|real time", readme, re.I)
+    for pattern in (r"\bload( average)?:? \d", r"\bissues?\s*#?\d+", r"\b\d+(\.\d+)? ?(s|ms|min)\b", r"real time",
+                    r"honestly"):
+        assert not re.search(pattern, readme, re.I), f"the README says {re.search(pattern, readme, re.I)[0]!r}"
     assert not re.search(r"integrator=|rtol=|atol=", readme), "the README's examples use the defaults"
