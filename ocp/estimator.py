@@ -436,7 +436,7 @@ class PlanKalmanFilter:
         -------
         numpy.ndarray
         """
-        i = self._index(k)
+        i = self._index(_v.integer("k", k, low=0))
         try:
             P = scipy.linalg.solve_discrete_are(self.A[i].T, self.C[i].T, self.Qw[i], self.R)
         except (np.linalg.LinAlgError, ValueError):

@@ -96,12 +96,14 @@ def residual_vibration(model: fm.FlexibleManipulator, profile: Any, duration: fl
     """
     _v.instance("model", model, fm.FlexibleManipulator, what="a flexmanip.FlexibleManipulator")
     _v.callable_("profile", profile, signature="(a torque profile t -> (nu,))")
-    duration = _v.positive("duration", duration)
-    settle = _v.positive("settle", settle)
+    duration = _v.duration("duration", duration)
+    settle = _v.duration("settle", settle)
     rtol, atol = _v.positive("rtol", rtol), _v.positive("atol", atol)
-    samples_per_second = _v.integer("samples_per_second", samples_per_second, low=1)
+    samples_per_second = _v.integer("samples_per_second", samples_per_second, low=1, high=10**6)
+    _v.sample_count("settle", settle * samples_per_second, hint="settle * samples_per_second")
+    _v.sample_count("duration", duration * 200, hint="200 samples per second of the move")
     if goal is not None:
-        goal = _v.real_array("goal", goal, (model.nu,), shape_text=f"({model.nu},) (goal shaft angles [rad])")
+        goal = _v.angles("goal", goal, model.nu)
     if x0 is not None:
         x0 = _v.real_array("x0", x0, (model.nx,), shape_text=f"({model.nx},) (model.nx)")
     u_end = _v.real_array("profile(duration)", profile(duration), (model.nu,),

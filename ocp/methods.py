@@ -26,6 +26,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
+import flexmanip as fm
 from flexmanip import _validate as _v
 
 if TYPE_CHECKING:
@@ -92,6 +93,13 @@ class Collocation(Method):
     scheme: str = "legendre"
 
     def __post_init__(self) -> None:
+        om = self.optimizer_model
+        if om is not None:
+            models = [om] if isinstance(om, fm.FlexibleManipulator) else (
+                list(om) if isinstance(om, (list, tuple)) else None)
+            if not models or not all(isinstance(m, fm.FlexibleManipulator) for m in models):
+                raise TypeError(f"optimizer_model must be None, a FlexibleManipulator or a non-empty sequence of "
+                                f"them, got {_v.describe(om)}")
         if self.intervals is not None:
             _v.integer("intervals", self.intervals, low=2)
         _v.integer("degree", self.degree, low=1, high=9)

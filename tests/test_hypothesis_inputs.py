@@ -200,6 +200,17 @@ def _mpc() -> "ocp.MPC":
     return _MPC[0]
 
 
+_FILTER: list = []
+
+
+def _filter() -> "ocp.PlanKalmanFilter":
+    """A reset Kalman filter of that MPC."""
+    if not _FILTER:
+        _FILTER.append(ocp.PlanKalmanFilter(_mpc()))
+    _FILTER[0].reset()
+    return _FILTER[0]
+
+
 ENTRY_POINTS = {
     "flexmanip.simulate.simulate": (
         lambda **k: fm.simulate(**{"model": M1, "t": T, **k}), {},
@@ -289,6 +300,43 @@ ENTRY_POINTS = {
     "ocp.baselines.unshaped_move": (
         lambda **k: ocp.unshaped_move(**{"model": M1, "start": [0.0], "goal": [0.1], "duration": 0.05, **k}), {},
         {"model": "object", "start": "angles:1", "goal": "angles:1", "duration": "real>0b", "samples": "count:2"}),
+    "ocp.solvers.Ipopt": (
+        lambda **k: ocp.Ipopt(**k), {}, {"max_iter": "count", "tol": "real>0", "verbose": "bool", "options": "object?"}),
+    "ocp.solvers.Fatrop": (
+        lambda **k: ocp.Fatrop(**k), {}, {"max_iter": "count", "tol": "real>0", "verbose": "bool",
+                                          "options": "object?"}),
+    "ocp.methods.Collocation": (
+        lambda **k: ocp.Collocation(**k), {},
+        {"optimizer_model": "object?", "intervals": "count:2?", "degree": "count", "scheme": "choice"}),
+    "ocp.methods.SmoothTrajectory": (
+        lambda **k: ocp.SmoothTrajectory(**k), {},
+        {"order": "count:2", "n_basis": "count:0", "samples": "count:10", "refine_iterations": "count"}),
+    "ocp.correction.FullModelCorrection": (
+        lambda **k: ocp.FullModelCorrection(**k), {}, {"rest_tolerance": "real>0", "max_rounds": "count:0"}),
+    "ocp.problem.RestToRest": (
+        lambda **k: ocp.RestToRest(**{"model": M1, "start": [0.0], "goal": [0.1], "duration": 0.05, "intervals": 4,
+                                      "degree": 2, **k}), {},
+        {"model": "object", "start": "angles:1", "goal": "angles:1", "duration": "real>0b", "intervals": "count:2?",
+         "torque_limit": "per_joint:1", "torque_rate_limit": "per_joint:1?", "tip_deflection_limit": "per_joint:1?",
+         "free_time": "bool", "min_duration": "real>0b?", "max_duration": "real>0b?", "optimizer_model": "object?",
+         "degree": "count", "scheme": "choice", "method": "object?", "effort": "real>=0?", "smoothness": "real>=0?",
+         "curvature": "real>=0?", "deflection": "real>=0?", "vibration": "real>=0?", "time_weight": "real>=0?"}),
+    "ocp.evaluation.residual_vibration": (
+        lambda **k: ocp.residual_vibration(**{"model": M1, "profile": MOVE, "duration": 0.05, "settle": 0.01, **k}),
+        {}, {"model": "object", "duration": "real>0b", "settle": "real>0b", "goal": "angles:1?", "x0": "values:8?",
+             "rtol": "real>0", "atol": "real>0", "samples_per_second": "count:10"}),
+    "ocp.baselines.shaped_move": (
+        lambda **k: ocp.shaped_move(**{"model": M1, "start": [0.0], "goal": [0.1], "duration": 0.05, **k}), {},
+        {"model": "object", "start": "angles:1", "goal": "angles:1", "duration": "real>0b", "shaper": "choice",
+         "omega": "real>0?", "zeta": "real>=0b", "samples": "count:2", "tolerance": "real>0b"}),
+    "ocp.estimator.PlanKalmanFilter.update": (
+        lambda **k: _filter().update(**k), {}, {"y": "values:3"}),
+    "ocp.estimator.PlanKalmanFilter.predict": (
+        lambda **k: _filter().predict(**k), {}, {"du": "values:1"}),
+    "ocp.estimator.PlanKalmanFilter.reset": (
+        lambda **k: _filter().reset(**k), {}, {"k": "count:0", "dx": "values:6?", "covariance": "object?"}),
+    "ocp.estimator.PlanKalmanFilter.initial_covariance": (
+        lambda **k: _filter().initial_covariance(**k), {}, {"k": "count:0"}),
     "flexmanip.validity.elastica": (
         lambda **k: elastica(**{"length": 1.0, "EI": 1.0, "tip_load": 1.0, **k}), {},
         {"length": "real>0", "EI": "real>0", "tip_load": "real>=0b", "distributed_load": "real>=0b"}),
@@ -296,6 +344,7 @@ ENTRY_POINTS = {
 
 #: arguments whose hostile test lives elsewhere or that take any object by design (with the reason)
 EXEMPT = {
+    "ocp.evaluation.residual_vibration:profile": "a torque input: tests/test_hostile_input.py",
     "flexmanip.simulate.simulate:torque": "every kind of torque input is its own case in tests/test_hostile_input.py",
     "flexmanip.closed_loop.simulate_closed_loop:feedforward": "a torque input: tests/test_hostile_input.py",
 }
@@ -317,6 +366,14 @@ FUNCTIONS = {
     "ocp.problem.RestToRest.check": ocp.RestToRest.check, "ocp.problem.RestToRest.solve": ocp.RestToRest.solve,
     "ocp.baselines.shaper": ocp.shaper, "ocp.baselines.unshaped_move": ocp.unshaped_move,
     "flexmanip.validity.elastica": elastica,
+    "ocp.solvers.Ipopt": ocp.Ipopt, "ocp.solvers.Fatrop": ocp.Fatrop, "ocp.methods.Collocation": ocp.Collocation,
+    "ocp.methods.SmoothTrajectory": ocp.SmoothTrajectory, "ocp.correction.FullModelCorrection": ocp.FullModelCorrection,
+    "ocp.problem.RestToRest": ocp.RestToRest.__init__, "ocp.evaluation.residual_vibration": ocp.residual_vibration,
+    "ocp.baselines.shaped_move": ocp.shaped_move,
+    "ocp.estimator.PlanKalmanFilter.update": ocp.PlanKalmanFilter.update,
+    "ocp.estimator.PlanKalmanFilter.predict": ocp.PlanKalmanFilter.predict,
+    "ocp.estimator.PlanKalmanFilter.reset": ocp.PlanKalmanFilter.reset,
+    "ocp.estimator.PlanKalmanFilter.initial_covariance": ocp.PlanKalmanFilter.initial_covariance,
 }
 
 
@@ -385,14 +442,9 @@ NOT_WALKED = {
     "ocp.mpc.MPC.simulate": "not yet walked (tests/test_mpc.py, tests/test_kwargs.py)",
     "ocp.mpc.MPC.residual": "not yet walked (tests/test_mpc.py, tests/test_kwargs.py)",
     "ocp.estimator.EstimatorSettings.std": "name: a choice among the outputs, tests/test_estimator.py",
-    "ocp.estimator.PlanKalmanFilter.initial_covariance": "not yet walked (tests/test_estimator.py)",
-    "ocp.estimator.PlanKalmanFilter.reset": "not yet walked (tests/test_estimator.py)",
-    "ocp.estimator.PlanKalmanFilter.predict": "not yet walked (tests/test_estimator.py)",
-    "ocp.estimator.PlanKalmanFilter.update": "not yet walked (tests/test_estimator.py)",
     "ocp.baselines.minimum_jerk": "tests/test_hostile_input.py", "ocp.baselines.rigid_model": "tests/test_hostile_input.py",
     "ocp.baselines.rigid_inverse_dynamics": "tests/test_hostile_input.py",
     "ocp.baselines.Shaper": "tests/test_hostile_input.py", "ocp.baselines.Shaper.residual_vibration": "tests/test_shapers.py",
-    "ocp.baselines.shaped_move": "tests/test_hostile_input.py",
     "ocp.baselines.first_flexible_mode": "tests/test_hostile_input.py",
 }
 
