@@ -567,6 +567,10 @@ def sweep(
     _v.callable_("evaluate", evaluate, signature="evaluate(case) -> dict", allow_none=True)
     if isinstance(x0, str) and x0 not in ("equilibrium", "rest"):
         raise ValueError(f"x0 must be 'rest', 'equilibrium', an array or a callable, got {x0!r}")
+    if callable(x0):
+        _v.callable_("x0", x0, signature="x0(case) -> (model.nx,)")
+    elif not isinstance(x0, str):
+        _v.real_array("x0", x0, (None,), shape_text="(model.nx,) (or 'rest', 'equilibrium', a callable)")
     progress = _v.boolean("progress", progress)
     if isinstance(compile, (bool, np.bool_)):
         compile = bool(compile)

@@ -735,9 +735,10 @@ class MPC:
             if key in kwargs:
                 raise TypeError(f"{key} is the controller's own (set it in MPCSettings / MPC); "
                                 f"unexpected keyword {key!r}")
-        settle = _v.real("settle", settle, low=0.0)
+        settle = _v.real("settle", settle, low=0.0, high=_v.MAX_TIME)
         if t is None:
             end = self.duration + settle
+            _v.sample_count("settle", end * 1000, hint="(duration + settle) at 1 kHz")
             t = np.linspace(0.0, end, max(int(round(end * 1000)), 2) + 1)
         if x0 is None:
             x0 = fm.static_equilibrium(plant, self.start).x

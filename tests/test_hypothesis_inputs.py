@@ -337,6 +337,19 @@ ENTRY_POINTS = {
         lambda **k: _filter().reset(**k), {}, {"k": "count:0", "dx": "values:6?", "covariance": "object?"}),
     "ocp.estimator.PlanKalmanFilter.initial_covariance": (
         lambda **k: _filter().initial_covariance(**k), {}, {"k": "count:0"}),
+    "ocp.mpc.MPC.simulate": (
+        lambda **k: _mpc().simulate(**{"plant": M1, "t": T, **k}), {},
+        {"plant": "object", "t": "times?", "settle": "real>=0b", "x0": "values:6?"}),
+    "ocp.mpc.MPC.residual": (
+        lambda **k: _mpc().residual(**{"plant": M1, "settle": 0.01, **k}), {},
+        {"plant": "object", "settle": "real>0b", "rtol": "real>0", "atol": "real>0",
+         "samples_per_second": "count:10"}),
+    "flexmanip.sweep.sweep": (
+        lambda **k: fm.sweep(**{"base": P1, "grid": {"gravity": [0.0]}, "t": T, "n_workers": 1, "compile": False,
+                                "progress": False, **k}), {},
+        {"base": "object", "grid": "object?", "samples": "object?", "evaluate": "callable?", "t": "times?",
+         "x0": "object", "simulate_kwargs": "object?", "n_workers": "count?", "client": "object?",
+         "progress": "bool", "compile": "compile"}),
     "flexmanip.validity.elastica": (
         lambda **k: elastica(**{"length": 1.0, "EI": 1.0, "tip_load": 1.0, **k}), {},
         {"length": "real>0", "EI": "real>0", "tip_load": "real>=0b", "distributed_load": "real>=0b"}),
@@ -344,6 +357,7 @@ ENTRY_POINTS = {
 
 #: arguments whose hostile test lives elsewhere or that take any object by design (with the reason)
 EXEMPT = {
+    "flexmanip.sweep.sweep:torque": "a torque input (or a function of the case): tests/test_hostile_input.py",
     "ocp.evaluation.residual_vibration:profile": "a torque input: tests/test_hostile_input.py",
     "flexmanip.simulate.simulate:torque": "every kind of torque input is its own case in tests/test_hostile_input.py",
     "flexmanip.closed_loop.simulate_closed_loop:feedforward": "a torque input: tests/test_hostile_input.py",
@@ -371,6 +385,7 @@ FUNCTIONS = {
     "ocp.problem.RestToRest": ocp.RestToRest.__init__, "ocp.evaluation.residual_vibration": ocp.residual_vibration,
     "ocp.baselines.shaped_move": ocp.shaped_move,
     "ocp.estimator.PlanKalmanFilter.update": ocp.PlanKalmanFilter.update,
+    "ocp.mpc.MPC.simulate": ocp.MPC.simulate, "ocp.mpc.MPC.residual": ocp.MPC.residual, "flexmanip.sweep.sweep": fm.sweep,
     "ocp.estimator.PlanKalmanFilter.predict": ocp.PlanKalmanFilter.predict,
     "ocp.estimator.PlanKalmanFilter.reset": ocp.PlanKalmanFilter.reset,
     "ocp.estimator.PlanKalmanFilter.initial_covariance": ocp.PlanKalmanFilter.initial_covariance,
@@ -439,8 +454,6 @@ NOT_WALKED = {
     "ocp.mpc.MPC.augmented": "a static helper of the MPC's QP, matrices from the MPC itself",
     "ocp.mpc.MPC.correction": "called by the MPC's own loop; not yet walked",
     "ocp.mpc.MPC.output_feedback": "called by the MPC's own loop; not yet walked",
-    "ocp.mpc.MPC.simulate": "not yet walked (tests/test_mpc.py, tests/test_kwargs.py)",
-    "ocp.mpc.MPC.residual": "not yet walked (tests/test_mpc.py, tests/test_kwargs.py)",
     "ocp.estimator.EstimatorSettings.std": "name: a choice among the outputs, tests/test_estimator.py",
     "ocp.baselines.minimum_jerk": "tests/test_hostile_input.py", "ocp.baselines.rigid_model": "tests/test_hostile_input.py",
     "ocp.baselines.rigid_inverse_dynamics": "tests/test_hostile_input.py",
