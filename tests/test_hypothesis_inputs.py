@@ -9,7 +9,7 @@ bools, strings, bytes, complex numbers, 0-d arrays of the wrong sign, NumPy
 scalars, arrays of the wrong shape or dtype, objects of the wrong type, a
 class instead of an instance) and the call must raise a ``TypeError`` or
 ``ValueError`` naming the argument, or return a result with
-``success=False``: never a crash inside NumPy or CasADi, never a silent
+``success=False`` (a sweep: every case's row says so, naming it): never a crash inside NumPy or CasADi, never a silent
 success.  :func:`test_every_argument_has_a_hostile_test` walks the
 signatures, so a new argument (or entry point) without a kind fails, as
 ``tests/test_kwargs.py`` does for ``**kwargs``.  Small arms, few examples,
@@ -418,7 +418,7 @@ def _named(message: str, arg: str) -> bool:
 
 
 @pytest.mark.parametrize("qualname, arg", CASES, ids=[f"{q}:{a}" for q, a in CASES])
-@settings(max_examples=8, deadline=None, database=None,
+@settings(max_examples=20, deadline=None, database=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(data=st.data())
 def test_hostile_value_gives_a_clear_error(qualname, arg, data):
@@ -431,6 +431,11 @@ def test_hostile_value_gives_a_clear_error(qualname, arg, data):
         except (TypeError, ValueError) as exc:
             assert _named(str(exc), arg), f"{qualname}({arg}={value!r}): the message does not name {arg}: {exc}"
             return
+    if isinstance(out, fm.SweepTable):
+        # a sweep records a case's error in its row (the sweep goes on): every case must say so, by name
+        assert len(out) and len(out.failed) == len(out), f"sweep({arg}={value!r}) was accepted silently: {out!r}"
+        assert all(_named(r["message"], arg) for r in out.failed), [r["message"] for r in out.failed]
+        return
     assert getattr(out, "success", True) is False, f"{qualname}({arg}={value!r}) was accepted silently: {out!r}"
 
 
