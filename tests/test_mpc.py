@@ -14,13 +14,16 @@ References that are not the controller itself:
 from __future__ import annotations
 
 import dataclasses
+import shutil
 
+import casadi as ca
 import numpy as np
 import pytest
 import scipy.linalg
 
 import flexmanip as fm
 import ocp
+from ocp.mpc_qp import QP_SOLVERS
 
 START, GOAL, T, LIMIT = [0.0], [1.0], 0.5, 20.0
 
@@ -48,10 +51,10 @@ def _perturbed_goal_state(mpc, one_link_arm, seed=0):
     return x, mpc.optimizer_model.project(x) - mpc.x_goal
 
 
-@pytest.mark.parametrize("solver", ["fatrop", "ipopt"])
+@pytest.mark.parametrize("solver", QP_SOLVERS)
 def test_unconstrained_step_is_the_lqr_gain(one_link_arm, move, solver):
     m = ocp.MPC(one_link_arm, move, start=START, goal=GOAL, torque_limit=1e6,
-                settings=ocp.MPCSettings(solver=solver, horizon=0.04))
+                settings=ocp.MPCSettings(qp_solver=solver, horizon=0.04))
     x, dx = _perturbed_goal_state(m, one_link_arm)
     A, B, Q, R, Rr = m.A_goal, m.B_goal, m.Q, m.R, m.R_rate
     nx, nu = B.shape
@@ -98,22 +101,22 @@ def test_a_failed_step_falls_back_to_the_last_good_plan(one_link_arm, move):
     x, _ = _perturbed_goal_state(m, one_link_arm, seed=1)
     good = m.correction(x, T)
     plan = m._plan.copy()
-    solver = m._solver
 
-    def failing(**kwargs):
+    def failing(*args, **kwargs):
         raise RuntimeError("solver exploded")
 
-    m._solver = failing
+    m.qp.step = failing
     du = m.correction(x, T + m.h)                     # one sample later: the plan's second correction
     np.testing.assert_allclose(du, plan[1])
     assert m._log["fallback"] == [int(round((T + m.h) / m.h))] and "exploded" in m._log["msg"][0]
-    m._solver = solver
     assert np.all(np.isfinite(good))
 
 
 def test_a_run_with_failing_steps_completes_and_reports_them(one_link_arm, move):
-    m = ocp.MPC(one_link_arm, move, start=START, goal=GOAL, torque_limit=LIMIT,
-                settings=ocp.MPCSettings(max_iter=1))           # no QP converges in one iteration
+    m = ocp.MPC(one_link_arm, move, start=START, goal=GOAL, torque_limit=LIMIT)
+    v = ca.MX.sym("v", m.qp.step.size1_in(0))
+    out = m.qp.step(v)             # a solver that reports success with a solution that is not optimal
+    m.qp.step = ca.Function("lying_step", [v], [ca.vertcat(out[:-3], 1.0, 0.0, 1.0)])
     run = m.simulate(one_link_arm, np.linspace(0, 0.1, 11))
     assert run.success
     assert len(run.fallback_steps) == run.solve_times.size and len(run.messages) == run.solve_times.size
@@ -136,7 +139,12 @@ def test_state_output_and_its_noise(one_link_arm):
     ({"rate": "fast"}, TypeError, "rate"),
     ({"horizon": 1e-4}, ValueError, "horizon"),
     ({"horizon": -1.0}, ValueError, "horizon"),
-    ({"solver": "qpoases"}, ValueError, "solver"),
+    ({"qp_solver": "fatrop"}, ValueError, "qp_solver"),
+    ({"qp_solver": 3}, (TypeError, ValueError), "qp_solver"),
+    ({"delay": -1}, ValueError, "delay"),
+    ({"delay": 1.5}, TypeError, "delay"),
+    ({"kind": "nmpc"}, ValueError, "kind"),
+    ({"control_points": 0}, ValueError, "control_points"),
     ({"torque_weight": 0.0}, ValueError, "torque_weight"),
     ({"angle_weight": -1.0}, ValueError, "angle_weight"),
     ({"max_iter": 0}, ValueError, "max_iter"),
@@ -204,24 +212,25 @@ def test_settings_store_checked_values_and_refuse_extremes():
 
 
 @pytest.mark.parametrize("at", [0.5, 0.8])
-def test_mid_move_step_agrees_between_fatrop_and_ipopt(one_link_arm, move, at):
-    """A time-varying window (the move's own linearisations): fatrop's stage layout against IPOPT."""
+def test_mid_move_step_agrees_between_the_qp_solvers(one_link_arm, move, at):
+    """A time-varying window (the move's own linearisations): DAQP, qpOASES and QRQP on the same data."""
     steps = {}
-    for solver in ("fatrop", "ipopt"):
+    for solver in QP_SOLVERS:
         m = ocp.MPC(one_link_arm, move, start=START, goal=GOAL, torque_limit=LIMIT,
-                    settings=ocp.MPCSettings(solver=solver))
+                    settings=ocp.MPCSettings(qp_solver=solver))
         k = int(round(at * T * m.settings.rate))
         x = m.x_nominal[k].copy()
         x[one_link_arm.theta_indices[0]] += 2e-3                   # off the plan by 2 mrad
         steps[solver] = m.correction(x, k * m.h)
-    assert np.abs(steps["fatrop"]).max() > 1e-3                    # it acts
-    np.testing.assert_allclose(steps["fatrop"], steps["ipopt"], rtol=1e-5, atol=1e-8)
+    assert np.abs(steps["daqp"]).max() > 1e-3                      # it acts
+    for solver in QP_SOLVERS[1:]:
+        np.testing.assert_allclose(steps[solver], steps["daqp"], rtol=0, atol=1e-8)
 
 
-@pytest.mark.parametrize("solver", ["fatrop", "ipopt"])
+@pytest.mark.parametrize("solver", QP_SOLVERS)
 def test_an_active_torque_limit_holds(one_link_arm, move, solver):
     m = ocp.MPC(one_link_arm, move, start=START, goal=GOAL, torque_limit=LIMIT,
-                settings=ocp.MPCSettings(solver=solver))
+                settings=ocp.MPCSettings(qp_solver=solver))
     x = fm.static_equilibrium(one_link_arm, GOAL).x.copy()
     x[one_link_arm.theta_indices[0]] -= 0.5                       # half a radian short of the goal, at rest
     t = 10 * T
@@ -231,10 +240,10 @@ def test_an_active_torque_limit_holds(one_link_arm, move, solver):
     # limit (the rate penalty ramps them up over the first samples) and never pass it
     planned = uf + m._plan[:, 0]
     assert planned.max() == pytest.approx(LIMIT, rel=1e-6)
-    assert np.all(np.abs(planned) <= LIMIT + 1e-6)     # interior-point bound relaxation: 2e-7 N m measured
+    assert np.all(np.abs(planned) <= LIMIT + 1e-9)                # an active-set solver: on the bound
     # without the rate penalty the first step is already at the limit
     m0 = ocp.MPC(one_link_arm, move, start=START, goal=GOAL, torque_limit=LIMIT,
-                 settings=ocp.MPCSettings(solver=solver, rate_weight=0.0))
+                 settings=ocp.MPCSettings(qp_solver=solver, rate_weight=0.0))
     np.testing.assert_allclose(uf + m0.correction(x, t), [LIMIT], rtol=1e-6)
 
 
@@ -285,6 +294,7 @@ def gravity_arms(one_link_arm):
     return fm.FlexibleManipulator(p), fm.FlexibleManipulator(heavy)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("plant_index", [0, 1], ids=["nominal", "1.3x payload"])
 def test_under_gravity_integral_action_ends_on_the_goal(gravity_arms, plant_index):
     """Under gravity the arm must hold the goal with its own holding torque (``fm.static_equilibrium``).
@@ -337,3 +347,148 @@ def test_unconstrained_step_with_integral_action_is_the_lqr_gain(one_link_arm, m
     du2 = m.correction(x, 10 * T + m.h)                       # the integral now holds h * dtheta of the first step
     z2 = np.concatenate([dx, du, m.h * (C @ dx)])
     np.testing.assert_allclose(du2, du - K @ z2, rtol=1e-5, atol=1e-9 * np.abs(K @ z2).max())
+
+
+# ---------------------------------------------------------------------------- computational delay
+def _dare_gain(m):
+    """The regulator of ``z = [dx, u_prev]`` with control ``c = u - u_prev`` at the goal (scipy's DARE)."""
+    A, B, Q, R, Rr = m.A_goal, m.B_goal, m.Q, m.R, m.R_rate
+    nx, nu = B.shape
+    Aa = np.block([[A, B], [np.zeros((nu, nx)), np.eye(nu)]])
+    Ba = np.vstack([B, np.eye(nu)])
+    Qa, Na, Ra = scipy.linalg.block_diag(Q, R), np.vstack([np.zeros((nx, nu)), R]), R + Rr
+    P = scipy.linalg.solve_discrete_are(Aa, Ba, Qa, Ra, s=Na)
+    return np.linalg.solve(Ra + Ba.T @ P @ Ba, Ba.T @ P @ Aa + Na.T)
+
+
+@pytest.mark.parametrize("delay", [1, 2])
+def test_a_delayed_correction_is_the_regulator_of_the_predicted_state(one_link_arm, move, delay):
+    """At rest on the goal with the limits inactive, against the exact discrete-time recursion.
+
+    The arm is the optimiser model's own discrete dynamics ``dx_{j+1} = A dx_j + B u_j``.  The correction
+    computed at sample ``j`` must be applied at ``j + d`` (zero over the first ``d`` samples of a run), and it
+    must be the infinite-horizon regulator's (DARE) for the state predicted ``d`` samples ahead through the
+    corrections already committed: ``u = u_{j+d-1} - K [dx_{j+d|j}, u_{j+d-1}]``.
+    """
+    m = ocp.MPC(one_link_arm, move, start=START, goal=GOAL, torque_limit=1e6,
+                settings=ocp.MPCSettings(horizon=0.04, delay=delay))
+    K = _dare_gain(m)
+    A, B = m.A_goal, m.B_goal
+    om = m.optimizer_model
+    rng = np.random.default_rng(3)
+    dx = 1e-4 * rng.standard_normal(om.nx)
+    u_prev = np.zeros(om.nu)
+    pending = [np.zeros(om.nu) for _ in range(delay)]       # the recursion's own book of committed corrections
+    k0 = int(round(10 * T / m.h))
+    m._reset()
+    for j in range(12):
+        z = np.concatenate([dx, u_prev])
+        for p in pending:                                   # predict d samples ahead with what is committed
+            z = np.concatenate([A @ z[:om.nx] + B @ p, p])
+        new = z[om.nx:] - K @ z
+        want, pending = pending[0], pending[1:] + [new]
+        x_full = om.expand(m.x_goal + dx)
+        got = m.correction(x_full, (k0 + j) * m.h)
+        np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-10 * (1.0 + np.abs(new).max()))
+        if j < delay:
+            assert np.all(got == 0.0)
+        dx, u_prev = A @ dx + B @ got, got
+
+
+def test_with_delay_the_nominal_run_is_the_open_loop_move_and_reports_its_timing(one_link_arm, move):
+    m = ocp.MPC(one_link_arm, move, start=START, goal=GOAL, torque_limit=LIMIT, settings=ocp.MPCSettings(delay=1))
+    run = m.simulate(one_link_arm, np.linspace(0, T + 0.1, 151), rtol=1e-10, atol=1e-12)
+    assert run.success and run.fallback_steps == []
+    ff = np.array([move.profile(tk) for tk in run.simulation.t])
+    assert np.abs(run.simulation.u - ff).max() < 1e-3 * np.abs(ff).max()
+    assert np.all(run.corrections[0] == 0.0)                       # nothing computed before the first sample
+    tm = run.timing()
+    assert run.period == pytest.approx(1 / 250) and tm["misses"] == run.deadline_misses
+    assert run.deadline_misses == int(np.sum(run.step_times > run.period))
+    assert tm["step"]["median"] <= tm["step"]["p90"] <= tm["step"]["p99"] <= tm["step"]["max"]
+    df = run.to_pandas()
+    assert len(df) == run.sample_times.size and {"step_time", "solve_time", "deadline_miss", "du1"} <= set(df.columns)
+    axes = run.plot()
+    assert len(axes) == 2 and axes[1].get_ylabel() == "time [ms]"
+
+
+def test_the_deprecated_solver_setting_warns_and_names_its_replacement():
+    with pytest.warns(DeprecationWarning, match="qp_solver"):
+        s = ocp.MPCSettings(solver="fatrop")
+    assert s.qp_solver == "daqp"
+
+
+# ---------------------------------------------------------------------------- real-time iteration
+@pytest.fixture(scope="module")
+def rti(one_link_arm, move):
+    return ocp.MPC(one_link_arm, move, start=START, goal=GOAL, torque_limit=LIMIT, settings=ocp.MPCSettings(kind="rti"))
+
+
+def test_rti_starts_as_the_ltv_step_and_its_prediction_model_is_the_optimizer_model(one_link_arm, move, mpc, rti):
+    """From the plan (no previous solution) the RTI's linearisation is the LTV's, so its first step is the LTV's;
+    its prediction is the optimiser model's own flow: the nonlinear remainder it adds (the centrifugal stiffening
+    of a faster turn here) must be resolved, the same with twice the RK4 steps."""
+    k = int(round(0.6 * T / mpc.h))
+    x = mpc.x_nominal[k].copy()
+    x[one_link_arm.theta_indices[0]] += 5e-3
+    mpc._reset(), rti._reset()
+    np.testing.assert_allclose(rti.correction(x, k * rti.h), mpc.correction(x, k * mpc.h), rtol=1e-8, atol=1e-12)
+    q = rti.qp
+    om = rti.optimizer_model
+    xr, ur = rti.x_ref[k], rti.feedforward[k]
+    dx = np.zeros(om.nx)
+    dx[om.nq + om.theta_indices[0]] = 2.0            # a faster turn (the shaft angle itself is cyclic here)
+    F = lambda xx: np.asarray(ocp.rti.discrete_flow(om, rti.h, q.substeps)(xx, ur)[0]).ravel()   # noqa: E731
+    # the reference: RK4 with 16x the steps (omega dt ~ 0.1 on the fastest mode), its own Jacobian
+    flow16 = ocp.rti.discrete_flow(om, rti.h, 16 * q.substeps)
+    F16 = lambda xx: np.asarray(flow16(xx, ur)[0]).ravel()                                          # noqa: E731
+    J16 = np.asarray(flow16(xr, ur)[1])
+    rem, rem16 = F(xr + dx) - F(xr) - q.Jx0[k] @ dx, F16(xr + dx) - F16(xr) - J16 @ dx
+    assert np.abs(rem16).max() > 1e-6                                     # there is a nonlinearity to carry
+    # the coarse RK4 (omega dt <= 2.5) carries the remainder to 2 % of its largest entry
+    np.testing.assert_allclose(rem, rem16, rtol=0, atol=0.02 * np.abs(rem16).max())
+
+
+def test_rti_equals_ltv_on_the_nominal_run(one_link_arm, mpc, rti):
+    """While nothing deviates both controllers leave the planned move alone and agree to rounding."""
+    t = np.linspace(0, T + 0.1, 151)
+    a = mpc.simulate(one_link_arm, t, rtol=1e-10, atol=1e-12)
+    b = rti.simulate(one_link_arm, t, rtol=1e-10, atol=1e-12)
+    assert a.success and b.success and a.fallback_steps == [] and b.fallback_steps == []
+    np.testing.assert_allclose(b.simulation.u, a.simulation.u, rtol=0, atol=1e-8 * LIMIT)
+    np.testing.assert_allclose(b.corrections, a.corrections, rtol=0, atol=1e-8)
+
+
+@pytest.mark.slow
+def test_rti_off_the_plan_ends_on_the_goal_within_the_limits(one_link_arm, rti):
+    """A start 0.1 rad off the plan: the RTI must bring the arm to the goal within the drive limits."""
+    x0 = fm.static_equilibrium(one_link_arm, [START[0] + 0.1]).x
+    r = rti.residual(one_link_arm, settle=0.5, rtol=1e-8, atol=1e-10, samples_per_second=500, x0=x0)
+    assert r.success and r.run.fallback_steps == []
+    assert r.end_effector_error < 1e-4 and np.all(r.peak_torque <= LIMIT + 1e-9)
+
+
+# ---------------------------------------------------------------------------- C export
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="no C compiler")
+@pytest.mark.parametrize("solver", ["daqp", "qrqp"])
+def test_the_exported_c_step_replays_a_recorded_run(one_link_arm, heavy_arm, move, solver, tmp_path):
+    m = ocp.MPC(one_link_arm, move, start=START, goal=GOAL, torque_limit=LIMIT,
+                settings=ocp.MPCSettings(qp_solver=solver, delay=1))
+    run = m.simulate(heavy_arm, np.linspace(0, T + 0.1, 61))              # off-nominal: the corrections act
+    assert run.success and np.abs(run.corrections).max() > 1e-3
+    ex = m.export_c(tmp_path, run)
+    assert ex.replay_steps == run.sample_times.size
+    ok, out = ex.build_and_replay()
+    assert ok, out
+    assert "max |U_C - U_Python|" in out
+    # the C projection is the Python one
+    assert (tmp_path / "mpc_step.h").read_text().count("mpc_project") >= 1
+
+
+def test_export_refuses_what_cannot_be_generated(one_link_arm, move, rti, tmp_path):
+    m = ocp.MPC(one_link_arm, move, start=START, goal=GOAL, torque_limit=LIMIT,
+                settings=ocp.MPCSettings(qp_solver="qpoases"))
+    with pytest.raises(ValueError, match="qp_solver"):
+        m.export_c(tmp_path)
+    with pytest.raises(ValueError, match="kind"):
+        rti.export_c(tmp_path)
