@@ -684,6 +684,7 @@ class MPC(Controller):
             if key in kwargs:
                 raise TypeError(f"{key} is the controller's own (set it in MPCSettings / MPC); "
                                 f"unexpected keyword {key!r}")
+        _v.real("settle", settle, low=0.0, high=_v.MAX_TIME)
         if t is None:
             t = run_times(self.duration, settle)
         if x0 is None:

@@ -319,8 +319,9 @@ def test_objects_of_the_wrong_kind(model, move):
         prob.solve(method=ocp.Collocation)
     with pytest.raises(TypeError, match="mpc must be an ocp.MPC"):
         ocp.PlanKalmanFilter("not an MPC")
+    from ocp.collocation import CollocationNLP
     with pytest.raises(TypeError, match="duration"):
-        prob.initial_guess(duration=True)
+        CollocationNLP(prob, ocp.Collocation(intervals=4, degree=2)).initial_guess(duration=True)
 
 
 def test_optimizer_model_of_another_arm(model, move, params):
@@ -333,9 +334,10 @@ def test_optimizer_model_of_another_arm(model, move, params):
 
 def test_contradictory_correction_keywords(model):
     prob = ocp.RestToRest(model, [0.0], [0.1], 0.05, intervals=4, degree=2)
-    for kw in ({"max_corrections": 3}, {"rest_tolerance": 1e-6}):
-        with pytest.raises(ValueError, match="correct=False"):
-            prob.solve(correct=False, **kw)
+    with pytest.raises(TypeError, match="contradict"):
+        prob.solve(correct=False, max_corrections=3)
+    with pytest.raises(TypeError, match="rest_tolerance"):
+        prob.solve(correct=False, rest_tolerance=1e-6)
 
 
 @pytest.mark.parametrize("kwargs, word", [

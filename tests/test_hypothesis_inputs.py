@@ -32,6 +32,7 @@ import flexmanip as fm
 import ocp
 from flexmanip.structural import tolerances
 from flexmanip.validity import elastica
+from ocp.collocation import CollocationNLP
 
 # --------------------------------------------------------------------------
 # small arms and valid objects
@@ -200,6 +201,16 @@ def _mpc() -> "ocp.MPC":
     return _MPC[0]
 
 
+_NLP: list = []
+
+
+def _nlp() -> CollocationNLP:
+    """The small problem transcribed by collocation (built on first use)."""
+    if not _NLP:
+        _NLP.append(CollocationNLP(PROBLEM, ocp.Collocation(intervals=4, degree=2)))
+    return _NLP[0]
+
+
 _FILTER: list = []
 
 
@@ -253,8 +264,9 @@ ENTRY_POINTS = {
     "ocp.mpc.MPCSettings": (
         lambda **k: ocp.MPCSettings(**k), {},
         {"rate": "real>0b", "horizon": "real>0b", "energy_weight": "real>=0", "angle_weight": "real>=0",
-         "torque_weight": "real>0", "rate_weight": "real>=0", "integral_time": "real>0?", "solver": "choice",
-         "max_iter": "count", "tol": "real>0"}),
+         "torque_weight": "real>0", "rate_weight": "real>=0", "integral_time": "real>0?", "solver": "choice?",
+         "max_iter": "count", "tol": "real>0", "delay": "count:0", "control_points": "count", "kind": "choice",
+         "qp_solver": "choice"}),
     "ocp.estimator.EstimatorSettings": (
         lambda **k: ocp.EstimatorSettings(**k), {},
         {"outputs": "choice", "noise": "object?", "tip_links": "index_list?", "payload_uncertainty": "real>=0b",
@@ -285,15 +297,14 @@ ENTRY_POINTS = {
         lambda **k: fm.ManipulatorParams(**{"links": (LINK,), "joints": (fm.JointParams(),), **k}), {},
         {"links": "object", "joints": "object", "payload": "object", "gravity": "realb", "stiffening": "bool",
          "tip_slope_coupling": "bool"}),
-    "ocp.problem.RestToRest.initial_guess": (
-        lambda **k: PROBLEM.initial_guess(**k), {}, {"duration": "real>0b?"}),
+    "ocp.collocation.CollocationNLP.initial_guess": (
+        lambda **k: _nlp().initial_guess(**k), {}, {"duration": "real>0b?"}),
     "ocp.problem.RestToRest.check": (
         lambda **k: PROBLEM.check(**k), {"solution": None}, {"solution": "move"}),
     "ocp.problem.RestToRest.solve": (
         lambda **k: PROBLEM.solve(**k), {},
         {"solver": "choice", "method": "object?", "correction": "object?", "warm_start": "object?",
-         "compile": "compile", "max_iter": "count?", "tol": "real>0?", "verbose": "bool?", "options": "object?",
-         "correct": "bool?", "rest_tolerance": "real>0?", "max_corrections": "count:0?"}),
+         "compile": "compile"}),
     "ocp.baselines.shaper": (
         lambda **k: ocp.shaper(**{"kind": "zvd", "omega": 40.0, **k}), {},
         {"kind": "choice", "omega": "real>0", "zeta": "real>=0b", "tolerance": "real>0b"}),
@@ -305,10 +316,10 @@ ENTRY_POINTS = {
     "ocp.solvers.Fatrop": (
         lambda **k: ocp.Fatrop(**k), {}, {"max_iter": "count", "tol": "real>0", "verbose": "bool",
                                           "options": "object?"}),
-    "ocp.methods.Collocation": (
+    "ocp.collocation.Collocation": (
         lambda **k: ocp.Collocation(**k), {},
         {"optimizer_model": "object?", "intervals": "count:2?", "degree": "count", "scheme": "choice"}),
-    "ocp.methods.SmoothTrajectory": (
+    "ocp.smooth.SmoothTrajectory": (
         lambda **k: ocp.SmoothTrajectory(**k), {},
         {"order": "count:2", "n_basis": "count:0", "samples": "count:10", "refine_iterations": "count"}),
     "ocp.correction.FullModelCorrection": (
@@ -376,12 +387,12 @@ FUNCTIONS = {
     "flexmanip.sweep.SweepTable": fm.SweepTable.__init__,
     "flexmanip.params.LinkParams": fm.LinkParams, "flexmanip.params.JointParams": fm.JointParams,
     "flexmanip.params.Payload": fm.Payload, "flexmanip.params.ManipulatorParams": fm.ManipulatorParams,
-    "ocp.problem.RestToRest.initial_guess": ocp.RestToRest.initial_guess,
+    "ocp.collocation.CollocationNLP.initial_guess": CollocationNLP.initial_guess,
     "ocp.problem.RestToRest.check": ocp.RestToRest.check, "ocp.problem.RestToRest.solve": ocp.RestToRest.solve,
     "ocp.baselines.shaper": ocp.shaper, "ocp.baselines.unshaped_move": ocp.unshaped_move,
     "flexmanip.validity.elastica": elastica,
-    "ocp.solvers.Ipopt": ocp.Ipopt, "ocp.solvers.Fatrop": ocp.Fatrop, "ocp.methods.Collocation": ocp.Collocation,
-    "ocp.methods.SmoothTrajectory": ocp.SmoothTrajectory, "ocp.correction.FullModelCorrection": ocp.FullModelCorrection,
+    "ocp.solvers.Ipopt": ocp.Ipopt, "ocp.solvers.Fatrop": ocp.Fatrop, "ocp.collocation.Collocation": ocp.Collocation,
+    "ocp.smooth.SmoothTrajectory": ocp.SmoothTrajectory, "ocp.correction.FullModelCorrection": ocp.FullModelCorrection,
     "ocp.problem.RestToRest": ocp.RestToRest.__init__, "ocp.evaluation.residual_vibration": ocp.residual_vibration,
     "ocp.baselines.shaped_move": ocp.shaped_move,
     "ocp.estimator.PlanKalmanFilter.update": ocp.PlanKalmanFilter.update,
@@ -456,6 +467,8 @@ NOT_WALKED = {
     "ocp.servo.Servo": "built by ocp.servo (walked), not by users",
     "ocp.servo.ServoResidual": "a result record",
     "ocp.mpc.MPCRun": "a result record", "ocp.mpc.MPCResidual": "a result record",
+    "ocp.mpc.MPCRun.plot": "the ax=/fig= plotting convention: tests/test_result_api.py",
+    "ocp.mpc.MPC.export_c": "not yet walked (new: the MPC's C export)",
     "ocp.mpc.MPC.augmented": "a static helper of the MPC's QP, matrices from the MPC itself",
     "ocp.mpc.MPC.correction": "called by the MPC's own loop; not yet walked",
     "ocp.mpc.MPC.output_feedback": "called by the MPC's own loop; not yet walked",
