@@ -27,8 +27,8 @@ from . import _validate as _v
 __all__ = ["TIP_SLOPE_LIMIT", "Validity", "ValidityWarning", "assess", "elastica"]
 
 #: Largest tip slope [rad] of a link (in its hub frame, the ``s{i}_{n}`` coordinate) at which the model's
-#: tip deflection stays within 1 % of the elastica's; crossings measured at 0.1485 rad (tip load) and
-#: 0.1497 rad (own weight), the smaller rounded down.  A tip deflection of about 10 % of the link length.
+#: tip deflection stays within 1 % of the elastica's: the smaller of the tip-load and own-weight crossings
+#: measured by ``benchmarks/validity_range.py``, rounded down (about 10 % of the link length in deflection).
 TIP_SLOPE_LIMIT = 0.148
 
 

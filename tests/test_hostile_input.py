@@ -1,4 +1,4 @@
-"""Hostile input to every public function: a clear TypeError/ValueError that names the argument (issue 15).
+"""Hostile input to every public function: a clear TypeError/ValueError that names the argument.
 
 Each public function of flexmanip and of the ocp modules ``baselines``,
 ``evaluation`` and ``robust`` is called with a valid baseline in which one
