@@ -115,8 +115,9 @@ def check_plant(plant: Any, nx: int, nu: int, *, full: bool = True) -> fm.Flexib
 
 def run_times(duration: float, settle: Any, samples_per_second: float = 1000.0) -> np.ndarray:
     """The default output grid of a run: ``[0, duration + settle]`` at ``samples_per_second``."""
-    settle = _v.real("settle", settle, low=0.0)
+    settle = _v.real("settle", settle, low=0.0, high=_v.MAX_TIME)
     end = duration + settle
+    _v.sample_count("settle", end * samples_per_second, hint="(duration + settle) * samples per second")
     return np.linspace(0.0, end, max(int(math.ceil(end * samples_per_second - 1e-9)), 2) + 1)
 
 

@@ -9,7 +9,7 @@ bools, strings, bytes, complex numbers, 0-d arrays of the wrong sign, NumPy
 scalars, arrays of the wrong shape or dtype, objects of the wrong type, a
 class instead of an instance) and the call must raise a ``TypeError`` or
 ``ValueError`` naming the argument, or return a result with
-``success=False``: never a crash inside NumPy or CasADi, never a silent
+``success=False`` (a sweep: every case's row says so, naming it): never a crash inside NumPy or CasADi, never a silent
 success.  :func:`test_every_argument_has_a_hostile_test` walks the
 signatures, so a new argument (or entry point) without a kind fails, as
 ``tests/test_kwargs.py`` does for ``**kwargs``.  Small arms, few examples,
@@ -32,6 +32,7 @@ import flexmanip as fm
 import ocp
 from flexmanip.structural import tolerances
 from flexmanip.validity import elastica
+from ocp.collocation import CollocationNLP
 
 # --------------------------------------------------------------------------
 # small arms and valid objects
@@ -200,6 +201,27 @@ def _mpc() -> "ocp.MPC":
     return _MPC[0]
 
 
+_NLP: list = []
+
+
+def _nlp() -> CollocationNLP:
+    """The small problem transcribed by collocation (built on first use)."""
+    if not _NLP:
+        _NLP.append(CollocationNLP(PROBLEM, ocp.Collocation(intervals=4, degree=2)))
+    return _NLP[0]
+
+
+_FILTER: list = []
+
+
+def _filter() -> "ocp.PlanKalmanFilter":
+    """A reset Kalman filter of that MPC."""
+    if not _FILTER:
+        _FILTER.append(ocp.PlanKalmanFilter(_mpc()))
+    _FILTER[0].reset()
+    return _FILTER[0]
+
+
 ENTRY_POINTS = {
     "flexmanip.simulate.simulate": (
         lambda **k: fm.simulate(**{"model": M1, "t": T, **k}), {},
@@ -242,8 +264,9 @@ ENTRY_POINTS = {
     "ocp.mpc.MPCSettings": (
         lambda **k: ocp.MPCSettings(**k), {},
         {"rate": "real>0b", "horizon": "real>0b", "energy_weight": "real>=0", "angle_weight": "real>=0",
-         "torque_weight": "real>0", "rate_weight": "real>=0", "integral_time": "real>0?", "solver": "choice",
-         "max_iter": "count", "tol": "real>0"}),
+         "torque_weight": "real>0", "rate_weight": "real>=0", "integral_time": "real>0?", "solver": "choice?",
+         "max_iter": "count", "tol": "real>0", "delay": "count:0", "control_points": "count", "kind": "choice",
+         "qp_solver": "choice"}),
     "ocp.estimator.EstimatorSettings": (
         lambda **k: ocp.EstimatorSettings(**k), {},
         {"outputs": "choice", "noise": "object?", "tip_links": "index_list?", "payload_uncertainty": "real>=0b",
@@ -274,21 +297,70 @@ ENTRY_POINTS = {
         lambda **k: fm.ManipulatorParams(**{"links": (LINK,), "joints": (fm.JointParams(),), **k}), {},
         {"links": "object", "joints": "object", "payload": "object", "gravity": "realb", "stiffening": "bool",
          "tip_slope_coupling": "bool"}),
-    "ocp.problem.RestToRest.initial_guess": (
-        lambda **k: PROBLEM.initial_guess(**k), {}, {"duration": "real>0b?"}),
+    "ocp.collocation.CollocationNLP.initial_guess": (
+        lambda **k: _nlp().initial_guess(**k), {}, {"duration": "real>0b?"}),
     "ocp.problem.RestToRest.check": (
         lambda **k: PROBLEM.check(**k), {"solution": None}, {"solution": "move"}),
     "ocp.problem.RestToRest.solve": (
         lambda **k: PROBLEM.solve(**k), {},
         {"solver": "choice", "method": "object?", "correction": "object?", "warm_start": "object?",
-         "compile": "compile", "max_iter": "count?", "tol": "real>0?", "verbose": "bool?", "options": "object?",
-         "correct": "bool?", "rest_tolerance": "real>0?", "max_corrections": "count:0?"}),
+         "compile": "compile"}),
     "ocp.baselines.shaper": (
         lambda **k: ocp.shaper(**{"kind": "zvd", "omega": 40.0, **k}), {},
         {"kind": "choice", "omega": "real>0", "zeta": "real>=0b", "tolerance": "real>0b"}),
     "ocp.baselines.unshaped_move": (
         lambda **k: ocp.unshaped_move(**{"model": M1, "start": [0.0], "goal": [0.1], "duration": 0.05, **k}), {},
         {"model": "object", "start": "angles:1", "goal": "angles:1", "duration": "real>0b", "samples": "count:2"}),
+    "ocp.solvers.Ipopt": (
+        lambda **k: ocp.Ipopt(**k), {}, {"max_iter": "count", "tol": "real>0", "verbose": "bool", "options": "object?"}),
+    "ocp.solvers.Fatrop": (
+        lambda **k: ocp.Fatrop(**k), {}, {"max_iter": "count", "tol": "real>0", "verbose": "bool",
+                                          "options": "object?"}),
+    "ocp.collocation.Collocation": (
+        lambda **k: ocp.Collocation(**k), {},
+        {"optimizer_model": "object?", "intervals": "count:2?", "degree": "count", "scheme": "choice"}),
+    "ocp.smooth.SmoothTrajectory": (
+        lambda **k: ocp.SmoothTrajectory(**k), {},
+        {"order": "count:2", "n_basis": "count:0", "samples": "count:10", "refine_iterations": "count"}),
+    "ocp.correction.FullModelCorrection": (
+        lambda **k: ocp.FullModelCorrection(**k), {}, {"rest_tolerance": "real>0", "max_rounds": "count:0"}),
+    "ocp.problem.RestToRest": (
+        lambda **k: ocp.RestToRest(**{"model": M1, "start": [0.0], "goal": [0.1], "duration": 0.05, "intervals": 4,
+                                      "degree": 2, **k}), {},
+        {"model": "object", "start": "angles:1", "goal": "angles:1", "duration": "real>0b", "intervals": "count:2?",
+         "torque_limit": "per_joint:1", "torque_rate_limit": "per_joint:1?", "tip_deflection_limit": "per_joint:1?",
+         "free_time": "bool", "min_duration": "real>0b?", "max_duration": "real>0b?", "optimizer_model": "object?",
+         "degree": "count", "scheme": "choice", "method": "object?", "effort": "real>=0?", "smoothness": "real>=0?",
+         "curvature": "real>=0?", "deflection": "real>=0?", "vibration": "real>=0?", "time_weight": "real>=0?"}),
+    "ocp.evaluation.residual_vibration": (
+        lambda **k: ocp.residual_vibration(**{"model": M1, "profile": MOVE, "duration": 0.05, "settle": 0.01, **k}),
+        {}, {"model": "object", "duration": "real>0b", "settle": "real>0b", "goal": "angles:1?", "x0": "values:8?",
+             "rtol": "real>0", "atol": "real>0", "samples_per_second": "count:10"}),
+    "ocp.baselines.shaped_move": (
+        lambda **k: ocp.shaped_move(**{"model": M1, "start": [0.0], "goal": [0.1], "duration": 0.05, **k}), {},
+        {"model": "object", "start": "angles:1", "goal": "angles:1", "duration": "real>0b", "shaper": "choice",
+         "omega": "real>0?", "zeta": "real>=0b", "samples": "count:2", "tolerance": "real>0b"}),
+    "ocp.estimator.PlanKalmanFilter.update": (
+        lambda **k: _filter().update(**k), {}, {"y": "values:3"}),
+    "ocp.estimator.PlanKalmanFilter.predict": (
+        lambda **k: _filter().predict(**k), {}, {"du": "values:1"}),
+    "ocp.estimator.PlanKalmanFilter.reset": (
+        lambda **k: _filter().reset(**k), {}, {"k": "count:0", "dx": "values:6?", "covariance": "object?"}),
+    "ocp.estimator.PlanKalmanFilter.initial_covariance": (
+        lambda **k: _filter().initial_covariance(**k), {}, {"k": "count:0"}),
+    "ocp.mpc.MPC.simulate": (
+        lambda **k: _mpc().simulate(**{"plant": M1, "t": T, **k}), {},
+        {"plant": "object", "t": "times?", "settle": "real>=0b", "x0": "values:6?"}),
+    "ocp.mpc.MPC.residual": (
+        lambda **k: _mpc().residual(**{"plant": M1, "settle": 0.01, **k}), {},
+        {"plant": "object", "settle": "real>0b", "rtol": "real>0", "atol": "real>0",
+         "samples_per_second": "count:10"}),
+    "flexmanip.sweep.sweep": (
+        lambda **k: fm.sweep(**{"base": P1, "grid": {"gravity": [0.0]}, "t": T, "n_workers": 1, "compile": False,
+                                "progress": False, **k}), {},
+        {"base": "object", "grid": "object?", "samples": "object?", "evaluate": "callable?", "t": "times?",
+         "x0": "object", "simulate_kwargs": "object?", "n_workers": "count?", "client": "object?",
+         "progress": "bool", "compile": "compile"}),
     "flexmanip.validity.elastica": (
         lambda **k: elastica(**{"length": 1.0, "EI": 1.0, "tip_load": 1.0, **k}), {},
         {"length": "real>0", "EI": "real>0", "tip_load": "real>=0b", "distributed_load": "real>=0b"}),
@@ -296,6 +368,8 @@ ENTRY_POINTS = {
 
 #: arguments whose hostile test lives elsewhere or that take any object by design (with the reason)
 EXEMPT = {
+    "flexmanip.sweep.sweep:torque": "a torque input (or a function of the case): tests/test_hostile_input.py",
+    "ocp.evaluation.residual_vibration:profile": "a torque input: tests/test_hostile_input.py",
     "flexmanip.simulate.simulate:torque": "every kind of torque input is its own case in tests/test_hostile_input.py",
     "flexmanip.closed_loop.simulate_closed_loop:feedforward": "a torque input: tests/test_hostile_input.py",
 }
@@ -313,10 +387,19 @@ FUNCTIONS = {
     "flexmanip.sweep.SweepTable": fm.SweepTable.__init__,
     "flexmanip.params.LinkParams": fm.LinkParams, "flexmanip.params.JointParams": fm.JointParams,
     "flexmanip.params.Payload": fm.Payload, "flexmanip.params.ManipulatorParams": fm.ManipulatorParams,
-    "ocp.problem.RestToRest.initial_guess": ocp.RestToRest.initial_guess,
+    "ocp.collocation.CollocationNLP.initial_guess": CollocationNLP.initial_guess,
     "ocp.problem.RestToRest.check": ocp.RestToRest.check, "ocp.problem.RestToRest.solve": ocp.RestToRest.solve,
     "ocp.baselines.shaper": ocp.shaper, "ocp.baselines.unshaped_move": ocp.unshaped_move,
     "flexmanip.validity.elastica": elastica,
+    "ocp.solvers.Ipopt": ocp.Ipopt, "ocp.solvers.Fatrop": ocp.Fatrop, "ocp.collocation.Collocation": ocp.Collocation,
+    "ocp.smooth.SmoothTrajectory": ocp.SmoothTrajectory, "ocp.correction.FullModelCorrection": ocp.FullModelCorrection,
+    "ocp.problem.RestToRest": ocp.RestToRest.__init__, "ocp.evaluation.residual_vibration": ocp.residual_vibration,
+    "ocp.baselines.shaped_move": ocp.shaped_move,
+    "ocp.estimator.PlanKalmanFilter.update": ocp.PlanKalmanFilter.update,
+    "ocp.mpc.MPC.simulate": ocp.MPC.simulate, "ocp.mpc.MPC.residual": ocp.MPC.residual, "flexmanip.sweep.sweep": fm.sweep,
+    "ocp.estimator.PlanKalmanFilter.predict": ocp.PlanKalmanFilter.predict,
+    "ocp.estimator.PlanKalmanFilter.reset": ocp.PlanKalmanFilter.reset,
+    "ocp.estimator.PlanKalmanFilter.initial_covariance": ocp.PlanKalmanFilter.initial_covariance,
 }
 
 
@@ -346,7 +429,7 @@ def _named(message: str, arg: str) -> bool:
 
 
 @pytest.mark.parametrize("qualname, arg", CASES, ids=[f"{q}:{a}" for q, a in CASES])
-@settings(max_examples=8, deadline=None, database=None,
+@settings(max_examples=20, deadline=None, database=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(data=st.data())
 def test_hostile_value_gives_a_clear_error(qualname, arg, data):
@@ -359,6 +442,11 @@ def test_hostile_value_gives_a_clear_error(qualname, arg, data):
         except (TypeError, ValueError) as exc:
             assert _named(str(exc), arg), f"{qualname}({arg}={value!r}): the message does not name {arg}: {exc}"
             return
+    if isinstance(out, fm.SweepTable):
+        # a sweep records a case's error in its row (the sweep goes on): every case must say so, by name
+        assert len(out) and len(out.failed) == len(out), f"sweep({arg}={value!r}) was accepted silently: {out!r}"
+        assert all(_named(r["message"], arg) for r in out.failed), [r["message"] for r in out.failed]
+        return
     assert getattr(out, "success", True) is False, f"{qualname}({arg}={value!r}) was accepted silently: {out!r}"
 
 
@@ -377,22 +465,16 @@ NOT_WALKED = {
     "flexmanip.structural.library": "compiled-library cache, no user numbers",
     "flexmanip.structural.integrate": "the integrator's core, called by simulate (whose arguments are walked)",
     "ocp.servo.Servo": "built by ocp.servo (walked), not by users",
-    "ocp.servo.ServoResidual": "a result record",
-    "ocp.mpc.MPCRun": "a result record", "ocp.mpc.MPCResidual": "a result record",
+    "ocp.mpc.MPCRun": "a result record",
+    "ocp.mpc.MPCRun.plot": "the ax=/fig= plotting convention: tests/test_result_api.py",
+    "ocp.mpc.MPC.export_c": "not yet walked (new: the MPC's C export)",
     "ocp.mpc.MPC.augmented": "a static helper of the MPC's QP, matrices from the MPC itself",
     "ocp.mpc.MPC.correction": "called by the MPC's own loop; not yet walked",
     "ocp.mpc.MPC.output_feedback": "called by the MPC's own loop; not yet walked",
-    "ocp.mpc.MPC.simulate": "not yet walked (tests/test_mpc.py, tests/test_kwargs.py)",
-    "ocp.mpc.MPC.residual": "not yet walked (tests/test_mpc.py, tests/test_kwargs.py)",
     "ocp.estimator.EstimatorSettings.std": "name: a choice among the outputs, tests/test_estimator.py",
-    "ocp.estimator.PlanKalmanFilter.initial_covariance": "not yet walked (tests/test_estimator.py)",
-    "ocp.estimator.PlanKalmanFilter.reset": "not yet walked (tests/test_estimator.py)",
-    "ocp.estimator.PlanKalmanFilter.predict": "not yet walked (tests/test_estimator.py)",
-    "ocp.estimator.PlanKalmanFilter.update": "not yet walked (tests/test_estimator.py)",
     "ocp.baselines.minimum_jerk": "tests/test_hostile_input.py", "ocp.baselines.rigid_model": "tests/test_hostile_input.py",
     "ocp.baselines.rigid_inverse_dynamics": "tests/test_hostile_input.py",
     "ocp.baselines.Shaper": "tests/test_hostile_input.py", "ocp.baselines.Shaper.residual_vibration": "tests/test_shapers.py",
-    "ocp.baselines.shaped_move": "tests/test_hostile_input.py",
     "ocp.baselines.first_flexible_mode": "tests/test_hostile_input.py",
 }
 
