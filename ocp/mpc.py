@@ -176,7 +176,7 @@ class MPCRun:
     step_times : numpy.ndarray
         Wall time of each whole controller call (projection or estimate, QP data, solve) [s].
     iterations : numpy.ndarray
-        QP solver iterations per step.
+        QP solver iterations per step (-1: not reported; DAQP does not count them).
     fallback_steps : list of int
         Samples whose QP failed (the last good plan was applied instead).
     messages : list of str
@@ -532,6 +532,11 @@ class MPC(Controller):
         t0 = time.perf_counter()
         t = _v.real("t", t)
         x = _v.real_array("x", x, (self.model.nx,), shape_text=f"({self.model.nx},) (the plant's full state)")
+        return self._state_law(x, t, t0)
+
+    def _state_law(self, x: np.ndarray, t: float, t0: float | None = None) -> np.ndarray:
+        """:meth:`correction` without the input checks (the simulator's law: its state is a checked array)."""
+        t0 = time.perf_counter() if t0 is None else t0
         k = self._sample(t)
         dx0 = np.asarray(self._project(x)).ravel() - self._ref(k)
         return self._solve(dx0, k, float(t), t0)
@@ -690,7 +695,7 @@ class MPC(Controller):
             x0 = fm.static_equilibrium(plant, self.start).x
         self._reset()
         if self.estimator is None:
-            law, outputs = self.correction, ("state",)
+            law, outputs = self._state_law, ("state",)
         else:
             law, outputs = self.output_feedback, self.estimator.settings.outputs
         sim = fm.simulate_closed_loop(plant, t, law, x0, feedforward=self.profile, outputs=outputs,

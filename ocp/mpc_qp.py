@@ -194,8 +194,8 @@ class CondensedQP:
         Returns
         -------
         (U, lam, ok, message, iterations)
-            ``U`` the decisions (None on an exception); ``ok`` when the solver reports success and the
-            solution satisfies the QP's optimality conditions (``H U + g + lam = 0`` and the box).
+            ``U`` the decisions (None on an exception); ``ok`` when the solution satisfies the QP's
+            optimality conditions (:meth:`optimal`); ``iterations`` -1 (DAQP does not report them).
         """
         n = self.n_var
         z = np.zeros(n)
@@ -204,14 +204,27 @@ class CondensedQP:
             out = np.asarray(self.step(vec)).ravel()
         except RuntimeError as exc:
             return None, None, False, str(exc).splitlines()[-1][:200], 0
-        U, lam, stat, infeas = out[:n], out[n:2 * n], out[2 * n], out[2 * n + 1]
-        st = self.step.stats()
-        ok = bool(st.get("success", False) and np.isfinite(stat) and np.isfinite(infeas) and stat <= 1e3 * self._tol * (1.0 + out[2 * n + 2])
-                  and infeas <= 1e-9 * (1.0 + np.abs(U).max()))
-        msg = str(st.get("return_status", "")) if st else ""
+        U, lam, msg = out[:n], out[n:2 * n], ""
+        ok = self.optimal(out)
         if not ok:
-            msg = f"QP not solved ({msg or 'no status'}; stationarity {stat:.2g}, infeasibility {infeas:.2g})"
-        return U, lam, ok, msg, int(st.get("iter_count", 0) or 0) if st else 0
+            st = self.step.stats()
+            msg = (f"QP not solved ({st.get('return_status', 'no status')}; stationarity {out[2 * n]:.2g}, "
+                   f"infeasibility {out[2 * n + 1]:.2g}, complementarity {out[2 * n + 3]:.2g})")
+        return U, lam, ok, msg, -1
+
+    def optimal(self, out: np.ndarray) -> bool:
+        """Whether a packed step's output is the QP's solution: its optimality conditions hold.
+
+        Stationarity ``H U + g + lam = 0``, the box, and complementarity (a multiplier only on an active
+        bound), each to the solver's tolerance relative to the data's scale; checked on the solution
+        itself rather than on the solver's word.
+        """
+        n = self.n_var
+        U = out[:n]
+        stat, infeas, scale, comp = out[2 * n], out[2 * n + 1], out[2 * n + 2], out[2 * n + 3]
+        tol = 1e3 * self._tol * (1.0 + scale)
+        return bool(np.isfinite(stat) and np.all(np.isfinite(U)) and stat <= tol and comp <= tol
+                    and infeas <= 1e-9 * (1.0 + np.abs(U).max()))
 
 
 def condense(Ab: Sequence[np.ndarray], Bb: Sequence[np.ndarray], Qz: np.ndarray, Nz: np.ndarray, Rv: np.ndarray,
@@ -285,8 +298,9 @@ def _condense(Ab: Sequence[np.ndarray], Bb: Sequence[np.ndarray], Qz: np.ndarray
 def packed_step(solver: ca.Function, n: int, n_s: int) -> ca.Function:
     """One CasADi function of a packed vector ``[H, F, lb, ub, s, x0, lam0]`` around the QP solver.
 
-    Returns ``[U, lam, stationarity, infeasibility, |g|]``: the solution, its bound multipliers, the
-    largest entry of ``H U + g + lam`` and of the box violation, and the scale ``max |g|``.
+    Returns ``[U, lam, stationarity, infeasibility, |g|, complementarity]``: the solution, its bound
+    multipliers, the largest entry of ``H U + g + lam`` and of the box violation, the scale ``max |g|``,
+    and the largest multiplier times the distance to its bound.
     """
     v = ca.MX.sym("v", n * n + n * n_s + 2 * n + n_s + 2 * n)
     parts = ca.vertsplit(v, np.cumsum([0, n * n, n * n_s, n, n, n_s, n, n]).tolist())
@@ -297,4 +311,5 @@ def packed_step(solver: ca.Function, n: int, n_s: int) -> ca.Function:
     U, lam = out["x"], out["lam_x"]
     stat = ca.mmax(ca.fabs(ca.mtimes(H, U) + g + lam))
     infeas = ca.mmax(ca.vertcat(ca.fmax(lb - U, 0), ca.fmax(U - ub, 0)))
-    return ca.Function("mpc_qp_step", [v], [ca.vertcat(U, lam, stat, infeas, ca.mmax(ca.fabs(g)))])
+    comp = ca.mmax(ca.fmax(lam, 0) * ca.fmax(ub - U, 0) + ca.fmax(-lam, 0) * ca.fmax(U - lb, 0))
+    return ca.Function("mpc_qp_step", [v], [ca.vertcat(U, lam, stat, infeas, ca.mmax(ca.fabs(g)), comp)])

@@ -149,15 +149,13 @@ class RealTimeIteration:
             self.reset()
             return None, None, False, str(exc).splitlines()[-1][:200], 0
         n = self.n_var
-        U, lam, stat, infeas = out[:n], out[n:2 * n], out[2 * n], out[2 * n + 1]
-        st = self.step.stats()
-        ok = bool(st.get("success", False) and np.isfinite(stat) and stat <= 1e3 * ltv._tol * (1.0 + out[2 * n + 2])
-                  and infeas <= 1e-9 * (1.0 + np.abs(U).max()))
-        if not ok:
+        U, lam = out[:n], out[n:2 * n]
+        if not ltv.optimal(out):
             self.reset()
-            return U, lam, False, f"QP not solved ({st.get('return_status', 'no status')}; stationarity {stat:.2g})", 0
+            st = self.step.stats()
+            return U, lam, False, f"QP not solved ({st.get('return_status', 'no status')}; stationarity {out[2 * n]:.2g})", -1
         # the predicted trajectory of this solution: the next sample's linearisation point
         Z = np.einsum("iab,b->ia", Sz, s) + np.einsum("iab,b->ia", Su, U) + e
         V = np.vstack([Vg[:self.delay], self.expand(U)])
         self._X, self._V, self._k = Z[:, :nx], V, k
-        return U, lam, True, str(st.get("return_status", "")), int(st.get("iter_count", 0) or 0)
+        return U, lam, True, "", -1

@@ -116,7 +116,7 @@ def test_a_run_with_failing_steps_completes_and_reports_them(one_link_arm, move)
     m = ocp.MPC(one_link_arm, move, start=START, goal=GOAL, torque_limit=LIMIT)
     v = ca.MX.sym("v", m.qp.step.size1_in(0))
     out = m.qp.step(v)             # a solver that reports success with a solution that is not optimal
-    m.qp.step = ca.Function("lying_step", [v], [ca.vertcat(out[:-3], 1.0, 0.0, 1.0)])
+    m.qp.step = ca.Function("lying_step", [v], [ca.vertcat(out[:-4], 1.0, 0.0, 1.0, 0.0)])
     run = m.simulate(one_link_arm, np.linspace(0, 0.1, 11))
     assert run.success
     assert len(run.fallback_steps) == run.solve_times.size and len(run.messages) == run.solve_times.size
