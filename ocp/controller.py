@@ -12,10 +12,9 @@ default output grid (:func:`run_times`).
 
 from __future__ import annotations
 
-import abc
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -212,14 +211,48 @@ class ClosedLoopResidual:
         return returned(axes)
 
 
-class Controller(abc.ABC):
+@runtime_checkable
+class Controller(Protocol):
     """A closed-loop controller of a planned move: what :class:`ocp.Servo` and :class:`ocp.MPC` implement."""
 
-    @abc.abstractmethod
     def simulate(self, plant: fm.FlexibleManipulator, t: Any = None, *, settle: float = 1.0, x0: Any = None,
                  **kwargs: Any) -> Any:
-        """Run the controller on ``plant`` from rest at the move's start (or ``x0``) over ``t``."""
+        """Run the controller on ``plant`` from rest at the move's start (or ``x0``) over ``t``.
 
-    @abc.abstractmethod
+        Parameters
+        ----------
+        plant : FlexibleManipulator
+            The arm it runs on (the nominal arm or an off-nominal one).
+        t : array_like, optional
+            Output times; default ``[0, duration + settle]`` at 1 kHz.
+        settle : float
+            Settle window after the move [s] (for the default ``t``).
+        x0 : array_like (nx,), optional
+            Initial state; default rest at the move's start.
+        **kwargs
+            Passed on to :func:`flexmanip.simulate_closed_loop` (``noise``, ``seed``, ``rtol``, ...).
+
+        Returns
+        -------
+        flexmanip.SimulationResult or MPCRun
+            The run.
+        """
+        ...
+
     def residual(self, plant: fm.FlexibleManipulator, settle: float = 1.0, **kwargs: Any) -> ClosedLoopResidual:
-        """Run on ``plant`` and measure the settle window after the move."""
+        """Run on ``plant`` and measure the settle window after the move.
+
+        Parameters
+        ----------
+        plant : FlexibleManipulator
+            The arm it runs on.
+        settle : float
+            Settle window [s] (> 0).
+        **kwargs
+            Integrator tolerances, output rate and what :meth:`simulate` takes.
+
+        Returns
+        -------
+        ClosedLoopResidual
+        """
+        ...

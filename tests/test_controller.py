@@ -16,6 +16,7 @@ from ocp.controller import ClosedLoopResidual, Controller, check_plant, end_blen
 
 
 def test_servo_and_mpc_are_controllers_with_one_residual_type():
+    assert Controller in ocp.Servo.__mro__ and Controller in ocp.MPC.__mro__          # they say so
     assert issubclass(ocp.Servo, Controller) and issubclass(ocp.MPC, Controller)
     assert ocp.ServoResidual is ClosedLoopResidual and ocp.MPCResidual is ClosedLoopResidual
     for cls in (ocp.Servo, ocp.MPC):
