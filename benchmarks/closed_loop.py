@@ -1,4 +1,4 @@
-"""The payload-robustness study in closed loop (issue 14): open loop, joint servo and MPC.
+"""The payload-robustness study in closed loop: open loop, joint servo and MPC.
 
 Reference problem: the paper arm with payload, horizontal plane, theta (0, 0)
 -> (pi/2, pi/4) at rest in 1 s, |tau| <= (20, 10) N m, settle window 1 s.

@@ -159,7 +159,8 @@ class CondensedQP:
         self.solver = qp_solver(solver, self.n_var, max_iter, tol)
         self._tol = float(tol)
         # one packed data vector per sample: [H, F, lb, ub], column-major (the step's one CasADi call unpacks it)
-        self.data = np.ascontiguousarray(np.hstack([self.H.reshape(self.n_data, -1), self.F.transpose(0, 2, 1).reshape(self.n_data, -1),
+        self.data = np.ascontiguousarray(np.hstack([self.H.reshape(self.n_data, -1),
+                                                    self.F.transpose(0, 2, 1).reshape(self.n_data, -1),
                                                     self.lb, self.ub]))
         self.step = packed_step(self.solver, self.n_var, self.F.shape[2])
 

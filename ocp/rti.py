@@ -153,7 +153,8 @@ class RealTimeIteration:
         if not ltv.optimal(out):
             self.reset()
             st = self.step.stats()
-            return U, lam, False, f"QP not solved ({st.get('return_status', 'no status')}; stationarity {out[2 * n]:.2g})", -1
+            msg = f"QP not solved ({st.get('return_status', 'no status')}; stationarity {out[2 * n]:.2g})"
+            return U, lam, False, msg, -1
         # the predicted trajectory of this solution: the next sample's linearisation point
         Z = np.einsum("iab,b->ia", Sz, s) + np.einsum("iab,b->ia", Su, U) + e
         V = np.vstack([Vg[:self.delay], self.expand(U)])
