@@ -1,4 +1,4 @@
-"""MPC with state feedback against MPC with the Kalman filter (shaft encoders + tip gauges), issue 14.
+"""MPC with state feedback against MPC with the Kalman filter (shaft encoders + tip gauges).
 
 Reference problem: the paper arm with payload, horizontal plane,
 (0, 0) -> (pi/2, pi/4) in 1 s, |tau| <= (20, 10) N m, the optimised move
