@@ -23,7 +23,7 @@ servo, servo_gains    joint PD servo about a move's reference with its torque as
 Servo, ServoResidual  the servo and its measured residual
 MPC, MPCSettings      model-predictive control about a move (LTV or real-time iteration; ``ocp.mpc_qp``, ``ocp.rti``)
 Controller            the closed-loop interface (``simulate``, ``residual``); ``ocp.controller`` has the shared helpers
-ClosedLoopResidual    the one closed-loop residual type (``ServoResidual``, ``MPCResidual``)
+ServoResidual, MPCResidual  names of ``ocp.controller.ClosedLoopResidual``, the one closed-loop residual type
 
 Modules: ``ocp.optimizer_model`` (the default optimiser model and grid), ``ocp.verification``
 (the full-model check behind ``success``), ``ocp.correction``, ``ocp.methods``, ``ocp.collocation``,
@@ -57,6 +57,6 @@ from .estimator import EstimatorSettings, PlanKalmanFilter  # the MPC's state es
 
 __all__ += ["EstimatorSettings", "PlanKalmanFilter"]
 
-from .controller import ClosedLoopResidual, Controller  # the closed-loop interface servo and MPC implement
+from .controller import Controller  # the closed-loop interface servo and MPC implement
 
-__all__ += ["Controller", "ClosedLoopResidual"]
+__all__ += ["Controller"]
