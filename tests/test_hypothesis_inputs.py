@@ -241,9 +241,10 @@ ENTRY_POINTS = {
          "settings": "object?", "estimator": "object?"}),
     "ocp.mpc.MPCSettings": (
         lambda **k: ocp.MPCSettings(**k), {},
-        {"rate": "real>0b", "horizon": "real>0b", "energy_weight": "real>=0", "angle_weight": "real>=0",
-         "torque_weight": "real>0", "rate_weight": "real>=0", "integral_time": "real>0?", "solver": "choice",
-         "max_iter": "count", "tol": "real>0"}),
+        {"rate": "real>0b", "horizon": "real>0b", "delay": "count:0", "control_points": "count", "kind": "choice",
+         "energy_weight": "real>=0", "angle_weight": "real>=0", "torque_weight": "real>0", "rate_weight": "real>=0",
+         "integral_time": "real>0?", "qp_solver": "choice", "solver": "choice?", "max_iter": "count",
+         "tol": "real>0"}),
     "ocp.estimator.EstimatorSettings": (
         lambda **k: ocp.EstimatorSettings(**k), {},
         {"outputs": "choice", "noise": "object?", "tip_links": "index_list?", "payload_uncertainty": "real>=0b",
