@@ -40,6 +40,10 @@ from ocp.servo import _settle_measure
 from _common import write_results
 
 START, GOAL, DURATION, SETTLE = [0.0, 0.0], [math.pi / 2, math.pi / 4], 1.0, 1.0
+GRID_NOTE = ("benchmarks/mpc_realtime.py: reference problem, optimised move as plan, ocp.MPC closed loop on the full "
+             "model; times are wall times under the load given per row")
+QP_NOTE = ("benchmarks/mpc_realtime.py: the QPs of one recorded run replayed by each solver on the same data "
+           "(the structured fatrop NLP and HPIPM at delay 0 only)")
 TORQUE_LIMIT = [20.0, 10.0]
 
 
@@ -131,7 +135,7 @@ def replay(mpc: ocp.MPC, run: ocp.MPCRun, rows: list, repeats: int = 1) -> None:
                 first.append(U[:nu])
                 ok += good
         results[name] = (np.array(times), np.array(first[:len(ks)]), ok)
-    if mpc.delay == 0:
+    if mpc.delay == 0 and mpc.C_int.shape[0] == 0:
         for plugin in ("fatrop", "hpipm"):
             try:
                 solve = structured_qp(mpc, plugin)
@@ -291,9 +295,13 @@ def main() -> None:
                                  "fallbacks": len(r.run.fallback_steps), "build_s": build,
                                  "zvd_open_nominal_m": float(zvd_open.peak_tip_deflection[-1]),
                                  "zvd_servo_worst_m": zvd_servo, "load": load()})
-                    if rate == rates[0] and delay == 0 and solver == solvers[0] and f == max(plants):
+                    if rate == rates[0] and delay == args.delays[0] and solver == solvers[0] and f == max(plants):
                         replay(mpc, r.run, qp_rows)
+                        if not args.no_write:
+                            write_results("mpc_qp_solvers", qp_rows, note=QP_NOTE)
                 print(f"worst tip-2 / ZVD+servo worst: {worst / zvd_servo:.3f} (target <= 0.2)", flush=True)
+                if not args.no_write:                                   # written as it goes: a long run keeps its rows
+                    write_results("mpc_realtime", rows, note=GRID_NOTE)
         if args.estimator:
             mpc = ocp.MPC(model, sol, start=START, goal=GOAL, torque_limit=TORQUE_LIMIT,
                           settings=ocp.MPCSettings(rate=rate, delay=1), estimator=ocp.EstimatorSettings())
@@ -309,12 +317,7 @@ def main() -> None:
                          "step_median_ms": 1e3 * tm["step"]["median"], "step_p99_ms": 1e3 * tm["step"]["p99"],
                          "deadline_misses": tm["misses"], "steps": tm["step"]["n"], "load": load()})
     if not args.no_write:
-        note = ("benchmarks/mpc_realtime.py: reference problem, optimised move as plan, ocp.MPC closed loop on "
-                "the full model; times are wall times under the load given per row")
-        print("wrote", write_results("mpc_realtime", rows, note=note))
-        if qp_rows:
-            print("wrote", write_results("mpc_qp_solvers", qp_rows, note="benchmarks/mpc_realtime.py: the QPs of "
-                                         "one recorded run replayed by each solver on the same data"))
+        print("wrote", write_results("mpc_realtime", rows, note=GRID_NOTE))
 
 
 if __name__ == "__main__":
