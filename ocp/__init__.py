@@ -49,6 +49,6 @@ from .estimator import EstimatorSettings, PlanKalmanFilter
 
 __all__ += ["EstimatorSettings", "PlanKalmanFilter"]
 
-from .controller import ClosedLoopResidual, Controller  # the closed-loop interface servo and MPC implement
+from .controller import Controller  # the closed-loop interface servo and MPC implement
 
-__all__ += ["Controller", "ClosedLoopResidual"]
+__all__ += ["Controller"]
