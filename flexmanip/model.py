@@ -245,11 +245,39 @@ class FlexibleManipulator:
     # energies and equations of motion
     # ------------------------------------------------------------------
     def _build(self) -> None:
-        p = self.params
         q = ca.SX.sym("q", self.nq)
         qd = ca.SX.sym("qd", self.nq)
         u = ca.SX.sym("u", self.nu)
-        x = ca.vertcat(q, qd)
+        T, V, Q_damp, outputs = self.energies(q, qd)
+        self._make_functions(q, qd, u, T, V, Q_damp, outputs)
+
+    def energies(self, q: ca.SX, qd: ca.SX, params: "object | None" = None
+                 ) -> tuple[ca.SX, ca.SX, ca.SX, dict]:
+        """The energies, damping forces and outputs of the arm as SX expressions in ``q, qd``.
+
+        Parameters
+        ----------
+        q, qd : casadi.SX
+            Coordinate and velocity symbols (``nq`` each).
+        params : object, optional
+            The parameters to build from (default :attr:`params`): anything
+            with the fields of :class:`ManipulatorParams` (and of its links,
+            joints, payload) and this model's coordinate layout, whose
+            ``EI``, ``mass_per_length``, hub and shaft inertias, stiffness,
+            damping, Rayleigh coefficients, payload and gravity may be
+            ``casadi.SX`` symbols: derivatives with respect to the arm's
+            parameters (identification).
+
+        Returns
+        -------
+        (T, V, Q_damp, outputs)
+            Kinetic and potential energy, damping forces (``nq``) and a dict of
+            output expressions (``tip_deflection``, ``end_effector``,
+            ``joint_positions``, ``hub_angles``, ``centerline``).
+        """
+        if self.is_reduced:
+            raise TypeError("energies() builds the finite-element arm; call it on the full model (model.full_model)")
+        p = self.params if params is None else params
         n_gauss = _GAUSS_STIFFENING if p.stiffening else _GAUSS_LINEAR
 
         T = 0.0
@@ -325,7 +353,7 @@ class FlexibleManipulator:
                     draw.append(origin + a * ex + w * ey)
                     draw_link.append(i)
                 if n_el:
-                    V += 0.5 * ca.bilin(ca.DM(fem.stiffness_matrix(l_el, link.EI)), d, d)
+                    V += 0.5 * link.EI * ca.bilin(ca.DM(fem.stiffness_matrix(l_el)), d, d)
                     if p.stiffening:
                         Gd = ca.mtimes(ca.DM(G_full), d)
                         delta_root = delta_root + 0.5 * ca.dot(Gd, d)
@@ -334,11 +362,13 @@ class FlexibleManipulator:
             V += p.gravity * (m_link * origin[1] + ca.sin(beta) * m_a + ca.cos(beta) * m_w)
 
             # structural (Rayleigh) damping on this link's nodal coordinates
-            if n_el and (link.rayleigh_mass or link.rayleigh_stiffness):
-                C = (link.rayleigh_mass * _assemble(fem.mass_matrix(l_el, link.mass_per_length), n_el)
-                     + link.rayleigh_stiffness * _assemble(fem.stiffness_matrix(l_el, link.EI), n_el))
-                idx = list(lay.elastic)
-                Q_damp[idx] -= ca.mtimes(ca.DM(C), qd[idx])
+            if n_el and (_nonzero(link.rayleigh_mass) or _nonzero(link.rayleigh_stiffness)):
+                qd_el = qd[list(lay.elastic)]
+                Q_damp[list(lay.elastic)] -= (
+                    link.rayleigh_mass * link.mass_per_length
+                    * ca.mtimes(ca.DM(_assemble(fem.mass_matrix(l_el), n_el)), qd_el)
+                    + link.rayleigh_stiffness * link.EI
+                    * ca.mtimes(ca.DM(_assemble(fem.stiffness_matrix(l_el), n_el)), qd_el))
 
             # tip: next joint axis (paper eq. 2, 19)
             w_tip, s_tip = nodal[-2], nodal[-1]
@@ -368,19 +398,14 @@ class FlexibleManipulator:
         outputs = {"tip_deflection": ca.vertcat(*tips), "end_effector": origin,
                    "joint_positions": ca.horzcat(*joints_xy), "hub_angles": ca.vertcat(*hub_angles),
                    "centerline": ca.horzcat(*draw)}
-        self._make_functions(q, qd, u, T, V, Q_damp, outputs)
         self.centerline_link = np.asarray(draw_link)
+        return T, V, Q_damp, outputs
 
     def _make_functions(self, q: ca.SX, qd: ca.SX, u: ca.SX, T: ca.SX, V: ca.SX, Q_damp: ca.SX,
                         outputs: dict) -> None:
         """Lagrange's equations from ``T`` and ``V`` (paper eq. 17) and the public Functions."""
-        B = self.input_matrix
         x = ca.vertcat(q, qd)
-        L = T - V
-        dL_dqd = ca.gradient(L, qd)
-        M = ca.jacobian(dL_dqd, qd)
-        M = 0.5 * (M + M.T)                    # exact symmetry despite rounding in AD
-        f = ca.mtimes(ca.DM(B), u) + ca.gradient(L, q) - ca.jtimes(dL_dqd, q, qd) + Q_damp
+        M, f = lagrange_equations(q, qd, u, T, V, Q_damp, self.input_matrix)
         # M is symmetric positive definite: an unpivoted LDL^T written out in SX (with the common
         # subexpressions of M and f shared) is ~1/3 fewer instructions than ca.solve's symbolic QR
         # and stays an SX expression, callable on numbers, SX and MX (benchmarks/rhs_eval.py)
@@ -474,6 +499,39 @@ def _coordinate_layout(p: ManipulatorParams) -> tuple[list[str], list[_LinkLayou
             names += [f"w{i}_{k}", f"s{i}_{k}"]
         layout.append(_LinkLayout(t, psi, tuple(range(start, len(names)))))
     return names, layout
+
+
+def lagrange_equations(q: ca.SX, qd: ca.SX, u: ca.SX, T: ca.SX, V: ca.SX, Q_damp: ca.SX,
+                       B: np.ndarray) -> tuple[ca.SX, ca.SX]:
+    """Lagrange's equations ``M(q) qddot = f(q, qd, u)`` from ``T`` and ``V`` (paper eq. 17).
+
+    ``M = d2L/dqd2`` (symmetrised), ``f = B u + dL/dq - (d2L/dqd dq) qd + Q_damp``, ``L = T - V``.
+
+    Parameters
+    ----------
+    q, qd, u : casadi.SX
+        Coordinate, velocity and torque symbols.
+    T, V, Q_damp : casadi.SX
+        Kinetic and potential energy, damping forces (``nq``).
+    B : numpy.ndarray
+        Input matrix (``nq x nu``): generalised force ``B u``.
+
+    Returns
+    -------
+    (casadi.SX, casadi.SX)
+        ``M`` (nq x nq) and ``f`` (nq).
+    """
+    L = T - V
+    dL_dqd = ca.gradient(L, qd)
+    M = ca.jacobian(dL_dqd, qd)
+    M = 0.5 * (M + M.T)                    # exact symmetry despite rounding in AD
+    f = ca.mtimes(ca.DM(B), u) + ca.gradient(L, q) - ca.jtimes(dL_dqd, q, qd) + Q_damp
+    return M, f
+
+
+def _nonzero(value: "float | ca.SX") -> bool:
+    """A coefficient that contributes: a symbol, or a number other than 0."""
+    return isinstance(value, ca.SX) or value != 0.0
 
 
 def _rotate(v: ca.SX, angle: ca.SX) -> ca.SX:

@@ -53,3 +53,10 @@ __all__ += ["MPC", "MPCSettings", "MPCRun", "MPCResidual"]
 from .estimator import EstimatorSettings, PlanKalmanFilter  # the MPC's state estimator (issue 14)
 
 __all__ += ["EstimatorSettings", "PlanKalmanFilter"]
+
+from .identification import IdentifiabilityWarning, IdentificationResult, identify  # parameter identification
+from .identification.experiment import FisherInformation, fisher_information, multisine
+from .identification.modal_fit import FrequencyFit, ModalEstimate, fit_frequencies, free_response_modes
+
+__all__ += ["identify", "IdentificationResult", "IdentifiabilityWarning", "fit_frequencies", "FrequencyFit",
+            "free_response_modes", "ModalEstimate", "multisine", "fisher_information", "FisherInformation"]
