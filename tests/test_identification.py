@@ -134,7 +134,8 @@ def test_layouts_give_the_same_record(clean_record, tmp_path):
     with open(csv, "w") as fh:
         fh.write("time,motor_torque,encoder,gauge\n")
         for k in range(res.t.size):
-            fh.write(f"{res.t[k]!r},{res.u[k, 0]!r},{res['theta1'][k]!r},{res.tip_deflection[k, 0]!r}\n")
+            fh.write(f"{float(res.t[k])!r},{float(res.u[k, 0])!r},{float(res['theta1'][k])!r},"
+                     f"{float(res.tip_deflection[k, 0])!r}\n")
     cols = read_csv(csv, columns={"time": "t", "motor_torque": "tau1", "encoder": "theta1",
                                   "gauge": "tip_deflection_1"})
     c = as_record(cols, model)
