@@ -54,9 +54,9 @@ from .estimator import EstimatorSettings, PlanKalmanFilter  # the MPC's state es
 
 __all__ += ["EstimatorSettings", "PlanKalmanFilter"]
 
-from .identification import IdentifiabilityWarning, IdentificationResult, identify  # parameter identification
+from .identification import IdentificationResult, identify  # parameter identification
 from .identification.experiment import FisherInformation, fisher_information, multisine
 from .identification.modal_fit import FrequencyFit, ModalEstimate, fit_frequencies, free_response_modes
 
-__all__ += ["identify", "IdentificationResult", "IdentifiabilityWarning", "fit_frequencies", "FrequencyFit",
+__all__ += ["identify", "IdentificationResult", "fit_frequencies", "FrequencyFit",
             "free_response_modes", "ModalEstimate", "multisine", "fisher_information", "FisherInformation"]

@@ -339,7 +339,7 @@ def _identify(params, data, estimate, outputs, noise, bounds, initial_state, col
             break
 
     r, J, _ = fit.linearise(trs, s, phi)
-    return IdentificationResult.from_fit(params, paths, phi, r, J, fit, rec, s, trs, status, message,
+    return IdentificationResult._from_fit(params, paths, phi, r, J, fit, rec, s, trs, status, message,
                                          history, time.perf_counter() - start, sigma_given=given)
 
 

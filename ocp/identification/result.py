@@ -81,9 +81,9 @@ class IdentificationResult:
 
     # ------------------------------------------------------------------
     @classmethod
-    def from_fit(cls, params, paths, phi, r, J, fit, rec, s, trs, status, message, history, wall_time,
+    def _from_fit(cls, params, paths, phi, r, J, fit, rec, s, trs, status, message, history, wall_time,
                  sigma_given: bool) -> "IdentificationResult":
-        """Assemble the result from the last linearisation of the fit (internal)."""
+        """Assemble the result from the last linearisation of the fit."""
         n_par = len(paths)
         rr, JJ = r.ravel(), J.reshape(-1, J.shape[2])
         keep = np.any(JJ != 0.0, axis=1) | (rr != 0.0)
