@@ -55,11 +55,23 @@ def record(n_elements: int, duration: float, seed: int):
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--case", choices=["paper", "discretisation", "both"], default="both")
     args = ap.parse_args()
     duration = 0.3 if args.quick else 1.0
     print(machine())
     rows = []
 
+    if args.case in ("paper", "both"):
+        rows += paper_case(duration)
+    if args.case in ("discretisation", "both"):
+        rows += discretisation_case(duration)
+    if not args.quick and args.case == "both":
+        print(write_results("identification", rows, note="python benchmarks/identification.py\n"
+                            "z: estimate error in standard errors; rel_se: standard error / truth"))
+
+
+def paper_case(duration: float) -> list:
+    rows = []
     p, d, t_sim = record(2, duration, seed=1)
     truth = {e: P.get_value(p, e) for e in EST}
     start = P.with_values(p, {e: 1.5 * v for e, v in truth.items()})
@@ -73,7 +85,11 @@ def main() -> None:
         rows.append({"case": "paper", "duration_s": duration, "parameter": e, "z": z, "rel_se": rel,
                      "rel_error": r.estimates[e] / truth[e] - 1, "wall_s": wall, "ratio_to_simulate": wall / t_sim,
                      "iterations": r.statistics["iterations"]})
+    return rows
 
+
+def discretisation_case(duration: float) -> list:
+    rows = []
     p8, d8, t_sim8 = record(8, duration, seed=2)
     p4 = p8.with_links(n_elements=4)
     truth = {e: P.get_value(p4, e) for e in EST}
@@ -87,9 +103,7 @@ def main() -> None:
         rows.append({"case": "discretisation", "duration_s": duration, "parameter": e,
                      "rel_se": r.standard_errors[e] / truth[e], "rel_error": err, "wall_s": wall,
                      "ratio_to_simulate": wall / t_sim8, "iterations": r.statistics["iterations"]})
-    if not args.quick:
-        print(write_results("identification", rows, note="python benchmarks/identification.py\n"
-                            "z: estimate error in standard errors; rel_se: standard error / truth"))
+    return rows
 
 
 if __name__ == "__main__":

@@ -36,6 +36,9 @@ from .shooting import ParametricArm
 
 __all__ = ["identify"]
 
+#: Records longer than twice this [s] are fitted on their first PREFIX seconds first.
+PREFIX = 0.3
+
 
 def _noise_levels(noise: Any, names: Sequence[str], y: np.ndarray) -> tuple[np.ndarray, bool]:
     """Per-output noise standard deviations, and whether they were given."""
@@ -288,27 +291,57 @@ def _identify(params, data, estimate, outputs, noise, bounds, initial_state, col
     substeps = max(1, int(math.ceil(dt / max_step - 1e-9)))
     arm = ParametricArm(params, paths, rec.names, work=substeps * (rec.t.size - 1))
     k_int = max(1, int(round(interval / dt)))
-    nodes = list(range(0, rec.t.size - 1, k_int)) + [rec.t.size - 1]
+    phi = np.clip(np.array([math.log(_paths.get_value(params, p)) for p in paths]), lo, hi)
+    theta0 = _initial_theta(rec, model)
+    history: list[dict] = []
+    opts = dict(estimate_x0=initial_state == "estimate", hold=hold, substeps=substeps, lo=lo, hi=hi,
+                max_iterations=max_iterations, tol=tol, verbose=verbose, start=start, history=history)
+    n_prefix = int(round(PREFIX / dt)) + 1
+    if rec.t.size > 2 * n_prefix:
+        # a short record first: near the start, a poor guess's phase errors are small
+        part = _Fit(arm, rec.t[:n_prefix], rec.u[:n_prefix], rec.y[:n_prefix], sigma, _nodes(n_prefix, k_int),
+                    **{k: opts[k] for k in ("estimate_x0", "hold", "substeps")})
+        part.theta0 = theta0
+        _, phi, _, _ = _gauss_newton(part, phi, paths, rounds=1, check=False, **_loop(opts))
+        theta0 = part.theta0
+    fit = _Fit(arm, rec.t, rec.u, rec.y, sigma, _nodes(rec.t.size, k_int),
+               **{k: opts[k] for k in ("estimate_x0", "hold", "substeps")})
+    fit.theta0 = theta0
+    (s, trs), phi, status, message = _gauss_newton(fit, phi, paths, rounds=1 if given else 2, check=True,
+                                                   **_loop(opts))
+
+    r, J, _ = fit.linearise(trs, s, phi)
+    return IdentificationResult._from_fit(params, paths, phi, r, J, fit, rec, s, trs, status, message,
+                                         history, time.perf_counter() - start, sigma_given=given)
+
+
+def _nodes(n: int, k_int: int) -> list[int]:
+    """Shooting nodes every ``k_int`` samples of ``n``; a short last interval joins the one before."""
+    nodes = list(range(0, n - 1, k_int)) + [n - 1]
     if len(nodes) > 2 and nodes[-1] - nodes[-2] < k_int // 2:
         nodes.pop(-2)
-    fit = _Fit(arm, rec.t, rec.u, rec.y, sigma, nodes, initial_state == "estimate", hold, substeps)
-    fit.theta0 = _initial_theta(rec, model)
-    phi = np.array([math.log(_paths.get_value(params, p)) for p in paths])
-    phi = np.clip(phi, lo, hi)
+    return nodes
 
-    # nodes from one simulation with the starting parameters
+
+def _loop(opts: dict) -> dict:
+    return {k: opts[k] for k in ("lo", "hi", "max_iterations", "tol", "verbose", "start", "history")}
+
+
+def _gauss_newton(fit: _Fit, phi, paths, *, rounds, check, lo, hi, max_iterations, tol, verbose, start, history):
+    """Gauss-Newton on one record from ``phi``; returns ((nodes, trajectories), phi, status, message)."""
     x0, _, _ = fit.rest(phi)
-    tr = arm.integrate(rec.t, rec.u, x0, phi, substeps, hold=hold, sensitivities=False)
+    tr = fit.arm.integrate(fit.t, fit.u, x0, phi, fit.substeps, hold=fit.hold, sensitivities=False)
     if not tr.ok:
         raise ValueError(f"the starting parameters do not simulate over the record: {tr.message}")
-    s = [tr.x[k].copy() for k in nodes]
-
-    history, lam, status, message = [], 0.0, "max_iterations", ""
+    s = [tr.x[k].copy() for k in fit.nodes]            # nodes from one simulation with the start
     trs, msg = fit.sweep(s, phi)
-    _check_identifiable(fit, trs, s, phi, paths)
-    rounds = 1 if given else 2
+    if trs is None:
+        raise ValueError(f"the starting parameters do not simulate over the record: {msg}")
+    if check:
+        _check_identifiable(fit, trs, s, phi, paths)
+    lam, status, message = 0.0, "max_iterations", ""
     for round_ in range(rounds):
-        for it in range(max_iterations):
+        for _ in range(max_iterations):
             s_new, phi_new, cost = fit.step(trs, s, phi, lam, lo, hi)
             trs_new, msg = fit.sweep(s_new, phi_new)
             if trs_new is None:
@@ -318,29 +351,25 @@ def _identify(params, data, estimate, outputs, noise, bounds, initial_state, col
                     status, message = "integration_failure", msg
                     break
                 continue
-            r_new = fit.weighted_residual(trs_new, s_new, phi_new)
             d_new = fit.defects(trs_new, s_new)
-            dphi = np.abs(phi_new - phi).max()
+            dphi = float(np.abs(phi_new - phi).max())
             s, phi, trs = s_new, phi_new, trs_new
-            history.append({"cost": float(cost), "step": float(dphi), "lambda": lam,
+            history.append({"cost": float(cost), "step": dphi, "lambda": lam, "samples": fit.t.size,
                             "defect": float(np.abs(d_new).max()) if d_new.size else 0.0})
             if verbose:
-                print(f"identify: iteration {len(history)}: cost {cost:.6g}, step {dphi:.3g}, "
-                      f"defect {history[-1]['defect']:.3g}, {time.perf_counter() - start:.1f} s")
+                print(f"identify: iteration {len(history)} ({fit.t.size} samples): cost {cost:.6g}, "
+                      f"step {dphi:.3g}, defect {history[-1]['defect']:.3g}, {time.perf_counter() - start:.1f} s")
             if dphi < tol:
                 status, message = "success", f"converged in {len(history)} Gauss-Newton iterations"
                 break
         else:
             status, message = "max_iterations", f"no convergence in {max_iterations} iterations"
-        if round_ + 1 < rounds and status == "success":
+        if status != "success":
+            break
+        if round_ + 1 < rounds:                 # maximum-likelihood noise levels, then fit again
             r = fit.weighted_residual(trs, s, phi) * fit.sigma
             fit.sigma = np.maximum(np.sqrt(np.mean(r ** 2, axis=0)), 1e-300)
-        elif status != "success":
-            break
-
-    r, J, _ = fit.linearise(trs, s, phi)
-    return IdentificationResult._from_fit(params, paths, phi, r, J, fit, rec, s, trs, status, message,
-                                         history, time.perf_counter() - start, sigma_given=given)
+    return (s, trs), phi, status, message
 
 
 def _initial_theta(rec, model) -> np.ndarray:
