@@ -65,8 +65,8 @@ def main() -> None:
         rows += paper_case(duration)
     if args.case in ("discretisation", "both"):
         rows += discretisation_case(duration)
-    if not args.quick and args.case == "both":
-        print(write_results("identification", rows, note="python benchmarks/identification.py\n"
+    if not args.quick:
+        print(write_results("identification", rows, note=f"python benchmarks/identification.py --case {args.case}\n"
                             "z: estimate error in standard errors; rel_se: standard error / truth"))
 
 
