@@ -39,6 +39,7 @@ def test_fit_frequencies_recovers_the_stiffnesses():
     for e in ("links[0].EI", "links[1].EI"):
         assert fit.estimates[e] == pytest.approx(270.0, rel=1e-6)
     assert np.abs(fit.relative_errors).max() < 1e-8
+    assert np.allclose(fit.to_pandas()["measured_hz"], measured / (2 * np.pi))
     # and the fitted arm's modal analysis gives the measured frequencies
     again = np.asarray(fm.natural_frequencies(fm.FlexibleManipulator(fit.params)))[:3]
     assert np.allclose(again, measured, rtol=1e-7)
@@ -59,6 +60,12 @@ def test_free_response_modes_of_two_damped_sines():
     assert np.allclose(m.frequencies, w, rtol=1e-4)
     assert np.allclose(m.damping_ratios, z, rtol=0.02)
     assert m.rms_residual < 2e-6
+    assert list(m.to_pandas().columns) == ["frequency_hz", "damping_ratio", "amplitude"]
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots()
+    assert m.plot(ax=ax) is ax
+    plt.close("all")
 
 
 def test_tap_test_on_the_simulated_arm_gives_its_natural_frequencies():
@@ -100,3 +107,8 @@ def test_fisher_information_sees_stiffness_through_the_gauge():
         assert both.relative_standard_errors[e] < enc.relative_standard_errors[e]
         assert both.relative_standard_errors[e] < gauge.relative_standard_errors[e]
     assert both.condition_number >= 1.0
+    assert set(both.to_pandas().index) == set(est)
+    import matplotlib.pyplot as plt
+
+    both.plot()
+    plt.close("all")

@@ -101,6 +101,38 @@ class FisherInformation:
     relative_standard_errors: dict[str, float]
     condition_number: float
 
+    def to_pandas(self) -> Any:
+        """The predicted relative standard errors; index ``path``."""
+        from flexmanip._optional import require_pandas
+
+        pd = require_pandas("FisherInformation.to_pandas()")
+        return pd.DataFrame({"relative_standard_error": self.relative_standard_errors},
+                            index=pd.Index(self.paths, name="path"))
+
+    def plot(self, *, ax: Any = None, fig: Any = None) -> Any:
+        """The predicted relative standard errors, one bar per parameter (log scale).
+
+        Parameters
+        ----------
+        ax : matplotlib Axes, optional
+            Where to draw (:func:`flexmanip.plot_axes.panels`).
+        fig : matplotlib Figure, optional
+            A figure to draw into.
+
+        Returns
+        -------
+        matplotlib Axes
+        """
+        from flexmanip.plot_axes import panels, returned
+
+        _, axes = panels(1, ax=ax, fig=fig)
+        a = axes[0]
+        a.bar(self.paths, [self.relative_standard_errors[p] for p in self.paths])
+        a.set_yscale("log")
+        a.set_ylabel("relative standard error")
+        a.tick_params(axis="x", labelrotation=30)
+        return returned(axes)
+
 
 def fisher_information(params: fm.ManipulatorParams, t: Any, torque: Any, estimate: Sequence[str], *,
                        noise: Mapping[str, float], hold: str = "constant",

@@ -61,6 +61,40 @@ class ModalEstimate:
         """The frequencies in Hz."""
         return self.frequencies / (2 * np.pi)
 
+    def to_pandas(self) -> Any:
+        """The modes as a DataFrame: ``frequency_hz``, ``damping_ratio``, ``amplitude``; index ``mode``."""
+        from flexmanip._optional import require_pandas
+
+        pd = require_pandas("ModalEstimate.to_pandas()")
+        return pd.DataFrame({"frequency_hz": self.frequencies_hz, "damping_ratio": self.damping_ratios,
+                             "amplitude": self.amplitudes},
+                            index=pd.Index(np.arange(1, self.frequencies.size + 1), name="mode"))
+
+    def plot(self, *, ax: Any = None, fig: Any = None) -> Any:
+        """Each mode's amplitude at its frequency, labelled with its damping ratio.
+
+        Parameters
+        ----------
+        ax : matplotlib Axes, optional
+            Where to draw (:func:`flexmanip.plot_axes.panels`).
+        fig : matplotlib Figure, optional
+            A figure to draw into.
+
+        Returns
+        -------
+        matplotlib Axes
+        """
+        from flexmanip.plot_axes import panels, returned
+
+        _, axes = panels(1, ax=ax, fig=fig)
+        a = axes[0]
+        a.stem(self.frequencies_hz, self.amplitudes)
+        for f, amp, z in zip(self.frequencies_hz, self.amplitudes, self.damping_ratios):
+            a.annotate(f"ζ = {z:.2g}", (f, amp), textcoords="offset points", xytext=(4, 4), fontsize="small")
+        a.set_xlabel("frequency [Hz]")
+        a.set_ylabel("amplitude")
+        return returned(axes)
+
 
 def free_response_modes(t: Any, y: Any, n_modes: int = 2, *, f_min: float | None = None,
                         f_max: float | None = None) -> ModalEstimate:
@@ -221,6 +255,39 @@ class FrequencyFit:
     relative_errors: np.ndarray
     success: bool
     message: str
+
+    def to_pandas(self) -> Any:
+        """Measured and fitted frequencies [Hz] and their relative error; index ``mode`` (0 = lowest)."""
+        from flexmanip._optional import require_pandas
+
+        pd = require_pandas("FrequencyFit.to_pandas()")
+        return pd.DataFrame({"measured_hz": self.measured / (2 * np.pi), "fitted_hz": self.fitted / (2 * np.pi),
+                             "relative_error": self.relative_errors}, index=pd.Index(self.modes, name="mode"))
+
+    def plot(self, *, ax: Any = None, fig: Any = None) -> Any:
+        """Fitted against measured frequency per mode.
+
+        Parameters
+        ----------
+        ax : matplotlib Axes, optional
+            Where to draw (:func:`flexmanip.plot_axes.panels`).
+        fig : matplotlib Figure, optional
+            A figure to draw into.
+
+        Returns
+        -------
+        matplotlib Axes
+        """
+        from flexmanip.plot_axes import panels, returned
+
+        _, axes = panels(1, ax=ax, fig=fig)
+        a = axes[0]
+        a.plot(self.modes, self.measured / (2 * np.pi), "o", label="measured")
+        a.plot(self.modes, self.fitted / (2 * np.pi), "x", label="fitted")
+        a.set_xlabel("mode")
+        a.set_ylabel("frequency [Hz]")
+        a.legend()
+        return returned(axes)
 
 
 def fit_frequencies(params: fm.ManipulatorParams, frequencies: Any, estimate: Sequence[str], *,
