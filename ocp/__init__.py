@@ -52,3 +52,10 @@ __all__ += ["EstimatorSettings", "PlanKalmanFilter"]
 from .controller import Controller  # the closed-loop interface servo and MPC implement
 
 __all__ += ["Controller"]
+
+from .identification import IdentificationResult, identify  # parameter identification
+from .identification.experiment import FisherInformation, fisher_information, multisine
+from .identification.modal_fit import FrequencyFit, ModalEstimate, fit_frequencies, free_response_modes
+
+__all__ += ["identify", "IdentificationResult", "fit_frequencies", "FrequencyFit",
+            "free_response_modes", "ModalEstimate", "multisine", "fisher_information", "FisherInformation"]
