@@ -679,7 +679,11 @@ def write_case_outputs(out: Path, case: PaperCase, model: FlexibleManipulator, r
                             f"{configuration}; {_units_comment()}"))
     files.append(res.save(d / "result.npz"))
     # the overview holds every figure of the case as a panel: drawn once, its panels are cut out of it
-    fig = pl.plot_overview(res, model, title=f"Nahvi & Ahmadi study, {case.label()} [{configuration}]")
+    from matplotlib.figure import Figure
+
+    rows = 4 if "psi1" in res.state_names else 3
+    fig = pl.plot_overview(res, model, title=f"Nahvi & Ahmadi study, {case.label()} [{configuration}]",
+                           fig=Figure(figsize=(12, 1.0 + 3.2 * rows)))          # laid out by save_panels
     grid = [a for a in fig.axes if a.get_subplotspec() is not None]     # the insets are not panels
     panels = {d / "torques.png": grid[:1], d / "angles.png": grid[1:2], d / "velocities.png": grid[2:3],
               d / "tip_deflections.png": grid[3:4]}

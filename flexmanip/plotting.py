@@ -584,13 +584,59 @@ def save_figure(fig_or_ax: Any, path: str | Path, dpi: int = 110) -> Path:
     return path
 
 
+def _grid_layout(fig: Any, renderer: Any, pad: float) -> dict[Any, tuple[float, float, float, float]]:
+    """Place the figure's grid of Axes from one measurement of their decorations; return the decorations.
+
+    A one-pass version of constrained layout for a regular grid: each Axes'
+    tight bounding box (tick labels, labels, title, legend, insets) is
+    measured once, every column gets the room of its widest decorations and
+    every row that of its tallest, the suptitle its height, and the Axes
+    share the rest equally.  Returns, per Axes, its decorations
+    ``(left, bottom, right, top)`` [px] beyond the Axes box.
+    """
+    grid = [a for a in fig.axes if a.get_subplotspec() is not None]
+    nrows, ncols = grid[0].get_subplotspec().get_gridspec().get_geometry()
+    deco: dict[Any, tuple[float, float, float, float]] = {}
+    for ax in grid:
+        box, tight = ax.get_window_extent(renderer), ax.get_tightbbox(renderer)
+        deco[ax] = (box.x0 - tight.x0, box.y0 - tight.y0, tight.x1 - box.x1, tight.y1 - box.y1)
+    W, H = fig.bbox.width, fig.bbox.height
+    left, right = np.zeros(ncols), np.zeros(ncols)
+    below, above = np.zeros(nrows), np.zeros(nrows)
+    for ax in grid:
+        spec = ax.get_subplotspec()
+        r, c = spec.rowspan.start, spec.colspan.start
+        left[c], below[r] = max(left[c], deco[ax][0]), max(below[r], deco[ax][1])
+        right[c], above[r] = max(right[c], deco[ax][2]), max(above[r], deco[ax][3])
+    top = 0.0
+    if fig._suptitle is not None and fig._suptitle.get_text():
+        top = fig._suptitle.get_window_extent(renderer).height + pad
+    w = (W - left.sum() - right.sum() - 2 * pad * ncols) / ncols
+    h = (H - top - below.sum() - above.sum() - 2 * pad * nrows) / nrows
+    if w <= 0 or h <= 0:
+        raise ValueError("the figure is too small for its labels; give it a larger figsize")
+    for ax in grid:
+        spec = ax.get_subplotspec()
+        r, c = spec.rowspan.start, spec.colspan.start
+        x0 = pad + sum(left[:c + 1]) + sum(right[:c]) + c * (w + 2 * pad)
+        y_top = H - top - pad - sum(above[:r + 1]) - sum(below[:r]) - r * (h + 2 * pad)
+        ax.set_position([x0 / W, (y_top - h) / H, w / W, h / H])
+    if top:
+        fig._suptitle.set_y(1.0 - 0.5 * pad / H)
+        fig._suptitle.set_verticalalignment("top")
+    return deco
+
+
 def save_panels(fig: Any, path: str | Path, panels: dict[str | Path, Sequence[Any]] | None = None,
                 dpi: int = 110, pad: int = 6) -> list[Path]:
     """Draw a figure once and write it, and crops of some of its panels, as PNG files; close it.
 
     ``savefig`` of a figure with a layout engine draws it twice (once to lay
     it out, once to render); this draws once and cuts each listed panel,
-    with its labels, title and legend, out of the same image.
+    with its labels, title and legend, out of the same image.  A figure
+    without a layout engine whose Axes form a grid is laid out from one
+    measurement of their decorations (a one-pass constrained layout), and
+    the same measurement gives the crops.
 
     Parameters
     ----------
@@ -629,15 +675,25 @@ def save_panels(fig: Any, path: str | Path, panels: dict[str | Path, Sequence[An
                             f"got {_v.describe(axes)}")
     canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
     fig.set_dpi(dpi)
-    canvas.draw()                     # lays the figure out (its layout engine) and renders it, once
+    deco = None
+    if fig.get_layout_engine() is None and any(a.get_subplotspec() is not None for a in fig.axes):
+        deco = _grid_layout(fig, canvas.get_renderer(), pad)       # measured once, then placed
+    canvas.draw()                     # renders once (a layout engine, if any, runs in this draw)
     image = np.asarray(canvas.buffer_rgba())
     height = image.shape[0]
     renderer = canvas.get_renderer()
     path.parent.mkdir(parents=True, exist_ok=True)
     imsave(path, image, dpi=dpi)
     out = [path]
+
+    def _extent(ax: Any) -> Any:
+        if deco is None:
+            return ax.get_tightbbox(renderer)
+        box, (l, b, r, t) = ax.get_window_extent(renderer), deco[ax]
+        return Bbox.from_extents(box.x0 - l, box.y0 - b, box.x1 + r, box.y1 + t)
+
     for name, axes in panels.items():
-        box = Bbox.union([a.get_tightbbox(renderer) for a in axes])
+        box = Bbox.union([_extent(a) for a in axes])
         x0, x1 = max(int(box.x0) - pad, 0), min(int(np.ceil(box.x1)) + pad, image.shape[1])
         y0, y1 = max(height - int(np.ceil(box.y1)) - pad, 0), min(height - int(box.y0) + pad, height)
         target = Path(name)

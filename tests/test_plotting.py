@@ -244,3 +244,23 @@ def test_save_panels_cuts_each_panel_out_of_one_drawing(paper_run, tmp_path):
     assert not plt.fignum_exists(fig.number)
     with pytest.raises(TypeError, match="panels"):
         pl.save_panels(plt.figure(), tmp_path / "x.png", {tmp_path / "y.png": "ax"})
+
+
+def test_save_panels_lays_out_a_figure_without_layout_engine(paper_run, tmp_path):
+    """The one-pass grid layout: every label and title inside the figure, no two panels overlapping."""
+    from matplotlib.figure import Figure
+
+    _, res = paper_run
+    fig = pl.plot_overview(res, title="overview with a $\\tau_1$ title", fig=Figure(figsize=(12, 13.8)))
+    assert fig.get_layout_engine() is None
+    files = pl.save_panels(fig, tmp_path / "o.png", {tmp_path / "p.png": fig.axes[:1]}, dpi=60)
+    assert all(f.stat().st_size > 1000 for f in files)
+    _inside(fig)
+    renderer = fig.canvas.get_renderer()
+    boxes = [ax.get_tightbbox(renderer) for ax in fig.axes]
+    for i, a in enumerate(boxes):
+        for b in boxes[i + 1:]:
+            overlap = min(a.x1, b.x1) - max(a.x0, b.x0), min(a.y1, b.y1) - max(a.y0, b.y0)
+            assert min(overlap) <= 1.0, f"panels overlap: {a} and {b}"
+    title = fig._suptitle.get_window_extent(renderer)
+    assert all(title.y0 >= b.y1 - 1 for b in boxes)                     # the suptitle above every panel
