@@ -660,8 +660,8 @@ def save_panels(fig: Any, path: str | Path, panels: dict[str | Path, Sequence[An
     from matplotlib.axes import Axes
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
-    from matplotlib.image import imsave
     from matplotlib.transforms import Bbox
+    from PIL import Image                      # matplotlib's own PNG writer (a dependency of matplotlib)
 
     _v.instance("fig", fig, Figure, what="a matplotlib Figure")
     path = Path(_v.path_like("path", path))
@@ -680,10 +680,18 @@ def save_panels(fig: Any, path: str | Path, panels: dict[str | Path, Sequence[An
         deco = _grid_layout(fig, canvas.get_renderer(), pad)       # measured once, then placed
     canvas.draw()                     # renders once (a layout engine, if any, runs in this draw)
     image = np.asarray(canvas.buffer_rgba())
+    if image[:, :, 3].min() == 255:
+        image = image[:, :, :3]                              # an opaque figure is written as RGB
     height = image.shape[0]
     renderer = canvas.get_renderer()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    imsave(path, image, dpi=dpi)
+
+    def _write(target: Path, pixels: np.ndarray) -> None:
+        # zlib level 3: a tenth larger than matplotlib's level 6, at a third of the time
+        target.parent.mkdir(parents=True, exist_ok=True)
+        Image.fromarray(np.ascontiguousarray(pixels)).save(target, format="png", dpi=(dpi, dpi),
+                                                           compress_level=3)
+
+    _write(path, image)
     out = [path]
 
     def _extent(ax: Any) -> Any:
@@ -697,8 +705,7 @@ def save_panels(fig: Any, path: str | Path, panels: dict[str | Path, Sequence[An
         x0, x1 = max(int(box.x0) - pad, 0), min(int(np.ceil(box.x1)) + pad, image.shape[1])
         y0, y1 = max(height - int(np.ceil(box.y1)) - pad, 0), min(height - int(box.y0) + pad, height)
         target = Path(name)
-        target.parent.mkdir(parents=True, exist_ok=True)
-        imsave(target, np.ascontiguousarray(image[y0:y1, x0:x1]), dpi=dpi)
+        _write(target, image[y0:y1, x0:x1])
         out.append(target)
     _pyplot().close(fig)
     return out
