@@ -6,7 +6,11 @@ and returns the axes, so figures can be composed freely;
 :func:`plot_overview` draws the paper's whole figure set into one figure (a
 new one, or the ``fig`` given).  New figures use matplotlib's constrained
 layout and otherwise the user's rcParams (style, sizes, colours).
-Angles are plotted in degrees, deflections in millimetres, torques in N m.
+Angles are plotted in degrees, deflections in millimetres, torques in N m,
+joint torsion in mrad (and mrad/s); a trace that oscillates hundreds of
+times across its axes is drawn as an envelope with a zoomed inset
+(:func:`plot_band`).  :func:`save_panels` writes a figure and crops of its
+panels from one drawing, which is how ``flexmanip paper`` writes its files.
 
 The deformed configuration (:func:`plot_configuration`) is drawn from the
 model's ``centerline`` with the elastic and torsional coordinates multiplied
