@@ -142,7 +142,7 @@ def _check_x0(x0: Any, n: int, name: str = "x0") -> np.ndarray:
 
 def _check_numbers(rtol: Any, atol: Any, max_step: Any, max_num_steps: Any,
                    max_state: Any, max_deflection: Any) -> None:
-    _v.positive("rtol", rtol)
+    _v.real("rtol", rtol, low=0.0, low_inclusive=False, high=1.0)      # a relative error above 1 is none
     _v.positive("atol", atol)
     if max_step is not None:
         _v.positive("max_step", max_step, allow_inf=True)
@@ -900,10 +900,8 @@ def simulate(
     _check_numbers(rtol, atol, max_step, max_num_steps, max_state, max_deflection)
     _check_progress(progress)
     x0 = model.rest_state() if x0 is None else _check_x0(x0, model.nx)
-    if hold not in ("constant", "linear"):
-        raise ValueError(f"hold must be 'constant' or 'linear', got {hold!r}")
-    if chunks is not None and (isinstance(chunks, bool) or not isinstance(chunks, (int, np.integer)) or chunks < 1):
-        raise ValueError(f"chunks must be None or an integer >= 1, got {chunks!r}")
+    hold = _v.choice("hold", hold, ("constant", "linear"))
+    _check_chunks(chunks)
     if isinstance(torque, Motion):
         raise TypeError(f"torque is a prescribed motion ({type(torque).__name__}); "
                         "use flexmanip.simulate_motion(model, t, motion) for prescribed shaft angles")

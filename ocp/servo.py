@@ -2,85 +2,17 @@
 
 Real arms run a shaped move as a feed-forward torque *plus* a reference
 trajectory for the joint servos.  :func:`servo` builds that pair for any move
-the package makes (``ocp.unshaped_move``, ``ocp.shaped_move``,
-``RestToRest(...).solve()`` (any method), or any torque
-profile):
-
-* **feed-forward**: the move's torque, held at its final value afterwards;
-* **reference**: the nominal arm's *own* shaft response to that torque.  The
-  full model is simulated open loop from rest at ``start``; its shaft angles
-  and rates are fitted by cubic B-splines (CasADi ``interpolant``, so the law
-  lives inside the compiled integrator).  An open-loop move generally ends a
-  little off the goal and still turning (rigid-arm designs: the unshaped
-  move ends ~8 mm off), so the correction
-
-      ``(goal - theta_nom(T)) S(t/T) - theta_dot_nom(T) T G(t/T)``
-
-  is added, with the quintic smoothstep ``S`` (``S(0) = 0, S(1) = 1``, zero
-  first and second derivatives at both ends) and ``G = tau^3 (-3 tau^2 + 7
-  tau - 4)`` (``G = G' = G'' = 0`` at 0; ``G(1) = 0, G'(1) = 1, G''(1) = 0``):
-  the reference ends exactly at the goal with zero rate, and after ``T``
-  holds the goal.  On the nominal arm the servo's error is then only that
-  correction, so the feedback adds almost nothing to a good move; on an
-  off-nominal arm it removes the drift an open-loop torque leaves.
-* **feedback**: ``u_fb = kp (theta_ref - theta) + kd (theta_dot_ref - theta_dot)``
-  on the shaft encoders, as a :class:`casadi.Function` for
-  :func:`flexmanip.simulate_closed_loop`.
-
-**Retiming under saturation** (``torque_limit=`` and ``retime=``, on by
-default when the drive limits are given).  A PD loop whose drive saturates
-keeps chasing a reference the arm cannot follow: on the reference problem
-the smooth move already uses joint 1's full 20 N m, so at 1.2x payload the
-arm falls 24 mrad behind while accelerating, the servo pushes on after the
-reference starts braking, the arm overtakes it by 64 mrad and, with the
-drive saturated again, cannot brake; it passes the goal by 12 mrad at the
-end of the move and swings 15 mrad back, and the servo's shaft loop on this
-arm (period 0.5 s, amplitude ratio 0.3 per half period) has not settled 1 s
-later (0.125 mm off the goal, 8.3e-4 m of tip-2 vibration).
-The cure the field uses for torque-limited path tracking is to retime the
-reference online (path-velocity control, Dahl & Nielsen 1990): the
-reference and the feed-forward run on a clock ``s`` (a state of the law,
-integrated with the arm by :func:`flexmanip.simulate_closed_loop`), and
-while the demand ``u_ff(s) + kp e + kd e_dot`` exceeds a drive limit,
-
-    ``ds/dt = clip(1 - lag / retime, 0, 2)``,  ``lag = e . theta_dot_ref(s) / v_peak^2``
-
-with ``e = theta_ref(s) - theta`` and ``v_peak`` the peak of the nominal
-run's ``|theta_dot|``: ``lag`` is the least-squares time by which the arm
-trails the reference along its path (regularised by the path's peak speed,
-so it fades at the ends of the move), and the reference
-waits for a lagging arm (or catches up with a leading one) with the time
-constant ``retime`` (default 20 ms).  Otherwise ``ds/dt = 1``: a move that
-never saturates is tracked exactly as by the plain PD.  The reference
-reaches the goal when the clock reaches ``T`` (within a few ms of ``t = T``
-at 1.2x: the clock slows while accelerating and catches up while braking).
-Measured
-(``benchmarks/closed_loop.py --no-mpc --moves smooth --full``, 300/20,
-limits (20, 10) N m, load 3-5 on 2 cores): the smooth move at 1.2x ends
-7.8e-5 m from the goal (1.25e-4 before) with 5.3e-4 m of tip-2 residual
-(8.3e-4), at 1.15x 6.7e-5 m (9.9e-5); the moves that do not saturate
-(unshaped, ZVD, optimised) are unchanged.  An always-on clock (no
-saturation gate; a prototype with per-joint normalisation) was tried: the
-smooth move ended 4e-6 m off at 1.2x, but ZVD and unshaped at 1.2x
-vibrated 3-4x more (2.1e-4, 3.5e-4 m against 6.0e-5, 8.2e-5) and ended
-4e-5 m off.
-
-Gains (:func:`servo_gains`): ``kp = J w^2``, ``kd = 2 zeta J w`` per joint,
-with ``J`` the diagonal of the rigid arm's mass matrix at the goal and ``w = 2
-pi bandwidth``.  The trade-off (issue 14, paper arm): a stiff servo (300 N
-m/rad, 20 N m s/rad) ends within 0.03 mm of the goal at 0.8-1.2x payload, but
-its corrections excite the modes (5e-5 to 1.7e-4 m of tip-2 vibration, 20-60x
-ZVD's open-loop residual); a soft one (30, 4) leaves as much vibration and
-ends 8-21 mm off.  The servo cannot see the modes; the benchmark
-``benchmarks/closed_loop.py`` measures both effects for every move.
-
-Sampled (``rate=`` in :meth:`Servo.simulate`; the retimed servo is continuous
-only, so build a sampled one with ``retime=None``) the D gain needs a fast loop: at
-high frequency it acts on the motor shaft alone (through the flexible joint),
-so the digital loop is stable only while roughly ``kd T / J_shaft < 1``.
-Measured (one-off runs): 300/20 on the paper arm is unstable at 1 kHz and at
-2 kHz; a 4 Hz servo on the one-link rigid-joint arm of the tests is unstable at
-500 Hz and stable at 1 kHz.
+the package makes: the move's torque as feed-forward, and as reference the
+nominal arm's *own* shaft response to it (the full model simulated open loop,
+fitted by CasADi B-splines so the law lives inside the compiled integrator),
+blended into the goal at rest (:func:`ocp.controller.end_blend`) when the move
+ends off it.  On the nominal arm the feedback then adds almost nothing to a
+good move; on an off-nominal arm it removes the drift an open-loop torque
+leaves.  While a drive saturates, the reference is retimed online
+(path-velocity control, Dahl & Nielsen 1990): it waits for a lagging arm
+instead of being chased past the goal.  The servo cannot see the modes; the
+trade-off of its gains (:func:`servo_gains`) is measured by
+``benchmarks/closed_loop.py`` and discussed in the docs' closed-loop guide.
 """
 
 from __future__ import annotations
@@ -93,8 +25,10 @@ import casadi as ca
 import numpy as np
 
 import flexmanip as fm
+from flexmanip import _validate as _v
 
-from .baselines import _angles, rigid_model
+from .baselines import rigid_model
+from .controller import ClosedLoopResidual, Controller, end_blend, move_profile
 
 __all__ = ["Servo", "ServoResidual", "servo", "servo_gains"]
 
@@ -102,26 +36,10 @@ __all__ = ["Servo", "ServoResidual", "servo", "servo_gains"]
 RETIME = 0.02
 
 
-def _gain(name: str, value: Any, n: int) -> np.ndarray:
-    try:
-        arr = np.array(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a number or {n} numbers (one per joint), got {value!r}") from None
-    if arr.size == 1:
-        arr = np.repeat(arr, n)
-    if arr.shape != (n,) or not np.all(np.isfinite(arr) & (arr >= 0)):
-        raise ValueError(f"{name} must be finite and >= 0, a number or {n} numbers (one per joint), got {value!r}")
-    return arr
-
-
-def _number(name: str, value: Any, lo: float, hi: float = math.inf, lo_open: bool = True) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise TypeError(f"{name} must be a number, got {value!r}")
-    v = float(value)
-    ok = (v > lo if lo_open else v >= lo) and v < hi and math.isfinite(v)
-    if not ok:
-        raise ValueError(f"{name} must be in {'(' if lo_open else '['}{lo:g}, {hi:g}), got {value!r}")
-    return v
+#: largest servo bandwidth [Hz] accepted: kp = J (2 pi f)^2 stays far from overflow
+MAX_BANDWIDTH_HZ = 1e6
+#: largest PD gain accepted [N m/rad or N m s/rad]
+MAX_GAIN = 1e12
 
 
 def servo_gains(model: fm.FlexibleManipulator, bandwidth_hz: float, damping: float = 0.7, *,
@@ -152,45 +70,22 @@ def servo_gains(model: fm.FlexibleManipulator, bandwidth_hz: float, damping: flo
     kp, kd : numpy.ndarray (N,)
         [N m/rad], [N m s/rad].
     """
-    if not isinstance(model, fm.FlexibleManipulator):
-        raise TypeError(f"model must be a flexmanip.FlexibleManipulator, got {type(model).__name__}")
-    bw = _number("bandwidth_hz", bandwidth_hz, 0.0)
-    zeta = _number("damping", damping, 0.0, 10.0)
-    theta = np.zeros(model.nu) if at is None else _angles("at", at, model.nu)
+    _v.instance("model", model, fm.FlexibleManipulator, what="a flexmanip.FlexibleManipulator")
+    bw = _v.real("bandwidth_hz", bandwidth_hz, low=0.0, low_inclusive=False, high=MAX_BANDWIDTH_HZ)
+    zeta = _v.real("damping", damping, low=0.0, low_inclusive=False, high=10.0, high_inclusive=False)
+    theta = np.zeros(model.nu) if at is None else _v.angles("at", at, model.nu)
     rigid = rigid_model(model)
     J = np.diag(np.asarray(rigid.mass_matrix(theta), dtype=float)).copy()
     w = 2 * math.pi * bw
     return J * w**2, 2 * zeta * J * w
 
 
-@dataclass
-class ServoResidual:
-    """What a servo run leaves in the settle window ``[duration, duration + settle]``.
-
-    Attributes
-    ----------
-    peak_tip_deflection : numpy.ndarray (N,)
-        ``max |w_tip,i - w_tip,i(static at goal)|`` over the window [m].
-    end_effector_error : float
-        Distance of the end effector from its static goal position at the
-        end of the window [m].
-    peak_torque : numpy.ndarray (N,)
-        ``max |u_i|`` over the whole run [N m].
-    simulation : flexmanip.SimulationResult
-        The closed-loop run.
-    success : bool
-        The run reached the end of the window.
-    """
-
-    peak_tip_deflection: np.ndarray
-    end_effector_error: float
-    peak_torque: np.ndarray
-    simulation: Any = field(repr=False)
-    success: bool = True
+#: what a servo run leaves in the settle window (the one closed-loop residual type)
+ServoResidual = ClosedLoopResidual
 
 
 @dataclass
-class Servo:
+class Servo(Controller):
     """A PD servo about a move's reference with the move's torque as feed-forward.
 
     Made by :func:`servo`.  Run it with :meth:`simulate` (any plant: the
@@ -269,9 +164,10 @@ class Servo:
             raise ValueError(f"plant has nu = {plant.nu} joints, the servo drives {self.start.size}")
         if "outputs" in kwargs:
             raise TypeError("outputs is fixed for the servo (shaft angles and rates); unexpected keyword 'outputs'")
-        settle = _number("settle", settle, 0.0, lo_open=False)
+        settle = _v.real("settle", settle, low=0.0, high=_v.MAX_TIME)
         if t is None:
             end = self.duration + settle
+            _v.sample_count("settle", end * 1000, hint="(duration + settle) at 1 kHz")
             t = np.linspace(0.0, end, max(int(round(end * 1000)), 2) + 1)
         if x0 is None:
             x0 = fm.static_equilibrium(plant, self.start).x
@@ -309,11 +205,10 @@ class Servo:
         -------
         ServoResidual
         """
-        settle = _number("settle", settle, 0.0)
-        if isinstance(samples_per_second, bool) or not isinstance(samples_per_second, (int, np.integer)) \
-                or samples_per_second < 10:
-            raise ValueError(f"samples_per_second must be an integer >= 10, got {samples_per_second!r}")
+        settle = _v.duration("settle", settle)
+        samples_per_second = _v.integer("samples_per_second", samples_per_second, low=10, high=10**6)
         end = self.duration + settle
+        _v.sample_count("samples_per_second", end * samples_per_second, hint="(duration + settle) * samples_per_second")
         t = np.linspace(0.0, end, int(math.ceil(end * samples_per_second)) + 1)
         sim = self.simulate(plant, t, rtol=rtol, atol=atol, max_num_steps=1_000_000, **kwargs)
         return _settle_measure(plant, sim, self.goal, self.duration, end)
@@ -332,56 +227,6 @@ def _settle_measure(plant: fm.FlexibleManipulator, sim: fm.SimulationResult, goa
                                   - np.asarray(plant.end_effector(eq)).ravel()))
     return ServoResidual(np.abs(tips).max(axis=0), ee_err, np.abs(sim.u).max(axis=0), sim,
                          bool(sim.success) and sim.t[-1] >= end - 1e-9)
-
-
-def _end_blend(tau: Any, T: float) -> tuple[Any, Any, Any, Any]:
-    """The polynomials that blend a reference's end error into the goal, and their time derivatives.
-
-    ``S = 10 tau^3 - 15 tau^4 + 6 tau^5`` (``S(0) = 0, S(1) = 1``, first and second derivatives zero at
-    both ends) and ``G = tau^3 (-3 tau^2 + 7 tau - 4)`` (``G = G' = G'' = 0`` at 0; ``G(1) = 0,
-    G'(1) = 1, G''(1) = 0``), with ``tau = t / T``: adding ``delta S - v_end T G`` to a trajectory that
-    ends ``delta`` short of the goal at the rate ``v_end`` makes it end on the goal at rest.
-
-    Parameters
-    ----------
-    tau : float, numpy.ndarray or casadi expression
-        Normalised time ``t / T`` in ``[0, 1]``.
-    T : float
-        Move time [s].
-
-    Returns
-    -------
-    S, dS/dt, G, dG/dt
-        Of the type of ``tau`` (``dG/dt`` is ``dG/dtau``, as the blend multiplies ``G`` by ``T``).
-    """
-    S = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
-    Sd = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / T
-    G = tau**3 * (-3 * tau**2 + 7 * tau - 4)
-    Gd = -15 * tau**4 + 28 * tau**3 - 12 * tau**2
-    return S, Sd, G, Gd
-
-
-def _move_profile(move: Any, duration: Any) -> tuple[Any, float]:
-    """(torque profile, duration) of a move: an OCPSolution-like object or a torque profile."""
-    if hasattr(move, "profile") and hasattr(move, "duration") and not isinstance(move, fm.profiles.TorqueProfile):
-        profile = move.profile
-        T = float(move.duration) if duration is None else _number("duration", duration, 0.0)
-    elif isinstance(move, fm.profiles.TorqueProfile):
-        profile = move
-        if duration is not None:
-            T = _number("duration", duration, 0.0)
-        elif hasattr(move, "times"):
-            T = float(np.asarray(move.times)[-1])
-            if T <= 0:
-                raise ValueError("duration: the move's last knot is at t <= 0; give duration= [s]")
-        else:
-            raise ValueError(f"duration: a {type(move).__name__} profile has no end time; give duration= [s]")
-    else:
-        raise TypeError(f"move must be a torque profile (ocp.unshaped_move, ocp.shaped_move, ...) or a solution "
-                        f"with .profile and .duration (an OCPSolution), got {type(move).__name__}")
-    if not hasattr(profile, "casadi_expr"):
-        raise TypeError("move: its torque profile needs casadi_expr (a flexmanip torque profile)")
-    return profile, T
 
 
 def servo(model: fm.FlexibleManipulator, move: Any, kp: Any, kd: Any, *, start: Any, goal: Any,
@@ -432,22 +277,21 @@ def servo(model: fm.FlexibleManipulator, move: Any, kp: Any, kd: Any, *, start: 
         Bad input (naming the argument); RuntimeError if the nominal open-loop
         run fails.
     """
-    if not isinstance(model, fm.FlexibleManipulator):
-        raise TypeError(f"model must be a flexmanip.FlexibleManipulator, got {type(model).__name__}")
+    _v.instance("model", model, fm.FlexibleManipulator, what="a flexmanip.FlexibleManipulator")
     n = model.nu
-    profile, T = _move_profile(move, duration)
-    kp, kd = _gain("kp", kp, n), _gain("kd", kd, n)
-    start, goal = _angles("start", start, n), _angles("goal", goal, n)
+    profile, T = move_profile(move, duration)
+    kp = _v.per_joint("kp", kp, n, high=MAX_GAIN)
+    kd = _v.per_joint("kd", kd, n, high=MAX_GAIN)
+    start, goal = _v.angles("start", start, n), _v.angles("goal", goal, n)
     if retime is not None:
-        retime = _number("retime", retime, 0.0)
+        retime = _v.duration("retime", retime)
     limit = None
     if torque_limit is not None:
-        limit = _gain("torque_limit", torque_limit, n)
-        if not np.all(limit > 0):
-            raise ValueError(f"torque_limit must be > 0, a number or {n} numbers (one per joint), got {torque_limit!r}")
-    if isinstance(samples_per_second, bool) or not isinstance(samples_per_second, (int, np.integer)) \
-            or samples_per_second < 50:
-        raise ValueError(f"samples_per_second must be an integer >= 50, got {samples_per_second!r}")
+        limit = _v.per_joint("torque_limit", torque_limit, n, low_inclusive=False, what="one per joint [N m]")
+    samples_per_second = _v.integer("samples_per_second", samples_per_second, low=50, high=10**6)
+    _v.sample_count("samples_per_second", T * samples_per_second, hint="duration * samples_per_second")
+    _v.positive("rtol", rtol)
+    _v.positive("atol", atol)
     u0 = np.asarray(profile(0.0), dtype=float).reshape(-1)
     if u0.shape != (n,):
         raise ValueError(f"move gives {u0.size} torques, the model has nu = {n}")
@@ -466,7 +310,7 @@ def servo(model: fm.FlexibleManipulator, move: Any, kp: Any, kd: Any, *, start: 
 
     t = ca.MX.sym("t")
     tc = ca.fmin(ca.fmax(t, 0.0), T)
-    S, Sd, G, Gd = _end_blend(tc / T, T)
+    S, Sd, G, Gd = end_blend(tc / T, T)
     ref_th, ref_thd = [], []
     for j in range(n):
         f_th = ca.interpolant(f"theta{j + 1}_nom", "bspline", [tg], th[:, j])
