@@ -1,13 +1,13 @@
-"""The payload-robustness study in closed loop (issue 14): open loop, joint servo and MPC.
+"""The payload-robustness study in closed loop: open loop, joint servo and MPC.
 
 Reference problem: the paper arm with payload, horizontal plane, theta (0, 0)
 -> (pi/2, pi/4) at rest in 1 s, |tau| <= (20, 10) N m, settle window 1 s.
-Moves: unshaped (minimum jerk), ZVD, smooth (``RestToRest(...).solve(method=ocp.SmoothTrajectory(), correct=False)``: the rigid-arm design, not refined) and
+Moves: unshaped (minimum jerk), ZVD, smooth (``RestToRest(...).solve(method=ocp.SmoothTrajectory(), correction=ocp.FullModelCorrection(max_rounds=0))``: the rigid-arm design, not refined) and
 optimised (``ocp.RestToRest``, its defaults), each designed on the nominal
 arm.  Every move runs open loop, under ``ocp.servo`` (PD on the shaft
 angles about the move's own reference, the move's torque as feed-forward) and
 under ``ocp.MPC`` (its defaults: linear time-varying MPC about the move on the
-flexible optimiser model, 250 Hz, fatrop) on arms whose payload mass is
+flexible optimiser model, 250 Hz, DAQP) on arms whose payload mass is
 0.8-1.2x nominal.  Everything is simulated on the full model at rtol 1e-9.
 
 Printed per move, loop and payload: peak tip-2 deflection over the settle
@@ -91,7 +91,7 @@ def main() -> None:
              "ZVD": ocp.shaped_move(model, START, GOAL, DURATION, shaper="zvd")}
     ts = time.perf_counter()
     moves["smooth"] = ocp.RestToRest(model, START, GOAL, DURATION, torque_limit=TORQUE_LIMIT).solve(
-        method=ocp.SmoothTrajectory(), correct=False)
+        method=ocp.SmoothTrajectory(), correction=ocp.FullModelCorrection(max_rounds=0))
     print(f"smooth move solved in {time.perf_counter() - ts:.1f} s")
     if not args.no_optimised:
         ts = time.perf_counter()
@@ -185,7 +185,7 @@ def main() -> None:
         print("(the MPC targets compare with ZVD, which was not run)")
     if mpcs:
         st = np.concatenate(solve_times) * 1e3
-        print(f"\nMPC QP solve time per step ({mpcs[next(iter(mpcs))].settings.solver}, "
+        print(f"\nMPC QP solve time per step ({mpcs[next(iter(mpcs))].settings.qp_solver}, "
               f"{mpcs[next(iter(mpcs))].settings.rate:g} Hz, {st.size} steps, {fallbacks} fall-backs): "
               f"median {np.median(st):.2f} ms, p90 {np.percentile(st, 90):.2f} ms, p99 {np.percentile(st, 99):.2f} ms, "
               f"max {st.max():.2f} ms (load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")

@@ -1,36 +1,19 @@
 """Parameter sweeps: many simulations over a grid or a sample of parameters.
 
->>> import flexmanip as fm
+:func:`sweep` builds one arm per parameter set (a key is a dotted path into
+:class:`ManipulatorParams`: ``"payload.mass"``, ``"links.EI"`` for every link,
+``"joints[1].damping"`` for one; any other key is a free variable handed to
+``torque`` / ``evaluate``), simulates each, and collects one row per case in a
+:class:`SweepTable` (``to_pandas``, ``to_csv``).  The cases run in this
+process, on a local process pool, or on a Dask cluster (``client=``); what is
+handed to workers must be picklable.  A case that raises is recorded with its
+message and the sweep goes on.  Compilation is off by default, since every
+parameter set is a new model that would be compiled anew.
+
+>>> import numpy as np, flexmanip as fm
 >>> base = fm.ManipulatorParams.paper(payload=True)
->>> table = fm.sweep(base, grid={"payload.mass": [0.0, 0.25, 0.5],
-...                              "joints.stiffness": [1e4, 3.3e4]},
-...                  torque=fm.Sine([2.0, 1.0], 2.0), t=np.linspace(0, 0.5, 101))
->>> table.to_csv("study.csv"); table["max_tip_deflection_2"]
-
-Parameter names
----------------
-A key names a field of :class:`ManipulatorParams` by a dotted path:
-``"gravity"``, ``"payload.mass"``, ``"links.EI"`` / ``"joints.stiffness"``
-(every link / joint), ``"links[0].EI"`` / ``"joints[1].damping"`` (one, by
-index from 0).  Any other key (``"amplitude"``) is a free variable: it does
-not change the arm and is passed to ``torque`` / ``evaluate`` through the
-:class:`Case`.
-
-Execution
----------
-``n_workers=1`` runs in this process; otherwise a local process pool
-(:class:`concurrent.futures.ProcessPoolExecutor`, ``n_workers`` defaults to
-the number of CPUs); or a Dask ``distributed`` cluster when ``client`` (a
-``distributed.Client``) is given (optional extra ``flexmanip[dask]``).
-Functions handed to workers (``evaluate``, a callable ``torque``) must be
-picklable: defined at module top level (with spawn-based pools, in an
-importable module rather than ``__main__`` / a notebook).  A case that
-raises is recorded with ``status="error"`` and its message; the sweep goes on.
-
-Compiled functions are off by default in sweeps: every parameter set is a
-different model whose constants are baked into its C code, so each would be
-compiled anew (~3 s for the paper arm, about the cost of simulating 1 s on
-the VM).  Pass ``compile=True`` for long simulations.
+>>> table = fm.sweep(base, grid={"payload.mass": [0.0, 0.5]}, torque=fm.Sine([2.0, 1.0], 2.0),
+...                  t=np.linspace(0, 0.5, 101), n_workers=1)   # doctest: +SKIP
 """
 
 from __future__ import annotations
@@ -207,7 +190,12 @@ class SweepTable:
             raise TypeError(f"rows must be a list of dicts, each with a 'case' entry, got {_v.describe(rows)}")
         if not isinstance(keys, (list, tuple)) or not all(isinstance(k, str) for k in keys):
             raise TypeError(f"keys must be a sequence of str, got {_v.describe(keys)}")
+        reserved = [k for k in keys if k == "case" or k in _TABLE_COLUMNS]
+        if reserved or len(set(keys)) != len(keys):
+            raise ValueError(f"keys must be distinct and other than the table's own columns (case, "
+                             f"{', '.join(_TABLE_COLUMNS)}), got {list(keys)}")
         self.rows = sorted(rows, key=lambda r: r["case"])
+        self.keys = list(keys)
         cols = ["case", *keys, "status", "message", "wall_time"]
         for r in self.rows:
             cols += [c for c in r if c not in cols]
@@ -271,6 +259,68 @@ class SweepTable:
         df = pd.DataFrame(self.rows, columns=self.columns)
         return df.set_index("case")
 
+    def plot(self, y: "str | Sequence[str] | None" = None, x: str | None = None, *, ax: Any = None,
+             fig: Any = None) -> Any:
+        """Metrics against a swept parameter, one panel per metric.
+
+        With two or more swept keys, the cases are grouped by the values of
+        the other keys: one line per group, labelled with those values.
+        Cases without a value (failed ones) are left out.
+
+        Parameters
+        ----------
+        y : str or sequence of str, optional
+            Numeric metric column(s) (default: every ``max_tip_deflection_*``
+            column, else the first numeric metric).
+        x : str, optional
+            The swept key on the horizontal axis (default: the first one).
+        ax : matplotlib Axes or sequence of Axes, optional
+            One Axes per metric to draw into.
+        fig : matplotlib Figure, optional
+            A figure to add the panels to (default: a new figure).
+
+        Returns
+        -------
+        matplotlib.axes.Axes or numpy.ndarray of Axes
+            The Axes drawn on, one per metric.
+        """
+        from .plot_axes import panels, returned
+
+        if not self.keys:
+            raise ValueError("this table has no swept keys to plot against")
+        x = self.keys[0] if x is None else _v.choice("x", x, self.keys)
+        metrics = [c for c in self.columns if c not in ("case", "status", "message", "wall_time", *self.keys)
+                   and self[c].dtype != object]
+        if y is None:
+            y = [c for c in metrics if c.startswith("max_tip_deflection")] or metrics[:1]
+            if not y:
+                raise ValueError("this table has no numeric metric to plot")
+        elif isinstance(y, str):
+            y = [y]
+        _v.instance("y", y, (list, tuple), what="a metric name or a sequence of them")
+        y = [_v.choice("y", c, metrics) for c in y]
+        xs = self[x]
+        if xs.dtype == object:
+            raise ValueError(f"x={x!r} is not numeric; choose a numeric swept key of {self.keys}")
+        others = [k for k in self.keys if k != x]
+        groups: dict[tuple, list[int]] = {}
+        for i, r in enumerate(self.rows):
+            groups.setdefault(tuple(r.get(k) for k in others), []).append(i)
+        _, axes = panels(len(y), ax=ax, fig=fig)
+        for a, col in zip(axes, y):
+            vals = self[col]
+            for key, idx in groups.items():
+                idx = [i for i in sorted(idx, key=lambda i: xs[i]) if np.isfinite(vals[i])]
+                label = ", ".join(f"{k} = {v:g}" if isinstance(v, (int, float)) else f"{k} = {v}"
+                                  for k, v in zip(others, key)) or None
+                a.plot(xs[idx], vals[idx], "o-", label=label)
+            a.set_ylabel(col)
+            a.grid(True, alpha=0.3)
+            if others:
+                a.legend(loc="best", fontsize="small")
+        axes[-1].set_xlabel(x)
+        return returned(axes)
+
     def __repr__(self) -> str:
         return f"SweepTable({len(self)} cases, {len(self.failed)} failed, columns={self.columns})"
 
@@ -307,6 +357,14 @@ def default_metrics(case: Case, t: np.ndarray, torque: Any, x0: Any, simulate_kw
     return out
 
 
+#: the columns every table has besides ``case`` and the swept keys
+_TABLE_COLUMNS = ("status", "message", "wall_time", "traceback")
+
+
+class _MetricNameError(ValueError):
+    """A metric named like a column of the table: the user's evaluate is wrong for every case."""
+
+
 def _run_case(index: int, values: dict, base: ManipulatorParams, evaluate: Callable | None,
               torque: Any, t: np.ndarray, x0: Any, simulate_kwargs: dict, compile: "bool | str") -> dict:
     row: dict[str, Any] = {"case": index, **values}
@@ -320,8 +378,15 @@ def _run_case(index: int, values: dict, base: ManipulatorParams, evaluate: Calla
         else:
             tq = torque(case) if callable(torque) and not hasattr(torque, "casadi_expr") else torque
             metrics = default_metrics(case, t, tq, x0, simulate_kwargs)
+        clash = sorted(str(k) for k in metrics if k in row or k in _TABLE_COLUMNS or not isinstance(k, str))
+        if clash:
+            raise _MetricNameError(f"evaluate: metric names must be strings other than the table's columns "
+                                   f"(case, the swept keys {list(values)}, {', '.join(_TABLE_COLUMNS)}), "
+                                   f"got {clash}")
         row.update(status="ok", message="")
         row.update({k: (v.item() if isinstance(v, np.generic) else v) for k, v in metrics.items()})
+    except _MetricNameError:
+        raise
     except Exception as exc:  # noqa: BLE001 - a failing case is recorded, the sweep goes on
         row.update(status="error", message=f"{type(exc).__name__}: {exc}")
         row["traceback"] = traceback.format_exc(limit=5)
@@ -502,6 +567,10 @@ def sweep(
     _v.callable_("evaluate", evaluate, signature="evaluate(case) -> dict", allow_none=True)
     if isinstance(x0, str) and x0 not in ("equilibrium", "rest"):
         raise ValueError(f"x0 must be 'rest', 'equilibrium', an array or a callable, got {x0!r}")
+    if callable(x0):
+        _v.callable_("x0", x0, signature="x0(case) -> (model.nx,)")
+    elif not isinstance(x0, str):
+        _v.real_array("x0", x0, (None,), shape_text="(model.nx,) (or 'rest', 'equilibrium', a callable)")
     progress = _v.boolean("progress", progress)
     if isinstance(compile, (bool, np.bool_)):
         compile = bool(compile)
@@ -539,6 +608,8 @@ def sweep(
                 for fut in as_completed(futures):
                     try:
                         row = fut.result()
+                    except _MetricNameError:
+                        raise
                     except Exception as exc:  # noqa: BLE001 - e.g. a worker died or pickling failed
                         i = futures[fut]
                         row = {"case": i, **cases[i], "status": "error",

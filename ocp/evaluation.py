@@ -177,14 +177,14 @@ def settle_measure(plant: fm.FlexibleManipulator, sim: fm.SimulationResult, goal
     """
     _v.instance("plant", plant, fm.FlexibleManipulator, what="a flexmanip.FlexibleManipulator")
     _v.instance("sim", sim, fm.SimulationResult, what="a flexmanip.SimulationResult")
-    duration = _v.positive("duration", duration)
+    duration = _v.duration("duration", duration)
     if goal is not None:
-        goal = _v.real_array("goal", goal, (plant.nu,), shape_text=f"({plant.nu},) (goal shaft angles [rad])")
+        goal = _v.angles("goal", goal, plant.nu)
     tt = np.asarray(sim.t, dtype=float)
     X = np.asarray(sim.x, dtype=float)
     if X.ndim != 2 or X.shape[1] != plant.nx:
         raise ValueError(f"sim: its states have {X.shape[-1]} columns, the plant has nx = {plant.nx}")
-    end = (float(tt[-1]) if tt.size else duration) if settle is None else duration + _v.positive("settle", settle)
+    end = (float(tt[-1]) if tt.size else duration) if settle is None else duration + _v.duration("settle", settle)
     U = np.asarray(sim.u, dtype=float).reshape(tt.size, -1)
     peak_torque = np.abs(U).max(axis=0) if tt.size else np.full(plant.nu, np.nan)
     win = (tt >= duration - 1e-12) & (tt <= end + 1e-12)
@@ -317,11 +317,17 @@ def residual_vibration(model: fm.FlexibleManipulator, profile: Any, duration: fl
     """
     _v.instance("model", model, fm.FlexibleManipulator, what="a flexmanip.FlexibleManipulator")
     _v.callable_("profile", profile, signature="(a torque profile t -> (nu,))")
-    duration = _v.positive("duration", duration)
-    settle = _v.positive("settle", settle)
-    samples_per_second = _v.integer("samples_per_second", samples_per_second, low=1)
+    duration = _v.duration("duration", duration)
+    settle = _v.duration("settle", settle)
+    if rtol is not None:
+        rtol = _v.positive("rtol", rtol)
+    if atol is not None:
+        atol = _v.positive("atol", atol)
+    samples_per_second = _v.integer("samples_per_second", samples_per_second, low=1, high=10**6)
+    _v.sample_count("settle", settle * samples_per_second, hint="settle * samples_per_second")
+    _v.sample_count("duration", duration * 200, hint="200 samples per second of the move")
     if goal is not None:
-        goal = _v.real_array("goal", goal, (model.nu,), shape_text=f"({model.nu},) (goal shaft angles [rad])")
+        goal = _v.angles("goal", goal, model.nu)
     if x0 is not None:
         x0 = _v.real_array("x0", x0, (model.nx,), shape_text=f"({model.nx},) (model.nx)")
     u_end = _v.real_array("profile(duration)", profile(duration), (model.nu,),

@@ -45,8 +45,19 @@ def test_default_call_beats_zvd_tenfold_on_the_full_model(arm, default):
     assert np.all(np.abs(default.torque) <= np.array(LIMITS) * (1 + 1e-6))
 
 
+def test_default_call_takes_the_fast_path(arm, default):
+    """The reference problem is large: its stage functions are compiled by default and fatrop solves it
+    (IPOPT without a C compiler)."""
+    from flexmanip import codegen
+
+    nlp = default.method.transcribe(ocp.RestToRest(arm, START, GOAL, T, torque_limit=LIMITS))
+    assert nlp.large and default.method.intervals == nlp.intervals
+    compiled = codegen.find_compiler() is not None and codegen.compile_enabled("auto")
+    assert default.solver == ("fatrop" if compiled else "ipopt"), default.message
+
+
 def test_uncorrected_optimiser_model_already_beats_zvd(arm, default):
-    raw = ocp.RestToRest(arm, START, GOAL, T, torque_limit=LIMITS).solve(correct=False)
+    raw = ocp.RestToRest(arm, START, GOAL, T, torque_limit=LIMITS).solve(correction=ocp.FullModelCorrection(max_rounds=0))
     assert raw.optimizer_success
     r = ocp.residual_vibration(arm, raw.profile, T, goal=GOAL)
     zvd = ocp.residual_vibration(arm, ocp.shaped_move(arm, START, GOAL, T, shaper="zvd"), T, goal=GOAL)
@@ -72,18 +83,19 @@ def test_minimum_time_move_is_at_rest_on_the_full_model(arm):
     s = ocp.RestToRest(arm, START, GOAL, T, torque_limit=LIMITS, free_time=True).solve()
     assert s.optimizer_success and s.residual <= 1e-6, s.message
     rigid = ocp.RestToRest(ocp.baselines.rigid_model(arm), START, GOAL, T, torque_limit=LIMITS, free_time=True,
-                           intervals=40).solve(correct=False)
+                           intervals=40).solve(correction=ocp.FullModelCorrection(max_rounds=0))
     assert s.duration <= 1.05 * rigid.duration
     rv = ocp.residual_vibration(arm, s.profile, s.duration, goal=GOAL, rtol=1e-9, atol=1e-11)
     assert np.all(rv.peak_tip_deflection <= 1e-6) and rv.end_effector_error <= 1e-6
     assert np.allclose(rv.final_theta, GOAL, atol=1e-5)
     assert np.all(np.abs(rv.simulation.u).max(axis=0) <= np.asarray(LIMITS) * (1 + 1e-9))
 
-@pytest.mark.parametrize("method, solver", [(ocp.Collocation(), "fatrop"), (ocp.SmoothTrajectory(), "ipopt")],
-                         ids=["collocation-fatrop", "smooth-ipopt"])
+@pytest.mark.parametrize("method, solver", [(ocp.Collocation(), "ipopt"), (ocp.Collocation(), "fatrop"),
+                                            (ocp.SmoothTrajectory(), "ipopt")],
+                         ids=["collocation-ipopt", "collocation-fatrop", "smooth-ipopt"])
 def test_reference_problem_through_the_other_methods_and_solvers(arm, default, method, solver):
-    """The same problem, another method or solver (the default call is Collocation x IPOPT): at rest on the
-    full model, measured independently over the settle window, and ten times better than ZVD."""
+    """The same problem through each method and solver named (the default call picks its own): at rest on
+    the full model, measured independently over the settle window, and ten times better than ZVD."""
     s = ocp.RestToRest(arm, START, GOAL, T, torque_limit=LIMITS).solve(solver, method=method)
     assert s.success, s.message
     r = ocp.residual_vibration(arm, s.profile, T, goal=GOAL)
