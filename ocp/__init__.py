@@ -8,7 +8,8 @@ Collocation, SmoothTrajectory, Method
 Ipopt, Fatrop           the solver and its settings; FullModelCorrection: ``rest_tolerance``, ``max_rounds``
 OCPSolution             the one result (``success`` on the full model, ``residual``, ``t``, ``torque``,
                         ``profile``, ``x`` full-model states, ``method``, ``models``)
-residual_vibration      a torque profile judged on the full model after the move
+residual_vibration      a torque profile judged on the full model after the move (open loop, fast accurate integrator)
+settle_measure          the one judge of a move: the settle window of any full-model simulation
 unshaped_move, shaped_move, shaper
                         the baselines (minimum jerk; ZV/ZVD/EI input shaping)
 robust_rest_to_rest, refine
@@ -33,10 +34,10 @@ from .solution import OCPSolution
 
 from .servo import Servo, ServoResidual, servo, servo_gains
 
-from .evaluation import ResidualVibration, residual_vibration
+from .evaluation import ResidualVibration, residual_vibration, settle_measure
 from .robust import robust_rest_to_rest
 
-__all__ = ["RestToRest", "Collocation", "SmoothTrajectory", "OCPSolution", "residual_vibration", "ResidualVibration", "unshaped_move",
+__all__ = ["RestToRest", "Collocation", "SmoothTrajectory", "OCPSolution", "residual_vibration", "ResidualVibration", "settle_measure", "unshaped_move",
            "shaped_move", "shaper", "Shaper", "minimum_jerk", "rigid_inverse_dynamics", "robust_rest_to_rest", "refine",
            "Method", "Ipopt", "Fatrop", "FullModelCorrection"]
 __all__ += ["servo", "servo_gains", "Servo", "ServoResidual"]
