@@ -1,40 +1,22 @@
-"""One validation layer for the arguments of every public function.
+"""One validation layer for the arguments of every public function of flexmanip and ocp.
 
-Every public function of :mod:`flexmanip` (and of the :mod:`ocp` package)
-checks its arguments with the helpers below, so that a user mistake gives the
-same kind of error everywhere:
+A user mistake gives the same kind of error everywhere, naming the argument,
+what is allowed and what was received (``rtol must be a real number > 0, got
+True (bool)``): a :class:`TypeError` for the wrong kind of value (bool, str,
+bytes, complex, a ragged list, a class for an instance), a :class:`ValueError`
+for the wrong value (out of range, NaN, wrong shape, not increasing).
 
-* a :class:`TypeError` when the *kind* of value is wrong (a string, a bool, a
-  complex number or a ragged list where a real number or array is expected);
-* a :class:`ValueError` when the kind is right but the value is not (out of
-  range, NaN, wrong shape, not increasing).
+* Real numbers are Python and NumPy integer/floating scalars and 0-d arrays;
+  bools, strings and complex numbers are not, also inside arrays.
+* Arrays must already have a documented shape: nothing is flattened or
+  squeezed; a scalar is broadcast only where the caller asks for it.
+* Counts, times, durations and derived sample counts have upper bounds
+  (:data:`MAX_COUNT`, :data:`MAX_TIME`, :data:`MAX_SAMPLES`), so an absurd
+  value never surfaces later as an ``OverflowError`` or ``MemoryError``.
+* Objects handed in are checked by what the receiver needs (CasADi function
+  shapes, a move's duration, the same arm); CasADi options by an allow-list.
 
-The message always names the argument, says what is allowed and shows what
-was received, e.g. ``rtol must be a real number > 0, got True (bool)``.
-
-Rules:
-
-* Real numbers are Python ``int``/``float`` and numpy integer/floating
-  scalars (``np.int64``, ``np.float32``, 0-d arrays of those).  ``bool`` and
-  ``np.bool_`` are *not* numbers here, and neither are strings or complex
-  numbers (whose imaginary part would be dropped).
-* Arrays must already have one of the documented shapes: nothing is
-  flattened, squeezed or transposed.  A scalar is broadcast only where the
-  caller asks for it (``broadcast_scalar=True``).
-* Counts, durations and rates have upper bounds (:data:`MAX_COUNT`,
-  :data:`MAX_TIME`, :data:`MAX_SAMPLES`), so that an absurd value is an error
-  naming the argument, never an ``OverflowError`` or ``MemoryError`` later.
-* Objects handed in (CasADi functions, moves, methods, models) are checked by
-  what the receiver needs: shapes of a function's inputs and outputs, a
-  move's finite positive duration, an instance rather than its class, the
-  same arm (:func:`casadi_function`, :func:`move_like`,
-  :func:`instance_not_class`, :func:`same_arm`).
-* Options passed through to CasADi are checked against an allow-list, and
-  the ones that would override flexmanip's own arguments are refused with the
-  name of the argument to use instead (:func:`check_options`).
-
-The helpers return the cleaned value (a Python ``float``/``int``/``bool`` or a
-fresh ``float64`` array), so callers use the result and never the raw input.
+The helpers return the cleaned value, so callers use it and never the raw input.
 """
 
 from __future__ import annotations

@@ -1,53 +1,21 @@
-"""What engineers use today: unshaped moves and input shaping.
+"""What engineers use today: unshaped moves and input shaping, the baselines every move is judged against.
 
-* :func:`minimum_jerk` — the quintic rest-to-rest joint trajectory
-  ``s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5`` (zero rate and acceleration at
-  both ends).
-* :func:`rigid_inverse_dynamics` — the torques that move the *rigid* version
-  of the arm (rigid links, rigid joints, same masses and inertias) along a
-  joint trajectory: ``tau = M(theta) theta_dd - f(theta, theta_d, 0)``.
-* :func:`unshaped_move` — the minimum-jerk move turned into torques by rigid
-  inverse dynamics (the usual feed-forward of a stiff robot).
-* :func:`shaper` / :func:`shaped_move` — ZV, ZVD and EI input shapers
-  (Singer & Seering 1990; Singer, Seering & Pao 1997 for EI) tuned to the
-  first flexible mode of the arm from the modal analysis, convolved with the
-  minimum-jerk *reference trajectory* which is compressed so that the shaped
-  move still ends at ``duration``.
+* :func:`minimum_jerk`: the quintic rest-to-rest joint trajectory
+  ``s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5``.
+* :func:`rigid_inverse_dynamics`: the torques that move the *rigid* version of
+  the arm along a joint trajectory, ``tau = M(theta) theta_dd - f(theta, theta_d, 0)``.
+* :func:`unshaped_move`: the minimum-jerk move turned into torques that way
+  (the usual feed-forward of a stiff robot).
+* :func:`shaper` / :func:`shaped_move`: ZV, ZVD and EI input shapers (Singer &
+  Seering 1990; Singhose, Seering & Singer for EI) tuned to the arm's first
+  flexible mode, convolved with the minimum-jerk reference, compressed so that
+  the shaped move still ends at ``duration``.
 
-Closed forms (``K = exp(-zeta pi / sqrt(1 - zeta^2))``, ``T_d = pi / omega_d``):
-
-* ZV:  ``A = [1, K] / (1 + K)``, ``t = [0, T_d]``;
-* ZVD: ``A = [1, 2K, K^2] / (1 + K)^2``, ``t = [0, T_d, 2 T_d]``;
-* EI, undamped (tolerable vibration ``V``):
-  ``A = [(1+V)/4, (1-V)/2, (1+V)/4]``, ``t = [0, T_d, 2 T_d]``.
-
-The damped EI shaper is *solved* from its defining conditions, not taken from
-a curve fit.  With the residual vibration of Singer & Seering (1990),
-
-    V(w) = exp(-zeta w t_3) |sum_i A_i exp(zeta w t_i) exp(i w sqrt(1 - zeta^2) t_i)|,
-
-the three-impulse EI shaper (Singhose, Seering & Singer) has ``sum A_i = 1``,
-``V(omega) = tolerance``, ``dV/dw(omega) = 0`` (the hump sits on the design
-frequency) and ``V = 0`` at two frequencies either side of it: seven
-equations for ``A_1..A_3, t_2, t_3`` and the two zeros, solved by
-``scipy.optimize.root`` with continuation in ``zeta`` from the undamped
-closed form.  Why: the previous code read the published fit (a polynomial in
-``V`` and ``zeta``) as a series in ``zeta`` alone, ignored ``tolerance`` and
-kept the middle impulse at ``T_d``; it left 8.9 % residual at ``zeta = 0.1``
-and 16.5 % at 0.2 instead of 5 %.  The solved shaper meets the conditions to
-1e-12 (tests/test_shapers.py checks every shaper's defining property at
-``zeta`` in {0, 0.05, 0.1, 0.2}); its middle impulse moves later with
-``zeta`` (``t_2 omega = 3.174`` at ``zeta = 0.1``, V = 5 %, against
-``pi / sqrt(1 - zeta^2) = 3.157``).  Against Singhose's published curve fit
-(amplitudes and ``t_2`` polynomials in ``V`` and ``zeta``, ``t_3`` one damped
-period), at V = 5 %: the amplitudes agree to 1e-3 and the times to 1.2 %, so
-both solve the same conditions in the same normalisation; the fit leaves
-4.88 % (zeta = 0), 5.03 % (0.05), 5.06 % (0.1) and 4.93 % (0.2) at the design
-frequency, its hump sits off it (dV/dw = -0.03 at zeta = 0.2) and its "zeros"
-are about 3e-4 - close, but the solved shaper is exact, so it is used
-(tests/test_shapers.py).  A three-impulse EI shaper does not exist
-for every pair: it is solved for ``zeta`` up to about 0.3 at ``V = 0.2`` and
-0.6 at ``V = 0.01``; outside that :func:`shaper` raises ``ValueError``.
+ZV and ZVD are closed forms.  The damped EI shaper is *solved* from its
+defining conditions (unit sum, ``V(omega) = tolerance``, ``dV/dw(omega) = 0``
+and two zeros either side) rather than read from a published curve fit, so it
+meets them exactly; ``tests/test_shapers.py`` checks every shaper's defining
+property.  Where no three-impulse EI shaper exists, :func:`shaper` says so.
 """
 
 from __future__ import annotations
