@@ -1,68 +1,18 @@
 """Natural frequencies and mode shapes of the arm.
 
 About an equilibrium ``q_e`` (velocities zero, constant torques ``u_e``) the
-free vibration obeys ``M dqdd + K dq = 0`` with
-
-    M = M(q_e),   K = -(df/dq)(q_e, 0, u_e),
-
-where ``f`` is the right-hand side of ``M qdd = f``.  ``K`` therefore contains,
-besides the beam and joint stiffness, the geometric stiffness of the preload
-(gravity; the centrifugal pull when spinning) - the foreshortening in the
-model's kinematics produces it.  The natural frequencies solve the generalised
-symmetric eigenproblem ``K phi = omega^2 M phi`` (``scipy.linalg.eigh``), and
-the mode vectors are mass-normalised, ``phi^T M phi = 1``.
-
-Motor shafts.  With ``lock_motors=False`` every ``theta_i`` is a free
-coordinate loaded by a constant torque (the holding torque of the
-equilibrium); in zero gravity each free shaft then adds a rigid-body
-(zero-frequency) mode, which is excluded.  With ``lock_motors=True`` the rows
-and columns of every ``theta_i`` are removed (shafts held by stiff position
-loops).
-
-Steady spin.  With ``spin_rate = Omega``, ``theta_1 = Omega t`` is prescribed
-(``theta_1`` removed, ``theta_1_dot = Omega``) and the other coordinates sit at
-their steady relative equilibrium ``f_free(q, Omega e_1, u) = 0`` (Newton on the
-CasADi residual).  In the rotating frame the perturbations obey
-``M dqdd + G dqd + K dq = 0`` with the gyroscopic ``G = -df/dqd`` (its skew part;
-the symmetric part is damping and is dropped, as everywhere here: the
-frequencies are undamped).  With ``G != 0`` the quadratic eigenproblem is solved
-in first-order form, ``omega = Im(lambda)`` of the eigenvalues
-``lambda = +- i omega``.  In the vertical plane the spinning arm has no steady
-relative equilibrium, so ``spin_rate`` needs ``gravity = 0``.
-
-Rigid-body modes.  An eigenvalue ``omega^2`` with
-``|omega^2| <= zero_tol * max|omega^2|`` is numerically zero (the eigensolver's
-rounding error is about ``eps * max|omega^2|``; the default ``zero_tol = 1e-12``
-keeps a four-decade margin above it) and is dropped.  With free shafts and
-gravity (or a spin) the shafts' rigid-body motions are not exactly free: the
-horizontal arm's static sag puts its centre of mass a little below the joint
-axis, so it swings as a very slow pendulum (about 0.04 Hz for the paper arm).
-Such modes store almost no strain energy: a mode whose share of potential
-energy in the beams and joint springs, ``phi^T K_el phi / omega^2``, is below
-``rigid_tol`` (default 1e-3) is classed as a rigid-body mode too; it is kept
-apart in :attr:`ModalResult.rigid_frequencies` and not counted among the
-natural frequencies (the elastic modes).  ``rigid_tol = 0`` keeps them all.  Eigenvalues below
-``-zero_tol * max|omega^2|`` mean the equilibrium is unstable (e.g. an arm
-balanced upright with free motors); they are excluded from the frequencies, a
-``RuntimeWarning`` is issued and their growth rates are kept in
-:attr:`ModalResult.unstable_rates`.
-
-Kinetic-energy shares.  For a mode with modal velocity ``qd = phi`` the kinetic
-energy is ``1/2 phi^H M phi``.  ``M`` splits exactly into the parts of the arm
-because ``T`` is a sum over bodies, each a quadratic form in the body's own
-velocities, whose Jacobians the model exposes::
-
-    motor   sum_i J_s,i a_i a_i^T + m_motor,i P_i^T P_i
-    hub     sum_i J_h,i b_i b_i^T + m_hub,i P_i^T P_i
-    payload m_L E^T E + J_L c c^T
-    link    M - (motor + hub + payload)
-
-with ``b_i = d beta_i/dq`` (hub angle), ``a_i = b_i - e_psi_i`` (shaft angle
-``alpha_i = beta_i - psi_i``), ``P_i = d O_i/dq`` (joint axis ``i >= 2``, where
-the lumped motor and hub masses sit), ``E = d(end effector)/dq`` and ``c =
-b_N + e_s`` (the payload turns with the last tip slope ``s``).  The link
-share is the remainder, which is the beams' kinetic energy (their integral is
-the only other term of ``T``).
+free vibration obeys ``M dqdd + K dq = 0`` with ``M = M(q_e)`` and
+``K = -(df/dq)(q_e, 0, u_e)``, where ``f`` is the right-hand side of
+``M qdd = f``: ``K`` holds, besides the beam and joint stiffness, the
+geometric stiffness of the preload (gravity, the centrifugal pull of a spin),
+which the foreshortening in the model's kinematics produces.  The frequencies
+solve ``K phi = omega^2 M phi`` (``scipy.linalg.eigh``; mass-normalised
+modes).  Every frequency belongs to a boundary condition of the motors:
+shafts free (loaded by constant torques) or locked (``lock_motors=True``);
+results, tables and figures name it.  A steady spin of joint 1 is
+linearised in the rotating frame (gyroscopic terms, first-order
+eigenproblem).  Each mode's kinetic energy is split exactly into motor, hub,
+link and payload shares.  :func:`modal_analysis` details the method.
 """
 
 from __future__ import annotations
@@ -412,6 +362,72 @@ def modal_analysis(
     ------
     RuntimeError
         If the (relative) equilibrium cannot be found.
+
+    Notes
+    -----
+    About an equilibrium ``q_e`` (velocities zero, constant torques ``u_e``) the
+    free vibration obeys ``M dqdd + K dq = 0`` with
+
+        M = M(q_e),   K = -(df/dq)(q_e, 0, u_e),
+
+    where ``f`` is the right-hand side of ``M qdd = f``.  ``K`` therefore contains,
+    besides the beam and joint stiffness, the geometric stiffness of the preload
+    (gravity; the centrifugal pull when spinning) - the foreshortening in the
+    model's kinematics produces it.  The natural frequencies solve the generalised
+    symmetric eigenproblem ``K phi = omega^2 M phi`` (``scipy.linalg.eigh``), and
+    the mode vectors are mass-normalised, ``phi^T M phi = 1``.
+
+    Motor shafts.  With ``lock_motors=False`` every ``theta_i`` is a free
+    coordinate loaded by a constant torque (the holding torque of the
+    equilibrium); in zero gravity each free shaft then adds a rigid-body
+    (zero-frequency) mode, which is excluded.  With ``lock_motors=True`` the rows
+    and columns of every ``theta_i`` are removed (shafts held by stiff position
+    loops).
+
+    Steady spin.  With ``spin_rate = Omega``, ``theta_1 = Omega t`` is prescribed
+    (``theta_1`` removed, ``theta_1_dot = Omega``) and the other coordinates sit at
+    their steady relative equilibrium ``f_free(q, Omega e_1, u) = 0`` (Newton on the
+    CasADi residual).  In the rotating frame the perturbations obey
+    ``M dqdd + G dqd + K dq = 0`` with the gyroscopic ``G = -df/dqd`` (its skew part;
+    the symmetric part is damping and is dropped, as everywhere here: the
+    frequencies are undamped).  With ``G != 0`` the quadratic eigenproblem is solved
+    in first-order form, ``omega = Im(lambda)`` of the eigenvalues
+    ``lambda = +- i omega``.  In the vertical plane the spinning arm has no steady
+    relative equilibrium, so ``spin_rate`` needs ``gravity = 0``.
+
+    Rigid-body modes.  An eigenvalue ``omega^2`` with
+    ``|omega^2| <= zero_tol * max|omega^2|`` is numerically zero (the eigensolver's
+    rounding error is about ``eps * max|omega^2|``; the default ``zero_tol = 1e-12``
+    keeps a four-decade margin above it) and is dropped.  With free shafts and
+    gravity (or a spin) the shafts' rigid-body motions are not exactly free: the
+    horizontal arm's static sag puts its centre of mass a little below the joint
+    axis, so it swings as a very slow pendulum (about 0.04 Hz for the paper arm).
+    Such modes store almost no strain energy: a mode whose share of potential
+    energy in the beams and joint springs, ``phi^T K_el phi / omega^2``, is below
+    ``rigid_tol`` (default 1e-3) is classed as a rigid-body mode too; it is kept
+    apart in :attr:`ModalResult.rigid_frequencies` and not counted among the
+    natural frequencies (the elastic modes).  ``rigid_tol = 0`` keeps them all.  Eigenvalues below
+    ``-zero_tol * max|omega^2|`` mean the equilibrium is unstable (e.g. an arm
+    balanced upright with free motors); they are excluded from the frequencies, a
+    ``RuntimeWarning`` is issued and their growth rates are kept in
+    :attr:`ModalResult.unstable_rates`.
+
+    Kinetic-energy shares.  For a mode with modal velocity ``qd = phi`` the kinetic
+    energy is ``1/2 phi^H M phi``.  ``M`` splits exactly into the parts of the arm
+    because ``T`` is a sum over bodies, each a quadratic form in the body's own
+    velocities, whose Jacobians the model exposes::
+
+        motor   sum_i J_s,i a_i a_i^T + m_motor,i P_i^T P_i
+        hub     sum_i J_h,i b_i b_i^T + m_hub,i P_i^T P_i
+        payload m_L E^T E + J_L c c^T
+        link    M - (motor + hub + payload)
+
+    with ``b_i = d beta_i/dq`` (hub angle), ``a_i = b_i - e_psi_i`` (shaft angle
+    ``alpha_i = beta_i - psi_i``), ``P_i = d O_i/dq`` (joint axis ``i >= 2``, where
+    the lumped motor and hub masses sit), ``E = d(end effector)/dq`` and ``c =
+    b_N + e_s`` (the payload turns with the last tip slope ``s``).  The link
+    share is the remainder, which is the beams' kinetic energy (their integral is
+    the only other term of ``T``).
     """
     _v.instance("model", model, FlexibleManipulator, what="a FlexibleManipulator")
     lock_motors = _v.boolean("lock_motors", lock_motors)

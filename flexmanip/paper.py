@@ -1,41 +1,22 @@
 """The simulation study of Nahvi & Ahmadi, reproduced.
 
-The paper (seed: ``nahvi-ahmadi-flexible-robot-arms.txt``) applies "torque
-profiles in the form of sine functions with different amplitudes" to the
-Table 1 arm (two elements per link) and shows, without and with the payload:
-the applied torques, the angular positions and velocities of both links, the
-tip deflections of both links, the torsional deflection and velocity of
-joint 1 and the deformed configuration.  It gives neither the profiles nor
-the plane of motion.  This module fixes them (stated here, in the notebook
-``notebooks/01_paper_reproduction.ipynb`` and in the ``findings.md`` file the
-study writes):
+The paper applies "torque profiles in the form of sine functions with
+different amplitudes" to the Table 1 arm (two elements per link), without and
+with the payload, but gives neither the profiles nor the plane of motion.
+This module fixes them (stated again in ``findings.md``, which the study
+writes, and in ``notebooks/01_paper_reproduction.ipynb``):
 
-* torques ``tau_i(t) = A_i sin(2 pi f t)``, ``f = 1 Hz``, from rest;
-* case ``equal``:   ``A_1 = A_2 = 0.5 N m``;
-* case ``ratio2``:  ``A_1 = 1.0 N m, A_2 = 0.5 N m`` (``tau_1 = 2 tau_2``);
-* case ``payload``: ``ratio2`` with the paper's payload (0.5 kg,
-  1.6e-3 kg m^2) and both amplitudes doubled, "to compensate the added
-  payload inertia": the arm's inertia about joint 1 grows by 1.97x;
-* case ``ratio2_rigid_joints``: ``ratio2`` with rigid joints, the reference
-  against which the effect of joint flexibility is measured;
-* duration 2 s (two torque periods) by default.
+* torques ``tau_i(t) = A_i sin(2 pi f t)``, ``f = 1 Hz``, from rest, 2 s;
+* ``equal``: ``A_1 = A_2 = 0.5 N m``; ``ratio2``: ``A_1 = 1, A_2 = 0.5 N m``;
+* ``payload``: ``ratio2`` with the paper's payload and both amplitudes
+  doubled (the arm's inertia about joint 1 grows by 1.97x);
+* ``ratio2_rigid_joints``: ``ratio2`` with rigid joints, the reference for
+  the effect of joint flexibility;
+* the arm hanging in a vertical plane (see :func:`case_params` for why).
 
-Plane of motion.  The paper's potential contains gravity (eqs. 10, 21, with
-``theta`` from the horizontal), so its runs are in a vertical plane, and it
-says the links "vibrate around [their] initial releasing condition".  Under
-sine torques that only happens about a stable equilibrium: released from the
-horizontal the arm falls (about 8 N m would be needed at joint 1 to hold
-it), and in a horizontal plane a sine torque from rest makes the angles
-drift (mean rate ``A/(J 2 pi f)``).  The default ``configuration`` is
-therefore ``"hanging"``: vertical plane, gravity on, released at rest from
-the hanging equilibrium ``theta = (-90 deg, 0)``.  ``"horizontal-plane"``
-(gravity off, ``theta = 0``) and ``"horizontal-release"`` (gravity on,
-released from the static equilibrium at ``theta = 0``) are available for
-comparison.
-
-The paper's findings are checked by :func:`check_findings` from the
-simulations; each check says what was measured and whether the finding
-holds.
+:func:`check_findings` checks the paper's findings on the simulations and
+says what was measured; :func:`run_paper` runs the cases in worker processes
+and writes every figure of a case from one drawing.
 """
 
 from __future__ import annotations
@@ -182,6 +163,21 @@ def case_params(case: PaperCase, configuration: str = "hanging", n_elements: int
     n_elements : int
         Elements per link (the paper: 2; 0 gives rigid links, for quick
         studies of the gross motion).
+
+    Notes
+    -----
+    The paper's potential contains gravity (eqs. 10, 21, with
+    ``theta`` from the horizontal), so its runs are in a vertical plane, and it
+    says the links "vibrate around [their] initial releasing condition".  Under
+    sine torques that only happens about a stable equilibrium: released from the
+    horizontal the arm falls (about 8 N m would be needed at joint 1 to hold
+    it), and in a horizontal plane a sine torque from rest makes the angles
+    drift (mean rate ``A/(J 2 pi f)``).  The default ``configuration`` is
+    therefore ``"hanging"``: vertical plane, gravity on, released at rest from
+    the hanging equilibrium ``theta = (-90 deg, 0)``.  ``"horizontal-plane"``
+    (gravity off, ``theta = 0``) and ``"horizontal-release"`` (gravity on,
+    released from the static equilibrium at ``theta = 0``) are available for
+    comparison.
     """
     _v.instance("case", case, PaperCase)
     gravity, _ = _configuration(configuration)
