@@ -165,9 +165,11 @@ def check_move(model: fm.FlexibleManipulator, measure: RestMeasure, x0: np.ndarr
     start = time.perf_counter()
     tt = np.linspace(0.0, float(duration), int(samples))
     if nodes is not None:
-        tt, where = np.unique(np.concatenate([tt, np.clip(np.asarray(nodes, float), 0.0, float(duration))]),
-                              return_inverse=True)
-        where = where[int(samples):]
+        node_t = np.clip(np.asarray(nodes, float).ravel(), 0.0, float(duration))
+        # a grid point within round-off of a node is that node (no two output times closer than 1e-9 T)
+        gap = np.abs(tt[:, None] - node_t[None, :]).min(axis=1) if node_t.size else np.full(tt.size, np.inf)
+        tt = np.unique(np.concatenate([tt[gap > 1e-9 * max(float(duration), 1.0)], node_t]))
+        where = np.clip(np.searchsorted(tt, node_t), 0, tt.size - 1)
     u_end = np.asarray(profile(float(duration)), float).reshape(-1)
 
     def residual_of(sim: Any) -> float:
