@@ -1,4 +1,4 @@
-"""Benchmark: build + compile time of the paper arm, first time and from the cache (issue 6).
+"""Benchmark: build + compile time of the paper arm, first time and from the cache.
 
 Runs two fresh Python processes one after the other with an empty, private
 cache directory (``FLEXMANIP_CACHE_DIR``): the first builds the CasADi model

@@ -509,7 +509,8 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
                                   torque_limit=limits, torque_rate_limit=rate,
                                   optimizer_model=_optimizer_model(kind, model, params, start, goal),
                                   degree=args.degree)
-            say(f"solving: collocation on the {kind} optimiser model ({args.solver}), then the full-model "
+            solver_name = args.solver or "the method's default solver"
+            say(f"solving: collocation on the {kind} optimiser model ({solver_name}), then the full-model "
                 f"check{'' if args.no_correct else ' and corrections'}")
             correction = ocp.FullModelCorrection(rest_tolerance=args.rest_tolerance,
                                                  **({"max_rounds": 0} if args.no_correct else {}))
@@ -675,9 +676,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="collocation: ocp.Collocation, multiple shooting on the optimiser model; smooth: "
                         "ocp.SmoothTrajectory, a torque-limited smooth trajectory of the rigid arm, refined on "
                         "the full model (--optimizer-model, --intervals, --degree and --solver unused)")
-    p.add_argument("--solver", default="ipopt", choices=("ipopt", "fatrop"),
+    p.add_argument("--solver", default=None, choices=("ipopt", "fatrop"),
                    help="NLP solver of --method collocation: ipopt (sparse interior point, MUMPS) or fatrop "
-                        "(structure-exploiting interior point)")
+                        "(structure-exploiting interior point); default: the method's choice (fatrop on large "
+                        "fixed-time problems with compiled stage functions, else ipopt)")
     p.add_argument("--optimizer-model", default=None, action=_Store,
                    choices=("default", "rigid", "modal", "no-stiffening", "full"),
                    help="model the optimiser integrates: default, the floating-frame reduction on the lowest "

@@ -1,44 +1,21 @@
 """Closed-loop simulation: feedback laws of measured outputs in the simulator.
 
-:func:`simulate_closed_loop` is the sibling of :func:`flexmanip.simulate` for
-an arm under feedback: the torque is
+:func:`simulate_closed_loop` is the sibling of :func:`flexmanip.simulate` for an
+arm under feedback, ``u(t) = sat(u_ff(t) + k(y, t))``: a feed-forward profile,
+a law ``k`` of the measured outputs ``y`` (:data:`OUTPUTS`; shaft angles and
+rates by default) and an optional saturation ``|u_i| <= torque_limit_i``.
 
-    ``u(t) = sat(u_ff(t) + k(y, t))``
-
-with a feed-forward torque profile ``u_ff``, a feedback law ``k`` of the
-measured outputs ``y`` (:data:`OUTPUTS`, chosen with ``outputs=``; the shaft
-angles and rates by default) and an optional saturation ``|u_i| <=
-torque_limit_i``.
-
-Why it is built this way
-------------------------
-* A law written as a :class:`casadi.Function` ``k(y, t)`` is put *inside* the
-  CVODES problem: the right-hand side is the simulator's compiled
-  ``ode_sim(x, u)`` (:func:`flexmanip.codegen.simulation_ode`) with ``u`` the
-  CasADi expression of the state, so the feedback is continuous in time and
-  one C call integrates the whole grid.  CVODES's Newton Jacobian is the
-  chain rule through the law (the law's gains enter it exactly; the arm's
-  part is the simulator's frozen-stiffness approximation).  A law with its
-  own states ``z`` (``(y, t, z) -> (u, z_dot)``: an integrator, a filter,
-  a reference clock) appends them to the arm's state in the same CVODES
-  problem.
-* A Python callable cannot be put in the compiled integrator, so it runs at a
-  controller rate (``rate`` in Hz) with a zero-order hold: one integrator over
-  one interval is built, with the interval's time origin, its length and the
-  held torque as *parameters*, and called interval after interval (the time
-  is scaled to ``[0, 1]``, so the same integrator serves controller periods
-  and the output times between them; it is never rebuilt).  A CasADi law
-  with ``rate=`` runs the same way (evaluated at the samples), which is what
-  a digital controller does.
-* Measurement noise is Gaussian, per output, drawn from
-  ``numpy.random.default_rng(seed)`` once per controller sample (with
-  ``rate``), or, for a continuous CasADi law, once per output interval of
-  ``t`` (held over it; the law stays continuous in the state).
-
-The feed-forward is applied as the continuous function of time it is (the
-profile's ``casadi_expr``), also under sample-and-hold: only the feedback is
-sampled.  Only CVODES is offered (the feedback makes the explicit ODE the
-natural form).
+Why it is built this way: a law written as a :class:`casadi.Function`
+``k(y, t)`` (or ``(y, t, z) -> (u, z_dot)`` with its own states) is put inside
+the CVODES problem, so the feedback is continuous in time, its gains enter the
+Newton Jacobian exactly, and one C call integrates the whole grid.  A Python
+callable cannot be compiled in, so it runs at a controller ``rate`` [Hz] with
+a zero-order hold, through one integrator whose interval origin, length and
+held torque are parameters (never rebuilt); a CasADi law with ``rate=`` runs
+the same way, as a digital controller does.  Measurement noise is Gaussian per
+output, drawn once per sample.  The feed-forward stays the continuous function
+of time it is; only the feedback is sampled.  CVODES is the integrator here
+(the feedback makes the explicit ODE the natural form); ``accuracy`` sets it.
 """
 
 from __future__ import annotations

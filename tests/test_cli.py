@@ -214,7 +214,7 @@ def test_formula_count_and_type():
 def test_simulate_writes_what_the_api_computes(tiny_arm, tiny_toml, tmp_path, capsys):
     out = tmp_path / "run"
     rc = cli.main(["simulate", "--params", tiny_toml, "--torque", "0.5*sin(10*pi*t)", "--theta", "30deg",
-                   "--duration", "0.2", "--samples-per-second", "500", "--out", str(out)])
+                   "--duration", "0.2", "--samples-per-second", "500", "--accuracy", "1e-8", "--out", str(out)])
     assert rc == 0
     text = capsys.readouterr().out
     lines = text.splitlines()
@@ -223,7 +223,7 @@ def test_simulate_writes_what_the_api_computes(tiny_arm, tiny_toml, tmp_path, ca
     assert "wrote result.csv, result.npz, overview.png" in lines[-1]
     res = fm.SimulationResult.load(out / "result.npz")
     t = np.linspace(0.0, 0.2, 101)
-    ref = fm.simulate(tiny_arm, t, fm.Sine([0.5], 5.0), x0=fm.rest_state(tiny_arm, [math.pi / 6]))
+    ref = fm.simulate(tiny_arm, t, fm.Sine([0.5], 5.0), x0=fm.rest_state(tiny_arm, [math.pi / 6]), accuracy=1e-8)
     np.testing.assert_array_equal(res.t, t)
     scale = np.abs(ref.x).max(axis=0) + 1e-12
     assert np.max(np.abs(res.x - ref.x) / scale) < 1e-5

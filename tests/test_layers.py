@@ -51,8 +51,9 @@ def _imports(module: str, path: pathlib.Path, known: set[str]) -> set[str]:
                 prefix = ".".join(base + ([node.module] if node.module else []))
             else:
                 prefix = node.module or ""
-            # `from pkg import name`: name may be a submodule or an attribute of pkg
-            targets = [f"{prefix}.{alias.name}" for alias in node.names] + [prefix]
+            # `from pkg import name`: name is a submodule (an import of that module) or an attribute of pkg
+            subs = [f"{prefix}.{alias.name}" for alias in node.names]
+            targets = subs + ([] if all(s in known for s in subs) else [prefix])
         for target in targets:
             hit = _resolve(target, known)
             if hit is not None and hit != module:

@@ -28,7 +28,7 @@ import scipy.linalg as sla
 
 import flexmanip as fm
 from flexmanip.model import lagrange_equations
-from flexmanip.structural import butcher
+from flexmanip.integrators.radau import butcher
 
 from . import paths as _paths
 
