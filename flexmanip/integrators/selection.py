@@ -156,19 +156,20 @@ def radau_blocker(model: FlexibleManipulator) -> "str | None":
     A failed compilation is remembered on the model, so that it is tried once.
     """
     from ..codegen import find_compiler
-    from . import radau
 
     if find_compiler() is None:
         return "no C compiler was found"
     if not getattr(model, "_compile_enabled", True):
         return SWITCHED_OFF
-    failed = model.cache.get("integrators.radau_failed", lambda: _try_compile(model, radau))
+    failed = model.cache.get("integrators.radau_failed", lambda: _try_compile(model))
     return failed or None
 
 
-def _try_compile(model: FlexibleManipulator, radau: Any) -> str:
+def _try_compile(model: FlexibleManipulator) -> str:
+    from .radau import library
+
     try:
-        radau.library(model)
+        library(model)
     except RuntimeError as exc:
         return f"its compilation failed ({str(exc).splitlines()[0]})"
     return ""
