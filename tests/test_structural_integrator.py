@@ -232,9 +232,10 @@ def test_cvodes_integrators_are_reused_across_calls(model, x0):
 def test_tolerances_per_accuracy_level():
     assert structural.tolerances(1e-3) == pytest.approx({"rtol": 3e-6, "atol": 3e-8})
     assert structural.tolerances(5e-3)["rtol"] == 3e-6                # rounded down to the 1e-3 level
-    for bad in (0.1, 1e-7, "1e-3", True):
-        with pytest.raises(ValueError, match="accuracy"):
+    for bad, exc in ((0.1, ValueError), (1e-7, ValueError), ("1e-3", TypeError), (True, TypeError)):
+        with pytest.raises(exc, match="accuracy"):
             structural.tolerances(bad)
+    assert structural.tolerances(np.array(1e-3)) == structural.tolerances(1e-3)     # a 0-d array is a number
 
 
 def test_piecewise_cubic_torque_is_exact(model, x0):
