@@ -226,25 +226,25 @@ ENTRY_POINTS = {
     "flexmanip.simulate.simulate": (
         lambda **k: fm.simulate(**{"model": M1, "t": T, **k}), {},
         {"model": "object", "t": "times", "x0": "values:8?", "integrator": "choice",
-         "rtol": "real>0", "atol": "real>0", "max_step": "real>0i?", "max_num_steps": "count",
-         "hold": "choice", "max_state": "real>0i", "max_deflection": "real>0i", "chunks": "count?",
+         "rtol": "real>0?", "atol": "real>0?", "max_step": "real>0i?", "max_num_steps": "count",
+         "accuracy": "real>0b?", "hold": "choice", "max_state": "real>0i", "max_deflection": "real>0i", "chunks": "count?",
          "progress": "callable?"}),
     "flexmanip.simulate.simulate[radau]": (
         lambda **k: fm.simulate(**{"model": M1, "t": T, "integrator": "radau", **k}), {},
-        {"t": "times", "max_num_steps": "count", "rtol": "real>0", "max_step": "real>0i?"}),
+        {"t": "times", "max_num_steps": "count", "rtol": "real>0?", "max_step": "real>0i?"}),
     "flexmanip.closed_loop.simulate_closed_loop": (
         _cl, {"controller": LAW, "rate": 1000.0},
         {"model": "object", "t": "times", "controller": "object?", "x0": "values:8?",
          "outputs": "choice", "rate": "real>0b?", "noise": "per_joint_b:2?", "seed": "seed",
-         "torque_limit": "per_joint:1?", "rtol": "real>0", "atol": "real>0", "max_step": "real>0i?",
+         "torque_limit": "per_joint:1?", "rtol": "real>0?", "atol": "real>0?", "max_step": "real>0i?",
          "max_num_steps": "count", "max_state": "real>0i", "max_deflection": "real>0i",
-         "controller_x0": "values:1?"}),
+         "controller_x0": "values:1?", "accuracy": "real>0b?"}),
     "ocp.servo.servo": (
         lambda **k: ocp.servo(**{"model": M1, "move": MOVE, "kp": 1.0, "kd": 0.1, "start": [0.0], "goal": [0.1],
                                  **k}), {},
         {"model": "object", "move": "move", "kp": "per_joint_b:1", "kd": "per_joint_b:1", "start": "angles:1",
          "goal": "angles:1", "duration": "real>0b?", "torque_limit": "per_joint:1?", "retime": "real>0b?",
-         "samples_per_second": "count:50", "rtol": "real>0", "atol": "real>0"}),
+         "samples_per_second": "count:50", "rtol": "real>0?", "atol": "real>0?"}),
     "ocp.servo.servo_gains": (
         lambda **k: ocp.servo_gains(**{"model": M1, "bandwidth_hz": 2.0, **k}), {},
         {"model": "object", "bandwidth_hz": "real>0b", "damping": "real>0b", "at": "angles:1?"}),
@@ -253,7 +253,7 @@ ENTRY_POINTS = {
         {"plant": "object", "t": "times?", "settle": "real>=0b", "x0": "values:8?"}),
     "ocp.servo.Servo.residual": (
         lambda **k: SERVO.residual(**{"plant": M1, **k}), {},
-        {"plant": "object", "settle": "real>0b", "rtol": "real>0", "atol": "real>0",
+        {"plant": "object", "settle": "real>0b", "rtol": "real>0?", "atol": "real>0?",
          "samples_per_second": "count:10"}),
     "ocp.mpc.MPC": (
         lambda **k: ocp.MPC(**{"model": M1, "move": MOVE, "start": [0.0], "goal": [0.1], "torque_limit": 100.0,
@@ -335,7 +335,8 @@ ENTRY_POINTS = {
     "ocp.evaluation.residual_vibration": (
         lambda **k: ocp.residual_vibration(**{"model": M1, "profile": MOVE, "duration": 0.05, "settle": 0.01, **k}),
         {}, {"model": "object", "duration": "real>0b", "settle": "real>0b", "goal": "angles:1?", "x0": "values:8?",
-             "rtol": "real>0", "atol": "real>0", "samples_per_second": "count:10"}),
+             "accuracy": "real>0b?", "integrator": "choice",
+             "rtol": "real>0?", "atol": "real>0?", "samples_per_second": "count:10"}),
     "ocp.baselines.shaped_move": (
         lambda **k: ocp.shaped_move(**{"model": M1, "start": [0.0], "goal": [0.1], "duration": 0.05, **k}), {},
         {"model": "object", "start": "angles:1", "goal": "angles:1", "duration": "real>0b", "shaper": "choice",
@@ -353,7 +354,7 @@ ENTRY_POINTS = {
         {"plant": "object", "t": "times?", "settle": "real>=0b", "x0": "values:6?"}),
     "ocp.mpc.MPC.residual": (
         lambda **k: _mpc().residual(**{"plant": M1, "settle": 0.01, **k}), {},
-        {"plant": "object", "settle": "real>0b", "rtol": "real>0", "atol": "real>0",
+        {"plant": "object", "settle": "real>0b", "rtol": "real>0?", "atol": "real>0?",
          "samples_per_second": "count:10"}),
     "flexmanip.sweep.sweep": (
         lambda **k: fm.sweep(**{"base": P1, "grid": {"gravity": [0.0]}, "t": T, "n_workers": 1, "compile": False,
