@@ -264,7 +264,8 @@ def simulate_move(model: fm.FlexibleManipulator, t: np.ndarray, profile: Any, x0
         sim = run(rtol=rtol, atol=atol)
         sim.metadata["judge_passes"] = 1
         return sim
-    wanted = JUDGE_ACCURACY if accuracy is None else _v.real("accuracy", accuracy, low=0.0, low_inclusive=False, high=1.0)
+    wanted = (JUDGE_ACCURACY if accuracy is None
+              else _v.real("accuracy", accuracy, low=0.0, low_inclusive=False, high=1.0))
     sim = run(accuracy=FIRST_PASS_ACCURACY)
     passes = 1
     if sim.success:
