@@ -50,12 +50,15 @@ def main(argv: list[str] | None = None) -> None:
 
     per_file: dict[str, list[float]] = collections.defaultdict(lambda: [0, 0.0])
     outcomes = collections.Counter()
+    failed = []
     for case in suite.iter("testcase"):
         name = case.get("file") or case.get("classname", "?").replace(".", "/") + ".py"
         per_file[name][0] += 1
         per_file[name][1] += float(case.get("time") or 0.0)
         kind = next((child.tag for child in case if child.tag in ("failure", "error", "skipped")), "passed")
         outcomes[kind] += 1
+        if kind in ("failure", "error"):
+            failed.append(f"{name}::{case.get('name')}")
     n_tests = sum(outcomes.values())
     summed = sum(t for _, t in per_file.values())
 
@@ -63,6 +66,8 @@ def main(argv: list[str] | None = None) -> None:
     print(f"{label}: {n_tests} tests in {wall:.0f} s wall ({summed:.0f} s summed over workers), "
           f"exit {run.returncode}, load {load_before:.1f} -> {load_after:.1f}")
     print(", ".join(f"{k} {v}" for k, v in sorted(outcomes.items())))
+    for name in failed:
+        print(f"  failed: {name}")
     rows = [{"what": f"{label}: the whole run", "tests": n_tests, "seconds": wall,
              "share_of_summed": 1.0, "load_before": load_before, "load_after": load_after}]
     for name, (count, seconds) in sorted(per_file.items(), key=lambda kv: -kv[1][1])[: args.top]:
