@@ -765,8 +765,13 @@ def plot_payload_effect(without: Any, with_payload: Any, fig: Any = None) -> Any
         ax.set_ylabel(f"link {i + 1}: $w_{{tip}}/\\max|\\tau_1|$ [mm/(N m)]")
         ax.grid(True, alpha=0.3)
         ax.tick_params(labelbottom=True)
-    axs[0].legend(fontsize="small", loc="best")           # the same two runs in every panel: one legend
-    axs[0].set_title("Effect of the payload: tip deflections per unit torque amplitude", y=1.0)
+    from matplotlib.layout_engine import ConstrainedLayoutEngine
+
+    fig.suptitle("Effect of the payload: tip deflections per unit torque amplitude")
+    if isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine):   # one legend for every panel, below them
+        fig.legend(*axs[0].get_legend_handles_labels(), loc="outside lower center", ncols=2, fontsize="small")
+    else:
+        axs[0].legend(fontsize="small", loc="best")
     axs[-1].set_xlabel("time t [s]")
     return fig
 
@@ -813,10 +818,10 @@ def write_findings_figures(out: Path, study_results: Mapping[str, Any]) -> list[
     out = Path(out)
     if "ratio2" in study_results and "ratio2_rigid_joints" in study_results:
         fig = plot_joint_flexibility(study_results["ratio2"], study_results["ratio2_rigid_joints"])
-        files.append(pl.save_figure(fig, out / "findings_joint_flexibility.png"))
+        files += pl.save_panels(fig, out / "findings_joint_flexibility.png")      # one draw
     if "ratio2" in study_results and "payload" in study_results:
         fig = plot_payload_effect(study_results["ratio2"], study_results["payload"])
-        files.append(pl.save_figure(fig, out / "findings_payload.png"))
+        files += pl.save_panels(fig, out / "findings_payload.png")
     return files
 
 
