@@ -1,4 +1,4 @@
-"""Benchmark: cost of one evaluation of the right-hand side and its Jacobian (issue 6).
+"""Benchmark: cost of one evaluation of the right-hand side and its Jacobian.
 
 Paper arm with payload (2 elements per link).  Each function is evaluated on a
 batch of random states through ``Function.map`` (one call from Python, so the
@@ -7,7 +7,7 @@ printed next to CasADi's instruction count.
 
 Variants:
 * ``ode (ca.solve)``: M qdd = f solved by ``casadi.solve`` on the symbolic M
-  (the model before issue 6: a symbolic QR expanded into the graph);
+  (the earlier model: a symbolic QR expanded into the graph);
 * ``ode (LDL^T)``: the current ``model.ode`` (common subexpressions of M and f
   shared, unpivoted LDL^T written out in SX);
 * ``d ode/dx exact``: CasADi's Jacobian of ``model.ode`` (what CVODES used before);

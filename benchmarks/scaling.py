@@ -1,4 +1,4 @@
-"""Benchmark: how cost grows with the mesh, 1..16 elements per link (issue 6).
+"""Benchmark: how cost grows with the mesh, 1..16 elements per link.
 
 For each number of elements per link of the paper arm (payload, gravity, the
 sim_paper.py problem): model build time, ``ode`` instructions, time per RHS

@@ -107,7 +107,19 @@ class Collocation(Method):
         return nlp
 
     def default_solver(self, problem: Any, compile: "bool | str" = "auto") -> _Solver:
-        """The solver ``problem.solve()`` uses when given none (:meth:`CollocationNLP.default_solver`)."""
+        """The solver ``problem.solve()`` uses when given none (:meth:`CollocationNLP.default_solver`).
+
+        Parameters
+        ----------
+        problem : ocp.RestToRest
+            The problem to be solved.
+        compile : {"auto", True, False}
+            Whether the stage functions would run compiled (as in ``RestToRest.solve``).
+
+        Returns
+        -------
+        ocp.Ipopt or ocp.Fatrop
+        """
         return self.transcribe(problem).default_solver(compile)
 
     def solve(self, problem: Any, solver: _Solver, correction: FullModelCorrection, *,

@@ -311,6 +311,9 @@ class RestToRest:
             (:attr:`ocp.collocation.CollocationNLP.COMPILE_FROM`); False never.  Without a C compiler (or
             with ``FLEXMANIP_NO_COMPILE=1``) CasADi's VM is used; the iterates
             are the same either way.
+        **removed
+            Keywords ``solve`` no longer takes (see Raises): refused with a
+            ``TypeError`` that spells out the call to use.
 
         Returns
         -------

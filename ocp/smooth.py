@@ -400,7 +400,19 @@ class SmoothTrajectory(Method):
         _v.integer("refine_iterations", self.refine_iterations, low=1)
 
     def default_solver(self, problem: Any, compile: "bool | str" = "auto") -> _Solver:
-        """IPOPT: the smooth design's NLP has no shooting stages for fatrop."""
+        """IPOPT: the smooth design's NLP has no shooting stages for fatrop.
+
+        Parameters
+        ----------
+        problem : ocp.RestToRest
+            The problem to be solved (unused: the choice is always IPOPT).
+        compile : {"auto", True, False}
+            Unused (the smooth design's NLP is small).
+
+        Returns
+        -------
+        ocp.Ipopt
+        """
         return Ipopt()
 
     def solve(self, problem: Any, solver: _Solver, correction: FullModelCorrection, *,

@@ -35,9 +35,12 @@ def _public_kwargs_callables():
                 if name.startswith("_") or getattr(obj, "__module__", None) != mod.__name__:
                     continue
                 members = [(name, obj)]
+                if inspect.isclass(obj) and getattr(obj, "_is_protocol", False):
+                    # a typing.Protocol (ocp.Controller, ocp.Method) is an interface: its methods are stubs and
+                    # its __init__ typing's (*args, **kwargs); the classes that implement it are walked instead
+                    continue
                 if inspect.isclass(obj):
-                    # a typing.Protocol cannot be instantiated: its __init__ is typing's (*args, **kwargs) stub
-                    protocol = getattr(obj, "_is_protocol", False)
+                    protocol = False
                     members = [(f"{name}.{k}", getattr(v, "__func__", v)) for k, v in vars(obj).items()
                                if (not k.startswith("_") or (k == "__init__" and not protocol))
                                and (inspect.isfunction(getattr(v, "__func__", v)))]
@@ -94,6 +97,9 @@ KWARG_TESTS = {
         **{BOGUS: 1}),
     "ocp.robust.robust_rest_to_rest": lambda m: ocp.robust_rest_to_rest(
         m, [0.0], [1.0], 1.0, payload_masses=[0.0], **{BOGUS: 1}),
+    "ocp.problem.RestToRest.solve": lambda m: ocp.RestToRest(m, [0.0], [0.1], 0.2, intervals=4, degree=2).solve(
+        **{BOGUS: 1}),
+    "ocp.methods.default_method": lambda m: ocp.methods.default_method(**{BOGUS: 1}),
     "flexmanip.codegen.try_compile": lambda m: _no_warnings(lambda: fm.codegen.try_compile(m, **{BOGUS: 1})),
 }
 

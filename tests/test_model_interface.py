@@ -1,5 +1,5 @@
 """The model interface (``flexmanip.ManipulatorModel``), its derived-function cache, and results
-that remember which kind of model made them (issue 15, item 3)."""
+that remember which kind of model made them."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Every input shaper meets its defining property on its residual-vibration curve (issue 15).
+"""Every input shaper meets its defining property on its residual-vibration curve.
 
 Residual vibration (Singer & Seering 1990) of a mode (w, zeta) after impulses A_i at t_i:
 

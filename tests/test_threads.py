@@ -1,4 +1,4 @@
-"""Simulations in threads keep their own SUNDIALS messages (issue 15: stderr capture was process-wide).
+"""Simulations in threads keep their own SUNDIALS messages (the stderr capture is per thread, not process-wide).
 
 A failing run's message dates the failure from what SUNDIALS printed; with
 several simulations running at once in threads (a Dask worker with
