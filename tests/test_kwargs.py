@@ -95,6 +95,11 @@ KWARG_TESTS = {
     "ocp.robust.robust_rest_to_rest": lambda m: ocp.robust_rest_to_rest(
         m, [0.0], [1.0], 1.0, payload_masses=[0.0], **{BOGUS: 1}),
     "flexmanip.codegen.try_compile": lambda m: _no_warnings(lambda: fm.codegen.try_compile(m, **{BOGUS: 1})),
+    "ocp.controller.Controller.simulate": lambda m: _servo(m).simulate(m, T, **{BOGUS: 1}),
+    "ocp.controller.Controller.residual": lambda m: _servo(m).residual(m, 0.01, **{BOGUS: 1}),
+    "ocp.methods.default_method": lambda m: ocp.methods.default_method(**{BOGUS: 1}),
+    "ocp.problem.RestToRest.solve": lambda m: ocp.RestToRest(m, [0.0], [0.1], 0.2, intervals=4, degree=2).solve(
+        **{BOGUS: 1}),
 }
 
 # public functions whose unknown-keyword check is known to be missing (strict xfail): none
