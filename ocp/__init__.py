@@ -50,9 +50,9 @@ from .estimator import EstimatorSettings, PlanKalmanFilter
 
 __all__ += ["EstimatorSettings", "PlanKalmanFilter"]
 
-from .controller import Controller  # the closed-loop interface servo and MPC implement
+from .controller import ClosedLoopResidual, Controller  # the closed-loop interface servo and MPC implement
 
-__all__ += ["Controller"]
+__all__ += ["Controller", "ClosedLoopResidual"]
 
 from .identification import IdentificationResult, identify  # parameter identification
 from .identification.experiment import FisherInformation, fisher_information, multisine
