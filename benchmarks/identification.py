@@ -6,8 +6,8 @@ Reports each estimate's error in standard errors (z), its relative standard erro
 as a ratio to one flexmanip.simulate of the same record (the yardstick measured in the same run).
 
 Case "discretisation": the record simulated with 8 elements per link (a different discretisation of
-the same arm, standing in for an independent simulator) and identified with the 4-element model:
-EI and payload mass errors in %.
+the same arm, standing in for an independent simulator) and identified with the 4-element model
+(``--data-elements``, ``--model-elements``): EI and payload mass errors in %.
 
     python benchmarks/identification.py            # both cases
     python benchmarks/identification.py --quick    # 0.3 s records
@@ -56,6 +56,8 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--case", choices=["paper", "discretisation", "both"], default="both")
+    ap.add_argument("--data-elements", type=int, default=8)
+    ap.add_argument("--model-elements", type=int, default=4)
     args = ap.parse_args()
     duration = 0.3 if args.quick else 1.0
     print(machine())
@@ -64,7 +66,7 @@ def main() -> None:
     if args.case in ("paper", "both"):
         rows += paper_case(duration)
     if args.case in ("discretisation", "both"):
-        rows += discretisation_case(duration)
+        rows += discretisation_case(duration, args.data_elements, args.model_elements)
     if not args.quick:
         print(write_results("identification", rows, note=f"python benchmarks/identification.py --case {args.case}\n"
                             "z: estimate error in standard errors; rel_se: standard error / truth"))
@@ -88,19 +90,21 @@ def paper_case(duration: float) -> list:
     return rows
 
 
-def discretisation_case(duration: float) -> list:
+def discretisation_case(duration: float, data_elements: int, model_elements: int) -> list:
     rows = []
-    p8, d8, t_sim8 = record(8, duration, seed=2)
-    p4 = p8.with_links(n_elements=4)
+    p8, d8, t_sim8 = record(data_elements, duration, seed=2)
+    p4 = p8.with_links(n_elements=model_elements)
     truth = {e: P.get_value(p4, e) for e in EST}
     start = P.with_values(p4, {e: 1.5 * v for e, v in truth.items()})
     r = ocp.identify(start, d8, EST, noise=NOISE)
     wall = r.statistics["wall_time"]
-    print(f"discretisation (8-element data, 4-element model): {r.message}; {wall:.1f} s")
+    print(f"discretisation ({data_elements}-element data, {model_elements}-element model): {r.message}; "
+          f"{wall:.1f} s, sigma2 {r.statistics['sigma2']:.3g}")
     for e in EST:
         err = r.estimates[e] / truth[e] - 1
         print(f"  {e:<18} error {err:+.3%}, SE {r.standard_errors[e] / truth[e]:.3%}")
-        rows.append({"case": "discretisation", "duration_s": duration, "parameter": e,
+        rows.append({"case": f"discretisation {data_elements}->{model_elements}", "duration_s": duration,
+                     "parameter": e,
                      "rel_se": r.standard_errors[e] / truth[e], "rel_error": err, "wall_s": wall,
                      "ratio_to_simulate": wall / t_sim8, "iterations": r.statistics["iterations"]})
     return rows
