@@ -1,44 +1,21 @@
 """Closed-loop simulation: feedback laws of measured outputs in the simulator.
 
-:func:`simulate_closed_loop` is the sibling of :func:`flexmanip.simulate` for
-an arm under feedback: the torque is
+:func:`simulate_closed_loop` is the sibling of :func:`flexmanip.simulate` for an
+arm under feedback, ``u(t) = sat(u_ff(t) + k(y, t))``: a feed-forward profile,
+a law ``k`` of the measured outputs ``y`` (:data:`OUTPUTS`; shaft angles and
+rates by default) and an optional saturation ``|u_i| <= torque_limit_i``.
 
-    ``u(t) = sat(u_ff(t) + k(y, t))``
-
-with a feed-forward torque profile ``u_ff``, a feedback law ``k`` of the
-measured outputs ``y`` (:data:`OUTPUTS`, chosen with ``outputs=``; the shaft
-angles and rates by default) and an optional saturation ``|u_i| <=
-torque_limit_i``.
-
-Why it is built this way
-------------------------
-* A law written as a :class:`casadi.Function` ``k(y, t)`` is put *inside* the
-  CVODES problem: the right-hand side is the simulator's compiled
-  ``ode_sim(x, u)`` (:func:`flexmanip.codegen.simulation_ode`) with ``u`` the
-  CasADi expression of the state, so the feedback is continuous in time and
-  one C call integrates the whole grid.  CVODES's Newton Jacobian is the
-  chain rule through the law (the law's gains enter it exactly; the arm's
-  part is the simulator's frozen-stiffness approximation).  A law with its
-  own states ``z`` (``(y, t, z) -> (u, z_dot)``: an integrator, a filter,
-  a reference clock) appends them to the arm's state in the same CVODES
-  problem.
-* A Python callable cannot be put in the compiled integrator, so it runs at a
-  controller rate (``rate`` in Hz) with a zero-order hold: one integrator over
-  one interval is built, with the interval's time origin, its length and the
-  held torque as *parameters*, and called interval after interval (the time
-  is scaled to ``[0, 1]``, so the same integrator serves controller periods
-  and the output times between them; it is never rebuilt).  A CasADi law
-  with ``rate=`` runs the same way (evaluated at the samples), which is what
-  a digital controller does.
-* Measurement noise is Gaussian, per output, drawn from
-  ``numpy.random.default_rng(seed)`` once per controller sample (with
-  ``rate``), or, for a continuous CasADi law, once per output interval of
-  ``t`` (held over it; the law stays continuous in the state).
-
-The feed-forward is applied as the continuous function of time it is (the
-profile's ``casadi_expr``), also under sample-and-hold: only the feedback is
-sampled.  Only CVODES is offered (the feedback makes the explicit ODE the
-natural form).
+Why it is built this way: a law written as a :class:`casadi.Function`
+``k(y, t)`` (or ``(y, t, z) -> (u, z_dot)`` with its own states) is put inside
+the CVODES problem, so the feedback is continuous in time, its gains enter the
+Newton Jacobian exactly, and one C call integrates the whole grid.  A Python
+callable cannot be compiled in, so it runs at a controller ``rate`` [Hz] with
+a zero-order hold, through one integrator whose interval origin, length and
+held torque are parameters (never rebuilt); a CasADi law with ``rate=`` runs
+the same way, as a digital controller does.  Measurement noise is Gaussian per
+output, drawn once per sample.  The feed-forward stays the continuous function
+of time it is; only the feedback is sampled.  CVODES is the integrator here
+(the feedback makes the explicit ODE the natural form); ``accuracy`` sets it.
 """
 
 from __future__ import annotations
@@ -55,8 +32,10 @@ from .model import FlexibleManipulator
 from .profiles import Motion, as_profile
 from . import _validate as _v
 from .results import SimulationResult
-from .simulate import (_bound_checker, _capture_stderr, _check_grid, _check_model, _check_numbers, _check_x0,
-                       _decode_error)
+from .integrators import selection
+from .integrators._common import bound_checker
+from .integrators.sundials import _decode_error, capture_stderr
+from .simulate import _check_grid, _check_model, _check_numbers, _check_x0
 
 __all__ = ["OUTPUTS", "measurement", "simulate_closed_loop"]
 
@@ -155,41 +134,24 @@ def measurement(model: FlexibleManipulator, outputs: Sequence[str] = ("theta", "
 # --------------------------------------------------------------------------
 # validation
 # --------------------------------------------------------------------------
+#: highest controller rate [Hz] accepted (a sample per microsecond)
+MAX_RATE = 1e6
+
+
 def _positive_or_none(name: str, value: Any, what: str) -> float | None:
+    """None, or a finite real number > 0 (the rate in Hz, bounded by :data:`MAX_RATE`)."""
     if value is None:
         return None
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise TypeError(f"{name} must be None or a number > 0 {what}, got {value!r}")
-    if not (math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be None or a finite number > 0 {what}, got {value!r}")
-    return float(value)
-
-
-def _refuse_bool(name: str, value: Any) -> None:
-    """``np.array(True, float)`` is 1.0: refuse booleans before converting."""
-    try:
-        flat = np.asarray(value, dtype=object).ravel()
-    except (TypeError, ValueError):
-        return
-    if any(isinstance(v, (bool, np.bool_)) for v in flat):
-        raise TypeError(f"{name} must be real numbers, not booleans, got {value!r}")
+    return _v.real(f"{name} {what}", value, low=0.0, low_inclusive=False, high=MAX_RATE)
 
 
 def _per_joint(name: str, value: Any, n: int, *, allow_zero: bool, allow_inf: bool) -> np.ndarray:
-    _refuse_bool(name, value)
-    try:
-        arr = np.array(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a number or {n} numbers, got {value!r}") from None
-    if arr.size == 1:
-        arr = np.repeat(arr, n)
-    if arr.shape != (n,):
-        raise ValueError(f"{name} must be a number or {n} numbers, got {arr.size}")
-    ok = (arr >= 0 if allow_zero else arr > 0) & (np.isfinite(arr) | (allow_inf & (arr == np.inf)))
-    if not np.all(ok):
-        rng = ">= 0" if allow_zero else "> 0"
-        raise ValueError(f"{name} must be {rng}{' (math.inf: none)' if allow_inf else ' and finite'}, got {value!r}")
-    return arr
+    return _v.per_joint(name, value, n, low_inclusive=allow_zero, allow_inf=allow_inf,
+                        what=f"one per value; {'math.inf: none' if allow_inf else 'finite'}")
+
+
+#: largest measurement-noise standard deviation accepted (in the output's unit)
+MAX_NOISE = 1e6
 
 
 def _noise_std(noise: Any, names: tuple[str, ...], sizes: list[int]) -> np.ndarray | None:
@@ -203,20 +165,12 @@ def _noise_std(noise: Any, names: tuple[str, ...], sizes: list[int]) -> np.ndarr
             if key not in names:
                 raise ValueError(f"noise: {key!r} is not a measured output; outputs = {names!r}")
             i = names.index(key)
-            std[offsets[i]:offsets[i + 1]] = _per_joint(f"noise[{key!r}]", v, sizes[i], allow_zero=True,
-                                                        allow_inf=False)
+            std[offsets[i]:offsets[i + 1]] = _v.per_joint(f"noise[{key!r}]", v, sizes[i], high=MAX_NOISE,
+                                                          what="standard deviations >= 0, one per value")
         return std
-    _refuse_bool("noise", noise)
-    try:
-        arr = np.array(noise, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise TypeError(f"noise must be None, a standard deviation, {ny} of them (one per output value), "
-                        f"or a dict {{output name: std}}, got {noise!r}") from None
-    if arr.size == 1:
-        arr = np.repeat(arr, ny)
-    if arr.shape != (ny,) or not np.all(np.isfinite(arr) & (arr >= 0)):
-        raise ValueError(f"noise must be finite standard deviations >= 0, one or {ny} (= len(y)), got {noise!r}")
-    return arr
+    return _v.per_joint("noise", noise, ny, high=MAX_NOISE,
+                        what=f"standard deviations >= 0, one per output value (len(y) = {ny}), "
+                             f"or a dict {{output name: std}}")
 
 
 def _check_controller(controller: Any, ny: int, nu: int) -> tuple[str, int]:
@@ -224,25 +178,21 @@ def _check_controller(controller: Any, ny: int, nu: int) -> tuple[str, int]:
     if controller is None:
         return "none", 0
     if isinstance(controller, ca.Function):
-        n_in = controller.n_in()
-        if n_in not in (1, 2, 3) or controller.n_out() < 1:
-            raise ValueError(f"controller: a casadi.Function must map (y) or (y, t) to u, or (y, t, z) to (u, z_dot), "
-                             f"got {n_in} inputs and {controller.n_out()} outputs")
-        if controller.numel_in(0) != ny:
-            raise ValueError(f"controller: its input y has {controller.numel_in(0)} entries, the outputs "
-                             f"give {ny} (N values per output name, nx for 'state')")
-        if n_in >= 2 and controller.numel_in(1) != 1:
-            raise ValueError(f"controller: its second input t must be a scalar, got {controller.numel_in(1)} entries")
-        if controller.numel_out(0) != nu:
-            raise ValueError(f"controller: its output u has {controller.numel_out(0)} entries, the model has nu = {nu}")
+        y_text = f"y ({ny} measured values: N per output name, nx for 'state')"
+        _v.casadi_function("controller", controller, inputs=[(ny,), (ny, 1), (ny, 1, None)],
+                           outputs=[nu], labels_in=(y_text, "t", "z"),
+                           labels_out=(f"u (the model has nu = {nu})", "z_dot"))
         nz = 0
-        if n_in == 3:
+        if controller.n_in() == 3:
             nz = controller.numel_in(2)
-            if controller.n_out() < 2 or controller.numel_out(1) != nz:
+            if controller.n_out() < 2:
                 raise ValueError(f"controller: a law with states (inputs (y, t, z), z of {nz} entries) must "
                                  f"have a second output z_dot of {nz} entries")
+            _v.casadi_function("controller", controller, outputs=[nu, nz],
+                               labels_out=(f"u (the model has nu = {nu})", f"z_dot (as z, {nz} entries)"))
         return "casadi", nz
     if callable(controller):
+        _v.callable_("controller", controller, signature="k(y, t) -> (nu,)")
         return "python", 0
     raise TypeError(f"controller must be None, a casadi.Function k(y, t) -> u (or (y, t, z) -> (u, z_dot)) or "
                     f"a Python callable k(y, t) -> (nu,), got {type(controller).__name__}")
@@ -271,13 +221,14 @@ def simulate_closed_loop(
     noise: Any = None,
     seed: int | None = None,
     torque_limit: Any = None,
-    rtol: float = 1e-6,
-    atol: float = 1e-8,
+    rtol: float | None = None,
+    atol: float | None = None,
     max_step: float | None = None,
     max_num_steps: int = 100000,
     max_state: float = 1e6,
     max_deflection: float = 10.0,
     controller_x0: Any = None,
+    accuracy: float | None = None,
 ) -> SimulationResult:
     """Simulate the arm under feedback ``u = sat(u_ff(t) + k(y, t))``.
 
@@ -317,7 +268,14 @@ def simulate_closed_loop(
     torque_limit : float or array_like (nu,), optional
         Saturation ``|u_i| <= torque_limit_i`` [N m] of the applied torque
         (feed-forward plus feedback); ``math.inf`` for none on a joint.
-    rtol, atol, max_step, max_num_steps, max_state, max_deflection
+    accuracy : float, optional
+        Wanted relative tip-deflection error, as in :func:`flexmanip.simulate`
+        (default :data:`flexmanip.integrators.DEFAULT_ACCURACY`); the loop runs
+        on CVODES (the feedback law is part of its right-hand side), with the
+        tolerances :func:`flexmanip.integrators.tolerances` gives for it.
+    rtol, atol : float, optional
+        Expert CVODES tolerances instead of ``accuracy``.
+    max_step, max_num_steps, max_state, max_deflection
         As in :func:`flexmanip.simulate`.
     controller_x0 : array_like (nz,), optional
         Initial states of a law with states; default zeros.  Their run is
@@ -342,6 +300,8 @@ def simulate_closed_loop(
     _check_model(model)
     tt = _check_grid(t)
     _check_numbers(rtol, atol, max_step, max_num_steps, max_state, max_deflection)
+    choice = selection.choose(model, "cvodes", accuracy, rtol, atol)
+    rtol, atol = choice.rtol, choice.atol
     x0 = model.rest_state() if x0 is None else _check_x0(x0, model.nx)
     names = _check_outputs(outputs)
     nu, nx = model.nu, model.nx
@@ -349,6 +309,8 @@ def simulate_closed_loop(
     ny = sum(sizes)
     kind, nz = _check_controller(controller, ny, nu)
     rate = _positive_or_none("rate", rate, "[Hz]")
+    if rate is not None:
+        _v.sample_count("rate", rate * (tt[-1] - tt[0]), hint="controller samples over t")
     if nz and rate is not None:
         raise ValueError("rate: a law with states (inputs (y, t, z)) is integrated continuously with the arm; "
                          "give rate=None (a sampled law with states: write it as a Python callable that keeps them)")
@@ -367,8 +329,8 @@ def simulate_closed_loop(
         raise ValueError("outputs: 'tip_acceleration' depends on the applied torque; it needs rate= [Hz] "
                          "(it is then measured with the torque held over the period before each sample)")
     std = _noise_std(noise, names, sizes)
-    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))):
-        raise TypeError(f"seed must be None or an integer, got {seed!r}")
+    if seed is not None:
+        _v.integer("seed", seed, low=0, high=None)
     limit = None if torque_limit is None else _per_joint("torque_limit", torque_limit, nu,
                                                          allow_zero=False, allow_inf=True)
     if isinstance(feedforward, Motion):
@@ -438,7 +400,7 @@ def simulate_closed_loop(
     def build(grid: np.ndarray) -> ca.Function:
         return ca.integrator("flexmanip_closed_loop", "cvodes", dae, 0.0, [float(v) for v in grid], opts)
 
-    bound_x = _bound_checker(model, max_state, max_deflection)
+    bound_x = bound_checker(model, max_state, max_deflection)
 
     def bound(xs: np.ndarray) -> Any:
         return bound_x(xs[:, :nx])
@@ -460,7 +422,7 @@ def simulate_closed_loop(
     def step(xa: np.ndarray, ta: float, tb: float, extra: np.ndarray) -> tuple[np.ndarray | None, str, str]:
         """Integrate one interval; (x_b, "", "") or (None, status, message)."""
         try:
-            with _capture_stderr():
+            with capture_stderr():
                 out = one(x0=xa, p=np.concatenate([[ta, tb - ta], extra]))
             accumulate(one)
         except RuntimeError as exc:
@@ -475,7 +437,7 @@ def simulate_closed_loop(
     if mode in ("continuous", "open_loop"):
         # one call over the whole grid (time origin t[0], unit scale); on failure redo interval by interval
         try:
-            with _capture_stderr():
+            with capture_stderr():
                 F = build(tt - tt[0])
                 out = F(x0=np.concatenate([x0, z0]), p=[tt[0], 1.0])
             accumulate(F)
@@ -567,7 +529,7 @@ def simulate_closed_loop(
         message = (f"closed loop ({mode}) integrated t = {tt[0]:g}..{tt[-1]:g} s with cvodes "
                    f"({stats['nsteps']} steps, {stats['n_samples']} controller samples)")
     metadata = {"function": "simulate_closed_loop", "integrator": "cvodes", "rtol": float(rtol),
-                "atol": float(atol), "max_step": max_step, "max_num_steps": int(max_num_steps),
+                "atol": float(atol), "accuracy": choice.accuracy, "max_step": max_step, "max_num_steps": int(max_num_steps),
                 "controller": kind, "mode": mode, "outputs": list(names), "rate": rate,
                 "noise": None if std is None else [float(v) for v in std], "seed": seed,
                 "torque_limit": None if limit is None else [float(v) for v in limit],
@@ -581,14 +543,10 @@ def _evaluate_law(controller: Any, kind: str, y: np.ndarray, t: float, nu: int) 
     if kind == "casadi":
         out = np.asarray(_law_expr(controller, y, t), dtype=float).ravel()
     else:
-        try:
-            out = np.asarray(controller(y.copy(), float(t)), dtype=float).reshape(-1)
-        except (TypeError, ValueError) as exc:
-            raise TypeError(f"controller(y, t) must return {nu} torques; it failed at t = {t:.6g} s: {exc}") from None
-        if out.size == 1 and nu > 1:
-            raise ValueError(f"controller(y, t) must return {nu} torques, got 1")
-        if out.shape != (nu,):
-            raise ValueError(f"controller(y, t) must return {nu} torques, got shape {out.shape}")
+        raw = controller(y.copy(), float(t))
+        shapes = [(nu,), ()] if nu == 1 else [(nu,)]
+        out = _v.real_array(f"controller(y, t) at t = {t:.6g} s", raw, shapes, finite=False,
+                            allow_nan=True, shape_text=f"({nu},) ({nu} torques, one per joint)").reshape(nu)
     if not np.all(np.isfinite(out)):
         return f"controller output is not finite ({out}) at t = {t:.6g} s"
     return out

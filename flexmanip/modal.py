@@ -1,68 +1,18 @@
 """Natural frequencies and mode shapes of the arm.
 
 About an equilibrium ``q_e`` (velocities zero, constant torques ``u_e``) the
-free vibration obeys ``M dqdd + K dq = 0`` with
-
-    M = M(q_e),   K = -(df/dq)(q_e, 0, u_e),
-
-where ``f`` is the right-hand side of ``M qdd = f``.  ``K`` therefore contains,
-besides the beam and joint stiffness, the geometric stiffness of the preload
-(gravity; the centrifugal pull when spinning) - the foreshortening in the
-model's kinematics produces it.  The natural frequencies solve the generalised
-symmetric eigenproblem ``K phi = omega^2 M phi`` (``scipy.linalg.eigh``), and
-the mode vectors are mass-normalised, ``phi^T M phi = 1``.
-
-Motor shafts.  With ``lock_motors=False`` every ``theta_i`` is a free
-coordinate loaded by a constant torque (the holding torque of the
-equilibrium); in zero gravity each free shaft then adds a rigid-body
-(zero-frequency) mode, which is excluded.  With ``lock_motors=True`` the rows
-and columns of every ``theta_i`` are removed (shafts held by stiff position
-loops).
-
-Steady spin.  With ``spin_rate = Omega``, ``theta_1 = Omega t`` is prescribed
-(``theta_1`` removed, ``theta_1_dot = Omega``) and the other coordinates sit at
-their steady relative equilibrium ``f_free(q, Omega e_1, u) = 0`` (Newton on the
-CasADi residual).  In the rotating frame the perturbations obey
-``M dqdd + G dqd + K dq = 0`` with the gyroscopic ``G = -df/dqd`` (its skew part;
-the symmetric part is damping and is dropped, as everywhere here: the
-frequencies are undamped).  With ``G != 0`` the quadratic eigenproblem is solved
-in first-order form, ``omega = Im(lambda)`` of the eigenvalues
-``lambda = +- i omega``.  In the vertical plane the spinning arm has no steady
-relative equilibrium, so ``spin_rate`` needs ``gravity = 0``.
-
-Rigid-body modes.  An eigenvalue ``omega^2`` with
-``|omega^2| <= zero_tol * max|omega^2|`` is numerically zero (the eigensolver's
-rounding error is about ``eps * max|omega^2|``; the default ``zero_tol = 1e-12``
-keeps a four-decade margin above it) and is dropped.  With free shafts and
-gravity (or a spin) the shafts' rigid-body motions are not exactly free: the
-horizontal arm's static sag puts its centre of mass a little below the joint
-axis, so it swings as a very slow pendulum (about 0.04 Hz for the paper arm).
-Such modes store almost no strain energy: a mode whose share of potential
-energy in the beams and joint springs, ``phi^T K_el phi / omega^2``, is below
-``rigid_tol`` (default 1e-3) is classed as a rigid-body mode too; it is kept
-apart in :attr:`ModalResult.rigid_frequencies` and not counted among the
-natural frequencies (the elastic modes).  ``rigid_tol = 0`` keeps them all.  Eigenvalues below
-``-zero_tol * max|omega^2|`` mean the equilibrium is unstable (e.g. an arm
-balanced upright with free motors); they are excluded from the frequencies, a
-``RuntimeWarning`` is issued and their growth rates are kept in
-:attr:`ModalResult.unstable_rates`.
-
-Kinetic-energy shares.  For a mode with modal velocity ``qd = phi`` the kinetic
-energy is ``1/2 phi^H M phi``.  ``M`` splits exactly into the parts of the arm
-because ``T`` is a sum over bodies, each a quadratic form in the body's own
-velocities, whose Jacobians the model exposes::
-
-    motor   sum_i J_s,i a_i a_i^T + m_motor,i P_i^T P_i
-    hub     sum_i J_h,i b_i b_i^T + m_hub,i P_i^T P_i
-    payload m_L E^T E + J_L c c^T
-    link    M - (motor + hub + payload)
-
-with ``b_i = d beta_i/dq`` (hub angle), ``a_i = b_i - e_psi_i`` (shaft angle
-``alpha_i = beta_i - psi_i``), ``P_i = d O_i/dq`` (joint axis ``i >= 2``, where
-the lumped motor and hub masses sit), ``E = d(end effector)/dq`` and ``c =
-b_N + e_s`` (the payload turns with the last tip slope ``s``).  The link
-share is the remainder, which is the beams' kinetic energy (their integral is
-the only other term of ``T``).
+free vibration obeys ``M dqdd + K dq = 0`` with ``M = M(q_e)`` and
+``K = -(df/dq)(q_e, 0, u_e)``, where ``f`` is the right-hand side of
+``M qdd = f``: ``K`` holds, besides the beam and joint stiffness, the
+geometric stiffness of the preload (gravity, the centrifugal pull of a spin),
+which the foreshortening in the model's kinematics produces.  The frequencies
+solve ``K phi = omega^2 M phi`` (``scipy.linalg.eigh``; mass-normalised
+modes).  Every frequency belongs to a boundary condition of the motors:
+shafts free (loaded by constant torques) or locked (``lock_motors=True``);
+results, tables and figures name it.  A steady spin of joint 1 is
+linearised in the rotating frame (gyroscopic terms, first-order
+eigenproblem).  Each mode's kinetic energy is split exactly into motor, hub,
+link and payload shares.  :func:`modal_analysis` details the method.
 """
 
 from __future__ import annotations
@@ -81,6 +31,7 @@ from .equilibrium import _solve_free
 from . import _validate as _v
 from .linearize import _check_point, _functions, _require_finite
 from .model import FlexibleManipulator, _assemble
+from .plotting_modes import _draw as _draw_modes
 
 __all__ = ["ModalResult", "modal_analysis", "natural_frequencies", "PARTS"]
 
@@ -158,6 +109,9 @@ class ModalResult:
     def table(self, n_modes: int | None = 10) -> str:
         """Text table: mode, frequency [Hz] and kinetic-energy shares [%].
 
+        The header names the boundary condition (motors locked or motor
+        shafts free) the frequencies belong to.
+
         Parameters
         ----------
         n_modes : int or None
@@ -167,31 +121,65 @@ class ModalResult:
             n_modes = _v.integer("n_modes", n_modes, low=1)
         n = self.n_modes if n_modes is None else min(int(n_modes), self.n_modes)
         head = f"{'mode':>4}  {'f [Hz]':>11}  " + "  ".join(f"{p:>8}" for p in PARTS)
-        lines = [head, "-" * len(head)]
+        bc = "motors locked" if self.lock_motors else "motor shafts free"
+        lines = [head + f"   ({bc}; shares of kinetic energy)", "-" * len(head)]
         for k in range(n):
             shares = "  ".join(f"{100 * self.energy_shares[p][k]:7.1f}%" for p in PARTS)
             lines.append(f"{k + 1:>4}  {self.frequencies_hz[k]:11.3f}  {shares}")
         return "\n".join(lines)
 
-    def plot(self, modes: Iterable[int] | int = 4, **kwargs: Any) -> Any:
-        """Figure of the deformed arm per mode; see :func:`flexmanip.plotting_modes.plot_mode_shapes`.
+    def plot(self, modes: Iterable[int] | int = 4, *, ax: Any = None, fig: Any = None, scale: float = 0.15,
+             ncols: int | None = None, show_shares: bool = True) -> Any:
+        """The deformed arm per mode, one panel each (:func:`flexmanip.plot_mode_shapes`).
 
         Parameters
         ----------
         modes : int or iterable of int
             Number of lowest modes, or the 0-based mode numbers to draw.
-        **kwargs
-            ``scale``, ``ncols``, ``axes``, ``show_shares`` of
-            :func:`~flexmanip.plotting_modes.plot_mode_shapes`; anything else
-            is a ``TypeError``.
+        ax : sequence of matplotlib Axes, optional
+            Draw into these, one per mode (:mod:`flexmanip.plot_axes`).
+        fig : matplotlib.figure.Figure, optional
+            Add the panels to this figure.
+        scale : float
+            Largest displacement drawn, as a fraction of the arm's reach.
+        ncols : int, optional
+            Panels per row of a new grid (default: up to 4).
+        show_shares : bool
+            Kinetic-energy shares in the panel titles (explained in the caption).
 
         Returns
         -------
-        matplotlib.figure.Figure
+        matplotlib.axes.Axes or numpy.ndarray of Axes
+            The Axes drawn on (one Axes for one mode).
         """
-        from .plotting_modes import plot_mode_shapes
+        from .plot_axes import returned
 
-        return plot_mode_shapes(self, modes=modes, **kwargs)
+        return returned(_draw_modes(self, modes, scale=scale, ncols=ncols, ax=ax, fig=fig,
+                                    show_shares=show_shares)[1])
+
+    def to_pandas(self) -> Any:
+        """The modes as a pandas DataFrame, one row per mode.
+
+        Columns: ``frequency_hz``, ``frequency_rad_s``, the kinetic-energy
+        shares (0..1) ``share_motor``, ``share_hub``, ``share_link``,
+        ``share_payload`` and ``strain_share``; index ``mode`` (1 = lowest).
+        ``attrs`` records the boundary condition (``lock_motors``,
+        ``spin_rate``).  Needs pandas.
+
+        Returns
+        -------
+        pandas.DataFrame
+        """
+        from ._optional import require_pandas
+
+        pd = require_pandas("ModalResult.to_pandas()")
+        data = {"frequency_hz": self.frequencies_hz, "frequency_rad_s": self.frequencies}
+        data.update({f"share_{p}": np.asarray(self.energy_shares[p]) for p in PARTS})
+        data["strain_share"] = np.asarray(self.strain_shares)
+        df = pd.DataFrame(data, index=pd.Index(np.arange(1, self.n_modes + 1), name="mode"))
+        df.attrs.update(lock_motors=bool(self.lock_motors), spin_rate=self.spin_rate,
+                        boundary_condition="motors locked" if self.lock_motors else "motor shafts free")
+        return df
 
 
 # ----------------------------------------------------------------------
@@ -374,6 +362,72 @@ def modal_analysis(
     ------
     RuntimeError
         If the (relative) equilibrium cannot be found.
+
+    Notes
+    -----
+    About an equilibrium ``q_e`` (velocities zero, constant torques ``u_e``) the
+    free vibration obeys ``M dqdd + K dq = 0`` with
+
+        M = M(q_e),   K = -(df/dq)(q_e, 0, u_e),
+
+    where ``f`` is the right-hand side of ``M qdd = f``.  ``K`` therefore contains,
+    besides the beam and joint stiffness, the geometric stiffness of the preload
+    (gravity; the centrifugal pull when spinning) - the foreshortening in the
+    model's kinematics produces it.  The natural frequencies solve the generalised
+    symmetric eigenproblem ``K phi = omega^2 M phi`` (``scipy.linalg.eigh``), and
+    the mode vectors are mass-normalised, ``phi^T M phi = 1``.
+
+    Motor shafts.  With ``lock_motors=False`` every ``theta_i`` is a free
+    coordinate loaded by a constant torque (the holding torque of the
+    equilibrium); in zero gravity each free shaft then adds a rigid-body
+    (zero-frequency) mode, which is excluded.  With ``lock_motors=True`` the rows
+    and columns of every ``theta_i`` are removed (shafts held by stiff position
+    loops).
+
+    Steady spin.  With ``spin_rate = Omega``, ``theta_1 = Omega t`` is prescribed
+    (``theta_1`` removed, ``theta_1_dot = Omega``) and the other coordinates sit at
+    their steady relative equilibrium ``f_free(q, Omega e_1, u) = 0`` (Newton on the
+    CasADi residual).  In the rotating frame the perturbations obey
+    ``M dqdd + G dqd + K dq = 0`` with the gyroscopic ``G = -df/dqd`` (its skew part;
+    the symmetric part is damping and is dropped, as everywhere here: the
+    frequencies are undamped).  With ``G != 0`` the quadratic eigenproblem is solved
+    in first-order form, ``omega = Im(lambda)`` of the eigenvalues
+    ``lambda = +- i omega``.  In the vertical plane the spinning arm has no steady
+    relative equilibrium, so ``spin_rate`` needs ``gravity = 0``.
+
+    Rigid-body modes.  An eigenvalue ``omega^2`` with
+    ``|omega^2| <= zero_tol * max|omega^2|`` is numerically zero (the eigensolver's
+    rounding error is about ``eps * max|omega^2|``; the default ``zero_tol = 1e-12``
+    keeps a four-decade margin above it) and is dropped.  With free shafts and
+    gravity (or a spin) the shafts' rigid-body motions are not exactly free: the
+    horizontal arm's static sag puts its centre of mass a little below the joint
+    axis, so it swings as a very slow pendulum (about 0.04 Hz for the paper arm).
+    Such modes store almost no strain energy: a mode whose share of potential
+    energy in the beams and joint springs, ``phi^T K_el phi / omega^2``, is below
+    ``rigid_tol`` (default 1e-3) is classed as a rigid-body mode too; it is kept
+    apart in :attr:`ModalResult.rigid_frequencies` and not counted among the
+    natural frequencies (the elastic modes).  ``rigid_tol = 0`` keeps them all.  Eigenvalues below
+    ``-zero_tol * max|omega^2|`` mean the equilibrium is unstable (e.g. an arm
+    balanced upright with free motors); they are excluded from the frequencies, a
+    ``RuntimeWarning`` is issued and their growth rates are kept in
+    :attr:`ModalResult.unstable_rates`.
+
+    Kinetic-energy shares.  For a mode with modal velocity ``qd = phi`` the kinetic
+    energy is ``1/2 phi^H M phi``.  ``M`` splits exactly into the parts of the arm
+    because ``T`` is a sum over bodies, each a quadratic form in the body's own
+    velocities, whose Jacobians the model exposes::
+
+        motor   sum_i J_s,i a_i a_i^T + m_motor,i P_i^T P_i
+        hub     sum_i J_h,i b_i b_i^T + m_hub,i P_i^T P_i
+        payload m_L E^T E + J_L c c^T
+        link    M - (motor + hub + payload)
+
+    with ``b_i = d beta_i/dq`` (hub angle), ``a_i = b_i - e_psi_i`` (shaft angle
+    ``alpha_i = beta_i - psi_i``), ``P_i = d O_i/dq`` (joint axis ``i >= 2``, where
+    the lumped motor and hub masses sit), ``E = d(end effector)/dq`` and ``c =
+    b_N + e_s`` (the payload turns with the last tip slope ``s``).  The link
+    share is the remainder, which is the beams' kinetic energy (their integral is
+    the only other term of ``T``).
     """
     _v.instance("model", model, FlexibleManipulator, what="a FlexibleManipulator")
     lock_motors = _v.boolean("lock_motors", lock_motors)

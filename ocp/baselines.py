@@ -1,53 +1,21 @@
-"""What engineers use today: unshaped moves and input shaping.
+"""What engineers use today: unshaped moves and input shaping, the baselines every move is judged against.
 
-* :func:`minimum_jerk` — the quintic rest-to-rest joint trajectory
-  ``s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5`` (zero rate and acceleration at
-  both ends).
-* :func:`rigid_inverse_dynamics` — the torques that move the *rigid* version
-  of the arm (rigid links, rigid joints, same masses and inertias) along a
-  joint trajectory: ``tau = M(theta) theta_dd - f(theta, theta_d, 0)``.
-* :func:`unshaped_move` — the minimum-jerk move turned into torques by rigid
-  inverse dynamics (the usual feed-forward of a stiff robot).
-* :func:`shaper` / :func:`shaped_move` — ZV, ZVD and EI input shapers
-  (Singer & Seering 1990; Singer, Seering & Pao 1997 for EI) tuned to the
-  first flexible mode of the arm from the modal analysis, convolved with the
-  minimum-jerk *reference trajectory* which is compressed so that the shaped
-  move still ends at ``duration``.
+* :func:`minimum_jerk`: the quintic rest-to-rest joint trajectory
+  ``s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5``.
+* :func:`rigid_inverse_dynamics`: the torques that move the *rigid* version of
+  the arm along a joint trajectory, ``tau = M(theta) theta_dd - f(theta, theta_d, 0)``.
+* :func:`unshaped_move`: the minimum-jerk move turned into torques that way
+  (the usual feed-forward of a stiff robot).
+* :func:`shaper` / :func:`shaped_move`: ZV, ZVD and EI input shapers (Singer &
+  Seering 1990; Singhose, Seering & Singer for EI) tuned to the arm's first
+  flexible mode, convolved with the minimum-jerk reference, compressed so that
+  the shaped move still ends at ``duration``.
 
-Closed forms (``K = exp(-zeta pi / sqrt(1 - zeta^2))``, ``T_d = pi / omega_d``):
-
-* ZV:  ``A = [1, K] / (1 + K)``, ``t = [0, T_d]``;
-* ZVD: ``A = [1, 2K, K^2] / (1 + K)^2``, ``t = [0, T_d, 2 T_d]``;
-* EI, undamped (tolerable vibration ``V``):
-  ``A = [(1+V)/4, (1-V)/2, (1+V)/4]``, ``t = [0, T_d, 2 T_d]``.
-
-The damped EI shaper is *solved* from its defining conditions, not taken from
-a curve fit.  With the residual vibration of Singer & Seering (1990),
-
-    V(w) = exp(-zeta w t_3) |sum_i A_i exp(zeta w t_i) exp(i w sqrt(1 - zeta^2) t_i)|,
-
-the three-impulse EI shaper (Singhose, Seering & Singer) has ``sum A_i = 1``,
-``V(omega) = tolerance``, ``dV/dw(omega) = 0`` (the hump sits on the design
-frequency) and ``V = 0`` at two frequencies either side of it: seven
-equations for ``A_1..A_3, t_2, t_3`` and the two zeros, solved by
-``scipy.optimize.root`` with continuation in ``zeta`` from the undamped
-closed form.  Why: the previous code read the published fit (a polynomial in
-``V`` and ``zeta``) as a series in ``zeta`` alone, ignored ``tolerance`` and
-kept the middle impulse at ``T_d``; it left 8.9 % residual at ``zeta = 0.1``
-and 16.5 % at 0.2 instead of 5 %.  The solved shaper meets the conditions to
-1e-12 (tests/test_shapers.py checks every shaper's defining property at
-``zeta`` in {0, 0.05, 0.1, 0.2}); its middle impulse moves later with
-``zeta`` (``t_2 omega = 3.174`` at ``zeta = 0.1``, V = 5 %, against
-``pi / sqrt(1 - zeta^2) = 3.157``).  Against Singhose's published curve fit
-(amplitudes and ``t_2`` polynomials in ``V`` and ``zeta``, ``t_3`` one damped
-period), at V = 5 %: the amplitudes agree to 1e-3 and the times to 1.2 %, so
-both solve the same conditions in the same normalisation; the fit leaves
-4.88 % (zeta = 0), 5.03 % (0.05), 5.06 % (0.1) and 4.93 % (0.2) at the design
-frequency, its hump sits off it (dV/dw = -0.03 at zeta = 0.2) and its "zeros"
-are about 3e-4 - close, but the solved shaper is exact, so it is used
-(tests/test_shapers.py).  A three-impulse EI shaper does not exist
-for every pair: it is solved for ``zeta`` up to about 0.3 at ``V = 0.2`` and
-0.6 at ``V = 0.01``; outside that :func:`shaper` raises ``ValueError``.
+ZV and ZVD are closed forms.  The damped EI shaper is *solved* from its
+defining conditions (unit sum, ``V(omega) = tolerance``, ``dV/dw(omega) = 0``
+and two zeros either side) rather than read from a published curve fit, so it
+meets them exactly; ``tests/test_shapers.py`` checks every shaper's defining
+property.  Where no three-impulse EI shaper exists, :func:`shaper` says so.
 """
 
 from __future__ import annotations
@@ -64,15 +32,6 @@ from flexmanip import _validate as _v
 
 __all__ = ["minimum_jerk", "rigid_model", "rigid_inverse_dynamics", "unshaped_move", "Shaper", "shaper",
            "shaped_move", "first_flexible_mode", "SHAPERS"]
-
-
-def _angles(name: str, value: Any, n: int) -> np.ndarray:
-    """``value`` as ``n`` finite joint angles, else a TypeError/ValueError naming ``name``."""
-    return _v.real_array(name, value, (n,), shape_text=f"({n},) (joint angles [rad], one per joint)")
-
-
-def _positive(name: str, value: Any) -> float:
-    return _v.positive(name, value)
 
 
 def minimum_jerk(start: Any, goal: Any, duration: float, t: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -92,8 +51,8 @@ def minimum_jerk(start: Any, goal: Any, duration: float, t: Any) -> tuple[np.nda
     theta, theta_dot, theta_ddot : numpy.ndarray, each (n, N)
     """
     start = _v.real_array("start", start, (None,), shape_text="(N,) (joint angles [rad])")
-    goal = _angles("goal", goal, start.size)
-    duration = _positive("duration", duration)
+    goal = _v.angles("goal", goal, start.size)
+    duration = _v.duration("duration", duration)
     t = np.atleast_1d(_v.real_array("t", t, [(), (None,)], shape_text="() or (n,) (times [s])"))
     tt = np.clip(t, 0.0, duration) / duration
     s = 10 * tt**3 - 15 * tt**4 + 6 * tt**5
@@ -177,8 +136,8 @@ def unshaped_move(model: fm.FlexibleManipulator, start: Any, goal: Any, duration
         Torque profile; it holds the final (static) torque after ``duration``.
     """
     _check_model(model)
-    start, goal = _angles("start", start, model.nu), _angles("goal", goal, model.nu)
-    duration = _positive("duration", duration)
+    start, goal = _v.angles("start", start, model.nu), _v.angles("goal", goal, model.nu)
+    duration = _v.duration("duration", duration)
     samples = _v.integer("samples", samples, low=2)
     t = np.linspace(0.0, duration, samples)
     th, thd, thdd = minimum_jerk(start, goal, duration, t)
@@ -325,7 +284,7 @@ def shaper(kind: str, omega: float, zeta: float = 0.0, tolerance: float = 0.05) 
     ValueError
         For an EI shaper that does not exist at this ``zeta`` and ``tolerance``.
     """
-    omega = _positive("omega", omega)
+    omega = _v.positive("omega", omega)
     zeta = _v.real("zeta", zeta, low=0.0, high=1.0, high_inclusive=False)
     tolerance = _v.real("tolerance", tolerance, low=0.0, high=1.0, low_inclusive=False, high_inclusive=False)
     if isinstance(kind, str):
@@ -379,7 +338,7 @@ def first_flexible_mode(model: fm.FlexibleManipulator, theta: Any = None) -> flo
     _check_model(model)
     x = None
     if theta is not None:
-        x = fm.static_equilibrium(model, _angles("theta", theta, model.nu)).x
+        x = fm.static_equilibrium(model, _v.angles("theta", theta, model.nu)).x
     return float(np.asarray(fm.natural_frequencies(model, x=x))[0])
 
 
@@ -415,11 +374,11 @@ def shaped_move(model: fm.FlexibleManipulator, start: Any, goal: Any, duration: 
     flexmanip.PiecewiseLinear
     """
     _check_model(model)
-    start, goal = _angles("start", start, model.nu), _angles("goal", goal, model.nu)
-    duration = _positive("duration", duration)
+    start, goal = _v.angles("start", start, model.nu), _v.angles("goal", goal, model.nu)
+    duration = _v.duration("duration", duration)
     kind = _choice_shaper("shaper", shaper.lower() if isinstance(shaper, str) else shaper)
     if omega is not None:
-        omega = _positive("omega", omega)
+        omega = _v.positive("omega", omega)
     zeta = _v.real("zeta", zeta, low=0.0, high=1.0, high_inclusive=False)
     samples = _v.integer("samples", samples, low=2)
     if omega is None:

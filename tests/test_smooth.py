@@ -245,6 +245,7 @@ def test_residual_vibration_falls_with_order(residual):
     assert residual[6].residual_energy < 1e-4 * residual[2].residual_energy   # measured 7.4e-8
 
 
+@pytest.mark.slow
 def test_payload_robustness_against_zvd(arm, plain, residual):
     """One torque, payloads 0.8-1.2x: the order-6 move's worst residual is below a fifth of ZVD's.
 
@@ -270,7 +271,7 @@ def test_payload_robustness_against_zvd(arm, plain, residual):
 
 # ----------------------------------------------------------------------------------------------
 # 8. refine on the full model
-@pytest.mark.parametrize("samples", [101, 401])
+@pytest.mark.parametrize("samples", [101, pytest.param(401, marks=pytest.mark.slow)])
 def test_refine_a_smooth_move(arm, samples):
     """ocp.refine removes the rigid/flexible mismatch (shaft drift) and the vibration left.
 
@@ -320,8 +321,8 @@ def test_gravity_holding_torques(arm):
 def test_bad_input(arm, limited_problem):
     with pytest.raises(TypeError, match="model"):
         SmoothDesign("arm", START, GOAL, T)
-    for order in (1, 9, True, 2.0):
-        with pytest.raises(ValueError, match="order"):
+    for order, exc in ((1, ValueError), (9, ValueError), (True, TypeError), (2.0, TypeError)):
+        with pytest.raises(exc, match="order"):
             SmoothDesign(arm, START, GOAL, T, order=order)
     with pytest.raises(ValueError, match="n_basis"):
         SmoothDesign(arm, START, GOAL, T, n_basis=-1)
@@ -355,11 +356,6 @@ def test_many_bumps_keep_the_end_conditions(arm, n_basis):
     np.testing.assert_allclose(sol.torque[-1], [0.0], atol=1e-6)
 
 
-def test_smooth_rest_to_rest_is_deprecated_and_gives_the_design(arm):
-    """The old problem-and-method class warns, names its replacement and still returns the same design."""
-    with pytest.warns(DeprecationWarning, match="SmoothTrajectory"):
-        old = ocp.SmoothRestToRest(arm, START, GOAL, T, torque_limit=LIMIT, order=6)
-    new = SmoothDesign(arm, START, GOAL, T, torque_limit=LIMIT, order=6)
-    a, b = old.solve(), new.solve()
-    np.testing.assert_array_equal(a.torque, b.torque)
-    assert a.x is None and a.x_models[0].shape == (401, 2 * arm.nu)     # rigid-arm states; not checked
+def test_smooth_rest_to_rest_is_removed():
+    """One way to say it: the smooth design is a method of RestToRest (ocp.SmoothTrajectory)."""
+    assert not hasattr(ocp, "SmoothRestToRest")
