@@ -55,6 +55,9 @@ def _make(name, request):
     if name == "flexmanip.SweepTable":
         return fm.sweep(arm.params, {"payload.mass": [0.0, 0.5]}, torque=fm.Sine([0.5], 5.0),
                         t=np.linspace(0.0, 0.02, 5), x0="rest", n_workers=1, progress=False)
+    if name == "ocp.IdentificationResult":
+        record = fm.simulate(arm, np.linspace(0.0, 0.05, 51), fm.Sine([0.5], 5.0))
+        return ocp.identify(arm.params, record, ["payload.mass"])
     move = request.getfixturevalue("one_link_move")
     if name == "ocp.OCPSolution":
         return move
