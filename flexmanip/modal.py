@@ -29,7 +29,9 @@ import scipy.linalg
 from . import fem
 from .equilibrium import _solve_free
 from . import _validate as _v
-from .linearize import _check_point, _functions, _require_finite
+from .derivatives import check_point as _check_point
+from .derivatives import model_derivatives as _functions
+from .derivatives import require_finite as _require_finite
 from .model import FlexibleManipulator, _assemble
 from .plotting_modes import _draw as _draw_modes
 

@@ -33,7 +33,7 @@ import scipy.linalg
 
 import flexmanip as fm
 from flexmanip import _validate as _v
-from flexmanip.linearize import _functions as _model_derivatives
+from flexmanip.derivatives import model_derivatives as _model_derivatives
 from flexmanip.plot_axes import panels, returned
 
 from flexmanip._validate import angles as _angles
