@@ -239,8 +239,9 @@ def test_auto_compiles_a_big_model_when_the_run_pays_for_it(tmp_path, monkeypatc
     assert w > 0
     monkeypatch.setattr(codegen, "COMPILE_BREAK_EVEN", 0.01 * w)   # break-even after 0.01 s simulated
     assert not codegen.compile_pays(model, 0.005) and codegen.compile_pays(model, 0.02)
-    fm.simulate(model, np.linspace(0.0, 0.005, 5))                  # short run: the VM
+    # the SUNDIALS path's policy (the Radau integrator always runs compiled C of its own)
+    fm.simulate(model, np.linspace(0.0, 0.005, 5), integrator="cvodes")    # short run: the VM
     assert model.compiled is None and not list(tmp_path.glob("*.so"))
-    r = fm.simulate(model, np.linspace(0.0, 0.05, 11))              # long run: compiled first
+    r = fm.simulate(model, np.linspace(0.0, 0.05, 11), integrator="cvodes")  # long run: compiled first
     assert r.success and r.metadata["compiled"] and model.compiled is not None
     assert list(tmp_path.glob("flexmanip_*.so"))
