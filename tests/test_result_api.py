@@ -63,7 +63,7 @@ def _make(name, request):
         return move
     if name == "ocp.ResidualVibration":
         return ocp.residual_vibration(arm, move.profile, move.duration, settle=0.2, goal=GOAL)
-    if name == "ocp.ServoResidual":
+    if name in ("ocp.ServoResidual", "ocp.ClosedLoopResidual"):      # one type under three names
         kp, kd = ocp.servo_gains(arm, 5.0)
         return ocp.servo(arm, move, kp, kd, start=START, goal=GOAL).residual(arm, settle=0.1)
     if name == "ocp.MPCRun":
