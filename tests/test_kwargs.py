@@ -40,9 +40,8 @@ def _public_kwargs_callables():
                     # its __init__ typing's (*args, **kwargs); the classes that implement it are walked instead
                     continue
                 if inspect.isclass(obj):
-                    protocol = False
                     members = [(f"{name}.{k}", getattr(v, "__func__", v)) for k, v in vars(obj).items()
-                               if (not k.startswith("_") or (k == "__init__" and not protocol))
+                               if (not k.startswith("_") or k == "__init__")
                                and (inspect.isfunction(getattr(v, "__func__", v)))]
                 for qual, f in members:
                     try:
