@@ -117,7 +117,7 @@ def _ext(name: str):
 
 
 def test_benchmark_csv_is_read_with_its_machine(tmp_path):
-    bt = _ext("benchmark_tables")
+    bt = _ext("benchmark_csv")
     (tmp_path / "b.csv").write_text("# machine: 2 cores, Linux\n# date: 2026-01-01\n# paper arm, 1 s\n"
                                     "case,wall_s\nradau,0.25\ncvodes,1.5\n")
     (tmp_path / "a.csv").write_text("x,y\n1,2\n")
@@ -143,7 +143,7 @@ def test_benchmark_write_results_round_trips_through_the_docs_reader(tmp_path, m
     rows = [{"integrator": "radau", "wall_s": 0.123456, "tip_error": 1e-5}, {"integrator": "cvodes", "wall_s": 2.0}]
     path = Path(common.write_results("_roundtrip_test", rows, note="what: a test\nrerun: nothing"))
     try:
-        table = _ext("benchmark_tables").read_table(path)
+        table = _ext("benchmark_csv").read_table(path)
     finally:
         path.unlink()
     assert table.machine == common.machine() and table.date
@@ -153,7 +153,7 @@ def test_benchmark_write_results_round_trips_through_the_docs_reader(tmp_path, m
 
 
 def test_every_benchmark_csv_in_the_docs_reads():
-    bt = _ext("benchmark_tables")
+    bt = _ext("benchmark_csv")
     for table in bt.tables():
         assert table.columns and table.rows, f"docs/benchmarks/{table.name}.csv has no rows"
         assert table.machine, f"docs/benchmarks/{table.name}.csv does not say the machine it was measured on"
