@@ -32,6 +32,7 @@ import numpy as np
 import scipy.linalg
 
 import flexmanip as fm
+from flexmanip import codegen
 from flexmanip import _validate as _v
 from flexmanip.derivatives import model_derivatives as _model_derivatives
 from flexmanip.plot_axes import panels, returned
@@ -176,7 +177,8 @@ class MPCRun:
     step_times : numpy.ndarray
         Wall time of each whole controller call (projection or estimate, QP data, solve) [s].
     iterations : numpy.ndarray
-        QP solver iterations per step (-1: not reported; DAQP does not count them).
+        QP solver iterations per step (0: the unconstrained minimiser was within the drive limits, no
+        solver call; -1: solved by the QP solver, which does not report them).
     fallback_steps : list of int
         Samples whose QP failed (the last good plan was applied instead).
     messages : list of str
@@ -372,7 +374,8 @@ class MPC(Controller):
         self._reference()
         self._weights()
         self._build_qp()
-        self._project = _projection(optimizer_model)
+        self.projection = _projection(optimizer_model)        # exported to C as it is
+        self._project = _compiled(self.projection)             # the controller call's: compiled where possible
         self.estimator = PlanKalmanFilter(self, estimator) if estimator is not None else None
         self._reset()
 
@@ -590,7 +593,7 @@ class MPC(Controller):
 
     def _reset(self) -> None:
         nu = self.optimizer_model.nu
-        self._plan: np.ndarray | None = None       # (H, nu) corrections of the last good plan, from sample k + delay
+        self._plan_U: np.ndarray | None = None     # the last good QP solution (blocked), planned at _plan_step
         self._plan_step = 0
         self._warm: tuple | None = None             # the QP's last solution and bound multipliers (warm start)
         self._pending = np.zeros((self.delay, nu))  # committed corrections for the next `delay` samples
@@ -603,6 +606,11 @@ class MPC(Controller):
             self.qp.reset()
         if getattr(self, "estimator", None) is not None:
             self.estimator.k = None
+
+    @property
+    def _plan(self) -> np.ndarray | None:
+        """The last good plan's corrections per sample ``(H, nu)``, from its sample plus the delay."""
+        return None if self._plan_U is None else self.qp.expand(self._plan_U)
 
     def _solve(self, dx0: np.ndarray, k: int, t: float, t0: float) -> np.ndarray:
         """The QP from the deviation ``dx0`` at sample ``k`` (time ``t``): the correction to apply now, logged.
@@ -619,13 +627,12 @@ class MPC(Controller):
         U, lam, ok, msg, iters = qp.solve(k, s, x0, lam0)
         solve = time.perf_counter() - ts
         if ok:
-            plan = qp.expand(U)
-            self._plan, self._plan_step = plan, k
+            self._plan_U, self._plan_step = U, k
             self._warm = (qp.shift(U), qp.shift(lam))
-            new = plan[0]
+            new = U[:nu]                                    # the first block's correction
         else:
-            j = k - self._plan_step
-            new = self._plan[j] if self._plan is not None and 0 <= j < len(self._plan) else np.zeros(nu)
+            plan, j = self._plan, k - self._plan_step
+            new = plan[j] if plan is not None and 0 <= j < len(plan) else np.zeros(nu)
             self._warm = None                              # the last good plan's start is out of date
             self._log["fallback"].append(k)
             self._log["msg"].append(msg or "QP failed")
@@ -774,3 +781,13 @@ def _projection(om: fm.FlexibleManipulator) -> ca.Function:
     A = ca.mtimes(P.T, full.mass_matrix(q))
     G = ca.mtimes(A, P)
     return ca.Function("mpc_project", [x], [ca.vertcat(ca.solve(G, ca.mtimes(A, q)), ca.solve(G, ca.mtimes(A, qd)))])
+
+
+def _compiled(f: ca.Function) -> ca.Function:
+    """``f`` compiled to C (cached on disk, :func:`flexmanip.codegen.try_compile_functions`), else ``f`` itself.
+
+    The projection is the bulk of a controller call on CasADi's VM.
+    """
+    out = codegen.try_compile_functions([f])
+    return f if out is None else out.functions[f.name()]
+

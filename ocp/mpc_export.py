@@ -160,7 +160,7 @@ def export_c(mpc: Any, directory: Any, run: Any = None) -> CExport:
     qp = mpc.qp
     cg = ca.CodeGenerator("mpc_step.c", {"with_header": True})
     cg.add(_renamed(qp.step, "mpc_qp_step"))
-    cg.add(_renamed(mpc._project, "mpc_project"))
+    cg.add(_renamed(mpc.projection, "mpc_project"))
     cg.generate(str(out) + os.sep)
     qp.data.astype("<f8").tofile(out / "mpc_data.bin")
     n_s = qp.F.shape[2]

@@ -6,9 +6,12 @@ deviation is known in advance.  :class:`CondensedQP` eliminates the states
 (condensing) and stores, for each controller sample ``k``, the dense Hessian
 ``H_k``, the map ``F_k`` from the sample's known data (deviation, previous and
 pending corrections, integral state) to the gradient, and the drive-limit box
-on the corrections.  A controller step is then one matrix-vector product and
-one call of a dense active-set QP solver (DAQP by default; qpOASES and QRQP on
-the same data) through :func:`casadi.conic`.  The structured alternatives were
+on the corrections, and the gain ``K_k = -H_k^{-1} F_k`` of the unconstrained
+minimiser.  A controller step is one matrix-vector product ``U = K_k s``; only
+when that leaves the box (a drive limit is active) is the dense active-set QP
+solver called (DAQP by default; qpOASES and QRQP on the same data) through
+:func:`casadi.conic`.  A convex QP's unconstrained minimiser that satisfies the
+bounds is its solution, so both paths give the same correction.  The structured alternatives were
 measured too (HPIPM with the stage structure, fatrop as an NLP):
 ``benchmarks/mpc_realtime.py`` prints the comparison.
 
@@ -163,6 +166,8 @@ class CondensedQP:
                                                     self.F.transpose(0, 2, 1).reshape(self.n_data, -1),
                                                     self.lb, self.ub]))
         self.step = packed_step(self.solver, self.n_var, self.F.shape[2])
+        # the unconstrained minimiser's gain U = K_k s (H_k is positive definite: R + R_rate > 0)
+        self.gain = np.ascontiguousarray(-np.linalg.solve(self.H, self.F))
 
     def index(self, k: int) -> int:
         """The data entry of sample ``k`` (after the move every window is the goal's)."""
@@ -181,7 +186,11 @@ class CondensedQP:
 
     def solve(self, k: int, s: np.ndarray, x0: np.ndarray | None = None,
               lam0: np.ndarray | None = None) -> tuple[np.ndarray | None, np.ndarray | None, bool, str, int]:
-        """Solve sample ``k``'s QP for the known data ``s`` (one CasADi call).
+        """Solve sample ``k``'s QP for the known data ``s``.
+
+        The unconstrained minimiser ``K_k s`` first: within the drive-limit box it is the
+        solution (no active bound; multipliers zero).  Otherwise one CasADi call of the QP
+        solver, warm-started from ``x0``, ``lam0``.
 
         Parameters
         ----------
@@ -196,11 +205,21 @@ class CondensedQP:
         -------
         (U, lam, ok, message, iterations)
             ``U`` the decisions (None on an exception); ``ok`` when the solution satisfies the QP's
-            optimality conditions (:meth:`optimal`); ``iterations`` -1 (DAQP does not report them).
+            optimality conditions (:meth:`optimal`); ``iterations`` 0 for the unconstrained minimiser,
+            -1 from the QP solver (DAQP does not report them).
         """
-        n = self.n_var
+        i = self.index(k)
+        U = self.gain[i] @ s
+        if np.all(U >= self.lb[i]) and np.all(U <= self.ub[i]):
+            return U, np.zeros(self.n_var), True, "", 0
+        return self.solve_qp(k, s, x0, lam0)
+
+    def solve_qp(self, k: int, s: np.ndarray, x0: np.ndarray | None = None,
+                 lam0: np.ndarray | None = None) -> tuple[np.ndarray | None, np.ndarray | None, bool, str, int]:
+        """Sample ``k``'s QP by the QP solver, whatever the bounds (one CasADi call; as :meth:`solve`)."""
+        n, i = self.n_var, self.index(k)
         z = np.zeros(n)
-        vec = np.concatenate([self.data[self.index(k)], s, z if x0 is None else x0, z if lam0 is None else lam0])
+        vec = np.concatenate([self.data[i], s, z if x0 is None else x0, z if lam0 is None else lam0])
         try:
             out = np.asarray(self.step(vec)).ravel()
         except RuntimeError as exc:

@@ -51,10 +51,9 @@ def _perturbed_goal_state(mpc, one_link_arm, seed=0):
     return x, mpc.optimizer_model.project(x) - mpc.x_goal
 
 
-@pytest.mark.parametrize("solver", QP_SOLVERS)
-def test_unconstrained_step_is_the_lqr_gain(one_link_arm, move, solver):
+def test_unconstrained_step_is_the_lqr_gain(one_link_arm, move):
     m = ocp.MPC(one_link_arm, move, start=START, goal=GOAL, torque_limit=1e6,
-                settings=ocp.MPCSettings(qp_solver=solver, horizon=0.04))
+                settings=ocp.MPCSettings(horizon=0.04))
     x, dx = _perturbed_goal_state(m, one_link_arm)
     A, B, Q, R, Rr = m.A_goal, m.B_goal, m.Q, m.R, m.R_rate
     nx, nu = B.shape
@@ -106,6 +105,7 @@ def test_a_failed_step_falls_back_to_the_last_good_plan(one_link_arm, move):
         raise RuntimeError("solver exploded")
 
     m.qp.step = failing
+    m.qp.gain = np.full_like(m.qp.gain, np.nan)       # no closed-form minimiser: the QP solver is called
     du = m.correction(x, T + m.h)                     # one sample later: the plan's second correction
     np.testing.assert_allclose(du, plan[1])
     assert m._log["fallback"] == [int(round((T + m.h) / m.h))] and "exploded" in m._log["msg"][0]
@@ -117,6 +117,7 @@ def test_a_run_with_failing_steps_completes_and_reports_them(one_link_arm, move)
     v = ca.MX.sym("v", m.qp.step.size1_in(0))
     out = m.qp.step(v)             # a solver that reports success with a solution that is not optimal
     m.qp.step = ca.Function("lying_step", [v], [ca.vertcat(out[:-4], 1.0, 0.0, 1.0, 0.0)])
+    m.qp.gain = np.full_like(m.qp.gain, np.nan)       # every sample goes to the (lying) QP solver
     run = m.simulate(one_link_arm, np.linspace(0, 0.1, 11))
     assert run.success
     assert len(run.fallback_steps) == run.solve_times.size and len(run.messages) == run.solve_times.size
@@ -213,7 +214,8 @@ def test_settings_store_checked_values_and_refuse_extremes():
 
 @pytest.mark.parametrize("at", [0.5, 0.8])
 def test_mid_move_step_agrees_between_the_qp_solvers(one_link_arm, move, at):
-    """A time-varying window (the move's own linearisations): DAQP, qpOASES and QRQP on the same data."""
+    """A time-varying window (the move's own linearisations): DAQP, qpOASES and QRQP on the same data, and
+    the closed-form unconstrained minimiser the controller call takes when no drive limit is active."""
     steps = {}
     for solver in QP_SOLVERS:
         m = ocp.MPC(one_link_arm, move, start=START, goal=GOAL, torque_limit=LIMIT,
@@ -221,7 +223,13 @@ def test_mid_move_step_agrees_between_the_qp_solvers(one_link_arm, move, at):
         k = int(round(at * T * m.settings.rate))
         x = m.x_nominal[k].copy()
         x[one_link_arm.theta_indices[0]] += 2e-3                   # off the plan by 2 mrad
-        steps[solver] = m.correction(x, k * m.h)
+        du = m.correction(x, k * m.h)
+        assert m._log["iter"] == [0]                               # within the limits: no solver call
+        s = m._log["s"][0]
+        U, _, ok, msg, _ = m.qp.solve_qp(k, s)
+        assert ok, msg
+        steps[solver] = U
+        np.testing.assert_allclose(U[:one_link_arm.nu], du, rtol=0, atol=1e-8)
     assert np.abs(steps["daqp"]).max() > 1e-3                      # it acts
     for solver in QP_SOLVERS[1:]:
         np.testing.assert_allclose(steps[solver], steps["daqp"], rtol=0, atol=1e-8)
