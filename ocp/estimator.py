@@ -7,7 +7,10 @@ the measured state.  It filters measured outputs of
 :func:`flexmanip.simulate_closed_loop` (by default the shaft encoders and a
 tip strain gauge on every link) with the dynamics linearised about the plan
 and discretised exactly for the hold, the measurement Jacobian at the
-reference, and a Joseph-form update started at the filter's steady state.
+reference, and a Joseph-form update started at the filter's steady state.  The
+covariance recursion does not depend on the measurements, so its gains along
+a run that starts at sample 0 are computed once, when the filter is built;
+a controller step is then a few matrix-vector products.
 By default the filter's model is the full model (``EstimatorSettings.model =
 "full"``), whose estimate is projected on the optimiser model: the encoders
 and gauges also see the modes the optimiser model leaves out, and a filter
@@ -217,8 +220,15 @@ class PlanKalmanFilter:
         self._outputs(mpc)
         self.k: int | None = None
         self.dx = np.zeros(self.filter_model.nx)
+        # the covariance recursion from a reset at sample k0 with the default prior, per k0: for each
+        # update j, (prior covariance, gain, posterior covariance); measurement-independent, so computed once
+        self._paths: dict[int, list] = {}
+        self._stationary: dict[int, int] = {}      # k0 -> the update from which the gain no longer changes
+        self._path: list | None = None
+        self._j, self._k0 = 0, 0
         self.P = self.initial_covariance()
         self.gain: np.ndarray | None = None
+        self._extend_path(0, 2 * len(self.A))
 
     # ------------------------------------------------------------------ set-up
     def _reference(self, mpc: Any) -> None:
@@ -335,9 +345,26 @@ class PlanKalmanFilter:
         nx = self.filter_model.nx
         self.k = _v.integer("k", k, low=0)
         self.dx = np.zeros(nx) if dx is None else _v.real_array("dx", dx, (nx,))
-        self.P = self.initial_covariance(self.k) if covariance is None else \
-            _v.real_array("covariance", covariance, (nx, nx))
+        if covariance is None:
+            path = self._paths.get(self.k)
+            self.P = path[0][0] if path else self.initial_covariance(self.k)
+            self._path = self._paths.setdefault(self.k, [])
+        else:
+            self.P = _v.real_array("covariance", covariance, (nx, nx))
+            self._path = None                               # a prior of the caller's: no stored path
+        self._j, self._k0 = 0, self.k
         self.gain = None
+
+    def _extend_path(self, k0: int, n: int) -> None:
+        """Run the covariance recursion from a reset at ``k0`` for ``n`` updates (stored in ``_paths``)."""
+        saved = (self.k, self.dx, self.P, self.gain, self._path, self._j)
+        self.reset(k0)
+        for _ in range(n):
+            if k0 in self._stationary:
+                break
+            self._update(np.zeros(0), covariance_only=True)
+            self._predict(None, covariance_only=True)
+        self.k, self.dx, self.P, self.gain, self._path, self._j = saved
 
     def predict(self, du: Any) -> np.ndarray:
         """Advance one sample with the correction ``du`` applied over it.
@@ -354,15 +381,23 @@ class PlanKalmanFilter:
         """
         if self.k is None:
             raise RuntimeError("PlanKalmanFilter.predict: call reset() first")
-        du = _v.real_array("du", du, (self.filter_model.nu,))
-        i = self._index(self.k)
-        A, B = self.A[i], self.B[i]
-        jump = self._jump[self.k + 1] if self.k + 1 < len(self._jump) else 0.0     # onto the goal, once
-        self.dx = A @ self.dx + B @ du + jump
-        P = A @ self.P @ A.T + self.Qw[i]
-        self.P = 0.5 * (P + P.T)
-        self.k += 1
+        self._predict(_v.real_array("du", du, (self.filter_model.nu,)))
         return self.dx.copy()
+
+    def _predict(self, du: np.ndarray | None, covariance_only: bool = False) -> None:
+        """:meth:`predict` without the checks (the covariance from the stored path where it has it)."""
+        i = self._index(self.k)
+        A = self.A[i]
+        if not covariance_only:
+            jump = self._jump[self.k + 1] if self.k + 1 < len(self._jump) else 0.0     # onto the goal, once
+            self.dx = A @ self.dx + self.B[i] @ du + jump
+        stored = self._stored(self._j)
+        if stored is not None:
+            self.P = stored[0]
+        else:
+            P = A @ self.P @ A.T + self.Qw[i]
+            self.P = 0.5 * (P + P.T)
+        self.k += 1
 
     def update(self, y: Any) -> np.ndarray:
         """Measurement update at the current sample.
@@ -379,18 +414,45 @@ class PlanKalmanFilter:
         """
         if self.k is None:
             raise RuntimeError("PlanKalmanFilter.update: call reset() first")
-        y = _v.real_array("y", y, (self.ny,))
+        self._update(_v.real_array("y", y, (self.ny,)))
+        return self.dx.copy()
+
+    def _stored(self, j: int) -> tuple | None:
+        """Update ``j``'s (prior, gain, posterior) on the stored path of this run, if it has it."""
+        path = self._path
+        if path is None:
+            return None
+        if j < len(path):
+            return path[j]
+        return path[-1] if self._k0 in self._stationary else None
+
+    def _update(self, y: np.ndarray, covariance_only: bool = False) -> None:
+        """:meth:`update` without the checks (the gain from the stored path where it has it)."""
         i = self._index(self.k)
         C = self.C[i]
-        e = (y - self.y_ref[i])[self.rows] - C @ self.dx
-        S = C @ self.P @ C.T + self.R
-        K = scipy.linalg.solve(S, C @ self.P, assume_a="pos").T
-        self.dx = self.dx + K @ e
-        IKC = np.eye(self.dx.size) - K @ C
-        P = IKC @ self.P @ IKC.T + K @ self.R @ K.T
-        self.P = 0.5 * (P + P.T)
+        stored = self._stored(self._j)
+        if stored is not None:
+            _, K, P = stored
+        else:
+            prior = self.P
+            S = C @ prior @ C.T + self.R
+            K = scipy.linalg.solve(S, C @ prior, assume_a="pos").T
+            IKC = np.eye(prior.shape[0]) - K @ C
+            P = IKC @ prior @ IKC.T + K @ self.R @ K.T
+            P = 0.5 * (P + P.T)
+            if self._path is not None and self._j == len(self._path):
+                # at the goal (constant A, C, Qw) the gain converges: from there on the last entry holds
+                if (self._path and i == len(self.A) - 1
+                        and np.abs(K - self._path[-1][1]).max() <= 1e-12 * (1.0 + np.abs(K).max())):
+                    self._stationary[self._k0] = self._j
+                else:
+                    self._path.append((prior, K, P))
+        if not covariance_only:
+            e = (y - self.y_ref[i])[self.rows] - C @ self.dx
+            self.dx = self.dx + K @ e
+        self.P = P
         self.gain = K
-        return self.dx.copy()
+        self._j += 1
 
     def deviation(self) -> np.ndarray:
         """The estimated deviation of the optimiser model's state from the MPC's reference, ``dx_r``.
@@ -406,7 +468,10 @@ class PlanKalmanFilter:
         if not self._full:
             return self.dx.copy()
         mpc = self.mpc
-        return mpc.optimizer_model.project(self.x_ref[i] + self.dx) - mpc.x_ref[min(i, len(mpc.x_ref) - 1)]
+        x = self.x_ref[i] + self.dx
+        project = getattr(mpc, "_project", None)           # the MPC's compiled projection, where it has one
+        xr = np.asarray(project(x)).ravel() if project is not None else mpc.optimizer_model.project(x)
+        return xr - mpc.x_ref[min(i, len(mpc.x_ref) - 1)]
 
     def __repr__(self) -> str:
         return (f"PlanKalmanFilter(model={self.settings.model!r}, outputs={self.settings.outputs!r}, "

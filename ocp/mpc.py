@@ -576,11 +576,12 @@ class MPC(Controller):
                                "use correction(x, t) for state feedback")
         t = _v.real("t", t)
         est, k = self.estimator, self._sample(t)
+        y = _v.real_array("y", y, (est.ny,), shape_text=f"({est.ny},) (the measured {est.settings.outputs})")
         if est.k is not None and k == est.k + 1 and self._du_applied is not None:
-            est.predict(self._du_applied)
+            est._predict(self._du_applied)
         else:
             est.reset(k)                           # the first sample of a run (or a jump): prior on the reference
-        est.update(y)
+        est._update(y)
         dx0 = est.deviation()
         self._log["dx"].append(dx0)
         return self._solve(dx0, k, float(t), t0)

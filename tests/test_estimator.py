@@ -68,6 +68,28 @@ def test_steady_state_gain_is_the_dare_kalman_gain(mpc, mpc_optimizer, which):
     assert kf.k == k_goal + 20000
 
 
+def test_the_stored_gains_of_a_run_are_the_textbook_recursion(mpc):
+    """A run from sample 0 takes its gains from the path computed when the filter was built: they are the
+    covariance recursion P+ = A P A' + Q, K = P C'(C P C' + R)^-1 written out here, update by update, also
+    past the move (where the stored path has become stationary) and after a second reset."""
+    kf = mpc.estimator
+    n = len(kf.A) + 40
+    P = scipy.linalg.solve_discrete_are(kf.A[0].T, kf.C[0].T, kf.Qw[0], kf.R)
+    for _ in range(2):                                       # the second run reads the same stored path
+        kf.reset(0)
+        Pk = P.copy()
+        for j in range(n):
+            i = min(j, len(kf.A) - 1)
+            C = kf.C[i]
+            kf.update(kf.y_ref[i])
+            K = Pk @ C.T @ np.linalg.inv(C @ Pk @ C.T + kf.R)
+            np.testing.assert_allclose(kf.gain, K, rtol=1e-6, atol=1e-9 * np.abs(K).max())
+            Pk = (np.eye(K.shape[0]) - K @ C) @ Pk
+            Pk = kf.A[i] @ Pk @ kf.A[i].T + kf.Qw[i]
+            kf.predict(np.zeros(mpc.model.nu))
+    assert 0 in kf._stationary or len(kf._paths[0]) >= n      # the path was stored, not recomputed
+
+
 def _track(kf, mpc, plant, x0, dx_prior, cov, noise=None, seed=None):
     """Run the move open loop on ``plant`` from ``x0``, filtering the outputs; (estimates, true deviations)."""
     om = mpc.optimizer_model
