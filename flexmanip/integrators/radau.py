@@ -60,8 +60,11 @@ _STATUS = {
     5: ("step_failure", "singular iteration matrix"),
     6: ("step_failure", "out of memory"),
 }
-#: -O2: 1.5x faster steps than -O1 on the paper arm, compiling twice as long (once per model, cached on disk)
-_FLAGS = ("-O2",)
+#: optimisation per compiled unit: the residual (evaluated ~6 times per step) and the solver at -O2 (1.5x
+#: faster steps than -O1 on the paper arm), the dense mass matrix (once per step) at -O1: gcc's -O2 time grows
+#: steeply with function size (8 elements per link: 59 s for the mass matrix at -O2, 6 s at -O1).  The
+#: three units compile in parallel.
+_FLAGS = {"radau5": ("-O2",), "fm_resid": ("-O2",), "fm_mass": ("-O1",)}
 _LOCK = threading.Lock()
 _LIBS: dict[str, ctypes.CDLL] = {}
 
@@ -132,7 +135,7 @@ def _functions(model: Any) -> tuple[ca.Function, ca.Function]:
 def _key(model: Any, compiler: str) -> str:
     src = (Path(__file__).with_name("radau5.c")).read_bytes()
     h = hashlib.sha256()
-    for part in ("radau-2", ca.__version__, compiler, " ".join(_FLAGS)):
+    for part in ("radau-3", ca.__version__, compiler, repr(sorted(_FLAGS.items()))):
         h.update(part.encode() + b"\0")
     h.update(src)
     h.update(model.mass_matrix.serialize().encode())
@@ -178,17 +181,28 @@ def _build_library(model: Any, directory: "str | os.PathLike | None") -> RadauLi
         if not from_cache:
             d.mkdir(parents=True, exist_ok=True)
             with tempfile.TemporaryDirectory(dir=d, prefix=".build_") as tmp:
-                gen = Path(tmp) / "fm_model.c"
-                cg = ca.CodeGenerator(gen.name, {"with_header": False, "casadi_int": "long long int"})
-                cg.add(resid)
-                cg.add(mass)
-                cg.generate(str(tmp) + os.sep)
+                sources = {"radau5": Path(__file__).with_name("radau5.c")}
+                for f in (resid, mass):
+                    sources[f.name()] = Path(tmp) / f"{f.name()}.c"
+                    cg = ca.CodeGenerator(sources[f.name()].name, {"with_header": False,
+                                                                    "casadi_int": "long long int"})
+                    cg.add(f)
+                    cg.generate(str(tmp) + os.sep)
+                procs = []
+                for name, src in sources.items():
+                    obj = Path(tmp) / f"{name}.o"
+                    cmd = [compiler, *_FLAGS[name], "-fPIC", "-c", str(src), "-o", str(obj)]
+                    procs.append((cmd, obj, subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                                             text=True)))
+                for cmd, _, proc in procs:
+                    _, err = proc.communicate()
+                    if proc.returncode != 0:
+                        raise RuntimeError(f"compilation failed ({' '.join(cmd)}):\n{err[-2000:]}")
                 out = Path(tmp) / path.name
-                cmd = [compiler, *_FLAGS, "-shared", "-fPIC", str(Path(__file__).with_name("radau5.c")),
-                       str(gen), "-o", str(out), "-lm"]
+                cmd = [compiler, "-shared", *[str(obj) for _, obj, _ in procs], "-o", str(out), "-lm"]
                 proc = subprocess.run(cmd, capture_output=True, text=True)
                 if proc.returncode != 0 or not out.is_file():
-                    raise RuntimeError(f"compilation failed ({' '.join(cmd)}):\n{proc.stderr[-2000:]}")
+                    raise RuntimeError(f"linking failed ({' '.join(cmd)}):\n{proc.stderr[-2000:]}")
                 os.replace(out, path)
         key_s = str(path)
         if key_s not in _LIBS:
