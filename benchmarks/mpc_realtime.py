@@ -11,7 +11,8 @@ run simulated on the full model at rtol 1e-9.  Printed and written to docs/bench
 * ``mpc_rti.csv``: the real-time iteration (``kind="rti"``) against the LTV MPC on a start 0.1 rad off
   the plan (both joints), payload x0.5 and x1.5, and a 0.1 N s impulse on the tip at 0.5 s;
 * ``mpc_qp_solvers.csv``: the QPs of one recorded run replayed by each dense QP solver (DAQP, qpOASES,
-  QRQP) and by the old structured NLP (fatrop through ``nlpsol``, the former default) and HPIPM with the
+  QRQP), by the controller call's own path (the closed-form unconstrained minimiser, the QP solver only
+  where a drive limit is active) and by the old structured NLP (fatrop through ``nlpsol``, the former default) and HPIPM with the
   stage structure, on the same data: time per solve (median, p99) as a ratio to DAQP in this run, and the
   largest difference of the first correction from DAQP's.
 
@@ -130,11 +131,21 @@ def replay(mpc: ocp.MPC, run: ocp.MPCRun, rows: list, repeats: int = 1) -> None:
         for _ in range(repeats):
             for k, s in zip(ks, S):
                 t0 = time.perf_counter()
-                U, _, good, _, _ = m.qp.solve(k, s)
+                U, _, good, _, _ = m.qp.solve_qp(k, s)          # the solver itself, whatever the bounds
                 times.append(time.perf_counter() - t0)
                 first.append(U[:nu])
                 ok += good
         results[name] = (np.array(times), np.array(first[:len(ks)]), ok)
+    # what the controller call does: the unconstrained minimiser K_k s, the solver only where a bound is active
+    times, first, ok, called = [], [], 0, 0
+    for k, s in zip(ks, S):
+        t0 = time.perf_counter()
+        U, _, good, _, iters = mpc.qp.solve(k, s)
+        times.append(time.perf_counter() - t0)
+        first.append(U[:nu])
+        ok += good
+        called += iters != 0
+    results[f"closed form ({called} QP calls)"] = (np.array(times), np.array(first), ok)
     if mpc.delay == 0 and mpc.C_int.shape[0] == 0:
         for plugin in ("fatrop", "hpipm"):
             try:
