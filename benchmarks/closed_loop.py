@@ -54,11 +54,7 @@ TORQUE_LIMIT = [20.0, 10.0]
 def open_loop(plant: fm.FlexibleManipulator, profile, goal) -> tuple[float, float, np.ndarray]:
     """Peak tip-2 residual over the window, end-effector error at its end, peak |tau|."""
     r = ocp.residual_vibration(plant, profile, DURATION, settle=SETTLE, goal=goal)
-    sim = r.simulation
-    eq = fm.static_equilibrium(plant, goal).x
-    ee = float(np.linalg.norm(np.asarray(plant.end_effector(sim.x[-1])).ravel()
-                              - np.asarray(plant.end_effector(eq)).ravel()))
-    return float(r.peak_tip_deflection[-1]), ee, np.abs(sim.u).max(axis=0)
+    return float(r.peak_tip_deflection[-1]), r.final_end_effector_error, r.peak_torque
 
 
 def main() -> None:
@@ -129,7 +125,7 @@ def main() -> None:
             r = servos[name].residual(plant, settle=SETTLE, torque_limit=limit)
             if not r.success:
                 print(f"  !! servo run failed: {r.simulation.message}")
-            rows.append(("servo", (float(r.peak_tip_deflection[-1]), r.end_effector_error, r.peak_torque)))
+            rows.append(("servo", (float(r.peak_tip_deflection[-1]), r.final_end_effector_error, r.peak_torque)))
             if name in mpcs:
                 rm = mpcs[name].residual(plant, settle=SETTLE)
                 if not rm.success:
@@ -138,7 +134,7 @@ def main() -> None:
                 step_times.append(rm.run.step_times)
                 fallbacks += len(rm.run.fallback_steps)
                 steps += rm.run.solve_times.size
-                rows.append(("MPC", (float(rm.peak_tip_deflection[-1]), rm.end_effector_error, rm.peak_torque)))
+                rows.append(("MPC", (float(rm.peak_tip_deflection[-1]), rm.final_end_effector_error, rm.peak_torque)))
             for loop, (tip2, ee, tau) in rows:
                 if abs(f - 1.0) < 1e-12:
                     nominal[(name, loop)] = (tip2, ee)

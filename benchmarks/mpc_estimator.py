@@ -153,7 +153,7 @@ def main() -> None:
             tau = ", ".join(f"{v:.2f}" for v in r.peak_torque)
             flag = "" if r.success and not r.run.fallback_steps else f"  !! success={r.success}, " \
                 f"{len(r.run.fallback_steps)} fall-backs"
-            print(f"{f:7.2f} {loop:9s} {float(r.peak_tip_deflection[-1]):15.3e} {r.end_effector_error:13.3e} "
+            print(f"{f:7.2f} {loop:9s} {float(r.peak_tip_deflection[-1]):15.3e} {r.final_end_effector_error:13.3e} "
                   f"{tau:>17s} {1e3 * tm['median']:7.2f}/{1e3 * tm['p99']:<8.2f} "
                   f"{1e3 * float(np.median(r.run.step_times)):13.2f} {wall:8.1f}{flag}", flush=True)
     print(f"load average: {os.getloadavg()}")

@@ -36,7 +36,7 @@ import numpy as np
 import flexmanip as fm
 import ocp
 from ocp.mpc_qp import QP_SOLVERS
-from ocp.servo import _settle_measure
+from ocp.controller import ClosedLoopResidual
 
 from _common import write_results
 
@@ -206,9 +206,9 @@ def rti_case(mpc: ocp.MPC, plant: fm.FlexibleManipulator, x0: np.ndarray | None 
                                       mpc.correction, xh, **opts)
         peak = np.maximum(np.abs(a.u).max(axis=0), np.abs(sim.u).max(axis=0))
         run = None
-    m = _settle_measure(plant, sim, mpc.goal, DURATION, end)
+    m = ClosedLoopResidual.measured(plant, sim, mpc.goal, DURATION, end)
     steps = np.asarray(mpc._log["step"])
-    return {"tip2_residual_m": float(m.peak_tip_deflection[-1]), "end_effector_error_m": m.end_effector_error,
+    return {"tip2_residual_m": float(m.peak_tip_deflection[-1]), "final_end_effector_error_m": m.final_end_effector_error,
             "within_limits": bool(np.all(peak <= mpc.torque_limit + 1e-9)), "success": bool(m.success),
             "fallbacks": len(mpc._log["fallback"]), "step_median_ms": 1e3 * float(np.median(steps)),
             "step_p99_ms": 1e3 * float(np.percentile(steps, 99))}
@@ -228,7 +228,7 @@ def rti_cases(model: fm.FlexibleManipulator, sol: Any, p: Any, rows: list) -> No
     for name, case in cases.items():
         for kind, mpc in (("ltv", ltv), ("rti", rti)):
             r = rti_case(mpc, **case)
-            print(f"{name:30s} {kind:4s} {r['tip2_residual_m']:10.3e} {r['end_effector_error_m']:9.2e} "
+            print(f"{name:30s} {kind:4s} {r['tip2_residual_m']:10.3e} {r['final_end_effector_error_m']:9.2e} "
                   f"{'yes' if r['within_limits'] else 'NO':>6s} {r['step_median_ms']:8.2f}/{r['step_p99_ms']:<8.2f} "
                   f"{r['fallbacks']:9d}", flush=True)
             rows.append({"case": name, "kind": kind, **r, "load": load()})
@@ -292,12 +292,12 @@ def main() -> None:
                     tip2 = float(r.peak_tip_deflection[-1])
                     worst = max(worst, tip2)
                     print(f"{rate:6.0f} {delay:5d} {solver:>8s} {f:7.2f} {tip2:10.3e} {tip2 / zvd_servo:10.3f} "
-                          f"{r.end_effector_error:9.2e} {1e3 * tm['step']['median']:8.3f}/{1e3 * tm['step']['p99']:<8.3f}"
+                          f"{r.final_end_effector_error:9.2e} {1e3 * tm['step']['median']:8.3f}/{1e3 * tm['step']['p99']:<8.3f}"
                           f" {1e3 * tm['median']:7.3f}/{1e3 * tm['p99']:<7.3f} {tm['misses']:7d} "
                           f"{len(r.run.fallback_steps):9d}", flush=True)
                     rows.append({"rate_hz": rate, "delay": delay, "solver": solver, "payload": f,
                                  "tip2_residual_m": tip2, "tip2_over_zvd_servo": tip2 / zvd_servo,
-                                 "end_effector_error_m": r.end_effector_error,
+                                 "final_end_effector_error_m": r.final_end_effector_error,
                                  "within_limits": bool(np.all(r.peak_torque <= np.array(TORQUE_LIMIT) + 1e-9)),
                                  "step_median_ms": 1e3 * tm["step"]["median"], "step_p90_ms": 1e3 * tm["step"]["p90"],
                                  "step_p99_ms": 1e3 * tm["step"]["p99"], "step_max_ms": 1e3 * tm["step"]["max"],
@@ -319,12 +319,12 @@ def main() -> None:
             f = max(plants)
             r = mpc.residual(plants[f], settle=SETTLE)
             tm = r.run.timing()
-            print(f"{mpc!r}, payload {f}: tip-2 {r.peak_tip_deflection[-1]:.3e} m, EE {r.end_effector_error:.2e} m, "
+            print(f"{mpc!r}, payload {f}: tip-2 {r.peak_tip_deflection[-1]:.3e} m, EE {r.final_end_effector_error:.2e} m, "
                   f"step median/p99 {1e3 * tm['step']['median']:.3f}/{1e3 * tm['step']['p99']:.3f} ms, "
                   f"{tm['misses']} misses (load {load()})", flush=True)
             rows.append({"rate_hz": rate, "delay": 1, "solver": mpc.settings.qp_solver, "payload": f,
                          "feedback": "estimator", "tip2_residual_m": float(r.peak_tip_deflection[-1]),
-                         "end_effector_error_m": r.end_effector_error,
+                         "final_end_effector_error_m": r.final_end_effector_error,
                          "step_median_ms": 1e3 * tm["step"]["median"], "step_p99_ms": 1e3 * tm["step"]["p99"],
                          "deadline_misses": tm["misses"], "steps": tm["step"]["n"], "load": load()})
     if not args.no_write:

@@ -13,14 +13,15 @@ default output grid (:func:`run_times`).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
 import flexmanip as fm
 from flexmanip import _validate as _v
-from flexmanip.plot_axes import panels, returned
+
+from .evaluation import ResidualVibration, settle_measure
 
 __all__ = ["Controller", "ClosedLoopResidual", "check_plant", "end_blend", "move_profile", "run_times",
            "step_time_summary"]
@@ -143,73 +144,67 @@ def step_time_summary(times: Any, period: float) -> dict:
 
 
 @dataclass
-class ClosedLoopResidual:
+class ClosedLoopResidual(ResidualVibration):
     """What a closed-loop run leaves in the settle window ``[duration, duration + settle]``.
+
+    The judge's figures (:class:`ocp.ResidualVibration`, one definition each: e.g.
+    ``end_effector_error`` the largest distance from the static goal position over
+    the window, ``final_end_effector_error`` the one at its end), measured on the
+    closed-loop run, and the controller's own record of it.
 
     Attributes
     ----------
     peak_tip_deflection : numpy.ndarray (N,)
         ``max |w_tip,i - w_tip,i(static at goal)|`` over the window [m].
+    residual_energy : float
+        Largest vibration energy over the window [J] (:class:`ocp.ResidualVibration`).
     end_effector_error : float
-        Distance of the end effector from its static goal position at the
-        end of the window [m].
-    peak_torque : numpy.ndarray (N,)
-        ``max |u_i|`` over the whole run [N m].
+        Largest distance of the end effector from its static goal position over the window [m].
+    final_theta : numpy.ndarray (N,)
+        Shaft angles at the end of the window [rad].
     simulation : flexmanip.SimulationResult
         The closed-loop run.
     success : bool
         The run reached the end of the window.
+    duration, settle : float
+        End of the move and length of the window [s].
+    final_end_effector_error : float
+        Distance of the end effector from its static goal position at the end of the window [m].
+    peak_torque : numpy.ndarray (N,)
+        ``max |u_i|`` over the whole run [N m].
+    window : dict
+        The window's samples behind the figures (``t``, ``tip``, ``end_effector``, ``energy``).
     run : MPCRun or None
         The controller's own record of the run (the MPC's solve and step
         times, fall-backs); None for the servo.
     """
 
-    peak_tip_deflection: np.ndarray
-    end_effector_error: float
-    peak_torque: np.ndarray
-    simulation: Any = field(repr=False)
-    success: bool = True
     run: Any = field(default=None, repr=False)
 
-    def to_pandas(self) -> Any:
-        """The closed-loop run as a pandas DataFrame (:meth:`flexmanip.SimulationResult.to_pandas`).
-
-        Returns
-        -------
-        pandas.DataFrame
-            Index ``t`` [s]; states, torques and tip deflections.
-        """
-        return self.simulation.to_pandas()
-
-    def plot(self, ax: Any = None, fig: Any = None) -> Any:
-        """Tip deflection of each link [mm] and the applied torques [N m] over the run.
+    @classmethod
+    def measured(cls, plant: fm.FlexibleManipulator, sim: fm.SimulationResult, goal: Any, duration: float,
+                 end: float, run: Any = None) -> "ClosedLoopResidual":
+        """The settle window ``[duration, end]`` of the closed-loop run ``sim`` (:func:`ocp.settle_measure`).
 
         Parameters
         ----------
-        ax : sequence of 2 matplotlib Axes, optional
-            Where to draw.
-        fig : matplotlib.figure.Figure, optional
-            A figure to add the two panels to.
+        plant : FlexibleManipulator
+            The arm the run is on.
+        sim : flexmanip.SimulationResult
+            The closed-loop run.
+        goal : array_like (N,)
+            Goal shaft angles [rad].
+        duration, end : float
+            The window's start (the end of the move) and end [s].
+        run : MPCRun, optional
+            The controller's record.
 
         Returns
         -------
-        numpy.ndarray of Axes
+        ClosedLoopResidual
         """
-        _, axes = panels(2, ax=ax, fig=fig)
-        sim = self.simulation
-        tips = np.atleast_2d(np.asarray(sim.tip_deflection))
-        tips = tips.reshape(sim.t.size, -1)
-        for i in range(tips.shape[1]):
-            axes[0].plot(sim.t, 1e3 * tips[:, i], label=f"link {i + 1}")
-        axes[0].set_ylabel("tip deflection [mm]")
-        axes[0].legend(loc="upper right")
-        u = np.asarray(sim.u).reshape(sim.t.size, -1)
-        for i in range(u.shape[1]):
-            axes[1].plot(sim.t, u[:, i], label=f"joint {i + 1}")
-        axes[1].set_ylabel("torque [N m]")
-        axes[1].set_xlabel("t [s]")
-        axes[1].legend(loc="upper right")
-        return returned(axes)
+        r = settle_measure(plant, sim, goal, duration, end - duration)
+        return cls(**{f.name: getattr(r, f.name) for f in fields(ResidualVibration)}, run=run)
 
 
 @runtime_checkable

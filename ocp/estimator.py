@@ -357,14 +357,14 @@ class PlanKalmanFilter:
 
     def _extend_path(self, k0: int, n: int) -> None:
         """Run the covariance recursion from a reset at ``k0`` for ``n`` updates (stored in ``_paths``)."""
-        saved = (self.k, self.dx, self.P, self.gain, self._path, self._j)
+        saved = (self.k, self.dx, self.P, self.gain, self._path, self._j, self._k0)
         self.reset(k0)
         for _ in range(n):
             if k0 in self._stationary:
                 break
             self._update(np.zeros(0), covariance_only=True)
             self._predict(None, covariance_only=True)
-        self.k, self.dx, self.P, self.gain, self._path, self._j = saved
+        self.k, self.dx, self.P, self.gain, self._path, self._j, self._k0 = saved
 
     def predict(self, du: Any) -> np.ndarray:
         """Advance one sample with the correction ``du`` applied over it.

@@ -46,7 +46,6 @@ from .mpc_export import export_c
 from .mpc_qp import QP_SOLVERS, CondensedQP
 from .optimizer_model import default_optimizer_model
 from .rti import RealTimeIteration
-from .servo import _settle_measure
 
 __all__ = ["MPC", "MPCResidual", "MPCRun", "MPCSettings"]
 
@@ -326,6 +325,10 @@ class MPC(Controller):
         The nominal full arm's open-loop response to the move on the
         controller samples during the move, then at its end (full-model
         states; ``x_ref`` is built from it).
+    projection : casadi.Function
+        ``x -> x_r``: the measured full state on the optimiser model
+        (mass-metric projection, :meth:`flexmanip.ReducedManipulator.project`);
+        the controller call runs it compiled to C where a compiler works.
 
     Raises
     ------
@@ -745,9 +748,7 @@ class MPC(Controller):
         end = self.duration + settle
         t = np.linspace(0.0, end, int(math.ceil(end * sps)) + 1)
         run = self.simulate(plant, t, rtol=rtol, atol=atol, max_num_steps=1_000_000, **kwargs)
-        r = _settle_measure(plant, run.simulation, self.goal, self.duration, end)
-        return ClosedLoopResidual(r.peak_tip_deflection, r.end_effector_error, r.peak_torque, r.simulation,
-                                  r.success, run=run)
+        return ClosedLoopResidual.measured(plant, run.simulation, self.goal, self.duration, end, run=run)
 
     def export_c(self, directory: Any, run: MPCRun | None = None) -> Any:
         """Write this controller's step as C with its data and a C test that replays ``run`` (:mod:`ocp.mpc_export`).
@@ -791,4 +792,3 @@ def _compiled(f: ca.Function) -> ca.Function:
     """
     out = codegen.try_compile_functions([f])
     return f if out is None else out.functions[f.name()]
-

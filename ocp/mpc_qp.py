@@ -11,9 +11,9 @@ minimiser.  A controller step is one matrix-vector product ``U = K_k s``; only
 when that leaves the box (a drive limit is active) is the dense active-set QP
 solver called (DAQP by default; qpOASES and QRQP on the same data) through
 :func:`casadi.conic`.  A convex QP's unconstrained minimiser that satisfies the
-bounds is its solution, so both paths give the same correction.  The structured alternatives were
-measured too (HPIPM with the stage structure, fatrop as an NLP):
-``benchmarks/mpc_realtime.py`` prints the comparison.
+bounds is its solution, so both paths give the same correction.  The
+structured alternatives were measured too (HPIPM with the stage structure,
+fatrop as an NLP): ``benchmarks/mpc_realtime.py`` prints the comparison.
 
 The corrections may be held over blocks of samples (move blocking,
 ``MPCSettings(control_points=...)``) so that a fast rate with a long horizon keeps

@@ -29,7 +29,6 @@ from flexmanip import _validate as _v
 
 from .baselines import rigid_model
 from .controller import ClosedLoopResidual, Controller, end_blend, move_profile
-from .evaluation import settle_measure
 
 __all__ = ["Servo", "ServoResidual", "servo", "servo_gains"]
 
@@ -212,18 +211,7 @@ class Servo(Controller):
         _v.sample_count("samples_per_second", end * samples_per_second, hint="(duration + settle) * samples_per_second")
         t = np.linspace(0.0, end, int(math.ceil(end * samples_per_second)) + 1)
         sim = self.simulate(plant, t, rtol=rtol, atol=atol, max_num_steps=1_000_000, **kwargs)
-        return _settle_measure(plant, sim, self.goal, self.duration, end)
-
-
-def _settle_measure(plant: fm.FlexibleManipulator, sim: fm.SimulationResult, goal: np.ndarray, duration: float,
-                    end: float) -> ServoResidual:
-    """The settle window ``[duration, end]`` of a closed-loop run, by the one judge (:func:`ocp.settle_measure`).
-
-    ``end_effector_error`` is the judge's ``final_end_effector_error`` (at the end of the window, as
-    :class:`ServoResidual` documents it).
-    """
-    r = settle_measure(plant, sim, goal, duration, end - duration)
-    return ServoResidual(r.peak_tip_deflection, r.final_end_effector_error, r.peak_torque, sim, r.success)
+        return ServoResidual.measured(plant, sim, self.goal, self.duration, end)
 
 
 def servo(model: fm.FlexibleManipulator, move: Any, kp: Any, kd: Any, *, start: Any, goal: Any,

@@ -300,7 +300,7 @@ def test_servo_ends_at_the_goal_on_an_off_nominal_arm(heavy_arm, unshaped_servo)
     move, sv = unshaped_servo
     r = sv.residual(heavy_arm, settle=1.0, rtol=1e-8, atol=1e-10, samples_per_second=500)
     assert r.success, r.simulation.message
-    assert r.end_effector_error < 1e-5
+    assert r.final_end_effector_error < 1e-5 and r.end_effector_error >= r.final_end_effector_error
     assert abs(r.simulation["theta1"][-1] - GOAL[0]) < 1e-5
     open_ = ocp.residual_vibration(heavy_arm, move, DURATION, settle=1.0, goal=GOAL, rtol=1e-8, atol=1e-10)
     assert abs(open_.final_theta[0] - GOAL[0]) > 100 * abs(r.simulation["theta1"][-1] - GOAL[0])
@@ -404,7 +404,7 @@ def test_servo_retimes_its_reference_while_the_drive_saturates(one_link_arm):
             assert np.all(r.peak_torque <= limit + 1e-9)
             runs[limit, retime] = r
     plain, timed = runs[peak, None], runs[peak, 0.02]
-    assert timed.end_effector_error < 0.5 * plain.end_effector_error
+    assert timed.final_end_effector_error < 0.5 * plain.final_end_effector_error
     assert timed.simulation.stats["saturated"][0] < plain.simulation.stats["saturated"][0]
     clock = timed.simulation.stats["controller_state"][:, 0]
     assert np.all(np.diff(clock) >= 0)                                      # the clock never runs backwards

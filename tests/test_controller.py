@@ -74,18 +74,23 @@ def test_run_times_and_check_plant(one_link_arm):
         check_plant(one_link_arm, one_link_arm.nx + 2, one_link_arm.nu)
 
 
-def test_a_closed_loop_residual_has_to_pandas_and_plot(one_link_arm):
-    t = np.linspace(0.0, 0.05, 51)
-    sim = fm.simulate(one_link_arm, t, lambda tt: [1.0])
-    r = ClosedLoopResidual(np.zeros(1), 0.0, np.ones(1), sim, True)
+def test_a_closed_loop_residual_is_the_judges_measure_with_the_run(one_link_arm):
+    """One definition of each figure: a closed-loop residual is a ResidualVibration (window maximum and
+    end-of-window end-effector error, residual energy) plus the controller's record."""
+    t = np.linspace(0.0, 0.3, 301)
+    goal = [0.0]
+    sim = fm.simulate(one_link_arm, t, lambda tt: [1.0 if tt < 0.1 else 0.0],
+                      x0=fm.static_equilibrium(one_link_arm, goal).x)
+    r = ClosedLoopResidual.measured(one_link_arm, sim, goal, 0.1, 0.3, run="the run")
+    judge = ocp.settle_measure(one_link_arm, sim, goal, 0.1, 0.2)
+    assert isinstance(r, ocp.ResidualVibration) and r.run == "the run"
+    for name in ("peak_tip_deflection", "residual_energy", "end_effector_error", "final_end_effector_error",
+                 "final_theta", "peak_torque"):
+        np.testing.assert_array_equal(getattr(r, name), getattr(judge, name))
+    assert r.end_effector_error >= r.final_end_effector_error > 0 and r.residual_energy > 0
     df = r.to_pandas()
-    assert len(df) == t.size
-    axes = r.plot()
-    assert len(axes) == 2 and axes[0].get_ylabel() == "tip deflection [mm]" and axes[1].get_ylabel() == "torque [N m]"
+    assert len(df) == np.count_nonzero(t >= 0.1 - 1e-12)              # the window's samples
     import matplotlib.pyplot as plt
 
-    fig = plt.figure()
-    assert len(r.plot(fig=fig)) == 2
-    with pytest.raises(ValueError, match="ax"):
-        r.plot(ax=fig.axes[0])                                     # two panels need two Axes
+    assert len(r.plot()) == 3
     plt.close("all")

@@ -162,7 +162,7 @@ def test_on_an_off_nominal_arm_the_filtered_mpc_removes_the_drift(heavy_arm, mov
     open_ = ocp.residual_vibration(heavy_arm, move.profile, T, settle=1.0, goal=GOAL, rtol=1e-8, atol=1e-10)
     drift = abs(open_.final_theta[0] - GOAL[0])
     assert abs(r.simulation["theta1"][-1] - GOAL[0]) < 1e-2 * drift
-    assert r.end_effector_error < 1e-2 * open_.end_effector_error
+    assert r.final_end_effector_error < 1e-2 * open_.end_effector_error
     assert np.all(r.peak_torque <= LIMIT + 1e-9)
     assert r.run.fallback_steps == []
 

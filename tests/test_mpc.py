@@ -289,7 +289,7 @@ def test_a_move_that_does_not_end_at_rest_is_blended_into_the_goal(one_link_arm)
     r = m.residual(one_link_arm, settle=0.5, rtol=1e-8, atol=1e-10, samples_per_second=500)
     open_ = ocp.residual_vibration(one_link_arm, move, T, settle=0.5, goal=GOAL, rtol=1e-8, atol=1e-10)
     assert r.success and r.run.fallback_steps == []
-    assert r.end_effector_error < 1e-5 and r.end_effector_error < 0.1 * open_.end_effector_error
+    assert r.final_end_effector_error < 1e-5 and r.final_end_effector_error < 0.1 * open_.end_effector_error
     assert np.all(r.peak_torque <= LIMIT + 1e-9)
 
 
@@ -323,7 +323,7 @@ def test_under_gravity_integral_action_ends_on_the_goal(gravity_arms, plant_inde
         r = m.residual(plant, settle=1.5, rtol=1e-8, atol=1e-10, samples_per_second=200)
         assert r.success and r.run.fallback_steps == []
         assert np.all(r.peak_torque <= LIMIT + 1e-9)
-        ends[it] = (r.simulation["theta1"][-1] - GOAL[0], r.end_effector_error, r.simulation.u[-1, 0])
+        ends[it] = (r.simulation["theta1"][-1] - GOAL[0], r.final_end_effector_error, r.simulation.u[-1, 0])
     assert abs(ends[None][0]) > 3e-5                                    # the offset without integral action
     theta_err, ee, u_end = ends[0.2]
     assert abs(theta_err) < 1e-5 and ee < 1e-5, ends                 # measured 2e-6 rad at 1.3x (still settling)
@@ -473,7 +473,7 @@ def test_rti_off_the_plan_ends_on_the_goal_within_the_limits(one_link_arm, rti):
     x0 = fm.static_equilibrium(one_link_arm, [START[0] + 0.1]).x
     r = rti.residual(one_link_arm, settle=0.5, rtol=1e-8, atol=1e-10, samples_per_second=500, x0=x0)
     assert r.success and r.run.fallback_steps == []
-    assert r.end_effector_error < 1e-4 and np.all(r.peak_torque <= LIMIT + 1e-9)
+    assert r.final_end_effector_error < 1e-4 and np.all(r.peak_torque <= LIMIT + 1e-9)
 
 
 # ---------------------------------------------------------------------------- C export
