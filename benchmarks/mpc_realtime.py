@@ -8,6 +8,8 @@ run simulated on the full model at rtol 1e-9.  Printed and written to docs/bench
   the window, end-effector error at its end, peak torques), the step-time distribution of the whole
   controller call and of the QP, and the deadline misses (calls longer than the period); the baselines of
   the same run: ZVD open loop (nominal) and ZVD with the joint servo (300/20, worst over the payloads);
+* ``mpc_estimator_loop.csv`` (``--estimator``): the same for the output-feedback loop (the default
+  ``ocp.EstimatorSettings()``), delay 1;
 * ``mpc_rti.csv``: the real-time iteration (``kind="rti"``) against the LTV MPC on a start 0.1 rad off
   the plan (both joints), payload x0.5 and x1.5, and a 0.1 N s impulse on the tip at 0.5 s;
 * ``mpc_qp_solvers.csv``: the QPs of one recorded run replayed by each dense QP solver (DAQP, qpOASES,
@@ -17,8 +19,8 @@ run simulated on the full model at rtol 1e-9.  Printed and written to docs/bench
   largest difference of the first correction from DAQP's.
 
 Run:  python benchmarks/mpc_realtime.py [--full] [--rates 250 1000] [--delays 0 1] [--payloads 0.8 1.0 1.2]
-      (default: 250 and 1000 Hz, delay 0 and 1, payloads 0.8 / 1.0 / 1.2, DAQP; --full: 250 / 500 / 1000 Hz
-      and the three dense solvers in closed loop)
+      [--estimator | --only-estimator] (default: 250 and 1000 Hz, delay 0 and 1, payloads 0.8 / 1.0 / 1.2,
+      DAQP; --full: 250 / 500 / 1000 Hz and the three dense solvers in closed loop)
 """
 
 from __future__ import annotations
@@ -45,6 +47,8 @@ GRID_NOTE = ("benchmarks/mpc_realtime.py: reference problem, optimised move as p
              "model; times are wall times under the load given per row")
 QP_NOTE = ("benchmarks/mpc_realtime.py: the QPs of one recorded run replayed by each solver on the same data "
            "(the structured fatrop NLP and HPIPM at delay 0 only)")
+EST_NOTE = ("benchmarks/mpc_realtime.py --estimator: the output-feedback loop (ocp.EstimatorSettings() defaults: "
+            "shaft encoders and tip gauges, full-model Kalman filter), delay 1, every payload; noise-free")
 TORQUE_LIMIT = [20.0, 10.0]
 
 
@@ -244,8 +248,11 @@ def main() -> None:
     ap.add_argument("--no-rti", action="store_true", help="skip the real-time iteration cases")
     ap.add_argument("--only-rti", action="store_true", help="only the real-time iteration cases")
     ap.add_argument("--estimator", action="store_true",
-                    help="also the output-feedback loop (ocp.EstimatorSettings()) at each rate, delay 1, worst payload")
+                    help="also the output-feedback loop (ocp.EstimatorSettings()) at each rate, delay 1, every payload "
+                         "(docs/benchmarks/mpc_estimator_loop.csv)")
+    ap.add_argument("--only-estimator", action="store_true", help="only the output-feedback loop (implies --estimator)")
     args = ap.parse_args()
+    args.estimator = args.estimator or args.only_estimator
     rates = args.rates or ([250.0, 500.0, 1000.0] if args.full else [250.0, 1000.0])
     solvers = QP_SOLVERS if args.full else QP_SOLVERS[:1]
 
@@ -274,11 +281,11 @@ def main() -> None:
     print(f"ZVD open loop, nominal: tip-2 residual {zvd_open.peak_tip_deflection[-1]:.3e} m; ZVD + servo 300/20, "
           f"worst over the payloads: {zvd_servo:.3e} m", flush=True)
 
-    rows, qp_rows = [], []
+    rows, qp_rows, est_rows = [], [], []
     head = (f"{'rate':>6s} {'delay':>5s} {'solver':>8s} {'payload':>7s} {'tip-2 [m]':>10s} {'/ZVD+servo':>10s} "
             f"{'EE [m]':>9s} {'step med/p99 [ms]':>18s} {'QP med/p99 [ms]':>16s} {'misses':>7s} {'fallbacks':>9s}")
     for rate in rates:
-        for delay in args.delays:
+        for delay in ([] if args.only_estimator else args.delays):
             for solver in solvers:
                 ts = time.perf_counter()
                 mpc = ocp.MPC(model, sol, start=START, goal=GOAL, torque_limit=TORQUE_LIMIT,
@@ -316,18 +323,22 @@ def main() -> None:
         if args.estimator:
             mpc = ocp.MPC(model, sol, start=START, goal=GOAL, torque_limit=TORQUE_LIMIT,
                           settings=ocp.MPCSettings(rate=rate, delay=1), estimator=ocp.EstimatorSettings())
-            f = max(plants)
-            r = mpc.residual(plants[f], settle=SETTLE)
-            tm = r.run.timing()
-            print(f"{mpc!r}, payload {f}: tip-2 {r.peak_tip_deflection[-1]:.3e} m, EE {r.final_end_effector_error:.2e} m, "
-                  f"step median/p99 {1e3 * tm['step']['median']:.3f}/{1e3 * tm['step']['p99']:.3f} ms, "
-                  f"{tm['misses']} misses (load {load()})", flush=True)
-            rows.append({"rate_hz": rate, "delay": 1, "solver": mpc.settings.qp_solver, "payload": f,
-                         "feedback": "estimator", "tip2_residual_m": float(r.peak_tip_deflection[-1]),
-                         "final_end_effector_error_m": r.final_end_effector_error,
-                         "step_median_ms": 1e3 * tm["step"]["median"], "step_p99_ms": 1e3 * tm["step"]["p99"],
-                         "deadline_misses": tm["misses"], "steps": tm["step"]["n"], "load": load()})
-    if not args.no_write:
+            for f, plant in plants.items():
+                r = mpc.residual(plant, settle=SETTLE)
+                tm = r.run.timing()
+                print(f"{mpc!r}, payload {f}: tip-2 {r.peak_tip_deflection[-1]:.3e} m, "
+                      f"EE {r.final_end_effector_error:.2e} m, step median/p99/max {1e3 * tm['step']['median']:.3f}/"
+                      f"{1e3 * tm['step']['p99']:.3f}/{1e3 * tm['step']['max']:.3f} ms, {tm['misses']} misses "
+                      f"(load {load()})", flush=True)
+                est_rows.append({"rate_hz": rate, "delay": 1, "solver": mpc.settings.qp_solver, "payload": f,
+                                 "tip2_residual_m": float(r.peak_tip_deflection[-1]),
+                                 "final_end_effector_error_m": r.final_end_effector_error,
+                                 "step_median_ms": 1e3 * tm["step"]["median"], "step_p99_ms": 1e3 * tm["step"]["p99"],
+                                 "step_max_ms": 1e3 * tm["step"]["max"], "deadline_misses": tm["misses"],
+                                 "steps": tm["step"]["n"], "fallbacks": len(r.run.fallback_steps), "load": load()})
+            if not args.no_write:
+                write_results("mpc_estimator_loop", est_rows, note=EST_NOTE)
+    if not args.no_write and rows:
         print("wrote", write_results("mpc_realtime", rows, note=GRID_NOTE))
 
 

@@ -579,7 +579,9 @@ class MPC(Controller):
                                "use correction(x, t) for state feedback")
         t = _v.real("t", t)
         est, k = self.estimator, self._sample(t)
-        y = _v.real_array("y", y, (est.ny,), shape_text=f"({est.ny},) (the measured {est.settings.outputs})")
+        if not (isinstance(y, np.ndarray) and y.dtype == np.float64 and y.shape == (est.ny,)
+                and np.isfinite(y).all()):                # the simulator's own array passes as it is
+            y = _v.real_array("y", y, (est.ny,), shape_text=f"({est.ny},) (the measured {est.settings.outputs})")
         if est.k is not None and k == est.k + 1 and self._du_applied is not None:
             est._predict(self._du_applied)
         else:
@@ -646,8 +648,8 @@ class MPC(Controller):
         free = bool(np.abs(committed - new).max() <= 1e-9 * (1.0 + np.abs(new).max()))
         if d:
             applied, applied_free = self._pending[0].copy(), bool(self._pending_free[0])
-            self._pending = np.vstack([self._pending[1:], committed])
-            self._pending_free = np.append(self._pending_free[1:], free)
+            self._pending[:-1], self._pending[-1] = self._pending[1:], committed       # shifted in place
+            self._pending_free[:-1], self._pending_free[-1] = self._pending_free[1:], free
         else:
             applied, applied_free = committed, free
         if self._xi.size and applied_free:

@@ -181,8 +181,10 @@ class CondensedQP:
         """The warm start of the next sample: the decisions shifted by one sample (the last block repeated)."""
         if U is None or self.block > 1:
             return U
-        W = np.asarray(U, float).reshape(self.n_blocks, self.nu)
-        return np.vstack([W[1:], W[-1:]]).ravel()
+        U = np.asarray(U, float)
+        out = np.empty_like(U)
+        out[:-self.nu], out[-self.nu:] = U[self.nu:], U[-self.nu:]
+        return out
 
     def solve(self, k: int, s: np.ndarray, x0: np.ndarray | None = None,
               lam0: np.ndarray | None = None) -> tuple[np.ndarray | None, np.ndarray | None, bool, str, int]:
