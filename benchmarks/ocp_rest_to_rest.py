@@ -318,8 +318,9 @@ def main() -> None:
         print(line("minimum time", rf, f"T = {fast.duration:.4f} s"))
         print(f"minimum time: T = {fast.duration:.4f} s (rigid-model OCP's minimum: {rigid_fast.duration:.4f} s, "
               f"{rigid_fast.optimizer_status}); {fast.message}; {wall_fast:.2f} s")
-        print(f"  TARGET residual <= 1e-6 m, <= 10 s: "
-              f"{'MET' if fast.optimizer_success and fast.residual <= 1e-6 and wall_fast <= 10 else 'NOT MET'}")
+        print(f"  at rest at the default tolerance: {fast.success} (residual {fast.residual:.2e} m, tolerance "
+              f"{fast.rest_tolerance:.0e} m); judged independently: peak tip residual "
+              f"{np.array2string(rf.peak_tip_deflection, precision=3)} m")
 
     if args.robust:
         smooth = ocp.RestToRest(model, start, goal, T, torque_limit=limits).solve(

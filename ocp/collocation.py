@@ -274,7 +274,7 @@ class CollocationNLP:
             if guess is not None:
                 sol = self._solve_from_time_guess(guess, started, solver, correction, compile)
                 if sol.optimizer_success:
-                    return sol
+                    return sol if sol.success else self._at_rest_in_time(sol, started, correction, compile)
         self._goal_target, self._tip_scale = None, np.ones(problem.model.nu)
         sol = self.solve_nlp(solver, warm_start=warm_start, compile=compile)
         nlp_time, rounds, iterations = sol.wall_time, 0, sol.iterations
@@ -308,6 +308,40 @@ class CollocationNLP:
             sol, check = new, new_check
         sol = dataclasses.replace(sol, iterations=iterations)
         return judge(problem, sol, check, correction, rounds, history, nlp_time, time.perf_counter() - started)
+
+    def _at_rest_in_time(self, sol: OCPSolution, started: float, correction: FullModelCorrection,
+                         compile: "bool | str") -> OCPSolution:
+        """A minimum-time move that the full model does not end at rest: the move in the same time on a
+        richer optimiser model, or ``sol`` as it is.
+
+        The optimiser model's modes are chosen for a move's time before it is known; a fast move excites
+        modes it leaves out, and the correction, which moves the terminal target of the modes it has,
+        cannot reach them (reference problem: 0.542 s, 7.8e-7 m in the full model's modes 3 and 4).  With
+        the default optimiser model the fixed-time problem of the found time is solved on the default
+        reduction with one mode more per end, checked and corrected on the full model as always; its
+        move is returned if it is at rest.
+        """
+        p, om = self.problem, self.models[0]
+        k = getattr(getattr(om, "_reduction", None), "n_modes", None)
+        if self.method.optimizer_model is not None or k is None or k >= p.model.nq - p.model.nu:
+            return sol
+        T = float(sol.duration)
+        richer = default_optimizer_model(p.model, p.start, p.goal, int(k) + 1, duration=T,
+                                         degree=int(self.method.degree))
+        method = dataclasses.replace(self.method, optimizer_model=richer,
+                                     intervals=None if self._grid_from_duration else self.method.intervals)
+        fixed = p.replace(duration=T, free_time=False)
+        try:
+            new = fixed.solve(method=method, correction=correction, compile=compile)
+        except (RuntimeError, ValueError):
+            return sol
+        if not new.success:
+            return sol
+        note = (f"; minimum time {T:.4f} s found on the optimiser model ({sol.iterations} iterations), brought to "
+                f"rest on the full model by a fixed-time solve on {int(k) + 1} modes per end")
+        return dataclasses.replace(new, iterations=sol.iterations + new.iterations,
+                                   optimizer_time=sol.optimizer_time + new.optimizer_time,
+                                   wall_time=time.perf_counter() - started, message=new.message + note)
 
     def _rigid_minimum_time(self, solver: _Solver, compile: "bool | str") -> OCPSolution | None:
         """A fast rigid-arm move under the same limits: the guess of a free-time problem.

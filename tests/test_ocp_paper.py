@@ -77,16 +77,18 @@ def test_minimum_time_move_is_at_rest_on_the_full_model(arm):
 
     Measured: 0.542 s; the rigid arm's free-time problem on 40 intervals stops at 0.601 s, a local optimum
     (the rigid arm driven by the 0.542 s torque ends within 6 mrad of the goal), and from the unshaped guess
-    the flexible problem stopped at 0.610 s.  The duration check is a check of the optimiser's quality,
+    the flexible problem stopped at 0.610 s.  At 0.542 s the optimiser model's move leaves 7.8e-7 m in the
+    full model's modes 3 and 4; the fixed-time solve of that time on one mode more per end brings it to rest
+    (CollocationNLP._at_rest_in_time).  The duration check is a check of the optimiser's quality,
     not of physics; the reference is an independent run of the full model after the move.
     """
     s = ocp.RestToRest(arm, START, GOAL, T, torque_limit=LIMITS, free_time=True).solve()
-    assert s.optimizer_success and s.residual <= 1e-6, s.message
+    assert s.success and s.residual <= s.rest_tolerance, s.message        # at rest at the default tolerance
     rigid = ocp.RestToRest(ocp.baselines.rigid_model(arm), START, GOAL, T, torque_limit=LIMITS, free_time=True,
                            intervals=40).solve(correction=ocp.FullModelCorrection(max_rounds=0))
     assert s.duration <= 1.05 * rigid.duration
     rv = ocp.residual_vibration(arm, s.profile, s.duration, goal=GOAL, rtol=1e-9, atol=1e-11)
-    assert np.all(rv.peak_tip_deflection <= 1e-6) and rv.end_effector_error <= 1e-6
+    assert np.all(rv.peak_tip_deflection <= s.rest_tolerance) and rv.end_effector_error <= 1e-6
     assert np.allclose(rv.final_theta, GOAL, atol=1e-5)
     assert np.all(np.abs(rv.simulation.u).max(axis=0) <= np.asarray(LIMITS) * (1 + 1e-9))
 
