@@ -310,7 +310,8 @@ def residual_vibration(model: fm.FlexibleManipulator, profile: Any, duration: fl
     rtol, atol : float, optional
         Expert tolerances of a named integrator (instead of ``accuracy``).
     samples_per_second : int
-        Output rate in the settle window (the peaks are taken over the samples).
+        Output rate in the settle window [1/s] (>= 10, as the closed-loop residuals; the peaks are taken
+        over the samples).
 
     Returns
     -------
@@ -324,7 +325,7 @@ def residual_vibration(model: fm.FlexibleManipulator, profile: Any, duration: fl
         rtol = _v.positive("rtol", rtol)
     if atol is not None:
         atol = _v.positive("atol", atol)
-    samples_per_second = _v.integer("samples_per_second", samples_per_second, low=1, high=10**6)
+    samples_per_second = _v.integer("samples_per_second", samples_per_second, low=10, high=10**6)
     _v.sample_count("settle", settle * samples_per_second, hint="settle * samples_per_second")
     _v.sample_count("duration", duration * 200, hint="200 samples per second of the move")
     if goal is not None:
