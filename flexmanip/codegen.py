@@ -411,28 +411,44 @@ def compile_functions(
             return None
         d.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory(dir=d, prefix=".build_") as tmp:
-            procs, objects = [], []
+            units = []
             for i, f in enumerate(functions):
                 src = Path(tmp) / f"fn{i}.c"
                 cg = ca.CodeGenerator(src.name, {"with_header": False})
                 cg.add(f)
                 cg.generate(str(tmp) + os.sep)
-                obj = src.with_suffix(".o")
-                cmd = [compiler, *flags, "-fPIC", "-c", str(src), "-o", str(obj)]
-                procs.append((cmd, subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)))
-                objects.append(str(obj))
-            for cmd, proc in procs:
-                _, err = proc.communicate()
-                if proc.returncode != 0:
-                    raise RuntimeError(f"compilation failed ({' '.join(cmd)}):\n{err[-2000:]}")
-            tmp_lib = Path(tmp) / lib.name
-            cmd = [compiler, "-shared", *objects, "-o", str(tmp_lib), "-lm"]
-            proc = subprocess.run(cmd, capture_output=True, text=True)
-            if proc.returncode != 0 or not tmp_lib.is_file():
-                raise RuntimeError(f"linking failed ({' '.join(cmd)}):\n{proc.stderr[-2000:]}")
-            os.replace(tmp_lib, lib)             # atomic: concurrent processes see all or nothing
+                units.append((src, flags))
+            link_shared_library(compiler, units, lib, Path(tmp))
     loaded = {name: ca.external(name, str(lib)) for name in names}
     return CompiledFunctions(loaded, lib, key, from_cache, time.perf_counter() - start, compiler)
+
+
+def link_shared_library(compiler: str, units: Sequence[tuple[Path, Sequence[str]]], lib: Path, tmp: Path) -> None:
+    """Compile C ``units`` (``(source, flags)``) in parallel into objects in ``tmp`` and link them to ``lib``.
+
+    The library is linked in ``tmp`` and moved to ``lib`` atomically: concurrent processes see all or
+    nothing.
+
+    Raises
+    ------
+    RuntimeError
+        If a unit does not compile or the objects do not link (with the command and the compiler's output).
+    """
+    procs = []
+    for src, unit_flags in units:
+        obj = tmp / f"{Path(src).stem}.o"
+        cmd = [compiler, *unit_flags, "-fPIC", "-c", str(src), "-o", str(obj)]
+        procs.append((cmd, obj, subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)))
+    for cmd, _, proc in procs:
+        _, err = proc.communicate()
+        if proc.returncode != 0:
+            raise RuntimeError(f"compilation failed ({' '.join(cmd)}):\n{err[-2000:]}")
+    tmp_lib = tmp / lib.name
+    cmd = [compiler, "-shared", *[str(obj) for _, obj, _ in procs], "-o", str(tmp_lib), "-lm"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0 or not tmp_lib.is_file():
+        raise RuntimeError(f"linking failed ({' '.join(cmd)}):\n{proc.stderr[-2000:]}")
+    os.replace(tmp_lib, lib)
 
 
 def try_compile_functions(

@@ -24,7 +24,7 @@ from flexmanip import _validate as _v
 from .evaluation import ResidualVibration, settle_measure
 
 __all__ = ["Controller", "ClosedLoopResidual", "check_plant", "end_blend", "move_profile", "run_times",
-           "step_time_summary"]
+           "settle_grid", "step_time_summary"]
 
 
 def move_profile(move: Any, duration: Any = None) -> tuple[Any, float]:
@@ -119,6 +119,21 @@ def run_times(duration: float, settle: Any, samples_per_second: float = 1000.0) 
     end = duration + settle
     _v.sample_count("settle", end * samples_per_second, hint="(duration + settle) * samples per second")
     return np.linspace(0.0, end, max(int(math.ceil(end * samples_per_second - 1e-9)), 2) + 1)
+
+
+def settle_grid(duration: float, settle: Any, samples_per_second: Any) -> tuple[float, np.ndarray]:
+    """The output grid of a residual run, ``[0, duration + settle]`` at ``samples_per_second`` (checked).
+
+    Returns
+    -------
+    (end, t)
+        ``duration + settle`` [s] and the output times.
+    """
+    settle = _v.duration("settle", settle)
+    sps = _v.integer("samples_per_second", samples_per_second, low=10, high=10**6)
+    end = duration + settle
+    _v.sample_count("samples_per_second", end * sps, hint="(duration + settle) * samples_per_second")
+    return end, np.linspace(0.0, end, int(math.ceil(end * sps)) + 1)
 
 
 def step_time_summary(times: Any, period: float) -> dict:

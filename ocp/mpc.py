@@ -40,7 +40,7 @@ from flexmanip.plot_axes import panels, returned
 from flexmanip._validate import angles as _angles
 
 from .controller import ClosedLoopResidual, Controller, check_plant, end_blend, move_profile, run_times, \
-    step_time_summary
+    settle_grid, step_time_summary
 from .estimator import EstimatorSettings, PlanKalmanFilter
 from .mpc_export import export_c
 from .mpc_qp import QP_SOLVERS, CondensedQP
@@ -743,12 +743,7 @@ class MPC(Controller):
         ClosedLoopResidual
             With ``run`` the :class:`MPCRun`.
         """
-        settle = _v.duration("settle", settle)
-        sps = _v.integer("samples_per_second", samples_per_second, low=10, high=10**6)
-        _v.sample_count("samples_per_second", (self.duration + settle) * sps,
-                        hint="(duration + settle) * samples_per_second")
-        end = self.duration + settle
-        t = np.linspace(0.0, end, int(math.ceil(end * sps)) + 1)
+        end, t = settle_grid(self.duration, settle, samples_per_second)
         run = self.simulate(plant, t, rtol=rtol, atol=atol, max_num_steps=1_000_000, **kwargs)
         return ClosedLoopResidual.measured(plant, run.simulation, self.goal, self.duration, end, run=run)
 

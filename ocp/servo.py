@@ -28,7 +28,7 @@ import flexmanip as fm
 from flexmanip import _validate as _v
 
 from .baselines import rigid_model
-from .controller import ClosedLoopResidual, Controller, end_blend, move_profile
+from .controller import ClosedLoopResidual, Controller, end_blend, move_profile, settle_grid
 
 __all__ = ["Servo", "ServoResidual", "servo", "servo_gains"]
 
@@ -205,11 +205,7 @@ class Servo(Controller):
         -------
         ServoResidual
         """
-        settle = _v.duration("settle", settle)
-        samples_per_second = _v.integer("samples_per_second", samples_per_second, low=10, high=10**6)
-        end = self.duration + settle
-        _v.sample_count("samples_per_second", end * samples_per_second, hint="(duration + settle) * samples_per_second")
-        t = np.linspace(0.0, end, int(math.ceil(end * samples_per_second)) + 1)
+        end, t = settle_grid(self.duration, settle, samples_per_second)
         sim = self.simulate(plant, t, rtol=rtol, atol=atol, max_num_steps=1_000_000, **kwargs)
         return ServoResidual.measured(plant, sim, self.goal, self.duration, end)
 

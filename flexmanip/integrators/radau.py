@@ -26,7 +26,6 @@ import ctypes
 import functools
 import hashlib
 import os
-import subprocess
 import tempfile
 import threading
 import time
@@ -167,7 +166,7 @@ def library(model: Any, *, directory: "str | os.PathLike | None" = None) -> Rada
 
 def _build_library(model: Any, directory: "str | os.PathLike | None") -> RadauLibrary:
     """Compile (or load from the disk cache) the Radau integrator of ``model``."""
-    from ..codegen import _SUFFIX, cache_dir, find_compiler
+    from ..codegen import _SUFFIX, cache_dir, find_compiler, link_shared_library
     start = time.perf_counter()
     compiler = find_compiler()
     if compiler is None:
@@ -188,22 +187,8 @@ def _build_library(model: Any, directory: "str | os.PathLike | None") -> RadauLi
                                                                     "casadi_int": "long long int"})
                     cg.add(f)
                     cg.generate(str(tmp) + os.sep)
-                procs = []
-                for name, src in sources.items():
-                    obj = Path(tmp) / f"{name}.o"
-                    cmd = [compiler, *_FLAGS[name], "-fPIC", "-c", str(src), "-o", str(obj)]
-                    procs.append((cmd, obj, subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                                             text=True)))
-                for cmd, _, proc in procs:
-                    _, err = proc.communicate()
-                    if proc.returncode != 0:
-                        raise RuntimeError(f"compilation failed ({' '.join(cmd)}):\n{err[-2000:]}")
-                out = Path(tmp) / path.name
-                cmd = [compiler, "-shared", *[str(obj) for _, obj, _ in procs], "-o", str(out), "-lm"]
-                proc = subprocess.run(cmd, capture_output=True, text=True)
-                if proc.returncode != 0 or not out.is_file():
-                    raise RuntimeError(f"linking failed ({' '.join(cmd)}):\n{proc.stderr[-2000:]}")
-                os.replace(out, path)
+                link_shared_library(compiler, [(src, _FLAGS[name]) for name, src in sources.items()], path,
+                                    Path(tmp))
         key_s = str(path)
         if key_s not in _LIBS:
             cdll = ctypes.CDLL(key_s)
