@@ -6,7 +6,9 @@ the flexmanip cache directory), the unshaped minimum-jerk move and the ZVD-shape
 run: the judge at its default (``accuracy=ocp.evaluation.JUDGE_ACCURACY``) and at a looser and a tighter
 accuracy, CVODES at rtol 1e-10 (the target's reference) and Radau at rtol 1e-12 (a tighter reference:
 agrees with CVODES at rtol 1e-12 to ~1e-6 relative on the default move).  Times are medians of
-``--repeat`` runs.  Also the full-model check (``ocp.verification.check_move``, the move only) at its
+``--repeat`` runs; also printed: the window's tip trajectory against the tight reference (relative to the
+peak residual: the judge controls the peak, the phase between peaks may be off by more), the runs of the
+move and the window's integrator and step.  Also the full-model check (``ocp.verification.check_move``, the move only) at its
 default against CVODES 1e-10.  Prints the table and writes docs/benchmarks/move_judge.csv.
 
 Run:  python benchmarks/check_integrators.py [--repeat 3]
@@ -28,6 +30,7 @@ import numpy as np
 import flexmanip as fm
 import ocp
 from flexmanip import codegen
+from flexmanip.integrators import exponential
 from ocp.evaluation import JUDGE_ACCURACY, residual_vibration
 from ocp.verification import RestMeasure, check_move
 
@@ -71,11 +74,12 @@ def main() -> None:
     moves = {"default RestToRest": default_move(model),
              "unshaped": ocp.unshaped_move(model, START, GOAL, T),
              "ZVD": ocp.shaped_move(model, START, GOAL, T, shaper="zvd")}
-    residual_vibration(model, moves["unshaped"], T, SETTLE, goal=GOAL)       # compile Radau before timing
+    exponential.functions(model, wait=True)           # compile the window's functions before timing (once per
+    residual_vibration(model, moves["unshaped"], T, SETTLE, goal=GOAL)       # model, cached on disk) and Radau
     rows = []
     print(f"move judge, settle window {SETTLE} s, load {os.getloadavg()[0]:.2f} at the start")
     print(f"{'move':20s} {'judge':24s} {'time [s]':>9s} {'CPU [s]':>8s} {'steps':>7s} {'peak tip [m]':>12s} "
-          f"{'vs CVODES 1e-10':>16s} {'vs Radau 1e-12':>15s}")
+          f"{'vs CVODES 1e-10':>16s} {'vs Radau 1e-12':>15s} {'window traj':>12s}  passes, window")
     for name, prof in moves.items():
         duration = max(T, float(np.asarray(getattr(prof, "times", [T]))[-1]))   # a shaped move lasts longer
         runs = {"CVODES rtol 1e-10": dict(integrator="cvodes", rtol=1e-10, atol=1e-12),
@@ -96,11 +100,18 @@ def main() -> None:
                                  / ref.peak_tip_deflection))
             d_tight = float(np.max(np.abs(r.peak_tip_deflection - tight.peak_tip_deflection)
                                    / tight.peak_tip_deflection))
+            # the window's tip trajectory against the tight reference, relative to the peak residual
+            traj = float(np.max(np.abs(np.asarray(r.window["tip"]) - np.asarray(tight.window["tip"])))
+                         / tight.peak_tip_deflection.max())
+            meta = r.simulation.metadata
             print(f"{name:20s} {label:24s} {wall:9.3f} {cpu:8.3f} {r.simulation.stats['nsteps']:7d} {peak:12.4e} "
-                  f"{d_ref:16.2e} {d_tight:15.2e}")
+                  f"{d_ref:16.2e} {d_tight:15.2e} {traj:12.2e}  {meta.get('judge_passes')} "
+                  f"{meta.get('window_integrator')} {meta.get('window_step', '')}")
             rows.append({"move": name, "judge": label, "time_s": wall, "cpu_s": cpu, "time_vs_cvodes_1e-10": wall / base,
                          "steps": r.simulation.stats["nsteps"], "peak_tip_m": peak,
                          "peak_rel_diff_vs_cvodes_1e-10": d_ref, "peak_rel_diff_vs_radau_1e-12": d_tight,
+                         "window_tip_traj_rel_diff_vs_radau_1e-12": traj, "passes": meta.get("judge_passes"),
+                         "window_integrator": meta.get("window_integrator"), "window_step_s": meta.get("window_step"),
                          "end_effector_error_m": r.end_effector_error, "residual_energy_J": r.residual_energy})
     # the full-model check (move only, modal bound) at its default against CVODES 1e-10
     measure = RestMeasure(model, GOAL)

@@ -324,7 +324,8 @@ def simulate(
 
 
 def _describe(profile: TorqueProfile) -> str:
-    text = repr(profile)
+    with np.printoptions(threshold=8, edgeitems=2):     # a long profile's arrays summarised, not printed
+        text = repr(profile)
     return text if len(text) < 400 else text[:397] + "..."
 
 

@@ -25,15 +25,24 @@ from flexmanip import _validate as _v
 from flexmanip.plot_axes import panels, returned
 
 __all__ = ["ResidualVibration", "residual_vibration", "settle_measure", "simulate_move", "JUDGE_ACCURACY",
-           "FIRST_PASS_ACCURACY"]
+           "FIRST_PASS_ACCURACY", "SLACK", "MAX_PASSES"]
 
 #: wanted relative error of the judge's figures (of the largest peak residual tip deflection): on the
 #: reference problem's default move it delivers 3e-4 (benchmarks/check_integrators.py)
 JUDGE_ACCURACY = 1e-4
 
 #: accuracy (``fm.simulate(accuracy=...)``, relative to the move's own tip deflection) of the judge's
-#: first simulation; a residual far smaller than the move's deflection is then simulated again, tighter
-FIRST_PASS_ACCURACY = 1e-5
+#: first simulation; a residual far smaller than the move's deflection is then simulated again, tighter.
+#: 1e-6 resolves the residual of an optimised move (~1e-5 of its deflection) in one run, so that the
+#: second run is the last (benchmarks/check_integrators.py)
+FIRST_PASS_ACCURACY = 1e-6
+
+#: a run is accurate enough when its error is within this factor of the wanted one (as the integrators'
+#: accuracy, ``flexmanip.integrators.selection``)
+SLACK = 3.0
+
+#: runs of the move at most (each from the residual the last one found)
+MAX_PASSES = 4
 
 
 @dataclass
@@ -213,18 +222,24 @@ def settle_measure(plant: fm.FlexibleManipulator, sim: fm.SimulationResult, goal
 
 def simulate_move(model: fm.FlexibleManipulator, t: np.ndarray, profile: Any, x0: np.ndarray,
                   residual_of: Callable[[fm.SimulationResult], float], *, accuracy: "float | None" = None,
-                  integrator: str = "auto", rtol: "float | None" = None, atol: "float | None" = None
-                  ) -> fm.SimulationResult:
+                  integrator: str = "auto", rtol: "float | None" = None, atol: "float | None" = None,
+                  window: "float | None" = None) -> fm.SimulationResult:
     """The judge's simulation of a move on the full model (open loop), accurate in the residual it reads.
 
     A residual is a small remainder of the move's deflection, so the simulation
-    error the judge can afford is ``accuracy * residual / peak``, ``peak`` the
-    largest tip deflection of the run.  The move is simulated at
-    :data:`FIRST_PASS_ACCURACY` (``fm.simulate(accuracy=...)``, relative to
-    ``peak``); if that is too loose for the residual it found, it is simulated
-    again at the accuracy the residual needs (at most 1e-9).  A failed run of
-    the automatically chosen integrator is repeated with CVODES, so that an
-    integrator failure does not judge the move.
+    error the judge can afford is ``accuracy * residual``, a fraction
+    ``accuracy * residual / peak`` of the run's largest tip deflection ``peak``
+    (what ``fm.simulate(accuracy=...)`` controls).  The move is simulated at
+    :data:`FIRST_PASS_ACCURACY`, then again at the accuracy the residual it found
+    needs, until a run's error is within :data:`SLACK` of that (at most
+    :data:`MAX_PASSES` runs).  With a settle ``window`` (torque held, arm near
+    rest) the window is integrated from the move's end by the exponential
+    integrator (``flexmanip.integrators.exponential``, exact for the linearised
+    dynamics), its step halved until the residual agrees to ``accuracy``; where
+    that integrator is not compiled (yet) or does not settle, the move's
+    integrator runs through the window.  A failed run of the automatically
+    chosen integrator is repeated with CVODES, so that an integrator failure
+    does not judge the move.
 
     Parameters
     ----------
@@ -241,42 +256,120 @@ def simulate_move(model: fm.FlexibleManipulator, t: np.ndarray, profile: Any, x0
     accuracy : float, optional
         Wanted relative error of that figure; default :data:`JUDGE_ACCURACY`.
     integrator : str
-        ``"auto"`` or a named integrator.
+        ``"auto"`` or a named integrator (a named one runs through the window too).
     rtol, atol : float, optional
         Expert tolerances of a named integrator instead of ``accuracy`` (one run).
+    window : float, optional
+        Start of a settle window [s], one of ``t``: the torque is ``profile(window)``
+        from there on and the samples after it are evenly spaced.
 
     Returns
     -------
     flexmanip.SimulationResult
-        With ``metadata["judge_passes"]``.
+        With ``metadata["judge_passes"]`` (runs of the move) and
+        ``metadata["window_integrator"]`` (``"exponential"``, the move's
+        integrator, or None without a window).
     """
-    from flexmanip.integrators import ACCURACY_RANGE
+    from flexmanip.integrators import ACCURACY_RANGE, exponential
 
-    def run(**kw: Any) -> fm.SimulationResult:
-        sim = fm.simulate(model, t, profile, x0=x0, integrator=integrator, max_num_steps=1_000_000, **kw)
+    def run(tt: np.ndarray, x_start: np.ndarray, prof: Any, **kw: Any) -> fm.SimulationResult:
+        sim = fm.simulate(model, tt, prof, x0=x_start, integrator=integrator, max_num_steps=1_000_000, **kw)
         if not sim.success and integrator == "auto" and sim.metadata.get("integrator") != "cvodes":
-            retry = fm.simulate(model, t, profile, x0=x0, integrator="cvodes", max_num_steps=1_000_000, **kw)
+            retry = fm.simulate(model, tt, prof, x0=x_start, integrator="cvodes", max_num_steps=1_000_000, **kw)
             if retry.success or retry.t.size > sim.t.size:
                 sim = retry
         return sim
 
     if rtol is not None or atol is not None:
-        sim = run(rtol=rtol, atol=atol)
-        sim.metadata["judge_passes"] = 1
+        sim = run(t, x0, profile, rtol=rtol, atol=atol)
+        sim.metadata.update(judge_passes=1, window_integrator=None if window is None else sim.metadata["integrator"])
         return sim
     wanted = (JUDGE_ACCURACY if accuracy is None
               else _v.real("accuracy", accuracy, low=0.0, low_inclusive=False, high=1.0))
-    sim = run(accuracy=FIRST_PASS_ACCURACY)
-    passes = 1
-    if sim.success:
-        peak = float(np.max(np.abs(sim.tip_deflection), initial=0.0))
-        residual = float(residual_of(sim))
-        need = wanted * residual / peak if peak > 0 else FIRST_PASS_ACCURACY
-        if np.isfinite(need) and need < FIRST_PASS_ACCURACY:
-            sim = run(accuracy=max(need, ACCURACY_RANGE[0]))
-            passes = 2
+    t = np.asarray(t, dtype=float)
+    if window is not None:
+        window = _v.real("window", window)
+    k0, split = _window_split(t, window)
+    fns = exponential.functions(model) if split and integrator == "auto" else None
+    u_hold = np.asarray(profile(window), dtype=float).ravel() if split else None
+    dt, n = (float(t[-1] - t[k0]) / (t.size - 1 - k0), t.size - 1 - k0) if split else (0.0, 0)
+
+    a, passes, coarse = FIRST_PASS_ACCURACY, 0, None
+    while True:
+        passes += 1
+        if fns is not None:
+            move = run(t[:k0 + 1], x0, profile, accuracy=a)
+            if not move.success:
+                sim = move
+                break
+            coarse = exponential.near_rest(fns, move.x[-1], u_hold, dt, n, exponential.STEPS[0])
+            if np.all(np.isfinite(coarse)):
+                sim = _joined(model, move, t[k0:], coarse, u_hold)
+            else:                           # not near rest: the move's integrator runs through the window
+                fns = None
+        if fns is None:
+            sim = move = run(t, x0, profile, accuracy=a)
+        if not sim.success:
+            break
+        peak = float(np.max(np.abs(move.tip_deflection), initial=0.0))
+        goal = wanted * float(residual_of(sim))
+        if not (np.isfinite(goal) and peak > 0) or a * peak <= SLACK * goal or passes >= MAX_PASSES \
+                or a <= ACCURACY_RANGE[0]:
+            break
+        a = max(goal / peak, ACCURACY_RANGE[0])
     sim.metadata["judge_passes"] = passes
+    sim.metadata.setdefault("window_integrator", sim.metadata.get("integrator") if split else None)
+    if fns is None or not sim.success:
+        return sim
+    def figure(Xw: np.ndarray) -> np.ndarray:         # the residual the accuracy refers to, on these states
+        return np.array([residual_of(_joined(model, move, t[k0:], Xw, u_hold))])
+
+    win = exponential.settle_window(fns, move.x[-1], u_hold, dt, n, figure, max(SLACK * goal, 1e-300), first=coarse)
+    if win.success:
+        sim = _joined(model, move, t[k0:], win.x, u_hold)
+    else:                  # too far from rest for the exponential integrator: the move's integrator goes on
+        tail = run(t[k0:], move.x[-1], profile,
+                   accuracy=min(max(a * peak / max(float(np.max(np.abs(sim.tip_deflection[k0:]))), 1e-300),
+                                    ACCURACY_RANGE[0]), ACCURACY_RANGE[1]))
+        sim = _joined(model, move, t[k0:], tail.x, u_hold, tail)
+    sim.metadata.update(judge_passes=passes, window_message=win.message, window_step=win.step,
+                        window_steps=win.steps)
     return sim
+
+
+def _window_split(t: np.ndarray, window: "float | None") -> tuple[int, bool]:
+    """Index of the window's first sample in ``t`` and whether the window can be integrated on its own
+    (a sample at its start, evenly spaced samples after it, and at least two of them)."""
+    if window is None:
+        return t.size - 1, False
+    k0 = int(np.searchsorted(t, float(window) - 1e-12))
+    if k0 >= t.size - 1 or abs(t[k0] - float(window)) > 1e-12 * max(1.0, abs(float(window))):
+        return t.size - 1, False
+    d = np.diff(t[k0:])
+    return k0, bool(d.size and np.all(d > 0) and np.ptp(d) <= 1e-9 * d.mean())
+
+
+def _joined(model: fm.FlexibleManipulator, move: fm.SimulationResult, tw: np.ndarray, Xw: np.ndarray,
+            u_hold: np.ndarray, tail: "fm.SimulationResult | None" = None) -> fm.SimulationResult:
+    """The move's simulation followed by the window's states ``Xw`` at ``tw`` (``tw[0]`` = the move's end)."""
+    n = min(Xw.shape[0], tw.size) if tail is None else tail.t.size
+    finite = np.all(np.isfinite(Xw[:n]), axis=1)
+    n = int(np.argmin(finite)) if not np.all(finite) else n
+    t_all = np.concatenate([move.t, tw[1:n]])
+    X_all = np.vstack([move.x, Xw[1:n]])
+    U_all = np.vstack([np.asarray(move.u).reshape(move.t.size, -1), np.tile(u_hold, (max(n - 1, 0), 1))])
+    ok = n == tw.size and (tail is None or tail.success)
+    stats = dict(move.stats)
+    meta = dict(move.metadata, window_integrator="exponential" if tail is None else tail.metadata.get("integrator"))
+    if tail is not None:
+        stats["nsteps"] = int(stats.get("nsteps", 0)) + int(tail.stats.get("nsteps", 0))
+    status = "success" if ok else (tail.status if tail is not None and not tail.success else "step_failure")
+    message = (f"{move.message}; settle window t = {tw[0]:g}..{tw[-1]:g} s "
+               + ("with the exponential integrator" if tail is None else f"with {meta['window_integrator']}")
+               + ("" if ok else f" stopped at t = {t_all[-1]:g} s"
+                  + (f" ({tail.message})" if tail is not None else " (the state became non-finite)")))
+    return fm.SimulationResult(t_all, X_all, U_all, move.state_names, move.params, ok, status, message, stats, meta,
+                               model=model)
 
 
 def residual_vibration(model: fm.FlexibleManipulator, profile: Any, duration: float, settle: float = 1.0, *,
@@ -341,10 +434,45 @@ def residual_vibration(model: fm.FlexibleManipulator, profile: Any, duration: fl
     n_settle = max(int(settle * samples_per_second), 20)
     t = np.concatenate([np.linspace(0.0, duration, n_move + 1)[:-1],
                         np.linspace(duration, duration + settle, n_settle + 1)])
-    sim = simulate_move(model, t, held, x0, lambda s: float(np.max(settle_measure(
-        model, s, goal, duration, settle).peak_tip_deflection)), accuracy=accuracy, integrator=integrator,
-        rtol=rtol, atol=atol)
+    sim = simulate_move(model, t, held, x0, _peak_residual(model, goal, duration, settle), accuracy=accuracy,
+                        integrator=integrator, rtol=rtol, atol=atol, window=duration)
     return settle_measure(model, sim, goal, duration, settle)
+
+
+def _peak_residual(model: fm.FlexibleManipulator, goal: "np.ndarray | None", duration: float,
+                   settle: float) -> Callable[[fm.SimulationResult], float]:
+    """``sim -> max_i peak_tip_deflection_i`` of :func:`settle_measure` without its other figures
+    (the residual the judge's accuracy refers to; evaluated once per pass and window step)."""
+    tips = _tip_map(model)
+    static: dict[tuple, np.ndarray] = {}
+
+    def figure(sim: fm.SimulationResult) -> float:
+        tt, X = np.asarray(sim.t), np.asarray(sim.x)
+        win = (tt >= duration - 1e-12) & (tt <= duration + settle + 1e-12)
+        if not np.any(win):
+            return math.nan
+        Xw = X[win]
+        theta = tuple(np.asarray(Xw[-1, model.theta_indices] if goal is None else goal, dtype=float))
+        if theta not in static:
+            static[theta] = tips(fm.static_equilibrium(model, np.array(theta)).x[None, :])[0]
+        return float(np.max(np.abs(tips(Xw) - static[theta])))
+
+    return figure
+
+
+def _tip_map(model: fm.FlexibleManipulator) -> Callable[[np.ndarray], np.ndarray]:
+    """``X (n, nx) -> tip deflections (n, N)``: a matrix product where they are linear in the state
+    (the finite-element links' nodal deflections), else the model's function (kept per model)."""
+    def build() -> Callable[[np.ndarray], np.ndarray]:
+        x = model.symbols()["x"]
+        jac = ca.jacobian(model.tip_deflection(x), x)
+        if ca.depends_on(jac, x):
+            return lambda X: np.asarray(model.tip_deflection(X.T)).T
+        C = np.asarray(ca.evalf(jac))
+        c0 = np.asarray(model.tip_deflection(np.zeros(model.nx))).ravel()
+        return lambda X: X @ C.T + c0
+
+    return model.cache.get("evaluation.tip_map", build)
 
 
 def _vibration_energy(model: fm.FlexibleManipulator, xg: np.ndarray) -> ca.Function:

@@ -10,6 +10,8 @@ here with a driver like :func:`.radau.simulate_torque`, an entry in
 
 * :mod:`.radau`: Radau IIA(5), step loop in C, the default where it compiles;
 * :mod:`.sundials`: CVODES (explicit ODE) and IDAS (implicit DAE) through CasADi;
+* :mod:`.exponential`: exponential Rosenbrock–Euler for an arm near rest under held
+  torques (the judge's settle window, ``ocp.evaluation.simulate_move``);
 * :mod:`.selection`: ``accuracy`` -> integrator and tolerances, the fall-back.
 """
 
