@@ -27,15 +27,15 @@ from flexmanip.plot_axes import panels, returned
 __all__ = ["ResidualVibration", "residual_vibration", "settle_measure", "simulate_move", "JUDGE_ACCURACY",
            "FIRST_PASS_ACCURACY", "SLACK", "MAX_PASSES"]
 
-#: wanted relative error of the judge's figures (of the largest peak residual tip deflection): on the
-#: reference problem's default move it delivers 3e-4 (benchmarks/check_integrators.py)
-JUDGE_ACCURACY = 1e-4
+#: wanted relative error of the judge's figures (of the largest peak residual tip deflection); delivered
+#: within a factor of 3 on the reference problem's moves (benchmarks/check_integrators.py)
+JUDGE_ACCURACY = 3e-4
 
 #: accuracy (``fm.simulate(accuracy=...)``, relative to the move's own tip deflection) of the judge's
 #: first simulation; a residual far smaller than the move's deflection is then simulated again, tighter.
-#: 1e-6 resolves the residual of an optimised move (~1e-5 of its deflection) in one run, so that the
-#: second run is the last (benchmarks/check_integrators.py)
-FIRST_PASS_ACCURACY = 1e-6
+#: 3e-6 resolves the residual of an optimised move (~1e-5 of its deflection) well enough that the second
+#: run is the last, and is accurate enough for a residual of ~1e-2 of it (benchmarks/check_integrators.py)
+FIRST_PASS_ACCURACY = 3e-6
 
 #: a run is accurate enough when its error is within this factor of the wanted one (as the integrators'
 #: accuracy, ``flexmanip.integrators.selection``)
@@ -235,11 +235,11 @@ def simulate_move(model: fm.FlexibleManipulator, t: np.ndarray, profile: Any, x0
     :data:`MAX_PASSES` runs).  With a settle ``window`` (torque held, arm near
     rest) the window is integrated from the move's end by the exponential
     integrator (``flexmanip.integrators.exponential``, exact for the linearised
-    dynamics), its step halved until the residual agrees to ``accuracy``; where
-    that integrator is not compiled (yet) or does not settle, the move's
-    integrator runs through the window.  A failed run of the automatically
-    chosen integrator is repeated with CVODES, so that an integrator failure
-    does not judge the move.
+    dynamics), its step halved until two steps agree on the residual within
+    :data:`SLACK` of ``accuracy``; where that integrator is not compiled (yet)
+    or does not settle, the move's integrator runs through the window.  A
+    failed run of the automatically chosen integrator is repeated with CVODES,
+    so that an integrator failure does not judge the move.
 
     Parameters
     ----------
@@ -294,7 +294,21 @@ def simulate_move(model: fm.FlexibleManipulator, t: np.ndarray, profile: Any, x0
     u_hold = np.asarray(profile(window), dtype=float).ravel() if split else None
     dt, n = (float(t[-1] - t[k0]) / (t.size - 1 - k0), t.size - 1 - k0) if split else (0.0, 0)
 
-    a, passes, coarse = FIRST_PASS_ACCURACY, 0, None
+    def with_window(move: fm.SimulationResult, guess: fm.SimulationResult, goal: float
+                    ) -> tuple[fm.SimulationResult, Any]:
+        """The move followed by its window: exponential, else the move's integrator from the move's end."""
+        def figure(Xw: np.ndarray) -> np.ndarray:      # the residual the accuracy refers to, on these states
+            return np.array([residual_of(_joined(model, move, t[k0:], Xw, u_hold))])
+
+        win = exponential.settle_window(fns, move.x[-1], u_hold, dt, n, figure, max(SLACK * goal, 1e-300))
+        if win.success:
+            return _joined(model, move, t[k0:], win.x, u_hold), win
+        scale = max(float(np.max(np.abs(guess.tip_deflection[k0:]))), 1e-300)   # the window's own tip scale
+        tail = run(t[k0:], move.x[-1], profile,
+                   accuracy=min(max(a * peak / scale, ACCURACY_RANGE[0]), ACCURACY_RANGE[1]))
+        return _joined(model, move, t[k0:], tail.x, u_hold, tail), win
+
+    a, passes, win, floor = FIRST_PASS_ACCURACY, 0, None, ACCURACY_RANGE[0]
     while True:
         passes += 1
         if fns is not None:
@@ -302,9 +316,10 @@ def simulate_move(model: fm.FlexibleManipulator, t: np.ndarray, profile: Any, x0
             if not move.success:
                 sim = move
                 break
-            coarse = exponential.near_rest(fns, move.x[-1], u_hold, dt, n, exponential.STEPS[0])
-            if np.all(np.isfinite(coarse)):
-                sim = _joined(model, move, t[k0:], coarse, u_hold)
+            # the residual's estimate: the window linearised once, at the move's end
+            guess = exponential.near_rest(fns, move.x[-1], u_hold, dt, n, n * dt)
+            if np.all(np.isfinite(guess)):
+                sim = _joined(model, move, t[k0:], guess, u_hold)
             else:                           # not near rest: the move's integrator runs through the window
                 fns = None
         if fns is None:
@@ -313,27 +328,23 @@ def simulate_move(model: fm.FlexibleManipulator, t: np.ndarray, profile: Any, x0
             break
         peak = float(np.max(np.abs(move.tip_deflection), initial=0.0))
         goal = wanted * float(residual_of(sim))
-        if not (np.isfinite(goal) and peak > 0) or a * peak <= SLACK * goal or passes >= MAX_PASSES \
-                or a <= ACCURACY_RANGE[0]:
+        if not (np.isfinite(goal) and peak > 0):
             break
-        a = max(goal / peak, ACCURACY_RANGE[0])
+        done = a * peak <= SLACK * goal or passes >= MAX_PASSES or a <= floor
+        if done and fns is not None:        # the window itself; its residual confirms the estimate or not
+            guess = sim
+            sim, win = with_window(move, guess, goal)
+            goal_final = wanted * float(residual_of(sim))
+            done = (not sim.success or not np.isfinite(goal_final) or a * peak <= SLACK * goal_final
+                    or passes >= MAX_PASSES or a <= floor)
+            goal = goal_final
+        if done:
+            break
+        a = max(goal / peak, floor)
     sim.metadata["judge_passes"] = passes
     sim.metadata.setdefault("window_integrator", sim.metadata.get("integrator") if split else None)
-    if fns is None or not sim.success:
-        return sim
-    def figure(Xw: np.ndarray) -> np.ndarray:         # the residual the accuracy refers to, on these states
-        return np.array([residual_of(_joined(model, move, t[k0:], Xw, u_hold))])
-
-    win = exponential.settle_window(fns, move.x[-1], u_hold, dt, n, figure, max(SLACK * goal, 1e-300), first=coarse)
-    if win.success:
-        sim = _joined(model, move, t[k0:], win.x, u_hold)
-    else:                  # too far from rest for the exponential integrator: the move's integrator goes on
-        tail = run(t[k0:], move.x[-1], profile,
-                   accuracy=min(max(a * peak / max(float(np.max(np.abs(sim.tip_deflection[k0:]))), 1e-300),
-                                    ACCURACY_RANGE[0]), ACCURACY_RANGE[1]))
-        sim = _joined(model, move, t[k0:], tail.x, u_hold, tail)
-    sim.metadata.update(judge_passes=passes, window_message=win.message, window_step=win.step,
-                        window_steps=win.steps)
+    if win is not None:
+        sim.metadata.update(window_message=win.message, window_step=win.step, window_steps=win.steps)
     return sim
 
 

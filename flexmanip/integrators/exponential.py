@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 import threading
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Callable
 
 import casadi as ca
 import numpy as np
@@ -58,6 +58,7 @@ class WindowFunctions:
         self._M, self._f = np.zeros(nq * nq), np.zeros(nq)
         self._jq, self._jv = np.zeros(nq * nq), np.zeros(nq * nq)
         self._calls = []
+        self._lock = threading.Lock()                # one evaluation at a time: the buffers are shared
         for name, args, outs in (("ew_Mf", (self._x, self._u), (self._M, self._f)),
                                  ("ew_jq", (self._x, self._u, self._a), (self._jq,)),
                                  ("ew_jv", (self._x, self._u), (self._jv,))):
@@ -71,17 +72,19 @@ class WindowFunctions:
     def linearise(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``F(x) = [qd, M^-1 f]`` and its Jacobian ``J`` (the formula of :mod:`flexmanip.linearize`)."""
         nq, nx = self.nq, self.nx
-        self._x[:] = x
-        self._u[:] = u
-        self._calls[0][1]()
-        M = self._M.reshape(nq, nq).T                   # CasADi stores column-major
-        a = np.linalg.solve(M, self._f)
-        self._a[:] = a
-        self._calls[1][1]()
-        self._calls[2][1]()
+        with self._lock:
+            self._x[:] = x
+            self._u[:] = u
+            self._calls[0][1]()
+            M = self._M.reshape(nq, nq).T.copy()         # CasADi stores column-major
+            a = np.linalg.solve(M, self._f)
+            self._a[:] = a
+            self._calls[1][1]()
+            self._calls[2][1]()
+            rhs = np.hstack([self._jq.reshape(nq, nq).T, self._jv.reshape(nq, nq).T])
         J = np.zeros((nx, nx))
         J[:nq, nq:] = np.eye(nq)
-        J[nq:] = np.linalg.solve(M, np.hstack([self._jq.reshape(nq, nq).T, self._jv.reshape(nq, nq).T]))
+        J[nq:] = np.linalg.solve(M, rhs)
         return np.concatenate([x[nq:], a]), J
 
 
