@@ -21,9 +21,14 @@ agree between two steps.
 
 from __future__ import annotations
 
+import hashlib
 import math
+import os
+import shutil
+import tempfile
 import threading
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Callable
 
 import casadi as ca
@@ -95,9 +100,25 @@ def _symbolic(model: FlexibleManipulator) -> list[ca.Function]:
     # three units: gcc compiles them in parallel (the Jacobians dominate); dense outputs, since the
     # buffers are read as dense column-major matrices
     d = ca.densify
-    return [ca.Function("ew_Mf", [x, u], [d(M), d(f)]),
-            ca.Function("ew_jq", [x, u, a], [d(ca.jacobian(f - ca.mtimes(M, a), q))]),
-            ca.Function("ew_jv", [x, u], [d(ca.jacobian(f, qd))])]
+    return [ca.Function(_NAMES[0], [x, u], [d(M), d(f)]),
+            ca.Function(_NAMES[1], [x, u, a], [d(ca.jacobian(f - ca.mtimes(M, a), q))]),
+            ca.Function(_NAMES[2], [x, u], [d(ca.jacobian(f, qd))])]
+
+
+#: the compiled functions' names
+_NAMES = ("ew_Mf", "ew_jq", "ew_jv")
+
+
+def _library_path(model: FlexibleManipulator, compiler: str) -> Path:
+    """Where the model's window library is kept: named by a SHA-256 of the model's ``M`` and ``f`` (cheap
+    to serialise, unlike the Jacobians), this module's version, CasADi's, the compiler and its flags."""
+    from .. import codegen
+
+    h = hashlib.sha256()
+    for part in ("exponential-1", ca.__version__, compiler, " ".join(codegen.DEFAULT_FLAGS),
+                 model.mass_matrix.serialize(), model.force.serialize()):
+        h.update(part.encode() + b"\0")
+    return codegen.cache_dir() / f"flexmanip_window_{h.hexdigest()[:32]}{codegen._SUFFIX}"
 
 
 class _Entry:
@@ -108,18 +129,22 @@ class _Entry:
 
         self.value: "WindowFunctions | None" = None
         self.thread: "threading.Thread | None" = None
-        if not getattr(model, "_compile_enabled", True) or codegen.find_compiler() is None:
+        compiler = codegen.find_compiler()
+        if not getattr(model, "_compile_enabled", True) or not codegen.compile_enabled("auto") or compiler is None:
             return
-        fns = _symbolic(model)
-        lib = codegen.try_compile_functions(fns, cached_only=True)
-        if lib is not None:
-            self.value = WindowFunctions(model, lib.functions)
+        path = _library_path(model, compiler)
+        if path.is_file():
+            self.value = WindowFunctions(model, {name: ca.external(name, str(path)) for name in _NAMES})
             return
 
         def build() -> None:
-            out = codegen.try_compile_functions(fns)
-            if out is not None:
-                self.value = WindowFunctions(model, out.functions)
+            out = codegen.try_compile_functions(_symbolic(model))
+            if out is None:
+                return
+            with tempfile.NamedTemporaryFile(dir=path.parent, prefix=".window_", delete=False) as tmp:
+                shutil.copyfile(out.library, tmp.name)
+            os.replace(tmp.name, path)                 # atomic: concurrent processes see all or nothing
+            self.value = WindowFunctions(model, out.functions)
 
         self.thread = threading.Thread(target=build, name="flexmanip-window-compile", daemon=True)
         self.thread.start()
