@@ -208,23 +208,27 @@ def near_rest(fns: WindowFunctions, x0: np.ndarray, u: np.ndarray, dt: float, n:
     x = np.array(x0, dtype=float)
     done = 0                                         # sub-intervals integrated
     total = n * r
-    while done < total:
-        m = min(k, total - done)
-        F, J = fns.linearise(x, u)
-        aug[:nx, :nx] = J * delta
-        aug[:nx, nx] = F * delta
-        E = sla.expm(aug)
-        P, c = E[:nx, :nx], E[:nx, nx]
-        z = np.zeros(nx)
-        for i in range(1, m + 1):
-            z = P @ z + c
-            if (done + i) % r == 0:
-                X[(done + i) // r] = x + z
-        x = x + z
-        done += m
-        if not np.all(np.isfinite(x)):
-            X[done // r:] = np.nan
-            break
+    with np.errstate(over="ignore", invalid="ignore"):          # a blow-up ends the run below, quietly
+        while done < total:
+            m = min(k, total - done)
+            F, J = fns.linearise(x, u)
+            if not (np.all(np.isfinite(F)) and np.all(np.isfinite(J))):
+                X[done // r + 1:] = np.nan
+                break
+            aug[:nx, :nx] = J * delta
+            aug[:nx, nx] = F * delta
+            E = sla.expm(aug)
+            P, c = E[:nx, :nx], E[:nx, nx]
+            z = np.zeros(nx)
+            for i in range(1, m + 1):
+                z = P @ z + c
+                if (done + i) % r == 0:
+                    X[(done + i) // r] = x + z
+            x = x + z
+            done += m
+            if not np.all(np.isfinite(x)):
+                X[(done - m) // r + 1:] = np.nan
+                break
     return X
 
 
@@ -258,7 +262,7 @@ class WindowRun:
 
 
 def settle_window(fns: WindowFunctions, x0: np.ndarray, u: np.ndarray, dt: float, n: int,
-                  outputs: Callable[[np.ndarray], np.ndarray], tol: float, *, first: "np.ndarray | None" = None,
+                  outputs: Callable[[np.ndarray], np.ndarray], tol: float, *,
                   steps: tuple[float, ...] = STEPS) -> WindowRun:
     """Integrate a settle window, halving the step until the outputs agree to ``tol`` between two steps.
 
@@ -277,8 +281,6 @@ def settle_window(fns: WindowFunctions, x0: np.ndarray, u: np.ndarray, dt: float
         figure's peaks may be off in phase by more, see ``benchmarks/check_integrators.py``).
     tol : float
         Wanted absolute error of the outputs (> 0).
-    first : numpy.ndarray, optional
-        The states already integrated at ``steps[0]`` (not integrated again).
     steps : tuple of float
         Step lengths to try [s], decreasing.
 
@@ -290,8 +292,8 @@ def settle_window(fns: WindowFunctions, x0: np.ndarray, u: np.ndarray, dt: float
         otherwise).
     """
     counts = [n * max(1, math.ceil(dt / h - 1e-9)) if dt > h else math.ceil(n * dt / h) for h in steps]
-    X = near_rest(fns, x0, u, dt, n, steps[0]) if first is None else first
-    taken = counts[0] if first is None else 0
+    X = near_rest(fns, x0, u, dt, n, steps[0])
+    taken = counts[0]
     prev = np.asarray(outputs(X), dtype=float) if np.all(np.isfinite(X)) else None
     estimate = math.inf
     for h, c in zip(steps[1:], counts[1:]):
