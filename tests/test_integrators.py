@@ -187,3 +187,46 @@ def test_compile_switched_off_runs_cvodes_quietly_unless_radau_is_named():
     assert r.success and r.metadata["integrator"] == "cvodes" and "switched off" in r.metadata["fallback"]
     with pytest.warns(codegen.CompilationWarning, match="switched off"):
         fm.simulate(arm, t, fm.Sine([0.5], 3.0), integrator="radau")
+
+
+class _Released(fm.profiles.TorqueProfile):
+    """A user's profile with a jump written as a branch (not a piecewise class): 2 N m, then 0 at 0.1234 s."""
+
+    nu = 2
+
+    def __call__(self, t: float) -> np.ndarray:
+        return np.full(2, 2.0 if t < 0.1234 else 0.0)
+
+    def casadi_expr(self, t):
+        import casadi as ca
+
+        return ca.vertcat(*[ca.if_else(t < 0.1234, 2.0, 0.0)] * 2)
+
+
+@pytest.mark.parametrize("profile", [fm.Step([1.0, 0.5], 0.1003), fm.Step([1.0, 0.5], [0.1, 0.2]), _Released()],
+                         ids=["step between samples", "steps on samples", "branch in a user profile"])
+def test_a_jump_in_a_smooth_torque_is_found_and_integrated_exactly(paper, profile):
+    """Radau tabulates non-piecewise torques (cubic Hermite every SAMPLE_STEP); a jump inside a sample
+    interval was a ramp over it (4 % tip error for the step at 0.1003 s).  Now the jump is located to
+    1e-13 s, the steps end on it, and the default run meets its accuracy against CVODES at rtol 1e-11."""
+    from flexmanip.integrators.radau import input_table
+
+    model, x0 = paper[0], paper[1]
+    t = np.linspace(0.0, 0.4, 401)
+    run = fm.simulate(model, t, profile, x0=x0)
+    ref = fm.simulate(model, t, profile, x0=x0, integrator="cvodes", rtol=1e-11, atol=1e-13)
+    assert run.metadata["integrator"] == "radau"
+    err = np.abs(run.tip_deflection - ref.tip_deflection).max() / np.abs(ref.tip_deflection).max()
+    assert err <= 3 * DEFAULT_ACCURACY
+    jumps = np.unique(np.atleast_1d(getattr(profile, "time", 0.1234)))
+    tt, _, breakpoints, _ = input_table(profile, 0.0, 0.4, 2)
+    np.testing.assert_allclose(np.sort(breakpoints), jumps, atol=1e-12)
+    for tj in jumps:                                   # a duplicate knot: left and right values at the jump
+        assert np.sum(np.abs(tt - tj) < 1e-12) == 2
+
+
+def test_a_smooth_torque_table_has_no_jumps():
+    from flexmanip.integrators.radau import input_table
+
+    tt, _, breakpoints, _ = input_table(fm.Sine([2.0, 1.0], 25.0), 0.0, 1.0, 2)      # 25 Hz, fast but smooth
+    assert breakpoints.size == 0 and np.all(np.diff(tt) > 0)

@@ -16,7 +16,7 @@ coordinates ``psi`` are tested with an absolute tolerance of at most
 :data:`TORSION_ATOL`: they are ~1e-4 of the other coordinates, and a test
 that does not see them damps the joint-torsion vibration (hundreds of Hz) away.
 Torques enter as a table (exact for piecewise profiles, cubic Hermite samples
-every :data:`SAMPLE_STEP` s otherwise).  The C is compiled once per model with
+every :data:`SAMPLE_STEP` s otherwise, their jumps located and kept exact).  The C is compiled once per model with
 the CasADi-generated residual and mass matrix, cached on disk.
 """
 
@@ -324,9 +324,10 @@ def input_table(profile: Any, t0: float, t1: float, nu: int
     Piecewise-constant profiles become duplicate knots (jumps) and piecewise-linear
     ones their knots, both exact, linear (``slopes`` None) and with breakpoints at
     every knot; :class:`~flexmanip.profiles.PiecewiseCubic` (cubic Hermite, the
-    optimiser's torque) is the table itself, exact, breakpoints at its knots; other profiles are sampled every :data:`SAMPLE_STEP` with their time
-    derivative (AD of ``casadi_expr``) for cubic Hermite interpolation (error
-    ``SAMPLE_STEP**4 max|d4 tau/dt4| / 384``).
+    optimiser's torque) is the table itself, exact, breakpoints at its knots; other profiles are
+    sampled every :data:`SAMPLE_STEP` with their time derivative (AD of ``casadi_expr``) for cubic
+    Hermite interpolation (error ``SAMPLE_STEP**4 max|d4 tau/dt4| / 384``), each jump located and
+    inserted as a duplicate knot and a breakpoint (:func:`_with_jumps`).
     """
     from ..profiles import PiecewiseConstant, PiecewiseCubic, PiecewiseLinear
     if isinstance(profile, PiecewiseCubic):           # the table's own form: exact, steps end on the knots
@@ -364,7 +365,55 @@ def smooth_table(expr: Any, t0: float, t1: float, ncol: int
     d_right = np.asarray(fun.map(n)((ts + eps).reshape(1, -1))[1], dtype=float).T.reshape(n, ncol)
     d_left = np.asarray(fun.map(n)((ts - eps).reshape(1, -1))[1], dtype=float).T.reshape(n, ncol)
     der = np.stack([d_right, d_left])
-    return ts, vals, np.zeros(0), der
+    return _with_jumps(fun, ts, vals, der)
+
+
+#: largest number of sample intervals searched for a jump (a torque with more is left as sampled)
+MAX_JUMPS = 1000
+
+
+def _with_jumps(fun: ca.Function, ts: np.ndarray, vals: np.ndarray, der: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The sampled table with every jump of the input located and inserted as a duplicate knot (the
+    steps then end on it).  A jump inside a sample interval would otherwise be a cubic ramp over it
+    (``fm.Step`` at 0.1003 s: 4 % tip-deflection error).  An interval is searched when its values differ
+    from the trapezoid rule on its end slopes by more than a smooth input's O(h^3) allows; the search
+    bisects to the largest change and keeps a jump only if one remains at ``1e-13`` s."""
+    h = ts[1] - ts[0]
+    scale = max(float(np.abs(vals).max()), 1e-300)
+    defect = np.abs(vals[1:] - vals[:-1] - 0.5 * h * (der[0][:-1] + der[1][1:])).max(axis=1)
+    suspects = np.nonzero(defect > 1e-6 * scale)[0][:MAX_JUMPS]
+    if suspects.size == 0:
+        return ts, vals, np.zeros(0), der
+
+    def value(t: float) -> tuple[np.ndarray, np.ndarray]:
+        v, d = fun(t)
+        return np.asarray(v, dtype=float).ravel(), np.asarray(d, dtype=float).ravel()
+
+    knots = []                                   # (t, left value, right value, left slope, right slope)
+    for i in suspects:
+        a, b = float(ts[i]), float(ts[i + 1])
+        va, vb = vals[i], vals[i + 1]
+        while b - a > 1e-13 * max(1.0, abs(b)):
+            m = 0.5 * (a + b)
+            vm = value(m)[0]
+            if np.abs(vm - va).max() >= np.abs(vb - vm).max():
+                b, vb = m, vm
+            else:
+                a, va = m, vm
+        if np.abs(vb - va).max() > 1e-9 * scale:
+            knots.append((b, value(a)[0], value(b)[0], value(a)[1], value(b)[1]))
+    if not knots:
+        return ts, vals, np.zeros(0), der
+    jt = np.array([k[0] for k in knots])
+    keep = np.abs(ts[:, None] - jt[None, :]).min(axis=1) > 1e-12 * max(1.0, float(np.abs(ts).max()))
+    t_new = np.concatenate([ts[keep], jt, jt])
+    v_new = np.vstack([vals[keep], [k[1] for k in knots], [k[2] for k in knots]])
+    right = np.vstack([der[0][keep], [k[3] for k in knots], [k[4] for k in knots]])
+    left = np.vstack([der[1][keep], [k[3] for k in knots], [k[4] for k in knots]])
+    side = np.concatenate([np.zeros(int(keep.sum())), np.zeros(jt.size), np.ones(jt.size)])
+    order = np.lexsort((side, t_new))            # by time; at a jump the left value first
+    return t_new[order], v_new[order], jt, np.stack([right[order], left[order]])
 
 
 # --------------------------------------------------------------------------
