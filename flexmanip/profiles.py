@@ -552,10 +552,11 @@ def as_profile(
           ``nu == 1``): values on the grid ``t``, held piecewise-constant
           (``hold="constant"``: ``torque[k]`` on ``[t[k], t[k+1])``) or
           interpolated linearly (``hold="linear"``);
-        * a callable ``t -> (nu,)``: evaluated on the grid ``t`` and then
-          treated like an array (sample-and-hold by default). Use
-          ``hold="linear"`` for smooth functions, or write a profile class
-          with a ``casadi_expr`` to integrate it exactly.
+        * a callable ``t -> (nu,)`` (a profile class without ``casadi_expr``
+          too): evaluated on the grid ``t`` and then treated like an array
+          (sample-and-hold by default). Use ``hold="linear"`` for smooth
+          functions, or write a profile class with a ``casadi_expr`` to
+          integrate it exactly.
     t : array_like (n,)
         The simulation's output grid.
     nu : int
@@ -572,9 +573,9 @@ def as_profile(
     nu = _v.integer("nu", nu, low=1)
     if torque is None:
         return Constant(np.zeros(nu))
-    if isinstance(torque, TorqueProfile):
+    if isinstance(torque, TorqueProfile) and type(torque).casadi_expr is not TorqueProfile.casadi_expr:
         return torque.broadcast(nu)
-    if callable(torque):
+    if callable(torque):                 # a profile class without casadi_expr is a callable too
         rows = []
         for tk in tt:
             try:

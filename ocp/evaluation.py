@@ -423,6 +423,12 @@ def residual_vibration(model: fm.FlexibleManipulator, profile: Any, duration: fl
     """
     _v.instance("model", model, fm.FlexibleManipulator, what="a flexmanip.FlexibleManipulator")
     _v.callable_("profile", profile, signature="(a torque profile t -> (nu,))")
+    P = fm.profiles
+    if type(profile).casadi_expr is P.TorqueProfile.casadi_expr \
+            and not isinstance(profile, (P.PiecewiseConstant, P.PiecewiseLinear, P.PiecewiseCubic)):
+        raise TypeError(f"profile: {type(profile).__name__} has no casadi_expr(t), so the judge cannot integrate "
+                        "it exactly; give the class a casadi_expr (the torque as a CasADi expression of the "
+                        "time symbol), or pass its samples as flexmanip.PiecewiseLinear / PiecewiseCubic")
     duration = _v.duration("duration", duration)
     settle = _v.duration("settle", settle)
     if rtol is not None:

@@ -229,3 +229,43 @@ def test_plot_panels_labels_and_units(small_result):
             bare.plot()
     finally:
         plt.close("all")
+
+
+class _OnlyCall(fm.profiles.TorqueProfile):
+    """A user's profile class with ``__call__`` only (no ``casadi_expr``)."""
+
+    nu = 1
+
+    def __call__(self, t: float) -> np.ndarray:
+        return np.array([np.sin(3.0 * t)])
+
+
+def test_a_profile_class_without_an_expression_is_sampled_like_a_callable():
+    """Documented: a profile class without casadi_expr is a callable, evaluated on t and held; the default
+    integrator runs it (it raised NotImplementedError from inside Radau's input table)."""
+    t = np.linspace(0.0, 1.0, 11)
+    prof = fm.as_profile(_OnlyCall(), t, 1)
+    same = fm.as_profile(lambda tk: np.sin(3.0 * tk), t, 1)
+    assert type(prof) is type(same)
+    for tk in np.linspace(0.0, 1.0, 37):
+        np.testing.assert_allclose(prof(tk), same(tk))
+    model = fm.FlexibleManipulator(fm.ManipulatorParams.paper())
+    res = fm.simulate(model, np.linspace(0.0, 0.05, 6), _TwoJoints())
+    assert res.success, res.message
+
+
+class _TwoJoints(_OnlyCall):
+    nu = 2
+
+    def __call__(self, t: float) -> np.ndarray:
+        return np.array([np.sin(3.0 * t), 0.0])
+
+
+def test_the_judge_refuses_a_profile_it_cannot_integrate_exactly():
+    """The judge needs the torque exactly (it holds it after the move and tabulates it): a class without
+    casadi_expr gets a TypeError naming the argument and the two ways out."""
+    import ocp
+
+    model = fm.FlexibleManipulator(fm.ManipulatorParams.paper())
+    with pytest.raises(TypeError, match=r"profile: _TwoJoints has no casadi_expr.*PiecewiseLinear"):
+        ocp.residual_vibration(model, _TwoJoints(), 0.1, 0.1)
