@@ -536,6 +536,25 @@ class Sampled(PiecewiseConstant):
     source: Any = None
 
 
+def has_expression(torque: Any) -> bool:
+    """Whether ``torque`` gives its values as a CasADi expression (a profile class with ``casadi_expr``).
+
+    Parameters
+    ----------
+    torque : object
+        A profile, a callable or anything else.
+
+    Returns
+    -------
+    bool
+        True for a :class:`TorqueProfile` whose class defines ``casadi_expr``
+        (every profile of this module); False for plain callables and for
+        profile classes with ``__call__`` only (those are sampled).
+    """
+    method = getattr(type(torque), "casadi_expr", None)
+    return isinstance(torque, TorqueProfile) and method is not TorqueProfile.casadi_expr
+
+
 def as_profile(
     torque: Any, t: Any, nu: int, hold: str = "constant"
 ) -> TorqueProfile:
@@ -573,7 +592,7 @@ def as_profile(
     nu = _v.integer("nu", nu, low=1)
     if torque is None:
         return Constant(np.zeros(nu))
-    if isinstance(torque, TorqueProfile) and type(torque).casadi_expr is not TorqueProfile.casadi_expr:
+    if has_expression(torque):
         return torque.broadcast(nu)
     if callable(torque):                 # a profile class without casadi_expr is a callable too
         rows = []

@@ -196,7 +196,7 @@ def settle_measure(plant: fm.FlexibleManipulator, sim: fm.SimulationResult, goal
     end = (float(tt[-1]) if tt.size else duration) if settle is None else duration + _v.duration("settle", settle)
     U = np.asarray(sim.u, dtype=float).reshape(tt.size, -1)
     peak_torque = np.abs(U).max(axis=0) if tt.size else np.full(plant.nu, np.nan)
-    win = (tt >= duration - 1e-12) & (tt <= end + 1e-12)
+    win = _in_window(tt, duration, end)
     if not np.any(win):
         nan = np.full(plant.nu, np.nan)
         return ResidualVibration(nan, math.nan, math.nan, nan, sim, False, float(duration), end - duration,
@@ -204,7 +204,8 @@ def settle_measure(plant: fm.FlexibleManipulator, sim: fm.SimulationResult, goal
     Xw = X[win]
     theta_end = Xw[-1, plant.theta_indices]
     xg = fm.static_equilibrium(plant, theta_end if goal is None else goal).x
-    tips = np.asarray(plant.tip_deflection(Xw.T)).T - np.asarray(plant.tip_deflection(xg)).ravel()
+    tip_of = _tip_map(plant)
+    tips = tip_of(Xw) - tip_of(xg[None, :])[0]
     ee = np.linalg.norm(np.asarray(plant.end_effector(Xw.T)).T - np.asarray(plant.end_effector(xg)).ravel(), axis=1)
     E = np.asarray(_vibration_energy(plant, xg)(Xw.T)).ravel()
     return ResidualVibration(
@@ -317,9 +318,9 @@ def simulate_move(model: fm.FlexibleManipulator, t: np.ndarray, profile: Any, x0
                 sim = move
                 break
             # the residual's estimate: the window linearised once, at the move's end
-            guess = exponential.near_rest(fns, move.x[-1], u_hold, dt, n, n * dt)
-            if np.all(np.isfinite(guess)):
-                sim = _joined(model, move, t[k0:], guess, u_hold)
+            linear = exponential.near_rest(fns, move.x[-1], u_hold, dt, n, n * dt)
+            if np.all(np.isfinite(linear)):
+                sim = _joined(model, move, t[k0:], linear, u_hold)
             else:                           # not near rest: the move's integrator runs through the window
                 fns = None
         if fns is None:
@@ -332,8 +333,7 @@ def simulate_move(model: fm.FlexibleManipulator, t: np.ndarray, profile: Any, x0
             break
         done = a * peak <= SLACK * goal or passes >= MAX_PASSES or a <= floor
         if done and fns is not None:        # the window itself; its residual confirms the estimate or not
-            guess = sim
-            sim, win = with_window(move, guess, goal)
+            sim, win = with_window(move, sim, goal)
             goal_final = wanted * float(residual_of(sim))
             done = (not sim.success or not np.isfinite(goal_final) or a * peak <= SLACK * goal_final
                     or passes >= MAX_PASSES or a <= floor)
@@ -423,9 +423,7 @@ def residual_vibration(model: fm.FlexibleManipulator, profile: Any, duration: fl
     """
     _v.instance("model", model, fm.FlexibleManipulator, what="a flexmanip.FlexibleManipulator")
     _v.callable_("profile", profile, signature="(a torque profile t -> (nu,))")
-    P = fm.profiles
-    if type(profile).casadi_expr is P.TorqueProfile.casadi_expr \
-            and not isinstance(profile, (P.PiecewiseConstant, P.PiecewiseLinear, P.PiecewiseCubic)):
+    if not fm.profiles.has_expression(profile):
         raise TypeError(f"profile: {type(profile).__name__} has no casadi_expr(t), so the judge cannot integrate "
                         "it exactly; give the class a casadi_expr (the torque as a CasADi expression of the "
                         "time symbol), or pass its samples as flexmanip.PiecewiseLinear / PiecewiseCubic")
@@ -465,7 +463,7 @@ def _peak_residual(model: fm.FlexibleManipulator, goal: "np.ndarray | None", dur
 
     def figure(sim: fm.SimulationResult) -> float:
         tt, X = np.asarray(sim.t), np.asarray(sim.x)
-        win = (tt >= duration - 1e-12) & (tt <= duration + settle + 1e-12)
+        win = _in_window(tt, duration, duration + settle)
         if not np.any(win):
             return math.nan
         Xw = X[win]
@@ -475,6 +473,11 @@ def _peak_residual(model: fm.FlexibleManipulator, goal: "np.ndarray | None", dur
         return float(np.max(np.abs(tips(Xw) - static[theta])))
 
     return figure
+
+
+def _in_window(tt: np.ndarray, start: float, end: float) -> np.ndarray:
+    """The samples of the settle window ``[start, end]`` (to round-off)."""
+    return (tt >= start - 1e-12) & (tt <= end + 1e-12)
 
 
 def _tip_map(model: fm.FlexibleManipulator) -> Callable[[np.ndarray], np.ndarray]:
@@ -554,10 +557,8 @@ class _Held(fm.profiles.TorqueProfile):
         return _v.real_array("profile(t)", self.inner(t), (self.nu,), finite=False, allow_nan=True,
                              shape_text=f"({self.nu},) (one torque per joint)")
 
-    def casadi_expr(self, t: ca.SX) -> ca.SX:
-        if hasattr(self.inner, "casadi_expr"):
-            return ca.if_else(t >= self.t_end, ca.DM(self.u_end), self.inner.casadi_expr(t))
-        raise TypeError("profile has no casadi_expr")
+    def casadi_expr(self, t: ca.SX) -> ca.SX:    # the inner profile has one (residual_vibration checks)
+        return ca.if_else(t >= self.t_end, ca.DM(self.u_end), self.inner.casadi_expr(t))
 
     def __repr__(self) -> str:
         return f"Held({self.inner!r} until {self.t_end} s)"

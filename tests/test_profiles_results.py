@@ -261,11 +261,18 @@ class _TwoJoints(_OnlyCall):
         return np.array([np.sin(3.0 * t), 0.0])
 
 
-def test_the_judge_refuses_a_profile_it_cannot_integrate_exactly():
+@pytest.mark.parametrize("make, name", [(_TwoJoints, "_TwoJoints"), (lambda: (lambda t: np.zeros(2)), "function")],
+                         ids=["class without casadi_expr", "plain callable"])
+def test_the_judge_refuses_a_profile_it_cannot_integrate_exactly(make, name):
     """The judge needs the torque exactly (it holds it after the move and tabulates it): a class without
-    casadi_expr gets a TypeError naming the argument and the two ways out."""
+    casadi_expr, or a plain callable, gets a TypeError naming the argument and the two ways out."""
     import ocp
 
     model = fm.FlexibleManipulator(fm.ManipulatorParams.paper())
-    with pytest.raises(TypeError, match=r"profile: _TwoJoints has no casadi_expr.*PiecewiseLinear"):
-        ocp.residual_vibration(model, _TwoJoints(), 0.1, 0.1)
+    with pytest.raises(TypeError, match=rf"profile: {name} has no casadi_expr.*PiecewiseLinear"):
+        ocp.residual_vibration(model, make(), 0.1, 0.1)
+
+
+def test_has_expression():
+    assert all(fm.profiles.has_expression(p) for p in (fm.Sine(1.0, 1.0), fm.Step(1.0), fm.Constant(0.0)))
+    assert not fm.profiles.has_expression(_TwoJoints()) and not fm.profiles.has_expression(np.sin)

@@ -174,6 +174,14 @@ def functions(model: FlexibleManipulator, *, wait: bool = False) -> "WindowFunct
     return entry.value
 
 
+def _substeps(dt: float, n: int, step: float) -> tuple[int, int, int]:
+    """How :func:`near_rest` covers ``n`` output intervals of ``dt`` with steps of about ``step``:
+    sub-intervals per output interval, sub-intervals per step, and the steps taken."""
+    r = max(1, math.ceil(dt / step - 1e-9))          # sub-intervals per output interval
+    k = max(1, int(round(step * r / dt))) if r == 1 else 1
+    return r, k, math.ceil(n * r / k)
+
+
 def near_rest(fns: WindowFunctions, x0: np.ndarray, u: np.ndarray, dt: float, n: int, step: float) -> np.ndarray:
     """Integrate ``n`` output intervals of ``dt`` from ``x0`` under the constant torque ``u``.
 
@@ -199,9 +207,8 @@ def near_rest(fns: WindowFunctions, x0: np.ndarray, u: np.ndarray, dt: float, n:
         The states at ``t0 + k dt``; rows after a non-finite state are NaN.
     """
     nx = fns.nx
-    r = max(1, math.ceil(dt / step - 1e-9))          # sub-intervals per output interval
+    r, k, _ = _substeps(dt, n, step)
     delta = dt / r
-    k = max(1, int(round(step / delta))) if r == 1 else 1
     X = np.full((n + 1, nx), np.nan)
     X[0] = x0
     aug = np.zeros((nx + 1, nx + 1))
@@ -291,7 +298,7 @@ def settle_window(fns: WindowFunctions, x0: np.ndarray, u: np.ndarray, dt: float
         window is too far from rest for this method: the caller integrates it
         otherwise).
     """
-    counts = [n * max(1, math.ceil(dt / h - 1e-9)) if dt > h else math.ceil(n * dt / h) for h in steps]
+    counts = [_substeps(dt, n, h)[2] for h in steps]
     X = near_rest(fns, x0, u, dt, n, steps[0])
     taken = counts[0]
     prev = np.asarray(outputs(X), dtype=float) if np.all(np.isfinite(X)) else None

@@ -16,8 +16,9 @@ coordinates ``psi`` are tested with an absolute tolerance of at most
 :data:`TORSION_ATOL`: they are ~1e-4 of the other coordinates, and a test
 that does not see them damps the joint-torsion vibration (hundreds of Hz) away.
 Torques enter as a table (exact for piecewise profiles, cubic Hermite samples
-every :data:`SAMPLE_STEP` s otherwise, their jumps located and kept exact).  The C is compiled once per model with
-the CasADi-generated residual and mass matrix, cached on disk.
+every :data:`SAMPLE_STEP` s otherwise, their jumps located and kept exact).  The
+C is compiled once per model with the CasADi-generated residual and mass
+matrix, cached on disk.
 """
 
 from __future__ import annotations
@@ -402,7 +403,7 @@ def _with_jumps(fun: ca.Function, ts: np.ndarray, vals: np.ndarray, der: np.ndar
             else:
                 a, va = m, vm
         if np.abs(vb - va).max() > 1e-9 * scale:
-            knots.append((b, value(a)[0], value(b)[0], value(a)[1], value(b)[1]))
+            knots.append((b, va, vb, value(a)[1], value(b)[1]))
     if not knots:
         return ts, vals, np.zeros(0), der
     jt = np.array([k[0] for k in knots])
