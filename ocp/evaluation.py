@@ -33,8 +33,8 @@ JUDGE_ACCURACY = 3e-4
 
 #: accuracy (``fm.simulate(accuracy=...)``, relative to the move's own tip deflection) of the judge's
 #: first simulation; a residual far smaller than the move's deflection is then simulated again, tighter.
-#: 3e-6 resolves the residual of an optimised move (~1e-5 of its deflection) well enough that the second
-#: run is the last, and is accurate enough for a residual of ~1e-2 of it (benchmarks/check_integrators.py)
+#: Chosen so that the first run resolves an optimised move's residual well enough for the second to be
+#: the last, and a poorly damped move needs no second (benchmarks/check_integrators.py prints the runs)
 FIRST_PASS_ACCURACY = 3e-6
 
 #: a run is accurate enough when its error is within this factor of the wanted one (as the integrators'

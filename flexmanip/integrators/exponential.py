@@ -39,8 +39,8 @@ from ..model import FlexibleManipulator
 
 __all__ = ["WindowFunctions", "WindowRun", "functions", "near_rest", "settle_window", "STEPS"]
 
-#: step lengths [s] :func:`settle_window` tries, each half the last (on the paper arm's settle windows
-#: the peak residual tip deflection is within ~2e-4 of a tight reference at 5 ms; benchmarks/check_integrators.py)
+#: step lengths [s] :func:`settle_window` tries, each half the last (the step each window ended at and
+#: its accuracy: benchmarks/check_integrators.py)
 STEPS = (0.01, 0.005, 0.0025)
 
 

@@ -377,7 +377,7 @@ def _with_jumps(fun: ca.Function, ts: np.ndarray, vals: np.ndarray, der: np.ndar
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The sampled table with every jump of the input located and inserted as a duplicate knot (the
     steps then end on it).  A jump inside a sample interval would otherwise be a cubic ramp over it
-    (``fm.Step`` at 0.1003 s: 4 % tip-deflection error).  An interval is searched when its values differ
+    (tests/test_integrators.py measures the difference).  An interval is searched when its values differ
     from the trapezoid rule on its end slopes by more than a smooth input's O(h^3) allows; the search
     bisects to the largest change and keeps a jump only if one remains at ``1e-13`` s."""
     h = ts[1] - ts[0]
